@@ -1,0 +1,283 @@
+//! Covariance functions (method.md §2): squared-exponential ARD (eq. 3) and
+//! linear (eq. 4), behind one interface, with hyperparameters exchanged in
+//! log space so optimisation is unconstrained in sign.
+
+use faer::{Mat, MatRef};
+use serde::{Deserialize, Serialize};
+
+use super::error::{EngineError, Result};
+
+/// Which family a kernel belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KernelKind {
+    /// eq. 3, used for slip.
+    SquaredExponential,
+    /// eq. 4, used for power.
+    Linear,
+}
+
+impl KernelKind {
+    /// Parses `se`, `squared_exponential`, `linear`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "se" | "squared_exponential" | "rbf" => Some(Self::SquaredExponential),
+            "linear" => Some(Self::Linear),
+            _ => None,
+        }
+    }
+
+    /// Number of kernel hyperparameters for d features.
+    pub fn n_params(self, d: usize) -> usize {
+        match self {
+            Self::SquaredExponential => 1 + d,
+            Self::Linear => 2,
+        }
+    }
+}
+
+/// The operations a GP needs from a covariance function.
+pub trait CovarianceFunction {
+    /// Hyperparameters in log space, in a fixed order.
+    fn log_params(&self) -> Vec<f64>;
+    /// K(A, B): one row per point of A, one column per point of B.
+    fn cross(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64>;
+    /// k(x, x) for each point.
+    fn diag(&self, a: MatRef<'_, f64>) -> Vec<f64>;
+    /// For each log hyperparameter theta_j, sum_ab q_ab dK(X,X)_ab/dtheta_j:
+    /// the contraction the log marginal likelihood gradient needs, without
+    /// building one n x n derivative matrix per parameter.
+    fn contract_gradient(&self, x: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Vec<f64>;
+}
+
+/// eq. 3: `k(x,x') = a1 exp(-(x-x')^T diag(a2) (x-x'))`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SquaredExponential {
+    /// Signal variance a1.
+    pub a1: f64,
+    /// Inverse squared length scales a2, one per feature.
+    pub a2: Vec<f64>,
+}
+
+/// eq. 4: `k(x,x') = a3 + a4 x^T x'`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Linear {
+    /// Offset variance a3.
+    pub a3: f64,
+    /// Slope variance a4.
+    pub a4: f64,
+}
+
+/// A kernel of either family; serialises as its bare hyperparameters
+/// (`{a1, a2}` or `{a3, a4}`), the model export's format.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Kernel {
+    /// eq. 3.
+    SquaredExponential(SquaredExponential),
+    /// eq. 4.
+    Linear(Linear),
+}
+
+impl Kernel {
+    /// The family.
+    pub fn kind(&self) -> KernelKind {
+        match self {
+            Self::SquaredExponential(_) => KernelKind::SquaredExponential,
+            Self::Linear(_) => KernelKind::Linear,
+        }
+    }
+
+    /// Builds a kernel of `kind` for `d` features from log hyperparameters.
+    pub fn from_log_params(kind: KernelKind, d: usize, p: &[f64]) -> Self {
+        match kind {
+            KernelKind::SquaredExponential => Self::SquaredExponential(SquaredExponential {
+                a1: p[0].exp(),
+                a2: p[1..=d].iter().map(|v| v.exp()).collect(),
+            }),
+            KernelKind::Linear => Self::Linear(Linear {
+                a3: p[0].exp(),
+                a4: p[1].exp(),
+            }),
+        }
+    }
+
+    /// Checks the hyperparameters are positive and finite and fit `d` features.
+    pub fn validate(&self, d: usize) -> Result<()> {
+        let values = match self {
+            Self::SquaredExponential(k) => {
+                if k.a2.len() != d {
+                    return Err(EngineError::DimensionMismatch {
+                        what: "kernel a2 (one per feature)",
+                        expected: d,
+                        got: k.a2.len(),
+                    });
+                }
+                let mut v = vec![k.a1];
+                v.extend(&k.a2);
+                v
+            }
+            Self::Linear(k) => vec![k.a3, k.a4],
+        };
+        if values.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(EngineError::InvalidParameter {
+                name: "kernel hyperparameters",
+                reason: format!("all must be positive and finite, got {values:?}"),
+            });
+        }
+        Ok(())
+    }
+
+    fn inner(&self) -> &dyn CovarianceFunction {
+        match self {
+            Self::SquaredExponential(k) => k,
+            Self::Linear(k) => k,
+        }
+    }
+}
+
+impl CovarianceFunction for Kernel {
+    fn log_params(&self) -> Vec<f64> {
+        self.inner().log_params()
+    }
+    fn cross(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
+        self.inner().cross(a, b)
+    }
+    fn diag(&self, a: MatRef<'_, f64>) -> Vec<f64> {
+        self.inner().diag(a)
+    }
+    fn contract_gradient(&self, x: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Vec<f64> {
+        self.inner().contract_gradient(x, q)
+    }
+}
+
+impl SquaredExponential {
+    fn weighted_sq_dist(&self, a: MatRef<'_, f64>, i: usize, b: MatRef<'_, f64>, j: usize) -> f64 {
+        self.a2
+            .iter()
+            .enumerate()
+            .map(|(k, w)| {
+                let d = a[(i, k)] - b[(j, k)];
+                w * d * d
+            })
+            .sum()
+    }
+}
+
+impl CovarianceFunction for SquaredExponential {
+    fn log_params(&self) -> Vec<f64> {
+        let mut p = vec![self.a1.ln()];
+        p.extend(self.a2.iter().map(|v| v.ln()));
+        p
+    }
+
+    fn cross(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
+        Mat::from_fn(a.nrows(), b.nrows(), |i, j| {
+            self.a1 * (-self.weighted_sq_dist(a, i, b, j)).exp()
+        })
+    }
+
+    fn diag(&self, a: MatRef<'_, f64>) -> Vec<f64> {
+        vec![self.a1; a.nrows()]
+    }
+
+    fn contract_gradient(&self, x: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Vec<f64> {
+        let n = x.nrows();
+        let d = self.a2.len();
+        let mut g = vec![0.0; 1 + d];
+        for j in 0..n {
+            for i in 0..n {
+                let kf = self.a1 * (-self.weighted_sq_dist(x, i, x, j)).exp();
+                let qk = q[(i, j)] * kf;
+                // d k / d log a1 = k
+                g[0] += qk;
+                // d k / d log a2_m = -a2_m (x_m - x'_m)^2 k
+                for m in 0..d {
+                    let dm = x[(i, m)] - x[(j, m)];
+                    g[1 + m] -= qk * self.a2[m] * dm * dm;
+                }
+            }
+        }
+        g
+    }
+}
+
+impl CovarianceFunction for Linear {
+    fn log_params(&self) -> Vec<f64> {
+        vec![self.a3.ln(), self.a4.ln()]
+    }
+
+    fn cross(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
+        let d = a.ncols();
+        Mat::from_fn(a.nrows(), b.nrows(), |i, j| {
+            self.a3 + self.a4 * (0..d).map(|k| a[(i, k)] * b[(j, k)]).sum::<f64>()
+        })
+    }
+
+    fn diag(&self, a: MatRef<'_, f64>) -> Vec<f64> {
+        (0..a.nrows())
+            .map(|i| self.a3 + self.a4 * (0..a.ncols()).map(|k| a[(i, k)].powi(2)).sum::<f64>())
+            .collect()
+    }
+
+    fn contract_gradient(&self, x: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Vec<f64> {
+        let n = x.nrows();
+        let d = x.ncols();
+        let mut g = [0.0; 2];
+        for j in 0..n {
+            for i in 0..n {
+                let dot: f64 = (0..d).map(|k| x[(i, k)] * x[(j, k)]).sum();
+                g[0] += q[(i, j)] * self.a3;
+                g[1] += q[(i, j)] * self.a4 * dot;
+            }
+        }
+        g.to_vec()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn se_values_match_equation_3() {
+        let k = SquaredExponential { a1: 2.0, a2: vec![0.5, 0.1] };
+        let a = Mat::from_fn(1, 2, |_, j| [1.0, 2.0][j]);
+        let b = Mat::from_fn(1, 2, |_, j| [3.0, -1.0][j]);
+        let want = 2.0 * (-(0.5 * 4.0 + 0.1 * 9.0f64)).exp();
+        assert!((k.cross(a.as_ref(), b.as_ref())[(0, 0)] - want).abs() < 1e-15);
+    }
+
+    #[test]
+    fn linear_values_match_equation_4() {
+        let k = Linear { a3: 0.3, a4: 2.0 };
+        let a = Mat::from_fn(1, 2, |_, j| [1.0, 2.0][j]);
+        let b = Mat::from_fn(1, 2, |_, j| [3.0, -1.0][j]);
+        assert!((k.cross(a.as_ref(), b.as_ref())[(0, 0)] - (0.3 + 2.0 * 1.0)).abs() < 1e-15);
+        assert_eq!(k.diag(a.as_ref()), vec![0.3 + 2.0 * 5.0]);
+    }
+
+    #[test]
+    fn gradient_contraction_matches_finite_differences() {
+        let x = Mat::from_fn(5, 2, |i, j| (i as f64 * 1.3 + j as f64 * 0.7).sin() * 3.0);
+        let q = Mat::from_fn(5, 5, |i, j| ((i + 2 * j) as f64 * 0.37).cos());
+        for kernel in [
+            Kernel::SquaredExponential(SquaredExponential { a1: 1.7, a2: vec![0.2, 0.05] }),
+            Kernel::Linear(Linear { a3: 0.4, a4: 0.9 }),
+        ] {
+            let p = kernel.log_params();
+            let g = kernel.contract_gradient(x.as_ref(), q.as_ref());
+            for j in 0..p.len() {
+                let h = 1e-6;
+                let f = |delta: f64| {
+                    let mut pp = p.clone();
+                    pp[j] += delta;
+                    let k = Kernel::from_log_params(kernel.kind(), 2, &pp).cross(x.as_ref(), x.as_ref());
+                    (0..5).flat_map(|a| (0..5).map(move |b| (a, b))).map(|(a, b)| q[(a, b)] * k[(a, b)]).sum::<f64>()
+                };
+                let fd = (f(h) - f(-h)) / (2.0 * h);
+                assert!((fd - g[j]).abs() < 1e-6 * (1.0 + fd.abs()), "param {j}: {fd} vs {}", g[j]);
+            }
+        }
+    }
+}

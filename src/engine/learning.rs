@@ -1,0 +1,274 @@
+//! Learning the MS-TGPR parameters (method.md §5, eq. 15): lambda per source
+//! by seeded random search, sigma_T by grid search, both scored by the
+//! k-fold cross-validated log-likelihood of the target outputs under the
+//! mixture. Source hyperparameters are the reference GPRs', unchanged.
+
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use super::cv::{ComponentCv, effective_folds, log_densities_direct};
+use super::data::Dataset;
+use super::error::{EngineError, Result};
+use super::fit::parallel_map;
+use super::gpr::GpModel;
+use super::mixture::log_sum_exp;
+use super::mstgpr::{MsTgpr, softmax_weights};
+use super::rng::SeededRng;
+use super::transfer::TransferPrior;
+
+/// A source domain's reference model, by name.
+#[derive(Debug, Clone)]
+pub struct SourceModel {
+    /// Domain name.
+    pub name: String,
+    /// Its reference GPR, shared by every mission.
+    pub model: Arc<GpModel>,
+}
+
+/// How the CV densities are computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CvPath {
+    /// §8's exact fast path (the default).
+    Fast,
+    /// The block matrix for every candidate: benchmarks and tests only.
+    Direct,
+}
+
+/// The sigma_T candidates.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SigmaGrid {
+    /// `points` values log-spaced from a quarter of the smallest source
+    /// noise sd to four times the largest (or the target outputs' sd if
+    /// larger): target noise is expected to be of the sources' order.
+    Auto {
+        /// Number of grid values.
+        points: usize,
+    },
+    /// Explicit values (physical units).
+    Values(Vec<f64>),
+}
+
+/// Search settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LearningOptions {
+    /// lam_th of eq. 14.
+    pub lambda_threshold: f64,
+    /// k of the k-fold CV.
+    pub folds: usize,
+    /// Random lambda vectors tried.
+    pub lambda_candidates: usize,
+    /// sigma_T grid.
+    pub sigma_grid: SigmaGrid,
+    /// Seed of the random search.
+    pub seed: u64,
+    /// Worker threads (results do not depend on it).
+    pub threads: usize,
+    /// Fast or direct CV densities.
+    pub path: CvPath,
+}
+
+impl Default for LearningOptions {
+    fn default() -> Self {
+        Self {
+            lambda_threshold: 0.8,
+            folds: 5,
+            lambda_candidates: 200,
+            sigma_grid: SigmaGrid::Auto { points: 12 },
+            seed: 0,
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(4)),
+            path: CvPath::Fast,
+        }
+    }
+}
+
+/// What the search found.
+#[derive(Debug, Clone)]
+pub struct LearningResult {
+    /// The conditioned model.
+    pub model: MsTgpr,
+    /// Learned lambda per source (same order as the sources given).
+    pub lambdas: Vec<f64>,
+    /// Learned target noise sd (physical).
+    pub sigma_t: f64,
+    /// CV log-likelihood reached (eq. 15).
+    pub objective: f64,
+    /// Seed used.
+    pub seed: u64,
+    /// Random lambda vectors tried.
+    pub lambda_candidates: usize,
+    /// sigma_T values tried.
+    pub sigma_grid: Vec<f64>,
+    /// Folds used.
+    pub folds: usize,
+}
+
+/// The seeded lambda candidates: `count` vectors, uniform on [-1, 1]^N.
+pub fn lambda_candidates(count: usize, sources: usize, seed: u64) -> Vec<Vec<f64>> {
+    let mut rng = SeededRng::new(seed);
+    (0..count)
+        .map(|_| (0..sources).map(|_| rng.uniform_in(-1.0, 1.0)).collect())
+        .collect()
+}
+
+/// The sigma_T grid actually searched.
+pub fn sigma_values(grid: &SigmaGrid, sources: &[SourceModel], target: &Dataset) -> Result<Vec<f64>> {
+    match grid {
+        SigmaGrid::Values(v) => {
+            if v.is_empty() || v.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+                return Err(EngineError::InvalidParameter {
+                    name: "sigma_grid",
+                    reason: format!("values must be positive and finite, got {v:?}"),
+                });
+            }
+            Ok(v.clone())
+        }
+        SigmaGrid::Auto { points } => {
+            if *points == 0 {
+                return Err(EngineError::InvalidParameter {
+                    name: "sigma_grid",
+                    reason: "needs at least one point".into(),
+                });
+            }
+            let noise_sd: Vec<f64> = sources
+                .iter()
+                .map(|s| s.model.noise_variance().sqrt() * s.model.normalization().std)
+                .collect();
+            let y = target.y();
+            let mean = y.iter().sum::<f64>() / y.len() as f64;
+            let target_sd = (y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / y.len() as f64).sqrt();
+            let lo = 0.25 * noise_sd.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = (4.0 * noise_sd.iter().copied().fold(0.0, f64::max)).max(target_sd).max(lo * 1.0001);
+            if *points == 1 {
+                return Ok(vec![(lo * hi).sqrt()]);
+            }
+            Ok((0..*points)
+                .map(|i| (lo.ln() + (hi / lo).ln() * i as f64 / (*points - 1) as f64).exp())
+                .collect())
+        }
+    }
+}
+
+/// eq. 15 for one candidate: `sum_j log sum_i w_i p_i(y_j)`, where
+/// `densities(i)` gives component i's CV log densities. -inf when no
+/// source reaches the threshold.
+fn mixture_objective(
+    lambdas: &[f64],
+    threshold: f64,
+    mut densities: impl FnMut(usize, f64) -> Result<Vec<f64>>,
+) -> Result<f64> {
+    let Ok(weights) = softmax_weights(lambdas, threshold) else {
+        return Ok(f64::NEG_INFINITY);
+    };
+    let mut per_component: Vec<(f64, Vec<f64>)> = Vec::new();
+    for (i, &w) in weights.iter().enumerate() {
+        if w > 0.0 {
+            per_component.push((w.ln(), densities(i, lambdas[i])?));
+        }
+    }
+    let n = per_component[0].1.len();
+    Ok((0..n)
+        .map(|j| {
+            let terms: Vec<f64> = per_component.iter().map(|(lw, ld)| lw + ld[j]).collect();
+            log_sum_exp(&terms)
+        })
+        .sum())
+}
+
+/// Learns lambda per source and sigma_T for `target` (physical units) and
+/// returns the conditioned model with a record of the search.
+pub fn learn(sources: &[SourceModel], target: &Dataset, options: &LearningOptions) -> Result<LearningResult> {
+    if sources.is_empty() {
+        return Err(EngineError::Empty { what: "source list" });
+    }
+    for s in sources {
+        if s.model.data().dim() != target.dim() {
+            return Err(EngineError::DimensionMismatch {
+                what: "source feature vector",
+                expected: target.dim(),
+                got: s.model.data().dim(),
+            });
+        }
+    }
+    if options.lambda_threshold > 1.0 {
+        return Err(EngineError::NoSourceAboveThreshold {
+            threshold: options.lambda_threshold,
+            best_lambda: 1.0,
+        });
+    }
+    if options.lambda_candidates == 0 {
+        return Err(EngineError::InvalidParameter {
+            name: "lambda_candidates",
+            reason: "need at least one".into(),
+        });
+    }
+    let folds = effective_folds(target.len(), options.folds)?;
+    let sigmas = sigma_values(&options.sigma_grid, sources, target)?;
+    let candidates = lambda_candidates(options.lambda_candidates, sources.len(), options.seed);
+    // Per source, once per target set: mu0, V_T, G (§8).
+    let priors: Vec<TransferPrior> = parallel_map(sources.iter().collect(), options.threads, |s| {
+        TransferPrior::new(s.model.clone(), target.x())
+    })
+    .into_iter()
+    .collect::<Result<_>>()?;
+    let y_t = target.y();
+    let threshold = options.lambda_threshold;
+
+    let per_sigma = parallel_map(sigmas.iter().copied().enumerate().collect(), options.threads, |(si, sigma)| {
+        let mut best: Option<(f64, usize)> = None;
+        let mut consider = |objective: f64, ci: usize| {
+            if objective.is_finite() && best.is_none_or(|(b, _)| objective > b) {
+                best = Some((objective, ci));
+            }
+        };
+        match options.path {
+            CvPath::Fast => {
+                let systems: Vec<ComponentCv> = priors
+                    .iter()
+                    .map(|p| ComponentCv::new(p, y_t, sigma, folds))
+                    .collect::<Result<_>>()?;
+                for (ci, lams) in candidates.iter().enumerate() {
+                    let obj = mixture_objective(lams, threshold, |i, l| Ok(systems[i].log_densities(l)))?;
+                    consider(obj, ci);
+                }
+            }
+            CvPath::Direct => {
+                for (ci, lams) in candidates.iter().enumerate() {
+                    let obj = mixture_objective(lams, threshold, |i, l| {
+                        log_densities_direct(&priors[i], y_t, sigma, folds, l)
+                    })?;
+                    consider(obj, ci);
+                }
+            }
+        }
+        Ok::<_, EngineError>(best.map(|(obj, ci)| (obj, si, ci)))
+    });
+    let mut best: Option<(f64, usize, usize)> = None;
+    for outcome in per_sigma {
+        if let Some((obj, si, ci)) = outcome? {
+            if best.is_none_or(|(b, bs, bc)| obj > b || (obj == b && (si, ci) < (bs, bc))) {
+                best = Some((obj, si, ci));
+            }
+        }
+    }
+    let Some((objective, si, ci)) = best else {
+        let best_lambda = candidates.iter().flatten().copied().fold(f64::NEG_INFINITY, f64::max);
+        return Err(EngineError::NoSourceAboveThreshold { threshold, best_lambda });
+    };
+    let lambdas = candidates[ci].clone();
+    let sigma_t = sigmas[si];
+    let names: Vec<String> = sources.iter().map(|s| s.name.clone()).collect();
+    let model = MsTgpr::with_softmax(&priors, &names, &lambdas, threshold, sigma_t, y_t)?;
+    Ok(LearningResult {
+        model,
+        lambdas,
+        sigma_t,
+        objective,
+        seed: options.seed,
+        lambda_candidates: options.lambda_candidates,
+        sigma_grid: sigmas,
+        folds,
+    })
+}

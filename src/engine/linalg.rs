@@ -1,0 +1,211 @@
+//! Dense linear algebra for the GP formulas: a Cholesky factor with a
+//! recorded jitter fallback, and the solves built on it. faer, sequential:
+//! our matrices are small enough that parallelism pays off only across
+//! independent factorisations (sources, restarts), never inside one.
+
+use faer::linalg::matmul::matmul;
+use faer::linalg::triangular_solve::{
+    solve_lower_triangular_in_place, solve_upper_triangular_in_place,
+};
+use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
+
+use super::error::{EngineError, Result};
+
+/// Jitter multiples of the mean diagonal tried, in order, when a
+/// factorisation fails. The first is zero: most matrices need none.
+const JITTER_STEPS: [f64; 6] = [0.0, 1e-10, 1e-9, 1e-8, 1e-7, 1e-6];
+
+/// Lower Cholesky factor `L L^T = A + jitter I` of a symmetric positive
+/// definite matrix, remembering the jitter that made it succeed.
+#[derive(Debug, Clone)]
+pub struct Cholesky {
+    l: Mat<f64>,
+    jitter: f64,
+}
+
+impl Cholesky {
+    /// Factors `a` (only its lower triangle is read), adding diagonal jitter
+    /// only if the plain factorisation fails.
+    pub fn factor(a: MatRef<'_, f64>) -> Result<Self> {
+        let n = a.nrows();
+        let mean_diag = (0..n).map(|i| a[(i, i)]).sum::<f64>() / n.max(1) as f64;
+        let scale = if mean_diag.is_finite() && mean_diag > 0.0 {
+            mean_diag
+        } else {
+            1.0
+        };
+        for step in JITTER_STEPS {
+            let jitter = step * scale;
+            let mut m = a.to_owned();
+            for i in 0..n {
+                m[(i, i)] += jitter;
+            }
+            if let Ok(llt) = m.llt(Side::Lower) {
+                let l = llt.L().to_owned();
+                if (0..n).all(|i| l[(i, i)].is_finite() && l[(i, i)] > 0.0) {
+                    return Ok(Self { l, jitter });
+                }
+            }
+        }
+        Err(EngineError::NotPositiveDefinite {
+            size: n,
+            jitter: JITTER_STEPS[JITTER_STEPS.len() - 1] * scale,
+        })
+    }
+
+    /// The factor L.
+    pub fn l(&self) -> MatRef<'_, f64> {
+        self.l.as_ref()
+    }
+
+    /// Jitter that was added to the diagonal (0 when none was needed).
+    pub fn jitter(&self) -> f64 {
+        self.jitter
+    }
+
+    /// Matrix size.
+    pub fn dim(&self) -> usize {
+        self.l.nrows()
+    }
+
+    /// log det(A) = 2 sum log L_ii.
+    pub fn log_det(&self) -> f64 {
+        2.0 * (0..self.dim()).map(|i| self.l[(i, i)].ln()).sum::<f64>()
+    }
+
+    /// In place: B <- L^-1 B.
+    pub fn solve_lower_in_place(&self, b: MatMut<'_, f64>) {
+        solve_lower_triangular_in_place(self.l.as_ref(), b, Par::Seq);
+    }
+
+    /// In place: B <- A^-1 B, by two triangular solves.
+    pub fn solve_in_place(&self, mut b: MatMut<'_, f64>) {
+        solve_lower_triangular_in_place(self.l.as_ref(), b.as_mut(), Par::Seq);
+        solve_upper_triangular_in_place(self.l.transpose(), b, Par::Seq);
+    }
+
+    /// A^-1 b for one vector.
+    pub fn solve_vec(&self, b: &[f64]) -> Vec<f64> {
+        let mut m = column(b);
+        self.solve_in_place(m.as_mut());
+        m.col(0).iter().copied().collect()
+    }
+
+    /// L^-1 B as a new matrix.
+    pub fn lower_solve(&self, b: MatRef<'_, f64>) -> Mat<f64> {
+        let mut m = b.to_owned();
+        self.solve_lower_in_place(m.as_mut());
+        m
+    }
+
+    /// The entries of A^-1, from the factor by solving against the identity.
+    /// Only the log marginal likelihood gradient uses this: its trace terms
+    /// tr(A^-1 dA) need every entry, not a product with a vector.
+    pub fn inverse_entries(&self) -> Mat<f64> {
+        let n = self.dim();
+        let mut w = Mat::<f64>::identity(n, n);
+        self.solve_lower_in_place(w.as_mut());
+        // A^-1 = L^-T L^-1 = W^T W with W = L^-1.
+        let mut out = Mat::<f64>::zeros(n, n);
+        matmul(out.as_mut(), Accum::Replace, w.transpose(), w.as_ref(), 1.0, Par::Seq);
+        out
+    }
+}
+
+/// A one-column matrix holding `v`.
+pub fn column(v: &[f64]) -> Mat<f64> {
+    Mat::from_fn(v.len(), 1, |i, _| v[i])
+}
+
+/// A^T B.
+pub fn at_b(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
+    let mut out = Mat::<f64>::zeros(a.ncols(), b.ncols());
+    matmul(out.as_mut(), Accum::Replace, a.transpose(), b, 1.0, Par::Seq);
+    out
+}
+
+/// A B.
+pub fn a_b(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
+    let mut out = Mat::<f64>::zeros(a.nrows(), b.ncols());
+    matmul(out.as_mut(), Accum::Replace, a, b, 1.0, Par::Seq);
+    out
+}
+
+/// A v for a vector v.
+pub fn mat_vec(a: MatRef<'_, f64>, v: &[f64]) -> Vec<f64> {
+    (0..a.nrows())
+        .map(|i| (0..a.ncols()).map(|j| a[(i, j)] * v[j]).sum())
+        .collect()
+}
+
+/// A^T v for a vector v.
+pub fn mat_t_vec(a: MatRef<'_, f64>, v: &[f64]) -> Vec<f64> {
+    (0..a.ncols())
+        .map(|j| a.col(j).iter().zip(v).map(|(x, y)| x * y).sum())
+        .collect()
+}
+
+/// Sum of squares of each column of A.
+pub fn column_sq_norms(a: MatRef<'_, f64>) -> Vec<f64> {
+    (0..a.ncols())
+        .map(|j| a.col(j).iter().map(|x| x * x).sum())
+        .collect()
+}
+
+/// Dot product.
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spd(n: usize) -> Mat<f64> {
+        let b = Mat::from_fn(n, n, |i, j| ((i * 7 + j * 3) % 11) as f64 / 11.0 - 0.4);
+        let mut a = at_b(b.as_ref(), b.as_ref());
+        for i in 0..n {
+            a[(i, i)] += 0.5;
+        }
+        a
+    }
+
+    #[test]
+    fn solve_reproduces_right_hand_side() {
+        let a = spd(6);
+        let chol = Cholesky::factor(a.as_ref()).unwrap();
+        assert_eq!(chol.jitter(), 0.0);
+        let b: Vec<f64> = (0..6).map(|i| i as f64 - 2.5).collect();
+        let x = chol.solve_vec(&b);
+        let back = mat_vec(a.as_ref(), &x);
+        for (u, v) in back.iter().zip(&b) {
+            assert!((u - v).abs() < 1e-12);
+        }
+        let inv = chol.inverse_entries();
+        let eye = a_b(a.as_ref(), inv.as_ref());
+        for i in 0..6 {
+            for j in 0..6 {
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((eye[(i, j)] - want).abs() < 1e-10);
+            }
+        }
+    }
+
+    #[test]
+    fn singular_matrix_is_factored_with_recorded_jitter() {
+        // Rank one: v v^T is positive semi-definite, singular.
+        let v = [1.0, 2.0, 3.0];
+        let a = Mat::from_fn(3, 3, |i, j| v[i] * v[j]);
+        let chol = Cholesky::factor(a.as_ref()).unwrap();
+        assert!(chol.jitter() > 0.0);
+    }
+
+    #[test]
+    fn indefinite_matrix_is_refused() {
+        let a = Mat::from_fn(2, 2, |i, j| if i == j { -1.0 } else { 0.0 });
+        assert!(matches!(
+            Cholesky::factor(a.as_ref()),
+            Err(EngineError::NotPositiveDefinite { size: 2, .. })
+        ));
+    }
+}

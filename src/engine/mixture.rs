@@ -1,0 +1,224 @@
+//! A one-dimensional Gaussian mixture (method.md §4): the predictive
+//! distribution of MS-TGPR at one point. Quantiles come from solving the
+//! mixture's CDF, never from mean +/- k sd, because the mixture is not
+//! Gaussian.
+
+use super::normal;
+
+/// `sum_i w_i N(m_i, v_i)` with weights summing to one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mixture {
+    /// Component weights (positive, sum 1).
+    pub weights: Vec<f64>,
+    /// Component means.
+    pub means: Vec<f64>,
+    /// Component variances (positive).
+    pub variances: Vec<f64>,
+}
+
+impl Mixture {
+    /// A single Gaussian.
+    pub fn gaussian(mean: f64, variance: f64) -> Self {
+        Self {
+            weights: vec![1.0],
+            means: vec![mean],
+            variances: vec![variance],
+        }
+    }
+
+    fn components(&self) -> impl Iterator<Item = (f64, f64, f64)> + '_ {
+        self.weights
+            .iter()
+            .zip(&self.means)
+            .zip(&self.variances)
+            .map(|((w, m), v)| (*w, *m, v.max(f64::MIN_POSITIVE)))
+    }
+
+    /// Mixture mean `sum w_i m_i`.
+    pub fn mean(&self) -> f64 {
+        self.components().map(|(w, m, _)| w * m).sum()
+    }
+
+    /// Mixture variance `sum w_i (v_i + m_i^2) - mean^2`.
+    pub fn variance(&self) -> f64 {
+        let mean = self.mean();
+        // Centred form: same value as the formula above without cancellation.
+        self.components()
+            .map(|(w, m, v)| w * (v + (m - mean).powi(2)))
+            .sum()
+    }
+
+    /// Density at y.
+    pub fn pdf(&self, y: f64) -> f64 {
+        self.components()
+            .map(|(w, m, v)| {
+                let s = v.sqrt();
+                w * normal::pdf((y - m) / s) / s
+            })
+            .sum()
+    }
+
+    /// Log density at y, stable when every component's density underflows.
+    pub fn log_pdf(&self, y: f64) -> f64 {
+        let logs: Vec<f64> = self
+            .components()
+            .filter(|(w, _, _)| *w > 0.0)
+            .map(|(w, m, v)| w.ln() + normal::log_density(y, m, v))
+            .collect();
+        log_sum_exp(&logs)
+    }
+
+    /// P(Y <= y).
+    pub fn cdf(&self, y: f64) -> f64 {
+        self.components()
+            .map(|(w, m, v)| w * normal::cdf((y - m) / v.sqrt()))
+            .sum::<f64>()
+            .clamp(0.0, 1.0)
+    }
+
+    /// P(Y >= y), accurate in the upper tail.
+    pub fn sf(&self, y: f64) -> f64 {
+        self.components()
+            .map(|(w, m, v)| w * normal::sf((y - m) / v.sqrt()))
+            .sum::<f64>()
+            .clamp(0.0, 1.0)
+    }
+
+    /// The p-quantile, by safeguarded Newton iteration on the CDF inside a
+    /// bracket that always contains it. `p` is clamped into (0, 1).
+    pub fn quantile(&self, p: f64) -> f64 {
+        let p = p.clamp(1e-15, 1.0 - 1e-15);
+        let (mut lo, mut hi) = self.bracket();
+        // Push the bracket out until it holds the quantile (extreme p).
+        while self.cdf(lo) > p {
+            lo -= hi - lo;
+        }
+        while self.cdf(hi) < p {
+            hi += hi - lo;
+        }
+        let mut x = self.components().map(|(w, m, _)| w * m).sum::<f64>().clamp(lo, hi);
+        for _ in 0..200 {
+            let f = self.cdf(x) - p;
+            if f.abs() <= 1e-15 {
+                return x;
+            }
+            if f > 0.0 {
+                hi = x;
+            } else {
+                lo = x;
+            }
+            let density = self.pdf(x);
+            let newton = if density > 0.0 { x - f / density } else { f64::NAN };
+            x = if newton > lo && newton < hi { newton } else { 0.5 * (lo + hi) };
+            if hi - lo <= 1e-14 * (1.0 + x.abs()) {
+                break;
+            }
+        }
+        x
+    }
+
+    /// The central interval holding probability `level` (0.95 for the 95%
+    /// interval): the (1-level)/2 and (1+level)/2 quantiles.
+    pub fn central_interval(&self, level: f64) -> (f64, f64) {
+        let tail = 0.5 * (1.0 - level);
+        (self.quantile(tail), self.quantile(1.0 - tail))
+    }
+
+    /// Conditional value at risk of the upper tail: `E[Y | Y >= q_alpha]`,
+    /// the mean of the worst (1 - alpha) share of outcomes. Closed form per
+    /// component: `E[Y 1{Y>=q}] = m (1 - Phi(z)) + s phi(z)`, `z = (q-m)/s`.
+    pub fn cvar_upper(&self, alpha: f64) -> f64 {
+        let q = self.quantile(alpha);
+        let tail_mass = self.sf(q);
+        if tail_mass <= 0.0 {
+            return q;
+        }
+        let partial: f64 = self
+            .components()
+            .map(|(w, m, v)| {
+                let s = v.sqrt();
+                let z = (q - m) / s;
+                w * (m * normal::sf(z) + s * normal::pdf(z))
+            })
+            .sum();
+        (partial / tail_mass).max(q)
+    }
+
+    fn bracket(&self) -> (f64, f64) {
+        let lo = self
+            .components()
+            .map(|(_, m, v)| m - 10.0 * v.sqrt())
+            .fold(f64::INFINITY, f64::min);
+        let hi = self
+            .components()
+            .map(|(_, m, v)| m + 10.0 * v.sqrt())
+            .fold(f64::NEG_INFINITY, f64::max);
+        (lo, hi.max(lo + f64::EPSILON))
+    }
+}
+
+/// log sum exp, stable.
+pub fn log_sum_exp(values: &[f64]) -> f64 {
+    let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !max.is_finite() {
+        return max;
+    }
+    max + values.iter().map(|v| (v - max).exp()).sum::<f64>().ln()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bimodal() -> Mixture {
+        Mixture {
+            weights: vec![0.3, 0.7],
+            means: vec![0.1, 0.8],
+            variances: vec![0.01, 0.04],
+        }
+    }
+
+    #[test]
+    fn moments_match_formulas() {
+        let m = bimodal();
+        let mean = 0.3 * 0.1 + 0.7 * 0.8;
+        let second = 0.3 * (0.01 + 0.01) + 0.7 * (0.04 + 0.64);
+        assert!((m.mean() - mean).abs() < 1e-15);
+        assert!((m.variance() - (second - mean * mean)).abs() < 1e-14);
+    }
+
+    #[test]
+    fn quantiles_invert_the_cdf() {
+        let m = bimodal();
+        for p in [1e-9, 0.001, 0.025, 0.3, 0.5, 0.7, 0.975, 0.999, 1.0 - 1e-9] {
+            let q = m.quantile(p);
+            assert!((m.cdf(q) - p).abs() < 1e-12, "p {p}: cdf(q) {}", m.cdf(q));
+        }
+        let (lo, hi) = m.central_interval(0.95);
+        assert!((m.cdf(hi) - m.cdf(lo) - 0.95).abs() < 1e-12);
+    }
+
+    #[test]
+    fn single_gaussian_quantile_is_mean_plus_z_sd() {
+        let g = Mixture::gaussian(2.0, 9.0);
+        assert!((g.quantile(0.975) - (2.0 + 3.0 * 1.959_963_984_540_054)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn cvar_of_gaussian_matches_closed_form() {
+        // For N(m, s^2): CVaR_alpha = m + s phi(z_alpha) / (1 - alpha).
+        let g = Mixture::gaussian(0.4, 0.01);
+        let alpha = 0.9;
+        let z = 1.281_551_565_544_600_5;
+        let want = 0.4 + 0.1 * normal::pdf(z) / (1.0 - alpha);
+        assert!((g.cvar_upper(alpha) - want).abs() < 1e-9);
+    }
+
+    #[test]
+    fn log_pdf_survives_far_tails() {
+        let m = bimodal();
+        let far = m.log_pdf(50.0);
+        assert!(far.is_finite() && far < -1000.0);
+        assert!((m.log_pdf(0.5) - m.pdf(0.5).ln()).abs() < 1e-12);
+    }
+}

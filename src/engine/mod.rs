@@ -1,0 +1,24 @@
+//! The numerical core of travd: GP regression, transfer GPR and MS-TGPR
+//! learning, risk and metrics, exactly as `shared/docs/method.md`
+//! specifies. Pure: no I/O, no async, no knowledge of transport or storage.
+
+pub mod cv;
+pub mod data;
+pub mod error;
+pub mod fit;
+pub mod gpr;
+pub mod kernel;
+pub mod learning;
+pub mod linalg;
+pub mod mixture;
+pub mod mstgpr;
+pub mod normal;
+pub mod optimize;
+pub mod reference;
+pub mod rng;
+pub mod transfer;
+pub mod transfer_direct;
+
+pub use data::{Dataset, Normalization};
+pub use error::{EngineError, Result};
+pub use kernel::{Kernel, KernelKind};

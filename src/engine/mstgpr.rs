@@ -1,0 +1,181 @@
+//! Multi-source transfer GPR (method.md §4): a weighted mixture of one
+//! transfer GPR per source, weights softmax(lambda) over the sources whose
+//! lambda reaches the threshold.
+
+use faer::MatRef;
+
+use super::error::{EngineError, Result};
+use super::mixture::Mixture;
+use super::transfer::{ComponentPrediction, TransferGpr, TransferPrior, check_lambda, check_sigma_t};
+
+/// eq. 14 with the threshold: `w_i = exp(lam_i) / sum_j exp(lam_j)` over the
+/// sources with `lam_j >= lam_th`; the others get 0. Refuses explicitly when
+/// no source passes.
+pub fn softmax_weights(lambdas: &[f64], threshold: f64) -> Result<Vec<f64>> {
+    if lambdas.is_empty() {
+        return Err(EngineError::Empty { what: "source list" });
+    }
+    for &l in lambdas {
+        check_lambda(l)?;
+    }
+    let passing: Vec<bool> = lambdas.iter().map(|&l| l >= threshold).collect();
+    if !passing.iter().any(|&p| p) {
+        return Err(EngineError::NoSourceAboveThreshold {
+            threshold,
+            best_lambda: lambdas.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        });
+    }
+    let total: f64 = lambdas
+        .iter()
+        .zip(&passing)
+        .filter(|(_, p)| **p)
+        .map(|(l, _)| l.exp())
+        .sum();
+    Ok(lambdas
+        .iter()
+        .zip(&passing)
+        .map(|(l, &p)| if p { l.exp() / total } else { 0.0 })
+        .collect())
+}
+
+/// One source's place in the model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SourceWeight {
+    /// Source domain name.
+    pub source: String,
+    /// Learned similarity.
+    pub lambda: f64,
+    /// Mixture weight (0 below the threshold).
+    pub weight: f64,
+}
+
+/// A conditioned MS-TGPR model.
+#[derive(Debug, Clone)]
+pub struct MsTgpr {
+    sigma_t: f64,
+    sources: Vec<SourceWeight>,
+    active: Vec<(usize, TransferGpr)>,
+}
+
+impl MsTgpr {
+    /// Builds the model from one prior per source (all on the same target
+    /// inputs), their lambdas and explicit weights (summing to 1; a zero
+    /// weight drops the component).
+    pub fn with_weights(
+        priors: &[TransferPrior],
+        names: &[String],
+        lambdas: &[f64],
+        weights: &[f64],
+        sigma_t: f64,
+        y_t: &[f64],
+    ) -> Result<Self> {
+        let n = priors.len();
+        for (what, len) in [("source names", names.len()), ("lambdas", lambdas.len()), ("weights", weights.len())] {
+            if len != n {
+                return Err(EngineError::DimensionMismatch { what, expected: n, got: len });
+            }
+        }
+        check_sigma_t(sigma_t)?;
+        let total: f64 = weights.iter().sum();
+        if weights.iter().any(|w| !(w.is_finite() && *w >= 0.0)) || (total - 1.0).abs() > 1e-9 {
+            return Err(EngineError::InvalidParameter {
+                name: "weights",
+                reason: format!("must be non-negative and sum to 1, got {weights:?}"),
+            });
+        }
+        let mut active = Vec::new();
+        for (i, prior) in priors.iter().enumerate() {
+            check_lambda(lambdas[i])?;
+            if weights[i] > 0.0 {
+                active.push((i, prior.condition(lambdas[i], sigma_t, y_t)?));
+            }
+        }
+        let sources = (0..n)
+            .map(|i| SourceWeight {
+                source: names[i].clone(),
+                lambda: lambdas[i],
+                weight: weights[i],
+            })
+            .collect();
+        Ok(Self { sigma_t, sources, active })
+    }
+
+    /// Builds the model with the paper's weights, softmax(lambda) over the
+    /// sources at or above `threshold` (eq. 14).
+    pub fn with_softmax(
+        priors: &[TransferPrior],
+        names: &[String],
+        lambdas: &[f64],
+        threshold: f64,
+        sigma_t: f64,
+        y_t: &[f64],
+    ) -> Result<Self> {
+        let weights = softmax_weights(lambdas, threshold)?;
+        Self::with_weights(priors, names, lambdas, &weights, sigma_t, y_t)
+    }
+
+    /// Target noise sd (physical).
+    pub fn sigma_t(&self) -> f64 {
+        self.sigma_t
+    }
+
+    /// Every source with its lambda and weight.
+    pub fn sources(&self) -> &[SourceWeight] {
+        &self.sources
+    }
+
+    /// The components with positive weight.
+    pub fn active_components(&self) -> impl Iterator<Item = (&SourceWeight, &TransferGpr)> {
+        self.active.iter().map(|(i, t)| (&self.sources[*i], t))
+    }
+
+    /// Predictive mixture at each row of `x` (eq. 13).
+    pub fn predict(&self, x: MatRef<'_, f64>) -> Result<MixturePrediction> {
+        let mut components = Vec::with_capacity(self.active.len());
+        for (i, tgpr) in &self.active {
+            components.push((self.sources[*i].clone(), tgpr.predict(x)?));
+        }
+        Ok(MixturePrediction { components })
+    }
+}
+
+/// The mixture at a batch of points, one prediction per active component.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MixturePrediction {
+    /// Active components with their predictions.
+    pub components: Vec<(SourceWeight, ComponentPrediction)>,
+}
+
+impl MixturePrediction {
+    /// Number of query points.
+    pub fn len(&self) -> usize {
+        self.components.first().map_or(0, |(_, p)| p.mean.len())
+    }
+
+    /// Whether there are no points.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    fn mixture(&self, i: usize, observation: bool) -> Mixture {
+        Mixture {
+            weights: self.components.iter().map(|(s, _)| s.weight).collect(),
+            means: self.components.iter().map(|(_, p)| p.mean[i]).collect(),
+            variances: self
+                .components
+                .iter()
+                .map(|(_, p)| if observation { p.variance[i] } else { p.latent_variance[i] })
+                .collect(),
+        }
+    }
+
+    /// Distribution of an observation y at point i.
+    pub fn observation(&self, i: usize) -> Mixture {
+        self.mixture(i, true)
+    }
+
+    /// Distribution of the latent f at point i.
+    pub fn latent(&self, i: usize) -> Mixture {
+        self.mixture(i, false)
+    }
+}

@@ -1,0 +1,230 @@
+//! Transfer GPR between one source and the target (method.md §3), computed by
+//! the exact fast path of §8: the source is conditioned on once, so each
+//! (lambda, sigma_T) candidate costs one n_T x n_T factorisation.
+
+use std::sync::Arc;
+
+use faer::{Mat, MatRef};
+
+use super::data::validate_queries;
+use super::error::{EngineError, Result, ensure_finite};
+use super::gpr::GpModel;
+use super::kernel::CovarianceFunction;
+use super::linalg::{Cholesky, at_b, column_sq_norms, mat_t_vec};
+
+/// Checks lambda is in [-1, 1] (method.md §3).
+pub fn check_lambda(lambda: f64) -> Result<()> {
+    if !(-1.0..=1.0).contains(&lambda) {
+        return Err(EngineError::LambdaOutOfRange { value: lambda });
+    }
+    Ok(())
+}
+
+/// Checks a target noise standard deviation (physical units).
+pub fn check_sigma_t(sigma_t: f64) -> Result<()> {
+    if !(sigma_t.is_finite() && sigma_t > 0.0) {
+        return Err(EngineError::InvalidParameter {
+            name: "sigma_t",
+            reason: format!("must be positive and finite, got {sigma_t}"),
+        });
+    }
+    Ok(())
+}
+
+/// Everything that depends on the source and the target *inputs* only:
+/// `mu0 = K_TS alpha`, `V_T = L^-1 K_ST`, `G = V_T^T V_T`, `K_TT` (§8).
+#[derive(Debug, Clone)]
+pub struct TransferPrior {
+    source: Arc<GpModel>,
+    x_t: Mat<f64>,
+    mu0: Vec<f64>,
+    v_t: Mat<f64>,
+    g: Mat<f64>,
+    k_tt: Mat<f64>,
+}
+
+impl TransferPrior {
+    /// Conditions the target prior on `source`'s data, for target inputs `x_t`.
+    pub fn new(source: Arc<GpModel>, x_t: MatRef<'_, f64>) -> Result<Self> {
+        validate_queries(x_t, source.data().dim())?;
+        let kernel = source.kernel();
+        let k_st = kernel.cross(source.data().x(), x_t);
+        let mu0 = mat_t_vec(k_st.as_ref(), source.alpha());
+        let v_t = source.cholesky().lower_solve(k_st.as_ref());
+        let g = at_b(v_t.as_ref(), v_t.as_ref());
+        let k_tt = kernel.cross(x_t, x_t);
+        Ok(Self {
+            source,
+            x_t: x_t.to_owned(),
+            mu0,
+            v_t,
+            g,
+            k_tt,
+        })
+    }
+
+    /// The source model.
+    pub fn source(&self) -> &Arc<GpModel> {
+        &self.source
+    }
+
+    /// Target inputs.
+    pub fn x_t(&self) -> MatRef<'_, f64> {
+        self.x_t.as_ref()
+    }
+
+    /// `K_TS alpha`: the source posterior mean at the target inputs.
+    pub fn mu0(&self) -> &[f64] {
+        &self.mu0
+    }
+
+    /// `V_T^T V_T`.
+    pub fn g(&self) -> MatRef<'_, f64> {
+        self.g.as_ref()
+    }
+
+    /// `K_TT` in the source kernel.
+    pub fn k_tt(&self) -> MatRef<'_, f64> {
+        self.k_tt.as_ref()
+    }
+
+    /// The target noise variance in this source's normalised units:
+    /// sigma_T is physical and shared, so it is `(sigma_T / s_i)^2` here (§3).
+    pub fn normalised_noise(&self, sigma_t: f64) -> f64 {
+        (sigma_t / self.source.normalization().std).powi(2)
+    }
+
+    /// `B = K_TT - lam^2 G + s2_T I` (§8).
+    pub fn b_matrix(&self, lambda: f64, noise_t: f64) -> Mat<f64> {
+        let n = self.k_tt.nrows();
+        let l2 = lambda * lambda;
+        Mat::from_fn(n, n, |i, j| {
+            self.k_tt[(i, j)] - l2 * self.g[(i, j)] + if i == j { noise_t } else { 0.0 }
+        })
+    }
+
+    /// The transfer GPR for similarity `lambda`, target noise `sigma_t`
+    /// (physical) and target outputs `y_t` (physical).
+    pub fn condition(&self, lambda: f64, sigma_t: f64, y_t: &[f64]) -> Result<TransferGpr> {
+        check_lambda(lambda)?;
+        check_sigma_t(sigma_t)?;
+        ensure_finite("target outputs", y_t)?;
+        if y_t.len() != self.x_t.nrows() {
+            return Err(EngineError::DimensionMismatch {
+                what: "target outputs",
+                expected: self.x_t.nrows(),
+                got: y_t.len(),
+            });
+        }
+        let norm = self.source.normalization();
+        let noise_t = self.normalised_noise(sigma_t);
+        let chol_b = Cholesky::factor(self.b_matrix(lambda, noise_t).as_ref())?;
+        // beta = B^-1 (y~_T - lam mu0)
+        let r: Vec<f64> = y_t
+            .iter()
+            .zip(&self.mu0)
+            .map(|(&y, &m)| norm.forward(y) - lambda * m)
+            .collect();
+        let beta = chol_b.solve_vec(&r);
+        Ok(TransferGpr {
+            prior: self.clone(),
+            lambda,
+            sigma_t,
+            noise_t,
+            chol_b,
+            beta,
+        })
+    }
+}
+
+/// A transfer GPR conditioned on source and target data (eqs. 10-11).
+#[derive(Debug, Clone)]
+pub struct TransferGpr {
+    prior: TransferPrior,
+    lambda: f64,
+    sigma_t: f64,
+    noise_t: f64,
+    chol_b: Cholesky,
+    beta: Vec<f64>,
+}
+
+/// Predictions of one component at a batch of points, physical units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ComponentPrediction {
+    /// Mean.
+    pub mean: Vec<f64>,
+    /// Variance of the latent function.
+    pub latent_variance: Vec<f64>,
+    /// Variance of an observation (latent + sigma_T^2).
+    pub variance: Vec<f64>,
+}
+
+impl TransferGpr {
+    /// Similarity lambda.
+    pub fn lambda(&self) -> f64 {
+        self.lambda
+    }
+
+    /// Target noise sd, physical units.
+    pub fn sigma_t(&self) -> f64 {
+        self.sigma_t
+    }
+
+    /// The source/target prior it was built from.
+    pub fn prior(&self) -> &TransferPrior {
+        &self.prior
+    }
+
+    /// Jitter the B factorisation needed.
+    pub fn jitter(&self) -> f64 {
+        self.chol_b.jitter()
+    }
+
+    /// Latent mean and variance in the source's normalised units (§8):
+    /// `m = lam K_*S alpha + c*^T B^-1 (y_T - lam mu0)`,
+    /// `v = k** - lam^2 V_*^T V_* - c*^T B^-1 c*`, `c* = K_T* - lam^2 V_T^T V_*`.
+    pub fn predict_normalised(&self, x: MatRef<'_, f64>) -> Result<(Vec<f64>, Vec<f64>)> {
+        let source = &self.prior.source;
+        validate_queries(x, source.data().dim())?;
+        let kernel = source.kernel();
+        let lam = self.lambda;
+        let l2 = lam * lam;
+        let k_sq = kernel.cross(source.data().x(), x);
+        let source_mean = mat_t_vec(k_sq.as_ref(), source.alpha());
+        let v_q = source.cholesky().lower_solve(k_sq.as_ref());
+        let mut c = kernel.cross(self.prior.x_t.as_ref(), x);
+        let vtv = at_b(self.prior.v_t.as_ref(), v_q.as_ref());
+        for j in 0..c.ncols() {
+            for i in 0..c.nrows() {
+                c[(i, j)] -= l2 * vtv[(i, j)];
+            }
+        }
+        let transfer_mean = mat_t_vec(c.as_ref(), &self.beta);
+        let mean: Vec<f64> = source_mean
+            .iter()
+            .zip(&transfer_mean)
+            .map(|(s, t)| lam * s + t)
+            .collect();
+        let source_reduction = column_sq_norms(v_q.as_ref());
+        let z = self.chol_b.lower_solve(c.as_ref());
+        let target_reduction = column_sq_norms(z.as_ref());
+        let var = kernel
+            .diag(x)
+            .iter()
+            .zip(source_reduction.iter().zip(&target_reduction))
+            .map(|(k, (s, t))| (k - l2 * s - t).max(0.0))
+            .collect();
+        Ok((mean, var))
+    }
+
+    /// Predictive distribution in physical units.
+    pub fn predict(&self, x: MatRef<'_, f64>) -> Result<ComponentPrediction> {
+        let (mean, var) = self.predict_normalised(x)?;
+        let norm = self.prior.source.normalization();
+        Ok(ComponentPrediction {
+            mean: mean.iter().map(|&m| norm.back(m)).collect(),
+            latent_variance: var.iter().map(|&v| norm.back_variance(v)).collect(),
+            variance: var.iter().map(|&v| norm.back_variance(v + self.noise_t)).collect(),
+        })
+    }
+}

@@ -1,0 +1,68 @@
+//! The transfer GPR computed literally from the block covariance of eqs. 7-11.
+//! O((n_S + n_T)^3) per candidate: kept only so tests and benchmarks can hold
+//! the fast path of §8 against it.
+
+use faer::{Mat, MatRef};
+
+use super::error::Result;
+use super::gpr::GpModel;
+use super::kernel::CovarianceFunction;
+use super::linalg::{Cholesky, column_sq_norms, mat_t_vec};
+use super::transfer::{check_lambda, check_sigma_t};
+
+/// The joint covariance
+/// `C = [[K_SS + s2_S I, lam K_ST], [lam K_TS, K_TT + s2_T I]]` (eq. 7), in
+/// the source's normalised units.
+pub fn block_covariance(source: &GpModel, x_t: MatRef<'_, f64>, lambda: f64, noise_t: f64) -> Mat<f64> {
+    let x_s = source.data().x();
+    let kernel = source.kernel();
+    let n_s = x_s.nrows();
+    let n_t = x_t.nrows();
+    let k_ss = kernel.cross(x_s, x_s);
+    let k_st = kernel.cross(x_s, x_t);
+    let k_tt = kernel.cross(x_t, x_t);
+    Mat::from_fn(n_s + n_t, n_s + n_t, |i, j| match (i < n_s, j < n_s) {
+        (true, true) => k_ss[(i, j)] + if i == j { source.noise_variance() } else { 0.0 },
+        (true, false) => lambda * k_st[(i, j - n_s)],
+        (false, true) => lambda * k_st[(j, i - n_s)],
+        (false, false) => k_tt[(i - n_s, j - n_s)] + if i == j { noise_t } else { 0.0 },
+    })
+}
+
+/// Latent mean and variance at `x` in normalised units by eqs. 10-11 on the
+/// full block matrix; `y_t` and `sigma_t` are physical.
+pub fn predict_direct(
+    source: &GpModel,
+    x_t: MatRef<'_, f64>,
+    y_t: &[f64],
+    lambda: f64,
+    sigma_t: f64,
+    x: MatRef<'_, f64>,
+) -> Result<(Vec<f64>, Vec<f64>)> {
+    check_lambda(lambda)?;
+    check_sigma_t(sigma_t)?;
+    let norm = source.normalization();
+    let noise_t = (sigma_t / norm.std).powi(2);
+    let c = block_covariance(source, x_t, lambda, noise_t);
+    let chol = Cholesky::factor(c.as_ref())?;
+    let mut y = source.y_normalised();
+    y.extend(y_t.iter().map(|&v| norm.forward(v)));
+    let weights = chol.solve_vec(&y);
+    let kernel = source.kernel();
+    let n_s = source.data().len();
+    let k_sq = kernel.cross(source.data().x(), x);
+    let k_tq = kernel.cross(x_t, x);
+    // Transfer cross-covariance k*^T = [lam K(x*, X_S), K(x*, X_T)] (eq. 10).
+    let k_star = Mat::from_fn(n_s + x_t.nrows(), x.nrows(), |i, j| {
+        if i < n_s { lambda * k_sq[(i, j)] } else { k_tq[(i - n_s, j)] }
+    });
+    let mean = mat_t_vec(k_star.as_ref(), &weights);
+    let v = chol.lower_solve(k_star.as_ref());
+    let var = kernel
+        .diag(x)
+        .iter()
+        .zip(column_sq_norms(v.as_ref()))
+        .map(|(k, r)| (k - r).max(0.0))
+        .collect();
+    Ok((mean, var))
+}

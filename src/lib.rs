@@ -1,0 +1,4 @@
+//! travd: terrain traversability prediction for off-road vehicles by
+//! multi-source transfer Gaussian process regression.
+
+pub mod engine;
