@@ -1,4 +1,6 @@
 //! travd: terrain traversability prediction for off-road vehicles by
 //! multi-source transfer Gaussian process regression.
 
+pub mod cli;
 pub mod engine;
+pub mod samples;

@@ -92,7 +92,9 @@ impl ComponentCv {
             let x = chol.lower_solve(g_rr.as_ref());
             let m = chol.lower_solve(x.transpose());
             let m = Mat::from_fn(nr, nr, |a, b| 0.5 * (m[(a, b)] + m[(b, a)]));
-            let eig = m.self_adjoint_eigen(Side::Lower).map_err(|_| EngineError::Eigen)?;
+            let eig = m
+                .self_adjoint_eigen(Side::Lower)
+                .map_err(|_| EngineError::Eigen)?;
             let u = eig.U();
             let d: Vec<f64> = (0..nr).map(|i| eig.S()[i]).collect();
             // W = U^T L^-1, so W X = U^T (L^-1 X).
@@ -133,7 +135,12 @@ impl ComponentCv {
         let mut out = vec![0.0; self.y_t.len()];
         for fold in &self.folds {
             let scale: Vec<f64> = fold.d.iter().map(|d| 1.0 / (1.0 - l2 * d)).collect();
-            let r: Vec<f64> = fold.a.iter().zip(&fold.b).map(|(a, b)| a - lambda * b).collect();
+            let r: Vec<f64> = fold
+                .a
+                .iter()
+                .zip(&fold.b)
+                .map(|(a, b)| a - lambda * b)
+                .collect();
             for (h, &j) in fold.held_out.iter().enumerate() {
                 let mut m = lambda * fold.mu0_h[h];
                 let mut v = fold.prior_var_h[h] - l2 * fold.g_hh[h] + self.noise_t;
@@ -178,11 +185,8 @@ pub fn log_densities_direct(
         let x_h = Mat::from_fn(held_out.len(), d, |a, c| x_t[(held_out[a], c)]);
         let (m, v) = predict_direct(source, x_r.as_ref(), &y_r, lambda, sigma_t, x_h.as_ref())?;
         for (h, &j) in held_out.iter().enumerate() {
-            out[j] = normal::log_density(
-                y_t[j],
-                norm.back(m[h]),
-                norm.back_variance(v[h] + noise_t),
-            );
+            out[j] =
+                normal::log_density(y_t[j], norm.back(m[h]), norm.back_variance(v[h] + noise_t));
         }
     }
     Ok(out)

@@ -44,7 +44,9 @@ impl Dataset {
         }
         let d = rows[0].len();
         if d == 0 {
-            return Err(EngineError::Empty { what: "feature vector" });
+            return Err(EngineError::Empty {
+                what: "feature vector",
+            });
         }
         for row in rows {
             if row.len() != d {
@@ -164,7 +166,7 @@ impl Normalization {
         let mean = y.iter().sum::<f64>() / n;
         let var = y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
         let std = var.sqrt();
-        if !(std > 1e-12 * (1.0 + mean.abs())) {
+        if std.is_nan() || std <= 1e-12 * (1.0 + mean.abs()) {
             return Err(EngineError::ZeroVariance { what });
         }
         Ok(Self { mean, std })
@@ -172,7 +174,7 @@ impl Normalization {
 
     /// Checks a normalisation read from outside.
     pub fn validate(&self) -> Result<()> {
-        if !self.mean.is_finite() || !(self.std.is_finite() && self.std > 0.0) {
+        if !(self.mean.is_finite() && self.std.is_finite() && self.std > 0.0) {
             return Err(EngineError::InvalidParameter {
                 name: "normalization",
                 reason: format!("mean {} std {} (std must be positive)", self.mean, self.std),
@@ -200,7 +202,9 @@ impl Normalization {
 /// Checks that a matrix of query points has `d` columns and finite entries.
 pub fn validate_queries(x: MatRef<'_, f64>, d: usize) -> Result<()> {
     if x.nrows() == 0 {
-        return Err(EngineError::Empty { what: "query points" });
+        return Err(EngineError::Empty {
+            what: "query points",
+        });
     }
     if x.ncols() != d {
         return Err(EngineError::DimensionMismatch {
@@ -225,7 +229,9 @@ pub fn validate_queries(x: MatRef<'_, f64>, d: usize) -> Result<()> {
 /// Query points as a matrix from rows.
 pub fn points(rows: &[Vec<f64>]) -> Result<Mat<f64>> {
     if rows.is_empty() {
-        return Err(EngineError::Empty { what: "query points" });
+        return Err(EngineError::Empty {
+            what: "query points",
+        });
     }
     let d = rows[0].len();
     if let Some(bad) = rows.iter().find(|r| r.len() != d) {
@@ -246,7 +252,10 @@ mod tests {
 
     #[test]
     fn refuses_bad_sets() {
-        assert!(matches!(Dataset::new(&[], &[]), Err(EngineError::Empty { .. })));
+        assert!(matches!(
+            Dataset::new(&[], &[]),
+            Err(EngineError::Empty { .. })
+        ));
         assert!(matches!(
             Dataset::new(&[vec![1.0], vec![2.0]], &[1.0]),
             Err(EngineError::DimensionMismatch { .. })
@@ -257,15 +266,24 @@ mod tests {
         ));
         assert!(matches!(
             Dataset::new(&[vec![f64::NAN]], &[1.0]),
-            Err(EngineError::NonFinite { what: "inputs", index: 0 })
+            Err(EngineError::NonFinite {
+                what: "inputs",
+                index: 0
+            })
         ));
         assert!(matches!(
             Dataset::new(&[vec![1.0], vec![2.0]], &[1.0, f64::INFINITY]),
-            Err(EngineError::NonFinite { what: "outputs", index: 1 })
+            Err(EngineError::NonFinite {
+                what: "outputs",
+                index: 1
+            })
         ));
         assert_eq!(
             Dataset::new(&[vec![1.0], vec![2.0], vec![1.0]], &[0.5, 0.2, 0.5]).unwrap_err(),
-            EngineError::DuplicateSample { first: 0, second: 2 }
+            EngineError::DuplicateSample {
+                first: 0,
+                second: 2
+            }
         );
         // Same input, different output: two honest noisy measurements.
         assert!(Dataset::new(&[vec![1.0], vec![1.0]], &[0.5, 0.6]).is_ok());

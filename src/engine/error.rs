@@ -72,7 +72,9 @@ pub enum EngineError {
     },
     /// The covariance matrix stayed non positive definite even with the
     /// largest jitter allowed.
-    #[error("covariance matrix of size {size} is not positive definite even with jitter {jitter:e}")]
+    #[error(
+        "covariance matrix of size {size} is not positive definite even with jitter {jitter:e}"
+    )]
     NotPositiveDefinite {
         /// Matrix dimension.
         size: usize,

@@ -57,7 +57,11 @@ pub struct FitReport {
 
 /// Fits `kind`'s hyperparameters and noise on `data` and returns the
 /// conditioned model with a report of the search.
-pub fn fit_gpr(data: Dataset, kind: KernelKind, options: &FitOptions) -> Result<(GpModel, FitReport)> {
+pub fn fit_gpr(
+    data: Dataset,
+    kind: KernelKind,
+    options: &FitOptions,
+) -> Result<(GpModel, FitReport)> {
     let normalization = Normalization::of(data.y(), "training outputs")?;
     let y: Vec<f64> = data.y().iter().map(|&v| normalization.forward(v)).collect();
     let x = data.x();
@@ -71,19 +75,28 @@ pub fn fit_gpr(data: Dataset, kind: KernelKind, options: &FitOptions) -> Result<
     let tol = Tolerances::default();
     let threads = options.threads.max(1);
 
-    let run = |work: Vec<(usize, Vec<f64>)>, iterations: usize, from: Vec<Option<MinimizerState>>| {
-        parallel_map(work.into_iter().zip(from).collect(), threads, |((_, x0), prior)| {
-            let mut state = match prior {
-                Some(s) => s,
-                None => MinimizerState::start(&objective, &bounds, x0)?,
-            };
-            state.advance(&objective, &bounds, &tol, iterations);
-            Some(state)
-        })
-    };
+    let run =
+        |work: Vec<(usize, Vec<f64>)>, iterations: usize, from: Vec<Option<MinimizerState>>| {
+            parallel_map(
+                work.into_iter().zip(from).collect(),
+                threads,
+                |((_, x0), prior)| {
+                    let mut state = match prior {
+                        Some(s) => s,
+                        None => MinimizerState::start(&objective, &bounds, x0)?,
+                    };
+                    state.advance(&objective, &bounds, &tol, iterations);
+                    Some(state)
+                },
+            )
+        };
     let indexed: Vec<(usize, Vec<f64>)> = starts.into_iter().enumerate().collect();
     let n_starts = indexed.len();
-    let screened = run(indexed.clone(), options.screening_iterations, vec![None; n_starts]);
+    let screened = run(
+        indexed.clone(),
+        options.screening_iterations,
+        vec![None; n_starts],
+    );
     let mut ranked: Vec<(usize, MinimizerState)> = screened
         .into_iter()
         .enumerate()
@@ -147,7 +160,12 @@ pub fn parallel_map<T: Send, R: Send>(
         let handles: Vec<_> = buckets
             .into_iter()
             .map(|bucket| {
-                scope.spawn(move || bucket.into_iter().map(|(i, t)| (i, f(t))).collect::<Vec<_>>())
+                scope.spawn(move || {
+                    bucket
+                        .into_iter()
+                        .map(|(i, t)| (i, f(t)))
+                        .collect::<Vec<_>>()
+                })
             })
             .collect();
         handles
@@ -175,7 +193,10 @@ fn log_bounds(kind: KernelKind, data: &Dataset) -> Bounds {
             }
             (lo, hi)
         }
-        KernelKind::Linear => (vec![1e-8f64.ln(), 1e-10f64.ln()], vec![1e5f64.ln(), 1e5f64.ln()]),
+        KernelKind::Linear => (
+            vec![1e-8f64.ln(), 1e-10f64.ln()],
+            vec![1e5f64.ln(), 1e5f64.ln()],
+        ),
     };
     lo.push(noise.0);
     hi.push(noise.1);
@@ -189,7 +210,11 @@ fn starting_points(kind: KernelKind, data: &Dataset, options: &FitOptions) -> Ve
     let ranges: Vec<f64> = (0..d)
         .map(|j| {
             let col = data.x().col(j);
-            let (lo, hi) = col.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+            let (lo, hi) = col
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                    (a.min(v), b.max(v))
+                });
             if hi > lo { hi - lo } else { 1.0 }
         })
         .collect();
@@ -204,19 +229,39 @@ fn starting_points(kind: KernelKind, data: &Dataset, options: &FitOptions) -> Ve
         let mut p = Vec::new();
         match kind {
             KernelKind::SquaredExponential => {
-                p.push(if first { 0.0 } else { rng.uniform_in(0.1f64.ln(), 10f64.ln()) });
+                p.push(if first {
+                    0.0
+                } else {
+                    rng.uniform_in(0.1f64.ln(), 10f64.ln())
+                });
                 for r in &ranges {
-                    let l = if first { 0.5 * r } else { (rng.uniform_in((r / 30.0).ln(), (3.0 * r).ln())).exp() };
+                    let l = if first {
+                        0.5 * r
+                    } else {
+                        (rng.uniform_in((r / 30.0).ln(), (3.0 * r).ln())).exp()
+                    };
                     p.push((0.5 / (l * l)).ln());
                 }
             }
             KernelKind::Linear => {
                 let a4 = 1.0 / mean_sq;
-                p.push(if first { 0.0 } else { rng.uniform_in(0.01f64.ln(), 100f64.ln()) });
-                p.push(if first { a4.ln() } else { a4.ln() + rng.uniform_in(-4.6, 4.6) });
+                p.push(if first {
+                    0.0
+                } else {
+                    rng.uniform_in(0.01f64.ln(), 100f64.ln())
+                });
+                p.push(if first {
+                    a4.ln()
+                } else {
+                    a4.ln() + rng.uniform_in(-4.6, 4.6)
+                });
             }
         }
-        p.push(if first { 0.1f64.ln() } else { rng.uniform_in(1e-4f64.ln(), 0.0) });
+        p.push(if first {
+            0.1f64.ln()
+        } else {
+            rng.uniform_in(1e-4f64.ln(), 0.0)
+        });
         starts.push(p);
     }
     starts
@@ -229,15 +274,24 @@ mod tests {
     fn noisy_sine(n: usize, seed: u64) -> Dataset {
         let mut rng = SeededRng::new(seed);
         let rows: Vec<Vec<f64>> = (0..n).map(|i| vec![30.0 * i as f64 / n as f64]).collect();
-        let y: Vec<f64> = rows.iter().map(|r| (r[0] / 5.0).sin() + 0.1 * rng.normal()).collect();
+        let y: Vec<f64> = rows
+            .iter()
+            .map(|r| (r[0] / 5.0).sin() + 0.1 * rng.normal())
+            .collect();
         Dataset::new(&rows, &y).unwrap()
     }
 
     #[test]
     fn fit_is_reproducible_and_independent_of_threads() {
         let data = noisy_sine(40, 3);
-        let one = FitOptions { threads: 1, ..FitOptions::default() };
-        let two = FitOptions { threads: 2, ..FitOptions::default() };
+        let one = FitOptions {
+            threads: 1,
+            ..FitOptions::default()
+        };
+        let two = FitOptions {
+            threads: 2,
+            ..FitOptions::default()
+        };
         let (a, ra) = fit_gpr(data.clone(), KernelKind::SquaredExponential, &one).unwrap();
         let (b, rb) = fit_gpr(data, KernelKind::SquaredExponential, &two).unwrap();
         assert_eq!(ra.log_marginal_likelihood, rb.log_marginal_likelihood);
@@ -248,10 +302,17 @@ mod tests {
     #[test]
     fn fitted_optimum_has_zero_gradient_and_sane_noise() {
         let data = noisy_sine(60, 5);
-        let (gp, _) = fit_gpr(data, KernelKind::SquaredExponential, &FitOptions::default()).unwrap();
+        let (gp, _) =
+            fit_gpr(data, KernelKind::SquaredExponential, &FitOptions::default()).unwrap();
         let mut p = crate::engine::kernel::CovarianceFunction::log_params(gp.kernel());
         p.push(gp.noise_variance().ln());
-        let (_, g) = lml_with_gradient(KernelKind::SquaredExponential, gp.data().x(), &gp.y_normalised(), &p).unwrap();
+        let (_, g) = lml_with_gradient(
+            KernelKind::SquaredExponential,
+            gp.data().x(),
+            &gp.y_normalised(),
+            &p,
+        )
+        .unwrap();
         assert!(g.iter().all(|v| v.abs() < 1e-3), "{g:?}");
         // True noise sd 0.1 in physical units.
         let sd = (gp.noise_variance()).sqrt() * gp.normalization().std;

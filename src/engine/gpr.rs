@@ -106,9 +106,7 @@ impl GpModel {
     /// `-1/2 y~^T alpha - 1/2 log|K + s2 I| - n/2 log 2 pi`.
     pub fn log_marginal_likelihood(&self) -> f64 {
         let y = self.y_normalised();
-        -0.5 * dot(&y, &self.alpha)
-            - 0.5 * self.chol.log_det()
-            - 0.5 * y.len() as f64 * LN_2PI
+        -0.5 * dot(&y, &self.alpha) - 0.5 * self.chol.log_det() - 0.5 * y.len() as f64 * LN_2PI
     }
 
     /// Latent mean and variance in normalised units (eqs. 5-6), batched:
@@ -195,7 +193,10 @@ mod tests {
 
     fn toy() -> Dataset {
         let rows: Vec<Vec<f64>> = (0..12).map(|i| vec![i as f64 * 2.0]).collect();
-        let y: Vec<f64> = rows.iter().map(|r| (r[0] / 8.0).sin() + 0.05 * r[0]).collect();
+        let y: Vec<f64> = rows
+            .iter()
+            .map(|r| (r[0] / 8.0).sin() + 0.05 * r[0])
+            .collect();
         Dataset::new(&rows, &y).unwrap()
     }
 
@@ -218,7 +219,11 @@ mod tests {
                 let fd = (lml_with_gradient(kind, data.x(), &y, &up).unwrap().0
                     - lml_with_gradient(kind, data.x(), &y, &dn).unwrap().0)
                     / (2.0 * h);
-                assert!((fd - g[j]).abs() < 1e-6 * (1.0 + fd.abs()), "{kind:?} {j}: {fd} {}", g[j]);
+                assert!(
+                    (fd - g[j]).abs() < 1e-6 * (1.0 + fd.abs()),
+                    "{kind:?} {j}: {fd} {}",
+                    g[j]
+                );
             }
         }
     }
@@ -227,13 +232,21 @@ mod tests {
     fn interpolates_training_points_with_small_noise() {
         let data = toy();
         let norm = Normalization::of(data.y(), "y").unwrap();
-        let kernel = Kernel::SquaredExponential(SquaredExponential { a1: 1.0, a2: vec![0.02] });
+        let kernel = Kernel::SquaredExponential(SquaredExponential {
+            a1: 1.0,
+            a2: vec![0.02],
+        });
         let gp = GpModel::new(data.clone(), kernel, 1e-8, norm).unwrap();
         let p = gp.predict(data.x()).unwrap();
         for (m, y) in p.mean.iter().zip(data.y()) {
             assert!((m - y).abs() < 1e-5);
         }
         assert!(p.latent_variance.iter().all(|v| *v < 1e-6));
-        assert!(p.variance.iter().zip(&p.latent_variance).all(|(o, l)| o > l));
+        assert!(
+            p.variance
+                .iter()
+                .zip(&p.latent_variance)
+                .all(|(o, l)| o > l)
+        );
     }
 }

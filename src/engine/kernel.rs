@@ -241,7 +241,10 @@ mod tests {
 
     #[test]
     fn se_values_match_equation_3() {
-        let k = SquaredExponential { a1: 2.0, a2: vec![0.5, 0.1] };
+        let k = SquaredExponential {
+            a1: 2.0,
+            a2: vec![0.5, 0.1],
+        };
         let a = Mat::from_fn(1, 2, |_, j| [1.0, 2.0][j]);
         let b = Mat::from_fn(1, 2, |_, j| [3.0, -1.0][j]);
         let want = 2.0 * (-(0.5 * 4.0 + 0.1 * 9.0f64)).exp();
@@ -262,7 +265,10 @@ mod tests {
         let x = Mat::from_fn(5, 2, |i, j| (i as f64 * 1.3 + j as f64 * 0.7).sin() * 3.0);
         let q = Mat::from_fn(5, 5, |i, j| ((i + 2 * j) as f64 * 0.37).cos());
         for kernel in [
-            Kernel::SquaredExponential(SquaredExponential { a1: 1.7, a2: vec![0.2, 0.05] }),
+            Kernel::SquaredExponential(SquaredExponential {
+                a1: 1.7,
+                a2: vec![0.2, 0.05],
+            }),
             Kernel::Linear(Linear { a3: 0.4, a4: 0.9 }),
         ] {
             let p = kernel.log_params();
@@ -272,11 +278,19 @@ mod tests {
                 let f = |delta: f64| {
                     let mut pp = p.clone();
                     pp[j] += delta;
-                    let k = Kernel::from_log_params(kernel.kind(), 2, &pp).cross(x.as_ref(), x.as_ref());
-                    (0..5).flat_map(|a| (0..5).map(move |b| (a, b))).map(|(a, b)| q[(a, b)] * k[(a, b)]).sum::<f64>()
+                    let k = Kernel::from_log_params(kernel.kind(), 2, &pp)
+                        .cross(x.as_ref(), x.as_ref());
+                    (0..5)
+                        .flat_map(|a| (0..5).map(move |b| (a, b)))
+                        .map(|(a, b)| q[(a, b)] * k[(a, b)])
+                        .sum::<f64>()
                 };
                 let fd = (f(h) - f(-h)) / (2.0 * h);
-                assert!((fd - g[j]).abs() < 1e-6 * (1.0 + fd.abs()), "param {j}: {fd} vs {}", g[j]);
+                assert!(
+                    (fd - g[j]).abs() < 1e-6 * (1.0 + fd.abs()),
+                    "param {j}: {fd} vs {}",
+                    g[j]
+                );
             }
         }
     }

@@ -114,7 +114,11 @@ pub fn lambda_candidates(count: usize, sources: usize, seed: u64) -> Vec<Vec<f64
 }
 
 /// The sigma_T grid actually searched.
-pub fn sigma_values(grid: &SigmaGrid, sources: &[SourceModel], target: &Dataset) -> Result<Vec<f64>> {
+pub fn sigma_values(
+    grid: &SigmaGrid,
+    sources: &[SourceModel],
+    target: &Dataset,
+) -> Result<Vec<f64>> {
     match grid {
         SigmaGrid::Values(v) => {
             if v.is_empty() || v.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
@@ -138,9 +142,12 @@ pub fn sigma_values(grid: &SigmaGrid, sources: &[SourceModel], target: &Dataset)
                 .collect();
             let y = target.y();
             let mean = y.iter().sum::<f64>() / y.len() as f64;
-            let target_sd = (y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / y.len() as f64).sqrt();
+            let target_sd =
+                (y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / y.len() as f64).sqrt();
             let lo = 0.25 * noise_sd.iter().copied().fold(f64::INFINITY, f64::min);
-            let hi = (4.0 * noise_sd.iter().copied().fold(0.0, f64::max)).max(target_sd).max(lo * 1.0001);
+            let hi = (4.0 * noise_sd.iter().copied().fold(0.0, f64::max))
+                .max(target_sd)
+                .max(lo * 1.0001);
             if *points == 1 {
                 return Ok(vec![(lo * hi).sqrt()]);
             }
@@ -179,9 +186,15 @@ fn mixture_objective(
 
 /// Learns lambda per source and sigma_T for `target` (physical units) and
 /// returns the conditioned model with a record of the search.
-pub fn learn(sources: &[SourceModel], target: &Dataset, options: &LearningOptions) -> Result<LearningResult> {
+pub fn learn(
+    sources: &[SourceModel],
+    target: &Dataset,
+    options: &LearningOptions,
+) -> Result<LearningResult> {
     if sources.is_empty() {
-        return Err(EngineError::Empty { what: "source list" });
+        return Err(EngineError::Empty {
+            what: "source list",
+        });
     }
     for s in sources {
         if s.model.data().dim() != target.dim() {
@@ -216,46 +229,59 @@ pub fn learn(sources: &[SourceModel], target: &Dataset, options: &LearningOption
     let y_t = target.y();
     let threshold = options.lambda_threshold;
 
-    let per_sigma = parallel_map(sigmas.iter().copied().enumerate().collect(), options.threads, |(si, sigma)| {
-        let mut best: Option<(f64, usize)> = None;
-        let mut consider = |objective: f64, ci: usize| {
-            if objective.is_finite() && best.is_none_or(|(b, _)| objective > b) {
-                best = Some((objective, ci));
-            }
-        };
-        match options.path {
-            CvPath::Fast => {
-                let systems: Vec<ComponentCv> = priors
-                    .iter()
-                    .map(|p| ComponentCv::new(p, y_t, sigma, folds))
-                    .collect::<Result<_>>()?;
-                for (ci, lams) in candidates.iter().enumerate() {
-                    let obj = mixture_objective(lams, threshold, |i, l| Ok(systems[i].log_densities(l)))?;
-                    consider(obj, ci);
+    let per_sigma = parallel_map(
+        sigmas.iter().copied().enumerate().collect(),
+        options.threads,
+        |(si, sigma)| {
+            let mut best: Option<(f64, usize)> = None;
+            let mut consider = |objective: f64, ci: usize| {
+                if objective.is_finite() && best.is_none_or(|(b, _)| objective > b) {
+                    best = Some((objective, ci));
+                }
+            };
+            match options.path {
+                CvPath::Fast => {
+                    let systems: Vec<ComponentCv> = priors
+                        .iter()
+                        .map(|p| ComponentCv::new(p, y_t, sigma, folds))
+                        .collect::<Result<_>>()?;
+                    for (ci, lams) in candidates.iter().enumerate() {
+                        let obj = mixture_objective(lams, threshold, |i, l| {
+                            Ok(systems[i].log_densities(l))
+                        })?;
+                        consider(obj, ci);
+                    }
+                }
+                CvPath::Direct => {
+                    for (ci, lams) in candidates.iter().enumerate() {
+                        let obj = mixture_objective(lams, threshold, |i, l| {
+                            log_densities_direct(&priors[i], y_t, sigma, folds, l)
+                        })?;
+                        consider(obj, ci);
+                    }
                 }
             }
-            CvPath::Direct => {
-                for (ci, lams) in candidates.iter().enumerate() {
-                    let obj = mixture_objective(lams, threshold, |i, l| {
-                        log_densities_direct(&priors[i], y_t, sigma, folds, l)
-                    })?;
-                    consider(obj, ci);
-                }
-            }
-        }
-        Ok::<_, EngineError>(best.map(|(obj, ci)| (obj, si, ci)))
-    });
+            Ok::<_, EngineError>(best.map(|(obj, ci)| (obj, si, ci)))
+        },
+    );
     let mut best: Option<(f64, usize, usize)> = None;
     for outcome in per_sigma {
-        if let Some((obj, si, ci)) = outcome? {
-            if best.is_none_or(|(b, bs, bc)| obj > b || (obj == b && (si, ci) < (bs, bc))) {
-                best = Some((obj, si, ci));
-            }
+        if let Some((obj, si, ci)) = outcome?
+            && best.is_none_or(|(b, bs, bc)| obj > b || (obj == b && (si, ci) < (bs, bc)))
+        {
+            best = Some((obj, si, ci));
         }
     }
     let Some((objective, si, ci)) = best else {
-        let best_lambda = candidates.iter().flatten().copied().fold(f64::NEG_INFINITY, f64::max);
-        return Err(EngineError::NoSourceAboveThreshold { threshold, best_lambda });
+        let best_lambda = candidates
+            .iter()
+            .flatten()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        return Err(EngineError::NoSourceAboveThreshold {
+            threshold,
+            best_lambda,
+        });
     };
     let lambdas = candidates[ci].clone();
     let sigma_t = sigmas[si];

@@ -107,7 +107,14 @@ impl Cholesky {
         self.solve_lower_in_place(w.as_mut());
         // A^-1 = L^-T L^-1 = W^T W with W = L^-1.
         let mut out = Mat::<f64>::zeros(n, n);
-        matmul(out.as_mut(), Accum::Replace, w.transpose(), w.as_ref(), 1.0, Par::Seq);
+        matmul(
+            out.as_mut(),
+            Accum::Replace,
+            w.transpose(),
+            w.as_ref(),
+            1.0,
+            Par::Seq,
+        );
         out
     }
 }
@@ -120,7 +127,14 @@ pub fn column(v: &[f64]) -> Mat<f64> {
 /// A^T B.
 pub fn at_b(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
     let mut out = Mat::<f64>::zeros(a.ncols(), b.ncols());
-    matmul(out.as_mut(), Accum::Replace, a.transpose(), b, 1.0, Par::Seq);
+    matmul(
+        out.as_mut(),
+        Accum::Replace,
+        a.transpose(),
+        b,
+        1.0,
+        Par::Seq,
+    );
     out
 }
 

@@ -96,7 +96,11 @@ impl Mixture {
         while self.cdf(hi) < p {
             hi += hi - lo;
         }
-        let mut x = self.components().map(|(w, m, _)| w * m).sum::<f64>().clamp(lo, hi);
+        let mut x = self
+            .components()
+            .map(|(w, m, _)| w * m)
+            .sum::<f64>()
+            .clamp(lo, hi);
         for _ in 0..200 {
             let f = self.cdf(x) - p;
             if f.abs() <= 1e-15 {
@@ -108,8 +112,16 @@ impl Mixture {
                 lo = x;
             }
             let density = self.pdf(x);
-            let newton = if density > 0.0 { x - f / density } else { f64::NAN };
-            x = if newton > lo && newton < hi { newton } else { 0.5 * (lo + hi) };
+            let newton = if density > 0.0 {
+                x - f / density
+            } else {
+                f64::NAN
+            };
+            x = if newton > lo && newton < hi {
+                newton
+            } else {
+                0.5 * (lo + hi)
+            };
             if hi - lo <= 1e-14 * (1.0 + x.abs()) {
                 break;
             }

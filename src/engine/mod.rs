@@ -2,20 +2,25 @@
 //! learning, risk and metrics, exactly as `shared/docs/method.md`
 //! specifies. Pure: no I/O, no async, no knowledge of transport or storage.
 
+pub mod baselines;
 pub mod cv;
 pub mod data;
 pub mod error;
+pub mod export;
 pub mod fit;
 pub mod gpr;
 pub mod kernel;
 pub mod learning;
 pub mod linalg;
+pub mod metrics;
 pub mod mixture;
 pub mod mstgpr;
 pub mod normal;
 pub mod optimize;
 pub mod reference;
+pub mod risk;
 pub mod rng;
+pub mod summary;
 pub mod transfer;
 pub mod transfer_direct;
 

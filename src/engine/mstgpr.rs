@@ -6,14 +6,18 @@ use faer::MatRef;
 
 use super::error::{EngineError, Result};
 use super::mixture::Mixture;
-use super::transfer::{ComponentPrediction, TransferGpr, TransferPrior, check_lambda, check_sigma_t};
+use super::transfer::{
+    ComponentPrediction, TransferGpr, TransferPrior, check_lambda, check_sigma_t,
+};
 
 /// eq. 14 with the threshold: `w_i = exp(lam_i) / sum_j exp(lam_j)` over the
 /// sources with `lam_j >= lam_th`; the others get 0. Refuses explicitly when
 /// no source passes.
 pub fn softmax_weights(lambdas: &[f64], threshold: f64) -> Result<Vec<f64>> {
     if lambdas.is_empty() {
-        return Err(EngineError::Empty { what: "source list" });
+        return Err(EngineError::Empty {
+            what: "source list",
+        });
     }
     for &l in lambdas {
         check_lambda(l)?;
@@ -70,9 +74,17 @@ impl MsTgpr {
         y_t: &[f64],
     ) -> Result<Self> {
         let n = priors.len();
-        for (what, len) in [("source names", names.len()), ("lambdas", lambdas.len()), ("weights", weights.len())] {
+        for (what, len) in [
+            ("source names", names.len()),
+            ("lambdas", lambdas.len()),
+            ("weights", weights.len()),
+        ] {
             if len != n {
-                return Err(EngineError::DimensionMismatch { what, expected: n, got: len });
+                return Err(EngineError::DimensionMismatch {
+                    what,
+                    expected: n,
+                    got: len,
+                });
             }
         }
         check_sigma_t(sigma_t)?;
@@ -97,7 +109,11 @@ impl MsTgpr {
                 weight: weights[i],
             })
             .collect();
-        Ok(Self { sigma_t, sources, active })
+        Ok(Self {
+            sigma_t,
+            sources,
+            active,
+        })
     }
 
     /// Builds the model with the paper's weights, softmax(lambda) over the
@@ -164,7 +180,13 @@ impl MixturePrediction {
             variances: self
                 .components
                 .iter()
-                .map(|(_, p)| if observation { p.variance[i] } else { p.latent_variance[i] })
+                .map(|(_, p)| {
+                    if observation {
+                        p.variance[i]
+                    } else {
+                        p.latent_variance[i]
+                    }
+                })
                 .collect(),
         }
     }

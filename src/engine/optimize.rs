@@ -115,7 +115,10 @@ impl MinimizerState {
             })
             .collect();
         let masked = |v: &[f64]| -> Vec<f64> {
-            v.iter().zip(&free).map(|(x, &f)| if f { *x } else { 0.0 }).collect()
+            v.iter()
+                .zip(&free)
+                .map(|(x, &f)| if f { *x } else { 0.0 })
+                .collect()
         };
         let dotm = |a: &[f64], b: &[f64]| -> f64 { a.iter().zip(b).map(|(x, y)| x * y).sum() };
         let mut q = masked(&self.g);
@@ -189,18 +192,22 @@ impl MinimizerState {
         for attempt in 0..2 {
             let mut d = self.direction(bounds);
             let mut slope: f64 = d.iter().zip(&self.g).map(|(a, b)| a * b).sum();
-            if !(slope < 0.0) || attempt == 1 {
+            if slope.is_nan() || slope >= 0.0 || attempt == 1 {
                 // Not a descent direction: fall back to steepest descent.
                 self.s_hist.clear();
                 self.y_hist.clear();
                 d = self.direction(bounds);
                 slope = d.iter().zip(&self.g).map(|(a, b)| a * b).sum();
-                if !(slope < 0.0) {
+                if slope.is_nan() || slope >= 0.0 {
                     return false;
                 }
             }
             let dnorm = d.iter().map(|v| v * v).sum::<f64>().sqrt();
-            let mut t = if self.s_hist.is_empty() { (1.0 / dnorm).min(1.0) } else { 1.0 };
+            let mut t = if self.s_hist.is_empty() {
+                (1.0 / dnorm).min(1.0)
+            } else {
+                1.0
+            };
             for _ in 0..40 {
                 let mut x_new: Vec<f64> = self.x.iter().zip(&d).map(|(x, d)| x + t * d).collect();
                 bounds.clamp(&mut x_new);
@@ -210,28 +217,29 @@ impl MinimizerState {
                     break;
                 }
                 self.evaluations += 1;
-                if let Some((f_new, g_new)) = objective.evaluate(&x_new) {
-                    if f_new.is_finite() && f_new <= self.f + 1e-4 * decrease {
-                        let yk: Vec<f64> = g_new.iter().zip(&self.g).map(|(a, b)| a - b).collect();
-                        let sy: f64 = step.iter().zip(&yk).map(|(a, b)| a * b).sum();
-                        if sy > 1e-12 {
-                            self.s_hist.push(step);
-                            self.y_hist.push(yk);
-                            if self.s_hist.len() > MEMORY {
-                                self.s_hist.remove(0);
-                                self.y_hist.remove(0);
-                            }
+                if let Some((f_new, g_new)) = objective.evaluate(&x_new)
+                    && f_new.is_finite()
+                    && f_new <= self.f + 1e-4 * decrease
+                {
+                    let yk: Vec<f64> = g_new.iter().zip(&self.g).map(|(a, b)| a - b).collect();
+                    let sy: f64 = step.iter().zip(&yk).map(|(a, b)| a * b).sum();
+                    if sy > 1e-12 {
+                        self.s_hist.push(step);
+                        self.y_hist.push(yk);
+                        if self.s_hist.len() > MEMORY {
+                            self.s_hist.remove(0);
+                            self.y_hist.remove(0);
                         }
-                        let improvement = self.f - f_new;
-                        self.x = x_new;
-                        self.f = f_new;
-                        self.g = g_new;
-                        self.iterations += 1;
-                        if improvement <= tol.relative_decrease * (1.0 + self.f.abs()) {
-                            self.finished = true;
-                        }
-                        return true;
                     }
+                    let improvement = self.f - f_new;
+                    self.x = x_new;
+                    self.f = f_new;
+                    self.g = g_new;
+                    self.iterations += 1;
+                    if improvement <= tol.relative_decrease * (1.0 + self.f.abs()) {
+                        self.finished = true;
+                    }
+                    return true;
                 }
                 t *= 0.5;
             }
@@ -252,30 +260,61 @@ mod tests {
         let f = |x: &[f64]| {
             let (a, b) = (x[0], x[1]);
             let v = (1.0 - a).powi(2) + 100.0 * (b - a * a).powi(2);
-            let g = vec![-2.0 * (1.0 - a) - 400.0 * a * (b - a * a), 200.0 * (b - a * a)];
+            let g = vec![
+                -2.0 * (1.0 - a) - 400.0 * a * (b - a * a),
+                200.0 * (b - a * a),
+            ];
             Some((v, g))
         };
-        let bounds = Bounds { lo: vec![-5.0, -5.0], hi: vec![5.0, 5.0] };
+        let bounds = Bounds {
+            lo: vec![-5.0, -5.0],
+            hi: vec![5.0, 5.0],
+        };
         let mut s = MinimizerState::start(&f, &bounds, vec![-1.2, 1.0]).unwrap();
         s.advance(&f, &bounds, &Tolerances::default(), 1000);
-        assert!((s.x[0] - 1.0).abs() < 1e-5 && (s.x[1] - 1.0).abs() < 1e-5, "{:?}", s.x);
+        assert!(
+            (s.x[0] - 1.0).abs() < 1e-5 && (s.x[1] - 1.0).abs() < 1e-5,
+            "{:?}",
+            s.x
+        );
     }
 
     #[test]
     fn respects_active_bound() {
         // min (x-3)^2 + (y+1)^2 on [0,2] x [0,2] is at (2, 0).
-        let f = |x: &[f64]| Some(((x[0] - 3.0).powi(2) + (x[1] + 1.0).powi(2), vec![2.0 * (x[0] - 3.0), 2.0 * (x[1] + 1.0)]));
-        let bounds = Bounds { lo: vec![0.0, 0.0], hi: vec![2.0, 2.0] };
+        let f = |x: &[f64]| {
+            Some((
+                (x[0] - 3.0).powi(2) + (x[1] + 1.0).powi(2),
+                vec![2.0 * (x[0] - 3.0), 2.0 * (x[1] + 1.0)],
+            ))
+        };
+        let bounds = Bounds {
+            lo: vec![0.0, 0.0],
+            hi: vec![2.0, 2.0],
+        };
         let mut s = MinimizerState::start(&f, &bounds, vec![1.0, 1.0]).unwrap();
         s.advance(&f, &bounds, &Tolerances::default(), 100);
-        assert!((s.x[0] - 2.0).abs() < 1e-12 && s.x[1].abs() < 1e-12, "{:?}", s.x);
+        assert!(
+            (s.x[0] - 2.0).abs() < 1e-12 && s.x[1].abs() < 1e-12,
+            "{:?}",
+            s.x
+        );
     }
 
     #[test]
     fn failing_region_is_stepped_around() {
         // Undefined for x > 1.5; the minimum of (x-1)^2 is inside.
-        let f = |x: &[f64]| if x[0] > 1.5 { None } else { Some(((x[0] - 1.0).powi(2), vec![2.0 * (x[0] - 1.0)])) };
-        let bounds = Bounds { lo: vec![-10.0], hi: vec![10.0] };
+        let f = |x: &[f64]| {
+            if x[0] > 1.5 {
+                None
+            } else {
+                Some(((x[0] - 1.0).powi(2), vec![2.0 * (x[0] - 1.0)]))
+            }
+        };
+        let bounds = Bounds {
+            lo: vec![-10.0],
+            hi: vec![10.0],
+        };
         let mut s = MinimizerState::start(&f, &bounds, vec![-8.0]).unwrap();
         s.advance(&f, &bounds, &Tolerances::default(), 100);
         assert!((s.x[0] - 1.0).abs() < 1e-6, "{:?}", s.x);

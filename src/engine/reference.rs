@@ -74,13 +74,29 @@ mod tests {
 
     #[test]
     fn anchors_are_appended_and_marked() {
-        let measured = Dataset::new(&[vec![5.0], vec![10.0], vec![15.0]], &[0.1, 0.3, 0.6]).unwrap();
-        let anchors = [Anchor { x: vec![0.0], y: 0.0 }, Anchor { x: vec![30.0], y: 1.0 }];
+        let measured =
+            Dataset::new(&[vec![5.0], vec![10.0], vec![15.0]], &[0.1, 0.3, 0.6]).unwrap();
+        let anchors = [
+            Anchor {
+                x: vec![0.0],
+                y: 0.0,
+            },
+            Anchor {
+                x: vec![30.0],
+                y: 1.0,
+            },
+        ];
         let d = with_anchors(&measured, &anchors).unwrap();
         assert_eq!(d.len(), 5);
         assert_eq!(d.artificial(), &[false, false, false, true, true]);
         assert_eq!(d.y()[4], 1.0);
-        let bad = [Anchor { x: vec![0.0, 1.0], y: 0.0 }];
-        assert!(matches!(with_anchors(&measured, &bad), Err(EngineError::DimensionMismatch { .. })));
+        let bad = [Anchor {
+            x: vec![0.0, 1.0],
+            y: 0.0,
+        }];
+        assert!(matches!(
+            with_anchors(&measured, &bad),
+            Err(EngineError::DimensionMismatch { .. })
+        ));
     }
 }

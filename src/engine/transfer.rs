@@ -103,6 +103,54 @@ impl TransferPrior {
         })
     }
 
+    /// Adds one streamed target input: one new column of V_T, O(n_S^2),
+    /// instead of rebuilding the prior (§8).
+    pub fn push_target(&mut self, x_new: &[f64]) -> Result<()> {
+        let d = self.x_t.ncols();
+        if x_new.len() != d {
+            return Err(EngineError::DimensionMismatch {
+                what: "target feature vector",
+                expected: d,
+                got: x_new.len(),
+            });
+        }
+        ensure_finite("target input", x_new)?;
+        let source = self.source.clone();
+        let kernel = source.kernel();
+        let q = Mat::from_fn(1, d, |_, j| x_new[j]);
+        let k_sq = kernel.cross(source.data().x(), q.as_ref());
+        let v = source.cholesky().lower_solve(k_sq.as_ref());
+        let n = self.x_t.nrows();
+        let k_tq = kernel.cross(self.x_t.as_ref(), q.as_ref());
+        let g_tq = at_b(self.v_t.as_ref(), v.as_ref());
+        let k_qq = kernel.diag(q.as_ref())[0];
+        let g_qq: f64 = v.col(0).iter().map(|x| x * x).sum();
+        self.mu0.push(mat_t_vec(k_sq.as_ref(), source.alpha())[0]);
+        let grow = |old: &Mat<f64>, cross: &Mat<f64>, corner: f64| {
+            Mat::from_fn(n + 1, n + 1, |i, j| match (i < n, j < n) {
+                (true, true) => old[(i, j)],
+                (true, false) => cross[(i, 0)],
+                (false, true) => cross[(j, 0)],
+                (false, false) => corner,
+            })
+        };
+        self.g = grow(&self.g, &g_tq, g_qq);
+        self.k_tt = grow(&self.k_tt, &k_tq, k_qq);
+        let (ns, old_v) = (self.v_t.nrows(), &self.v_t);
+        self.v_t = Mat::from_fn(
+            ns,
+            n + 1,
+            |i, j| if j < n { old_v[(i, j)] } else { v[(i, 0)] },
+        );
+        let old_x = &self.x_t;
+        self.x_t = Mat::from_fn(
+            n + 1,
+            d,
+            |i, j| if i < n { old_x[(i, j)] } else { x_new[j] },
+        );
+        Ok(())
+    }
+
     /// The transfer GPR for similarity `lambda`, target noise `sigma_t`
     /// (physical) and target outputs `y_t` (physical).
     pub fn condition(&self, lambda: f64, sigma_t: f64, y_t: &[f64]) -> Result<TransferGpr> {
@@ -224,7 +272,10 @@ impl TransferGpr {
         Ok(ComponentPrediction {
             mean: mean.iter().map(|&m| norm.back(m)).collect(),
             latent_variance: var.iter().map(|&v| norm.back_variance(v)).collect(),
-            variance: var.iter().map(|&v| norm.back_variance(v + self.noise_t)).collect(),
+            variance: var
+                .iter()
+                .map(|&v| norm.back_variance(v + self.noise_t))
+                .collect(),
         })
     }
 }

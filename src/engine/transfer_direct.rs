@@ -13,7 +13,12 @@ use super::transfer::{check_lambda, check_sigma_t};
 /// The joint covariance
 /// `C = [[K_SS + s2_S I, lam K_ST], [lam K_TS, K_TT + s2_T I]]` (eq. 7), in
 /// the source's normalised units.
-pub fn block_covariance(source: &GpModel, x_t: MatRef<'_, f64>, lambda: f64, noise_t: f64) -> Mat<f64> {
+pub fn block_covariance(
+    source: &GpModel,
+    x_t: MatRef<'_, f64>,
+    lambda: f64,
+    noise_t: f64,
+) -> Mat<f64> {
     let x_s = source.data().x();
     let kernel = source.kernel();
     let n_s = x_s.nrows();
@@ -54,7 +59,11 @@ pub fn predict_direct(
     let k_tq = kernel.cross(x_t, x);
     // Transfer cross-covariance k*^T = [lam K(x*, X_S), K(x*, X_T)] (eq. 10).
     let k_star = Mat::from_fn(n_s + x_t.nrows(), x.nrows(), |i, j| {
-        if i < n_s { lambda * k_sq[(i, j)] } else { k_tq[(i - n_s, j)] }
+        if i < n_s {
+            lambda * k_sq[(i, j)]
+        } else {
+            k_tq[(i - n_s, j)]
+        }
     });
     let mean = mat_t_vec(k_star.as_ref(), &weights);
     let v = chol.lower_solve(k_star.as_ref());

@@ -1,0 +1,145 @@
+//! The `travd` command line: argument parsing and dispatch. Each command
+//! reads its inputs, calls the engine and prints; no numerics live here.
+
+mod fit;
+mod learn;
+
+use std::path::{Path, PathBuf};
+
+use clap::{Args, Parser, Subcommand};
+use thiserror::Error;
+
+use crate::engine::EngineError;
+use crate::samples::{Feature, Sample, SampleError, csv::parse_samples};
+
+/// travd: traversability prediction by multi-source transfer GP regression.
+#[derive(Debug, Parser)]
+#[command(name = "travd", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Fit one domain's reference GPR and print its hyperparameters.
+    Fit(fit::FitArgs),
+    /// Learn an MS-TGPR model for a target domain from source domains.
+    Learn(learn::LearnArgs),
+}
+
+/// Options shared by the commands that read a sample CSV.
+#[derive(Debug, Args)]
+pub struct DataArgs {
+    /// Sample CSV (columns domain,pitch_deg,slip,power_w[,roll_deg,roughness_m,anchor,rover,time]).
+    #[arg(long)]
+    pub csv: PathBuf,
+    /// Traversability index: slip or power.
+    #[arg(long)]
+    pub index: String,
+    /// Kernel: se or linear (default: se for slip, linear for power).
+    #[arg(long)]
+    pub kernel: Option<String>,
+    /// Input features, comma separated.
+    #[arg(long, default_value = "pitch_deg", value_delimiter = ',')]
+    pub features: Vec<String>,
+    /// Random restarts of each reference GPR fit.
+    #[arg(long, default_value_t = 10)]
+    pub restarts: usize,
+    /// Seed of every random search.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Include the exact training sets in the output.
+    #[arg(long)]
+    pub with_data: bool,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Why a command failed.
+#[derive(Debug, Error)]
+pub enum CliError {
+    /// A file could not be read.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// Bad samples.
+    #[error("{path}: {source}")]
+    Samples {
+        /// The file.
+        path: String,
+        /// What was wrong.
+        source: SampleError,
+    },
+    /// The engine refused.
+    #[error(transparent)]
+    Engine(#[from] EngineError),
+    /// Selection of samples failed.
+    #[error(transparent)]
+    Selection(#[from] SampleError),
+    /// An argument is wrong.
+    #[error("{0}")]
+    Usage(String),
+}
+
+/// Runs a parsed command line, returning what to print on stdout.
+pub fn run(cli: Cli) -> Result<String, CliError> {
+    match cli.command {
+        Command::Fit(args) => fit::run(&args),
+        Command::Learn(args) => learn::run(&args),
+    }
+}
+
+fn read_samples(path: &Path) -> Result<Vec<Sample>, CliError> {
+    let text = std::fs::read_to_string(path).map_err(|source| CliError::Read {
+        path: path.display().to_string(),
+        source,
+    })?;
+    parse_samples(&text).map_err(|source| CliError::Samples {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+impl DataArgs {
+    fn features(&self) -> Result<Vec<Feature>, CliError> {
+        Ok(self
+            .features
+            .iter()
+            .map(|f| Feature::parse(f))
+            .collect::<Result<_, _>>()?)
+    }
+
+    fn index(&self) -> Result<crate::samples::Index, CliError> {
+        Ok(crate::samples::Index::parse(&self.index)?)
+    }
+
+    fn kernel(&self) -> Result<crate::engine::KernelKind, CliError> {
+        match &self.kernel {
+            None => Ok(self.index()?.default_kernel()),
+            Some(k) => crate::engine::KernelKind::parse(k).ok_or_else(|| {
+                CliError::Usage(format!("unknown kernel {k:?} (known: se, linear)"))
+            }),
+        }
+    }
+
+    fn fit_options(&self) -> crate::engine::fit::FitOptions {
+        crate::engine::fit::FitOptions {
+            restarts: self.restarts,
+            seed: self.seed,
+            ..Default::default()
+        }
+    }
+}
+
+fn to_json<T: serde::Serialize>(value: &T) -> String {
+    // Serialising our own plain structs cannot fail.
+    serde_json::to_string_pretty(value).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+}

@@ -1,0 +1,215 @@
+//! The sample CSV format: header `domain,pitch_deg,slip,power_w` plus
+//! optional `roll_deg`, `roughness_m`, `anchor`, `rover`, `time`, in any
+//! order. Unknown columns are ignored; an empty slip or power cell means
+//! "not measured". A malformed row is an error naming its line.
+
+use super::{Sample, SampleError};
+
+const REQUIRED: [&str; 4] = ["domain", "pitch_deg", "slip", "power_w"];
+
+/// Splits one CSV record, honouring double quotes (`""` inside quotes is a quote).
+fn split_record(line: &str) -> Result<Vec<String>, String> {
+    let mut fields = Vec::new();
+    let mut field = String::new();
+    let mut chars = line.chars().peekable();
+    let mut quoted = false;
+    while let Some(c) = chars.next() {
+        match (quoted, c) {
+            (true, '"') if chars.peek() == Some(&'"') => {
+                field.push('"');
+                chars.next();
+            }
+            (true, '"') => quoted = false,
+            (false, '"') if field.is_empty() => quoted = true,
+            (false, ',') => fields.push(std::mem::take(&mut field)),
+            (_, c) => field.push(c),
+        }
+    }
+    if quoted {
+        return Err("unterminated quoted field".into());
+    }
+    fields.push(field);
+    Ok(fields)
+}
+
+/// Parses a whole CSV document into samples, all or nothing.
+pub fn parse_samples(text: &str) -> Result<Vec<Sample>, SampleError> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let (header_idx, header) = lines.next().ok_or(SampleError::Csv {
+        line: 1,
+        reason: "empty document: expected a header line".into(),
+    })?;
+    let names: Vec<String> = split_record(header.trim_start_matches('\u{feff}'))
+        .map_err(|reason| SampleError::Csv {
+            line: header_idx + 1,
+            reason,
+        })?
+        .into_iter()
+        .map(|n| n.trim().to_string())
+        .collect();
+    let col = |name: &str| names.iter().position(|n| n == name);
+    for required in REQUIRED {
+        if col(required).is_none() {
+            return Err(SampleError::Csv {
+                line: header_idx + 1,
+                reason: format!(
+                    "header lacks required column {required:?} (needs {})",
+                    REQUIRED.join(",")
+                ),
+            });
+        }
+    }
+    let idx = |name: &str| col(name);
+    let (domain, pitch, slip, power) =
+        (idx("domain"), idx("pitch_deg"), idx("slip"), idx("power_w"));
+    let (roll, rough, anchor, rover, time) = (
+        idx("roll_deg"),
+        idx("roughness_m"),
+        idx("anchor"),
+        idx("rover"),
+        idx("time"),
+    );
+    let mut out = Vec::new();
+    for (i, line) in lines {
+        let line_no = i + 1;
+        let err = |reason: String| SampleError::Csv {
+            line: line_no,
+            reason,
+        };
+        let fields = split_record(line.trim_end_matches('\r')).map_err(err)?;
+        if fields.len() != names.len() {
+            return Err(err(format!(
+                "{} fields, header has {}",
+                fields.len(),
+                names.len()
+            )));
+        }
+        let cell = |c: Option<usize>| c.map(|c| fields[c].trim()).filter(|s| !s.is_empty());
+        let number = |c: Option<usize>, name: &str| -> Result<Option<f64>, SampleError> {
+            match cell(c) {
+                None => Ok(None),
+                Some(s) => match s.parse::<f64>() {
+                    Ok(v) if v.is_finite() => Ok(Some(v)),
+                    _ => Err(err(format!("{name} {s:?} is not a finite number"))),
+                },
+            }
+        };
+        let sample = Sample {
+            domain: cell(domain)
+                .ok_or_else(|| err("domain is empty".into()))?
+                .to_string(),
+            pitch_deg: number(pitch, "pitch_deg")?
+                .ok_or_else(|| err("pitch_deg is empty".into()))?,
+            roll_deg: number(roll, "roll_deg")?,
+            roughness_m: number(rough, "roughness_m")?,
+            slip: number(slip, "slip")?,
+            power_w: number(power, "power_w")?,
+            anchor: match cell(anchor) {
+                None | Some("0") | Some("false") => false,
+                Some("1") | Some("true") => true,
+                Some(s) => {
+                    return Err(err(format!("anchor {s:?} is not one of 0, 1, true, false")));
+                }
+            },
+            rover: cell(rover).map(str::to_string),
+            time: cell(time).map(str::to_string),
+        };
+        sample.validate().map_err(|e| err(e.to_string()))?;
+        out.push(sample);
+    }
+    Ok(out)
+}
+
+/// Writes samples as CSV with every column of the format.
+pub fn write_samples(samples: &[Sample]) -> String {
+    let mut s =
+        String::from("domain,pitch_deg,roll_deg,roughness_m,slip,power_w,anchor,rover,time\n");
+    let opt = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
+    let text = |v: &Option<String>| v.as_deref().map(quote).unwrap_or_default();
+    for x in samples {
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{}\n",
+            quote(&x.domain),
+            x.pitch_deg,
+            opt(x.roll_deg),
+            opt(x.roughness_m),
+            opt(x.slip),
+            opt(x.power_w),
+            u8::from(x.anchor),
+            text(&x.rover),
+            text(&x.time)
+        ));
+    }
+    s
+}
+
+fn quote(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_required_optional_and_unknown_columns() {
+        let text = "time,domain,pitch_deg,slip,power_w,colour,rover\n\
+                    t1,loose_sand,5.5,0.12,30.5,red,r1\n\
+                    t2,\"sand, wet\",0,0,,blue,\n";
+        let s = parse_samples(text).unwrap();
+        assert_eq!(s.len(), 2);
+        assert_eq!(s[0].domain, "loose_sand");
+        assert_eq!(s[0].power_w, Some(30.5));
+        assert_eq!(s[0].rover.as_deref(), Some("r1"));
+        assert_eq!(s[1].domain, "sand, wet");
+        assert_eq!(s[1].power_w, None);
+        assert_eq!(s[1].time.as_deref(), Some("t2"));
+    }
+
+    #[test]
+    fn malformed_rows_name_their_line() {
+        let text = "domain,pitch_deg,slip,power_w\ngravel,3,0.1,20\ngravel,abc,0.1,20\n";
+        assert_eq!(
+            parse_samples(text).unwrap_err(),
+            SampleError::Csv {
+                line: 3,
+                reason: "pitch_deg \"abc\" is not a finite number".into()
+            }
+        );
+        let text = "domain,pitch_deg,slip,power_w\ngravel,3,0.1\n";
+        assert!(matches!(
+            parse_samples(text),
+            Err(SampleError::Csv { line: 2, .. })
+        ));
+        let text = "domain,pitch_deg,slip,power_w\ngravel,3,NaN,1\n";
+        assert!(matches!(
+            parse_samples(text),
+            Err(SampleError::Csv { line: 2, .. })
+        ));
+        let text = "domain,pitch_deg,slip\ngravel,3,0.1\n";
+        assert!(matches!(
+            parse_samples(text),
+            Err(SampleError::Csv { line: 1, .. })
+        ));
+        let text = "domain,pitch_deg,slip,power_w\ngravel,3,,\n";
+        assert!(matches!(
+            parse_samples(text),
+            Err(SampleError::Csv { line: 2, .. })
+        ));
+    }
+
+    #[test]
+    fn write_then_parse_round_trips() {
+        let text = "domain,pitch_deg,slip,power_w,anchor,roll_deg\nbedrock,0,0,,1,\nbedrock,12.25,0.0625,41.5,0,1.5\n";
+        let s = parse_samples(text).unwrap();
+        assert!(s[0].anchor && !s[1].anchor);
+        assert_eq!(parse_samples(&write_samples(&s)).unwrap(), s);
+    }
+}

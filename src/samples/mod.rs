@@ -1,0 +1,187 @@
+//! Traverse samples (method.md §1) as users hand them to travd: validated
+//! records, the CSV format, and the selection of a training set for one
+//! index and one domain.
+
+pub mod csv;
+pub mod selection;
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// A traversability index: each is a separate model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Index {
+    /// Longitudinal slip ratio (dimensionless).
+    Slip,
+    /// Total actuator electric power (W).
+    Power,
+}
+
+impl Index {
+    /// Parses `slip` or `power`.
+    pub fn parse(s: &str) -> Result<Self, SampleError> {
+        match s {
+            "slip" => Ok(Self::Slip),
+            "power" => Ok(Self::Power),
+            other => Err(SampleError::UnknownIndex(other.to_string())),
+        }
+    }
+
+    /// Name used in files and APIs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Slip => "slip",
+            Self::Power => "power",
+        }
+    }
+
+    /// The paper's kernel for this index: SE for slip, linear for power.
+    pub fn default_kernel(self) -> crate::engine::KernelKind {
+        match self {
+            Self::Slip => crate::engine::KernelKind::SquaredExponential,
+            Self::Power => crate::engine::KernelKind::Linear,
+        }
+    }
+}
+
+/// A terrain feature usable as model input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Feature {
+    /// Terrain pitch in degrees (always available).
+    PitchDeg,
+    /// Terrain roll in degrees.
+    RollDeg,
+    /// Plane-fit residual in metres.
+    RoughnessM,
+}
+
+impl Feature {
+    /// Parses a column name.
+    pub fn parse(s: &str) -> Result<Self, SampleError> {
+        match s {
+            "pitch_deg" => Ok(Self::PitchDeg),
+            "roll_deg" => Ok(Self::RollDeg),
+            "roughness_m" => Ok(Self::RoughnessM),
+            other => Err(SampleError::UnknownFeature(other.to_string())),
+        }
+    }
+
+    /// Column name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::PitchDeg => "pitch_deg",
+            Self::RollDeg => "roll_deg",
+            Self::RoughnessM => "roughness_m",
+        }
+    }
+}
+
+/// One 1-second traverse window, or an artificial anchor.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// Surface domain label.
+    pub domain: String,
+    /// Terrain pitch, degrees.
+    pub pitch_deg: f64,
+    /// Terrain roll, degrees.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub roll_deg: Option<f64>,
+    /// Roughness, metres.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub roughness_m: Option<f64>,
+    /// Slip ratio.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slip: Option<f64>,
+    /// Power, W.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub power_w: Option<f64>,
+    /// Artificial anchor point (method.md §1), never a measurement.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub anchor: bool,
+    /// Rover that drove it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rover: Option<String>,
+    /// Time stamp as given (provenance only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time: Option<String>,
+}
+
+impl Sample {
+    /// The value of `feature`, if recorded.
+    pub fn feature(&self, feature: Feature) -> Option<f64> {
+        match feature {
+            Feature::PitchDeg => Some(self.pitch_deg),
+            Feature::RollDeg => self.roll_deg,
+            Feature::RoughnessM => self.roughness_m,
+        }
+    }
+
+    /// The value of `index`, if recorded.
+    pub fn value(&self, index: Index) -> Option<f64> {
+        match index {
+            Index::Slip => self.slip,
+            Index::Power => self.power_w,
+        }
+    }
+
+    /// Checks the sample's own consistency (finite numbers, a domain label).
+    pub fn validate(&self) -> Result<(), SampleError> {
+        if self.domain.trim().is_empty() {
+            return Err(SampleError::Invalid("domain is empty".into()));
+        }
+        let numbers = [
+            ("pitch_deg", Some(self.pitch_deg)),
+            ("roll_deg", self.roll_deg),
+            ("roughness_m", self.roughness_m),
+            ("slip", self.slip),
+            ("power_w", self.power_w),
+        ];
+        for (name, v) in numbers {
+            if v.is_some_and(|v| !v.is_finite()) {
+                return Err(SampleError::Invalid(format!("{name} is not finite")));
+            }
+        }
+        if !(-90.0..=90.0).contains(&self.pitch_deg) {
+            return Err(SampleError::Invalid(format!(
+                "pitch_deg {} is outside [-90, 90]",
+                self.pitch_deg
+            )));
+        }
+        if self.slip.is_none() && self.power_w.is_none() {
+            return Err(SampleError::Invalid(
+                "neither slip nor power_w is given".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Why samples were refused.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum SampleError {
+    /// A CSV line could not be read.
+    #[error("line {line}: {reason}")]
+    Csv {
+        /// 1-based line number in the file.
+        line: usize,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A sample is inconsistent.
+    #[error("invalid sample: {0}")]
+    Invalid(String),
+    /// Unknown index name.
+    #[error("unknown index {0:?} (known: slip, power)")]
+    UnknownIndex(String),
+    /// Unknown feature name.
+    #[error("unknown feature {0:?} (known: pitch_deg, roll_deg, roughness_m)")]
+    UnknownFeature(String),
+    /// A selection found nothing.
+    #[error("no samples: {0}")]
+    NoSamples(String),
+    /// The engine refused the selected data.
+    #[error(transparent)]
+    Engine(#[from] crate::engine::EngineError),
+}

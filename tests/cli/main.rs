@@ -1,0 +1,194 @@
+//! The command-line contract: `travd fit` and `travd learn` on a small CSV,
+//! run as the real binary.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use serde_json::Value;
+use travd::engine::data::points;
+use travd::engine::export::ModelExport;
+use travd::engine::rng::SeededRng;
+
+fn temp_file(name: &str, contents: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("travd-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join(name);
+    std::fs::write(&path, contents).expect("write temp file");
+    path
+}
+
+/// Three surfaces at discrete tilts with anchors, like a small library.
+fn small_library() -> String {
+    let mut rng = SeededRng::new(11);
+    let mut s = String::from("domain,pitch_deg,slip,power_w,anchor,rover\n");
+    for (domain, mid) in [("sand", 12.0), ("gravel", 18.0), ("target", 13.0)] {
+        for tilt in [0.0, 5.0, 10.0, 15.0, 20.0] {
+            for _ in 0..8 {
+                let p: f64 = tilt + rng.normal();
+                let slip = 1.0 / (1.0 + (-(p - mid) / 3.0f64).exp()) + 0.04 * rng.normal();
+                let power = 20.0 + 1.1 * p + rng.normal();
+                s.push_str(&format!("{domain},{p},{slip},{power},0,r1\n"));
+            }
+        }
+        s.push_str(&format!("{domain},0,0,,1,\n{domain},35,1,,1,\n"));
+    }
+    s
+}
+
+fn travd(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_travd"))
+        .args(args)
+        .output()
+        .expect("runs travd")
+}
+
+#[test]
+fn fit_prints_hyperparameters_and_marked_training_data() {
+    let csv = temp_file("fit.csv", &small_library());
+    let out = travd(&[
+        "fit",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--domain",
+        "sand",
+        "--index",
+        "slip",
+        "--with-data",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["kernel"], "squared_exponential");
+    assert!(v["hyperparameters"]["a1"].as_f64().unwrap() > 0.0);
+    assert!(v["noise_variance"].as_f64().unwrap() > 0.0);
+    assert!(v["log_marginal_likelihood"].as_f64().unwrap().is_finite());
+    assert_eq!(v["n_measured"], 40);
+    assert_eq!(v["n_anchors"], 2);
+    let anchors: Vec<bool> = v["training_data"]["anchor"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a.as_bool().unwrap())
+        .collect();
+    assert_eq!(anchors.len(), 42);
+    assert_eq!(anchors.iter().filter(|a| **a).count(), 2);
+
+    let power = travd(&[
+        "fit",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--domain",
+        "sand",
+        "--index",
+        "power",
+        "--json",
+    ]);
+    let v: Value = serde_json::from_slice(&power.stdout).unwrap();
+    assert_eq!(v["kernel"], "linear");
+    assert!(v["hyperparameters"]["a4"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["n_anchors"], 0);
+}
+
+#[test]
+fn learn_prints_an_export_that_recomputes_its_predictions() {
+    let csv = temp_file("learn.csv", &small_library());
+    let out = travd(&[
+        "learn",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--target",
+        "target",
+        "--sources",
+        "sand,gravel",
+        "--index",
+        "slip",
+        "--train-max-slope",
+        "7",
+        "--lambda-threshold",
+        "0.5",
+        "--predict",
+        "0:30:5",
+        "--with-data",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let predictions = v["predictions"].as_array().unwrap();
+    assert_eq!(predictions.len(), 7);
+    // Target rows below 7 degrees: the 0 and 5 degree tilts, pitch noise aside.
+    let n_target = v["n_target"].as_u64().unwrap();
+    assert!((12..=20).contains(&n_target), "{n_target}");
+    assert!(
+        v["training_data"]["target"]["x"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|x| x[0].as_f64().unwrap() < 7.0)
+    );
+    let export: ModelExport = serde_json::from_value(v.clone()).unwrap();
+    let model = export.to_model().unwrap();
+    let x = points(&(0..7).map(|i| vec![5.0 * i as f64]).collect::<Vec<_>>()).unwrap();
+    let p = model.predict(x.as_ref()).unwrap();
+    for (i, printed) in predictions.iter().enumerate() {
+        let mix = p.observation(i);
+        assert!((mix.mean() - printed["mean"].as_f64().unwrap()).abs() < 1e-12);
+        assert!((mix.variance() - printed["variance"].as_f64().unwrap()).abs() < 1e-12);
+        let lo = printed["interval95"][0].as_f64().unwrap();
+        let hi = printed["interval95"][1].as_f64().unwrap();
+        assert!((mix.cdf(hi) - mix.cdf(lo) - 0.95).abs() < 1e-9);
+        let risk = printed["p_risk"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&risk));
+        assert!(
+            printed["latent_variance"].as_f64().unwrap() < printed["variance"].as_f64().unwrap()
+        );
+    }
+}
+
+#[test]
+fn malformed_csv_is_an_error_naming_its_line() {
+    let csv = temp_file(
+        "bad.csv",
+        "domain,pitch_deg,slip,power_w\nsand,1,0.1,20\nsand,2,zero,21\n",
+    );
+    let out = travd(&[
+        "fit",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--domain",
+        "sand",
+        "--index",
+        "slip",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("line 3") && err.contains("slip"), "{err}");
+    let missing = travd(&[
+        "fit",
+        "--csv",
+        "/nonexistent/x.csv",
+        "--domain",
+        "sand",
+        "--index",
+        "slip",
+    ]);
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("cannot read"));
+    let bad_index = travd(&[
+        "fit",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--domain",
+        "sand",
+        "--index",
+        "energy",
+    ]);
+    assert!(String::from_utf8_lossy(&bad_index.stderr).contains("unknown index"));
+}

@@ -1,0 +1,83 @@
+//! The model export carries enough to recompute every prediction.
+
+use std::sync::Arc;
+
+use faer::Mat;
+use travd::engine::export::{ExportLabels, ModelExport};
+use travd::engine::learning::{LearningOptions, learn};
+
+use crate::helpers::{fitted_source, slip_domain};
+
+#[test]
+fn export_round_trips_through_json_to_identical_predictions() {
+    let sources = vec![
+        fitted_source("a", 60, 12.0, 1),
+        fitted_source("b", 60, 18.0, 2),
+        fitted_source("c", 60, 25.0, 3),
+    ];
+    let target = slip_domain(15, 0.0, 5.0, 14.0, 0.04, 4);
+    let result = learn(
+        &sources,
+        &target,
+        &LearningOptions {
+            lambda_threshold: 0.3,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let labels = ExportLabels {
+        index: "slip".into(),
+        features: vec!["pitch_deg".into()],
+        method: "paper".into(),
+        lambda_threshold: 0.3,
+    };
+    let pairs: Vec<(String, Arc<_>)> = sources
+        .iter()
+        .map(|s| (s.name.clone(), s.model.clone()))
+        .collect();
+    let export = ModelExport::from_learning(&result, &pairs, &target, &labels, true).unwrap();
+    let json = serde_json::to_string(&export).unwrap();
+    let back: ModelExport = serde_json::from_str(&json).unwrap();
+    assert_eq!(back, export);
+    let rebuilt = back.to_model().unwrap();
+    let x = Mat::from_fn(61, 1, |i, _| 0.5 * i as f64);
+    let a = result.model.predict(x.as_ref()).unwrap();
+    let b = rebuilt.predict(x.as_ref()).unwrap();
+    assert_eq!(a.components.len(), b.components.len());
+    for ((sa, pa), (sb, pb)) in a.components.iter().zip(&b.components) {
+        assert_eq!(sa, sb);
+        for i in 0..61 {
+            assert!((pa.mean[i] - pb.mean[i]).abs() <= 1e-12);
+            assert!((pa.variance[i] - pb.variance[i]).abs() <= 1e-12);
+        }
+    }
+    // Without data the export says why it cannot be rebuilt.
+    let bare = ModelExport::from_learning(&result, &pairs, &target, &labels, false).unwrap();
+    assert!(bare.to_model().is_err());
+    let value: serde_json::Value = serde_json::to_value(&bare).unwrap();
+    for key in [
+        "index",
+        "kernel",
+        "features",
+        "sigma_t",
+        "lambda_threshold",
+        "objective",
+        "seed",
+        "components",
+        "n_target",
+    ] {
+        assert!(value.get(key).is_some(), "export lacks {key}");
+    }
+    let c = &value["components"][0];
+    for key in [
+        "source",
+        "lambda",
+        "weight",
+        "normalization",
+        "hyperparameters",
+        "noise_variance",
+    ] {
+        assert!(c.get(key).is_some(), "component lacks {key}");
+    }
+    assert!(c["hyperparameters"].get("a1").is_some() && c["hyperparameters"]["a2"].is_array());
+}

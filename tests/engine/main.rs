@@ -1,0 +1,10 @@
+//! Engine integration tests: the identities of method.md §8, reference
+//! values from scikit-learn, learning, export and bad input.
+
+mod helpers;
+
+mod bad_input;
+mod export;
+mod learning;
+mod sklearn_reference;
+mod transfer_identities;
