@@ -2,5 +2,6 @@
 //! multi-source transfer Gaussian process regression.
 
 pub mod cli;
+pub mod demo;
 pub mod engine;
 pub mod samples;

@@ -1,6 +1,7 @@
 //! The `travd` command line: argument parsing and dispatch. Each command
 //! reads its inputs, calls the engine and prints; no numerics live here.
 
+mod demo;
 mod fit;
 mod learn;
 
@@ -28,6 +29,8 @@ pub enum Command {
     Fit(fit::FitArgs),
     /// Learn an MS-TGPR model for a target domain from source domains.
     Learn(learn::LearnArgs),
+    /// Write the synthetic nine-surface demo library.
+    DemoData(demo::DemoArgs),
 }
 
 /// Options shared by the commands that read a sample CSV.
@@ -70,6 +73,14 @@ pub enum CliError {
         /// The OS error.
         source: std::io::Error,
     },
+    /// A file could not be written.
+    #[error("cannot write {path}: {source}")]
+    Write {
+        /// The file.
+        path: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
     /// Bad samples.
     #[error("{path}: {source}")]
     Samples {
@@ -94,6 +105,7 @@ pub fn run(cli: Cli) -> Result<String, CliError> {
     match cli.command {
         Command::Fit(args) => fit::run(&args),
         Command::Learn(args) => learn::run(&args),
+        Command::DemoData(args) => demo::run(&args),
     }
 }
 

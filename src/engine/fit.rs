@@ -35,7 +35,7 @@ impl Default for FitOptions {
             seed: 0,
             screening_iterations: 6,
             survivors: 3,
-            threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(4)),
+            threads: default_threads(),
         }
     }
 }
@@ -136,6 +136,11 @@ pub fn fit_gpr(
         jitter: model.cholesky().jitter(),
     };
     Ok((model, report))
+}
+
+/// Worker threads to use by default: the machine's cores, at most four.
+pub fn default_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get().min(4))
 }
 
 /// Runs `f` over `items` on up to `threads` scoped threads, keeping order.

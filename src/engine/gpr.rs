@@ -144,7 +144,7 @@ impl GpModel {
 
 /// Cholesky of `K(X, X) + noise I`.
 pub fn factor_gram(kernel: &Kernel, x: MatRef<'_, f64>, noise: f64) -> Result<Cholesky> {
-    let mut k = kernel.cross(x, x);
+    let mut k = kernel.gram(x);
     for i in 0..k.nrows() {
         k[(i, i)] += noise;
     }
@@ -165,14 +165,19 @@ pub fn lml_with_gradient(
     let np = kind.n_params(d);
     let kernel = Kernel::from_log_params(kind, d, &log_params[..np]);
     let noise = log_params[np].exp();
-    let chol = factor_gram(&kernel, x, noise)?;
+    let k = kernel.gram(x);
+    let mut gram = k.clone();
+    for i in 0..gram.nrows() {
+        gram[(i, i)] += noise;
+    }
+    let chol = Cholesky::factor(gram.as_ref())?;
     let alpha = chol.solve_vec(y);
     let n = y.len();
     let lml = -0.5 * dot(y, &alpha) - 0.5 * chol.log_det() - 0.5 * n as f64 * LN_2PI;
     let k_inv = chol.inverse_entries();
     let q = Mat::from_fn(n, n, |i, j| alpha[i] * alpha[j] - k_inv[(i, j)]);
     let mut grad: Vec<f64> = kernel
-        .contract_gradient(x, q.as_ref())
+        .contract_gradient(x, k.as_ref(), q.as_ref())
         .into_iter()
         .map(|g| 0.5 * g)
         .collect();

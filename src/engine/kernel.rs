@@ -6,6 +6,7 @@ use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
 use super::error::{EngineError, Result};
+use super::normal::{exp, exp_nonpositive_in_place};
 
 /// Which family a kernel belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -44,10 +45,29 @@ pub trait CovarianceFunction {
     fn cross(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64>;
     /// k(x, x) for each point.
     fn diag(&self, a: MatRef<'_, f64>) -> Vec<f64>;
+    /// K(X, X), computing each symmetric pair once.
+    fn gram(&self, x: MatRef<'_, f64>) -> Mat<f64> {
+        let n = x.nrows();
+        let mut k = Mat::<f64>::zeros(n, n);
+        for j in 0..n {
+            let column = self.cross(x.subrows(j, n - j), x.subrows(j, 1));
+            for i in j..n {
+                k[(i, j)] = column[(i - j, 0)];
+                k[(j, i)] = column[(i - j, 0)];
+            }
+        }
+        k
+    }
     /// For each log hyperparameter theta_j, sum_ab q_ab dK(X,X)_ab/dtheta_j:
     /// the contraction the log marginal likelihood gradient needs, without
-    /// building one n x n derivative matrix per parameter.
-    fn contract_gradient(&self, x: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Vec<f64>;
+    /// building one n x n derivative matrix per parameter. `k` is K(X, X),
+    /// already computed by the caller.
+    fn contract_gradient(
+        &self,
+        x: MatRef<'_, f64>,
+        k: MatRef<'_, f64>,
+        q: MatRef<'_, f64>,
+    ) -> Vec<f64>;
 }
 
 /// eq. 3: `k(x,x') = a1 exp(-(x-x')^T diag(a2) (x-x'))`.
@@ -146,8 +166,16 @@ impl CovarianceFunction for Kernel {
     fn diag(&self, a: MatRef<'_, f64>) -> Vec<f64> {
         self.inner().diag(a)
     }
-    fn contract_gradient(&self, x: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Vec<f64> {
-        self.inner().contract_gradient(x, q)
+    fn gram(&self, x: MatRef<'_, f64>) -> Mat<f64> {
+        self.inner().gram(x)
+    }
+    fn contract_gradient(
+        &self,
+        x: MatRef<'_, f64>,
+        k: MatRef<'_, f64>,
+        q: MatRef<'_, f64>,
+    ) -> Vec<f64> {
+        self.inner().contract_gradient(x, k, q)
     }
 }
 
@@ -172,23 +200,61 @@ impl CovarianceFunction for SquaredExponential {
     }
 
     fn cross(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
-        Mat::from_fn(a.nrows(), b.nrows(), |i, j| {
-            self.a1 * (-self.weighted_sq_dist(a, i, b, j)).exp()
-        })
+        // Column by column over contiguous slices so the exponential
+        // vectorises; features pre-scaled by sqrt(a2).
+        let (n, m) = (a.nrows(), b.nrows());
+        let scale: Vec<f64> = self.a2.iter().map(|w| w.sqrt()).collect();
+        let a_scaled: Vec<Vec<f64>> = (0..scale.len())
+            .map(|k| (0..n).map(|i| a[(i, k)] * scale[k]).collect())
+            .collect();
+        let mut out = Mat::<f64>::zeros(n, m);
+        for j in 0..m {
+            let col = out.col_as_slice_mut(j);
+            for (k, ak) in a_scaled.iter().enumerate() {
+                let bj = b[(j, k)] * scale[k];
+                for (c, &ai) in col.iter_mut().zip(ak) {
+                    let d = ai - bj;
+                    *c -= d * d;
+                }
+            }
+            exp_nonpositive_in_place(col);
+            for c in col.iter_mut() {
+                *c *= self.a1;
+            }
+        }
+        out
     }
 
     fn diag(&self, a: MatRef<'_, f64>) -> Vec<f64> {
         vec![self.a1; a.nrows()]
     }
 
-    fn contract_gradient(&self, x: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Vec<f64> {
+    fn gram(&self, x: MatRef<'_, f64>) -> Mat<f64> {
+        let n = x.nrows();
+        let mut k = Mat::<f64>::zeros(n, n);
+        for j in 0..n {
+            k[(j, j)] = self.a1;
+            for i in j + 1..n {
+                let v = self.a1 * exp(-self.weighted_sq_dist(x, i, x, j));
+                k[(i, j)] = v;
+                k[(j, i)] = v;
+            }
+        }
+        k
+    }
+
+    fn contract_gradient(
+        &self,
+        x: MatRef<'_, f64>,
+        k: MatRef<'_, f64>,
+        q: MatRef<'_, f64>,
+    ) -> Vec<f64> {
         let n = x.nrows();
         let d = self.a2.len();
         let mut g = vec![0.0; 1 + d];
         for j in 0..n {
             for i in 0..n {
-                let kf = self.a1 * (-self.weighted_sq_dist(x, i, x, j)).exp();
-                let qk = q[(i, j)] * kf;
+                let qk = q[(i, j)] * k[(i, j)];
                 // d k / d log a1 = k
                 g[0] += qk;
                 // d k / d log a2_m = -a2_m (x_m - x'_m)^2 k
@@ -220,15 +286,19 @@ impl CovarianceFunction for Linear {
             .collect()
     }
 
-    fn contract_gradient(&self, x: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Vec<f64> {
+    fn contract_gradient(
+        &self,
+        x: MatRef<'_, f64>,
+        k: MatRef<'_, f64>,
+        q: MatRef<'_, f64>,
+    ) -> Vec<f64> {
         let n = x.nrows();
-        let d = x.ncols();
         let mut g = [0.0; 2];
         for j in 0..n {
             for i in 0..n {
-                let dot: f64 = (0..d).map(|k| x[(i, k)] * x[(j, k)]).sum();
+                // d k / d log a3 = a3; d k / d log a4 = a4 x.x' = k - a3
                 g[0] += q[(i, j)] * self.a3;
-                g[1] += q[(i, j)] * self.a4 * dot;
+                g[1] += q[(i, j)] * (k[(i, j)] - self.a3);
             }
         }
         g.to_vec()
@@ -272,7 +342,8 @@ mod tests {
             Kernel::Linear(Linear { a3: 0.4, a4: 0.9 }),
         ] {
             let p = kernel.log_params();
-            let g = kernel.contract_gradient(x.as_ref(), q.as_ref());
+            let kx = kernel.cross(x.as_ref(), x.as_ref());
+            let g = kernel.contract_gradient(x.as_ref(), kx.as_ref(), q.as_ref());
             for j in 0..p.len() {
                 let h = 1e-6;
                 let f = |delta: f64| {

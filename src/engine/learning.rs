@@ -78,7 +78,7 @@ impl Default for LearningOptions {
             lambda_candidates: 200,
             sigma_grid: SigmaGrid::Auto { points: 12 },
             seed: 0,
-            threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(4)),
+            threads: super::fit::default_threads(),
             path: CvPath::Fast,
         }
     }

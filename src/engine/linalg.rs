@@ -102,19 +102,23 @@ impl Cholesky {
     /// Only the log marginal likelihood gradient uses this: its trace terms
     /// tr(A^-1 dA) need every entry, not a product with a vector.
     pub fn inverse_entries(&self) -> Mat<f64> {
+        use faer::dyn_stack::{MemBuffer, MemStack};
+        use faer::linalg::cholesky::llt::inverse;
         let n = self.dim();
-        let mut w = Mat::<f64>::identity(n, n);
-        self.solve_lower_in_place(w.as_mut());
-        // A^-1 = L^-T L^-1 = W^T W with W = L^-1.
         let mut out = Mat::<f64>::zeros(n, n);
-        matmul(
+        let mut mem = MemBuffer::new(inverse::inverse_scratch::<f64>(n, Par::Seq));
+        inverse::inverse(
             out.as_mut(),
-            Accum::Replace,
-            w.transpose(),
-            w.as_ref(),
-            1.0,
+            self.l.as_ref(),
             Par::Seq,
+            MemStack::new(&mut mem),
         );
+        // Only the lower triangle is written: mirror it.
+        for j in 0..n {
+            for i in 0..j {
+                out[(i, j)] = out[(j, i)];
+            }
+        }
         out
     }
 }

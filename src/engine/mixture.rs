@@ -63,7 +63,7 @@ impl Mixture {
         let logs: Vec<f64> = self
             .components()
             .filter(|(w, _, _)| *w > 0.0)
-            .map(|(w, m, v)| w.ln() + normal::log_density(y, m, v))
+            .map(|(w, m, v)| normal::ln(w) + normal::log_density(y, m, v))
             .collect();
         log_sum_exp(&logs)
     }
@@ -88,19 +88,12 @@ impl Mixture {
     /// bracket that always contains it. `p` is clamped into (0, 1).
     pub fn quantile(&self, p: f64) -> f64 {
         let p = p.clamp(1e-15, 1.0 - 1e-15);
+        // Every component puts less than Phi(-10) ~ 1e-23 of its mass outside
+        // [min m - 10 sd, max m + 10 sd], so the bracket holds the quantile.
         let (mut lo, mut hi) = self.bracket();
-        // Push the bracket out until it holds the quantile (extreme p).
-        while self.cdf(lo) > p {
-            lo -= hi - lo;
-        }
-        while self.cdf(hi) < p {
-            hi += hi - lo;
-        }
-        let mut x = self
-            .components()
-            .map(|(w, m, _)| w * m)
-            .sum::<f64>()
-            .clamp(lo, hi);
+        // Start from the moment-matched Gaussian: exact for one component.
+        let mut x =
+            (self.mean() + normal::quantile_approx(p) * self.variance().sqrt()).clamp(lo, hi);
         for _ in 0..200 {
             let f = self.cdf(x) - p;
             if f.abs() <= 1e-15 {
@@ -175,7 +168,7 @@ pub fn log_sum_exp(values: &[f64]) -> f64 {
     if !max.is_finite() {
         return max;
     }
-    max + values.iter().map(|v| (v - max).exp()).sum::<f64>().ln()
+    max + normal::ln(values.iter().map(|v| normal::exp(v - max)).sum::<f64>())
 }
 
 #[cfg(test)]

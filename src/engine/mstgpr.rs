@@ -5,6 +5,7 @@
 use faer::MatRef;
 
 use super::error::{EngineError, Result};
+use super::fit::{default_threads, parallel_map};
 use super::mixture::Mixture;
 use super::transfer::{
     ComponentPrediction, TransferGpr, TransferPrior, check_lambda, check_sigma_t,
@@ -41,6 +42,9 @@ pub fn softmax_weights(lambdas: &[f64], threshold: f64) -> Result<Vec<f64>> {
         .map(|(l, &p)| if p { l.exp() / total } else { 0.0 })
         .collect())
 }
+
+/// Query points per unit of parallel prediction work.
+const PREDICT_BLOCK: usize = 1024;
 
 /// One source's place in the model.
 #[derive(Debug, Clone, PartialEq)]
@@ -146,10 +150,40 @@ impl MsTgpr {
     }
 
     /// Predictive mixture at each row of `x` (eq. 13).
+    ///
+    /// Work is split into (component, block of points) pieces spread over
+    /// the cores: blocks keep each source's cross-covariance in cache, and
+    /// results do not depend on the split.
     pub fn predict(&self, x: MatRef<'_, f64>) -> Result<MixturePrediction> {
-        let mut components = Vec::with_capacity(self.active.len());
-        for (i, tgpr) in &self.active {
-            components.push((self.sources[*i].clone(), tgpr.predict(x)?));
+        let m = x.nrows();
+        let blocks: Vec<(usize, usize)> = (0..m.div_ceil(PREDICT_BLOCK))
+            .map(|b| (b * PREDICT_BLOCK, PREDICT_BLOCK.min(m - b * PREDICT_BLOCK)))
+            .collect();
+        let work: Vec<(usize, (usize, usize))> = (0..self.active.len())
+            .flat_map(|c| blocks.iter().map(move |&blk| (c, blk)))
+            .collect();
+        let pieces = parallel_map(work, default_threads(), |(c, (start, len))| {
+            self.active[c].1.predict(x.subrows(start, len))
+        });
+        let mut components: Vec<(SourceWeight, ComponentPrediction)> = self
+            .active
+            .iter()
+            .map(|(i, _)| {
+                let empty = ComponentPrediction {
+                    mean: Vec::with_capacity(m),
+                    latent_variance: Vec::with_capacity(m),
+                    variance: Vec::with_capacity(m),
+                };
+                (self.sources[*i].clone(), empty)
+            })
+            .collect();
+        // Pieces come back in work order: component-major, blocks ascending.
+        for (k, piece) in pieces.into_iter().enumerate() {
+            let piece = piece?;
+            let target = &mut components[k / blocks.len().max(1)].1;
+            target.mean.extend(piece.mean);
+            target.latent_variance.extend(piece.latent_variance);
+            target.variance.extend(piece.variance);
         }
         Ok(MixturePrediction { components })
     }

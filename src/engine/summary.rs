@@ -1,9 +1,12 @@
 //! Per-point summaries of a predictive mixture: the record the CLI prints
 //! and the service returns for each query point.
 
+use std::ops::Range;
+
 use faer::MatRef;
 use serde::{Deserialize, Serialize};
 
+use super::fit::{default_threads, parallel_map};
 use super::mstgpr::MixturePrediction;
 use super::risk::p_risk;
 
@@ -45,7 +48,29 @@ pub fn summarize(
     x: MatRef<'_, f64>,
     y_threshold: f64,
 ) -> Vec<PointSummary> {
-    (0..prediction.len())
+    // Root finding per point dominates: spread blocks of points over the cores.
+    let n = prediction.len();
+    let blocks: Vec<Range<usize>> = (0..n.div_ceil(BLOCK))
+        .map(|b| b * BLOCK..n.min((b + 1) * BLOCK))
+        .collect();
+    parallel_map(blocks, default_threads(), |range| {
+        summarize_range(prediction, x, y_threshold, range)
+    })
+    .into_iter()
+    .flatten()
+    .collect()
+}
+
+/// Points per unit of parallel work.
+const BLOCK: usize = 1024;
+
+fn summarize_range(
+    prediction: &MixturePrediction,
+    x: MatRef<'_, f64>,
+    y_threshold: f64,
+    range: Range<usize>,
+) -> Vec<PointSummary> {
+    range
         .map(|i| {
             let obs = prediction.observation(i);
             let (lo, hi) = obs.central_interval(0.95);

@@ -52,7 +52,7 @@ impl TransferPrior {
         let mu0 = mat_t_vec(k_st.as_ref(), source.alpha());
         let v_t = source.cholesky().lower_solve(k_st.as_ref());
         let g = at_b(v_t.as_ref(), v_t.as_ref());
-        let k_tt = kernel.cross(x_t, x_t);
+        let k_tt = kernel.gram(x_t);
         Ok(Self {
             source,
             x_t: x_t.to_owned(),

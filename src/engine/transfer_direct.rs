@@ -23,9 +23,9 @@ pub fn block_covariance(
     let kernel = source.kernel();
     let n_s = x_s.nrows();
     let n_t = x_t.nrows();
-    let k_ss = kernel.cross(x_s, x_s);
+    let k_ss = kernel.gram(x_s);
     let k_st = kernel.cross(x_s, x_t);
-    let k_tt = kernel.cross(x_t, x_t);
+    let k_tt = kernel.gram(x_t);
     Mat::from_fn(n_s + n_t, n_s + n_t, |i, j| match (i < n_s, j < n_s) {
         (true, true) => k_ss[(i, j)] + if i == j { source.noise_variance() } else { 0.0 },
         (true, false) => lambda * k_st[(i, j - n_s)],

@@ -1,0 +1,122 @@
+//! Engine benchmarks (criterion): reference fits, MS-TGPR learning by the
+//! fast path of method.md §8 against the direct block-matrix path, and
+//! prediction of 10,000 points with the full distribution.
+//!
+//! `cargo bench --bench engine`; the README's table was measured with it.
+
+use std::hint::black_box;
+use std::sync::Arc;
+use std::time::Duration;
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use faer::Mat;
+use travd::engine::Dataset;
+use travd::engine::fit::{FitOptions, fit_gpr};
+use travd::engine::kernel::KernelKind;
+use travd::engine::learning::{CvPath, LearningOptions, SourceModel, learn};
+use travd::engine::rng::SeededRng;
+use travd::engine::summary::summarize;
+
+fn slip_domain(n: usize, lo: f64, hi: f64, mid: f64, seed: u64) -> Dataset {
+    let mut rng = SeededRng::new(seed);
+    let rows: Vec<Vec<f64>> = (0..n).map(|_| vec![rng.uniform_in(lo, hi)]).collect();
+    let y: Vec<f64> = rows
+        .iter()
+        .map(|r| 1.0 / (1.0 + (-(r[0] - mid) / 3.0).exp()) + 0.05 * rng.normal())
+        .collect();
+    Dataset::new(&rows, &y).expect("valid")
+}
+
+fn sources() -> Vec<SourceModel> {
+    (0..8)
+        .map(|i| {
+            let data = slip_domain(200, 0.0, 28.0, 8.0 + 2.5 * i as f64, 100 + i as u64);
+            let (model, _) = fit_gpr(data, KernelKind::SquaredExponential, &FitOptions::default())
+                .expect("fits");
+            SourceModel {
+                name: format!("s{i}"),
+                model: Arc::new(model),
+            }
+        })
+        .collect()
+}
+
+fn reference_fit(c: &mut Criterion) {
+    let mut group = c.benchmark_group("reference_fit");
+    group.sample_size(10);
+    for (n, restarts) in [(200, 10), (1000, 2), (2000, 2)] {
+        let data = slip_domain(n, 0.0, 28.0, 15.0, n as u64);
+        let options = FitOptions {
+            restarts,
+            ..Default::default()
+        };
+        let (_, report) =
+            fit_gpr(data.clone(), KernelKind::SquaredExponential, &options).expect("fits");
+        eprintln!(
+            "reference_fit n={n} restarts={restarts}: lml {:.4}, {} evaluations",
+            report.log_marginal_likelihood, report.evaluations
+        );
+        group.bench_with_input(
+            BenchmarkId::new(format!("restarts_{restarts}"), n),
+            &data,
+            |b, data| {
+                b.iter(|| {
+                    fit_gpr(
+                        black_box(data.clone()),
+                        KernelKind::SquaredExponential,
+                        &options,
+                    )
+                    .expect("fits")
+                })
+            },
+        );
+    }
+    group.finish();
+}
+
+fn learning(c: &mut Criterion) {
+    let sources = sources();
+    let target = slip_domain(30, 0.0, 5.0, 14.0, 7);
+    let mut group = c.benchmark_group("mstgpr_learning_8x200_nT30_200x12x5");
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(20));
+    for (label, threshold, path) in [
+        ("fast_lam_th_0.8", 0.8, CvPath::Fast),
+        ("fast_all_components", -1.0, CvPath::Fast),
+        ("direct_lam_th_0.8", 0.8, CvPath::Direct),
+    ] {
+        let options = LearningOptions {
+            lambda_threshold: threshold,
+            path,
+            ..Default::default()
+        };
+        group.bench_function(label, |b| {
+            b.iter(|| learn(black_box(&sources), &target, &options).expect("learns"))
+        });
+    }
+    group.finish();
+}
+
+fn prediction(c: &mut Criterion) {
+    let sources = sources();
+    let target = slip_domain(30, 0.0, 5.0, 14.0, 7);
+    let options = LearningOptions {
+        lambda_threshold: -1.0,
+        ..Default::default()
+    };
+    let model = learn(&sources, &target, &options).expect("learns").model;
+    let x = Mat::from_fn(10_000, 1, |i, _| 30.0 * i as f64 / 9_999.0);
+    let mut group = c.benchmark_group("predict_10000_points_8_components");
+    group.sample_size(10);
+    group.bench_function("full_distribution", |b| {
+        b.iter(|| {
+            let p = model.predict(black_box(x.as_ref())).expect("predicts");
+            summarize(&p, x.as_ref(), 0.6)
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, reference_fit, learning, prediction);
+criterion_main!(benches);
