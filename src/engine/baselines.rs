@@ -40,3 +40,50 @@ pub fn gpr_conventional(
     };
     Ok(fit_gpr(data, kind, options)?.0)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn curve(rows: &[f64], mid: f64) -> Dataset {
+        let x: Vec<Vec<f64>> = rows.iter().map(|&p| vec![p]).collect();
+        let y: Vec<f64> = rows
+            .iter()
+            .enumerate()
+            .map(|(i, &p)| {
+                1.0 / (1.0 + (-(p - mid) / 3.0f64).exp()) + 0.01 * ((i * 7 % 5) as f64 - 2.0)
+            })
+            .collect();
+        Dataset::new(&x, &y).unwrap()
+    }
+
+    #[test]
+    fn naive_uses_target_only_and_conventional_adds_steeper_source_rows() {
+        let target = curve(&[0.5, 1.0, 2.0, 2.5, 3.0, 4.0, 4.5], 12.0);
+        let source = curve(&[1.0, 3.0, 5.0, 8.0, 12.0, 16.0, 20.0, 24.0], 12.0);
+        let options = FitOptions {
+            restarts: 2,
+            ..FitOptions::default()
+        };
+        let naive = gpr_naive(&target, KernelKind::SquaredExponential, &options).unwrap();
+        assert_eq!(naive.data().y(), target.y());
+        let conventional = gpr_conventional(
+            &target,
+            &source,
+            5.0,
+            KernelKind::SquaredExponential,
+            &options,
+        )
+        .unwrap();
+        let pitches: Vec<f64> = conventional.data().x().col(0).iter().copied().collect();
+        assert_eq!(
+            pitches,
+            vec![
+                0.5, 1.0, 2.0, 2.5, 3.0, 4.0, 4.5, 5.0, 8.0, 12.0, 16.0, 20.0, 24.0
+            ]
+        );
+        // With the steep source data the conventional model sees the rise.
+        let q = faer::Mat::from_fn(1, 1, |_, _| 20.0);
+        assert!(conventional.predict(q.as_ref()).unwrap().mean[0] > 0.8);
+    }
+}
