@@ -2,6 +2,7 @@
 //! reads its inputs, calls the engine and prints; no numerics live here.
 
 mod demo;
+mod eval;
 mod fit;
 mod learn;
 
@@ -31,6 +32,8 @@ pub enum Command {
     Learn(learn::LearnArgs),
     /// Write the synthetic nine-surface demo library.
     DemoData(demo::DemoArgs),
+    /// Run the paper's evaluations on a sample library.
+    Eval(eval::EvalArgs),
 }
 
 /// Options shared by the commands that read a sample CSV.
@@ -92,6 +95,9 @@ pub enum CliError {
     /// The engine refused.
     #[error(transparent)]
     Engine(#[from] EngineError),
+    /// An evaluation could not run.
+    #[error(transparent)]
+    Evaluation(#[from] crate::evaluation::EvaluationError),
     /// Selection of samples failed.
     #[error(transparent)]
     Selection(#[from] SampleError),
@@ -106,6 +112,7 @@ pub fn run(cli: Cli) -> Result<String, CliError> {
         Command::Fit(args) => fit::run(&args),
         Command::Learn(args) => learn::run(&args),
         Command::DemoData(args) => demo::run(&args),
+        Command::Eval(args) => eval::run(&args),
     }
 }
 

@@ -192,3 +192,70 @@ fn malformed_csv_is_an_error_naming_its_line() {
     ]);
     assert!(String::from_utf8_lossy(&bad_index.stderr).contains("unknown index"));
 }
+
+#[test]
+fn demo_library_runs_evaluation_one_end_to_end() {
+    let dir = std::env::temp_dir().join(format!("travd-eval-{}", std::process::id()));
+    let csv = dir.join("surfaces.csv");
+    let made = travd(&["demo-data", "--out", csv.to_str().unwrap()]);
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let params: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("surfaces.params.json")).unwrap())
+            .unwrap();
+    assert_eq!(params["surfaces"].as_array().unwrap().len(), 9);
+    // The committed library is exactly what the generator makes.
+    let committed = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/demo/surfaces.csv"
+    ))
+    .unwrap();
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), committed);
+
+    let out_dir = dir.join("results");
+    let out = travd(&[
+        "eval",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--evaluation",
+        "1",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("evaluation1.json")).unwrap())
+            .unwrap();
+    let targets = report["targets"].as_array().unwrap();
+    assert_eq!(targets.len(), 4);
+    for t in targets {
+        // Split rule: every target trains on its rows below 5 degrees only.
+        assert!(t["n_train"].as_u64().unwrap() > 20);
+        for method in ["gpr_naive", "gpr_conventional", "ms_tgpr"] {
+            let s = &t[method];
+            assert!(
+                s["rmse"].as_f64().unwrap() >= 0.0 && s["loglik"].as_f64().unwrap().is_finite()
+            );
+            assert!(s["kld"].as_f64().unwrap() >= 0.0, "{method}: {s}");
+        }
+        let weights: f64 = t["similarities"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["weight"].as_f64().unwrap())
+            .sum();
+        assert!((weights - 1.0).abs() < 1e-9);
+    }
+    assert!(
+        std::fs::read_to_string(out_dir.join("evaluation1.md"))
+            .unwrap()
+            .contains("| rough_sand |")
+    );
+}

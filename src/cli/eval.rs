@@ -1,0 +1,55 @@
+//! `travd eval`: runs the paper's evaluation protocols on a sample library
+//! and writes a Markdown table and a JSON file per evaluation.
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+
+use super::{CliError, read_samples, to_json};
+use crate::evaluation::protocol::TargetComparisonDesign;
+use crate::evaluation::target_comparison;
+use crate::samples::Index;
+
+/// Arguments of `travd eval`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// Sample library CSV.
+    #[arg(long)]
+    pub csv: PathBuf,
+    /// Which evaluation: 1 (MS-TGPR against GPR-naive and GPR-conventional).
+    /// Evaluations 2-5 of the paper are not built yet.
+    #[arg(long, value_parser = ["1"])]
+    pub evaluation: String,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Index evaluated.
+    #[arg(long, default_value = "slip")]
+    pub index: String,
+    /// Seed of every fit and search.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+fn write(path: &Path, text: &str) -> Result<(), CliError> {
+    std::fs::write(path, text).map_err(|source| CliError::Write {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+/// Runs and writes.
+pub fn run(args: &EvalArgs) -> Result<String, CliError> {
+    let index = Index::parse(&args.index)?;
+    let samples = read_samples(&args.csv)?;
+    std::fs::create_dir_all(&args.out).map_err(|source| CliError::Write {
+        path: args.out.display().to_string(),
+        source,
+    })?;
+    let report =
+        target_comparison::run(&samples, &TargetComparisonDesign::paper(), index, args.seed)?;
+    let markdown = target_comparison::markdown(&report);
+    write(&args.out.join("evaluation1.md"), &markdown)?;
+    write(&args.out.join("evaluation1.json"), &to_json(&report))?;
+    Ok(markdown)
+}

@@ -1,0 +1,26 @@
+//! The paper's evaluation protocols (method.md §7) as pure functions from a
+//! sample library to result tables. Writing files and drawing figures is the
+//! caller's business.
+
+pub mod protocol;
+pub mod scoring;
+pub mod target_comparison;
+
+use thiserror::Error;
+
+use crate::engine::EngineError;
+use crate::samples::SampleError;
+
+/// Why an evaluation could not run.
+#[derive(Debug, Error)]
+pub enum EvaluationError {
+    /// The library lacks data a protocol needs.
+    #[error(transparent)]
+    Samples(#[from] SampleError),
+    /// The engine refused.
+    #[error(transparent)]
+    Engine(#[from] EngineError),
+    /// A protocol names a surface the library does not have.
+    #[error("the library has no domain {0:?}, which this evaluation needs")]
+    MissingDomain(String),
+}
