@@ -16,16 +16,14 @@ pub struct EvalArgs {
     /// Sample library CSV.
     #[arg(long)]
     pub csv: PathBuf,
-    /// Which evaluation: 1 (MS-TGPR against GPR-naive and GPR-conventional).
-    /// Evaluations 2-5 of the paper are not built yet.
-    #[arg(long, value_parser = ["1"])]
+    /// Which evaluation: 1 (slip: MS-TGPR against GPR-naive and
+    /// GPR-conventional) or 5 (the same comparison for power, linear kernel).
+    /// The paper's evaluations 2-4 are not built yet.
+    #[arg(long, value_parser = ["1", "5"])]
     pub evaluation: String,
     /// Output directory.
     #[arg(long)]
     pub out: PathBuf,
-    /// Index evaluated.
-    #[arg(long, default_value = "slip")]
-    pub index: String,
     /// Seed of every fit and search.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -40,7 +38,16 @@ fn write(path: &Path, text: &str) -> Result<(), CliError> {
 
 /// Runs and writes.
 pub fn run(args: &EvalArgs) -> Result<String, CliError> {
-    let index = Index::parse(&args.index)?;
+    let (index, title) = match args.evaluation.as_str() {
+        "5" => (
+            Index::Power,
+            "Evaluation 5: power models with the linear kernel",
+        ),
+        _ => (
+            Index::Slip,
+            "Evaluation 1: GPR-naive, GPR-conventional and MS-TGPR",
+        ),
+    };
     let samples = read_samples(&args.csv)?;
     std::fs::create_dir_all(&args.out).map_err(|source| CliError::Write {
         path: args.out.display().to_string(),
@@ -48,8 +55,9 @@ pub fn run(args: &EvalArgs) -> Result<String, CliError> {
     })?;
     let report =
         target_comparison::run(&samples, &TargetComparisonDesign::paper(), index, args.seed)?;
-    let markdown = target_comparison::markdown(&report);
-    write(&args.out.join("evaluation1.md"), &markdown)?;
-    write(&args.out.join("evaluation1.json"), &to_json(&report))?;
+    let markdown = target_comparison::markdown(title, &report);
+    let stem = format!("evaluation{}", args.evaluation);
+    write(&args.out.join(format!("{stem}.md")), &markdown)?;
+    write(&args.out.join(format!("{stem}.json")), &to_json(&report))?;
     Ok(markdown)
 }

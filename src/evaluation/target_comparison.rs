@@ -181,10 +181,11 @@ pub fn run(
     })
 }
 
-/// The report as a Markdown table (the paper's Tables 3 and 4).
-pub fn markdown(report: &TargetComparisonReport) -> String {
+/// The report as a Markdown table under `title` (the paper's Tables 3, 4
+/// and 6).
+pub fn markdown(title: &str, report: &TargetComparisonReport) -> String {
     let mut s = format!(
-        "## Evaluation 1: GPR-naive, GPR-conventional and MS-TGPR ({})\n\n\
+        "## {title} ({})\n\n\
          Target training data below {} degrees, test at or above; lam_th = {}; seed {}.\n\n\
          | target | n_train | n_test | method | RMSE | LOGLIK | KLD |\n|---|---|---|---|---|---|---|\n",
         report.index.name(),
