@@ -7,7 +7,7 @@ use clap::Args;
 
 use super::{CliError, read_samples, to_json};
 use crate::evaluation::protocol::TargetComparisonDesign;
-use crate::evaluation::target_comparison;
+use crate::evaluation::{risk_classification, target_comparison};
 use crate::samples::Index;
 
 /// Arguments of `travd eval`.
@@ -17,9 +17,10 @@ pub struct EvalArgs {
     #[arg(long)]
     pub csv: PathBuf,
     /// Which evaluation: 1 (slip: MS-TGPR against GPR-naive and
-    /// GPR-conventional) or 5 (the same comparison for power, linear kernel).
-    /// The paper's evaluations 2-4 are not built yet.
-    #[arg(long, value_parser = ["1", "5"])]
+    /// GPR-conventional), 4 (risk classification against p_th) or 5 (the
+    /// comparison of 1 for power, linear kernel). The paper's evaluations 2
+    /// and 3 are not built yet.
+    #[arg(long, value_parser = ["1", "4", "5"])]
     pub evaluation: String,
     /// Output directory.
     #[arg(long)]
@@ -36,8 +37,25 @@ fn write(path: &Path, text: &str) -> Result<(), CliError> {
     })
 }
 
+fn create_dir(path: &Path) -> Result<(), CliError> {
+    std::fs::create_dir_all(path).map_err(|source| CliError::Write {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
 /// Runs and writes.
 pub fn run(args: &EvalArgs) -> Result<String, CliError> {
+    if args.evaluation == "4" {
+        let samples = read_samples(&args.csv)?;
+        create_dir(&args.out)?;
+        let report =
+            risk_classification::run(&samples, &TargetComparisonDesign::paper(), 0.6, args.seed)?;
+        let markdown = risk_classification::markdown(&report);
+        write(&args.out.join("evaluation4.md"), &markdown)?;
+        write(&args.out.join("evaluation4.json"), &to_json(&report))?;
+        return Ok(markdown);
+    }
     let (index, title) = match args.evaluation.as_str() {
         "5" => (
             Index::Power,
@@ -49,10 +67,7 @@ pub fn run(args: &EvalArgs) -> Result<String, CliError> {
         ),
     };
     let samples = read_samples(&args.csv)?;
-    std::fs::create_dir_all(&args.out).map_err(|source| CliError::Write {
-        path: args.out.display().to_string(),
-        source,
-    })?;
+    create_dir(&args.out)?;
     let report =
         target_comparison::run(&samples, &TargetComparisonDesign::paper(), index, args.seed)?;
     let markdown = target_comparison::markdown(title, &report);

@@ -3,6 +3,7 @@
 //! caller's business.
 
 pub mod protocol;
+pub mod risk_classification;
 pub mod scoring;
 pub mod target_comparison;
 
