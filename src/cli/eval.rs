@@ -1,14 +1,24 @@
 //! `travd eval`: runs the paper's evaluation protocols on a sample library
-//! and writes a Markdown table and a JSON file per evaluation.
+//! and writes, per evaluation, a Markdown table and a JSON file with every
+//! figure's data.
 
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
 
 use super::{CliError, read_samples, to_json};
+use crate::evaluation::context::EvaluationContext;
 use crate::evaluation::protocol::TargetComparisonDesign;
-use crate::evaluation::{risk_classification, target_comparison};
+use crate::evaluation::{
+    reference_models, risk_classification, source_count, target_comparison, training_range,
+};
 use crate::samples::Index;
+
+/// Every evaluation, in the order `all` runs them.
+const ALL: [&str; 6] = ["reference", "1", "2", "3", "4", "5"];
 
 /// Arguments of `travd eval`.
 #[derive(Debug, Args)]
@@ -16,11 +26,10 @@ pub struct EvalArgs {
     /// Sample library CSV.
     #[arg(long)]
     pub csv: PathBuf,
-    /// Which evaluation: 1 (slip: MS-TGPR against GPR-naive and
-    /// GPR-conventional), 4 (risk classification against p_th) or 5 (the
-    /// comparison of 1 for power, linear kernel). The paper's evaluations 2
-    /// and 3 are not built yet.
-    #[arg(long, value_parser = ["1", "4", "5"])]
+    /// Which evaluation: reference (Table 2), 1 (MS-TGPR against GPR-naive and
+    /// GPR-conventional), 2 (number of sources), 3 (training slope range and
+    /// lam_th), 4 (risk classification), 5 (power), or all.
+    #[arg(long, value_parser = ["reference", "1", "2", "3", "4", "5", "all"])]
     pub evaluation: String,
     /// Output directory.
     #[arg(long)]
@@ -37,42 +46,94 @@ fn write(path: &Path, text: &str) -> Result<(), CliError> {
     })
 }
 
-fn create_dir(path: &Path) -> Result<(), CliError> {
-    std::fs::create_dir_all(path).map_err(|source| CliError::Write {
-        path: path.display().to_string(),
-        source,
-    })
+fn save<T: Serialize>(out: &Path, stem: &str, markdown: &str, report: &T) -> Result<(), CliError> {
+    write(&out.join(format!("{stem}.md")), markdown)?;
+    write(&out.join(format!("{stem}.json")), &to_json(report))
+}
+
+/// Runs one evaluation and writes its files; returns its Markdown.
+fn run_one(ctx: &EvaluationContext<'_>, which: &str, out: &Path) -> Result<String, CliError> {
+    let design = TargetComparisonDesign::paper();
+    let stem = format!("evaluation{which}");
+    let markdown = match which {
+        "reference" => {
+            let r = reference_models::run(ctx)?;
+            let md = reference_models::markdown(&r);
+            save(out, "reference", &md, &r)?;
+            return Ok(md);
+        }
+        "1" | "5" => {
+            let (index, title) = if which == "5" {
+                (
+                    Index::Power,
+                    "Evaluation 5: power models with the linear kernel",
+                )
+            } else {
+                (
+                    Index::Slip,
+                    "Evaluation 1: GPR-naive, GPR-conventional and MS-TGPR",
+                )
+            };
+            ctx.progress(&format!("evaluation {which}"));
+            let r = target_comparison::run(ctx, &design, index)?;
+            let md = target_comparison::markdown(title, &r);
+            save(out, &stem, &md, &r)?;
+            md
+        }
+        "2" => {
+            let r = source_count::run(ctx, &design)?;
+            let md = source_count::markdown(&r);
+            save(out, &stem, &md, &r)?;
+            md
+        }
+        "3" => {
+            let r = training_range::run(ctx, &design)?;
+            let md = training_range::markdown(&r);
+            save(out, &stem, &md, &r)?;
+            md
+        }
+        _ => {
+            ctx.progress("evaluation 4");
+            let r = risk_classification::run(ctx, &design, 0.6)?;
+            let md = risk_classification::markdown(&r);
+            save(out, &stem, &md, &r)?;
+            md
+        }
+    };
+    Ok(markdown)
 }
 
 /// Runs and writes.
 pub fn run(args: &EvalArgs) -> Result<String, CliError> {
-    if args.evaluation == "4" {
-        let samples = read_samples(&args.csv)?;
-        create_dir(&args.out)?;
-        let report =
-            risk_classification::run(&samples, &TargetComparisonDesign::paper(), 0.6, args.seed)?;
-        let markdown = risk_classification::markdown(&report);
-        write(&args.out.join("evaluation4.md"), &markdown)?;
-        write(&args.out.join("evaluation4.json"), &to_json(&report))?;
-        return Ok(markdown);
-    }
-    let (index, title) = match args.evaluation.as_str() {
-        "5" => (
-            Index::Power,
-            "Evaluation 5: power models with the linear kernel",
-        ),
-        _ => (
-            Index::Slip,
-            "Evaluation 1: GPR-naive, GPR-conventional and MS-TGPR",
-        ),
-    };
     let samples = read_samples(&args.csv)?;
-    create_dir(&args.out)?;
-    let report =
-        target_comparison::run(&samples, &TargetComparisonDesign::paper(), index, args.seed)?;
-    let markdown = target_comparison::markdown(title, &report);
-    let stem = format!("evaluation{}", args.evaluation);
-    write(&args.out.join(format!("{stem}.md")), &markdown)?;
-    write(&args.out.join(format!("{stem}.json")), &to_json(&report))?;
+    std::fs::create_dir_all(&args.out).map_err(|source| CliError::Write {
+        path: args.out.display().to_string(),
+        source,
+    })?;
+    // A spinner on a terminal; nothing when output is piped or in CI.
+    let bar = if std::io::stderr().is_terminal() {
+        let bar = ProgressBar::new_spinner();
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} [{elapsed}] {msg}")
+                .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+        );
+        bar.enable_steady_tick(std::time::Duration::from_millis(120));
+        bar
+    } else {
+        ProgressBar::hidden()
+    };
+    let ctx = EvaluationContext::new(&samples, args.seed)
+        .with_progress(|step| bar.set_message(step.to_string()));
+    let which: Vec<&str> = if args.evaluation == "all" {
+        ALL.to_vec()
+    } else {
+        vec![args.evaluation.as_str()]
+    };
+    let mut markdown = String::new();
+    for w in which {
+        markdown.push_str(&run_one(&ctx, w, &args.out)?);
+        markdown.push('\n');
+    }
+    bar.finish_and_clear();
     Ok(markdown)
 }

@@ -2,10 +2,15 @@
 //! sample library to result tables. Writing files and drawing figures is the
 //! caller's business.
 
+pub mod context;
+pub mod curves;
 pub mod protocol;
+pub mod reference_models;
 pub mod risk_classification;
 pub mod scoring;
+pub mod source_count;
 pub mod target_comparison;
+pub mod training_range;
 
 use thiserror::Error;
 

@@ -2,19 +2,17 @@
 //! slopes of each target, recall and precision of the High class as the
 //! probability threshold p_th varies.
 
-use std::sync::Arc;
-
 use serde::{Deserialize, Serialize};
 
-use crate::engine::fit::FitOptions;
-use crate::engine::learning::{LearningOptions, SourceModel, learn};
+use crate::engine::learning::{LearningOptions, learn};
 use crate::engine::metrics::ConfusionMatrix;
 use crate::engine::risk::{label, p_risk};
-use crate::samples::{Index, Sample};
+use crate::samples::Index;
 
 use super::EvaluationError;
+use super::context::EvaluationContext;
+use super::curves::{points_of, slope_grid};
 use super::protocol::{TargetComparisonDesign, slope_split};
-use super::target_comparison::reference_model;
 
 /// The p_th values of the paper's Figure 15.
 pub const P_THRESHOLDS: [f64; 8] = [0.01, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5];
@@ -43,6 +41,12 @@ pub struct TargetRisk {
     pub n_test: usize,
     /// Per p_th.
     pub thresholds: Vec<ThresholdResult>,
+    /// Slopes of the risk curve (degrees).
+    pub slope: Vec<f64>,
+    /// P(slip >= y_th) along `slope`.
+    pub p_risk_along_slope: Vec<f64>,
+    /// Test points (pitch, slip).
+    pub test: Vec<[f64; 2]>,
 }
 
 /// Evaluation 4's report.
@@ -58,36 +62,28 @@ pub struct RiskReport {
 
 /// Runs Evaluation 4 on slip with `y_threshold` (the paper: 0.6).
 pub fn run(
-    samples: &[Sample],
+    ctx: &EvaluationContext<'_>,
     design: &TargetComparisonDesign,
     y_threshold: f64,
-    seed: u64,
 ) -> Result<RiskReport, EvaluationError> {
-    let fit = FitOptions {
-        seed,
-        ..FitOptions::default()
-    };
-    let mut sources = Vec::new();
-    for &name in &design.sources {
-        let reference = reference_model(samples, name, Index::Slip, &fit)?;
-        sources.push(SourceModel {
-            name: name.to_string(),
-            model: Arc::new(reference.model),
-        });
-    }
+    let sources = ctx.sources(&design.sources, Index::Slip)?;
     let options = LearningOptions {
         lambda_threshold: design.lambda_threshold,
-        seed,
+        seed: ctx.seed(),
         ..LearningOptions::default()
     };
+    let grid = slope_grid();
     let mut targets = Vec::new();
     for &target in &design.targets {
-        let split = slope_split(samples, target, Index::Slip, design.max_train_deg)?;
+        let split = slope_split(ctx.samples(), target, Index::Slip, design.max_train_deg)?;
         let model = learn(&sources, &split.train, &options)?.model;
-        let prediction = model.predict(split.test.x())?;
-        let risks: Vec<f64> = (0..prediction.len())
-            .map(|i| p_risk(&prediction.observation(i), y_threshold))
-            .collect();
+        let risk_at = |x: faer::MatRef<'_, f64>| -> Result<Vec<f64>, EvaluationError> {
+            let prediction = model.predict(x)?;
+            Ok((0..prediction.len())
+                .map(|i| p_risk(&prediction.observation(i), y_threshold))
+                .collect())
+        };
+        let risks = risk_at(split.test.x())?;
         let thresholds = P_THRESHOLDS
             .iter()
             .map(|&p_th| {
@@ -106,11 +102,14 @@ pub fn run(
             n_high: split.test.y().iter().filter(|&&y| y >= y_threshold).count(),
             n_test: split.test.len(),
             thresholds,
+            slope: (0..grid.nrows()).map(|i| grid[(i, 0)]).collect(),
+            p_risk_along_slope: risk_at(grid.as_ref())?,
+            test: points_of(&split.test),
         });
     }
     Ok(RiskReport {
         y_threshold,
-        seed,
+        seed: ctx.seed(),
         targets,
     })
 }

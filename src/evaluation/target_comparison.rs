@@ -1,19 +1,18 @@
 //! The paper's Evaluation 1: GPR-naive, GPR-conventional and MS-TGPR on
 //! four targets trained below 5 degrees and tested above.
 
-use std::sync::Arc;
-
 use serde::{Deserialize, Serialize};
 
 use crate::engine::baselines::{gpr_conventional, gpr_naive};
-use crate::engine::fit::FitOptions;
-use crate::engine::learning::{LearningOptions, SourceModel, learn};
-use crate::engine::reference::ReferenceGpr;
+use crate::engine::learning::{LearningOptions, learn};
+use crate::engine::mixture::Mixture;
 use crate::samples::selection::{Selection, domain_data};
-use crate::samples::{Feature, Index, Sample};
+use crate::samples::{Feature, Index};
 
 use super::EvaluationError;
-use super::protocol::{TargetComparisonDesign, require_domain, slope_split};
+use super::context::EvaluationContext;
+use super::curves::{Curve, points_of, slope_grid};
+use super::protocol::{TargetComparisonDesign, slope_split};
 use super::scoring::{Scores, gaussians_of, mixtures_of, score};
 
 /// One source's learned similarity for a target.
@@ -46,6 +45,12 @@ pub struct TargetResult {
     pub similarities: Vec<Similarity>,
     /// Learned target noise sd.
     pub sigma_t: f64,
+    /// Training points (pitch, value).
+    pub train: Vec<[f64; 2]>,
+    /// Test points (pitch, value).
+    pub test: Vec<[f64; 2]>,
+    /// Each method's predictive curve along the slope grid.
+    pub curves: Vec<Curve>,
 }
 
 /// Evaluation 1's report.
@@ -63,54 +68,21 @@ pub struct TargetComparisonReport {
     pub targets: Vec<TargetResult>,
 }
 
-/// Fits the reference GPR of `domain` on all its data with its anchors.
-pub fn reference_model(
-    samples: &[Sample],
-    domain: &str,
-    index: Index,
-    fit: &FitOptions,
-) -> Result<ReferenceGpr, EvaluationError> {
-    require_domain(samples, domain)?;
-    let data = domain_data(
-        samples,
-        domain,
-        index,
-        &[Feature::PitchDeg],
-        Selection::all(),
-    )?;
-    Ok(ReferenceGpr::fit(
-        domain,
-        &data.measured,
-        &data.anchors,
-        index.default_kernel(),
-        fit,
-    )?)
-}
-
-/// Runs Evaluation 1 for `index` under `design`.
+/// Runs Evaluation 1 (or 5, for power) for `index` under `design`.
 pub fn run(
-    samples: &[Sample],
+    ctx: &EvaluationContext<'_>,
     design: &TargetComparisonDesign,
     index: Index,
-    seed: u64,
 ) -> Result<TargetComparisonReport, EvaluationError> {
-    let fit = FitOptions {
-        seed,
-        ..FitOptions::default()
-    };
-    let mut sources = Vec::new();
-    for &name in &design.sources {
-        let reference = reference_model(samples, name, index, &fit)?;
-        sources.push(SourceModel {
-            name: name.to_string(),
-            model: Arc::new(reference.model),
-        });
-    }
+    let samples = ctx.samples();
+    let fit = ctx.fit_options();
+    let sources = ctx.sources(&design.sources, index)?;
     let kind = index.default_kernel();
+    let grid = slope_grid();
     let mut targets = Vec::new();
     for &target in &design.targets {
         let split = slope_split(samples, target, index, design.max_train_deg)?;
-        let truth = reference_model(samples, target, index, &fit)?.model;
+        let truth = ctx.reference(target, index)?;
         let similar = design.similar_source(target).ok_or_else(|| {
             EvaluationError::MissingDomain(format!("visually similar source of {target}"))
         })?;
@@ -123,42 +95,46 @@ pub fn run(
         )?
         .measured;
 
-        let naive = gpr_naive(&split.train, kind, &fit)?;
-        let naive_scores = score(
-            &gaussians_of(&naive.predict(split.test.x())?),
-            &split.test,
-            &truth,
-        )?;
-        let conventional = gpr_conventional(
-            &split.train,
-            &similar_data,
-            design.max_train_deg,
-            kind,
-            &fit,
-        )?;
-        let conventional_scores = score(
-            &gaussians_of(&conventional.predict(split.test.x())?),
-            &split.test,
-            &truth,
-        )?;
+        let naive = gpr_naive(&split.train, kind, fit)?;
+        let conventional =
+            gpr_conventional(&split.train, &similar_data, design.max_train_deg, kind, fit)?;
         let options = LearningOptions {
             lambda_threshold: design.lambda_threshold,
-            seed,
+            seed: ctx.seed(),
             ..LearningOptions::default()
         };
         let learned = learn(&sources, &split.train, &options)?;
-        let ms_scores = score(
-            &mixtures_of(&learned.model.predict(split.test.x())?),
-            &split.test,
-            &truth,
-        )?;
+        let test_x = split.test.x();
+        let methods: Vec<(String, Vec<Mixture>, Vec<Mixture>)> = vec![
+            (
+                "GPR-naive".into(),
+                gaussians_of(&naive.predict(test_x)?),
+                gaussians_of(&naive.predict(grid.as_ref())?),
+            ),
+            (
+                format!("GPR-conventional (+{similar})"),
+                gaussians_of(&conventional.predict(test_x)?),
+                gaussians_of(&conventional.predict(grid.as_ref())?),
+            ),
+            (
+                "MS-TGPR".into(),
+                mixtures_of(&learned.model.predict(test_x)?),
+                mixtures_of(&learned.model.predict(grid.as_ref())?),
+            ),
+        ];
+        let mut scores = Vec::new();
+        let mut curves = Vec::new();
+        for (name, at_test, along) in &methods {
+            scores.push(score(at_test, &split.test, &truth.model)?);
+            curves.push(Curve::of(name, grid.as_ref(), along));
+        }
         targets.push(TargetResult {
             target: target.to_string(),
             n_train: split.train.len(),
-            gpr_naive: naive_scores,
-            gpr_conventional: conventional_scores,
+            gpr_naive: scores[0],
+            gpr_conventional: scores[1],
             conventional_source: similar.to_string(),
-            ms_tgpr: ms_scores,
+            ms_tgpr: scores[2],
             similarities: learned
                 .model
                 .sources()
@@ -170,11 +146,14 @@ pub fn run(
                 })
                 .collect(),
             sigma_t: learned.sigma_t,
+            train: points_of(&split.train),
+            test: points_of(&split.test),
+            curves,
         });
     }
     Ok(TargetComparisonReport {
         index,
-        seed,
+        seed: ctx.seed(),
         lambda_threshold: design.lambda_threshold,
         max_train_deg: design.max_train_deg,
         targets,

@@ -259,3 +259,104 @@ fn demo_library_runs_evaluation_one_end_to_end() {
             .contains("| rough_sand |")
     );
 }
+
+#[test]
+fn tiny_library_runs_every_evaluation_end_to_end() {
+    use travd::demo::{DemoParameters, generate};
+    use travd::samples::csv::write_samples;
+    let mut params = DemoParameters::paper_like(5);
+    params.windows_per_traverse = 4;
+    for s in &mut params.surfaces {
+        s.traverses_per_tilt = 1;
+    }
+    let csv = temp_file("tiny-library.csv", &write_samples(&generate(&params)));
+    let out_dir = std::env::temp_dir().join(format!("travd-eval-all-{}", std::process::id()));
+    let out = travd(&[
+        "eval",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--evaluation",
+        "all",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for stem in [
+        "reference",
+        "evaluation1",
+        "evaluation2",
+        "evaluation3",
+        "evaluation4",
+        "evaluation5",
+    ] {
+        let json: Value = serde_json::from_str(
+            &std::fs::read_to_string(out_dir.join(format!("{stem}.json"))).unwrap(),
+        )
+        .unwrap();
+        assert!(json.is_object(), "{stem}");
+        assert!(
+            std::fs::metadata(out_dir.join(format!("{stem}.md")))
+                .unwrap()
+                .len()
+                > 100,
+            "{stem}.md"
+        );
+    }
+    let reference: Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("reference.json")).unwrap())
+            .unwrap();
+    // Nine surfaces, slip and power; every fourth measured sample tests.
+    let results = reference["results"].as_array().unwrap();
+    assert_eq!(results.len(), 18);
+    for r in results {
+        let (train, test) = (
+            r["n_train"].as_u64().unwrap(),
+            r["n_test"].as_u64().unwrap(),
+        );
+        assert_eq!(test, (train + test) / 4, "{}", r["domain"]);
+    }
+    let range: Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("evaluation3.json")).unwrap())
+            .unwrap();
+    for t in range["targets"].as_array().unwrap() {
+        assert_eq!(
+            t["sources"].as_array().unwrap().len(),
+            8,
+            "all other surfaces are sources"
+        );
+        // Training rows can only grow with the maximum slope.
+        let first: Vec<u64> = t["cells"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .take(8)
+            .map(|c| c["n_train"].as_u64().unwrap())
+            .collect();
+        assert!(first.windows(2).all(|w| w[0] <= w[1]), "{first:?}");
+    }
+    let counts: Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("evaluation2.json")).unwrap())
+            .unwrap();
+    for t in counts["targets"].as_array().unwrap() {
+        let sets: Vec<u64> = t["counts"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c["sets"].as_u64().unwrap())
+            .collect();
+        assert_eq!(sets, vec![8, 20, 20, 20, 1]);
+        let target = t["target"].as_str().unwrap();
+        for c in t["counts"].as_array().unwrap() {
+            for set in c["per_set"].as_array().unwrap() {
+                assert!(
+                    set[0].as_array().unwrap().iter().all(|s| s != target),
+                    "a target is never its own source"
+                );
+            }
+        }
+    }
+}

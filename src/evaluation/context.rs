@@ -1,0 +1,126 @@
+//! What every evaluation shares: the sample library, the seed, and the
+//! reference GPRs, each fitted once per (domain, index) however many
+//! evaluations and source sets use it.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, PoisonError};
+
+use crate::engine::fit::FitOptions;
+use crate::engine::learning::SourceModel;
+use crate::engine::reference::ReferenceGpr;
+use crate::samples::selection::{Selection, domain_data};
+use crate::samples::{Feature, Index, Sample};
+
+use super::EvaluationError;
+use super::protocol::require_domain;
+
+/// Where long evaluations report their steps.
+type ProgressHook<'a> = Box<dyn Fn(&str) + Sync + 'a>;
+
+/// The library and the fitted references.
+pub struct EvaluationContext<'a> {
+    samples: &'a [Sample],
+    seed: u64,
+    fit: FitOptions,
+    references: Mutex<HashMap<(String, Index), Arc<ReferenceGpr>>>,
+    progress: Option<ProgressHook<'a>>,
+}
+
+impl<'a> EvaluationContext<'a> {
+    /// A context over `samples`, every fit and search seeded by `seed`.
+    pub fn new(samples: &'a [Sample], seed: u64) -> Self {
+        Self {
+            samples,
+            seed,
+            fit: FitOptions {
+                seed,
+                ..FitOptions::default()
+            },
+            references: Mutex::new(HashMap::new()),
+            progress: None,
+        }
+    }
+
+    /// Reports each step of long work to `report` (a progress bar, say).
+    pub fn with_progress(mut self, report: impl Fn(&str) + Sync + 'a) -> Self {
+        self.progress = Some(Box::new(report));
+        self
+    }
+
+    /// Announces a step.
+    pub fn progress(&self, step: &str) {
+        if let Some(report) = &self.progress {
+            report(step);
+        }
+    }
+
+    /// The samples.
+    pub fn samples(&self) -> &'a [Sample] {
+        self.samples
+    }
+
+    /// The seed.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// Fit settings of every GPR.
+    pub fn fit_options(&self) -> &FitOptions {
+        &self.fit
+    }
+
+    /// The reference GPR of `domain` on all its data with its anchors.
+    pub fn reference(
+        &self,
+        domain: &str,
+        index: Index,
+    ) -> Result<Arc<ReferenceGpr>, EvaluationError> {
+        let key = (domain.to_string(), index);
+        if let Some(r) = self
+            .references
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .get(&key)
+        {
+            return Ok(r.clone());
+        }
+        require_domain(self.samples, domain)?;
+        let data = domain_data(
+            self.samples,
+            domain,
+            index,
+            &[Feature::PitchDeg],
+            Selection::all(),
+        )?;
+        let fitted = Arc::new(ReferenceGpr::fit(
+            domain,
+            &data.measured,
+            &data.anchors,
+            index.default_kernel(),
+            &self.fit,
+        )?);
+        self.references
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .insert(key, fitted.clone());
+        Ok(fitted)
+    }
+
+    /// The reference GPRs of `names` as learning sources.
+    pub fn sources<S: AsRef<str>>(
+        &self,
+        names: &[S],
+        index: Index,
+    ) -> Result<Vec<SourceModel>, EvaluationError> {
+        names
+            .iter()
+            .map(|name| {
+                let reference = self.reference(name.as_ref(), index)?;
+                Ok(SourceModel {
+                    name: name.as_ref().to_string(),
+                    model: Arc::new(reference.model.clone()),
+                })
+            })
+            .collect()
+    }
+}
