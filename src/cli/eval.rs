@@ -15,6 +15,7 @@ use crate::evaluation::protocol::TargetComparisonDesign;
 use crate::evaluation::{
     reference_models, risk_classification, source_count, target_comparison, training_range,
 };
+use crate::report::figures;
 use crate::samples::Index;
 
 /// Every evaluation, in the order `all` runs them.
@@ -51,6 +52,14 @@ fn save<T: Serialize>(out: &Path, stem: &str, markdown: &str, report: &T) -> Res
     write(&out.join(format!("{stem}.json")), &to_json(report))
 }
 
+fn save_figure(out: &Path, name: &str, svg: Result<String, String>) -> Result<(), CliError> {
+    let svg = svg.map_err(|reason| CliError::Figure {
+        name: name.to_string(),
+        reason,
+    })?;
+    write(&out.join(name), &svg)
+}
+
 /// Runs one evaluation and writes its files; returns its Markdown.
 fn run_one(ctx: &EvaluationContext<'_>, which: &str, out: &Path) -> Result<String, CliError> {
     let design = TargetComparisonDesign::paper();
@@ -60,6 +69,16 @@ fn run_one(ctx: &EvaluationContext<'_>, which: &str, out: &Path) -> Result<Strin
             let r = reference_models::run(ctx)?;
             let md = reference_models::markdown(&r);
             save(out, "reference", &md, &r)?;
+            save_figure(
+                out,
+                "reference_slip.svg",
+                figures::reference(&r, Index::Slip),
+            )?;
+            save_figure(
+                out,
+                "reference_power.svg",
+                figures::reference(&r, Index::Power),
+            )?;
             return Ok(md);
         }
         "1" | "5" => {
@@ -78,18 +97,21 @@ fn run_one(ctx: &EvaluationContext<'_>, which: &str, out: &Path) -> Result<Strin
             let r = target_comparison::run(ctx, &design, index)?;
             let md = target_comparison::markdown(title, &r);
             save(out, &stem, &md, &r)?;
+            save_figure(out, &format!("{stem}.svg"), figures::target_comparison(&r))?;
             md
         }
         "2" => {
             let r = source_count::run(ctx, &design)?;
             let md = source_count::markdown(&r);
             save(out, &stem, &md, &r)?;
+            save_figure(out, &format!("{stem}.svg"), figures::source_count(&r))?;
             md
         }
         "3" => {
             let r = training_range::run(ctx, &design)?;
             let md = training_range::markdown(&r);
             save(out, &stem, &md, &r)?;
+            save_figure(out, &format!("{stem}.svg"), figures::training_range(&r))?;
             md
         }
         _ => {
@@ -97,6 +119,7 @@ fn run_one(ctx: &EvaluationContext<'_>, which: &str, out: &Path) -> Result<Strin
             let r = risk_classification::run(ctx, &design, 0.6)?;
             let md = risk_classification::markdown(&r);
             save(out, &stem, &md, &r)?;
+            save_figure(out, &format!("{stem}.svg"), figures::risk(&r))?;
             md
         }
     };

@@ -84,6 +84,14 @@ pub enum CliError {
         /// The OS error.
         source: std::io::Error,
     },
+    /// A figure could not be drawn.
+    #[error("cannot draw {name}: {reason}")]
+    Figure {
+        /// The figure file.
+        name: String,
+        /// What failed.
+        reason: String,
+    },
     /// Bad samples.
     #[error("{path}: {source}")]
     Samples {

@@ -1,0 +1,335 @@
+//! The evaluations' figures (the paper's Figs. 6-8, 9, 11/12, 13-15, 16).
+
+use plotters::prelude::*;
+
+use super::chart::{PALETTE, Series, panel};
+use crate::evaluation::curves::Curve;
+use crate::evaluation::reference_models::ReferenceReport;
+use crate::evaluation::risk_classification::RiskReport;
+use crate::evaluation::source_count::SourceCountReport;
+use crate::evaluation::target_comparison::TargetComparisonReport;
+use crate::evaluation::training_range::{THRESHOLDS, TrainingRangeReport};
+use crate::samples::Index;
+
+type Drawn = Result<String, String>;
+
+/// Two quantities of one target against a shared x (RMSE and KLD against N;
+/// recall and precision against p_th).
+struct TargetLines {
+    name: String,
+    x: Vec<f64>,
+    first: Vec<f64>,
+    second: Vec<f64>,
+}
+
+fn svg(
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<SVGBackend<'_>, plotters::coord::Shift>) -> Result<(), String>,
+) -> Drawn {
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        draw(&root)?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(out)
+}
+
+fn y_name(index: Index) -> &'static str {
+    match index {
+        Index::Slip => "slip ratio",
+        Index::Power => "power (W)",
+    }
+}
+
+fn curve_series<'a>(c: &'a Curve, color: RGBColor, label: &str) -> [Series<'a>; 2] {
+    [
+        Series::Band {
+            x: &c.x,
+            lower: &c.lower,
+            upper: &c.upper,
+            color,
+        },
+        Series::Line {
+            x: &c.x,
+            y: &c.mean,
+            color,
+            label: label.to_string(),
+        },
+    ]
+}
+
+/// Reference curves of every surface with their 2-sd bands (Figs. 6/7).
+pub fn reference(report: &ReferenceReport, index: Index) -> Drawn {
+    let results: Vec<_> = report.results.iter().filter(|r| r.index == index).collect();
+    let cols = 3;
+    let rows = results.len().div_ceil(cols).max(1);
+    svg((1050, 300 * rows as u32), |root| {
+        let y_range = (index == Index::Slip).then_some((-0.3, 1.4));
+        for (area, r) in root.split_evenly((rows, cols)).iter().zip(&results) {
+            let mut series: Vec<Series<'_>> =
+                curve_series(&r.curve, PALETTE[0], "mean +/- 2 sd").into();
+            series.push(Series::Points {
+                points: &r.train,
+                color: PALETTE[6],
+                label: "train".into(),
+            });
+            series.push(Series::Points {
+                points: &r.test,
+                color: PALETTE[1],
+                label: "test".into(),
+            });
+            panel(
+                area,
+                &r.domain,
+                "pitch (deg)",
+                y_name(index),
+                y_range,
+                &series,
+            )?;
+        }
+        Ok(())
+    })
+}
+
+/// GPR-naive, GPR-conventional and MS-TGPR on each target (Fig. 8; Fig. 16
+/// for power). Bands are the central 95% interval from the quantiles.
+pub fn target_comparison(report: &TargetComparisonReport) -> Drawn {
+    let rows = report.targets.len().max(1);
+    svg((1050, 280 * rows as u32), |root| {
+        let y_range = (report.index == Index::Slip).then_some((-0.4, 1.5));
+        let areas = root.split_evenly((rows, 3));
+        for (r, t) in report.targets.iter().enumerate() {
+            for (c, curve) in t.curves.iter().enumerate() {
+                let mut series: Vec<Series<'_>> =
+                    curve_series(curve, PALETTE[c], "mean, 95% interval").into();
+                series.push(Series::Points {
+                    points: &t.train,
+                    color: PALETTE[6],
+                    label: "train".into(),
+                });
+                series.push(Series::Points {
+                    points: &t.test,
+                    color: PALETTE[1],
+                    label: "test".into(),
+                });
+                let title = format!("{}: {}", t.target, curve.label);
+                panel(
+                    &areas[r * 3 + c],
+                    &title,
+                    "pitch (deg)",
+                    y_name(report.index),
+                    y_range,
+                    &series,
+                )?;
+            }
+        }
+        Ok(())
+    })
+}
+
+/// RMSE and KLD against the number of sources (Fig. 9).
+pub fn source_count(report: &SourceCountReport) -> Drawn {
+    let per_target: Vec<TargetLines> = report
+        .targets
+        .iter()
+        .map(|t| TargetLines {
+            name: t.target.clone(),
+            x: t.counts.iter().map(|c| c.n_sources as f64).collect(),
+            first: t.counts.iter().map(|c| c.rmse_mean).collect(),
+            second: t
+                .counts
+                .iter()
+                .map(|c| c.kld_mean.max(1e-3).log10())
+                .collect(),
+        })
+        .collect();
+    svg((1000, 380), |root| {
+        let areas = root.split_evenly((1, 2));
+        for (k, (title, y_label)) in [
+            ("mean RMSE over source sets", "RMSE"),
+            ("mean KLD over source sets", "log10 KLD"),
+        ]
+        .iter()
+        .enumerate()
+        {
+            let series: Vec<Series<'_>> = per_target
+                .iter()
+                .enumerate()
+                .map(|(i, t)| Series::Line {
+                    x: &t.x,
+                    y: if k == 0 { &t.first } else { &t.second },
+                    color: PALETTE[i % 7],
+                    label: t.name.clone(),
+                })
+                .collect();
+            panel(
+                &areas[k],
+                title,
+                "number of source domains",
+                y_label,
+                None,
+                &series,
+            )?;
+        }
+        Ok(())
+    })
+}
+
+/// RMSE and KLD against the maximum training slope, per lam_th (Figs. 11/12).
+pub fn training_range(report: &TrainingRangeReport) -> Drawn {
+    let cols = report.targets.len().max(1);
+    svg((300 * cols as u32, 620), |root| {
+        let areas = root.split_evenly((2, cols));
+        for (c, t) in report.targets.iter().enumerate() {
+            for row in 0..2 {
+                let lines: Vec<(String, Vec<f64>, Vec<f64>)> = THRESHOLDS
+                    .iter()
+                    .map(|&th| {
+                        let cells: Vec<_> = t
+                            .cells
+                            .iter()
+                            .filter(|c| c.lambda_threshold == th && c.scores.is_some())
+                            .collect();
+                        let x = cells.iter().map(|c| c.max_train_deg).collect();
+                        let y = cells
+                            .iter()
+                            .filter_map(|c| {
+                                c.scores.map(|s| {
+                                    if row == 0 {
+                                        s.rmse
+                                    } else {
+                                        s.kld.max(1e-3).log10()
+                                    }
+                                })
+                            })
+                            .collect();
+                        let label = if th <= -1.0 {
+                            "lam_th -inf".to_string()
+                        } else {
+                            format!("lam_th {th}")
+                        };
+                        (label, x, y)
+                    })
+                    .collect();
+                let series: Vec<Series<'_>> = lines
+                    .iter()
+                    .enumerate()
+                    .map(|(i, (label, x, y))| Series::Line {
+                        x,
+                        y,
+                        color: PALETTE[i % 7],
+                        label: if c == 0 { label.clone() } else { String::new() },
+                    })
+                    .collect();
+                let y_label = if row == 0 { "RMSE" } else { "log10 KLD" };
+                panel(
+                    &areas[row * cols + c],
+                    &t.target,
+                    "max training slope (deg)",
+                    y_label,
+                    None,
+                    &series,
+                )?;
+            }
+        }
+        Ok(())
+    })
+}
+
+/// Risk probability along the slope with the test points (Fig. 13), and
+/// recall and precision against p_th (Fig. 15).
+pub fn risk(report: &RiskReport) -> Drawn {
+    let cols = report.targets.len().max(1);
+    let rates: Vec<TargetLines> = report
+        .targets
+        .iter()
+        .map(|t| TargetLines {
+            name: t.target.clone(),
+            x: t.thresholds.iter().map(|r| r.p_threshold).collect(),
+            first: t
+                .thresholds
+                .iter()
+                .map(|r| r.recall.unwrap_or(f64::NAN))
+                .collect(),
+            second: t
+                .thresholds
+                .iter()
+                .map(|r| r.precision.unwrap_or(f64::NAN))
+                .collect(),
+        })
+        .collect();
+    svg((300 * cols as u32, 640), |root| {
+        let (top, bottom) = root.split_vertically(320);
+        let top_areas = top.split_evenly((1, cols));
+        for (c, t) in report.targets.iter().enumerate() {
+            let high: Vec<[f64; 2]> = t
+                .test
+                .iter()
+                .filter(|p| p[1] >= report.y_threshold)
+                .map(|p| [p[0], 1.0])
+                .collect();
+            let low: Vec<[f64; 2]> = t
+                .test
+                .iter()
+                .filter(|p| p[1] < report.y_threshold)
+                .map(|p| [p[0], 0.0])
+                .collect();
+            let series = [
+                Series::Line {
+                    x: &t.slope,
+                    y: &t.p_risk_along_slope,
+                    color: PALETTE[0],
+                    label: "p_risk".into(),
+                },
+                Series::Level {
+                    y: 0.1,
+                    color: PALETTE[1],
+                    label: "p_th 0.1".into(),
+                },
+                Series::Points {
+                    points: &high,
+                    color: PALETTE[1],
+                    label: "test: truly High".into(),
+                },
+                Series::Points {
+                    points: &low,
+                    color: PALETTE[2],
+                    label: "test: truly Low".into(),
+                },
+            ];
+            let title = format!("{}: P(slip >= {})", t.target, report.y_threshold);
+            panel(
+                &top_areas[c],
+                &title,
+                "pitch (deg)",
+                "probability",
+                Some((-0.05, 1.05)),
+                &series,
+            )?;
+        }
+        let bottom_areas = bottom.split_evenly((1, 2));
+        for (k, name) in ["recall", "precision"].iter().enumerate() {
+            let series: Vec<Series<'_>> = rates
+                .iter()
+                .enumerate()
+                .map(|(i, t)| Series::Line {
+                    x: &t.x,
+                    y: if k == 0 { &t.first } else { &t.second },
+                    color: PALETTE[i % 7],
+                    label: t.name.clone(),
+                })
+                .collect();
+            panel(
+                &bottom_areas[k],
+                &format!("{name} of High against p_th"),
+                "p_th",
+                name,
+                Some((-0.05, 1.05)),
+                &series,
+            )?;
+        }
+        Ok(())
+    })
+}
