@@ -306,6 +306,21 @@ fn tiny_library_runs_every_evaluation_end_to_end() {
             "{stem}.md"
         );
     }
+    for figure in [
+        "reference_slip",
+        "reference_power",
+        "evaluation1",
+        "evaluation2",
+        "evaluation3",
+        "evaluation4",
+        "evaluation5",
+    ] {
+        let svg = std::fs::read_to_string(out_dir.join(format!("{figure}.svg"))).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.contains("</svg>") && svg.contains("<polyline"),
+            "{figure}.svg"
+        );
+    }
     let reference: Value =
         serde_json::from_str(&std::fs::read_to_string(out_dir.join("reference.json")).unwrap())
             .unwrap();
