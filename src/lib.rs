@@ -1,9 +1,13 @@
 //! travd: terrain traversability prediction for off-road vehicles by
 //! multi-source transfer Gaussian process regression.
 
+pub mod api;
+pub mod app;
 pub mod cli;
 pub mod demo;
 pub mod engine;
 pub mod evaluation;
 pub mod report;
 pub mod samples;
+pub mod service;
+pub mod store;

@@ -5,6 +5,7 @@ mod demo;
 mod eval;
 mod fit;
 mod learn;
+mod serve;
 
 use std::path::{Path, PathBuf};
 
@@ -34,6 +35,8 @@ pub enum Command {
     DemoData(demo::DemoArgs),
     /// Run the paper's evaluations on a sample library.
     Eval(eval::EvalArgs),
+    /// Run the service: embedded store, background retraining, REST API.
+    Serve(serve::ServeArgs),
 }
 
 /// Options shared by the commands that read a sample CSV.
@@ -109,6 +112,9 @@ pub enum CliError {
     /// Selection of samples failed.
     #[error(transparent)]
     Selection(#[from] SampleError),
+    /// The service failed.
+    #[error(transparent)]
+    Serve(#[from] crate::app::AppError),
     /// An argument is wrong.
     #[error("{0}")]
     Usage(String),
@@ -121,6 +127,7 @@ pub fn run(cli: Cli) -> Result<String, CliError> {
         Command::Learn(args) => learn::run(&args),
         Command::DemoData(args) => demo::run(&args),
         Command::Eval(args) => eval::run(&args),
+        Command::Serve(args) => serve::run(&args),
     }
 }
 

@@ -81,7 +81,8 @@ impl Feature {
 /// One 1-second traverse window, or an artificial anchor.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Sample {
-    /// Surface domain label.
+    /// Surface domain label (may be left out where the URL names it).
+    #[serde(default)]
     pub domain: String,
     /// Terrain pitch, degrees.
     pub pitch_deg: f64,

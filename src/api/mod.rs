@@ -1,0 +1,3 @@
+//! Transports: thin translations between the wire and [`crate::service`].
+
+pub mod rest;

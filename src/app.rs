@@ -1,0 +1,162 @@
+//! Wiring: store, service, background trainer and the HTTP listener, with a
+//! shutdown that lets requests finish, stops training and flushes the store.
+
+use std::future::Future;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use thiserror::Error;
+use tokio::sync::watch;
+use tokio::task::JoinHandle;
+
+use crate::samples::csv::parse_samples;
+use crate::samples::selection::domains;
+use crate::service::trainer::{self, TrainerHandle};
+use crate::service::{Service, ServiceError};
+use crate::store::sled_store::SledStore;
+use crate::store::{Store, StoreError};
+
+/// The bundled synthetic demo library (see the README).
+pub const DEMO_LIBRARY: &str = include_str!("../data/demo/surfaces.csv");
+
+/// How to run the service.
+#[derive(Debug, Clone)]
+pub struct ServeConfig {
+    /// Directory of the embedded store.
+    pub data_dir: PathBuf,
+    /// REST listen address.
+    pub http: SocketAddr,
+    /// Load the demo library into an empty store.
+    pub demo: bool,
+}
+
+/// Why the service could not start or stopped badly.
+#[derive(Debug, Error)]
+pub enum AppError {
+    /// The store would not open.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// Loading the demo library failed.
+    #[error("loading the demo library: {0}")]
+    Demo(#[from] ServiceError),
+    /// A socket could not be bound or served.
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// A started service.
+pub struct RunningApp {
+    /// The bound REST address (useful with port 0).
+    pub http: SocketAddr,
+    shutdown: watch::Sender<bool>,
+    server: JoinHandle<std::io::Result<()>>,
+    trainer: JoinHandle<()>,
+    service: Arc<Service>,
+}
+
+impl RunningApp {
+    /// Stops: in-flight requests finish, training stops between models, the
+    /// store is flushed.
+    pub async fn stop(self) -> Result<(), AppError> {
+        let _ = self.shutdown.send(true);
+        let served = self.server.await.map_err(std::io::Error::other)?;
+        let _ = self.trainer.await;
+        self.service.store().flush()?;
+        served?;
+        Ok(())
+    }
+}
+
+/// Loads the demo library if the store has no domain; never touches a
+/// store that has data.
+fn load_demo(service: &Service) -> Result<(), AppError> {
+    if !service.domains()?.is_empty() {
+        tracing::info!("store has data: the demo library is not loaded");
+        return Ok(());
+    }
+    let samples = parse_samples(DEMO_LIBRARY).map_err(ServiceError::Samples)?;
+    for domain in domains(&samples) {
+        let (anchors, measured): (Vec<_>, Vec<_>) = samples
+            .iter()
+            .filter(|s| s.domain == domain)
+            .cloned()
+            .partition(|s| s.anchor);
+        service.put_domain(
+            &domain,
+            "synthetic demo surface (travd demo-data)".into(),
+            anchors,
+        )?;
+        service.ingest_domain_samples(&domain, measured)?;
+    }
+    tracing::info!(domains = service.domains()?.len(), "demo library loaded");
+    Ok(())
+}
+
+/// Opens the store, starts the trainer and the listener.
+pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
+    let store: Arc<dyn Store> = Arc::new(SledStore::open(&config.data_dir)?);
+    let (handle, rx) = TrainerHandle::channel();
+    let service = Arc::new(Service::new(store, handle.clone()));
+    if config.demo {
+        let svc = service.clone();
+        tokio::task::spawn_blocking(move || load_demo(&svc))
+            .await
+            .map_err(std::io::Error::other)??;
+    }
+    // Missions with samples from before a restart get their models back.
+    for mission in service.missions().map_err(AppError::Demo)? {
+        handle.nudge(&mission.id);
+    }
+    let (shutdown, shutdown_rx) = watch::channel(false);
+    let trainer = tokio::spawn(trainer::run(service.clone(), rx, shutdown_rx.clone()));
+    let listener = tokio::net::TcpListener::bind(config.http).await?;
+    let http = listener.local_addr()?;
+    let router = crate::api::rest::router(service.clone());
+    let mut stop = shutdown_rx;
+    let server = tokio::spawn(async move {
+        axum::serve(listener, router)
+            .with_graceful_shutdown(async move {
+                let _ = stop.wait_for(|s| *s).await;
+            })
+            .await
+    });
+    tracing::info!(%http, data_dir = %config.data_dir.display(), "travd serving REST");
+    Ok(RunningApp {
+        http,
+        shutdown,
+        server,
+        trainer,
+        service,
+    })
+}
+
+/// Runs until `signal` completes, then stops cleanly.
+pub async fn serve_until(
+    config: &ServeConfig,
+    signal: impl Future<Output = ()>,
+) -> Result<(), AppError> {
+    let app = start(config).await?;
+    signal.await;
+    tracing::info!("shutting down");
+    app.stop().await
+}
+
+/// Completes on ctrl-c or SIGTERM.
+pub async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! { _ = ctrl_c => {}, _ = term => {} }
+}

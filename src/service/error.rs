@@ -1,0 +1,33 @@
+//! The service's one error type, mapped once to HTTP (and later gRPC).
+
+use thiserror::Error;
+
+use crate::engine::EngineError;
+use crate::samples::SampleError;
+use crate::store::StoreError;
+
+/// Why a use case failed.
+#[derive(Debug, Error)]
+pub enum ServiceError {
+    /// No such domain, mission or model.
+    #[error("{0} not found")]
+    NotFound(String),
+    /// The request is malformed or inconsistent; nothing was stored.
+    #[error("invalid request: {0}")]
+    Invalid(String),
+    /// The model is not ready to answer.
+    #[error("model not ready: {0}")]
+    NotReady(String),
+    /// Samples were refused; nothing was stored.
+    #[error(transparent)]
+    Samples(#[from] SampleError),
+    /// The engine refused.
+    #[error(transparent)]
+    Engine(#[from] EngineError),
+    /// Persistence failed.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// A background task died.
+    #[error("internal: {0}")]
+    Internal(String),
+}

@@ -1,0 +1,91 @@
+//! Learned mission models: one slot per (mission, index) holding the current
+//! version behind an `Arc`. Training builds the new version off to the side
+//! and swaps it in whole, so readers never wait for training and never see a
+//! half-built model.
+
+use std::collections::HashMap;
+use std::sync::{Arc, PoisonError, RwLock};
+
+use serde::Serialize;
+
+use crate::engine::export::ModelExport;
+use crate::engine::mstgpr::MsTgpr;
+use crate::samples::Index;
+
+/// Where a model is in its life.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelStatus {
+    /// A version is being trained (the previous one, if any, still answers).
+    Training,
+    /// The current version answers queries.
+    Ready,
+    /// The last training failed; see the error.
+    Failed,
+    /// Not enough target samples to learn from yet.
+    InsufficientData,
+}
+
+/// One version of a mission model.
+#[derive(Debug, Clone)]
+pub struct ModelState {
+    /// Increases by one per training run that produced a model.
+    pub version: u64,
+    /// Status.
+    pub status: ModelStatus,
+    /// Target samples the current model was trained on.
+    pub trained_on: usize,
+    /// Why the last run failed or could not train.
+    pub error: Option<String>,
+    /// The conditioned model, when there is one.
+    pub model: Option<Arc<MsTgpr>>,
+    /// Its export, with training data.
+    pub export: Option<Arc<ModelExport>>,
+}
+
+impl ModelState {
+    /// Before any training.
+    pub fn initial() -> Self {
+        Self {
+            version: 0,
+            status: ModelStatus::InsufficientData,
+            trained_on: 0,
+            error: None,
+            model: None,
+            export: None,
+        }
+    }
+}
+
+/// Every mission model, by (mission id, index).
+#[derive(Default)]
+pub struct ModelRegistry {
+    slots: RwLock<HashMap<(String, Index), Arc<ModelState>>>,
+}
+
+impl ModelRegistry {
+    /// The current state (initial when never trained).
+    pub fn get(&self, mission: &str, index: Index) -> Arc<ModelState> {
+        self.slots
+            .read()
+            .unwrap_or_else(PoisonError::into_inner)
+            .get(&(mission.to_string(), index))
+            .cloned()
+            .unwrap_or_else(|| Arc::new(ModelState::initial()))
+    }
+
+    /// Replaces the state atomically.
+    pub fn set(&self, mission: &str, index: Index, state: ModelState) {
+        self.slots
+            .write()
+            .unwrap_or_else(PoisonError::into_inner)
+            .insert((mission.to_string(), index), Arc::new(state));
+    }
+
+    /// Marks a slot as training, keeping its current model readable.
+    pub fn mark_training(&self, mission: &str, index: Index) {
+        let mut next = (*self.get(mission, index)).clone();
+        next.status = ModelStatus::Training;
+        self.set(mission, index, next);
+    }
+}

@@ -1,0 +1,129 @@
+//! Training one mission model: pure computation over what the store holds,
+//! run on a blocking thread by the background trainer.
+
+use std::sync::Arc;
+
+use crate::engine::export::{ExportLabels, ModelExport};
+use crate::engine::fit::FitOptions;
+use crate::engine::gpr::GpModel;
+use crate::engine::learning::{LearningOptions, SourceModel, learn};
+use crate::engine::reference::ReferenceGpr;
+use crate::engine::{Dataset, EngineError};
+use crate::samples::{Index, Sample};
+use crate::store::{DomainRecord, MissionRecord};
+
+use super::error::ServiceError;
+use super::models::{ModelState, ModelStatus};
+
+/// Fits a domain's reference GPR for `index` from its samples and anchors.
+pub fn fit_reference(
+    domain: &DomainRecord,
+    samples: &[Sample],
+    index: Index,
+    seed: u64,
+) -> Result<GpModel, ServiceError> {
+    let rows: Vec<&Sample> = samples
+        .iter()
+        .filter(|s| s.value(index).is_some())
+        .collect();
+    if rows.is_empty() {
+        return Err(ServiceError::NotReady(format!(
+            "domain {} has no {} samples",
+            domain.name,
+            index.name()
+        )));
+    }
+    let x: Vec<Vec<f64>> = rows.iter().map(|s| vec![s.pitch_deg]).collect();
+    let y: Vec<f64> = rows.iter().filter_map(|s| s.value(index)).collect();
+    let measured = Dataset::new(&x, &y)?;
+    let anchors: Vec<_> = domain
+        .anchors
+        .iter()
+        .filter_map(|a| {
+            a.value(index).map(|v| crate::engine::reference::Anchor {
+                x: vec![a.pitch_deg],
+                y: v,
+            })
+        })
+        .collect();
+    let fit = FitOptions {
+        seed,
+        ..FitOptions::default()
+    };
+    Ok(ReferenceGpr::fit(
+        &domain.name,
+        &measured,
+        &anchors,
+        index.default_kernel(),
+        &fit,
+    )?
+    .model)
+}
+
+/// Trains `mission`'s `index` model on `target` with `sources`, producing the
+/// next state after `previous`.
+pub fn train(
+    mission: &MissionRecord,
+    index: Index,
+    sources: &[(String, Arc<GpModel>)],
+    target: &[Sample],
+    previous: &ModelState,
+) -> ModelState {
+    let rows: Vec<&Sample> = target.iter().filter(|s| s.value(index).is_some()).collect();
+    let keep_previous = |status: ModelStatus, error: String| ModelState {
+        status,
+        error: Some(error),
+        ..previous.clone()
+    };
+    if rows.len() < 2 {
+        return keep_previous(
+            ModelStatus::InsufficientData,
+            format!(
+                "{} target samples with {}; at least 2 are needed",
+                rows.len(),
+                index.name()
+            ),
+        );
+    }
+    let x: Vec<Vec<f64>> = rows.iter().map(|s| vec![s.pitch_deg]).collect();
+    let y: Vec<f64> = rows.iter().filter_map(|s| s.value(index)).collect();
+    let settings = mission.indices.get(&index).cloned().unwrap_or_default();
+    let result = Dataset::new(&x, &y).and_then(|data| {
+        let models: Vec<SourceModel> = sources
+            .iter()
+            .map(|(n, m)| SourceModel {
+                name: n.clone(),
+                model: m.clone(),
+            })
+            .collect();
+        let options = LearningOptions {
+            lambda_threshold: settings.lambda_threshold,
+            seed: mission.seed,
+            ..LearningOptions::default()
+        };
+        let learned = learn(&models, &data, &options)?;
+        let labels = ExportLabels {
+            index: index.name().into(),
+            features: vec!["pitch_deg".into()],
+            method: "paper".into(),
+            lambda_threshold: settings.lambda_threshold,
+        };
+        let export = ModelExport::from_learning(&learned, sources, &data, &labels, true)?;
+        Ok::<_, EngineError>((learned.model, export))
+    });
+    match result {
+        Ok((model, export)) => ModelState {
+            version: previous.version + 1,
+            status: ModelStatus::Ready,
+            trained_on: rows.len(),
+            error: None,
+            model: Some(Arc::new(model)),
+            export: Some(Arc::new(export)),
+        },
+        Err(EngineError::ZeroVariance { .. }) => keep_previous(
+            ModelStatus::InsufficientData,
+            "the target samples all have the same value; more varied samples are needed".into(),
+        ),
+        Err(e) => keep_previous(ModelStatus::Failed, e.to_string()),
+    }
+}

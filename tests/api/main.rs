@@ -1,0 +1,7 @@
+//! The REST service over a real socket: the app on 127.0.0.1:0 with a fresh
+//! store, driven by a real HTTP client.
+
+mod helpers;
+
+mod ingest;
+mod missions;

@@ -1,0 +1,116 @@
+//! A mission end to end: create, stream samples, background training,
+//! predictions that the exported model reproduces, risk, and a restart.
+
+use serde_json::json;
+use travd::engine::data::points;
+use travd::engine::export::ModelExport;
+
+use crate::helpers::{demo_rows, fresh_dir, spawn_app};
+
+#[tokio::test]
+async fn mission_learns_in_the_background_and_answers_queries() {
+    let dir = fresh_dir("mission");
+    let mut app = spawn_app(dir.clone(), true).await;
+    let (_, domains) = app.get("/v1/domains").await;
+    assert_eq!(domains.as_array().unwrap().len(), 9);
+
+    let (status, m) = app
+        .post("/v1/missions", &json!({"name": "rough sand climb", "sources": ["compacted_sand", "small_rocks", "gravel", "bedrock"], "indices": {"slip": {"lambda_threshold": 0.8}}, "seed": 3}))
+        .await;
+    assert_eq!(status, 201, "{m}");
+    let id = m["id"].as_str().unwrap().to_string();
+    let (status, _) = app
+        .post("/v1/missions", &json!({"name": "x", "sources": ["nope"]}))
+        .await;
+    assert_eq!(status, 400);
+
+    // Before any sample there is no model, and queries say so.
+    let (_, model) = app.get(&format!("/v1/missions/{id}/models/slip")).await;
+    assert_eq!(model["status"], "insufficient_data");
+    let (status, _) = app
+        .post(
+            &format!("/v1/missions/{id}/predict"),
+            &json!({"index": "slip", "x": [[5.0]]}),
+        )
+        .await;
+    assert_eq!(status, 409);
+
+    let rows = demo_rows("rough_sand", 5.0);
+    let (status, v) = app
+        .post(
+            &format!("/v1/missions/{id}/samples"),
+            &json!({"samples": rows}),
+        )
+        .await;
+    assert_eq!(status, 200, "{v}");
+    let model = app.wait_ready(&id, "slip", 1).await;
+    assert_eq!(model["trained_on"].as_u64().unwrap() as usize, rows.len());
+
+    let x: Vec<Vec<f64>> = (0..=6).map(|i| vec![5.0 * i as f64]).collect();
+    let (status, p) = app
+        .post(
+            &format!("/v1/missions/{id}/predict"),
+            &json!({"index": "slip", "x": x}),
+        )
+        .await;
+    assert_eq!(status, 200, "{p}");
+    assert_eq!(p["model_version"], model["version"]);
+    // The exported model (with its training data) recomputes every answer.
+    let export: ModelExport = serde_json::from_value(model["model"].clone()).unwrap();
+    let rebuilt = export.to_model().unwrap();
+    let q = points(&x).unwrap();
+    let mix = rebuilt.predict(q.as_ref()).unwrap();
+    for (i, point) in p["points"].as_array().unwrap().iter().enumerate() {
+        let obs = mix.observation(i);
+        assert!((obs.mean() - point["mean"].as_f64().unwrap()).abs() < 1e-12);
+        assert!((obs.variance() - point["variance"].as_f64().unwrap()).abs() < 1e-12);
+        let w: f64 = point["components"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c["weight"].as_f64().unwrap())
+            .sum();
+        assert!((w - 1.0).abs() < 1e-12);
+    }
+
+    let (status, r) = app
+        .post(&format!("/v1/missions/{id}/risk"), &json!({"index": "slip", "x": [[2.0], [25.0]], "y_threshold": 0.6, "p_threshold": 0.1, "cvar_alpha": 0.9}))
+        .await;
+    assert_eq!(status, 200, "{r}");
+    for point in r["points"].as_array().unwrap() {
+        let p_risk = point["p_risk"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&p_risk));
+        assert_eq!(point["label"], if p_risk >= 0.1 { "high" } else { "low" });
+    }
+    let (status, _) = app
+        .post(
+            &format!("/v1/missions/{id}/risk"),
+            &json!({"index": "slip", "x": [[2.0]], "y_threshold": 0.6, "p_threshold": 1.5}),
+        )
+        .await;
+    assert_eq!(status, 400);
+    let (status, _) = app
+        .post(
+            &format!("/v1/missions/{id}/predict"),
+            &json!({"index": "power", "x": [[2.0]]}),
+        )
+        .await;
+    assert_eq!(status, 404, "the mission models slip only");
+
+    // After a restart the mission, its samples and its model come back.
+    app.stop().await;
+    let mut again = spawn_app(dir, false).await;
+    let back = again.wait_ready(&id, "slip", 1).await;
+    assert_eq!(back["trained_on"], model["trained_on"]);
+    let (_, p2) = again
+        .post(
+            &format!("/v1/missions/{id}/predict"),
+            &json!({"index": "slip", "x": x}),
+        )
+        .await;
+    assert_eq!(
+        p2["points"], p["points"],
+        "same data, same seed: same model"
+    );
+    again.stop().await;
+}
