@@ -22,6 +22,31 @@ struct TargetLines {
     second: Vec<f64>,
 }
 
+/// Draws `lines`' first quantity in `areas[0]` and the second in
+/// `areas[1]`, one line per target.
+fn draw_pair<DB: DrawingBackend>(
+    areas: &[DrawingArea<DB, plotters::coord::Shift>],
+    lines: &[TargetLines],
+    titles: [(&str, &str); 2],
+    x_label: &str,
+    y_range: Option<(f64, f64)>,
+) -> Result<(), String> {
+    for (k, (title, y_label)) in titles.iter().enumerate() {
+        let series: Vec<Series<'_>> = lines
+            .iter()
+            .enumerate()
+            .map(|(i, t)| Series::Line {
+                x: &t.x,
+                y: if k == 0 { &t.first } else { &t.second },
+                color: PALETTE[i % 7],
+                label: t.name.clone(),
+            })
+            .collect();
+        panel(&areas[k], title, x_label, y_label, y_range, &series)?;
+    }
+    Ok(())
+}
+
 fn svg(
     size: (u32, u32),
     draw: impl FnOnce(&DrawingArea<SVGBackend<'_>, plotters::coord::Shift>) -> Result<(), String>,
@@ -147,32 +172,16 @@ pub fn source_count(report: &SourceCountReport) -> Drawn {
         .collect();
     svg((1000, 380), |root| {
         let areas = root.split_evenly((1, 2));
-        for (k, (title, y_label)) in [
-            ("mean RMSE over source sets", "RMSE"),
-            ("mean KLD over source sets", "log10 KLD"),
-        ]
-        .iter()
-        .enumerate()
-        {
-            let series: Vec<Series<'_>> = per_target
-                .iter()
-                .enumerate()
-                .map(|(i, t)| Series::Line {
-                    x: &t.x,
-                    y: if k == 0 { &t.first } else { &t.second },
-                    color: PALETTE[i % 7],
-                    label: t.name.clone(),
-                })
-                .collect();
-            panel(
-                &areas[k],
-                title,
-                "number of source domains",
-                y_label,
-                None,
-                &series,
-            )?;
-        }
+        draw_pair(
+            &areas,
+            &per_target,
+            [
+                ("mean RMSE over source sets", "RMSE"),
+                ("mean KLD over source sets", "log10 KLD"),
+            ],
+            "number of source domains",
+            None,
+        )?;
         Ok(())
     })
 }
@@ -310,26 +319,16 @@ pub fn risk(report: &RiskReport) -> Drawn {
             )?;
         }
         let bottom_areas = bottom.split_evenly((1, 2));
-        for (k, name) in ["recall", "precision"].iter().enumerate() {
-            let series: Vec<Series<'_>> = rates
-                .iter()
-                .enumerate()
-                .map(|(i, t)| Series::Line {
-                    x: &t.x,
-                    y: if k == 0 { &t.first } else { &t.second },
-                    color: PALETTE[i % 7],
-                    label: t.name.clone(),
-                })
-                .collect();
-            panel(
-                &bottom_areas[k],
-                &format!("{name} of High against p_th"),
-                "p_th",
-                name,
-                Some((-0.05, 1.05)),
-                &series,
-            )?;
-        }
+        draw_pair(
+            &bottom_areas,
+            &rates,
+            [
+                ("recall of High against p_th", "recall"),
+                ("precision of High against p_th", "precision"),
+            ],
+            "p_th",
+            Some((-0.05, 1.05)),
+        )?;
         Ok(())
     })
 }
