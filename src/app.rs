@@ -27,6 +27,8 @@ pub struct ServeConfig {
     pub data_dir: PathBuf,
     /// REST listen address.
     pub http: SocketAddr,
+    /// gRPC listen address.
+    pub grpc: SocketAddr,
     /// Load the demo library into an empty store.
     pub demo: bool,
 }
@@ -49,8 +51,11 @@ pub enum AppError {
 pub struct RunningApp {
     /// The bound REST address (useful with port 0).
     pub http: SocketAddr,
+    /// The bound gRPC address.
+    pub grpc: SocketAddr,
     shutdown: watch::Sender<bool>,
     server: JoinHandle<std::io::Result<()>>,
+    grpc_server: JoinHandle<Result<(), tonic::transport::Error>>,
     trainer: JoinHandle<()>,
     service: Arc<Service>,
 }
@@ -61,9 +66,11 @@ impl RunningApp {
     pub async fn stop(self) -> Result<(), AppError> {
         let _ = self.shutdown.send(true);
         let served = self.server.await.map_err(std::io::Error::other)?;
+        let grpc_served = self.grpc_server.await.map_err(std::io::Error::other)?;
         let _ = self.trainer.await;
         self.service.store().flush()?;
         served?;
+        grpc_served.map_err(std::io::Error::other)?;
         Ok(())
     }
 }
@@ -113,6 +120,23 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
     let listener = tokio::net::TcpListener::bind(config.http).await?;
     let http = listener.local_addr()?;
     let router = crate::api::rest::router(service.clone());
+    let grpc_listener = tokio::net::TcpListener::bind(config.grpc).await?;
+    let grpc = grpc_listener.local_addr()?;
+    let grpc_routes = crate::api::grpc::routes(service.clone(), shutdown_rx.clone())
+        .await
+        .map_err(std::io::Error::other)?;
+    let mut grpc_stop = shutdown_rx.clone();
+    let grpc_server = tokio::spawn(async move {
+        tonic::transport::Server::builder()
+            .add_routes(grpc_routes)
+            .serve_with_incoming_shutdown(
+                tokio_stream::wrappers::TcpListenerStream::new(grpc_listener),
+                async move {
+                    let _ = grpc_stop.wait_for(|s| *s).await;
+                },
+            )
+            .await
+    });
     let mut stop = shutdown_rx;
     let server = tokio::spawn(async move {
         axum::serve(listener, router)
@@ -121,11 +145,13 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
             })
             .await
     });
-    tracing::info!(%http, data_dir = %config.data_dir.display(), "travd serving REST");
+    tracing::info!(%http, %grpc, data_dir = %config.data_dir.display(), "travd serving REST and gRPC");
     Ok(RunningApp {
         http,
+        grpc,
         shutdown,
         server,
+        grpc_server,
         trainer,
         service,
     })

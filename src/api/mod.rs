@@ -1,3 +1,21 @@
 //! Transports: thin translations between the wire and [`crate::service`].
 
+pub mod grpc;
+pub mod grpc_proto;
 pub mod rest;
+
+use std::sync::Arc;
+
+use crate::service::{Service, ServiceError};
+
+/// Runs a service call on the blocking pool: fits and solves must not stall
+/// the async runtime. Shared by both transports.
+pub async fn blocking<T: Send + 'static>(
+    service: &Arc<Service>,
+    f: impl FnOnce(&Service) -> Result<T, ServiceError> + Send + 'static,
+) -> Result<T, ServiceError> {
+    let service = service.clone();
+    tokio::task::spawn_blocking(move || f(&service))
+        .await
+        .map_err(|e| ServiceError::Internal(e.to_string()))?
+}

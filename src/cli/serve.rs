@@ -17,6 +17,9 @@ pub struct ServeArgs {
     /// REST listen address.
     #[arg(long, env = "TRAVD_HTTP", default_value = "127.0.0.1:8080")]
     pub http: SocketAddr,
+    /// gRPC listen address.
+    #[arg(long, env = "TRAVD_GRPC", default_value = "127.0.0.1:50051")]
+    pub grpc: SocketAddr,
     /// Load the bundled demo library into an empty store.
     #[arg(long, env = "TRAVD_DEMO")]
     pub demo: bool,
@@ -39,6 +42,7 @@ pub fn run(args: &ServeArgs) -> Result<String, CliError> {
     let config = ServeConfig {
         data_dir: args.data_dir.clone(),
         http: args.http,
+        grpc: args.grpc,
         demo: args.demo,
     };
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Serve(e.into()))?;

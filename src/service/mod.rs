@@ -472,6 +472,11 @@ impl Service {
         })
     }
 
+    /// Changes of any mission model, for watchers.
+    pub fn subscribe_models(&self) -> tokio::sync::broadcast::Receiver<(String, Index)> {
+        self.models.subscribe()
+    }
+
     /// Retrains every index of a mission now (the trainer calls this on a
     /// blocking thread). Readers keep the previous version meanwhile.
     pub fn retrain_mission(&self, id: &str) -> Result<(), ServiceError> {

@@ -57,10 +57,22 @@ impl ModelState {
     }
 }
 
-/// Every mission model, by (mission id, index).
-#[derive(Default)]
+/// Every mission model, by (mission id, index), with a broadcast of each
+/// replacement for watchers.
 pub struct ModelRegistry {
     slots: RwLock<HashMap<(String, Index), Arc<ModelState>>>,
+    changes: tokio::sync::broadcast::Sender<(String, Index)>,
+}
+
+impl Default for ModelRegistry {
+    fn default() -> Self {
+        // Watchers that fall more than 64 changes behind skip to the latest.
+        let (changes, _) = tokio::sync::broadcast::channel(64);
+        Self {
+            slots: RwLock::new(HashMap::new()),
+            changes,
+        }
+    }
 }
 
 impl ModelRegistry {
@@ -74,12 +86,19 @@ impl ModelRegistry {
             .unwrap_or_else(|| Arc::new(ModelState::initial()))
     }
 
-    /// Replaces the state atomically.
+    /// Replaces the state atomically and tells the watchers.
     pub fn set(&self, mission: &str, index: Index, state: ModelState) {
         self.slots
             .write()
             .unwrap_or_else(PoisonError::into_inner)
             .insert((mission.to_string(), index), Arc::new(state));
+        // No watcher is not an error.
+        let _ = self.changes.send((mission.to_string(), index));
+    }
+
+    /// A receiver of (mission, index) for every replacement from now on.
+    pub fn subscribe(&self) -> tokio::sync::broadcast::Receiver<(String, Index)> {
+        self.changes.subscribe()
     }
 
     /// Marks a slot as training, keeping its current model readable.

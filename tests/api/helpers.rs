@@ -27,6 +27,7 @@ pub async fn spawn_app(data_dir: PathBuf, demo: bool) -> TestApp {
     let config = ServeConfig {
         data_dir,
         http: "127.0.0.1:0".parse().unwrap(),
+        grpc: "127.0.0.1:0".parse().unwrap(),
         demo,
     };
     let app = start(&config).await.expect("app starts");

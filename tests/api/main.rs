@@ -3,5 +3,6 @@
 
 mod helpers;
 
+mod grpc;
 mod ingest;
 mod missions;

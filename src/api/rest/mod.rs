@@ -20,17 +20,12 @@ use error::ApiError;
 /// Largest request body accepted (bytes).
 pub const MAX_BODY: usize = 16 * 1024 * 1024;
 
-/// Runs a service call on the blocking pool: fits and solves must not stall
-/// the async runtime.
+/// [`crate::api::blocking`] with the error mapped for REST.
 async fn blocking<T: Send + 'static>(
     service: &Arc<Service>,
     f: impl FnOnce(&Service) -> Result<T, ServiceError> + Send + 'static,
 ) -> Result<T, ApiError> {
-    let service = service.clone();
-    tokio::task::spawn_blocking(move || f(&service))
-        .await
-        .map_err(|e| ApiError(ServiceError::Internal(e.to_string())))?
-        .map_err(ApiError)
+    super::blocking(service, f).await.map_err(ApiError)
 }
 
 #[derive(Deserialize)]

@@ -1,0 +1,135 @@
+//! Between protobuf messages and the service's types.
+
+use crate::api::grpc_proto::v1 as pb;
+use crate::engine::summary::PointSummary;
+use crate::samples::{Index, Sample};
+use crate::service::{ModelView, PointRisk, ServiceError};
+use crate::store::{DomainRecord, IndexSettings, MissionRecord};
+
+fn non_empty(s: String) -> Option<String> {
+    (!s.is_empty()).then_some(s)
+}
+
+/// A protobuf sample as a measured sample (validated later by the service).
+pub fn sample_from(p: pb::Sample) -> Sample {
+    Sample {
+        domain: p.domain,
+        pitch_deg: p.pitch_deg,
+        roll_deg: p.roll_deg,
+        roughness_m: p.roughness_m,
+        slip: p.slip,
+        power_w: p.power_w,
+        anchor: false,
+        rover: non_empty(p.rover),
+        time: non_empty(p.time),
+    }
+}
+
+/// A sample as protobuf.
+pub fn sample_to(s: &Sample) -> pb::Sample {
+    pb::Sample {
+        domain: s.domain.clone(),
+        pitch_deg: s.pitch_deg,
+        roll_deg: s.roll_deg,
+        roughness_m: s.roughness_m,
+        slip: s.slip,
+        power_w: s.power_w,
+        rover: s.rover.clone().unwrap_or_default(),
+        time: s.time.clone().unwrap_or_default(),
+    }
+}
+
+/// A domain record as protobuf.
+pub fn domain_to(d: &DomainRecord) -> pb::Domain {
+    pb::Domain {
+        name: d.name.clone(),
+        description: d.description.clone(),
+        anchors: d.anchors.iter().map(sample_to).collect(),
+        provenance: d.provenance.clone().unwrap_or_default(),
+    }
+}
+
+/// A mission record as protobuf.
+pub fn mission_to(m: &MissionRecord) -> pb::Mission {
+    pb::Mission {
+        id: m.id.clone(),
+        name: m.name.clone(),
+        sources: m.sources.clone(),
+        indices: m
+            .indices
+            .iter()
+            .map(|(i, s)| pb::IndexSettings {
+                index: i.name().into(),
+                lambda_threshold: Some(s.lambda_threshold),
+            })
+            .collect(),
+        seed: m.seed,
+    }
+}
+
+/// Protobuf index settings as the service's map.
+pub fn indices_from(
+    list: Vec<pb::IndexSettings>,
+) -> Result<std::collections::BTreeMap<Index, IndexSettings>, ServiceError> {
+    list.into_iter()
+        .map(|s| {
+            let index = Index::parse(&s.index)?;
+            let settings = IndexSettings {
+                lambda_threshold: s
+                    .lambda_threshold
+                    .unwrap_or(IndexSettings::default().lambda_threshold),
+            };
+            Ok((index, settings))
+        })
+        .collect()
+}
+
+/// A model view as protobuf.
+pub fn model_to(v: &ModelView) -> pb::Model {
+    pb::Model {
+        version: v.version,
+        status: serde_json::to_value(v.status)
+            .ok()
+            .and_then(|s| s.as_str().map(str::to_string))
+            .unwrap_or_default(),
+        trained_on: v.trained_on as u64,
+        error: v.error.clone().unwrap_or_default(),
+        model_json: v.model.as_ref().map(|m| m.to_string()).unwrap_or_default(),
+    }
+}
+
+/// A point summary as protobuf.
+pub fn point_to(p: &PointSummary) -> pb::PointPrediction {
+    pb::PointPrediction {
+        x: p.x.clone(),
+        mean: p.mean,
+        variance: p.variance,
+        latent_variance: p.latent_variance,
+        interval95_lower: p.interval95[0],
+        interval95_upper: p.interval95[1],
+        p_risk: p.p_risk,
+        components: p
+            .components
+            .iter()
+            .map(|c| pb::Component {
+                source: c.source.clone(),
+                weight: c.weight,
+                mean: c.mean,
+                variance: c.variance,
+            })
+            .collect(),
+    }
+}
+
+/// A point risk as protobuf.
+pub fn risk_to(p: &PointRisk) -> pb::PointRisk {
+    pb::PointRisk {
+        x: p.x.clone(),
+        p_risk: p.p_risk,
+        label: match p.label {
+            crate::engine::risk::RiskLabel::High => "high".into(),
+            crate::engine::risk::RiskLabel::Low => "low".into(),
+        },
+        cvar: p.cvar,
+    }
+}

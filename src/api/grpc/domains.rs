@@ -1,0 +1,111 @@
+//! `travd.v1.Domains`.
+
+use std::sync::Arc;
+
+use tonic::{Request, Response, Status};
+
+use super::convert::{domain_to, sample_from, sample_to};
+use crate::api::blocking;
+use crate::api::grpc_proto::v1 as pb;
+use crate::samples::Index;
+use crate::service::Service;
+
+/// The Domains service.
+pub struct DomainsApi {
+    pub(super) service: Arc<Service>,
+}
+
+#[tonic::async_trait]
+impl pb::domains_server::Domains for DomainsApi {
+    async fn list_domains(
+        &self,
+        _: Request<pb::ListDomainsRequest>,
+    ) -> Result<Response<pb::ListDomainsReply>, Status> {
+        let domains = blocking(&self.service, |s| s.domains()).await?;
+        Ok(Response::new(pb::ListDomainsReply {
+            domains: domains
+                .into_iter()
+                .map(|d| pb::DomainSummary {
+                    name: d.name,
+                    description: d.description,
+                    n_samples: d.n_samples as u64,
+                    n_anchors: d.n_anchors as u64,
+                    provenance: d.provenance.unwrap_or_default(),
+                })
+                .collect(),
+        }))
+    }
+
+    async fn put_domain(
+        &self,
+        r: Request<pb::PutDomainRequest>,
+    ) -> Result<Response<pb::Domain>, Status> {
+        let r = r.into_inner();
+        let anchors = r.anchors.into_iter().map(sample_from).collect();
+        let record = blocking(&self.service, move |s| {
+            s.put_domain(&r.name, r.description, anchors)
+        })
+        .await?;
+        Ok(Response::new(domain_to(&record)))
+    }
+
+    async fn append_domain_samples(
+        &self,
+        r: Request<pb::AppendDomainSamplesRequest>,
+    ) -> Result<Response<pb::IngestReply>, Status> {
+        let r = r.into_inner();
+        let samples: Vec<_> = r.samples.into_iter().map(sample_from).collect();
+        let accepted = samples.len() as u64;
+        let total = blocking(&self.service, move |s| {
+            s.ingest_domain_samples(&r.name, samples)
+        })
+        .await?;
+        Ok(Response::new(pb::IngestReply {
+            accepted,
+            total: total as u64,
+        }))
+    }
+
+    async fn list_domain_samples(
+        &self,
+        r: Request<pb::DomainRef>,
+    ) -> Result<Response<pb::SampleList>, Status> {
+        let name = r.into_inner().name;
+        let samples = blocking(&self.service, move |s| s.domain_samples(&name)).await?;
+        Ok(Response::new(pb::SampleList {
+            samples: samples.iter().map(sample_to).collect(),
+        }))
+    }
+
+    async fn get_reference_model(
+        &self,
+        r: Request<pb::ReferenceModelRequest>,
+    ) -> Result<Response<pb::ReferenceModel>, Status> {
+        let r = r.into_inner();
+        let reply = blocking(&self.service, move |s| {
+            let index = Index::parse(&r.index)?;
+            let m = s.reference(&r.name, index)?;
+            Ok(pb::ReferenceModel {
+                domain: r.name,
+                index: index.name().into(),
+                hyperparameters_json: serde_json::to_string(m.kernel()).unwrap_or_default(),
+                normalization_mean: m.normalization().mean,
+                normalization_std: m.normalization().std,
+                noise_variance: m.noise_variance(),
+                log_marginal_likelihood: m.log_marginal_likelihood(),
+                n_training: m.data().len() as u64,
+            })
+        })
+        .await?;
+        Ok(Response::new(reply))
+    }
+
+    async fn delete_domain(
+        &self,
+        r: Request<pb::DomainRef>,
+    ) -> Result<Response<pb::DeleteDomainReply>, Status> {
+        let name = r.into_inner().name;
+        blocking(&self.service, move |s| s.delete_domain(&name)).await?;
+        Ok(Response::new(pb::DeleteDomainReply {}))
+    }
+}

@@ -1,0 +1,22 @@
+//! The one mapping from service errors to gRPC `Status`.
+
+use tonic::Status;
+
+use crate::service::ServiceError;
+
+impl From<ServiceError> for Status {
+    fn from(e: ServiceError) -> Self {
+        match &e {
+            ServiceError::NotFound(_) => Status::not_found(e.to_string()),
+            ServiceError::Invalid(_) | ServiceError::Samples(_) | ServiceError::Engine(_) => {
+                Status::invalid_argument(e.to_string())
+            }
+            ServiceError::NotReady(_) => Status::failed_precondition(e.to_string()),
+            ServiceError::Store(_) | ServiceError::Internal(_) => {
+                // The cause goes to the log, not to the client.
+                tracing::error!(error = %e, "gRPC request failed");
+                Status::internal("the server could not complete the request; see its log")
+            }
+        }
+    }
+}
