@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use super::data::{Dataset, Normalization, points};
+use super::data::{Dataset, Normalization};
 use super::error::{EngineError, Result};
 use super::gpr::GpModel;
 use super::kernel::{Kernel, KernelKind};
@@ -252,17 +252,4 @@ impl ModelExport {
             target.y(),
         )
     }
-}
-
-/// Query points from rows, checked against the export's feature count.
-pub fn query_points(export: &ModelExport, rows: &[Vec<f64>]) -> Result<faer::Mat<f64>> {
-    let m = points(rows)?;
-    if m.ncols() != export.features.len() {
-        return Err(EngineError::DimensionMismatch {
-            what: "query feature vector",
-            expected: export.features.len(),
-            got: m.ncols(),
-        });
-    }
-    Ok(m)
 }

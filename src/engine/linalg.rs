@@ -149,13 +149,6 @@ pub fn a_b(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
     out
 }
 
-/// A v for a vector v.
-pub fn mat_vec(a: MatRef<'_, f64>, v: &[f64]) -> Vec<f64> {
-    (0..a.nrows())
-        .map(|i| (0..a.ncols()).map(|j| a[(i, j)] * v[j]).sum())
-        .collect()
-}
-
 /// A^T v for a vector v.
 pub fn mat_t_vec(a: MatRef<'_, f64>, v: &[f64]) -> Vec<f64> {
     (0..a.ncols())
@@ -178,6 +171,13 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A v for a vector v.
+    fn mat_vec(a: MatRef<'_, f64>, v: &[f64]) -> Vec<f64> {
+        (0..a.nrows())
+            .map(|i| (0..a.ncols()).map(|j| a[(i, j)] * v[j]).sum())
+            .collect()
+    }
 
     fn spd(n: usize) -> Mat<f64> {
         let b = Mat::from_fn(n, n, |i, j| ((i * 7 + j * 3) % 11) as f64 / 11.0 - 0.4);

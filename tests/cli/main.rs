@@ -42,6 +42,30 @@ fn travd(args: &[&str]) -> std::process::Output {
         .expect("runs travd")
 }
 
+/// Reads a JSON file the binary wrote.
+fn read_json(path: &std::path::Path) -> Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Runs `travd eval --evaluation which` and asserts it succeeded.
+fn run_eval(csv: &std::path::Path, which: &str, out_dir: &std::path::Path) {
+    let out = travd(&[
+        "eval",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--evaluation",
+        which,
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "eval {which}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 #[test]
 fn fit_prints_hyperparameters_and_marked_training_data() {
     let csv = temp_file("fit.csv", &small_library());
@@ -203,9 +227,7 @@ fn demo_library_runs_evaluation_one_end_to_end() {
         "{}",
         String::from_utf8_lossy(&made.stderr)
     );
-    let params: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("surfaces.params.json")).unwrap())
-            .unwrap();
+    let params = read_json(&dir.join("surfaces.params.json"));
     assert_eq!(params["surfaces"].as_array().unwrap().len(), 9);
     // The committed library is exactly what the generator makes.
     let committed = std::fs::read_to_string(concat!(
@@ -216,23 +238,8 @@ fn demo_library_runs_evaluation_one_end_to_end() {
     assert_eq!(std::fs::read_to_string(&csv).unwrap(), committed);
 
     let out_dir = dir.join("results");
-    let out = travd(&[
-        "eval",
-        "--csv",
-        csv.to_str().unwrap(),
-        "--evaluation",
-        "1",
-        "--out",
-        out_dir.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: Value =
-        serde_json::from_str(&std::fs::read_to_string(out_dir.join("evaluation1.json")).unwrap())
-            .unwrap();
+    run_eval(&csv, "1", &out_dir);
+    let report = read_json(&out_dir.join("evaluation1.json"));
     let targets = report["targets"].as_array().unwrap();
     assert_eq!(targets.len(), 4);
     for t in targets {
@@ -271,20 +278,7 @@ fn tiny_library_runs_every_evaluation_end_to_end() {
     }
     let csv = temp_file("tiny-library.csv", &write_samples(&generate(&params)));
     let out_dir = std::env::temp_dir().join(format!("travd-eval-all-{}", std::process::id()));
-    let out = travd(&[
-        "eval",
-        "--csv",
-        csv.to_str().unwrap(),
-        "--evaluation",
-        "all",
-        "--out",
-        out_dir.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_eval(&csv, "all", &out_dir);
     for stem in [
         "reference",
         "evaluation1",
@@ -293,10 +287,7 @@ fn tiny_library_runs_every_evaluation_end_to_end() {
         "evaluation4",
         "evaluation5",
     ] {
-        let json: Value = serde_json::from_str(
-            &std::fs::read_to_string(out_dir.join(format!("{stem}.json"))).unwrap(),
-        )
-        .unwrap();
+        let json = read_json(&out_dir.join(format!("{stem}.json")));
         assert!(json.is_object(), "{stem}");
         assert!(
             std::fs::metadata(out_dir.join(format!("{stem}.md")))
@@ -321,9 +312,7 @@ fn tiny_library_runs_every_evaluation_end_to_end() {
             "{figure}.svg"
         );
     }
-    let reference: Value =
-        serde_json::from_str(&std::fs::read_to_string(out_dir.join("reference.json")).unwrap())
-            .unwrap();
+    let reference = read_json(&out_dir.join("reference.json"));
     // Nine surfaces, slip and power; every fourth measured sample tests.
     let results = reference["results"].as_array().unwrap();
     assert_eq!(results.len(), 18);
@@ -334,9 +323,7 @@ fn tiny_library_runs_every_evaluation_end_to_end() {
         );
         assert_eq!(test, (train + test) / 4, "{}", r["domain"]);
     }
-    let range: Value =
-        serde_json::from_str(&std::fs::read_to_string(out_dir.join("evaluation3.json")).unwrap())
-            .unwrap();
+    let range = read_json(&out_dir.join("evaluation3.json"));
     for t in range["targets"].as_array().unwrap() {
         assert_eq!(
             t["sources"].as_array().unwrap().len(),
@@ -353,9 +340,7 @@ fn tiny_library_runs_every_evaluation_end_to_end() {
             .collect();
         assert!(first.windows(2).all(|w| w[0] <= w[1]), "{first:?}");
     }
-    let counts: Value =
-        serde_json::from_str(&std::fs::read_to_string(out_dir.join("evaluation2.json")).unwrap())
-            .unwrap();
+    let counts = read_json(&out_dir.join("evaluation2.json"));
     for t in counts["targets"].as_array().unwrap() {
         let sets: Vec<u64> = t["counts"]
             .as_array()
@@ -374,4 +359,26 @@ fn tiny_library_runs_every_evaluation_end_to_end() {
             }
         }
     }
+    let risk = read_json(&out_dir.join("evaluation4.json"));
+    for t in risk["targets"].as_array().unwrap() {
+        let thresholds = t["thresholds"].as_array().unwrap();
+        // A higher p_th labels fewer points High: true positives cannot grow.
+        let tp: Vec<u64> = thresholds
+            .iter()
+            .map(|r| r["confusion"]["true_high"].as_u64().unwrap())
+            .collect();
+        assert!(tp.windows(2).all(|w| w[1] <= w[0]), "{tp:?}");
+        let n_high = t["n_high"].as_u64().unwrap();
+        for r in thresholds {
+            let c = &r["confusion"];
+            assert_eq!(
+                c["true_high"].as_u64().unwrap() + c["false_low"].as_u64().unwrap(),
+                n_high
+            );
+        }
+    }
+    assert_eq!(
+        read_json(&out_dir.join("evaluation5.json"))["index"],
+        "power"
+    );
 }
