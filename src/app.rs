@@ -31,6 +31,8 @@ pub struct ServeConfig {
     pub grpc: SocketAddr,
     /// Load the demo library into an empty store.
     pub demo: bool,
+    /// Most training jobs at once.
+    pub training_jobs: usize,
 }
 
 /// Why the service could not start or stopped badly.
@@ -39,9 +41,9 @@ pub enum AppError {
     /// The store would not open.
     #[error(transparent)]
     Store(#[from] StoreError),
-    /// Loading the demo library failed.
-    #[error("loading the demo library: {0}")]
-    Demo(#[from] ServiceError),
+    /// Loading the demo library or the persisted models failed.
+    #[error("starting the service: {0}")]
+    Service(#[from] ServiceError),
     /// A socket could not be bound or served.
     #[error("{0}")]
     Io(#[from] std::io::Error),
@@ -103,20 +105,28 @@ fn load_demo(service: &Service) -> Result<(), AppError> {
 /// Opens the store, starts the trainer and the listener.
 pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
     let store: Arc<dyn Store> = Arc::new(SledStore::open(&config.data_dir)?);
+    // Installed before anything records a metric.
+    let _ = crate::api::telemetry::prometheus();
     let (handle, rx) = TrainerHandle::channel();
-    let service = Arc::new(Service::new(store, handle.clone()));
-    if config.demo {
-        let svc = service.clone();
-        tokio::task::spawn_blocking(move || load_demo(&svc))
-            .await
-            .map_err(std::io::Error::other)??;
-    }
-    // Missions with samples from before a restart get their models back.
-    for mission in service.missions().map_err(AppError::Demo)? {
-        handle.nudge(&mission.id);
-    }
+    let service = Arc::new(Service::new(store, handle));
+    let svc = service.clone();
+    let demo = config.demo;
+    tokio::task::spawn_blocking(move || {
+        if demo {
+            load_demo(&svc)?;
+        }
+        // Persisted models answer at once; what is stale is queued.
+        svc.restore().map_err(AppError::Service)
+    })
+    .await
+    .map_err(std::io::Error::other)??;
     let (shutdown, shutdown_rx) = watch::channel(false);
-    let trainer = tokio::spawn(trainer::run(service.clone(), rx, shutdown_rx.clone()));
+    let trainer = tokio::spawn(trainer::run(
+        service.clone(),
+        rx,
+        shutdown_rx.clone(),
+        config.training_jobs,
+    ));
     let listener = tokio::net::TcpListener::bind(config.http).await?;
     let http = listener.local_addr()?;
     let router = crate::api::rest::router(service.clone());

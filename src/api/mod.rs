@@ -3,6 +3,7 @@
 pub mod grpc;
 pub mod grpc_proto;
 pub mod rest;
+pub mod telemetry;
 
 use std::sync::Arc;
 

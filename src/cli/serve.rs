@@ -1,51 +1,192 @@
-//! `travd serve`: the long-running service.
+//! `travd serve`: the long-running service. Settings come from a TOML file,
+//! the environment and flags, each overriding the one before.
 
+use std::io::IsTerminal;
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use clap::Args;
+use clap::{Args, ValueEnum};
+use serde::Deserialize;
 
 use super::CliError;
 use crate::app::{ServeConfig, serve_until, shutdown_signal};
 
-/// Arguments of `travd serve`; each also from the environment.
+/// How logs are written (to standard error).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LogFormat {
+    /// Human-readable lines, coloured on a terminal.
+    Pretty,
+    /// One JSON object per event, for log collectors.
+    Json,
+}
+
+/// Arguments of `travd serve`; each also from the environment (`TRAVD_...`)
+/// and from the `--config` file. Flag beats environment beats file.
 #[derive(Debug, Args)]
 pub struct ServeArgs {
-    /// Directory of the embedded store.
-    #[arg(long, env = "TRAVD_DATA_DIR", default_value = "travd-data")]
-    pub data_dir: PathBuf,
-    /// REST listen address.
-    #[arg(long, env = "TRAVD_HTTP", default_value = "127.0.0.1:8080")]
-    pub http: SocketAddr,
-    /// gRPC listen address.
-    #[arg(long, env = "TRAVD_GRPC", default_value = "127.0.0.1:50051")]
-    pub grpc: SocketAddr,
-    /// Load the bundled demo library into an empty store.
-    #[arg(long, env = "TRAVD_DEMO")]
-    pub demo: bool,
-    /// Log format: pretty or json.
-    #[arg(long, env = "TRAVD_LOG_FORMAT", default_value = "pretty", value_parser = ["pretty", "json"])]
-    pub log_format: String,
+    /// TOML file with any of the settings below (keys as the flags, with
+    /// underscores: data_dir, http, grpc, demo, log_format, training_jobs).
+    #[arg(long, env = "TRAVD_CONFIG")]
+    pub config: Option<PathBuf>,
+    /// Directory of the embedded store [default: travd-data].
+    #[arg(long, env = "TRAVD_DATA_DIR")]
+    pub data_dir: Option<PathBuf>,
+    /// REST listen address [default: 127.0.0.1:8080].
+    #[arg(long, env = "TRAVD_HTTP")]
+    pub http: Option<SocketAddr>,
+    /// gRPC listen address [default: 127.0.0.1:50051].
+    #[arg(long, env = "TRAVD_GRPC")]
+    pub grpc: Option<SocketAddr>,
+    /// Load the bundled demo library into an empty store (never into one
+    /// with data).
+    #[arg(long, env = "TRAVD_DEMO", num_args = 0..=1, default_missing_value = "true",
+          value_parser = clap::builder::BoolishValueParser::new())]
+    pub demo: Option<bool>,
+    /// Log format [default: pretty].
+    #[arg(long, env = "TRAVD_LOG_FORMAT", value_enum)]
+    pub log_format: Option<LogFormat>,
+    /// Most training jobs at once [default: the number of cores].
+    #[arg(long, env = "TRAVD_TRAINING_JOBS")]
+    pub training_jobs: Option<usize>,
+}
+
+/// The settings a `--config` file may hold.
+#[derive(Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FileSettings {
+    /// See [`ServeArgs::data_dir`].
+    pub data_dir: Option<PathBuf>,
+    /// See [`ServeArgs::http`].
+    pub http: Option<SocketAddr>,
+    /// See [`ServeArgs::grpc`].
+    pub grpc: Option<SocketAddr>,
+    /// See [`ServeArgs::demo`].
+    pub demo: Option<bool>,
+    /// See [`ServeArgs::log_format`].
+    pub log_format: Option<LogFormat>,
+    /// See [`ServeArgs::training_jobs`].
+    pub training_jobs: Option<usize>,
+}
+
+impl FileSettings {
+    /// Reads and checks a TOML settings file.
+    pub fn read(path: &Path) -> Result<Self, CliError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| CliError::Usage(format!("reading config {}: {e}", path.display())))?;
+        toml::from_str(&text)
+            .map_err(|e| CliError::Usage(format!("config {}: {e}", path.display())))
+    }
+}
+
+/// The effective settings: flag or environment, else file, else default.
+pub fn resolve(args: &ServeArgs) -> Result<(ServeConfig, LogFormat), CliError> {
+    let file = match &args.config {
+        Some(path) => FileSettings::read(path)?,
+        None => FileSettings::default(),
+    };
+    let training_jobs = args
+        .training_jobs
+        .or(file.training_jobs)
+        .unwrap_or_else(crate::service::trainer::default_limit);
+    if training_jobs == 0 {
+        return Err(CliError::Usage("training_jobs must be at least 1".into()));
+    }
+    let config = ServeConfig {
+        data_dir: args
+            .data_dir
+            .clone()
+            .or(file.data_dir)
+            .unwrap_or_else(|| PathBuf::from("travd-data")),
+        http: args
+            .http
+            .or(file.http)
+            .unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080))),
+        grpc: args
+            .grpc
+            .or(file.grpc)
+            .unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 50051))),
+        demo: args.demo.or(file.demo).unwrap_or(false),
+        training_jobs,
+    };
+    let format = args
+        .log_format
+        .or(file.log_format)
+        .unwrap_or(LogFormat::Pretty);
+    Ok((config, format))
+}
+
+fn init_logging(format: LogFormat) {
+    let filter =
+        tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into());
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal());
+    // A second init (tests running the CLI in-process) is harmless: ignore it.
+    let _ = match format {
+        LogFormat::Json => builder.json().try_init(),
+        LogFormat::Pretty => builder.try_init(),
+    };
 }
 
 /// Serves until ctrl-c or SIGTERM.
 pub fn run(args: &ServeArgs) -> Result<String, CliError> {
-    let filter =
-        tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into());
-    let builder = tracing_subscriber::fmt().with_env_filter(filter);
-    // A second init (tests running the CLI in-process) is harmless: ignore it.
-    let _ = if args.log_format == "json" {
-        builder.json().try_init()
-    } else {
-        builder.try_init()
-    };
-    let config = ServeConfig {
-        data_dir: args.data_dir.clone(),
-        http: args.http,
-        grpc: args.grpc,
-        demo: args.demo,
-    };
+    let (config, format) = resolve(args)?;
+    init_logging(format);
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Serve(e.into()))?;
     runtime.block_on(serve_until(&config, shutdown_signal()))?;
     Ok("travd stopped cleanly".into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Wrapper {
+        #[command(flatten)]
+        serve: ServeArgs,
+    }
+
+    fn config_file(tag: &str, text: &str) -> PathBuf {
+        let path =
+            std::env::temp_dir().join(format!("travd-config-{tag}-{}.toml", std::process::id()));
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+
+    #[test]
+    fn flags_override_the_file_and_the_file_overrides_defaults() {
+        let path = config_file(
+            "merge",
+            "data_dir = \"/srv/travd\"\nhttp = \"0.0.0.0:9000\"\ndemo = true\nlog_format = \"json\"\ntraining_jobs = 3\n",
+        );
+        let args = Wrapper::parse_from([
+            "x",
+            "--config",
+            path.to_str().unwrap(),
+            "--http",
+            "127.0.0.1:7000",
+        ])
+        .serve;
+        let (config, format) = resolve(&args).unwrap();
+        assert_eq!(config.data_dir, PathBuf::from("/srv/travd"));
+        assert_eq!(config.http, "127.0.0.1:7000".parse().unwrap(), "flag wins");
+        assert_eq!(config.grpc, "127.0.0.1:50051".parse().unwrap(), "default");
+        assert!(config.demo);
+        assert_eq!((format, config.training_jobs), (LogFormat::Json, 3));
+        let args =
+            Wrapper::parse_from(["x", "--config", path.to_str().unwrap(), "--demo", "false"]).serve;
+        assert!(!resolve(&args).unwrap().0.demo);
+    }
+
+    #[test]
+    fn a_misspelt_setting_is_refused_by_name() {
+        let path = config_file("typo", "data_directory = \"/x\"\n");
+        let args = Wrapper::parse_from(["x", "--config", path.to_str().unwrap()]).serve;
+        let e = resolve(&args).unwrap_err().to_string();
+        assert!(e.contains("data_directory"), "{e}");
+    }
 }

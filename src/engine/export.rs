@@ -253,3 +253,44 @@ impl ModelExport {
         )
     }
 }
+
+/// A single GP (a source's reference GPR) with the data it was conditioned
+/// on: enough to rebuild it exactly with [`GpExport::to_model`], without
+/// refitting.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GpExport {
+    /// Kernel hyperparameters (normalised units).
+    pub hyperparameters: Kernel,
+    /// Noise variance (normalised units).
+    pub noise_variance: f64,
+    /// Output normalisation.
+    pub normalization: Normalization,
+    /// Log marginal likelihood at these hyperparameters (normalised units).
+    pub log_marginal_likelihood: f64,
+    /// The training set, anchors marked.
+    pub data: DataExport,
+}
+
+impl GpExport {
+    /// Exports a conditioned GP.
+    pub fn of(model: &GpModel) -> Self {
+        Self {
+            hyperparameters: model.kernel().clone(),
+            noise_variance: model.noise_variance(),
+            normalization: model.normalization(),
+            log_marginal_likelihood: model.log_marginal_likelihood(),
+            data: DataExport::of(model.data()),
+        }
+    }
+
+    /// Conditions the GP again on the exported data (eq. 5); the result
+    /// predicts exactly as the exported model did.
+    pub fn to_model(&self) -> Result<GpModel> {
+        GpModel::new(
+            self.data.to_dataset()?,
+            self.hyperparameters.clone(),
+            self.noise_variance,
+            self.normalization,
+        )
+    }
+}

@@ -15,6 +15,16 @@ pub enum ServiceError {
     /// The request is malformed or inconsistent; nothing was stored.
     #[error("invalid request: {0}")]
     Invalid(String),
+    /// The request asks for more than the service takes in one go.
+    #[error("too large: {0}")]
+    TooLarge(String),
+    /// The name is taken.
+    #[error("{0} already exists")]
+    Exists(String),
+    /// The request conflicts with the state of what it names (a domain a
+    /// mission still uses, a mission with nothing to promote).
+    #[error("conflict: {0}")]
+    Conflict(String),
     /// The model is not ready to answer.
     #[error("model not ready: {0}")]
     NotReady(String),

@@ -3,17 +3,18 @@
 //! and swaps it in whole, so readers never wait for training and never see a
 //! half-built model.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, PoisonError, RwLock};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::engine::export::ModelExport;
 use crate::engine::mstgpr::MsTgpr;
 use crate::samples::Index;
+use crate::store::VersionInfo;
 
 /// Where a model is in its life.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ModelStatus {
     /// A version is being trained (the previous one, if any, still answers).
@@ -24,6 +25,18 @@ pub enum ModelStatus {
     Failed,
     /// Not enough target samples to learn from yet.
     InsufficientData,
+}
+
+impl ModelStatus {
+    /// The name the APIs use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Training => "training",
+            Self::Ready => "ready",
+            Self::Failed => "failed",
+            Self::InsufficientData => "insufficient_data",
+        }
+    }
 }
 
 /// One version of a mission model.
@@ -41,6 +54,12 @@ pub struct ModelState {
     pub model: Option<Arc<MsTgpr>>,
     /// Its export, with training data.
     pub export: Option<Arc<ModelExport>>,
+    /// When the current model was trained (seconds since the Unix epoch).
+    pub trained_at: Option<f64>,
+    /// Each source's data version the current model was trained on.
+    pub source_versions: BTreeMap<String, u64>,
+    /// Every version so far, oldest first.
+    pub history: Vec<VersionInfo>,
 }
 
 impl ModelState {
@@ -53,6 +72,9 @@ impl ModelState {
             error: None,
             model: None,
             export: None,
+            trained_at: None,
+            source_versions: BTreeMap::new(),
+            history: Vec::new(),
         }
     }
 }
@@ -101,10 +123,17 @@ impl ModelRegistry {
         self.changes.subscribe()
     }
 
-    /// Marks a slot as training, keeping its current model readable.
+    /// Marks a slot as training, keeping its current model readable. Not
+    /// broadcast: watchers follow versions, not status flips.
     pub fn mark_training(&self, mission: &str, index: Index) {
-        let mut next = (*self.get(mission, index)).clone();
-        next.status = ModelStatus::Training;
-        self.set(mission, index, next);
+        let mut slots = self.slots.write().unwrap_or_else(PoisonError::into_inner);
+        let slot = slots
+            .entry((mission.to_string(), index))
+            .or_insert_with(|| Arc::new(ModelState::initial()));
+        if slot.status != ModelStatus::Training {
+            let mut next = (**slot).clone();
+            next.status = ModelStatus::Training;
+            *slot = Arc::new(next);
+        }
     }
 }

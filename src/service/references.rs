@@ -1,60 +1,169 @@
-//! Reference GPRs of the source library, fitted once per domain and data
-//! version and shared by every mission. A change to a domain bumps its
-//! generation, so a fit that was running during the change is not cached.
+//! Reference GPRs of the source library: fitted once per domain data
+//! version and shared by every mission. Each (domain, index) has a fit lock,
+//! so a domain refit and a mission that needs the same reference never fit
+//! it twice, and a status that the API shows while a refit is on its way.
 
 use std::collections::HashMap;
-use std::sync::{Arc, Mutex, PoisonError};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
 use crate::engine::gpr::GpModel;
 use crate::samples::Index;
 
-#[derive(Default)]
-struct CacheState {
-    generation: HashMap<String, u64>,
-    models: HashMap<(String, Index), (u64, Arc<GpModel>)>,
+use super::models::ModelStatus;
+
+/// A fitted reference GPR and the data version it was fitted on.
+#[derive(Clone)]
+pub struct Reference {
+    /// The conditioned GP.
+    pub model: Arc<GpModel>,
+    /// Domain data version of its training set.
+    pub data_version: u64,
+    /// When it was fitted (seconds since the Unix epoch).
+    pub fitted_at: f64,
 }
+
+/// What is known of one (domain, index).
+#[derive(Clone)]
+pub struct ReferenceState {
+    /// The last fitted model, possibly of an older data version.
+    pub ready: Option<Reference>,
+    /// Where the current data version's fit is.
+    pub status: ModelStatus,
+    /// Why the last fit failed.
+    pub error: Option<String>,
+}
+
+type Key = (String, Index);
 
 /// The cache.
 #[derive(Default)]
 pub struct ReferenceCache {
-    state: Mutex<CacheState>,
+    states: Mutex<HashMap<Key, ReferenceState>>,
+    fit_locks: Mutex<HashMap<Key, Arc<Mutex<()>>>>,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+fn key(domain: &str, index: Index) -> Key {
+    (domain.to_string(), index)
 }
 
 impl ReferenceCache {
-    fn lock(&self) -> std::sync::MutexGuard<'_, CacheState> {
-        self.state.lock().unwrap_or_else(PoisonError::into_inner)
+    /// The model fitted on `data_version`, if there is one.
+    pub fn current(&self, domain: &str, index: Index, data_version: u64) -> Option<Reference> {
+        lock(&self.states)
+            .get(&key(domain, index))
+            .and_then(|s| s.ready.clone())
+            .filter(|r| r.data_version == data_version)
     }
 
-    /// The current data generation of `domain`.
-    pub fn generation(&self, domain: &str) -> u64 {
-        self.lock().generation.get(domain).copied().unwrap_or(0)
+    /// Everything known of (domain, index), if anything.
+    pub fn state(&self, domain: &str, index: Index) -> Option<ReferenceState> {
+        lock(&self.states).get(&key(domain, index)).cloned()
     }
 
-    /// The cached model, if it is of the current generation.
-    pub fn get(&self, domain: &str, index: Index) -> Option<Arc<GpModel>> {
-        let state = self.lock();
-        let current = state.generation.get(domain).copied().unwrap_or(0);
-        match state.models.get(&(domain.to_string(), index)) {
-            Some((g, m)) if *g == current => Some(m.clone()),
-            _ => None,
+    /// The lock that serialises fits of (domain, index).
+    pub fn fit_lock(&self, domain: &str, index: Index) -> Arc<Mutex<()>> {
+        lock(&self.fit_locks)
+            .entry(key(domain, index))
+            .or_default()
+            .clone()
+    }
+
+    /// Records a fitted model, unless a newer one is already there.
+    pub fn set_ready(&self, domain: &str, index: Index, reference: Reference) {
+        let mut states = lock(&self.states);
+        let state = states.entry(key(domain, index)).or_insert(ReferenceState {
+            ready: None,
+            status: ModelStatus::Ready,
+            error: None,
+        });
+        if state
+            .ready
+            .as_ref()
+            .is_none_or(|r| r.data_version <= reference.data_version)
+        {
+            state.ready = Some(reference);
+            state.status = ModelStatus::Ready;
+            state.error = None;
         }
     }
 
-    /// Caches a model fitted on data of `generation`, unless the domain has
-    /// changed since.
-    pub fn insert(&self, domain: &str, index: Index, generation: u64, model: Arc<GpModel>) {
-        let mut state = self.lock();
-        if state.generation.get(domain).copied().unwrap_or(0) == generation {
-            state
-                .models
-                .insert((domain.to_string(), index), (generation, model));
+    /// Records the status of the current data version's fit, keeping the
+    /// last fitted model readable.
+    pub fn set_status(
+        &self,
+        domain: &str,
+        index: Index,
+        status: ModelStatus,
+        error: Option<String>,
+    ) {
+        let mut states = lock(&self.states);
+        let state = states.entry(key(domain, index)).or_insert(ReferenceState {
+            ready: None,
+            status,
+            error: None,
+        });
+        state.status = status;
+        state.error = error;
+    }
+
+    /// Forgets a deleted domain.
+    pub fn forget(&self, domain: &str) {
+        lock(&self.states).retain(|(d, _), _| d != domain);
+        lock(&self.fit_locks).retain(|(d, _), _| d != domain);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::KernelKind;
+    use crate::engine::data::{Dataset, Normalization};
+    use crate::engine::kernel::Kernel;
+
+    fn reference(version: u64) -> Reference {
+        let data = Dataset::new(&[vec![0.0], vec![1.0]], &[0.0, 1.0]).unwrap();
+        let kernel = Kernel::from_log_params(KernelKind::SquaredExponential, 1, &[0.0, 0.0]);
+        let model = GpModel::new(
+            data,
+            kernel,
+            0.1,
+            Normalization {
+                mean: 0.5,
+                std: 0.5,
+            },
+        )
+        .unwrap();
+        Reference {
+            model: Arc::new(model),
+            data_version: version,
+            fitted_at: 0.0,
         }
     }
 
-    /// Forgets a domain's models: its data changed.
-    pub fn invalidate(&self, domain: &str) {
-        let mut state = self.lock();
-        *state.generation.entry(domain.to_string()).or_insert(0) += 1;
-        state.models.retain(|(d, _), _| d != domain);
+    #[test]
+    fn only_the_current_version_is_current_and_older_fits_never_replace_newer() {
+        let cache = ReferenceCache::default();
+        cache.set_ready("a", Index::Slip, reference(5));
+        assert!(cache.current("a", Index::Slip, 5).is_some());
+        assert!(cache.current("a", Index::Slip, 6).is_none());
+        assert!(cache.current("a", Index::Power, 5).is_none());
+        // A fit that started before a change finishes after the newer one.
+        cache.set_ready("a", Index::Slip, reference(7));
+        cache.set_ready("a", Index::Slip, reference(6));
+        assert!(cache.current("a", Index::Slip, 7).is_some());
+        cache.set_status("a", Index::Slip, ModelStatus::Training, None);
+        let state = cache.state("a", Index::Slip).unwrap();
+        assert_eq!(state.status, ModelStatus::Training);
+        assert_eq!(
+            state.ready.map(|r| r.data_version),
+            Some(7),
+            "the last fit stays readable"
+        );
+        cache.forget("a");
+        assert!(cache.state("a", Index::Slip).is_none());
     }
 }

@@ -1,67 +1,152 @@
-//! The background retrainer: many "new data" nudges for a mission coalesce
-//! into one retrain; one mission trains at a time on a blocking thread, and
-//! shutdown stops it between missions.
+//! The background trainer. Jobs are keyed by what they rebuild (a domain's
+//! reference GPRs, one mission model); a key asked for again while queued is
+//! queued once, and asked for while running runs once more afterwards, so a
+//! burst of 1,000 samples is not 1,000 retrains. At most `limit` jobs run at
+//! once, each on a blocking thread; shutdown starts no new job and waits for
+//! the running ones, which are bounded by one fit each.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeSet, HashMap};
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use tokio::sync::{mpsc, watch};
+use tokio::task::JoinSet;
 
-use super::Service;
+use super::{Service, ServiceError};
+use crate::samples::Index;
 
-/// Where nudges go.
+/// What a background job rebuilds. Reference jobs order first, so sources
+/// are refitted before the missions that use them.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Job {
+    /// A domain's reference GPRs.
+    Reference(String),
+    /// One mission model.
+    Mission(String, Index),
+}
+
+impl Job {
+    fn kind(&self) -> &'static str {
+        match self {
+            Self::Reference(_) => "reference",
+            Self::Mission(..) => "mission",
+        }
+    }
+}
+
+/// Where jobs go.
 #[derive(Clone)]
 pub struct TrainerHandle {
-    tx: mpsc::UnboundedSender<String>,
+    tx: mpsc::UnboundedSender<Job>,
 }
 
 impl TrainerHandle {
-    /// A handle and the receiver the worker drains.
-    pub fn channel() -> (Self, mpsc::UnboundedReceiver<String>) {
+    /// A handle and the receiver the trainer drains.
+    pub fn channel() -> (Self, mpsc::UnboundedReceiver<Job>) {
         let (tx, rx) = mpsc::unbounded_channel();
         (Self { tx }, rx)
     }
 
-    /// Asks for `mission` to be retrained (coalesced with pending asks).
-    pub fn nudge(&self, mission: &str) {
+    /// Asks for `job` (coalesced with the same job queued or running).
+    pub fn submit(&self, job: Job) {
         // A closed channel means we are shutting down: nothing to do.
-        let _ = self.tx.send(mission.to_string());
+        let _ = self.tx.send(job);
     }
 }
 
-/// Runs until `shutdown` turns true or every handle is dropped.
+/// The default bound on concurrent jobs: the machine's cores.
+pub fn default_limit() -> usize {
+    std::thread::available_parallelism().map_or(2, |n| n.get())
+}
+
+fn execute(service: &Service, job: &Job) -> Result<(), ServiceError> {
+    match job {
+        Job::Reference(name) => service.refit_domain(name),
+        Job::Mission(id, index) => service.retrain(id, *index),
+    }
+}
+
+type Outcome = (Duration, Result<(), ServiceError>);
+
+/// Runs jobs until `shutdown` turns true or every handle is dropped.
 pub async fn run(
     service: Arc<Service>,
-    mut rx: mpsc::UnboundedReceiver<String>,
+    mut rx: mpsc::UnboundedReceiver<Job>,
     mut shutdown: watch::Receiver<bool>,
+    limit: usize,
 ) {
+    let limit = limit.max(1);
+    let mut queued: BTreeSet<Job> = BTreeSet::new();
+    let mut running: HashMap<tokio::task::Id, Job> = HashMap::new();
+    let mut tasks: JoinSet<Outcome> = JoinSet::new();
     loop {
-        let first = tokio::select! {
-            m = rx.recv() => match m { Some(m) => m, None => return },
-            _ = shutdown.changed() => return,
-        };
-        let mut pending: BTreeSet<String> = BTreeSet::from([first]);
-        while let Ok(m) = rx.try_recv() {
-            pending.insert(m);
-        }
-        for mission in pending {
-            if *shutdown.borrow() {
-                return;
-            }
+        while running.len() < limit {
+            let Some(job) = queued
+                .iter()
+                .find(|j| !running.values().any(|r| r == *j))
+                .cloned()
+            else {
+                break;
+            };
+            queued.remove(&job);
             let svc = service.clone();
-            let started = std::time::Instant::now();
-            let outcome =
-                tokio::task::spawn_blocking(move || svc.retrain_mission(&mission).map(|_| mission))
-                    .await;
-            match outcome {
-                Ok(Ok(m)) => tracing::debug!(
-                    mission = m,
-                    seconds = started.elapsed().as_secs_f64(),
-                    "retrained"
-                ),
-                Ok(Err(e)) => tracing::warn!(error = %e, "retraining failed"),
-                Err(e) => tracing::error!(error = %e, "retraining task panicked"),
+            let work = job.clone();
+            let handle = tasks.spawn_blocking(move || {
+                let started = Instant::now();
+                let result = execute(&svc, &work);
+                (started.elapsed(), result)
+            });
+            running.insert(handle.id(), job);
+        }
+        metrics::gauge!("travd_training_jobs", "state" => "queued").set(queued.len() as f64);
+        metrics::gauge!("travd_training_jobs", "state" => "running").set(running.len() as f64);
+        tokio::select! {
+            job = rx.recv() => match job {
+                Some(job) => { queued.insert(job); }
+                None => break,
+            },
+            Some(done) = tasks.join_next_with_id(), if !tasks.is_empty() => {
+                finish(&mut running, done);
             }
+            _ = shutdown.wait_for(|s| *s) => break,
+        }
+    }
+    if !queued.is_empty() || !running.is_empty() {
+        tracing::info!(
+            queued = queued.len(),
+            running = running.len(),
+            "trainer stopping: waiting for running jobs, dropping queued ones"
+        );
+    }
+    while let Some(done) = tasks.join_next_with_id().await {
+        finish(&mut running, done);
+    }
+}
+
+fn finish(
+    running: &mut HashMap<tokio::task::Id, Job>,
+    done: Result<(tokio::task::Id, Outcome), tokio::task::JoinError>,
+) {
+    match done {
+        Ok((id, (took, result))) => {
+            if let Some(job) = running.remove(&id) {
+                report(&job, took, &result);
+            }
+        }
+        Err(e) => {
+            let job = running.remove(&e.id());
+            tracing::error!(?job, error = %e, "training job panicked");
+        }
+    }
+}
+
+fn report(job: &Job, took: Duration, result: &Result<(), ServiceError>) {
+    metrics::histogram!("travd_training_seconds", "kind" => job.kind()).record(took.as_secs_f64());
+    match result {
+        Ok(()) => tracing::debug!(?job, seconds = took.as_secs_f64(), "job done"),
+        Err(e) => {
+            metrics::counter!("travd_training_failures_total", "kind" => job.kind()).increment(1);
+            tracing::warn!(?job, error = %e, "job failed");
         }
     }
 }

@@ -1,6 +1,7 @@
 //! Training one mission model: pure computation over what the store holds,
 //! run on a blocking thread by the background trainer.
 
+use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use crate::engine::export::{ExportLabels, ModelExport};
@@ -10,10 +11,11 @@ use crate::engine::learning::{LearningOptions, SourceModel, learn};
 use crate::engine::reference::ReferenceGpr;
 use crate::engine::{Dataset, EngineError};
 use crate::samples::{Index, Sample};
-use crate::store::{DomainRecord, MissionRecord};
+use crate::store::{DomainRecord, MissionRecord, VersionInfo};
 
 use super::error::ServiceError;
 use super::models::{ModelState, ModelStatus};
+use super::now_unix;
 
 /// Fits a domain's reference GPR for `index` from its samples and anchors.
 pub fn fit_reference(
@@ -60,12 +62,16 @@ pub fn fit_reference(
     .model)
 }
 
-/// Trains `mission`'s `index` model on `target` with `sources`, producing the
-/// next state after `previous`.
+/// Most versions a model's history keeps.
+pub const HISTORY_LIMIT: usize = 500;
+
+/// Trains `mission`'s `index` model on `target` with `sources` (of the given
+/// data versions), producing the next state after `previous`.
 pub fn train(
     mission: &MissionRecord,
     index: Index,
     sources: &[(String, Arc<GpModel>)],
+    source_versions: BTreeMap<String, u64>,
     target: &[Sample],
     previous: &ModelState,
 ) -> ModelState {
@@ -112,14 +118,31 @@ pub fn train(
         Ok::<_, EngineError>((learned.model, export))
     });
     match result {
-        Ok((model, export)) => ModelState {
-            version: previous.version + 1,
-            status: ModelStatus::Ready,
-            trained_on: rows.len(),
-            error: None,
-            model: Some(Arc::new(model)),
-            export: Some(Arc::new(export)),
-        },
+        Ok((model, export)) => {
+            let version = previous.version + 1;
+            let trained_at = now_unix();
+            let mut history = previous.history.clone();
+            history.push(VersionInfo {
+                version,
+                trained_at,
+                trained_on: rows.len(),
+                objective: export.objective,
+            });
+            if history.len() > HISTORY_LIMIT {
+                history.drain(..history.len() - HISTORY_LIMIT);
+            }
+            ModelState {
+                version,
+                status: ModelStatus::Ready,
+                trained_on: rows.len(),
+                error: None,
+                model: Some(Arc::new(model)),
+                export: Some(Arc::new(export)),
+                trained_at: Some(trained_at),
+                source_versions,
+                history,
+            }
+        }
         Err(EngineError::ZeroVariance { .. }) => keep_previous(
             ModelStatus::InsufficientData,
             "the target samples all have the same value; more varied samples are needed".into(),

@@ -16,7 +16,10 @@ pub struct Migration {
     pub create_trees: Vec<String>,
 }
 
-const STEPS: [&str; 1] = [include_str!("../../migrations/0001_create_v1.json")];
+const STEPS: [&str; 2] = [
+    include_str!("../../migrations/0001_create_v1.json"),
+    include_str!("../../migrations/0002_models.json"),
+];
 
 /// Every step, in order; a malformed embedded step is a build-time mistake
 /// that the tests catch, reported here as a corrupt record.

@@ -4,65 +4,15 @@
 //! and a switch to another embedded store must stay a local change.
 
 pub mod migrations;
+pub mod records;
 pub mod sled_store;
 
-use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::samples::{Feature, Index, Sample};
-
-/// A source domain of the library.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct DomainRecord {
-    /// Domain name (a safe key).
-    pub name: String,
-    /// Free text.
-    #[serde(default)]
-    pub description: String,
-    /// Artificial anchor samples (method.md §1), kept apart from measurements.
-    #[serde(default)]
-    pub anchors: Vec<Sample>,
-    /// Where the data came from, e.g. the mission it was promoted from.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub provenance: Option<String>,
-}
-
-/// Per-index settings of a mission.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct IndexSettings {
-    /// lam_th.
-    #[serde(default = "default_threshold")]
-    pub lambda_threshold: f64,
-}
-
-fn default_threshold() -> f64 {
-    0.8
-}
-
-impl Default for IndexSettings {
-    fn default() -> Self {
-        Self {
-            lambda_threshold: default_threshold(),
-        }
-    }
-}
-
-/// A mission: a target domain being driven, with its chosen sources.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MissionRecord {
-    /// Identifier.
-    pub id: String,
-    /// Human name.
-    pub name: String,
-    /// Source domains.
-    pub sources: Vec<String>,
-    /// Modelled indices and their settings.
-    pub indices: std::collections::BTreeMap<Index, IndexSettings>,
-    /// Model inputs.
-    pub features: Vec<Feature>,
-    /// Seed of every search.
-    pub seed: u64,
-}
+use crate::samples::{Index, Sample};
+pub use records::{
+    DomainRecord, IndexSettings, MissionModelRecord, MissionRecord, ReferenceRecord, VersionInfo,
+};
 
 /// Why the store failed.
 #[derive(Debug, Error)]
@@ -105,10 +55,18 @@ pub trait Store: Send + Sync {
     fn domain(&self, name: &str) -> StoreResult<Option<DomainRecord>>;
     /// Every domain record, by name.
     fn domains(&self) -> StoreResult<Vec<DomainRecord>>;
-    /// Deletes a domain and its samples; false if it did not exist.
+    /// Deletes a domain, its samples and its reference GPRs; false if it
+    /// did not exist.
     fn delete_domain(&self, name: &str) -> StoreResult<bool>;
-    /// Appends samples to a domain, all or nothing; returns the new total.
-    fn append_domain_samples(&self, name: &str, samples: &[Sample]) -> StoreResult<usize>;
+    /// Appends samples to a domain and sets its data version, in one
+    /// all-or-nothing step (creating a bare record if there is none);
+    /// returns the new total.
+    fn append_domain_samples(
+        &self,
+        name: &str,
+        samples: &[Sample],
+        data_version: u64,
+    ) -> StoreResult<usize>;
     /// A domain's samples in arrival order.
     fn domain_samples(&self, name: &str) -> StoreResult<Vec<Sample>>;
     /// Creates or replaces a mission record.
@@ -121,6 +79,14 @@ pub trait Store: Send + Sync {
     fn append_mission_samples(&self, id: &str, samples: &[Sample]) -> StoreResult<usize>;
     /// A mission's samples in arrival order.
     fn mission_samples(&self, id: &str) -> StoreResult<Vec<Sample>>;
+    /// Creates or replaces the persisted reference GPR of a domain's index.
+    fn put_reference(&self, reference: &ReferenceRecord) -> StoreResult<()>;
+    /// The persisted reference GPR of a domain's index.
+    fn reference(&self, domain: &str, index: Index) -> StoreResult<Option<ReferenceRecord>>;
+    /// Creates or replaces the persisted current model of a mission's index.
+    fn put_mission_model(&self, model: &MissionModelRecord) -> StoreResult<()>;
+    /// Every persisted mission model.
+    fn mission_models(&self) -> StoreResult<Vec<MissionModelRecord>>;
     /// A fresh unique id (monotonic).
     fn next_id(&self) -> StoreResult<u64>;
     /// Makes every write so far durable; call before acknowledging data.

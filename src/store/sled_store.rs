@@ -8,8 +8,11 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use super::migrations::{current_version, steps};
-use super::{DomainRecord, MissionRecord, Store, StoreError, StoreResult};
-use crate::samples::Sample;
+use super::{
+    DomainRecord, MissionModelRecord, MissionRecord, ReferenceRecord, Store, StoreError,
+    StoreResult,
+};
+use crate::samples::{Index, Sample};
 
 const META: &str = "meta";
 const SCHEMA_KEY: &[u8] = b"schema_version";
@@ -27,6 +30,10 @@ fn owner_prefix(owner: &str) -> Vec<u8> {
     let mut k = owner.as_bytes().to_vec();
     k.push(0);
     k
+}
+
+fn model_key(owner: &str, index: Index) -> String {
+    format!("{owner}\0{}", index.name())
 }
 
 fn encode<T: Serialize>(value: &T) -> StoreResult<Vec<u8>> {
@@ -137,13 +144,26 @@ impl SledStore {
             .collect()
     }
 
+    fn sample_entries(
+        &self,
+        owner: &str,
+        samples: &[Sample],
+    ) -> StoreResult<Vec<(Vec<u8>, Vec<u8>)>> {
+        samples
+            .iter()
+            .map(|s| {
+                let mut key = owner_prefix(owner);
+                key.extend_from_slice(&self.db.generate_id().map_err(backend)?.to_be_bytes());
+                Ok((key, encode(s)?))
+            })
+            .collect()
+    }
+
     fn append(&self, tree: &'static str, owner: &str, samples: &[Sample]) -> StoreResult<usize> {
         let t = self.tree(tree)?;
         let mut batch = sled::Batch::default();
-        for s in samples {
-            let mut key = owner_prefix(owner);
-            key.extend_from_slice(&self.db.generate_id().map_err(backend)?.to_be_bytes());
-            batch.insert(key, encode(s)?);
+        for (key, value) in self.sample_entries(owner, samples)? {
+            batch.insert(key, value);
         }
         t.apply_batch(batch).map_err(backend)?;
         Ok(t.scan_prefix(owner_prefix(owner)).count())
@@ -182,11 +202,58 @@ impl Store for SledStore {
             batch.remove(kv.map_err(backend)?.0);
         }
         samples.apply_batch(batch).map_err(backend)?;
+        let models = self.tree("domain_models")?;
+        let mut batch = sled::Batch::default();
+        for kv in models.scan_prefix(owner_prefix(name)) {
+            batch.remove(kv.map_err(backend)?.0);
+        }
+        models.apply_batch(batch).map_err(backend)?;
         Ok(existed)
     }
 
-    fn append_domain_samples(&self, name: &str, samples: &[Sample]) -> StoreResult<usize> {
-        self.append("domain_samples", name, samples)
+    fn append_domain_samples(
+        &self,
+        name: &str,
+        samples: &[Sample],
+        data_version: u64,
+    ) -> StoreResult<usize> {
+        use sled::Transactional;
+        use sled::transaction::{ConflictableTransactionError, TransactionError};
+        let domains = self.tree("domains")?;
+        let stored = self.tree("domain_samples")?;
+        let entries = self.sample_entries(name, samples)?;
+        let fresh = DomainRecord {
+            name: name.to_string(),
+            description: String::new(),
+            anchors: vec![],
+            provenance: None,
+            data_version,
+        };
+        // One transaction over both trees: a reader (or a crash) never sees
+        // the new samples under the old data version, which would leave a
+        // stale reference GPR looking current.
+        (&domains, &stored)
+            .transaction(|(d, s)| {
+                let mut record = match d.get(name.as_bytes())? {
+                    Some(v) => decode::<DomainRecord>("domains", &v)
+                        .map_err(ConflictableTransactionError::Abort)?,
+                    None => fresh.clone(),
+                };
+                record.data_version = data_version;
+                d.insert(
+                    name.as_bytes(),
+                    encode(&record).map_err(ConflictableTransactionError::Abort)?,
+                )?;
+                for (key, value) in &entries {
+                    s.insert(key.as_slice(), value.as_slice())?;
+                }
+                Ok(())
+            })
+            .map_err(|e| match e {
+                TransactionError::Abort(e) => e,
+                TransactionError::Storage(e) => backend(e),
+            })?;
+        Ok(stored.scan_prefix(owner_prefix(name)).count())
     }
 
     fn domain_samples(&self, name: &str) -> StoreResult<Vec<Sample>> {
@@ -211,6 +278,30 @@ impl Store for SledStore {
 
     fn mission_samples(&self, id: &str) -> StoreResult<Vec<Sample>> {
         self.owned("mission_samples", id)
+    }
+
+    fn put_reference(&self, reference: &ReferenceRecord) -> StoreResult<()> {
+        self.put(
+            "domain_models",
+            &model_key(&reference.domain, reference.index),
+            reference,
+        )
+    }
+
+    fn reference(&self, domain: &str, index: Index) -> StoreResult<Option<ReferenceRecord>> {
+        self.get("domain_models", &model_key(domain, index))
+    }
+
+    fn put_mission_model(&self, model: &MissionModelRecord) -> StoreResult<()> {
+        self.put(
+            "mission_models",
+            &model_key(&model.mission, model.index),
+            model,
+        )
+    }
+
+    fn mission_models(&self) -> StoreResult<Vec<MissionModelRecord>> {
+        self.all("mission_models")
     }
 
     fn next_id(&self) -> StoreResult<u64> {
@@ -253,16 +344,16 @@ mod tests {
             let store = SledStore::open(&dir).unwrap();
             assert_eq!(store.schema_version().unwrap(), current_version());
             let a: Vec<Sample> = (0..5).map(|i| sample("a", i as f64)).collect();
-            assert_eq!(store.append_domain_samples("a", &a).unwrap(), 5);
+            assert_eq!(store.append_domain_samples("a", &a, 1).unwrap(), 5);
             assert_eq!(
                 store
-                    .append_domain_samples("ab", &[sample("ab", 9.0)])
+                    .append_domain_samples("ab", &[sample("ab", 9.0)], 2)
                     .unwrap(),
                 1
             );
             assert_eq!(
                 store
-                    .append_domain_samples("a", &[sample("a", 7.0)])
+                    .append_domain_samples("a", &[sample("a", 7.0)], 3)
                     .unwrap(),
                 6
             );
@@ -277,15 +368,55 @@ mod tests {
             .collect();
         assert_eq!(pitches, vec![0.0, 1.0, 2.0, 3.0, 4.0, 7.0]);
         assert_eq!(store.domain_samples("ab").unwrap().len(), 1);
+        let record = store.domain("a").unwrap().unwrap();
+        assert_eq!(
+            (record.data_version, record.description.as_str()),
+            (3, ""),
+            "appending made the record and moved its data version"
+        );
         store
             .put_domain(&DomainRecord {
                 name: "a".into(),
                 description: "d".into(),
                 anchors: vec![],
                 provenance: None,
+                data_version: 1,
             })
             .unwrap();
+        let reference = |domain: &str| ReferenceRecord {
+            domain: domain.into(),
+            index: Index::Slip,
+            data_version: 1,
+            fitted_at: 0.0,
+            model: crate::engine::export::GpExport {
+                hyperparameters: crate::engine::kernel::Kernel::from_log_params(
+                    crate::engine::KernelKind::SquaredExponential,
+                    1,
+                    &[0.0, 1.0],
+                ),
+                noise_variance: 0.1,
+                normalization: crate::engine::data::Normalization {
+                    mean: 0.0,
+                    std: 1.0,
+                },
+                log_marginal_likelihood: -1.0,
+                data: crate::engine::export::DataExport {
+                    x: vec![vec![1.0]],
+                    y: vec![0.5],
+                    anchor: vec![],
+                },
+            },
+        };
+        store.put_reference(&reference("a")).unwrap();
+        store.put_reference(&reference("ab")).unwrap();
+        assert_eq!(
+            store.reference("a", Index::Slip).unwrap(),
+            Some(reference("a"))
+        );
+        assert_eq!(store.reference("a", Index::Power).unwrap(), None);
         assert!(store.delete_domain("a").unwrap());
+        assert_eq!(store.reference("a", Index::Slip).unwrap(), None);
+        assert!(store.reference("ab", Index::Slip).unwrap().is_some());
         assert!(store.domain_samples("a").unwrap().is_empty());
         assert_eq!(
             store.domain_samples("ab").unwrap().len(),

@@ -29,6 +29,7 @@ pub async fn spawn_app(data_dir: PathBuf, demo: bool) -> TestApp {
         http: "127.0.0.1:0".parse().unwrap(),
         grpc: "127.0.0.1:0".parse().unwrap(),
         demo,
+        training_jobs: 2,
     };
     let app = start(&config).await.expect("app starts");
     let base = format!("http://{}", app.http);

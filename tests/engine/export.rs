@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use faer::Mat;
-use travd::engine::export::{ExportLabels, ModelExport};
+use travd::engine::export::{ExportLabels, GpExport, ModelExport};
 use travd::engine::learning::{LearningOptions, learn};
 
 use crate::helpers::{fitted_source, slip_domain};
@@ -80,4 +80,24 @@ fn export_round_trips_through_json_to_identical_predictions() {
         assert!(c.get(key).is_some(), "component lacks {key}");
     }
     assert!(c["hyperparameters"].get("a1").is_some() && c["hyperparameters"]["a2"].is_array());
+}
+
+#[test]
+fn reference_gp_export_rebuilds_the_same_predictions() {
+    let source = fitted_source("a", 60, 12.0, 1);
+    let export = GpExport::of(&source.model);
+    let back: GpExport = serde_json::from_str(&serde_json::to_string(&export).unwrap()).unwrap();
+    assert_eq!(back, export);
+    let rebuilt = back.to_model().unwrap();
+    assert_eq!(
+        rebuilt.log_marginal_likelihood(),
+        source.model.log_marginal_likelihood()
+    );
+    let x = Mat::from_fn(31, 1, |i, _| i as f64);
+    let a = source.model.predict(x.as_ref()).unwrap();
+    let b = rebuilt.predict(x.as_ref()).unwrap();
+    assert_eq!(
+        a, b,
+        "same data and hyperparameters give bit-identical predictions"
+    );
 }

@@ -3,7 +3,7 @@
 use crate::api::grpc_proto::v1 as pb;
 use crate::engine::summary::PointSummary;
 use crate::samples::{Index, Sample};
-use crate::service::{ModelView, PointRisk, ServiceError};
+use crate::service::{ModelView, PointRisk, ReferenceView, ServiceError};
 use crate::store::{DomainRecord, IndexSettings, MissionRecord};
 
 fn non_empty(s: String) -> Option<String> {
@@ -46,6 +46,7 @@ pub fn domain_to(d: &DomainRecord) -> pb::Domain {
         description: d.description.clone(),
         anchors: d.anchors.iter().map(sample_to).collect(),
         provenance: d.provenance.clone().unwrap_or_default(),
+        data_version: d.data_version,
     }
 }
 
@@ -88,13 +89,43 @@ pub fn indices_from(
 pub fn model_to(v: &ModelView) -> pb::Model {
     pb::Model {
         version: v.version,
-        status: serde_json::to_value(v.status)
-            .ok()
-            .and_then(|s| s.as_str().map(str::to_string))
-            .unwrap_or_default(),
+        status: v.status.name().into(),
         trained_on: v.trained_on as u64,
         error: v.error.clone().unwrap_or_default(),
         model_json: v.model.as_ref().map(|m| m.to_string()).unwrap_or_default(),
+        trained_at: v.trained_at.unwrap_or_default(),
+        history: v
+            .history
+            .iter()
+            .map(|h| pb::VersionInfo {
+                version: h.version,
+                trained_at: h.trained_at,
+                trained_on: h.trained_on as u64,
+                objective: h.objective,
+            })
+            .collect(),
+    }
+}
+
+/// A reference GPR view as protobuf.
+pub fn reference_to(v: &ReferenceView) -> pb::ReferenceModel {
+    let m = v.model.as_ref();
+    pb::ReferenceModel {
+        domain: v.domain.clone(),
+        index: v.index.name().into(),
+        hyperparameters_json: m
+            .and_then(|m| serde_json::to_string(&m.hyperparameters).ok())
+            .unwrap_or_default(),
+        normalization_mean: m.map_or(0.0, |m| m.normalization.mean),
+        normalization_std: m.map_or(0.0, |m| m.normalization.std),
+        noise_variance: m.map_or(0.0, |m| m.noise_variance),
+        log_marginal_likelihood: m.map_or(0.0, |m| m.log_marginal_likelihood),
+        n_training: m.map_or(0, |m| m.n_training as u64),
+        status: v.status.name().into(),
+        data_version: v.data_version,
+        version: v.version.unwrap_or_default(),
+        error: v.error.clone().unwrap_or_default(),
+        fitted_at: m.map_or(0.0, |m| m.fitted_at),
     }
 }
 

@@ -4,10 +4,9 @@ use std::sync::Arc;
 
 use tonic::{Request, Response, Status};
 
-use super::convert::{domain_to, sample_from, sample_to};
+use super::convert::{domain_to, reference_to, sample_from, sample_to};
 use crate::api::blocking;
 use crate::api::grpc_proto::v1 as pb;
-use crate::samples::Index;
 use crate::service::Service;
 
 /// The Domains service.
@@ -31,6 +30,7 @@ impl pb::domains_server::Domains for DomainsApi {
                     n_samples: d.n_samples as u64,
                     n_anchors: d.n_anchors as u64,
                     provenance: d.provenance.unwrap_or_default(),
+                    data_version: d.data_version,
                 })
                 .collect(),
         }))
@@ -82,22 +82,11 @@ impl pb::domains_server::Domains for DomainsApi {
         r: Request<pb::ReferenceModelRequest>,
     ) -> Result<Response<pb::ReferenceModel>, Status> {
         let r = r.into_inner();
-        let reply = blocking(&self.service, move |s| {
-            let index = Index::parse(&r.index)?;
-            let m = s.reference(&r.name, index)?;
-            Ok(pb::ReferenceModel {
-                domain: r.name,
-                index: index.name().into(),
-                hyperparameters_json: serde_json::to_string(m.kernel()).unwrap_or_default(),
-                normalization_mean: m.normalization().mean,
-                normalization_std: m.normalization().std,
-                noise_variance: m.noise_variance(),
-                log_marginal_likelihood: m.log_marginal_likelihood(),
-                n_training: m.data().len() as u64,
-            })
+        let view = blocking(&self.service, move |s| {
+            s.reference_view(&r.name, &r.index, false)
         })
         .await?;
-        Ok(Response::new(reply))
+        Ok(Response::new(reference_to(&view)))
     }
 
     async fn delete_domain(

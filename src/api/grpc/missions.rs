@@ -5,11 +5,13 @@ use std::sync::Arc;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Request, Response, Status, Streaming};
 
-use super::convert::{indices_from, mission_to, model_to, point_to, risk_to, sample_from};
+use super::convert::{
+    domain_to, indices_from, mission_to, model_to, point_to, risk_to, sample_from,
+};
 use crate::api::blocking;
 use crate::api::grpc_proto::v1 as pb;
 use crate::samples::Index;
-use crate::service::{NewMission, Service};
+use crate::service::{NewMission, Promotion, Service};
 
 /// The Missions service.
 pub struct MissionsApi {
@@ -194,5 +196,47 @@ impl pb::missions_server::Missions for MissionsApi {
             model_version: answer.model_version,
             points: answer.points.iter().map(risk_to).collect(),
         }))
+    }
+
+    async fn curve(
+        &self,
+        r: Request<pb::CurveRequest>,
+    ) -> Result<Response<pb::CurveReply>, Status> {
+        let r = r.into_inner();
+        let index = if r.index.is_empty() {
+            "slip".to_string()
+        } else {
+            r.index
+        };
+        let curve = blocking(&self.service, move |s| {
+            s.curve(
+                &r.mission_id,
+                &index,
+                r.from.unwrap_or(0.0),
+                r.to.unwrap_or(30.0),
+                r.step.unwrap_or(0.5),
+                r.y_threshold.unwrap_or(0.6),
+            )
+        })
+        .await?;
+        Ok(Response::new(pb::CurveReply {
+            model_version: curve.model_version,
+            index: curve.index.name().into(),
+            y_threshold: curve.y_threshold,
+            points: curve.points.iter().map(point_to).collect(),
+        }))
+    }
+
+    async fn promote(
+        &self,
+        r: Request<pb::PromoteRequest>,
+    ) -> Result<Response<pb::Domain>, Status> {
+        let r = r.into_inner();
+        let request = Promotion {
+            domain: r.domain,
+            description: (!r.description.is_empty()).then_some(r.description),
+        };
+        let domain = blocking(&self.service, move |s| s.promote(&r.mission_id, request)).await?;
+        Ok(Response::new(domain_to(&domain)))
     }
 }

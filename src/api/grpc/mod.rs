@@ -51,5 +51,10 @@ pub async fn routes(
             pb::missions_server::MissionsServer::new(missions::MissionsApi { service, shutdown })
                 .max_decoding_message_size(MAX_MESSAGE),
         );
-    Ok(routes.routes())
+    // The same middleware as REST counts calls: tonic routes are an axum router.
+    let router = routes
+        .routes()
+        .into_axum_router()
+        .layer(axum::middleware::from_fn(crate::api::telemetry::track_grpc));
+    Ok(Routes::from(router))
 }

@@ -12,6 +12,9 @@ impl From<ServiceError> for Status {
                 Status::invalid_argument(e.to_string())
             }
             ServiceError::NotReady(_) => Status::failed_precondition(e.to_string()),
+            ServiceError::Conflict(_) => Status::failed_precondition(e.to_string()),
+            ServiceError::Exists(_) => Status::already_exists(e.to_string()),
+            ServiceError::TooLarge(_) => Status::resource_exhausted(e.to_string()),
             ServiceError::Store(_) | ServiceError::Internal(_) => {
                 // The cause goes to the log, not to the client.
                 tracing::error!(error = %e, "gRPC request failed");

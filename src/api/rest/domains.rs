@@ -4,19 +4,17 @@ use std::sync::Arc;
 
 use axum::Json;
 use axum::Router;
-use axum::body::Bytes;
-use axum::extract::{Path, State};
+use axum::extract::{Path, Query, State};
 use axum::http::{HeaderMap, StatusCode};
 use axum::routing::{get, post};
-use serde::{Deserialize, Serialize};
+use serde::Deserialize;
 use serde_json::{Value, json};
 
+use super::blocking;
+use super::body::{ApiJson, RawBody, parse_batch};
 use super::error::ApiError;
-use super::{blocking, parse_batch};
-use crate::engine::data::Normalization;
-use crate::engine::kernel::Kernel;
-use crate::samples::{Index, Sample};
-use crate::service::{DomainSummary, Service, ServiceError};
+use crate::samples::Sample;
+use crate::service::{DomainSummary, ReferenceView, Service};
 use crate::store::DomainRecord;
 
 type AppState = State<Arc<Service>>;
@@ -40,6 +38,7 @@ async fn list(State(s): AppState) -> Result<Json<Vec<DomainSummary>>, ApiError> 
 }
 
 #[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
 struct PutDomain {
     #[serde(default)]
     description: String,
@@ -50,7 +49,7 @@ struct PutDomain {
 async fn put_domain(
     State(s): AppState,
     Path(name): Path<String>,
-    Json(body): Json<PutDomain>,
+    ApiJson(body): ApiJson<PutDomain>,
 ) -> Result<Json<DomainRecord>, ApiError> {
     Ok(Json(
         blocking(&s, move |s| {
@@ -72,7 +71,7 @@ async fn post_samples(
     State(s): AppState,
     Path(name): Path<String>,
     headers: HeaderMap,
-    body: Bytes,
+    RawBody(body): RawBody,
 ) -> Result<Json<Value>, ApiError> {
     let samples = parse_batch(&headers, &body)?;
     let accepted = samples.len();
@@ -88,34 +87,18 @@ async fn get_samples(
     Ok(Json(json!({ "samples": samples })))
 }
 
-#[derive(Serialize)]
-struct DomainModel {
-    domain: String,
-    index: Index,
-    hyperparameters: Kernel,
-    normalization: Normalization,
-    noise_variance: f64,
-    log_marginal_likelihood: f64,
-    n_training: usize,
+#[derive(Deserialize)]
+pub(super) struct WithData {
+    #[serde(default)]
+    pub with_data: bool,
 }
 
 async fn get_model(
     State(s): AppState,
     Path((name, index)): Path<(String, String)>,
-) -> Result<Json<DomainModel>, ApiError> {
-    let view = blocking(&s, move |s| {
-        let index = Index::parse(&index).map_err(ServiceError::Samples)?;
-        let m = s.reference(&name, index)?;
-        Ok(DomainModel {
-            domain: name,
-            index,
-            hyperparameters: m.kernel().clone(),
-            normalization: m.normalization(),
-            noise_variance: m.noise_variance(),
-            log_marginal_likelihood: m.log_marginal_likelihood(),
-            n_training: m.data().len(),
-        })
-    })
-    .await?;
-    Ok(Json(view))
+    Query(q): Query<WithData>,
+) -> Result<Json<ReferenceView>, ApiError> {
+    Ok(Json(
+        blocking(&s, move |s| s.reference_view(&name, &index, q.with_data)).await?,
+    ))
 }

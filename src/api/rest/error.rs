@@ -24,6 +24,9 @@ impl IntoResponse for ApiError {
                 (StatusCode::BAD_REQUEST, "invalid request")
             }
             ServiceError::NotReady(_) => (StatusCode::CONFLICT, "model not ready"),
+            ServiceError::Conflict(_) => (StatusCode::CONFLICT, "conflict"),
+            ServiceError::Exists(_) => (StatusCode::CONFLICT, "already exists"),
+            ServiceError::TooLarge(_) => (StatusCode::PAYLOAD_TOO_LARGE, "too large"),
             ServiceError::Store(_) | ServiceError::Internal(_) => {
                 (StatusCode::INTERNAL_SERVER_ERROR, "internal error")
             }

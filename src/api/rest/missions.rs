@@ -4,17 +4,20 @@ use std::sync::Arc;
 
 use axum::Json;
 use axum::Router;
-use axum::body::Bytes;
 use axum::extract::{Path, Query, State};
 use axum::http::{HeaderMap, StatusCode};
 use axum::routing::{get, post};
 use serde::Deserialize;
 use serde_json::{Value, json};
 
+use super::blocking;
+use super::body::{ApiJson, RawBody, parse_batch};
+use super::domains::WithData;
 use super::error::ApiError;
-use super::{blocking, parse_batch};
-use crate::service::{ModelView, NewMission, Prediction, RiskAnswer, Service};
-use crate::store::MissionRecord;
+use crate::service::{
+    Curve, ModelView, NewMission, Prediction, Promotion, RiskAnswer, Service, ServiceError,
+};
+use crate::store::{DomainRecord, MissionRecord};
 
 type AppState = State<Arc<Service>>;
 
@@ -29,11 +32,13 @@ pub fn routes() -> Router<Arc<Service>> {
         .route("/v1/missions/{id}/models/{index}", get(model))
         .route("/v1/missions/{id}/predict", post(predict))
         .route("/v1/missions/{id}/risk", post(risk))
+        .route("/v1/missions/{id}/curve", get(curve))
+        .route("/v1/missions/{id}/promote", post(promote))
 }
 
 async fn create(
     State(s): AppState,
-    Json(body): Json<NewMission>,
+    ApiJson(body): ApiJson<NewMission>,
 ) -> Result<(StatusCode, Json<MissionRecord>), ApiError> {
     Ok((
         StatusCode::CREATED,
@@ -53,7 +58,7 @@ async fn post_samples(
     State(s): AppState,
     Path(id): Path<String>,
     headers: HeaderMap,
-    body: Bytes,
+    RawBody(body): RawBody,
 ) -> Result<Json<Value>, ApiError> {
     let samples = parse_batch(&headers, &body)?;
     let accepted = samples.len();
@@ -66,16 +71,10 @@ async fn get_samples(State(s): AppState, Path(id): Path<String>) -> Result<Json<
     Ok(Json(json!({ "samples": samples })))
 }
 
-#[derive(Deserialize)]
-struct ModelQuery {
-    #[serde(default)]
-    with_data: bool,
-}
-
 async fn model(
     State(s): AppState,
     Path((id, index)): Path<(String, String)>,
-    Query(q): Query<ModelQuery>,
+    Query(q): Query<WithData>,
 ) -> Result<Json<ModelView>, ApiError> {
     Ok(Json(
         blocking(&s, move |s| s.mission_model(&id, &index, q.with_data)).await?,
@@ -87,6 +86,7 @@ fn default_y_threshold() -> f64 {
 }
 
 #[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
 struct PredictRequest {
     index: String,
     x: Vec<Vec<f64>>,
@@ -97,7 +97,7 @@ struct PredictRequest {
 async fn predict(
     State(s): AppState,
     Path(id): Path<String>,
-    Json(r): Json<PredictRequest>,
+    ApiJson(r): ApiJson<PredictRequest>,
 ) -> Result<Json<Prediction>, ApiError> {
     Ok(Json(
         blocking(&s, move |s| s.predict(&id, &r.index, &r.x, r.y_threshold)).await?,
@@ -105,6 +105,7 @@ async fn predict(
 }
 
 #[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
 struct RiskRequest {
     index: String,
     x: Vec<Vec<f64>>,
@@ -117,7 +118,7 @@ struct RiskRequest {
 async fn risk(
     State(s): AppState,
     Path(id): Path<String>,
-    Json(r): Json<RiskRequest>,
+    ApiJson(r): ApiJson<RiskRequest>,
 ) -> Result<Json<RiskAnswer>, ApiError> {
     Ok(Json(
         blocking(&s, move |s| {
@@ -131,5 +132,50 @@ async fn risk(
             )
         })
         .await?,
+    ))
+}
+
+#[derive(Deserialize)]
+struct CurveQuery {
+    index: Option<String>,
+    from: Option<f64>,
+    to: Option<f64>,
+    step: Option<f64>,
+    y_threshold: Option<f64>,
+}
+
+async fn curve(
+    State(s): AppState,
+    Path(id): Path<String>,
+    query: Result<Query<CurveQuery>, axum::extract::rejection::QueryRejection>,
+) -> Result<Json<Curve>, ApiError> {
+    let Query(q) = query.map_err(|e| {
+        ApiError(ServiceError::Invalid(format!(
+            "curve takes ?index=slip&from=0&to=30&step=0.5 (numbers): {e}"
+        )))
+    })?;
+    Ok(Json(
+        blocking(&s, move |s| {
+            s.curve(
+                &id,
+                q.index.as_deref().unwrap_or("slip"),
+                q.from.unwrap_or(0.0),
+                q.to.unwrap_or(30.0),
+                q.step.unwrap_or(0.5),
+                q.y_threshold.unwrap_or_else(default_y_threshold),
+            )
+        })
+        .await?,
+    ))
+}
+
+async fn promote(
+    State(s): AppState,
+    Path(id): Path<String>,
+    ApiJson(body): ApiJson<Promotion>,
+) -> Result<(StatusCode, Json<DomainRecord>), ApiError> {
+    Ok((
+        StatusCode::CREATED,
+        Json(blocking(&s, move |s| s.promote(&id, body)).await?),
     ))
 }

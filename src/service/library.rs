@@ -1,0 +1,338 @@
+//! The source library: domains, their samples and their reference GPRs,
+//! refitted in the background whenever a domain's data changes.
+
+use std::sync::PoisonError;
+
+use crate::engine::export::{DataExport, GpExport};
+use crate::samples::{Index, Sample};
+use crate::store::{DomainRecord, ReferenceRecord};
+
+use super::batch::{Owner, normalise_batch};
+use super::error::ServiceError;
+use super::models::ModelStatus;
+use super::names::check_name;
+use super::references::Reference;
+use super::trainer::Job;
+use super::training::fit_reference;
+use super::views::{DomainSummary, Promotion, ReferenceModelView, ReferenceView};
+use super::{Service, now_unix};
+
+/// Every index a reference GPR is kept for.
+const INDICES: [Index; 2] = [Index::Slip, Index::Power];
+
+impl Service {
+    /// Every domain.
+    pub fn domains(&self) -> Result<Vec<DomainSummary>, ServiceError> {
+        self.store
+            .domains()?
+            .into_iter()
+            .map(|d| {
+                Ok(DomainSummary {
+                    n_samples: self.store.domain_samples(&d.name)?.len(),
+                    n_anchors: d.anchors.len(),
+                    name: d.name,
+                    description: d.description,
+                    provenance: d.provenance,
+                    data_version: d.data_version,
+                })
+            })
+            .collect()
+    }
+
+    /// Creates or updates a domain's description and anchors.
+    pub fn put_domain(
+        &self,
+        name: &str,
+        description: String,
+        anchors: Vec<Sample>,
+    ) -> Result<DomainRecord, ServiceError> {
+        check_name("domain", name)?;
+        let anchors: Vec<Sample> = anchors
+            .into_iter()
+            .enumerate()
+            .map(|(i, mut a)| {
+                a.domain = name.to_string();
+                a.anchor = true;
+                a.validate()
+                    .map(|_| a)
+                    .map_err(|e| ServiceError::Invalid(format!("anchor {i}: {e}")))
+            })
+            .collect::<Result<_, _>>()?;
+        let provenance = self.store.domain(name)?.and_then(|d| d.provenance);
+        let record = DomainRecord {
+            name: name.to_string(),
+            description,
+            anchors,
+            provenance,
+            data_version: self.store.next_id()?,
+        };
+        self.store.put_domain(&record)?;
+        self.store.flush()?;
+        self.domain_changed(name);
+        Ok(record)
+    }
+
+    pub(super) fn domain_record(&self, name: &str) -> Result<DomainRecord, ServiceError> {
+        check_name("domain", name)?;
+        self.store
+            .domain(name)?
+            .ok_or_else(|| ServiceError::NotFound(format!("domain {name:?}")))
+    }
+
+    /// Appends measured samples to a domain (created on first use), all or
+    /// nothing, durable before it returns. Returns the domain's total.
+    pub fn ingest_domain_samples(
+        &self,
+        name: &str,
+        samples: Vec<Sample>,
+    ) -> Result<usize, ServiceError> {
+        check_name("domain", name)?;
+        let samples = normalise_batch(Owner::Domain(name), samples)?;
+        let version = self.store.next_id()?;
+        let total = self.store.append_domain_samples(name, &samples, version)?;
+        self.store.flush()?;
+        metrics::counter!("travd_ingested_samples_total", "owner" => "domain")
+            .increment(samples.len() as u64);
+        self.domain_changed(name);
+        Ok(total)
+    }
+
+    /// A domain's measured samples.
+    pub fn domain_samples(&self, name: &str) -> Result<Vec<Sample>, ServiceError> {
+        self.domain_record(name)?;
+        Ok(self.store.domain_samples(name)?)
+    }
+
+    /// Deletes a domain no mission uses.
+    pub fn delete_domain(&self, name: &str) -> Result<(), ServiceError> {
+        check_name("domain", name)?;
+        let users: Vec<String> = self
+            .store
+            .missions()?
+            .into_iter()
+            .filter(|m| m.sources.iter().any(|s| s == name))
+            .map(|m| m.id)
+            .collect();
+        if !users.is_empty() {
+            return Err(ServiceError::Conflict(format!(
+                "domain {name:?} is a source of missions {}; it cannot be deleted while they use it",
+                users.join(", ")
+            )));
+        }
+        if !self.store.delete_domain(name)? {
+            return Err(ServiceError::NotFound(format!("domain {name:?}")));
+        }
+        self.store.flush()?;
+        self.references.forget(name);
+        Ok(())
+    }
+
+    /// Adds a mission's samples to the library as a new source domain:
+    /// today's target is tomorrow's source (the paper's lifelong learning).
+    pub fn promote(&self, id: &str, request: Promotion) -> Result<DomainRecord, ServiceError> {
+        let mission = self.mission(id)?;
+        check_name("domain", &request.domain)?;
+        if self.store.domain(&request.domain)?.is_some() {
+            return Err(ServiceError::Exists(format!("domain {:?}", request.domain)));
+        }
+        let samples: Vec<Sample> = self
+            .store
+            .mission_samples(id)?
+            .into_iter()
+            .map(|mut s| {
+                s.domain = request.domain.clone();
+                s
+            })
+            .collect();
+        if samples.is_empty() {
+            return Err(ServiceError::Conflict(format!(
+                "mission {id} has no samples to promote"
+            )));
+        }
+        let provenance = format!(
+            "promoted from mission {} ({:?}) with {} samples at {:.0} s since the Unix epoch",
+            mission.id,
+            mission.name,
+            samples.len(),
+            now_unix()
+        );
+        let record = DomainRecord {
+            name: request.domain.clone(),
+            description: request
+                .description
+                .unwrap_or_else(|| format!("in-situ samples of mission {:?}", mission.name)),
+            anchors: vec![],
+            provenance: Some(provenance),
+            data_version: self.store.next_id()?,
+        };
+        self.store.put_domain(&record)?;
+        let version = self.store.next_id()?;
+        self.store
+            .append_domain_samples(&record.name, &samples, version)?;
+        self.store.flush()?;
+        self.domain_changed(&record.name);
+        tracing::info!(mission = id, domain = %record.name, samples = samples.len(), "mission promoted to a source domain");
+        Ok(DomainRecord {
+            data_version: version,
+            ..record
+        })
+    }
+
+    /// The reference GPR of a domain for its current data: from memory, else
+    /// from the store, else fitted now (and persisted).
+    pub fn reference(&self, name: &str, index: Index) -> Result<Reference, ServiceError> {
+        let domain = self.domain_record(name)?;
+        let version = domain.data_version;
+        if let Some(r) = self.references.current(name, index, version) {
+            return Ok(r);
+        }
+        let lock = self.references.fit_lock(name, index);
+        let _fitting = lock.lock().unwrap_or_else(PoisonError::into_inner);
+        // Whoever held the lock may have fitted it meanwhile.
+        if let Some(r) = self.references.current(name, index, version) {
+            return Ok(r);
+        }
+        if let Some(stored) = self.store.reference(name, index)?
+            && stored.data_version == version
+        {
+            let reference = Reference {
+                model: std::sync::Arc::new(stored.model.to_model()?),
+                data_version: version,
+                fitted_at: stored.fitted_at,
+            };
+            self.references.set_ready(name, index, reference.clone());
+            return Ok(reference);
+        }
+        self.references
+            .set_status(name, index, ModelStatus::Training, None);
+        let samples = self.store.domain_samples(name)?;
+        let started = std::time::Instant::now();
+        match fit_reference(&domain, &samples, index, 0) {
+            Ok(model) => {
+                let fitted_at = now_unix();
+                self.store.put_reference(&ReferenceRecord {
+                    domain: name.to_string(),
+                    index,
+                    data_version: version,
+                    fitted_at,
+                    model: GpExport::of(&model),
+                })?;
+                self.store.flush()?;
+                metrics::histogram!("travd_reference_fit_seconds")
+                    .record(started.elapsed().as_secs_f64());
+                let reference = Reference {
+                    model: std::sync::Arc::new(model),
+                    data_version: version,
+                    fitted_at,
+                };
+                self.references.set_ready(name, index, reference.clone());
+                tracing::info!(
+                    domain = name,
+                    index = index.name(),
+                    data_version = version,
+                    "reference GPR fitted"
+                );
+                Ok(reference)
+            }
+            Err(e) => {
+                let status = match e {
+                    ServiceError::NotReady(_) => ModelStatus::InsufficientData,
+                    _ => ModelStatus::Failed,
+                };
+                self.references
+                    .set_status(name, index, status, Some(e.to_string()));
+                Err(e)
+            }
+        }
+    }
+
+    /// Fits (or loads) every reference GPR of a domain: the background job
+    /// after a change. An index without data is not an error.
+    pub fn refit_domain(&self, name: &str) -> Result<(), ServiceError> {
+        for index in INDICES {
+            match self.reference(name, index) {
+                Ok(_) | Err(ServiceError::NotReady(_)) => {}
+                // Deleted meanwhile: nothing to fit.
+                Err(ServiceError::NotFound(_)) => return Ok(()),
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(())
+    }
+
+    /// A domain's reference GPR as the API shows it; never fits.
+    pub fn reference_view(
+        &self,
+        name: &str,
+        index: &str,
+        with_data: bool,
+    ) -> Result<ReferenceView, ServiceError> {
+        let index = Index::parse(index)?;
+        let domain = self.domain_record(name)?;
+        let mut state = self.references.state(name, index);
+        if state.as_ref().is_none_or(|s| s.ready.is_none())
+            && let Some(stored) = self.store.reference(name, index)?
+        {
+            // After a restart the last fit is on disk only.
+            let reference = Reference {
+                model: std::sync::Arc::new(stored.model.to_model()?),
+                data_version: stored.data_version,
+                fitted_at: stored.fitted_at,
+            };
+            self.references.set_ready(name, index, reference);
+            if stored.data_version != domain.data_version {
+                self.references
+                    .set_status(name, index, ModelStatus::Training, None);
+            }
+            state = self.references.state(name, index);
+        }
+        let (mut status, mut error, ready) = match state {
+            Some(s) => (s.status, s.error, s.ready),
+            // Nothing fitted and no fit asked for: one is queued at start for
+            // every domain, so this is a fit on its way.
+            None => (ModelStatus::Training, None, None),
+        };
+        // A mission may have fitted the current version on its own.
+        if ready
+            .as_ref()
+            .is_some_and(|r| r.data_version == domain.data_version)
+        {
+            (status, error) = (ModelStatus::Ready, None);
+        }
+        Ok(ReferenceView {
+            domain: name.to_string(),
+            index,
+            status,
+            data_version: domain.data_version,
+            version: ready.as_ref().map(|r| r.data_version),
+            error,
+            model: ready.map(|r| ReferenceModelView {
+                fitted_at: r.fitted_at,
+                hyperparameters: r.model.kernel().clone(),
+                normalization: r.model.normalization(),
+                noise_variance: r.model.noise_variance(),
+                log_marginal_likelihood: r.model.log_marginal_likelihood(),
+                n_training: r.model.data().len(),
+                data: with_data.then(|| DataExport::of(r.model.data())),
+            }),
+        })
+    }
+
+    /// A domain's data changed: refit its references, then the missions
+    /// that use it.
+    fn domain_changed(&self, name: &str) {
+        for index in INDICES {
+            self.references
+                .set_status(name, index, ModelStatus::Training, None);
+        }
+        self.trainer.submit(Job::Reference(name.to_string()));
+        if let Ok(missions) = self.store.missions() {
+            for m in missions
+                .iter()
+                .filter(|m| m.sources.iter().any(|s| s == name))
+            {
+                self.schedule_mission(m);
+            }
+        }
+    }
+}

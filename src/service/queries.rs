@@ -1,0 +1,149 @@
+//! Queries: predictive distributions, risk and curves from the current
+//! model version, never waiting for training.
+
+use std::sync::Arc;
+
+use crate::engine::data::points;
+use crate::engine::risk::{check_probability, cvar, label, p_risk};
+use crate::engine::summary::summarize;
+use crate::samples::Index;
+
+use super::Service;
+use super::error::ServiceError;
+use super::models::ModelState;
+use super::views::{Curve, PointRisk, Prediction, RiskAnswer};
+
+/// Most points one query may ask for.
+pub const MAX_QUERY_POINTS: usize = 10_000;
+
+impl Service {
+    fn ready_model(&self, id: &str, index: &str) -> Result<(Arc<ModelState>, Index), ServiceError> {
+        let mission = self.mission(id)?;
+        let index = self.model_index(&mission, index)?;
+        let state = self.models.get(id, index);
+        if state.model.is_none() {
+            let why = state
+                .error
+                .clone()
+                .unwrap_or_else(|| "no model has been trained yet".into());
+            return Err(ServiceError::NotReady(format!(
+                "{} model of mission {id}: {why}",
+                index.name()
+            )));
+        }
+        Ok((state, index))
+    }
+
+    /// Predictive distributions at `x` (one row of features per point).
+    pub fn predict(
+        &self,
+        id: &str,
+        index: &str,
+        x: &[Vec<f64>],
+        y_threshold: f64,
+    ) -> Result<Prediction, ServiceError> {
+        if !y_threshold.is_finite() {
+            return Err(ServiceError::Invalid("y_threshold must be finite".into()));
+        }
+        let (state, _) = self.ready_model(id, index)?;
+        let q = query(x)?;
+        let model = state
+            .model
+            .as_ref()
+            .ok_or_else(|| ServiceError::Internal("model vanished".into()))?;
+        let p = model.predict(q.as_ref())?;
+        Ok(Prediction {
+            model_version: state.version,
+            points: summarize(&p, q.as_ref(), y_threshold),
+        })
+    }
+
+    /// Risk at `x` (method.md §6).
+    pub fn risk(
+        &self,
+        id: &str,
+        index: &str,
+        x: &[Vec<f64>],
+        y_threshold: f64,
+        p_threshold: f64,
+        cvar_alpha: Option<f64>,
+    ) -> Result<RiskAnswer, ServiceError> {
+        check_probability("p_threshold", p_threshold)?;
+        if !y_threshold.is_finite() {
+            return Err(ServiceError::Invalid("y_threshold must be finite".into()));
+        }
+        let (state, _) = self.ready_model(id, index)?;
+        let q = query(x)?;
+        let model = state
+            .model
+            .as_ref()
+            .ok_or_else(|| ServiceError::Internal("model vanished".into()))?;
+        let p = model.predict(q.as_ref())?;
+        let points = (0..p.len())
+            .map(|i| {
+                let obs = p.observation(i);
+                let risk = p_risk(&obs, y_threshold);
+                Ok(PointRisk {
+                    x: x[i].clone(),
+                    p_risk: risk,
+                    label: label(risk, p_threshold),
+                    cvar: cvar_alpha.map(|a| cvar(&obs, a)).transpose()?,
+                })
+            })
+            .collect::<Result<_, ServiceError>>()?;
+        Ok(RiskAnswer {
+            model_version: state.version,
+            points,
+        })
+    }
+
+    /// The predictive curve on `from..=to` every `step` degrees of pitch.
+    pub fn curve(
+        &self,
+        id: &str,
+        index: &str,
+        from: f64,
+        to: f64,
+        step: f64,
+        y_threshold: f64,
+    ) -> Result<Curve, ServiceError> {
+        if !(from.is_finite() && to.is_finite() && step.is_finite()) || step <= 0.0 || to < from {
+            return Err(ServiceError::Invalid(format!(
+                "curve needs finite from <= to and step > 0; got from={from}, to={to}, step={step}"
+            )));
+        }
+        let n = ((to - from) / step + 1e-9).floor() as usize + 1;
+        if n > MAX_QUERY_POINTS {
+            return Err(ServiceError::TooLarge(format!(
+                "{n} curve points; at most {MAX_QUERY_POINTS}: widen the step"
+            )));
+        }
+        let x: Vec<Vec<f64>> = (0..n).map(|i| vec![from + step * i as f64]).collect();
+        let prediction = self.predict(id, index, &x, y_threshold)?;
+        Ok(Curve {
+            index: Index::parse(index)?,
+            model_version: prediction.model_version,
+            y_threshold,
+            points: prediction.points,
+        })
+    }
+}
+
+fn query(x: &[Vec<f64>]) -> Result<faer::Mat<f64>, ServiceError> {
+    if x.len() > MAX_QUERY_POINTS {
+        return Err(ServiceError::TooLarge(format!(
+            "{} query points; at most {MAX_QUERY_POINTS}: split the query",
+            x.len()
+        )));
+    }
+    if x.is_empty() {
+        return Err(ServiceError::Invalid("no query points".into()));
+    }
+    if let Some(i) = x.iter().position(|r| r.len() != 1) {
+        return Err(ServiceError::Invalid(format!(
+            "query point {i} has {} values; each point is [pitch_deg]",
+            x[i].len()
+        )));
+    }
+    Ok(points(x)?)
+}

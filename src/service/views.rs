@@ -1,0 +1,174 @@
+//! What the use cases take and give: plain data the transports translate.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::engine::data::Normalization;
+use crate::engine::export::DataExport;
+use crate::engine::kernel::Kernel;
+use crate::engine::risk::RiskLabel;
+use crate::engine::summary::PointSummary;
+use crate::samples::{Feature, Index};
+use crate::store::{IndexSettings, VersionInfo};
+
+use super::models::ModelStatus;
+
+/// A domain as listed.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DomainSummary {
+    /// Name.
+    pub name: String,
+    /// Description.
+    pub description: String,
+    /// Measured samples.
+    pub n_samples: usize,
+    /// Anchors.
+    pub n_anchors: usize,
+    /// Provenance.
+    pub provenance: Option<String>,
+    /// Data version (changes with every change of anchors or samples).
+    pub data_version: u64,
+}
+
+/// What a client sends to create a mission.
+#[derive(Debug, Clone, Deserialize)]
+pub struct NewMission {
+    /// Human name.
+    pub name: String,
+    /// Sources (default: every domain).
+    #[serde(default)]
+    pub sources: Option<Vec<String>>,
+    /// Indices to model (default: slip and power with lam_th 0.8).
+    #[serde(default)]
+    pub indices: Option<IndexMap>,
+    /// Features (only pitch_deg is supported so far).
+    #[serde(default)]
+    pub features: Option<Vec<Feature>>,
+    /// Seed.
+    #[serde(default)]
+    pub seed: u64,
+}
+
+/// A model as the API shows it.
+#[derive(Debug, Clone, Serialize)]
+pub struct ModelView {
+    /// Version (0 before the first model).
+    pub version: u64,
+    /// Status.
+    pub status: ModelStatus,
+    /// Target samples of the current version.
+    pub trained_on: usize,
+    /// Why training failed or could not run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+    /// When the current version was trained (seconds since the Unix epoch).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trained_at: Option<f64>,
+    /// Every version so far, oldest first.
+    pub history: Vec<VersionInfo>,
+    /// The model export, without or with training data.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model: Option<serde_json::Value>,
+}
+
+/// Predictions at query points.
+#[derive(Debug, Clone, Serialize)]
+pub struct Prediction {
+    /// Version of the model that answered.
+    pub model_version: u64,
+    /// One per point.
+    pub points: Vec<PointSummary>,
+}
+
+/// Risk at one point.
+#[derive(Debug, Clone, Serialize)]
+pub struct PointRisk {
+    /// Features.
+    pub x: Vec<f64>,
+    /// P(y >= y_threshold).
+    pub p_risk: f64,
+    /// High or Low at p_threshold.
+    pub label: RiskLabel,
+    /// CVaR at the requested level, when asked.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cvar: Option<f64>,
+}
+
+/// Risk at query points.
+#[derive(Debug, Clone, Serialize)]
+pub struct RiskAnswer {
+    /// Version of the model that answered.
+    pub model_version: u64,
+    /// One per point.
+    pub points: Vec<PointRisk>,
+}
+
+/// A domain's reference GPR as the API shows it.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReferenceView {
+    /// Domain.
+    pub domain: String,
+    /// Index.
+    pub index: Index,
+    /// Where the fit for the domain's current data is.
+    pub status: ModelStatus,
+    /// The domain's current data version.
+    pub data_version: u64,
+    /// The data version the shown model was fitted on (older than
+    /// `data_version` while a refit runs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub version: Option<u64>,
+    /// Why the last fit failed or could not run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+    /// The shown model, once there is one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model: Option<ReferenceModelView>,
+}
+
+/// A fitted reference GPR.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReferenceModelView {
+    /// When it was fitted (seconds since the Unix epoch).
+    pub fitted_at: f64,
+    /// Kernel hyperparameters (normalised units).
+    pub hyperparameters: Kernel,
+    /// Output normalisation.
+    pub normalization: Normalization,
+    /// Noise variance (normalised units).
+    pub noise_variance: f64,
+    /// Log marginal likelihood (normalised units).
+    pub log_marginal_likelihood: f64,
+    /// Training samples, anchors included.
+    pub n_training: usize,
+    /// The training set, when asked for.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub data: Option<DataExport>,
+}
+
+/// What `promote` is asked.
+#[derive(Debug, Clone, Deserialize)]
+pub struct Promotion {
+    /// Name of the new source domain.
+    pub domain: String,
+    /// Its description (default: says where it came from).
+    #[serde(default)]
+    pub description: Option<String>,
+}
+
+/// A predictive curve over a pitch range, for dashboards.
+#[derive(Debug, Clone, Serialize)]
+pub struct Curve {
+    /// Index.
+    pub index: Index,
+    /// Version of the model that answered.
+    pub model_version: u64,
+    /// Risk threshold used for `p_risk`.
+    pub y_threshold: f64,
+    /// One per grid point.
+    pub points: Vec<PointSummary>,
+}
+
+/// Each index's settings, as missions keep them.
+pub type IndexMap = BTreeMap<Index, IndexSettings>;
