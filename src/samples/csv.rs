@@ -5,7 +5,7 @@
 
 use super::{Sample, SampleError};
 
-const REQUIRED: [&str; 4] = ["domain", "pitch_deg", "slip", "power_w"];
+const REQUIRED: [&str; 2] = ["domain", "pitch_deg"];
 
 /// Splits one CSV record, honouring double quotes (`""` inside quotes is a quote).
 fn split_record(line: &str) -> Result<Vec<String>, String> {
@@ -61,6 +61,12 @@ pub fn parse_samples(text: &str) -> Result<Vec<Sample>, SampleError> {
                 ),
             });
         }
+    }
+    if col("slip").is_none() && col("power_w").is_none() {
+        return Err(SampleError::Csv {
+            line: header_idx + 1,
+            reason: "header has neither a slip nor a power_w column".into(),
+        });
     }
     let idx = |name: &str| col(name);
     let (domain, pitch, slip, power) =
@@ -194,6 +200,12 @@ mod tests {
             Err(SampleError::Csv { line: 2, .. })
         ));
         let text = "domain,pitch_deg,slip\ngravel,3,0.1\n";
+        assert_eq!(
+            parse_samples(text).unwrap()[0].slip,
+            Some(0.1),
+            "power_w may be absent"
+        );
+        let text = "domain,pitch_deg,roll_deg\ngravel,3,0.1\n";
         assert!(matches!(
             parse_samples(text),
             Err(SampleError::Csv { line: 1, .. })

@@ -176,6 +176,16 @@ impl Service {
         let mission = self.mission(id)?;
         let target = self.store.mission_samples(id)?;
         let previous = self.models.get(id, index);
+        let have = target.iter().filter(|s| s.value(index).is_some()).count();
+        if previous.model.is_some()
+            && previous.trained_on == have
+            && previous.source_versions == self.source_versions(&mission)?
+        {
+            // A retrain asked for while the last one ran, on data that one
+            // already saw: nothing to learn, no new version.
+            self.models.settle(id, index);
+            return Ok(());
+        }
         let mut versions = BTreeMap::new();
         let sources: Result<Vec<(String, Arc<GpModel>)>, ServiceError> = mission
             .sources
@@ -215,6 +225,18 @@ impl Service {
         tracing::info!(mission = id, index = index.name(), version = next.version, status = ?next.status, "model trained");
         self.models.set(id, index, next);
         Ok(())
+    }
+
+    /// The current data version of each of the mission's sources.
+    fn source_versions(
+        &self,
+        mission: &MissionRecord,
+    ) -> Result<BTreeMap<String, u64>, ServiceError> {
+        mission
+            .sources
+            .iter()
+            .map(|s| Ok((s.clone(), self.domain_record(s)?.data_version)))
+            .collect()
     }
 
     /// Loads the persisted mission models and queues what is stale: a

@@ -123,6 +123,21 @@ impl ModelRegistry {
         self.changes.subscribe()
     }
 
+    /// Puts a slot marked training back to ready when the retrain found
+    /// nothing new to learn from. Not broadcast: the version is unchanged.
+    pub fn settle(&self, mission: &str, index: Index) {
+        let mut slots = self.slots.write().unwrap_or_else(PoisonError::into_inner);
+        if let Some(slot) = slots.get_mut(&(mission.to_string(), index))
+            && slot.status == ModelStatus::Training
+            && slot.model.is_some()
+        {
+            let mut next = (**slot).clone();
+            next.status = ModelStatus::Ready;
+            next.error = None;
+            *slot = Arc::new(next);
+        }
+    }
+
     /// Marks a slot as training, keeping its current model readable. Not
     /// broadcast: watchers follow versions, not status flips.
     pub fn mark_training(&self, mission: &str, index: Index) {

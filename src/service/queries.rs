@@ -17,9 +17,17 @@ use super::views::{Curve, PointRisk, Prediction, RiskAnswer};
 pub const MAX_QUERY_POINTS: usize = 10_000;
 
 impl Service {
-    fn ready_model(&self, id: &str, index: &str) -> Result<(Arc<ModelState>, Index), ServiceError> {
+    /// The mission's index model for the points `x`, in the order a client
+    /// fixes its request: what it names, then what it asks, then readiness.
+    fn ready_model(
+        &self,
+        id: &str,
+        index: &str,
+        x: &[Vec<f64>],
+    ) -> Result<(Arc<ModelState>, faer::Mat<f64>), ServiceError> {
         let mission = self.mission(id)?;
         let index = self.model_index(&mission, index)?;
+        let q = query(x)?;
         let state = self.models.get(id, index);
         if state.model.is_none() {
             let why = state
@@ -31,7 +39,7 @@ impl Service {
                 index.name()
             )));
         }
-        Ok((state, index))
+        Ok((state, q))
     }
 
     /// Predictive distributions at `x` (one row of features per point).
@@ -45,8 +53,7 @@ impl Service {
         if !y_threshold.is_finite() {
             return Err(ServiceError::Invalid("y_threshold must be finite".into()));
         }
-        let (state, _) = self.ready_model(id, index)?;
-        let q = query(x)?;
+        let (state, q) = self.ready_model(id, index, x)?;
         let model = state
             .model
             .as_ref()
@@ -72,8 +79,7 @@ impl Service {
         if !y_threshold.is_finite() {
             return Err(ServiceError::Invalid("y_threshold must be finite".into()));
         }
-        let (state, _) = self.ready_model(id, index)?;
-        let q = query(x)?;
+        let (state, q) = self.ready_model(id, index, x)?;
         let model = state
             .model
             .as_ref()

@@ -79,6 +79,21 @@ impl TestApp {
 
     /// Polls a mission model until it is ready (or fails the test).
     pub async fn wait_ready(&self, mission: &str, index: &str, min_version: u64) -> Value {
+        self.wait_model(mission, index, |v| {
+            v["version"].as_u64().unwrap() >= min_version
+        })
+        .await
+    }
+
+    /// Polls a mission model until it is ready on exactly `n` samples.
+    pub async fn wait_trained_on(&self, mission: &str, index: &str, n: usize) -> Value {
+        self.wait_model(mission, index, |v| {
+            v["trained_on"].as_u64() == Some(n as u64)
+        })
+        .await
+    }
+
+    async fn wait_model(&self, mission: &str, index: &str, done: impl Fn(&Value) -> bool) -> Value {
         let deadline = Instant::now() + Duration::from_secs(120);
         loop {
             let (status, v) = self
@@ -87,7 +102,7 @@ impl TestApp {
                 ))
                 .await;
             assert_eq!(status, 200, "{v}");
-            if v["status"] == "ready" && v["version"].as_u64().unwrap() >= min_version {
+            if v["status"] == "ready" && done(&v) {
                 return v;
             }
             assert!(v["status"] != "failed", "training failed: {v}");
@@ -111,4 +126,117 @@ pub fn demo_rows(domain: &str, max_pitch: f64) -> Vec<Value> {
         .filter(|s| s.domain == domain && !s.anchor && s.pitch_deg < max_pitch)
         .map(|s| serde_json::to_value(s).unwrap())
         .collect()
+}
+
+/// The served OpenAPI document.
+pub fn openapi() -> Value {
+    serde_json::from_str(travd::api::rest::openapi::DOCUMENT).expect("openapi.json parses")
+}
+
+/// Checks `value` against the document's schema `name`: types, required
+/// properties, enums, bounds and array items, following `$ref`s. Enough of
+/// JSON Schema to catch a response that drifted from the document.
+pub fn assert_schema(doc: &Value, name: &str, value: &Value) {
+    let schema = doc["components"]["schemas"][name].clone();
+    assert!(schema.is_object(), "no schema {name}");
+    check(doc, &schema, value, name);
+}
+
+fn check(doc: &Value, schema: &Value, value: &Value, at: &str) {
+    if let Some(r) = schema["$ref"].as_str() {
+        let name = r.rsplit('/').next().unwrap();
+        return check(doc, &doc["components"]["schemas"][name], value, at);
+    }
+    let types: Vec<&str> = match &schema["type"] {
+        Value::String(t) => vec![t.as_str()],
+        Value::Array(ts) => ts.iter().filter_map(|t| t.as_str()).collect(),
+        _ => vec![],
+    };
+    let type_ok = types.is_empty()
+        || types.iter().any(|t| match *t {
+            "object" => value.is_object(),
+            "array" => value.is_array(),
+            "string" => value.is_string(),
+            "number" => value.is_number(),
+            "integer" => value.is_u64() || value.is_i64(),
+            "boolean" => value.is_boolean(),
+            "null" => value.is_null(),
+            _ => false,
+        });
+    assert!(type_ok, "{at}: {value} is not {types:?}");
+    if let Some(options) = schema["enum"].as_array() {
+        assert!(options.contains(value), "{at}: {value} not in {options:?}");
+    }
+    if let Some(v) = value.as_f64() {
+        if let Some(min) = schema["minimum"].as_f64() {
+            assert!(v >= min, "{at}: {v} < {min}");
+        }
+        if let Some(max) = schema["maximum"].as_f64() {
+            assert!(v <= max, "{at}: {v} > {max}");
+        }
+    }
+    if let Some(object) = value.as_object() {
+        for key in schema["required"].as_array().into_iter().flatten() {
+            let key = key.as_str().unwrap();
+            assert!(object.contains_key(key), "{at}: lacks {key}: {value}");
+        }
+        if let Some(props) = schema["properties"].as_object() {
+            for (key, v) in object {
+                if let Some(s) = props.get(key) {
+                    check(doc, s, v, &format!("{at}.{key}"));
+                }
+            }
+        }
+        if let Some(extra) = schema.get("additionalProperties").filter(|s| s.is_object()) {
+            for (key, v) in object {
+                check(doc, extra, v, &format!("{at}.{key}"));
+            }
+        }
+    }
+    if let (Some(items), Some(list)) = (schema.get("items"), value.as_array()) {
+        for (i, v) in list.iter().enumerate() {
+            check(doc, items, v, &format!("{at}[{i}]"));
+        }
+    }
+}
+
+/// A gRPC channel to the app.
+pub async fn grpc_channel(app: &TestApp) -> tonic::transport::Channel {
+    let grpc = app.app.as_ref().unwrap().grpc;
+    tonic::transport::Endpoint::from_shared(format!("http://{grpc}"))
+        .unwrap()
+        .connect()
+        .await
+        .unwrap()
+}
+
+/// A sample as protobuf.
+pub fn sample_pb(s: &travd::samples::Sample, rover: &str) -> travd::api::grpc_proto::v1::Sample {
+    travd::api::grpc_proto::v1::Sample {
+        domain: s.domain.clone(),
+        pitch_deg: s.pitch_deg,
+        roll_deg: s.roll_deg,
+        roughness_m: s.roughness_m,
+        slip: s.slip,
+        power_w: s.power_w,
+        rover: rover.into(),
+        time: s.time.clone().unwrap_or_default(),
+    }
+}
+
+/// Polls a domain's reference GPR until it is fitted on the current data.
+pub async fn wait_reference(app: &TestApp, domain: &str, index: &str) -> Value {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    loop {
+        let (status, v) = app
+            .get(&format!("/v1/domains/{domain}/models/{index}"))
+            .await;
+        assert_eq!(status, 200, "{v}");
+        if v["status"] == "ready" && v["version"] == v["data_version"] {
+            return v;
+        }
+        assert!(v["status"] != "failed", "fit failed: {v}");
+        assert!(Instant::now() < deadline, "reference never fitted: {v}");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
 }

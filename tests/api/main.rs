@@ -3,6 +3,9 @@
 
 mod helpers;
 
+mod bad_input;
+mod full_mission;
 mod grpc;
 mod ingest;
+mod library;
 mod missions;

@@ -98,7 +98,19 @@ impl pb::missions_server::Missions for MissionsApi {
             total = blocking(&self.service, move |s| {
                 s.ingest_mission_samples(&id, samples)
             })
-            .await? as u64;
+            .await
+            .map_err(|e| {
+                // Earlier messages are stored: say how many, so the rover
+                // resends only from the refused one.
+                let status = Status::from(e);
+                Status::new(
+                    status.code(),
+                    format!(
+                        "{} ({accepted} samples of earlier messages were stored)",
+                        status.message()
+                    ),
+                )
+            })? as u64;
             accepted += n;
         }
         Ok(Response::new(pb::IngestReply { accepted, total }))
