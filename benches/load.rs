@@ -1,0 +1,234 @@
+//! Load benchmark of the running service (not a test): streamed ingest
+//! rate over gRPC, and predict latency p50/p99 over REST and gRPC at 1, 16
+//! and 64 concurrent clients while other missions retrain in the
+//! background. Prints a Markdown table.
+//!
+//! `cargo bench --bench load` (release build; about a minute of load).
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use serde_json::json;
+use travd::api::grpc_proto::v1 as pb;
+use travd::api::grpc_proto::v1::missions_client::MissionsClient;
+use travd::app::{DEMO_LIBRARY, ServeConfig, start};
+use travd::samples::Sample;
+use travd::samples::csv::parse_samples;
+
+const REQUESTS_PER_CLIENT: usize = 200;
+const INGEST_SAMPLES: usize = 20_000;
+const INGEST_BATCH: usize = 100;
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
+    sorted[i]
+}
+
+fn to_pb(s: &Sample) -> pb::Sample {
+    pb::Sample {
+        domain: s.domain.clone(),
+        pitch_deg: s.pitch_deg,
+        slip: s.slip,
+        power_w: s.power_w,
+        rover: "load".into(),
+        ..Default::default()
+    }
+}
+
+async fn create(client: &mut MissionsClient<tonic::transport::Channel>, name: &str) -> String {
+    client
+        .create_mission(pb::CreateMissionRequest {
+            name: name.into(),
+            sources: vec![],
+            indices: vec![],
+            seed: 1,
+        })
+        .await
+        .expect("mission created")
+        .into_inner()
+        .id
+}
+
+#[tokio::main]
+async fn main() {
+    let dir = std::env::temp_dir().join(format!("travd-load-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let app = start(&ServeConfig {
+        data_dir: dir.clone(),
+        http: "127.0.0.1:0".parse().unwrap(),
+        grpc: "127.0.0.1:0".parse().unwrap(),
+        demo: true,
+        training_jobs: travd::service::trainer::default_limit(),
+    })
+    .await
+    .expect("service starts");
+    let grpc_url = format!("http://{}", app.grpc);
+    let http = format!("http://{}", app.http);
+    let channel = tonic::transport::Endpoint::from_shared(grpc_url)
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let mut client = MissionsClient::new(channel.clone());
+    let library = parse_samples(DEMO_LIBRARY).unwrap();
+
+    // The queried mission: rough sand below 5 degrees, all eight sources.
+    let queried = create(&mut client, "queried").await;
+    let target: Vec<pb::Sample> = library
+        .iter()
+        .filter(|s| s.domain == "rough_sand" && !s.anchor && s.pitch_deg < 5.0)
+        .map(to_pb)
+        .collect();
+    let target_len = target.len() as u64;
+    client
+        .append_samples(pb::AppendSamplesRequest {
+            mission_id: queried.clone(),
+            samples: target,
+        })
+        .await
+        .unwrap();
+    let http_client = reqwest::Client::new();
+    loop {
+        let m: serde_json::Value = http_client
+            .get(format!("{http}/v1/missions/{queried}/models/slip"))
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        if m["status"] == "ready" && m["trained_on"] == target_len {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+
+    // Ingest: one stream of 20,000 samples in messages of 100, each stored
+    // durably before the next is read.
+    let ingest = create(&mut client, "ingest").await;
+    let rows: Vec<pb::Sample> = library
+        .iter()
+        .filter(|s| !s.anchor && s.domain == "gravel")
+        .cycle()
+        .take(INGEST_SAMPLES)
+        .map(to_pb)
+        .collect();
+    let messages: Vec<pb::AppendSamplesRequest> = rows
+        .chunks(INGEST_BATCH)
+        .map(|c| pb::AppendSamplesRequest {
+            mission_id: ingest.clone(),
+            samples: c.to_vec(),
+        })
+        .collect();
+    let started = Instant::now();
+    let reply = client
+        .stream_samples(tokio_stream::iter(messages))
+        .await
+        .unwrap()
+        .into_inner();
+    let ingest_seconds = started.elapsed().as_secs_f64();
+    assert_eq!(reply.total as usize, INGEST_SAMPLES, "no sample lost");
+    let ingest_rate = INGEST_SAMPLES as f64 / ingest_seconds;
+
+    // Background retraining during the queries: two missions fed samples
+    // in small batches, so their models retrain again and again.
+    let busy = Arc::new(AtomicBool::new(true));
+    let retrain_batches = Arc::new(AtomicU64::new(0));
+    let mut feeders = Vec::new();
+    for k in 0..2 {
+        let mission = create(&mut client, &format!("busy-{k}")).await;
+        let mut c = MissionsClient::new(channel.clone());
+        let rows: Vec<pb::Sample> = library
+            .iter()
+            .filter(|s| !s.anchor && s.domain == "loose_sand" && s.pitch_deg < 8.0)
+            .map(to_pb)
+            .collect();
+        let (busy, count) = (busy.clone(), retrain_batches.clone());
+        feeders.push(tokio::spawn(async move {
+            let mut i = 0;
+            while busy.load(Ordering::Relaxed) {
+                let chunk: Vec<pb::Sample> = rows.iter().cycle().skip(i).take(5).cloned().collect();
+                i += 5;
+                c.append_samples(pb::AppendSamplesRequest {
+                    mission_id: mission.clone(),
+                    samples: chunk,
+                })
+                .await
+                .expect("ingest during load");
+                count.fetch_add(1, Ordering::Relaxed);
+                tokio::time::sleep(Duration::from_millis(200)).await;
+            }
+        }));
+    }
+
+    println!("| transport | clients | requests | p50 (ms) | p99 (ms) | errors |");
+    println!("|---|---|---|---|---|---|");
+    for transport in ["REST", "gRPC"] {
+        for clients in [1usize, 16, 64] {
+            let mut tasks = Vec::new();
+            for k in 0..clients {
+                let (http, id, http_client) = (http.clone(), queried.clone(), http_client.clone());
+                let mut grpc = MissionsClient::new(channel.clone());
+                tasks.push(tokio::spawn(async move {
+                    let mut latencies = Vec::with_capacity(REQUESTS_PER_CLIENT);
+                    let mut errors = 0;
+                    for r in 0..REQUESTS_PER_CLIENT {
+                        let pitch = ((k * 31 + r * 7) % 300) as f64 / 10.0;
+                        let t = Instant::now();
+                        let ok = if transport == "REST" {
+                            http_client
+                                .post(format!("{http}/v1/missions/{id}/predict"))
+                                .json(&json!({"index": "slip", "x": [[pitch]]}))
+                                .send()
+                                .await
+                                .is_ok_and(|r| r.status().is_success())
+                        } else {
+                            grpc.predict(pb::PredictRequest {
+                                mission_id: id.clone(),
+                                index: "slip".into(),
+                                x: vec![pb::Point { x: vec![pitch] }],
+                                y_threshold: None,
+                            })
+                            .await
+                            .is_ok()
+                        };
+                        latencies.push(t.elapsed().as_secs_f64() * 1e3);
+                        if !ok {
+                            errors += 1;
+                        }
+                    }
+                    (latencies, errors)
+                }));
+            }
+            let mut all = Vec::new();
+            let mut errors = 0;
+            for t in tasks {
+                let (l, e) = t.await.unwrap();
+                all.extend(l);
+                errors += e;
+            }
+            all.sort_by(f64::total_cmp);
+            println!(
+                "| {transport} | {clients} | {} | {:.2} | {:.2} | {errors} |",
+                all.len(),
+                percentile(&all, 0.5),
+                percentile(&all, 0.99)
+            );
+        }
+    }
+    busy.store(false, Ordering::Relaxed);
+    for f in feeders {
+        f.await.unwrap();
+    }
+    println!();
+    println!(
+        "ingest: {INGEST_SAMPLES} samples streamed in messages of {INGEST_BATCH} in {ingest_seconds:.2} s = {ingest_rate:.0} samples/s (each message durable before the next)"
+    );
+    println!(
+        "background: {} small batches ingested into 2 retraining missions during the queries",
+        retrain_batches.load(Ordering::Relaxed)
+    );
+    app.stop().await.unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+}

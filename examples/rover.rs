@@ -1,0 +1,254 @@
+//! A rover client: streams a CSV of traverse samples to a mission over gRPC
+//! (`Missions.StreamSamples`), then waits for the model trained on them and
+//! prints its prediction at a few slopes.
+//!
+//! ```text
+//! cargo run --example rover -- --csv samples.csv --mission m1
+//! cargo run --example rover -- --csv samples.csv --create "rough sand climb" --sources gravel,bedrock
+//! ```
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use clap::Parser;
+use tokio_stream::StreamExt;
+use travd::api::grpc_proto::v1 as pb;
+use travd::api::grpc_proto::v1::missions_client::MissionsClient;
+use travd::samples::csv::parse_samples;
+
+/// Streams a sample CSV to a travd mission.
+#[derive(Debug, Parser)]
+struct Args {
+    /// The CSV of samples (travd's format: domain, pitch_deg, slip, power_w, ...).
+    #[arg(long)]
+    csv: PathBuf,
+    /// gRPC address of travd.
+    #[arg(long, default_value = "http://127.0.0.1:50051")]
+    grpc: String,
+    /// Mission to stream to.
+    #[arg(long, conflicts_with = "create")]
+    mission: Option<String>,
+    /// Create a mission of this name first.
+    #[arg(long)]
+    create: Option<String>,
+    /// Source domains of the created mission (default: all).
+    #[arg(long, value_delimiter = ',')]
+    sources: Vec<String>,
+    /// Samples per streamed message.
+    #[arg(long, default_value_t = 20)]
+    batch: usize,
+    /// Name this rover gives its samples.
+    #[arg(long, default_value = "rover-1")]
+    rover: String,
+    /// Pause between messages (milliseconds), as a rover driving would.
+    #[arg(long, default_value_t = 0)]
+    interval_ms: u64,
+    /// Seconds to wait for the model trained on every streamed sample (0: do not wait).
+    #[arg(long, default_value_t = 120)]
+    wait: u64,
+}
+
+/// What a run did.
+#[derive(Debug)]
+struct Outcome {
+    mission: String,
+    accepted: u64,
+    total: u64,
+    model_version: Option<u64>,
+}
+
+async fn run(args: &Args) -> Result<Outcome, Box<dyn std::error::Error>> {
+    let text = std::fs::read_to_string(&args.csv)
+        .map_err(|e| format!("reading {}: {e}", args.csv.display()))?;
+    let samples = parse_samples(&text)?;
+    if samples.is_empty() || args.batch == 0 {
+        return Err("nothing to stream: the CSV has no rows or --batch is 0".into());
+    }
+    let mut client = MissionsClient::connect(args.grpc.clone()).await?;
+    let mission = match (&args.mission, &args.create) {
+        (Some(id), _) => id.clone(),
+        (None, Some(name)) => {
+            let created = client
+                .create_mission(pb::CreateMissionRequest {
+                    name: name.clone(),
+                    sources: args.sources.clone(),
+                    indices: vec![],
+                    seed: 0,
+                })
+                .await?
+                .into_inner();
+            println!("created mission {} ({name})", created.id);
+            created.id
+        }
+        (None, None) => return Err("give --mission ID or --create NAME".into()),
+    };
+    let messages: Vec<pb::AppendSamplesRequest> = samples
+        .chunks(args.batch)
+        .map(|chunk| pb::AppendSamplesRequest {
+            mission_id: mission.clone(),
+            samples: chunk
+                .iter()
+                .map(|s| pb::Sample {
+                    domain: s.domain.clone(),
+                    pitch_deg: s.pitch_deg,
+                    roll_deg: s.roll_deg,
+                    roughness_m: s.roughness_m,
+                    slip: s.slip,
+                    power_w: s.power_w,
+                    rover: args.rover.clone(),
+                    time: s.time.clone().unwrap_or_default(),
+                })
+                .collect(),
+        })
+        .collect();
+    let pause = Duration::from_millis(args.interval_ms);
+    let stream = tokio_stream::iter(messages).throttle(pause);
+    let reply = client.stream_samples(stream).await?.into_inner();
+    println!(
+        "streamed {} samples to {mission}: {} accepted, {} in the mission",
+        samples.len(),
+        reply.accepted,
+        reply.total
+    );
+    let mut outcome = Outcome {
+        mission: mission.clone(),
+        accepted: reply.accepted,
+        total: reply.total,
+        model_version: None,
+    };
+    if args.wait == 0 {
+        return Ok(outcome);
+    }
+    let mut watch = client
+        .watch_model(pb::ModelRequest {
+            mission_id: mission.clone(),
+            index: "slip".into(),
+            with_data: false,
+        })
+        .await?
+        .into_inner();
+    let ready = tokio::time::timeout(Duration::from_secs(args.wait), async {
+        while let Some(model) = watch.next().await {
+            let model = model?;
+            if model.status == "ready" && model.trained_on == reply.total {
+                return Ok::<_, tonic::Status>(Some(model));
+            }
+        }
+        Ok(None)
+    })
+    .await
+    .map_err(|_| {
+        format!(
+            "no model on all {} samples within {} s",
+            reply.total, args.wait
+        )
+    })??
+    .ok_or("the server closed the model stream")?;
+    println!(
+        "slip model version {} trained on {} samples",
+        ready.version, ready.trained_on
+    );
+    let prediction = client
+        .predict(pb::PredictRequest {
+            mission_id: mission,
+            index: "slip".into(),
+            x: [5.0, 10.0, 15.0, 20.0]
+                .iter()
+                .map(|&p| pb::Point { x: vec![p] })
+                .collect(),
+            y_threshold: None,
+        })
+        .await?
+        .into_inner();
+    println!("pitch_deg  slip_mean  interval95");
+    for p in &prediction.points {
+        println!(
+            "{:>9.1}  {:>9.3}  [{:.3}, {:.3}]",
+            p.x[0], p.mean, p.interval95_lower, p.interval95_upper
+        );
+    }
+    outcome.model_version = Some(ready.version);
+    Ok(outcome)
+}
+
+#[tokio::main]
+async fn main() -> std::process::ExitCode {
+    let args = Args::parse();
+    match run(&args).await {
+        Ok(o) => {
+            let model = o
+                .model_version
+                .map_or_else(|| "not awaited".to_string(), |v| format!("version {v}"));
+            println!(
+                "done: mission {}, {} samples accepted, {} stored, slip model {model}",
+                o.mission, o.accepted, o.total
+            );
+            std::process::ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use travd::app::{DEMO_LIBRARY, ServeConfig, start};
+    use travd::samples::csv::write_samples;
+
+    #[tokio::test]
+    async fn the_rover_streams_a_csv_and_sees_its_model() {
+        let dir = std::env::temp_dir().join(format!("travd-rover-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let app = start(&ServeConfig {
+            data_dir: dir.join("store"),
+            http: "127.0.0.1:0".parse().unwrap(),
+            grpc: "127.0.0.1:0".parse().unwrap(),
+            demo: true,
+            training_jobs: 2,
+        })
+        .await
+        .unwrap();
+        let rows: Vec<_> = parse_samples(DEMO_LIBRARY)
+            .unwrap()
+            .into_iter()
+            .filter(|s| s.domain == "rough_sand" && !s.anchor && s.pitch_deg < 6.0)
+            .collect();
+        let csv = dir.join("samples.csv");
+        std::fs::write(&csv, write_samples(&rows)).unwrap();
+        let args = Args::parse_from([
+            "rover",
+            "--csv",
+            csv.to_str().unwrap(),
+            "--grpc",
+            &format!("http://{}", app.grpc),
+            "--create",
+            "test climb",
+            "--sources",
+            "gravel,bedrock,compacted_sand",
+            "--batch",
+            "9",
+        ]);
+        let outcome = run(&args).await.unwrap();
+        assert_eq!(outcome.accepted as usize, rows.len());
+        assert_eq!(outcome.total as usize, rows.len());
+        assert!(outcome.model_version.is_some_and(|v| v >= 1));
+        // A mission that does not exist is a clear error, not a hang.
+        let missing = Args::parse_from([
+            "rover",
+            "--csv",
+            csv.to_str().unwrap(),
+            "--grpc",
+            &format!("http://{}", app.grpc),
+            "--mission",
+            "m404",
+        ]);
+        let e = run(&missing).await.unwrap_err().to_string();
+        assert!(e.contains("m404"), "{e}");
+        assert!(outcome.mission.starts_with('m'));
+        app.stop().await.unwrap();
+    }
+}
