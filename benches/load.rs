@@ -10,6 +10,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use serde_json::json;
+use travd::api::grpc::sample_to;
 use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 use travd::app::{DEMO_LIBRARY, ServeConfig, start};
@@ -27,12 +28,8 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 
 fn to_pb(s: &Sample) -> pb::Sample {
     pb::Sample {
-        domain: s.domain.clone(),
-        pitch_deg: s.pitch_deg,
-        slip: s.slip,
-        power_w: s.power_w,
         rover: "load".into(),
-        ..Default::default()
+        ..sample_to(s)
     }
 }
 

@@ -12,6 +12,7 @@ use std::time::Duration;
 
 use clap::Parser;
 use tokio_stream::StreamExt;
+use travd::api::grpc::sample_to;
 use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 use travd::samples::csv::parse_samples;
@@ -89,14 +90,8 @@ async fn run(args: &Args) -> Result<Outcome, Box<dyn std::error::Error>> {
             samples: chunk
                 .iter()
                 .map(|s| pb::Sample {
-                    domain: s.domain.clone(),
-                    pitch_deg: s.pitch_deg,
-                    roll_deg: s.roll_deg,
-                    roughness_m: s.roughness_m,
-                    slip: s.slip,
-                    power_w: s.power_w,
                     rover: args.rover.clone(),
-                    time: s.time.clone().unwrap_or_default(),
+                    ..sample_to(s)
                 })
                 .collect(),
         })

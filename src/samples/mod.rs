@@ -110,6 +110,22 @@ pub struct Sample {
 }
 
 impl Sample {
+    /// A measured sample of `domain` at `pitch_deg` with nothing else
+    /// recorded yet (set `slip` or `power_w` before it validates).
+    pub fn at(domain: &str, pitch_deg: f64) -> Self {
+        Self {
+            domain: domain.to_string(),
+            pitch_deg,
+            roll_deg: None,
+            roughness_m: None,
+            slip: None,
+            power_w: None,
+            anchor: false,
+            rover: None,
+            time: None,
+        }
+    }
+
     /// The value of `feature`, if recorded.
     pub fn feature(&self, feature: Feature) -> Option<f64> {
         match feature {

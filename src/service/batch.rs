@@ -69,15 +69,8 @@ mod tests {
 
     fn sample(domain: &str, pitch: f64) -> Sample {
         Sample {
-            domain: domain.into(),
-            pitch_deg: pitch,
-            roll_deg: None,
-            roughness_m: None,
             slip: Some(0.1),
-            power_w: None,
-            anchor: false,
-            rover: None,
-            time: None,
+            ..Sample::at(domain, pitch)
         }
     }
 

@@ -4,6 +4,7 @@
 use std::sync::Arc;
 
 use crate::engine::data::points;
+use crate::engine::mstgpr::MixturePrediction;
 use crate::engine::risk::{check_probability, cvar, label, p_risk};
 use crate::engine::summary::summarize;
 use crate::samples::Index;
@@ -17,14 +18,19 @@ use super::views::{Curve, PointRisk, Prediction, RiskAnswer};
 pub const MAX_QUERY_POINTS: usize = 10_000;
 
 impl Service {
-    /// The mission's index model for the points `x`, in the order a client
-    /// fixes its request: what it names, then what it asks, then readiness.
-    fn ready_model(
+    /// The current model's predictive mixture at `x`, with the model that
+    /// gave it. Checks in the order a client fixes its request: what it
+    /// names, then what it asks, then readiness.
+    fn predict_mixture(
         &self,
         id: &str,
         index: &str,
         x: &[Vec<f64>],
-    ) -> Result<(Arc<ModelState>, faer::Mat<f64>), ServiceError> {
+        y_threshold: f64,
+    ) -> Result<(Arc<ModelState>, faer::Mat<f64>, MixturePrediction), ServiceError> {
+        if !y_threshold.is_finite() {
+            return Err(ServiceError::Invalid("y_threshold must be finite".into()));
+        }
         let mission = self.mission(id)?;
         let index = self.model_index(&mission, index)?;
         let q = query(x)?;
@@ -39,7 +45,12 @@ impl Service {
                 index.name()
             )));
         }
-        Ok((state, q))
+        let model = state
+            .model
+            .as_ref()
+            .ok_or_else(|| ServiceError::Internal("model vanished".into()))?;
+        let prediction = model.predict(q.as_ref())?;
+        Ok((state, q, prediction))
     }
 
     /// Predictive distributions at `x` (one row of features per point).
@@ -50,15 +61,7 @@ impl Service {
         x: &[Vec<f64>],
         y_threshold: f64,
     ) -> Result<Prediction, ServiceError> {
-        if !y_threshold.is_finite() {
-            return Err(ServiceError::Invalid("y_threshold must be finite".into()));
-        }
-        let (state, q) = self.ready_model(id, index, x)?;
-        let model = state
-            .model
-            .as_ref()
-            .ok_or_else(|| ServiceError::Internal("model vanished".into()))?;
-        let p = model.predict(q.as_ref())?;
+        let (state, q, p) = self.predict_mixture(id, index, x, y_threshold)?;
         Ok(Prediction {
             model_version: state.version,
             points: summarize(&p, q.as_ref(), y_threshold),
@@ -76,15 +79,7 @@ impl Service {
         cvar_alpha: Option<f64>,
     ) -> Result<RiskAnswer, ServiceError> {
         check_probability("p_threshold", p_threshold)?;
-        if !y_threshold.is_finite() {
-            return Err(ServiceError::Invalid("y_threshold must be finite".into()));
-        }
-        let (state, q) = self.ready_model(id, index, x)?;
-        let model = state
-            .model
-            .as_ref()
-            .ok_or_else(|| ServiceError::Internal("model vanished".into()))?;
-        let p = model.predict(q.as_ref())?;
+        let (state, _, p) = self.predict_mixture(id, index, x, y_threshold)?;
         let points = (0..p.len())
             .map(|i| {
                 let obs = p.observation(i);

@@ -319,15 +319,10 @@ mod tests {
 
     fn sample(domain: &str, pitch: f64) -> Sample {
         Sample {
-            domain: domain.into(),
-            pitch_deg: pitch,
-            roll_deg: None,
-            roughness_m: None,
             slip: Some(pitch / 30.0),
             power_w: Some(20.0 + pitch),
-            anchor: false,
             rover: Some("r1".into()),
-            time: None,
+            ..Sample::at(domain, pitch)
         }
     }
 

@@ -210,17 +210,11 @@ pub async fn grpc_channel(app: &TestApp) -> tonic::transport::Channel {
         .unwrap()
 }
 
-/// A sample as protobuf.
+/// A sample as protobuf, from `rover`.
 pub fn sample_pb(s: &travd::samples::Sample, rover: &str) -> travd::api::grpc_proto::v1::Sample {
     travd::api::grpc_proto::v1::Sample {
-        domain: s.domain.clone(),
-        pitch_deg: s.pitch_deg,
-        roll_deg: s.roll_deg,
-        roughness_m: s.roughness_m,
-        slip: s.slip,
-        power_w: s.power_w,
         rover: rover.into(),
-        time: s.time.clone().unwrap_or_default(),
+        ..travd::api::grpc::sample_to(s)
     }
 }
 

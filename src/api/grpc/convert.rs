@@ -25,7 +25,7 @@ pub fn sample_from(p: pb::Sample) -> Sample {
     }
 }
 
-/// A sample as protobuf.
+/// A sample as protobuf (public for gRPC clients written in Rust).
 pub fn sample_to(s: &Sample) -> pb::Sample {
     pb::Sample {
         domain: s.domain.clone(),

@@ -2,6 +2,8 @@
 //! mirroring REST one to one, plus `grpc.health.v1` and server reflection.
 
 mod convert;
+
+pub use convert::sample_to;
 mod domains;
 mod missions;
 mod status;
