@@ -10,10 +10,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use super::{CliError, read_samples, to_json};
+use crate::engine::calibrated::LearningMethod;
 use crate::evaluation::context::EvaluationContext;
 use crate::evaluation::protocol::TargetComparisonDesign;
 use crate::evaluation::{
-    reference_models, risk_classification, source_count, target_comparison, training_range,
+    leave_one_out, reference_models, risk_classification, source_count, target_comparison,
+    training_range,
 };
 use crate::report::figures;
 use crate::samples::Index;
@@ -30,7 +32,9 @@ pub struct EvalArgs {
     /// Which evaluation: reference (Table 2), 1 (MS-TGPR against GPR-naive and
     /// GPR-conventional), 2 (number of sources), 3 (training slope range and
     /// lam_th), 4 (risk classification), 5 (power), or all.
-    #[arg(long, value_parser = ["reference", "1", "2", "3", "4", "5", "all"])]
+    /// `loo` (not part of `all`) is leave one surface out with every
+    /// learning method.
+    #[arg(long, value_parser = ["reference", "1", "2", "3", "4", "5", "all", "loo"])]
     pub evaluation: String,
     /// Output directory.
     #[arg(long)]
@@ -38,6 +42,11 @@ pub struct EvalArgs {
     /// Seed of every fit and search.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Learning method of the MS-TGPR models of evaluations 1-5 (paper, the
+    /// default, as they reproduce the paper; or marginal, refined, stacking,
+    /// pseudo_bma). `loo` always runs every method.
+    #[arg(long, default_value = "paper", value_parser = super::parse_learning)]
+    pub learning: LearningMethod,
 }
 
 fn write(path: &Path, text: &str) -> Result<(), CliError> {
@@ -107,6 +116,19 @@ fn run_one(ctx: &EvaluationContext<'_>, which: &str, out: &Path) -> Result<Strin
             save_figure(out, &format!("{stem}.svg"), figures::source_count(&r))?;
             md
         }
+        "loo" => {
+            let reports = [Index::Slip, Index::Power]
+                .into_iter()
+                .map(|index| leave_one_out::run(ctx, index, 0.8))
+                .collect::<Result<Vec<_>, _>>()?;
+            let md: String = reports
+                .iter()
+                .map(leave_one_out::markdown)
+                .collect::<Vec<_>>()
+                .join("\n");
+            save(out, "loo", &md, &reports)?;
+            md
+        }
         "3" => {
             let r = training_range::run(ctx, &design)?;
             let md = training_range::markdown(&r);
@@ -146,6 +168,7 @@ pub fn run(args: &EvalArgs) -> Result<String, CliError> {
         ProgressBar::hidden()
     };
     let ctx = EvaluationContext::new(&samples, args.seed)
+        .with_learning(args.learning)
         .with_progress(|step| bar.set_message(step.to_string()));
     let which: Vec<&str> = if args.evaluation == "all" {
         ALL.to_vec()

@@ -45,6 +45,11 @@ pub struct LearnArgs {
     /// CV folds.
     #[arg(long, default_value_t = 5)]
     pub folds: usize,
+    /// How lambda, sigma_T and the weights are learned: marginal (the
+    /// default, see the README), paper (random search, softmax weights),
+    /// refined, stacking or pseudo_bma.
+    #[arg(long, default_value = "marginal", value_parser = super::parse_learning)]
+    pub learning: crate::engine::calibrated::LearningMethod,
     /// Data options.
     #[command(flatten)]
     pub data: DataArgs,
@@ -130,13 +135,13 @@ pub fn run(args: &LearnArgs) -> Result<String, CliError> {
             points: args.sigma_points,
         },
         seed: args.data.seed,
+        method: args.learning,
         ..Default::default()
     };
     let result = learn(&sources, &target, &options)?;
     let labels = ExportLabels {
         index: index.name().into(),
         features: args.data.features.clone(),
-        method: "paper".into(),
         lambda_threshold: args.lambda_threshold,
     };
     let pairs: Vec<(String, Arc<_>)> = sources

@@ -9,6 +9,8 @@ mod serve;
 
 use std::path::{Path, PathBuf};
 
+use crate::engine::calibrated::LearningMethod;
+
 use clap::{Args, Parser, Subcommand};
 use thiserror::Error;
 
@@ -37,6 +39,14 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Run the service: embedded store, background retraining, REST API.
     Serve(serve::ServeArgs),
+}
+
+/// Parses a learning method name for clap.
+pub fn parse_learning(s: &str) -> Result<LearningMethod, String> {
+    LearningMethod::parse(s).ok_or_else(|| {
+        let names: Vec<&str> = LearningMethod::ALL.iter().map(|m| m.name()).collect();
+        format!("unknown learning method {s:?}; one of {}", names.join(", "))
+    })
 }
 
 /// Options shared by the commands that read a sample CSV.

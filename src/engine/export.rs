@@ -126,8 +126,6 @@ pub struct ExportLabels {
     pub index: String,
     /// Feature names.
     pub features: Vec<String>,
-    /// Learning method name.
-    pub method: String,
     /// lam_th used.
     pub lambda_threshold: f64,
 }
@@ -143,31 +141,36 @@ impl ModelExport {
         with_data: bool,
     ) -> Result<Self> {
         let weights = result.model.sources();
-        if weights.len() != sources.len() {
-            return Err(EngineError::DimensionMismatch {
-                what: "sources",
-                expected: weights.len(),
-                got: sources.len(),
-            });
-        }
+        let model_of = |name: &str| {
+            sources
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, m)| m)
+                .ok_or_else(|| EngineError::InvalidExport {
+                    reason: format!("component of source {name} has no source model"),
+                })
+        };
         let kernel = sources
             .first()
             .map(|(_, m)| m.kernel().kind())
             .ok_or(EngineError::Empty {
                 what: "source list",
             })?;
+        // A source may give several components (one per lam under `marginal`).
         let components = weights
             .iter()
-            .zip(sources)
-            .map(|(w, (_, m))| ComponentExport {
-                source: w.source.clone(),
-                lambda: w.lambda,
-                weight: w.weight,
-                normalization: m.normalization(),
-                hyperparameters: m.kernel().clone(),
-                noise_variance: m.noise_variance(),
+            .map(|w| {
+                let m = model_of(&w.source)?;
+                Ok(ComponentExport {
+                    source: w.source.clone(),
+                    lambda: w.lambda,
+                    weight: w.weight,
+                    normalization: m.normalization(),
+                    hyperparameters: m.kernel().clone(),
+                    noise_variance: m.noise_variance(),
+                })
             })
-            .collect();
+            .collect::<Result<Vec<_>>>()?;
         let training_data = with_data.then(|| TrainingDataExport {
             sources: sources
                 .iter()
@@ -179,7 +182,7 @@ impl ModelExport {
             index: labels.index.clone(),
             kernel,
             features: labels.features.clone(),
-            method: labels.method.clone(),
+            method: result.method.name().to_string(),
             sigma_t: result.sigma_t,
             lambda_threshold: labels.lambda_threshold,
             objective: result.objective,

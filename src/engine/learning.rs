@@ -7,6 +7,7 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
+use super::calibrated::{LearningMethod, marginal_fit, maximize_bounded, per_source_fit};
 use super::cv::{ComponentCv, effective_folds, log_densities_direct};
 use super::data::Dataset;
 use super::error::{EngineError, Result};
@@ -66,8 +67,12 @@ pub struct LearningOptions {
     pub seed: u64,
     /// Worker threads (results do not depend on it).
     pub threads: usize,
-    /// Fast or direct CV densities.
+    /// Fast or direct CV densities (the paper's method only; the others
+    /// always take the fast path).
     pub path: CvPath,
+    /// How lambda, sigma_T and the weights are chosen.
+    #[serde(default)]
+    pub method: LearningMethod,
 }
 
 impl Default for LearningOptions {
@@ -80,6 +85,7 @@ impl Default for LearningOptions {
             seed: 0,
             threads: super::fit::default_threads(),
             path: CvPath::Fast,
+            method: LearningMethod::Paper,
         }
     }
 }
@@ -103,6 +109,8 @@ pub struct LearningResult {
     pub sigma_grid: Vec<f64>,
     /// Folds used.
     pub folds: usize,
+    /// The method that chose them.
+    pub method: LearningMethod,
 }
 
 /// The seeded lambda candidates: `count` vectors, uniform on [-1, 1]^N.
@@ -219,7 +227,6 @@ pub fn learn(
     }
     let folds = effective_folds(target.len(), options.folds)?;
     let sigmas = sigma_values(&options.sigma_grid, sources, target)?;
-    let candidates = lambda_candidates(options.lambda_candidates, sources.len(), options.seed);
     // Per source, once per target set: mu0, V_T, G (§8).
     let priors: Vec<TransferPrior> = parallel_map(sources.iter().collect(), options.threads, |s| {
         TransferPrior::new(s.model.clone(), target.x())
@@ -228,7 +235,151 @@ pub fn learn(
     .collect::<Result<_>>()?;
     let y_t = target.y();
     let threshold = options.lambda_threshold;
+    let names: Vec<String> = sources.iter().map(|s| s.name.clone()).collect();
+    let record = |model: MsTgpr, lambdas: Vec<f64>, sigma_t: f64, objective: f64| LearningResult {
+        model,
+        lambdas,
+        sigma_t,
+        objective,
+        seed: options.seed,
+        lambda_candidates: options.lambda_candidates,
+        sigma_grid: sigmas.clone(),
+        folds,
+        method: options.method,
+    };
+    let no_source = |best_lambda: f64| EngineError::NoSourceAboveThreshold {
+        threshold,
+        best_lambda,
+    };
+    match options.method {
+        LearningMethod::Paper | LearningMethod::Refined => {
+            let candidates =
+                lambda_candidates(options.lambda_candidates, sources.len(), options.seed);
+            let (mut objective, si, ci) =
+                random_search(&priors, y_t, &sigmas, &candidates, folds, options)?.ok_or_else(
+                    || {
+                        no_source(
+                            candidates
+                                .iter()
+                                .flatten()
+                                .copied()
+                                .fold(f64::NEG_INFINITY, f64::max),
+                        )
+                    },
+                )?;
+            let mut lambdas = candidates[ci].clone();
+            let mut sigma_t = sigmas[si];
+            if options.method == LearningMethod::Refined {
+                (lambdas, sigma_t, objective) = refine(
+                    &priors, y_t, &sigmas, folds, threshold, lambdas, sigma_t, objective,
+                )?;
+            }
+            let model = MsTgpr::with_softmax(&priors, &names, &lambdas, threshold, sigma_t, y_t)?;
+            Ok(record(model, lambdas, sigma_t, objective))
+        }
+        LearningMethod::Marginal => {
+            let fit_at = |sigma: f64| -> Result<Option<super::calibrated::MarginalFit>> {
+                let systems: Vec<ComponentCv> = priors
+                    .iter()
+                    .map(|p| ComponentCv::new(p, y_t, sigma, folds))
+                    .collect::<Result<_>>()?;
+                Ok(marginal_fit(&systems, threshold))
+            };
+            let objective_at = |sigma: f64| {
+                fit_at(sigma)
+                    .ok()
+                    .flatten()
+                    .map_or(f64::NEG_INFINITY, |f| f.objective)
+            };
+            let sigma_t = best_sigma(&sigmas, options.threads, objective_at)
+                .ok_or_else(|| no_source(f64::NEG_INFINITY))?;
+            let fit = fit_at(sigma_t)?.ok_or_else(|| no_source(f64::NEG_INFINITY))?;
+            // One component per (source, lam): the same prior conditioned
+            // at each lam of the quadrature.
+            let component_priors: Vec<TransferPrior> = fit
+                .components
+                .iter()
+                .map(|c| priors[c.source].clone())
+                .collect();
+            let component_names: Vec<String> = fit
+                .components
+                .iter()
+                .map(|c| names[c.source].clone())
+                .collect();
+            let lambdas: Vec<f64> = fit.components.iter().map(|c| c.lambda).collect();
+            let weights: Vec<f64> = fit.components.iter().map(|c| c.weight).collect();
+            let model = MsTgpr::with_weights(
+                &component_priors,
+                &component_names,
+                &lambdas,
+                &weights,
+                sigma_t,
+                y_t,
+            )?;
+            Ok(record(model, lambdas, sigma_t, fit.objective))
+        }
+        LearningMethod::Stacking | LearningMethod::PseudoBma => {
+            let fit_at = |sigma: f64| -> Result<Option<super::calibrated::PerSourceFit>> {
+                let systems: Vec<ComponentCv> = priors
+                    .iter()
+                    .map(|p| ComponentCv::new(p, y_t, sigma, folds))
+                    .collect::<Result<_>>()?;
+                per_source_fit(&systems, threshold, options.method)
+            };
+            let objective_at = |sigma: f64| {
+                fit_at(sigma)
+                    .ok()
+                    .flatten()
+                    .map_or(f64::NEG_INFINITY, |f| f.objective)
+            };
+            let sigma_t = best_sigma(&sigmas, options.threads, objective_at)
+                .ok_or_else(|| no_source(f64::NEG_INFINITY))?;
+            let fit = fit_at(sigma_t)?.ok_or_else(|| no_source(f64::NEG_INFINITY))?;
+            let model =
+                MsTgpr::with_weights(&priors, &names, &fit.lambdas, &fit.weights, sigma_t, y_t)?;
+            Ok(record(model, fit.lambdas, sigma_t, fit.objective))
+        }
+    }
+}
 
+/// The sigma_T maximising `objective`: the best grid value, then a bounded
+/// search between its grid neighbours (in log sigma). `None` when no grid
+/// value gives a finite objective.
+fn best_sigma(
+    sigmas: &[f64],
+    threads: usize,
+    objective: impl Fn(f64) -> f64 + Sync,
+) -> Option<f64> {
+    let values = parallel_map(sigmas.to_vec(), threads, &objective);
+    let (k, _) = values
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.is_finite())
+        .fold(None, |best: Option<(usize, f64)>, (k, &v)| match best {
+            Some((_, b)) if b >= v => best,
+            _ => Some((k, v)),
+        })?;
+    let lo = sigmas[k.saturating_sub(1)].min(sigmas[k]).ln();
+    let hi = sigmas[(k + 1).min(sigmas.len() - 1)].max(sigmas[k]).ln();
+    let (log_sigma, v) = maximize_bounded(|ls| objective(ls.exp()), lo, hi);
+    Some(if v >= values[k] {
+        log_sigma.exp()
+    } else {
+        sigmas[k]
+    })
+}
+
+/// The paper's search: every lambda candidate at every sigma_T; the best
+/// (objective, sigma index, candidate index), ties to the earliest.
+fn random_search(
+    priors: &[TransferPrior],
+    y_t: &[f64],
+    sigmas: &[f64],
+    candidates: &[Vec<f64>],
+    folds: usize,
+    options: &LearningOptions,
+) -> Result<Option<(f64, usize, usize)>> {
+    let threshold = options.lambda_threshold;
     let per_sigma = parallel_map(
         sigmas.iter().copied().enumerate().collect(),
         options.threads,
@@ -272,29 +423,67 @@ pub fn learn(
             best = Some((obj, si, ci));
         }
     }
-    let Some((objective, si, ci)) = best else {
-        let best_lambda = candidates
+    Ok(best)
+}
+
+/// Coordinate ascent on eq. 15 from the random search's optimum: a bounded
+/// 1-D search per lam_i, then over log sigma_T within the grid's range,
+/// until a sweep gains less than 1e-6 nats. Never ends below its start.
+#[allow(clippy::too_many_arguments)]
+fn refine(
+    priors: &[TransferPrior],
+    y_t: &[f64],
+    sigmas: &[f64],
+    folds: usize,
+    threshold: f64,
+    mut lambdas: Vec<f64>,
+    mut sigma_t: f64,
+    mut objective: f64,
+) -> Result<(Vec<f64>, f64, f64)> {
+    let build = |sigma: f64| -> Result<Vec<ComponentCv>> {
+        priors
             .iter()
-            .flatten()
-            .copied()
-            .fold(f64::NEG_INFINITY, f64::max);
-        return Err(EngineError::NoSourceAboveThreshold {
-            threshold,
-            best_lambda,
-        });
+            .map(|p| ComponentCv::new(p, y_t, sigma, folds))
+            .collect()
     };
-    let lambdas = candidates[ci].clone();
-    let sigma_t = sigmas[si];
-    let names: Vec<String> = sources.iter().map(|s| s.name.clone()).collect();
-    let model = MsTgpr::with_softmax(&priors, &names, &lambdas, threshold, sigma_t, y_t)?;
-    Ok(LearningResult {
-        model,
-        lambdas,
-        sigma_t,
-        objective,
-        seed: options.seed,
-        lambda_candidates: options.lambda_candidates,
-        sigma_grid: sigmas,
-        folds,
-    })
+    let eval = |systems: &[ComponentCv], lams: &[f64]| {
+        mixture_objective(lams, threshold, |i, l| Ok(systems[i].log_densities(l)))
+            .unwrap_or(f64::NEG_INFINITY)
+    };
+    let (lo, hi) = sigmas
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &s| (a.min(s), b.max(s)));
+    let mut systems = build(sigma_t)?;
+    for _sweep in 0..4 {
+        let start = objective;
+        for i in 0..lambdas.len() {
+            let mut trial = lambdas.clone();
+            let (l, v) = maximize_bounded(
+                |l| {
+                    trial[i] = l;
+                    eval(&systems, &trial)
+                },
+                -1.0,
+                1.0,
+            );
+            if v > objective {
+                lambdas[i] = l;
+                objective = v;
+            }
+        }
+        let (log_sigma, v) = maximize_bounded(
+            |ls| build(ls.exp()).map_or(f64::NEG_INFINITY, |s| eval(&s, &lambdas)),
+            lo.ln(),
+            hi.ln(),
+        );
+        if v > objective {
+            sigma_t = log_sigma.exp();
+            systems = build(sigma_t)?;
+            objective = v;
+        }
+        if objective - start < 1e-6 {
+            break;
+        }
+    }
+    Ok((lambdas, sigma_t, objective))
 }

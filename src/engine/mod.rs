@@ -3,6 +3,7 @@
 //! specifies. Pure: no I/O, no async, no knowledge of transport or storage.
 
 pub mod baselines;
+pub mod calibrated;
 pub mod cv;
 pub mod data;
 pub mod error;

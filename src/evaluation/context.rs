@@ -5,6 +5,7 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, PoisonError};
 
+use crate::engine::calibrated::LearningMethod;
 use crate::engine::fit::FitOptions;
 use crate::engine::learning::SourceModel;
 use crate::engine::reference::ReferenceGpr;
@@ -24,6 +25,7 @@ pub struct EvaluationContext<'a> {
     fit: FitOptions,
     references: Mutex<HashMap<(String, Index), Arc<ReferenceGpr>>>,
     progress: Option<ProgressHook<'a>>,
+    learning: LearningMethod,
 }
 
 impl<'a> EvaluationContext<'a> {
@@ -38,7 +40,19 @@ impl<'a> EvaluationContext<'a> {
             },
             references: Mutex::new(HashMap::new()),
             progress: None,
+            learning: LearningMethod::Paper,
         }
+    }
+
+    /// Learns every MS-TGPR model of the evaluations with `method`.
+    pub fn with_learning(mut self, method: LearningMethod) -> Self {
+        self.learning = method;
+        self
+    }
+
+    /// The learning method of the evaluations' MS-TGPR models.
+    pub fn learning(&self) -> LearningMethod {
+        self.learning
     }
 
     /// Reports each step of long work to `report` (a progress bar, say).

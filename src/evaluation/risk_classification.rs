@@ -70,6 +70,7 @@ pub fn run(
     let options = LearningOptions {
         lambda_threshold: design.lambda_threshold,
         seed: ctx.seed(),
+        method: ctx.learning(),
         ..LearningOptions::default()
     };
     let grid = slope_grid();

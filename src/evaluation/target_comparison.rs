@@ -101,6 +101,7 @@ pub fn run(
         let options = LearningOptions {
             lambda_threshold: design.lambda_threshold,
             seed: ctx.seed(),
+            method: ctx.learning(),
             ..LearningOptions::default()
         };
         let learned = learn(&sources, &split.train, &options)?;

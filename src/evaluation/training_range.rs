@@ -72,6 +72,7 @@ pub fn run(
             let options = LearningOptions {
                 lambda_threshold: threshold,
                 seed: ctx.seed(),
+                method: ctx.learning(),
                 ..LearningOptions::default()
             };
             for &max_deg in &MAX_SLOPES {

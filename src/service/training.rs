@@ -105,13 +105,13 @@ pub fn train(
         let options = LearningOptions {
             lambda_threshold: settings.lambda_threshold,
             seed: mission.seed,
+            method: settings.learning,
             ..LearningOptions::default()
         };
         let learned = learn(&models, &data, &options)?;
         let labels = ExportLabels {
             index: index.name().into(),
             features: vec!["pitch_deg".into()],
-            method: "paper".into(),
             lambda_threshold: settings.lambda_threshold,
         };
         let export = ModelExport::from_learning(&learned, sources, &data, &labels, true)?;

@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+use crate::engine::calibrated::LearningMethod;
 use crate::engine::export::{GpExport, ModelExport};
 use crate::samples::{Feature, Index, Sample};
 
@@ -34,6 +35,14 @@ pub struct IndexSettings {
     /// lam_th.
     #[serde(default = "default_threshold")]
     pub lambda_threshold: f64,
+    /// How the model is learned.
+    #[serde(default = "default_learning")]
+    pub learning: LearningMethod,
+}
+
+/// The learning method of a mission index when none is asked for.
+pub fn default_learning() -> LearningMethod {
+    crate::engine::calibrated::RECOMMENDED
 }
 
 fn default_threshold() -> f64 {
@@ -44,6 +53,7 @@ impl Default for IndexSettings {
     fn default() -> Self {
         Self {
             lambda_threshold: default_threshold(),
+            learning: default_learning(),
         }
     }
 }

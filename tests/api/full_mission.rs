@@ -60,6 +60,7 @@ fn engine_model(target: &[Sample], index: Index) -> travd::engine::mstgpr::MsTgp
     let options = LearningOptions {
         lambda_threshold: 0.8,
         seed: SEED,
+        method: travd::store::records::default_learning(),
         ..LearningOptions::default()
     };
     learn(&sources, &data, &options).unwrap().model
@@ -152,10 +153,12 @@ async fn a_full_mission_answers_as_the_engine_does_and_survives_a_restart() {
                 pb::IndexSettings {
                     index: "slip".into(),
                     lambda_threshold: Some(0.8),
+                    learning: None,
                 },
                 pb::IndexSettings {
                     index: "power".into(),
                     lambda_threshold: None,
+                    learning: None,
                 },
             ],
             seed: SEED,

@@ -85,6 +85,7 @@ async fn rover_streams_samples_and_watches_the_model_arrive() {
             indices: vec![pb::IndexSettings {
                 index: "slip".into(),
                 lambda_threshold: Some(0.5),
+                learning: None,
             }],
             seed: 1,
         })

@@ -381,4 +381,60 @@ fn tiny_library_runs_every_evaluation_end_to_end() {
         read_json(&out_dir.join("evaluation5.json"))["index"],
         "power"
     );
+
+    // Leave one surface out: every surface a target once, never its own
+    // source, every method scored, counts consistent.
+    run_eval(&csv, "loo", &out_dir);
+    let loo = read_json(&out_dir.join("loo.json"));
+    let reports = loo.as_array().unwrap();
+    assert_eq!(
+        reports
+            .iter()
+            .map(|r| r["index"].as_str().unwrap())
+            .collect::<Vec<_>>(),
+        ["slip", "power"]
+    );
+    for report in reports {
+        let targets = report["targets"].as_array().unwrap();
+        assert_eq!(targets.len(), 9);
+        for t in targets {
+            let n_test = t["n_test"].as_u64().unwrap();
+            let methods: Vec<&str> = t["methods"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|m| m["method"].as_str().unwrap())
+                .collect();
+            assert_eq!(
+                methods,
+                ["paper", "refined", "stacking", "pseudo_bma", "marginal"]
+            );
+            for m in t["methods"].as_array().unwrap() {
+                assert!(m["covered"].as_u64().unwrap() <= n_test);
+                let sources: std::collections::BTreeSet<&str> = m["weights"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|w| w[0].as_str().unwrap())
+                    .collect();
+                // marginal lists only its non-negligible components.
+                assert!(
+                    (1..=8).contains(&sources.len()),
+                    "sources are among the other eight surfaces"
+                );
+                assert!(!sources.contains(t["target"].as_str().unwrap()));
+                let total: f64 = m["weights"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|w| w[1].as_f64().unwrap())
+                    .sum();
+                assert!((total - 1.0).abs() < 1e-9, "weights sum to 1: {total}");
+                if let Some(c) = m["confusion"].as_object() {
+                    let sum: u64 = c.values().map(|v| v.as_u64().unwrap()).sum();
+                    assert_eq!(sum, n_test);
+                }
+            }
+        }
+    }
 }

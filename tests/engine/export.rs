@@ -3,6 +3,7 @@
 use std::sync::Arc;
 
 use faer::Mat;
+use travd::engine::calibrated::LearningMethod;
 use travd::engine::export::{ExportLabels, GpExport, ModelExport};
 use travd::engine::learning::{LearningOptions, learn};
 
@@ -10,6 +11,12 @@ use crate::helpers::{fitted_source, slip_domain};
 
 #[test]
 fn export_round_trips_through_json_to_identical_predictions() {
+    for method in LearningMethod::ALL {
+        export_round_trips_for(method);
+    }
+}
+
+fn export_round_trips_for(method: LearningMethod) {
     let sources = vec![
         fitted_source("a", 60, 12.0, 1),
         fitted_source("b", 60, 18.0, 2),
@@ -21,6 +28,7 @@ fn export_round_trips_through_json_to_identical_predictions() {
         &target,
         &LearningOptions {
             lambda_threshold: 0.3,
+            method,
             ..Default::default()
         },
     )
@@ -28,7 +36,6 @@ fn export_round_trips_through_json_to_identical_predictions() {
     let labels = ExportLabels {
         index: "slip".into(),
         features: vec!["pitch_deg".into()],
-        method: "paper".into(),
         lambda_threshold: 0.3,
     };
     let pairs: Vec<(String, Arc<_>)> = sources
@@ -39,6 +46,7 @@ fn export_round_trips_through_json_to_identical_predictions() {
     let json = serde_json::to_string(&export).unwrap();
     let back: ModelExport = serde_json::from_str(&json).unwrap();
     assert_eq!(back, export);
+    assert_eq!(back.method, method.name());
     let rebuilt = back.to_model().unwrap();
     let x = Mat::from_fn(61, 1, |i, _| 0.5 * i as f64);
     let a = result.model.predict(x.as_ref()).unwrap();

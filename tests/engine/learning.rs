@@ -97,3 +97,74 @@ fn learned_model_predicts_the_steep_slopes_of_a_similar_source() {
     // True slip at 14 deg on the early curve is 0.66; on the late one 0.03.
     assert!(p.mean() > 0.4, "mean {}", p.mean());
 }
+
+/// Each method's reported objective recomputed from scratch on the direct
+/// block-matrix path (method.md §8's reference) at the learned lambda,
+/// sigma_T and weights.
+fn direct_objective(
+    sources: &[travd::engine::learning::SourceModel],
+    target: &travd::engine::Dataset,
+    result: &travd::engine::learning::LearningResult,
+) -> f64 {
+    use travd::engine::cv::log_densities_direct;
+    use travd::engine::transfer::TransferPrior;
+    let mut per_point: Vec<Vec<f64>> = vec![Vec::new(); target.len()];
+    // Components by source name: `marginal` gives several per source.
+    for w in result.model.sources() {
+        if w.weight <= 0.0 {
+            continue;
+        }
+        let s = sources.iter().find(|s| s.name == w.source).unwrap();
+        let prior = TransferPrior::new(s.model.clone(), target.x()).unwrap();
+        let ld = log_densities_direct(&prior, target.y(), result.sigma_t, result.folds, w.lambda)
+            .unwrap();
+        for (j, v) in ld.iter().enumerate() {
+            per_point[j].push(w.weight.ln() + v);
+        }
+    }
+    per_point
+        .iter()
+        .map(|t| travd::engine::mixture::log_sum_exp(t))
+        .sum()
+}
+
+#[test]
+fn every_method_reports_the_objective_it_reached_and_refined_beats_the_search() {
+    use travd::engine::calibrated::LearningMethod;
+    let sources = vec![
+        fitted_source("early", 60, 9.0, 11),
+        fitted_source("near", 60, 13.0, 12),
+        fitted_source("late", 60, 24.0, 13),
+    ];
+    let target = slip_domain(20, 0.0, 6.0, 12.5, 0.04, 14);
+    let mut objectives = Vec::new();
+    for method in LearningMethod::ALL {
+        let options = LearningOptions {
+            lambda_candidates: 40,
+            sigma_grid: SigmaGrid::Auto { points: 5 },
+            lambda_threshold: 0.3,
+            method,
+            ..Default::default()
+        };
+        let r = learn(&sources, &target, &options).unwrap();
+        assert_eq!(r.method, method);
+        let direct = direct_objective(&sources, &target, &r);
+        assert!(
+            (direct - r.objective).abs() <= 1e-8 * r.objective.abs().max(1.0),
+            "{}: reported {} vs direct {direct}",
+            method.name(),
+            r.objective
+        );
+        let w: Vec<f64> = r.model.sources().iter().map(|s| s.weight).collect();
+        assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{w:?}");
+        for s in r.model.sources() {
+            assert!(s.weight == 0.0 || s.lambda >= 0.3, "guard: {s:?}");
+            assert!((-1.0..=1.0).contains(&s.lambda));
+        }
+        objectives.push(r.objective);
+    }
+    // Refined starts at the search's optimum and never goes below it;
+    // stacking maximises over the simplex, so it is at least its own
+    // pseudo-BMA (same lambdas) up to the sigma_T each picked.
+    assert!(objectives[1] >= objectives[0], "{objectives:?}");
+}

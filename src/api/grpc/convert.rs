@@ -1,6 +1,7 @@
 //! Between protobuf messages and the service's types.
 
 use crate::api::grpc_proto::v1 as pb;
+use crate::engine::calibrated::LearningMethod;
 use crate::engine::summary::PointSummary;
 use crate::samples::{Index, Sample};
 use crate::service::{ModelView, PointRisk, ReferenceView, ServiceError};
@@ -62,6 +63,7 @@ pub fn mission_to(m: &MissionRecord) -> pb::Mission {
             .map(|(i, s)| pb::IndexSettings {
                 index: i.name().into(),
                 lambda_threshold: Some(s.lambda_threshold),
+                learning: Some(s.learning.name().into()),
             })
             .collect(),
         seed: m.seed,
@@ -75,10 +77,18 @@ pub fn indices_from(
     list.into_iter()
         .map(|s| {
             let index = Index::parse(&s.index)?;
+            let defaults = IndexSettings::default();
+            let learning = match s.learning.as_deref() {
+                None | Some("") => defaults.learning,
+                Some(name) => LearningMethod::parse(name).ok_or_else(|| {
+                    ServiceError::Invalid(format!(
+                        "unknown learning method {name:?}; one of marginal, paper, refined, stacking, pseudo_bma"
+                    ))
+                })?,
+            };
             let settings = IndexSettings {
-                lambda_threshold: s
-                    .lambda_threshold
-                    .unwrap_or(IndexSettings::default().lambda_threshold),
+                lambda_threshold: s.lambda_threshold.unwrap_or(defaults.lambda_threshold),
+                learning,
             };
             Ok((index, settings))
         })
