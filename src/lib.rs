@@ -7,6 +7,7 @@ pub mod cli;
 pub mod demo;
 pub mod engine;
 pub mod evaluation;
+pub mod processing;
 pub mod report;
 pub mod samples;
 pub mod service;

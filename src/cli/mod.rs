@@ -5,6 +5,7 @@ mod demo;
 mod eval;
 mod fit;
 mod learn;
+mod process;
 mod serve;
 
 use std::path::{Path, PathBuf};
@@ -39,6 +40,8 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Run the service: embedded store, background retraining, REST API.
     Serve(serve::ServeArgs),
+    /// Turn a raw rover log (JSON lines) into samples (CSV).
+    Process(process::ProcessArgs),
 }
 
 /// Parses a learning method name for clap.
@@ -125,6 +128,9 @@ pub enum CliError {
     /// The service failed.
     #[error(transparent)]
     Serve(#[from] crate::app::AppError),
+    /// A log or vehicle profile cannot be processed.
+    #[error(transparent)]
+    Processing(#[from] crate::processing::ProcessingError),
     /// An argument is wrong.
     #[error("{0}")]
     Usage(String),
@@ -138,6 +144,7 @@ pub fn run(cli: Cli) -> Result<String, CliError> {
         Command::DemoData(args) => demo::run(&args),
         Command::Eval(args) => eval::run(&args),
         Command::Serve(args) => serve::run(&args),
+        Command::Process(args) => process::run(&args),
     }
 }
 
