@@ -31,6 +31,8 @@ pub struct Traverse {
     pub motors: Vec<(f64, f64)>,
     /// Seed of the point noise.
     pub seed: u64,
+    /// World position of the start (m); the plane passes through it.
+    pub origin: [f64; 3],
 }
 
 impl Traverse {
@@ -63,8 +65,10 @@ impl Traverse {
         );
         let x_h = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
         let y_h = Vector3::new(-yaw.sin(), yaw.cos(), 0.0);
-        let ground =
-            |u: f64, v: f64| u * x_h + v * y_h + Vector3::z() * (u * p.tan() + v * r.tan());
+        let origin = Vector3::from(self.origin);
+        let ground = |u: f64, v: f64| {
+            origin + u * x_h + v * y_h + Vector3::z() * (u * p.tan() + v * r.tan())
+        };
         let travelled = |t: f64| self.actual_speed * t * p.cos();
         let orientation = UnitQuaternion::from_euler_angles(0.0, -p, yaw);
         let q = orientation.quaternion();

@@ -9,3 +9,4 @@ mod grpc;
 mod ingest;
 mod library;
 mod missions;
+mod telemetry;

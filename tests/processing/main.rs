@@ -23,6 +23,7 @@ fn traverse(pitch: f64, roll: f64, yaw: f64, wheel: f64, actual: f64) -> Travers
         points_per_cloud: 3000,
         motors: vec![(24.0, 1.5), (23.5, 2.25)],
         seed: 7,
+        origin: [0.0; 3],
     }
 }
 
@@ -251,5 +252,6 @@ pub fn example_traverse() -> Traverse {
         points_per_cloud: 600,
         motors: vec![(24.0, 1.6), (24.0, 2.1)],
         seed: 2026,
+        origin: [0.0; 3],
     }
 }

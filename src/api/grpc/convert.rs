@@ -3,6 +3,7 @@
 use crate::api::grpc_proto::v1 as pb;
 use crate::engine::calibrated::LearningMethod;
 use crate::engine::summary::PointSummary;
+use crate::processing::Record;
 use crate::samples::{Index, Sample};
 use crate::service::{ModelView, PointRisk, ReferenceView, ServiceError};
 use crate::store::{DomainRecord, IndexSettings, MissionRecord};
@@ -172,5 +173,113 @@ pub fn risk_to(p: &PointRisk) -> pb::PointRisk {
             crate::engine::risk::RiskLabel::Low => "low".into(),
         },
         cvar: p.cvar,
+    }
+}
+
+/// A protobuf telemetry record as a processing record.
+pub fn record_from(r: pb::TelemetryRecord) -> Result<Record, ServiceError> {
+    use pb::telemetry_record::Kind;
+    let t = r.t;
+    let fixed = |what: &str, v: &[f64], n: usize| -> Result<(), ServiceError> {
+        if v.len() == n {
+            Ok(())
+        } else {
+            Err(ServiceError::Invalid(format!(
+                "a {what} has {} values, not {n}",
+                v.len()
+            )))
+        }
+    };
+    Ok(match r.kind {
+        Some(Kind::Encoder(e)) => Record::Encoder {
+            t,
+            wheel: e.wheel,
+            counts: e.counts,
+        },
+        Some(Kind::Motor(m)) => Record::Motor {
+            t,
+            motor: m.motor,
+            voltage: m.voltage,
+            current: m.current,
+        },
+        Some(Kind::Pose(p)) => {
+            fixed("pose position", &p.position, 3)?;
+            fixed("pose orientation", &p.orientation, 4)?;
+            Record::Pose {
+                t,
+                position: [p.position[0], p.position[1], p.position[2]],
+                orientation: [
+                    p.orientation[0],
+                    p.orientation[1],
+                    p.orientation[2],
+                    p.orientation[3],
+                ],
+            }
+        }
+        Some(Kind::Cloud(c)) => {
+            if c.xyz.len() % 3 != 0 {
+                return Err(ServiceError::Invalid(format!(
+                    "a cloud has {} coordinates, not a multiple of 3",
+                    c.xyz.len()
+                )));
+            }
+            Record::Cloud {
+                t,
+                points: c.xyz.chunks(3).map(|p| [p[0], p[1], p[2]]).collect(),
+            }
+        }
+        None => {
+            return Err(ServiceError::Invalid(
+                "a telemetry record has no kind".into(),
+            ));
+        }
+    })
+}
+
+/// A processing record as protobuf (for Rust clients and tests).
+pub fn record_to(r: &Record) -> pb::TelemetryRecord {
+    use pb::telemetry_record::Kind;
+    let (t, kind) = match r {
+        Record::Encoder { t, wheel, counts } => (
+            *t,
+            Kind::Encoder(pb::EncoderReading {
+                wheel: wheel.clone(),
+                counts: *counts,
+            }),
+        ),
+        Record::Motor {
+            t,
+            motor,
+            voltage,
+            current,
+        } => (
+            *t,
+            Kind::Motor(pb::MotorReading {
+                motor: motor.clone(),
+                voltage: *voltage,
+                current: *current,
+            }),
+        ),
+        Record::Pose {
+            t,
+            position,
+            orientation,
+        } => (
+            *t,
+            Kind::Pose(pb::PoseReading {
+                position: position.to_vec(),
+                orientation: orientation.to_vec(),
+            }),
+        ),
+        Record::Cloud { t, points } => (
+            *t,
+            Kind::Cloud(pb::CloudReading {
+                xyz: points.iter().flatten().copied().collect(),
+            }),
+        ),
+    };
+    pb::TelemetryRecord {
+        t,
+        kind: Some(kind),
     }
 }

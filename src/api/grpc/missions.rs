@@ -251,4 +251,12 @@ impl pb::missions_server::Missions for MissionsApi {
         let domain = blocking(&self.service, move |s| s.promote(&r.mission_id, request)).await?;
         Ok(Response::new(domain_to(&domain)))
     }
+
+    async fn stream_telemetry(
+        &self,
+        r: Request<Streaming<pb::TelemetryMessage>>,
+    ) -> Result<Response<pb::TelemetryReply>, Status> {
+        let reply = super::telemetry::stream_telemetry(&self.service, r.into_inner()).await?;
+        Ok(Response::new(reply))
+    }
 }

@@ -3,10 +3,11 @@
 
 mod convert;
 
-pub use convert::sample_to;
+pub use convert::{record_to, sample_to};
 mod domains;
 mod missions;
 mod status;
+mod telemetry;
 
 use std::sync::Arc;
 
