@@ -57,6 +57,8 @@ async fn main() {
         grpc: "127.0.0.1:0".parse().unwrap(),
         demo: true,
         training_jobs: travd::service::trainer::default_limit(),
+        ops: "127.0.0.1:0".parse().unwrap(),
+        tokens: vec![],
     })
     .await
     .expect("service starts");

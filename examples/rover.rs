@@ -204,6 +204,8 @@ mod tests {
             grpc: "127.0.0.1:0".parse().unwrap(),
             demo: true,
             training_jobs: 2,
+            ops: "127.0.0.1:0".parse().unwrap(),
+            tokens: vec![],
         })
         .await
         .unwrap();

@@ -10,6 +10,7 @@ use thiserror::Error;
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
+use crate::api::auth::Auth;
 use crate::samples::csv::parse_samples;
 use crate::samples::selection::domains;
 use crate::service::trainer::{self, TrainerHandle};
@@ -33,6 +34,29 @@ pub struct ServeConfig {
     pub demo: bool,
     /// Most training jobs at once.
     pub training_jobs: usize,
+    /// Operations listen address: /healthz, /readyz, /metrics, no tokens.
+    pub ops: SocketAddr,
+    /// API tokens; none means no access control, loopback only.
+    pub tokens: Vec<crate::api::auth::TokenConfig>,
+}
+
+impl ServeConfig {
+    /// The addresses actually bound: without tokens, anything not loopback
+    /// is moved to 127.0.0.1 (same port), and the log says so.
+    fn effective(&self, auth: &Auth) -> (SocketAddr, SocketAddr) {
+        if auth.enabled() {
+            return (self.http, self.grpc);
+        }
+        let loopback = |a: SocketAddr, what: &str| {
+            if a.ip().is_loopback() {
+                a
+            } else {
+                tracing::warn!(requested = %a, "no API tokens configured: {what} binds loopback only");
+                SocketAddr::from(([127, 0, 0, 1], a.port()))
+            }
+        };
+        (loopback(self.http, "REST"), loopback(self.grpc, "gRPC"))
+    }
 }
 
 /// Why the service could not start or stopped badly.
@@ -44,6 +68,9 @@ pub enum AppError {
     /// Loading the demo library or the persisted models failed.
     #[error("starting the service: {0}")]
     Service(#[from] ServiceError),
+    /// The access-control settings are wrong.
+    #[error("access control: {0}")]
+    Auth(String),
     /// A socket could not be bound or served.
     #[error("{0}")]
     Io(#[from] std::io::Error),
@@ -55,7 +82,10 @@ pub struct RunningApp {
     pub http: SocketAddr,
     /// The bound gRPC address.
     pub grpc: SocketAddr,
+    /// The bound operations address.
+    pub ops: SocketAddr,
     shutdown: watch::Sender<bool>,
+    ops_server: JoinHandle<std::io::Result<()>>,
     server: JoinHandle<std::io::Result<()>>,
     grpc_server: JoinHandle<Result<(), tonic::transport::Error>>,
     trainer: JoinHandle<()>,
@@ -70,7 +100,9 @@ impl RunningApp {
         let served = self.server.await.map_err(std::io::Error::other)?;
         let grpc_served = self.grpc_server.await.map_err(std::io::Error::other)?;
         let _ = self.trainer.await;
+        let ops_served = self.ops_server.await.map_err(std::io::Error::other)?;
         self.service.store().flush()?;
+        ops_served?;
         served?;
         grpc_served.map_err(std::io::Error::other)?;
         Ok(())
@@ -127,12 +159,34 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
         shutdown_rx.clone(),
         config.training_jobs,
     ));
-    let listener = tokio::net::TcpListener::bind(config.http).await?;
+    let auth = Arc::new(Auth::new(&config.tokens).map_err(AppError::Auth)?);
+    if auth.enabled() {
+        tracing::info!(
+            tokens = config.tokens.len(),
+            "access control on: every API request needs a bearer token"
+        );
+    } else {
+        tracing::warn!(
+            "no API tokens configured: access control is off, so REST and gRPC bind loopback only"
+        );
+    }
+    let (http_addr, grpc_addr) = config.effective(&auth);
+    let listener = tokio::net::TcpListener::bind(http_addr).await?;
     let http = listener.local_addr()?;
-    let router = crate::api::rest::router(service.clone());
-    let grpc_listener = tokio::net::TcpListener::bind(config.grpc).await?;
+    let router = crate::api::rest::router(service.clone(), auth.clone());
+    let ops_listener = tokio::net::TcpListener::bind(config.ops).await?;
+    let ops = ops_listener.local_addr()?;
+    let mut ops_stop = shutdown_rx.clone();
+    let ops_server = tokio::spawn(async move {
+        axum::serve(ops_listener, crate::api::rest::ops_router())
+            .with_graceful_shutdown(async move {
+                let _ = ops_stop.wait_for(|s| *s).await;
+            })
+            .await
+    });
+    let grpc_listener = tokio::net::TcpListener::bind(grpc_addr).await?;
     let grpc = grpc_listener.local_addr()?;
-    let grpc_routes = crate::api::grpc::routes(service.clone(), shutdown_rx.clone())
+    let grpc_routes = crate::api::grpc::routes(service.clone(), shutdown_rx.clone(), auth)
         .await
         .map_err(std::io::Error::other)?;
     let mut grpc_stop = shutdown_rx.clone();
@@ -155,11 +209,13 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
             })
             .await
     });
-    tracing::info!(%http, %grpc, data_dir = %config.data_dir.display(), "travd serving REST and gRPC");
+    tracing::info!(%http, %grpc, %ops, data_dir = %config.data_dir.display(), "travd serving REST, gRPC and operations");
     Ok(RunningApp {
         http,
         grpc,
+        ops,
         shutdown,
+        ops_server,
         server,
         grpc_server,
         trainer,

@@ -1,7 +1,9 @@
 //! Transports: thin translations between the wire and [`crate::service`].
 
+pub mod auth;
 pub mod grpc;
 pub mod grpc_proto;
+pub mod guard;
 pub mod rest;
 pub mod telemetry;
 

@@ -42,6 +42,12 @@ pub enum Command {
     Serve(serve::ServeArgs),
     /// Turn a raw rover log (JSON lines) into samples (CSV).
     Process(process::ProcessArgs),
+    /// Print the SHA-256 of an API token, for the config file's `sha256`.
+    HashToken {
+        /// The token (read from standard input when absent, so it stays out
+        /// of the shell history).
+        token: Option<String>,
+    },
 }
 
 /// Parses a learning method name for clap.
@@ -145,6 +151,22 @@ pub fn run(cli: Cli) -> Result<String, CliError> {
         Command::Eval(args) => eval::run(&args),
         Command::Serve(args) => serve::run(&args),
         Command::Process(args) => process::run(&args),
+        Command::HashToken { token } => {
+            let token = match token {
+                Some(t) => t,
+                None => {
+                    let mut line = String::new();
+                    std::io::stdin()
+                        .read_line(&mut line)
+                        .map_err(|e| CliError::Usage(format!("reading the token: {e}")))?;
+                    line.trim().to_string()
+                }
+            };
+            if token.is_empty() {
+                return Err(CliError::Usage("the token is empty".into()));
+            }
+            Ok(crate::api::auth::hash_token(&token))
+        }
     }
 }
 

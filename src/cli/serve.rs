@@ -26,7 +26,8 @@ pub enum LogFormat {
 #[derive(Debug, Args)]
 pub struct ServeArgs {
     /// TOML file with any of the settings below (keys as the flags, with
-    /// underscores: data_dir, http, grpc, demo, log_format, training_jobs).
+    /// underscores: data_dir, http, grpc, ops, demo, log_format,
+    /// training_jobs) and the API tokens ([[tokens]] name, sha256, scopes).
     #[arg(long, env = "TRAVD_CONFIG")]
     pub config: Option<PathBuf>,
     /// Directory of the embedded store [default: travd-data].
@@ -49,6 +50,10 @@ pub struct ServeArgs {
     /// Most training jobs at once [default: the number of cores].
     #[arg(long, env = "TRAVD_TRAINING_JOBS")]
     pub training_jobs: Option<usize>,
+    /// Operations address: /healthz, /readyz, /metrics, open to all
+    /// [default: 127.0.0.1:9090].
+    #[arg(long, env = "TRAVD_OPS")]
+    pub ops: Option<SocketAddr>,
 }
 
 /// The settings a `--config` file may hold.
@@ -67,6 +72,11 @@ pub struct FileSettings {
     pub log_format: Option<LogFormat>,
     /// See [`ServeArgs::training_jobs`].
     pub training_jobs: Option<usize>,
+    /// See [`ServeArgs::ops`].
+    pub ops: Option<SocketAddr>,
+    /// API tokens (file only: secrets do not go on command lines).
+    #[serde(default)]
+    pub tokens: Vec<crate::api::auth::TokenConfig>,
 }
 
 impl FileSettings {
@@ -108,6 +118,11 @@ pub fn resolve(args: &ServeArgs) -> Result<(ServeConfig, LogFormat), CliError> {
             .unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 50051))),
         demo: args.demo.or(file.demo).unwrap_or(false),
         training_jobs,
+        ops: args
+            .ops
+            .or(file.ops)
+            .unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 9090))),
+        tokens: file.tokens,
     };
     let format = args
         .log_format

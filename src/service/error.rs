@@ -25,6 +25,12 @@ pub enum ServiceError {
     /// mission still uses, a mission with nothing to promote).
     #[error("conflict: {0}")]
     Conflict(String),
+    /// No valid credentials.
+    #[error("unauthenticated: {0}")]
+    Unauthenticated(String),
+    /// Valid credentials without the needed scope.
+    #[error("forbidden: {0}")]
+    Forbidden(String),
     /// The model is not ready to answer.
     #[error("model not ready: {0}")]
     NotReady(String),

@@ -24,12 +24,23 @@ pub fn fresh_dir(tag: &str) -> PathBuf {
 
 /// Starts the app on an ephemeral port over `data_dir`.
 pub async fn spawn_app(data_dir: PathBuf, demo: bool) -> TestApp {
+    spawn_app_with(data_dir, demo, vec![]).await
+}
+
+/// Starts the app with API tokens.
+pub async fn spawn_app_with(
+    data_dir: PathBuf,
+    demo: bool,
+    tokens: Vec<travd::api::auth::TokenConfig>,
+) -> TestApp {
     let config = ServeConfig {
         data_dir,
         http: "127.0.0.1:0".parse().unwrap(),
         grpc: "127.0.0.1:0".parse().unwrap(),
         demo,
         training_jobs: 2,
+        ops: "127.0.0.1:0".parse().unwrap(),
+        tokens,
     };
     let app = start(&config).await.expect("app starts");
     let base = format!("http://{}", app.http);
@@ -109,6 +120,11 @@ impl TestApp {
             assert!(Instant::now() < deadline, "model never became ready: {v}");
             tokio::time::sleep(Duration::from_millis(100)).await;
         }
+    }
+
+    /// The operations port's base URL.
+    pub fn ops_base(&self) -> String {
+        format!("http://{}", self.app.as_ref().unwrap().ops)
     }
 
     pub async fn stop(&mut self) {

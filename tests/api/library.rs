@@ -140,7 +140,7 @@ async fn library_changes_refit_references_and_missions_promote_to_sources() {
     app.wait_ready(&id, "slip", 1).await;
     let r = app
         .client
-        .get(format!("{}/metrics", app.base))
+        .get(format!("{}/metrics", app.ops_base()))
         .send()
         .await
         .unwrap();

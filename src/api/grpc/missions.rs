@@ -8,8 +8,10 @@ use tonic::{Request, Response, Status, Streaming};
 use super::convert::{
     domain_to, indices_from, mission_to, model_to, point_to, risk_to, sample_from,
 };
+use crate::api::auth::Need;
 use crate::api::blocking;
 use crate::api::grpc_proto::v1 as pb;
+use crate::api::guard::{principal_of, require_ingest};
 use crate::samples::Index;
 use crate::service::{NewMission, Promotion, Service};
 
@@ -69,6 +71,7 @@ impl pb::missions_server::Missions for MissionsApi {
         &self,
         r: Request<pb::AppendSamplesRequest>,
     ) -> Result<Response<pb::IngestReply>, Status> {
+        require_ingest(&r, &r.get_ref().mission_id)?;
         let r = r.into_inner();
         let samples: Vec<_> = r.samples.into_iter().map(sample_from).collect();
         let accepted = samples.len() as u64;
@@ -86,12 +89,16 @@ impl pb::missions_server::Missions for MissionsApi {
         &self,
         r: Request<Streaming<pb::AppendSamplesRequest>>,
     ) -> Result<Response<pb::IngestReply>, Status> {
+        let principal = principal_of(&r);
         let mut stream = r.into_inner();
         let mut accepted = 0u64;
         let mut total = 0u64;
         // Each message is stored (durably) before the next is read, so what
         // the reply counts is exactly what survives a crash after it.
         while let Some(batch) = stream.message().await? {
+            principal
+                .require(&Need::Ingest(batch.mission_id.clone()))
+                .map_err(|e| Status::from(crate::service::ServiceError::from(e)))?;
             let samples: Vec<_> = batch.samples.into_iter().map(sample_from).collect();
             let n = samples.len() as u64;
             let id = batch.mission_id;
@@ -256,7 +263,9 @@ impl pb::missions_server::Missions for MissionsApi {
         &self,
         r: Request<Streaming<pb::TelemetryMessage>>,
     ) -> Result<Response<pb::TelemetryReply>, Status> {
-        let reply = super::telemetry::stream_telemetry(&self.service, r.into_inner()).await?;
+        let principal = principal_of(&r);
+        let reply =
+            super::telemetry::stream_telemetry(&self.service, r.into_inner(), principal).await?;
         Ok(Response::new(reply))
     }
 }

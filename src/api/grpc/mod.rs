@@ -25,6 +25,7 @@ pub const MAX_MESSAGE: usize = 16 * 1024 * 1024;
 pub async fn routes(
     service: Arc<Service>,
     shutdown: tokio::sync::watch::Receiver<bool>,
+    auth: Arc<crate::api::auth::Auth>,
 ) -> Result<Routes, tonic_reflection::server::Error> {
     let (health_reporter, health) = tonic_health::server::health_reporter();
     health_reporter
@@ -58,6 +59,10 @@ pub async fn routes(
     let router = routes
         .routes()
         .into_axum_router()
+        .layer(axum::middleware::from_fn_with_state(
+            auth,
+            crate::api::guard::grpc_guard,
+        ))
         .layer(axum::middleware::from_fn(crate::api::telemetry::track_grpc));
     Ok(Routes::from(router))
 }

@@ -14,6 +14,8 @@ impl From<ServiceError> for Status {
             ServiceError::NotReady(_) => Status::failed_precondition(e.to_string()),
             ServiceError::Conflict(_) => Status::failed_precondition(e.to_string()),
             ServiceError::Exists(_) => Status::already_exists(e.to_string()),
+            ServiceError::Unauthenticated(_) => Status::unauthenticated(e.to_string()),
+            ServiceError::Forbidden(_) => Status::permission_denied(e.to_string()),
             ServiceError::TooLarge(_) => Status::resource_exhausted(e.to_string()),
             ServiceError::Store(_) | ServiceError::Internal(_) => {
                 // The cause goes to the log, not to the client.

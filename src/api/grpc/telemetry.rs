@@ -7,6 +7,7 @@ use std::sync::Arc;
 use tonic::{Status, Streaming};
 
 use super::convert::record_from;
+use crate::api::auth::{Need, Principal};
 use crate::api::blocking;
 use crate::api::grpc_proto::v1 as pb;
 use crate::processing::{DEFAULT_WINDOW_S, Processor, VehicleProfile, WindowOutcome};
@@ -25,11 +26,15 @@ fn samples_of(outcomes: Vec<WindowOutcome>) -> Vec<Sample> {
 pub(super) async fn stream_telemetry(
     service: &Arc<Service>,
     mut stream: Streaming<pb::TelemetryMessage>,
+    principal: Principal,
 ) -> Result<pb::TelemetryReply, Status> {
     let first = stream.message().await?.ok_or_else(|| {
         invalid("empty stream: the first message names the mission and carries the vehicle profile")
     })?;
     let mission = first.mission_id.clone();
+    principal
+        .require(&Need::Ingest(mission.clone()))
+        .map_err(|e| Status::from(crate::service::ServiceError::from(e)))?;
     let id = mission.clone();
     blocking(service, move |s| s.mission(&id)).await?;
     let profile = VehicleProfile::from_toml(&first.vehicle_toml).map_err(invalid)?;

@@ -26,6 +26,8 @@ impl IntoResponse for ApiError {
             ServiceError::NotReady(_) => (StatusCode::CONFLICT, "model not ready"),
             ServiceError::Conflict(_) => (StatusCode::CONFLICT, "conflict"),
             ServiceError::Exists(_) => (StatusCode::CONFLICT, "already exists"),
+            ServiceError::Unauthenticated(_) => (StatusCode::UNAUTHORIZED, "unauthenticated"),
+            ServiceError::Forbidden(_) => (StatusCode::FORBIDDEN, "forbidden"),
             ServiceError::TooLarge(_) => (StatusCode::PAYLOAD_TOO_LARGE, "too large"),
             ServiceError::Store(_) | ServiceError::Internal(_) => {
                 (StatusCode::INTERNAL_SERVER_ERROR, "internal error")
@@ -39,11 +41,18 @@ impl IntoResponse for ApiError {
             self.0.to_string()
         };
         let body = json!({ "type": "about:blank", "title": title, "status": status.as_u16(), "detail": detail });
-        (
+        let mut response = (
             status,
             [(header::CONTENT_TYPE, "application/problem+json")],
             Json(body),
         )
-            .into_response()
+            .into_response();
+        if status == StatusCode::UNAUTHORIZED {
+            response.headers_mut().insert(
+                header::WWW_AUTHENTICATE,
+                header::HeaderValue::from_static("Bearer"),
+            );
+        }
+        response
     }
 }

@@ -25,12 +25,18 @@ async fn blocking<T: Send + 'static>(
     super::blocking(service, f).await.map_err(ApiError)
 }
 
-/// The REST router.
-pub fn router(service: Arc<Service>) -> Router {
+/// The operations router (its own port, never behind tokens): liveness,
+/// readiness and Prometheus metrics.
+pub fn ops_router() -> Router {
     Router::new()
         .route("/healthz", get(|| async { "ok" }))
         .route("/readyz", get(|| async { "ready" }))
         .route("/metrics", get(crate::api::telemetry::render))
+}
+
+/// The REST router, every request checked by `auth`.
+pub fn router(service: Arc<Service>, auth: Arc<crate::api::auth::Auth>) -> Router {
+    Router::new()
         .route("/openapi.json", get(openapi::document))
         .merge(domains::routes())
         .merge(missions::routes())
@@ -39,6 +45,10 @@ pub fn router(service: Arc<Service>) -> Router {
                 "no such path; see /openapi.json for the API".into(),
             ))
         })
+        .layer(axum::middleware::from_fn_with_state(
+            auth,
+            crate::api::guard::rest_guard,
+        ))
         .layer(axum::middleware::from_fn(crate::api::telemetry::track_http))
         .layer(axum::extract::DefaultBodyLimit::max(MAX_BODY))
         .with_state(service)
