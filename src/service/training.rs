@@ -35,8 +35,7 @@ pub fn fit_reference(
             index.name()
         )));
     }
-    let x: Vec<Vec<f64>> = rows.iter().map(|s| vec![s.pitch_deg]).collect();
-    let y: Vec<f64> = rows.iter().filter_map(|s| s.value(index)).collect();
+    let (x, y) = distinct_rows(&rows, index, &domain.name);
     let measured = Dataset::new(&x, &y)?;
     let anchors: Vec<_> = domain
         .anchors
@@ -61,6 +60,36 @@ pub fn fit_reference(
     )?
     .model)
 }
+
+/// Inputs and outputs of `rows` with exact repetitions dropped: a batch
+/// sent twice (a rover retrying after a lost reply) must not double its
+/// weight, nor stop the model (the engine refuses repeated samples).
+fn distinct_rows(rows: &[&Sample], index: Index, owner: &str) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let mut seen = std::collections::HashSet::new();
+    let (mut x, mut y) = (Vec::new(), Vec::new());
+    for s in rows {
+        let Some(v) = s.value(index) else { continue };
+        if seen.insert((s.pitch_deg.to_bits(), v.to_bits())) {
+            x.push(vec![s.pitch_deg]);
+            y.push(v);
+        }
+    }
+    if x.len() < rows.len() {
+        tracing::warn!(
+            owner,
+            index = index.name(),
+            repeated = rows.len() - x.len(),
+            "exactly repeated samples are used once"
+        );
+    }
+    (x, y)
+}
+
+/// Most target samples a mission model is conditioned on: the most recent
+/// ones. The transfer GP costs O(n^3) in them, and a rover streaming for
+/// hours would otherwise make every retrain slower than the last; the
+/// newest samples describe the terrain being driven.
+pub const MAX_TARGET_SAMPLES: usize = 400;
 
 /// Most versions a model's history keeps.
 pub const HISTORY_LIMIT: usize = 500;
@@ -91,8 +120,18 @@ pub fn train(
             ),
         );
     }
-    let x: Vec<Vec<f64>> = rows.iter().map(|s| vec![s.pitch_deg]).collect();
-    let y: Vec<f64> = rows.iter().filter_map(|s| s.value(index)).collect();
+    let (mut x, mut y) = distinct_rows(&rows, index, &mission.id);
+    if x.len() > MAX_TARGET_SAMPLES {
+        tracing::info!(
+            mission = %mission.id,
+            index = index.name(),
+            samples = x.len(),
+            kept = MAX_TARGET_SAMPLES,
+            "conditioning on the most recent target samples"
+        );
+        x.drain(..x.len() - MAX_TARGET_SAMPLES);
+        y.drain(..y.len() - MAX_TARGET_SAMPLES);
+    }
     let settings = mission.indices.get(&index).cloned().unwrap_or_default();
     let result = Dataset::new(&x, &y).and_then(|data| {
         let models: Vec<SourceModel> = sources

@@ -1,0 +1,244 @@
+//! Crash safety of the real binary: a rover posts samples while the server
+//! is killed with SIGKILL at seeded random moments, some of them right
+//! after a source domain changed (so reference refits and retraining are
+//! running). After every restart the store opens, every acknowledged batch
+//! is present exactly once, no batch is half stored, and the model comes
+//! back.
+
+use std::collections::BTreeMap;
+use std::net::TcpListener;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::{Value, json};
+
+const KILLS: usize = 20;
+const BATCH: usize = 5;
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+struct Server {
+    child: Child,
+    base: String,
+    ops: String,
+}
+
+impl Drop for Server {
+    // A failing assertion must not leave a server holding the store.
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn start(dir: &Path, demo: bool) -> Server {
+    let (http, grpc, ops) = (free_port(), free_port(), free_port());
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_travd"));
+    cmd.args(["serve", "--data-dir"])
+        .arg(dir)
+        .args(["--http", &format!("127.0.0.1:{http}")])
+        .args(["--grpc", &format!("127.0.0.1:{grpc}")])
+        .args(["--ops", &format!("127.0.0.1:{ops}")])
+        .args(["--training-jobs", "2"])
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null());
+    if demo {
+        cmd.arg("--demo");
+    }
+    Server {
+        child: cmd.spawn().expect("travd starts"),
+        base: format!("http://127.0.0.1:{http}"),
+        ops: format!("http://127.0.0.1:{ops}"),
+    }
+}
+
+async fn wait_up(client: &reqwest::Client, server: &mut Server) {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        if let Ok(r) = client.get(format!("{}/healthz", server.ops)).send().await
+            && r.status().is_success()
+        {
+            return;
+        }
+        if let Ok(Some(status)) = server.child.try_wait() {
+            panic!("travd exited at start: {status}");
+        }
+        assert!(Instant::now() < deadline, "travd did not come up");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+/// Batch id -> how many of its samples the store holds.
+async fn stored_batches(
+    client: &reqwest::Client,
+    base: &str,
+    mission: &str,
+) -> BTreeMap<u64, usize> {
+    let v: Value = client
+        .get(format!("{base}/v1/missions/{mission}/samples"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let mut out = BTreeMap::new();
+    for s in v["samples"].as_array().unwrap() {
+        let id: u64 = s["time"]
+            .as_str()
+            .unwrap()
+            .split('-')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        *out.entry(id).or_insert(0) += 1;
+    }
+    out
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn acknowledged_samples_survive_sigkill_exactly_once() {
+    let dir = std::env::temp_dir().join(format!("travd-crash-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let client = reqwest::Client::builder()
+        .timeout(Duration::from_secs(10))
+        .build()
+        .unwrap();
+    let mut server = start(&dir, true);
+    wait_up(&client, &mut server).await;
+    let m: Value = client
+        .post(format!("{}/v1/missions", server.base))
+        .json(&json!({"name": "crash", "sources": ["gravel", "bedrock", "rough_sand"], "indices": {"slip": {}}}))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let mission = m["id"].as_str().unwrap().to_string();
+    let mut acknowledged: Vec<u64> = Vec::new();
+    let mut next_batch = 0u64;
+    let mut rng = 0x9E37_79B9_7F4A_7C15u64;
+    for kill in 0..KILLS {
+        if kill > 0 {
+            server = start(&dir, false);
+            wait_up(&client, &mut server).await;
+            let stored = stored_batches(&client, &server.base, &mission).await;
+            for id in &acknowledged {
+                assert_eq!(
+                    stored.get(id),
+                    Some(&BATCH),
+                    "after kill {kill}: acknowledged batch {id} lost or duplicated"
+                );
+            }
+            for (id, n) in &stored {
+                assert_eq!(*n, BATCH, "after kill {kill}: batch {id} half stored");
+            }
+            // Batches in flight at the kill that made it are acknowledged now.
+            acknowledged = stored.keys().copied().collect();
+        }
+        if kill % 2 == 1 {
+            // A source changes: refits and retraining run during the kill.
+            let rows: Vec<Value> = (0..40)
+                .map(|i| json!({"pitch_deg": (i as f64) * 0.6 + kill as f64 * 0.01, "slip": 0.01 * i as f64}))
+                .collect();
+            let r = client
+                .post(format!("{}/v1/domains/gravel/samples", server.base))
+                .json(&json!({"samples": rows}))
+                .send()
+                .await
+                .unwrap();
+            assert!(r.status().is_success());
+        }
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        let kill_after = Duration::from_millis(50 + rng % 400);
+        let started = Instant::now();
+        let poster = {
+            let client = client.clone();
+            let base = server.base.clone();
+            let mission = mission.clone();
+            let first = next_batch;
+            tokio::spawn(async move {
+                let mut acked = Vec::new();
+                for b in first.. {
+                    let rows: Vec<Value> = (0..BATCH)
+                        .map(|j| {
+                            let pitch = ((b * 7 + j as u64) % 50) as f64 / 10.0;
+                            json!({"pitch_deg": pitch, "slip": 0.02 + pitch * 0.03 + (b % 89) as f64 * 1e-4, "time": format!("{b}-{j}")})
+                        })
+                        .collect();
+                    let r = client
+                        .post(format!("{base}/v1/missions/{mission}/samples"))
+                        .json(&json!({"samples": rows}))
+                        .send()
+                        .await;
+                    match r {
+                        Ok(r) if r.status().is_success() => acked.push(b),
+                        _ => return (acked, b + 1),
+                    }
+                    // A rover's pace, not a flood.
+                    tokio::time::sleep(Duration::from_millis(15)).await;
+                }
+                unreachable!()
+            })
+        };
+        tokio::time::sleep(kill_after.saturating_sub(started.elapsed())).await;
+        server.child.kill().expect("SIGKILL");
+        server.child.wait().unwrap();
+        let (acked, next) = poster.await.unwrap();
+        acknowledged.extend(acked);
+        next_batch = next;
+    }
+    // Last restart: everything acknowledged is there and the model is back.
+    let mut server = start(&dir, false);
+    wait_up(&client, &mut server).await;
+    let stored = stored_batches(&client, &server.base, &mission).await;
+    for id in &acknowledged {
+        assert_eq!(
+            stored.get(id),
+            Some(&BATCH),
+            "acknowledged batch {id} lost or duplicated"
+        );
+    }
+    assert!(
+        acknowledged.len() >= KILLS,
+        "only {} batches acknowledged",
+        acknowledged.len()
+    );
+    let total: usize = stored.values().sum();
+    eprintln!(
+        "crash: {KILLS} SIGKILLs, {} batches acknowledged, {} stored ({total} samples), none lost, none twice",
+        acknowledged.len(),
+        stored.len()
+    );
+    let deadline = Instant::now() + Duration::from_secs(120);
+    loop {
+        let v: Value = client
+            .get(format!("{}/v1/missions/{mission}/models/slip", server.base))
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        if v["status"] == "ready" && v["trained_on"].as_u64() == Some(total as u64) {
+            break;
+        }
+        assert!(Instant::now() < deadline, "model never came back: {v}");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    server.child.kill().unwrap();
+    server.child.wait().unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+}
