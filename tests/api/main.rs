@@ -9,5 +9,6 @@ mod full_mission;
 mod grpc;
 mod ingest;
 mod library;
+mod migration;
 mod missions;
 mod telemetry;

@@ -6,5 +6,6 @@ mod helpers;
 mod bad_input;
 mod export;
 mod learning;
+mod properties;
 mod sklearn_reference;
 mod transfer_identities;
