@@ -59,6 +59,7 @@ async fn main() {
         training_jobs: travd::service::trainer::default_limit(),
         ops: "127.0.0.1:0".parse().unwrap(),
         tokens: vec![],
+        store_warn_bytes: u64::MAX,
     })
     .await
     .expect("service starts");

@@ -206,6 +206,7 @@ mod tests {
             training_jobs: 2,
             ops: "127.0.0.1:0".parse().unwrap(),
             tokens: vec![],
+            store_warn_bytes: u64::MAX,
         })
         .await
         .unwrap();

@@ -38,6 +38,28 @@ pub struct ServeConfig {
     pub ops: SocketAddr,
     /// API tokens; none means no access control, loopback only.
     pub tokens: Vec<crate::api::auth::TokenConfig>,
+    /// Warn (log and metric) when the store grows past this many bytes.
+    pub store_warn_bytes: u64,
+}
+
+/// How often the store's size is checked.
+const STORE_CHECK: std::time::Duration = std::time::Duration::from_secs(60);
+
+/// Logs and exports the store's size; warns past `limit`.
+fn check_store_size(store: &dyn Store, limit: u64) {
+    match store.size_on_disk() {
+        Ok(bytes) => {
+            metrics::gauge!("travd_store_bytes").set(bytes as f64);
+            if bytes > limit {
+                tracing::warn!(
+                    bytes,
+                    limit,
+                    "the store is larger than store_warn_bytes: add disk or prune missions"
+                );
+            }
+        }
+        Err(e) => tracing::warn!(error = %e, "could not read the store's size"),
+    }
 }
 
 impl ServeConfig {
@@ -153,6 +175,27 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
     .await
     .map_err(std::io::Error::other)??;
     let (shutdown, shutdown_rx) = watch::channel(false);
+    check_store_size(service.store().as_ref(), config.store_warn_bytes);
+    {
+        let (svc, limit, mut stop) = (
+            service.clone(),
+            config.store_warn_bytes,
+            shutdown_rx.clone(),
+        );
+        tokio::spawn(async move {
+            loop {
+                tokio::select! {
+                    _ = tokio::time::sleep(STORE_CHECK) => {}
+                    _ = stop.wait_for(|s| *s) => return,
+                }
+                let svc = svc.clone();
+                let _ = tokio::task::spawn_blocking(move || {
+                    check_store_size(svc.store().as_ref(), limit)
+                })
+                .await;
+            }
+        });
+    }
     let trainer = tokio::spawn(trainer::run(
         service.clone(),
         rx,

@@ -54,6 +54,9 @@ pub struct ServeArgs {
     /// [default: 127.0.0.1:9090].
     #[arg(long, env = "TRAVD_OPS")]
     pub ops: Option<SocketAddr>,
+    /// Warn when the store passes this many GiB [default: 8].
+    #[arg(long, env = "TRAVD_STORE_WARN_GIB")]
+    pub store_warn_gib: Option<f64>,
 }
 
 /// The settings a `--config` file may hold.
@@ -74,6 +77,8 @@ pub struct FileSettings {
     pub training_jobs: Option<usize>,
     /// See [`ServeArgs::ops`].
     pub ops: Option<SocketAddr>,
+    /// See [`ServeArgs::store_warn_gib`].
+    pub store_warn_gib: Option<f64>,
     /// API tokens (file only: secrets do not go on command lines).
     #[serde(default)]
     pub tokens: Vec<crate::api::auth::TokenConfig>,
@@ -123,6 +128,8 @@ pub fn resolve(args: &ServeArgs) -> Result<(ServeConfig, LogFormat), CliError> {
             .or(file.ops)
             .unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 9090))),
         tokens: file.tokens,
+        store_warn_bytes: (args.store_warn_gib.or(file.store_warn_gib).unwrap_or(8.0)
+            * (1u64 << 30) as f64) as u64,
     };
     let format = args
         .log_format

@@ -43,6 +43,9 @@ pub enum ServiceError {
     /// Persistence failed.
     #[error(transparent)]
     Store(#[from] StoreError),
+    /// The service could not answer in time; retry.
+    #[error("unavailable: {0}")]
+    Unavailable(String),
     /// A background task died.
     #[error("internal: {0}")]
     Internal(String),

@@ -89,6 +89,8 @@ pub trait Store: Send + Sync {
     fn mission_models(&self) -> StoreResult<Vec<MissionModelRecord>>;
     /// A fresh unique id (monotonic).
     fn next_id(&self) -> StoreResult<u64>;
+    /// Bytes the store takes on disk.
+    fn size_on_disk(&self) -> StoreResult<u64>;
     /// Makes every write so far durable; call before acknowledging data.
     fn flush(&self) -> StoreResult<()>;
 }

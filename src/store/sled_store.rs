@@ -308,6 +308,10 @@ impl Store for SledStore {
         self.db.generate_id().map_err(backend)
     }
 
+    fn size_on_disk(&self) -> StoreResult<u64> {
+        self.db.size_on_disk().map_err(backend)
+    }
+
     fn flush(&self) -> StoreResult<()> {
         self.db.flush().map(|_| ()).map_err(backend)
     }

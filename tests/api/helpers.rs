@@ -41,6 +41,7 @@ pub async fn spawn_app_with(
         training_jobs: 2,
         ops: "127.0.0.1:0".parse().unwrap(),
         tokens,
+        store_warn_bytes: u64::MAX,
     };
     let app = start(&config).await.expect("app starts");
     let base = format!("http://{}", app.http);

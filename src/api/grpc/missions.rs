@@ -101,6 +101,12 @@ impl pb::missions_server::Missions for MissionsApi {
                 .map_err(|e| Status::from(crate::service::ServiceError::from(e)))?;
             let samples: Vec<_> = batch.samples.into_iter().map(sample_from).collect();
             let n = samples.len() as u64;
+            if accepted + n > super::MAX_STREAM_SAMPLES {
+                return Err(Status::resource_exhausted(format!(
+                    "a stream carries at most {} samples ({accepted} were stored): open a new stream",
+                    super::MAX_STREAM_SAMPLES
+                )));
+            }
             let id = batch.mission_id;
             total = blocking(&self.service, move |s| {
                 s.ingest_mission_samples(&id, samples)

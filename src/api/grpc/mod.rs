@@ -16,6 +16,9 @@ use tonic::service::Routes;
 use crate::api::grpc_proto::v1 as pb;
 use crate::service::Service;
 
+/// Most samples one `StreamSamples` call may carry.
+pub const MAX_STREAM_SAMPLES: u64 = 1_000_000;
+
 /// Largest gRPC message accepted (bytes).
 pub const MAX_MESSAGE: usize = 16 * 1024 * 1024;
 

@@ -16,6 +16,7 @@ impl From<ServiceError> for Status {
             ServiceError::Exists(_) => Status::already_exists(e.to_string()),
             ServiceError::Unauthenticated(_) => Status::unauthenticated(e.to_string()),
             ServiceError::Forbidden(_) => Status::permission_denied(e.to_string()),
+            ServiceError::Unavailable(_) => Status::unavailable(e.to_string()),
             ServiceError::TooLarge(_) => Status::resource_exhausted(e.to_string()),
             ServiceError::Store(_) | ServiceError::Internal(_) => {
                 // The cause goes to the log, not to the client.

@@ -17,6 +17,27 @@ use error::ApiError;
 /// Largest request body accepted (bytes).
 pub const MAX_BODY: usize = 16 * 1024 * 1024;
 
+/// Longest a REST request may take before it is answered 503.
+pub const REQUEST_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(60);
+
+/// Answers 503 problem+json to a request still running after
+/// [`REQUEST_TIMEOUT`]; its work on the blocking pool runs to its end, so
+/// nothing is left half done.
+async fn time_limit(
+    request: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> axum::response::Response {
+    use axum::response::IntoResponse;
+    match tokio::time::timeout(REQUEST_TIMEOUT, next.run(request)).await {
+        Ok(response) => response,
+        Err(_) => ApiError(ServiceError::Unavailable(format!(
+            "the request took longer than {} s",
+            REQUEST_TIMEOUT.as_secs()
+        )))
+        .into_response(),
+    }
+}
+
 /// [`crate::api::blocking`] with the error mapped for REST.
 async fn blocking<T: Send + 'static>(
     service: &Arc<Service>,
@@ -49,6 +70,7 @@ pub fn router(service: Arc<Service>, auth: Arc<crate::api::auth::Auth>) -> Route
             auth,
             crate::api::guard::rest_guard,
         ))
+        .layer(axum::middleware::from_fn(time_limit))
         .layer(axum::middleware::from_fn(crate::api::telemetry::track_http))
         .layer(axum::extract::DefaultBodyLimit::max(MAX_BODY))
         .with_state(service)
