@@ -279,10 +279,7 @@ pub fn learn(
         }
         LearningMethod::Marginal => {
             let fit_at = |sigma: f64| -> Result<Option<super::calibrated::MarginalFit>> {
-                let systems: Vec<ComponentCv> = priors
-                    .iter()
-                    .map(|p| ComponentCv::new(p, y_t, sigma, folds))
-                    .collect::<Result<_>>()?;
+                let systems = cv_systems(&priors, y_t, sigma, folds)?;
                 Ok(marginal_fit(&systems, threshold))
             };
             let objective_at = |sigma: f64| {
@@ -320,10 +317,7 @@ pub fn learn(
         }
         LearningMethod::Stacking | LearningMethod::PseudoBma => {
             let fit_at = |sigma: f64| -> Result<Option<super::calibrated::PerSourceFit>> {
-                let systems: Vec<ComponentCv> = priors
-                    .iter()
-                    .map(|p| ComponentCv::new(p, y_t, sigma, folds))
-                    .collect::<Result<_>>()?;
+                let systems = cv_systems(&priors, y_t, sigma, folds)?;
                 per_source_fit(&systems, threshold, options.method)
             };
             let objective_at = |sigma: f64| {
@@ -340,6 +334,20 @@ pub fn learn(
             Ok(record(model, fit.lambdas, sigma_t, fit.objective))
         }
     }
+}
+
+/// Every source's CV system at `sigma` (§8: one eigendecomposition per
+/// source and fold, after which each lambda costs O(n_R n_H)).
+fn cv_systems(
+    priors: &[TransferPrior],
+    y_t: &[f64],
+    sigma: f64,
+    folds: usize,
+) -> Result<Vec<ComponentCv>> {
+    priors
+        .iter()
+        .map(|p| ComponentCv::new(p, y_t, sigma, folds))
+        .collect()
 }
 
 /// The sigma_T maximising `objective`: the best grid value, then a bounded
@@ -392,10 +400,7 @@ fn random_search(
             };
             match options.path {
                 CvPath::Fast => {
-                    let systems: Vec<ComponentCv> = priors
-                        .iter()
-                        .map(|p| ComponentCv::new(p, y_t, sigma, folds))
-                        .collect::<Result<_>>()?;
+                    let systems = cv_systems(priors, y_t, sigma, folds)?;
                     for (ci, lams) in candidates.iter().enumerate() {
                         let obj = mixture_objective(lams, threshold, |i, l| {
                             Ok(systems[i].log_densities(l))
@@ -440,12 +445,7 @@ fn refine(
     mut sigma_t: f64,
     mut objective: f64,
 ) -> Result<(Vec<f64>, f64, f64)> {
-    let build = |sigma: f64| -> Result<Vec<ComponentCv>> {
-        priors
-            .iter()
-            .map(|p| ComponentCv::new(p, y_t, sigma, folds))
-            .collect()
-    };
+    let build = |sigma: f64| cv_systems(priors, y_t, sigma, folds);
     let eval = |systems: &[ComponentCv], lams: &[f64]| {
         mixture_objective(lams, threshold, |i, l| Ok(systems[i].log_densities(l)))
             .unwrap_or(f64::NEG_INFINITY)
