@@ -6,8 +6,9 @@
 # machine lacks is reported as skipped, never silently.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-travd=${TRAVD_BIN:-target/debug/travd}
-[ -x "$travd" ] || cargo build --locked --quiet --bin travd
+# The binary `cargo test` built (same features, so nothing is rebuilt).
+travd=${TRAVD_BIN:-${CARGO_TARGET_DIR:-target}/debug/travd}
+[ -x "$travd" ] || cargo test --locked --no-run --quiet
 
 if command -v systemd-analyze >/dev/null; then
   tmp=$(mktemp -d)
