@@ -237,7 +237,17 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
         tonic::transport::Server::builder()
             .add_routes(grpc_routes)
             .serve_with_incoming_shutdown(
-                tokio_stream::wrappers::TcpListenerStream::new(grpc_listener),
+                // Small replies must not wait for a delayed ACK (Nagle).
+                tokio_stream::StreamExt::map(
+                    tokio_stream::wrappers::TcpListenerStream::new(grpc_listener),
+                    |stream| {
+                        stream.inspect(|s| {
+                            if let Err(e) = s.set_nodelay(true) {
+                                tracing::debug!(error = %e, "TCP_NODELAY not set");
+                            }
+                        })
+                    },
+                ),
                 async move {
                     let _ = grpc_stop.wait_for(|s| *s).await;
                 },
@@ -246,6 +256,12 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
     });
     let mut stop = shutdown_rx;
     let server = tokio::spawn(async move {
+        use axum::serve::ListenerExt;
+        let listener = listener.tap_io(|tcp| {
+            if let Err(e) = tcp.set_nodelay(true) {
+                tracing::debug!(error = %e, "TCP_NODELAY not set");
+            }
+        });
         axum::serve(listener, router)
             .with_graceful_shutdown(async move {
                 let _ = stop.wait_for(|s| *s).await;
