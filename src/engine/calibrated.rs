@@ -17,7 +17,6 @@
 use serde::{Deserialize, Serialize};
 
 use super::cv::ComponentCv;
-use super::error::Result;
 use super::mixture::log_sum_exp;
 
 /// Which learning method made a model.
@@ -188,24 +187,47 @@ pub fn pseudo_bma_weights(elpd: &[f64]) -> Vec<f64> {
     elpd.iter().map(|e| (e - total).exp()).collect()
 }
 
-/// One sigma_T's answer for the per-source methods.
-pub struct PerSourceFit {
-    /// lam per source.
-    pub lambdas: Vec<f64>,
-    /// Weight per source (0 below lam_th).
-    pub weights: Vec<f64>,
+/// One mixture component: a source conditioned at one lam.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Component {
+    /// Index of its source.
+    pub source: usize,
+    /// Its lam.
+    pub lambda: f64,
+    /// Its weight in the whole mixture.
+    pub weight: f64,
+}
+
+/// What a calibrated method makes of one sigma_T.
+pub struct CalibratedFit {
+    /// The mixture's components (a source may give several, or one of
+    /// weight 0 below lam_th).
+    pub components: Vec<Component>,
     /// eq. 15 at these weights.
     pub objective: f64,
+}
+
+/// The fit `method` (stacking, pseudo-BMA or marginal) makes of the CV
+/// `systems`; `None` when no source reaches the threshold.
+pub fn calibrated_fit(
+    systems: &[ComponentCv],
+    threshold: f64,
+    method: LearningMethod,
+) -> Option<CalibratedFit> {
+    match method {
+        LearningMethod::Marginal => marginal_fit(systems, threshold),
+        _ => per_source_fit(systems, threshold, method),
+    }
 }
 
 /// lam_i per source by its own CV log-likelihood, then weights by `method`
 /// (stacking or pseudo-BMA) over the sources at or above `threshold`.
 /// `None` when no source reaches the threshold.
-pub fn per_source_fit(
+fn per_source_fit(
     systems: &[ComponentCv],
     threshold: f64,
     method: LearningMethod,
-) -> Result<Option<PerSourceFit>> {
+) -> Option<CalibratedFit> {
     let mut lambdas = Vec::with_capacity(systems.len());
     let mut elpd = Vec::with_capacity(systems.len());
     for system in systems {
@@ -217,7 +239,7 @@ pub fn per_source_fit(
         .filter(|&i| lambdas[i] >= threshold && elpd[i].is_finite())
         .collect();
     if eligible.is_empty() {
-        return Ok(None);
+        return None;
     }
     let densities: Vec<Vec<f64>> = eligible
         .iter()
@@ -234,11 +256,19 @@ pub fn per_source_fit(
     for (&i, &w) in eligible.iter().zip(&sub) {
         weights[i] = w;
     }
-    Ok(Some(PerSourceFit {
-        lambdas,
-        weights,
+    Some(CalibratedFit {
+        components: lambdas
+            .iter()
+            .zip(&weights)
+            .enumerate()
+            .map(|(source, (&lambda, &weight))| Component {
+                source,
+                lambda,
+                weight,
+            })
+            .collect(),
         objective,
-    }))
+    })
 }
 
 /// Points of the lam quadrature of `marginal`.
@@ -247,30 +277,11 @@ pub const MARGINAL_POINTS: usize = 5;
 /// they change no prediction and cost a solve each.
 const NEGLIGIBLE: f64 = 1e-9;
 
-/// One component of a marginalised model.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MarginalComponent {
-    /// Index of its source.
-    pub source: usize,
-    /// Its lam.
-    pub lambda: f64,
-    /// Its weight in the whole mixture.
-    pub weight: f64,
-}
-
-/// `marginal` at one sigma_T: components and eq. 15 at their weights.
-pub struct MarginalFit {
-    /// The components with non-negligible weight.
-    pub components: Vec<MarginalComponent>,
-    /// eq. 15.
-    pub objective: f64,
-}
-
 /// lam marginalised per source over `MARGINAL_POINTS` values on
 /// [max(lam_th, -1), 1] (uniform prior, CV likelihood), sources weighted
 /// by pseudo-BMA on their marginal CV likelihood. `None` when no source
 /// has a finite likelihood.
-pub fn marginal_fit(systems: &[ComponentCv], threshold: f64) -> Option<MarginalFit> {
+fn marginal_fit(systems: &[ComponentCv], threshold: f64) -> Option<CalibratedFit> {
     let lo = threshold.max(-1.0);
     let grid: Vec<f64> = if lo >= 1.0 {
         vec![1.0]
@@ -316,12 +327,12 @@ pub fn marginal_fit(systems: &[ComponentCv], threshold: f64) -> Option<MarginalF
     let total: f64 = weights.iter().sum();
     weights.iter_mut().for_each(|w| *w /= total);
     let objective = weighted_objective(&weights, &densities);
-    Some(MarginalFit {
+    Some(CalibratedFit {
         components: components
             .iter()
             .zip(&weights)
             .filter(|(_, w)| **w > 0.0)
-            .map(|(&(_, source, lambda, _), &weight)| MarginalComponent {
+            .map(|(&(_, source, lambda, _), &weight)| Component {
                 source,
                 lambda,
                 weight,

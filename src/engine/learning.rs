@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use super::calibrated::{LearningMethod, marginal_fit, maximize_bounded, per_source_fit};
+use super::calibrated::{CalibratedFit, LearningMethod, calibrated_fit, maximize_bounded};
 use super::cv::{ComponentCv, effective_folds, log_densities_direct};
 use super::data::Dataset;
 use super::error::{EngineError, Result};
@@ -95,7 +95,9 @@ impl Default for LearningOptions {
 pub struct LearningResult {
     /// The conditioned model.
     pub model: MsTgpr,
-    /// Learned lambda per source (same order as the sources given).
+    /// Learned lambda per mixture component: per source in the order given,
+    /// except under `marginal`, whose components are (source, lambda) pairs
+    /// (see `model.sources()`).
     pub lambdas: Vec<f64>,
     /// Learned target noise sd (physical).
     pub sigma_t: f64,
@@ -277,10 +279,10 @@ pub fn learn(
             let model = MsTgpr::with_softmax(&priors, &names, &lambdas, threshold, sigma_t, y_t)?;
             Ok(record(model, lambdas, sigma_t, objective))
         }
-        LearningMethod::Marginal => {
-            let fit_at = |sigma: f64| -> Result<Option<super::calibrated::MarginalFit>> {
+        LearningMethod::Stacking | LearningMethod::PseudoBma | LearningMethod::Marginal => {
+            let fit_at = |sigma: f64| -> Result<Option<CalibratedFit>> {
                 let systems = cv_systems(&priors, y_t, sigma, folds)?;
-                Ok(marginal_fit(&systems, threshold))
+                Ok(calibrated_fit(&systems, threshold, options.method))
             };
             let objective_at = |sigma: f64| {
                 fit_at(sigma)
@@ -291,8 +293,8 @@ pub fn learn(
             let sigma_t = best_sigma(&sigmas, options.threads, objective_at)
                 .ok_or_else(|| no_source(f64::NEG_INFINITY))?;
             let fit = fit_at(sigma_t)?.ok_or_else(|| no_source(f64::NEG_INFINITY))?;
-            // One component per (source, lam): the same prior conditioned
-            // at each lam of the quadrature.
+            // One prior per component: under `marginal` the same source is
+            // conditioned at each lam of the quadrature.
             let component_priors: Vec<TransferPrior> = fit
                 .components
                 .iter()
@@ -314,24 +316,6 @@ pub fn learn(
                 y_t,
             )?;
             Ok(record(model, lambdas, sigma_t, fit.objective))
-        }
-        LearningMethod::Stacking | LearningMethod::PseudoBma => {
-            let fit_at = |sigma: f64| -> Result<Option<super::calibrated::PerSourceFit>> {
-                let systems = cv_systems(&priors, y_t, sigma, folds)?;
-                per_source_fit(&systems, threshold, options.method)
-            };
-            let objective_at = |sigma: f64| {
-                fit_at(sigma)
-                    .ok()
-                    .flatten()
-                    .map_or(f64::NEG_INFINITY, |f| f.objective)
-            };
-            let sigma_t = best_sigma(&sigmas, options.threads, objective_at)
-                .ok_or_else(|| no_source(f64::NEG_INFINITY))?;
-            let fit = fit_at(sigma_t)?.ok_or_else(|| no_source(f64::NEG_INFINITY))?;
-            let model =
-                MsTgpr::with_weights(&priors, &names, &fit.lambdas, &fit.weights, sigma_t, y_t)?;
-            Ok(record(model, fit.lambdas, sigma_t, fit.objective))
         }
     }
 }

@@ -153,6 +153,9 @@ pub struct MethodSummary {
     pub recall_losses: Vec<String>,
     /// Coverage of the 95% interval over all test points.
     pub coverage: f64,
+    /// The target it covers worst, and the coverage over all the others'
+    /// test points: how much one target outside the library weighs.
+    pub coverage_without_worst: (String, f64),
     /// Sum of LOGLIK over targets.
     pub loglik_total: f64,
 }
@@ -181,11 +184,25 @@ pub fn summarize(report: &LooReport) -> Vec<MethodSummary> {
                 total += t.n_test;
                 loglik += this.scores.loglik;
             }
+            let worst = report
+                .targets
+                .iter()
+                .min_by(|a, b| {
+                    let share =
+                        |t: &TargetLoo| t.methods[m].covered as f64 / t.n_test.max(1) as f64;
+                    share(a).total_cmp(&share(b))
+                })
+                .map(|t| (t.target.clone(), t.methods[m].covered, t.n_test))
+                .unwrap_or_default();
             MethodSummary {
                 method,
                 loglik_wins: wins,
                 recall_losses: losses,
                 coverage: covered as f64 / total.max(1) as f64,
+                coverage_without_worst: (
+                    worst.0,
+                    (covered - worst.1) as f64 / (total - worst.2).max(1) as f64,
+                ),
                 loglik_total: loglik,
             }
         })
@@ -235,10 +252,10 @@ pub fn markdown(report: &LooReport) -> String {
             ));
         }
     }
-    out.push_str("\n| method | LOGLIK wins over paper | recall below paper on | 95% coverage, all test points | total LOGLIK |\n|---|---|---|---|---|\n");
+    out.push_str("\n| method | LOGLIK wins over paper | recall below paper on | 95% coverage, all test points | without the worst-covered target | total LOGLIK |\n|---|---|---|---|---|---|\n");
     for s in summarize(report) {
         out.push_str(&format!(
-            "| {} | {}/{} | {} | {:.3} | {:.1} |\n",
+            "| {} | {}/{} | {} | {:.3} | {:.3} ({}) | {:.1} |\n",
             s.method.name(),
             s.loglik_wins,
             report.targets.len(),
@@ -248,6 +265,8 @@ pub fn markdown(report: &LooReport) -> String {
                 s.recall_losses.join(", ")
             },
             s.coverage,
+            s.coverage_without_worst.1,
+            s.coverage_without_worst.0,
             s.loglik_total
         ));
     }

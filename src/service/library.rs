@@ -28,7 +28,7 @@ impl Service {
             .into_iter()
             .map(|d| {
                 Ok(DomainSummary {
-                    n_samples: self.store.domain_samples(&d.name)?.len(),
+                    n_samples: self.store.domain_sample_count(&d.name)?,
                     n_anchors: d.anchors.len(),
                     name: d.name,
                     description: d.description,

@@ -69,6 +69,8 @@ pub trait Store: Send + Sync {
     ) -> StoreResult<usize>;
     /// A domain's samples in arrival order.
     fn domain_samples(&self, name: &str) -> StoreResult<Vec<Sample>>;
+    /// How many samples a domain has (without decoding them).
+    fn domain_sample_count(&self, name: &str) -> StoreResult<usize>;
     /// Creates or replaces a mission record.
     fn put_mission(&self, mission: &MissionRecord) -> StoreResult<()>;
     /// A mission record.

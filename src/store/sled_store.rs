@@ -166,7 +166,11 @@ impl SledStore {
             batch.insert(key, value);
         }
         t.apply_batch(batch).map_err(backend)?;
-        Ok(t.scan_prefix(owner_prefix(owner)).count())
+        self.count_owned(tree, owner)
+    }
+
+    fn count_owned(&self, tree: &'static str, owner: &str) -> StoreResult<usize> {
+        Ok(self.tree(tree)?.scan_prefix(owner_prefix(owner)).count())
     }
 
     fn owned(&self, tree: &'static str, owner: &str) -> StoreResult<Vec<Sample>> {
@@ -253,11 +257,15 @@ impl Store for SledStore {
                 TransactionError::Abort(e) => e,
                 TransactionError::Storage(e) => backend(e),
             })?;
-        Ok(stored.scan_prefix(owner_prefix(name)).count())
+        self.count_owned("domain_samples", name)
     }
 
     fn domain_samples(&self, name: &str) -> StoreResult<Vec<Sample>> {
         self.owned("domain_samples", name)
+    }
+
+    fn domain_sample_count(&self, name: &str) -> StoreResult<usize> {
+        self.count_owned("domain_samples", name)
     }
 
     fn put_mission(&self, mission: &MissionRecord) -> StoreResult<()> {
@@ -367,6 +375,7 @@ mod tests {
             .collect();
         assert_eq!(pitches, vec![0.0, 1.0, 2.0, 3.0, 4.0, 7.0]);
         assert_eq!(store.domain_samples("ab").unwrap().len(), 1);
+        assert_eq!(store.domain_sample_count("a").unwrap(), 6);
         let record = store.domain("a").unwrap().unwrap();
         assert_eq!(
             (record.data_version, record.description.as_str()),

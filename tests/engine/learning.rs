@@ -163,8 +163,6 @@ fn every_method_reports_the_objective_it_reached_and_refined_beats_the_search() 
         }
         objectives.push(r.objective);
     }
-    // Refined starts at the search's optimum and never goes below it;
-    // stacking maximises over the simplex, so it is at least its own
-    // pseudo-BMA (same lambdas) up to the sigma_T each picked.
+    // Refined starts at the search's optimum and never goes below it.
     assert!(objectives[1] >= objectives[0], "{objectives:?}");
 }
