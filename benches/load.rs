@@ -60,6 +60,7 @@ async fn main() {
         ops: "127.0.0.1:0".parse().unwrap(),
         tokens: vec![],
         store_warn_bytes: u64::MAX,
+        tls: None,
     })
     .await
     .expect("service starts");
@@ -88,6 +89,7 @@ async fn main() {
         })
         .await
         .unwrap();
+    travd::api::tls::install_default_provider();
     let http_client = reqwest::Client::new();
     loop {
         let m: serde_json::Value = http_client

@@ -5,6 +5,7 @@
 //! ```text
 //! cargo run --example rover -- --csv samples.csv --mission m1
 //! cargo run --example rover -- --csv samples.csv --create "rough sand climb" --sources gravel,bedrock
+//! TRAVD_TOKEN=... cargo run --example rover -- --grpc https://travd.example:50051 --ca ca.pem --csv samples.csv --mission m1
 //! ```
 
 use std::path::PathBuf;
@@ -12,6 +13,8 @@ use std::time::Duration;
 
 use clap::Parser;
 use tokio_stream::StreamExt;
+use tonic::metadata::{Ascii, MetadataValue};
+use tonic::transport::{Certificate, Channel, ClientTlsConfig};
 use travd::api::grpc::sample_to;
 use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
@@ -23,9 +26,15 @@ struct Args {
     /// The CSV of samples (travd's format: domain, pitch_deg, slip, power_w, ...).
     #[arg(long)]
     csv: PathBuf,
-    /// gRPC address of travd.
+    /// gRPC address of travd (`https://...` when it serves TLS).
     #[arg(long, default_value = "http://127.0.0.1:50051")]
     grpc: String,
+    /// PEM certificate of the authority that signed travd's TLS certificate.
+    #[arg(long)]
+    ca: Option<PathBuf>,
+    /// API token (an `ingest:<mission>` token streams only to its mission).
+    #[arg(long, env = "TRAVD_TOKEN", hide_env_values = true)]
+    token: Option<String>,
     /// Mission to stream to.
     #[arg(long, conflicts_with = "create")]
     mission: Option<String>,
@@ -65,7 +74,30 @@ async fn run(args: &Args) -> Result<Outcome, Box<dyn std::error::Error>> {
     if samples.is_empty() || args.batch == 0 {
         return Err("nothing to stream: the CSV has no rows or --batch is 0".into());
     }
-    let mut client = MissionsClient::connect(args.grpc.clone()).await?;
+    let mut endpoint = Channel::from_shared(args.grpc.clone())?;
+    if let Some(ca) = &args.ca {
+        let pem = std::fs::read(ca).map_err(|e| format!("reading {}: {e}", ca.display()))?;
+        endpoint = endpoint
+            .tls_config(ClientTlsConfig::new().ca_certificate(Certificate::from_pem(pem)))?;
+    }
+    let authorization: Option<MetadataValue<Ascii>> = match &args.token {
+        Some(token) => Some(
+            format!("Bearer {token}")
+                .parse()
+                .map_err(|_| "the token is not printable ASCII")?,
+        ),
+        None => None,
+    };
+    let channel = endpoint.connect().await?;
+    let mut client =
+        MissionsClient::with_interceptor(channel, move |mut request: tonic::Request<()>| {
+            if let Some(value) = &authorization {
+                request
+                    .metadata_mut()
+                    .insert("authorization", value.clone());
+            }
+            Ok(request)
+        });
     let mission = match (&args.mission, &args.create) {
         (Some(id), _) => id.clone(),
         (None, Some(name)) => {
@@ -190,6 +222,8 @@ async fn main() -> std::process::ExitCode {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use travd::api::auth::{TokenConfig, hash_token};
+    use travd::api::tls::TlsFiles;
     use travd::app::{DEMO_LIBRARY, ServeConfig, start};
     use travd::samples::csv::write_samples;
 
@@ -198,6 +232,8 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("travd-rover-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
+        // A deployed server: TLS on, a token required.
+        let fixtures = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/tls");
         let app = start(&ServeConfig {
             data_dir: dir.join("store"),
             http: "127.0.0.1:0".parse().unwrap(),
@@ -205,8 +241,16 @@ mod tests {
             demo: true,
             training_jobs: 2,
             ops: "127.0.0.1:0".parse().unwrap(),
-            tokens: vec![],
+            tokens: vec![TokenConfig {
+                name: "ground".into(),
+                sha256: hash_token("rover-test-secret"),
+                scopes: vec!["admin".into()],
+            }],
             store_warn_bytes: u64::MAX,
+            tls: Some(TlsFiles {
+                cert: fixtures.join("server.pem"),
+                key: fixtures.join("server.key"),
+            }),
         })
         .await
         .unwrap();
@@ -216,13 +260,18 @@ mod tests {
             .filter(|s| s.domain == "rough_sand" && !s.anchor && s.pitch_deg < 6.0)
             .collect();
         let csv = dir.join("samples.csv");
+        let ca = fixtures.join("ca.pem");
         std::fs::write(&csv, write_samples(&rows)).unwrap();
         let args = Args::parse_from([
             "rover",
             "--csv",
             csv.to_str().unwrap(),
             "--grpc",
-            &format!("http://{}", app.grpc),
+            &format!("https://{}", app.grpc),
+            "--ca",
+            ca.to_str().unwrap(),
+            "--token",
+            "rover-test-secret",
             "--create",
             "test climb",
             "--sources",
@@ -231,6 +280,26 @@ mod tests {
             "9",
         ]);
         let outcome = run(&args).await.unwrap();
+        // Over TLS, a wrong token is refused; so is a plaintext client.
+        let mut wrong = Args::parse_from([
+            "rover",
+            "--csv",
+            csv.to_str().unwrap(),
+            "--grpc",
+            &format!("https://{}", app.grpc),
+            "--ca",
+            ca.to_str().unwrap(),
+            "--token",
+            "guess",
+            "--mission",
+            &outcome.mission,
+        ]);
+        let e = run(&wrong).await.unwrap_err().to_string();
+        assert!(e.contains("token"), "{e}");
+        wrong.grpc = format!("http://{}", app.grpc);
+        wrong.ca = None;
+        wrong.token = Some("rover-test-secret".into());
+        assert!(run(&wrong).await.is_err(), "plaintext to a TLS listener");
         assert_eq!(outcome.accepted as usize, rows.len());
         assert_eq!(outcome.total as usize, rows.len());
         assert!(outcome.model_version.is_some_and(|v| v >= 1));
@@ -240,7 +309,11 @@ mod tests {
             "--csv",
             csv.to_str().unwrap(),
             "--grpc",
-            &format!("http://{}", app.grpc),
+            &format!("https://{}", app.grpc),
+            "--ca",
+            ca.to_str().unwrap(),
+            "--token",
+            "rover-test-secret",
             "--mission",
             "m404",
         ]);

@@ -11,6 +11,7 @@ use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
 use crate::api::auth::Auth;
+use crate::api::tls::{self, TlsError, TlsFiles, TlsListener};
 use crate::samples::csv::parse_samples;
 use crate::samples::selection::domains;
 use crate::service::trainer::{self, TrainerHandle};
@@ -40,6 +41,9 @@ pub struct ServeConfig {
     pub tokens: Vec<crate::api::auth::TokenConfig>,
     /// Warn (log and metric) when the store grows past this many bytes.
     pub store_warn_bytes: u64,
+    /// Serve REST and gRPC over TLS with these files; `None` is plaintext.
+    /// The operations listener stays plaintext for probes and scrapers.
+    pub tls: Option<TlsFiles>,
 }
 
 /// How often the store's size is checked.
@@ -93,6 +97,9 @@ pub enum AppError {
     /// The access-control settings are wrong.
     #[error("access control: {0}")]
     Auth(String),
+    /// The TLS certificate or key cannot be used.
+    #[error(transparent)]
+    Tls(#[from] TlsError),
     /// A socket could not be bound or served.
     #[error("{0}")]
     Io(#[from] std::io::Error),
@@ -214,61 +221,73 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
         );
     }
     let (http_addr, grpc_addr) = config.effective(&auth);
+    // Both configurations are built before anything binds: a bad pair
+    // fails the start, not the first connection.
+    let tls_configs = match &config.tls {
+        Some(files) => Some((
+            tls::server_config(files, tls::REST_ALPN)?,
+            tls::server_config(files, tls::GRPC_ALPN)?,
+        )),
+        None => None,
+    };
     let listener = tokio::net::TcpListener::bind(http_addr).await?;
     let http = listener.local_addr()?;
     let router = crate::api::rest::router(service.clone(), auth.clone());
     let ops_listener = tokio::net::TcpListener::bind(config.ops).await?;
     let ops = ops_listener.local_addr()?;
-    let mut ops_stop = shutdown_rx.clone();
-    let ops_server = tokio::spawn(async move {
-        axum::serve(ops_listener, crate::api::rest::ops_router())
-            .with_graceful_shutdown(async move {
-                let _ = ops_stop.wait_for(|s| *s).await;
-            })
-            .await
-    });
+    let ops_server = tokio::spawn(serve_rest(
+        ops_listener,
+        crate::api::rest::ops_router(),
+        shutdown_rx.clone(),
+    ));
     let grpc_listener = tokio::net::TcpListener::bind(grpc_addr).await?;
     let grpc = grpc_listener.local_addr()?;
     let grpc_routes = crate::api::grpc::routes(service.clone(), shutdown_rx.clone(), auth)
         .await
         .map_err(std::io::Error::other)?;
-    let mut grpc_stop = shutdown_rx.clone();
-    let grpc_server = tokio::spawn(async move {
-        tonic::transport::Server::builder()
-            .add_routes(grpc_routes)
-            .serve_with_incoming_shutdown(
-                // Small replies must not wait for a delayed ACK (Nagle).
-                tokio_stream::StreamExt::map(
-                    tokio_stream::wrappers::TcpListenerStream::new(grpc_listener),
-                    |stream| {
-                        stream.inspect(|s| {
-                            if let Err(e) = s.set_nodelay(true) {
-                                tracing::debug!(error = %e, "TCP_NODELAY not set");
-                            }
-                        })
-                    },
-                ),
-                async move {
-                    let _ = grpc_stop.wait_for(|s| *s).await;
+    let (server, grpc_server) = match tls_configs {
+        Some((rest_tls, grpc_tls)) => (
+            tokio::spawn(serve_rest(
+                TlsListener::new(listener, rest_tls)?,
+                router,
+                shutdown_rx.clone(),
+            )),
+            tokio::spawn(serve_grpc(
+                TlsListener::new(grpc_listener, grpc_tls)?.into_stream(),
+                grpc_routes,
+                shutdown_rx,
+            )),
+        ),
+        None => {
+            use axum::serve::ListenerExt;
+            // Small replies must not wait for a delayed ACK (Nagle).
+            let listener = listener.tap_io(|tcp| {
+                if let Err(e) = tcp.set_nodelay(true) {
+                    tracing::debug!(error = %e, "TCP_NODELAY not set");
+                }
+            });
+            let incoming = tokio_stream::StreamExt::map(
+                tokio_stream::wrappers::TcpListenerStream::new(grpc_listener),
+                |stream| {
+                    stream.inspect(|s| {
+                        if let Err(e) = s.set_nodelay(true) {
+                            tracing::debug!(error = %e, "TCP_NODELAY not set");
+                        }
+                    })
                 },
+            );
+            (
+                tokio::spawn(serve_rest(listener, router, shutdown_rx.clone())),
+                tokio::spawn(serve_grpc(incoming, grpc_routes, shutdown_rx)),
             )
-            .await
-    });
-    let mut stop = shutdown_rx;
-    let server = tokio::spawn(async move {
-        use axum::serve::ListenerExt;
-        let listener = listener.tap_io(|tcp| {
-            if let Err(e) = tcp.set_nodelay(true) {
-                tracing::debug!(error = %e, "TCP_NODELAY not set");
-            }
-        });
-        axum::serve(listener, router)
-            .with_graceful_shutdown(async move {
-                let _ = stop.wait_for(|s| *s).await;
-            })
-            .await
-    });
-    tracing::info!(%http, %grpc, %ops, data_dir = %config.data_dir.display(), "travd serving REST, gRPC and operations");
+        }
+    };
+    let transport = if config.tls.is_some() {
+        "TLS"
+    } else {
+        "plaintext"
+    };
+    tracing::info!(%http, %grpc, %ops, transport, data_dir = %config.data_dir.display(), "travd serving REST, gRPC and operations");
     Ok(RunningApp {
         http,
         grpc,
@@ -280,6 +299,46 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
         trainer,
         service,
     })
+}
+
+/// Serves `router` on `listener` until shutdown, letting requests finish.
+async fn serve_rest<L>(
+    listener: L,
+    router: axum::Router,
+    mut stop: watch::Receiver<bool>,
+) -> std::io::Result<()>
+where
+    L: axum::serve::Listener,
+    L::Addr: std::fmt::Debug,
+{
+    axum::serve(listener, router)
+        .with_graceful_shutdown(async move {
+            let _ = stop.wait_for(|s| *s).await;
+        })
+        .await
+}
+
+/// Serves the gRPC routes on `incoming` connections until shutdown.
+async fn serve_grpc<S, IO>(
+    incoming: S,
+    routes: tonic::service::Routes,
+    mut stop: watch::Receiver<bool>,
+) -> Result<(), tonic::transport::Error>
+where
+    S: tokio_stream::Stream<Item = std::io::Result<IO>> + Send + 'static,
+    IO: tonic::transport::server::Connected
+        + tokio::io::AsyncRead
+        + tokio::io::AsyncWrite
+        + Unpin
+        + Send
+        + 'static,
+{
+    tonic::transport::Server::builder()
+        .add_routes(routes)
+        .serve_with_incoming_shutdown(incoming, async move {
+            let _ = stop.wait_for(|s| *s).await;
+        })
+        .await
 }
 
 /// Runs until `signal` completes, then stops cleanly.

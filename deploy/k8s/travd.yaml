@@ -69,7 +69,9 @@ spec:
               containerPort: 50051
             - name: ops
               containerPort: 9090
-          # Native gRPC probes against grpc.health.v1.
+          # Native gRPC probes against grpc.health.v1. They speak plaintext:
+          # with tls_cert/tls_key set, replace both by httpGet /readyz and
+          # /healthz on port 9090 (the ops port stays plaintext).
           readinessProbe:
             grpc:
               port: 50051

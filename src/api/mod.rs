@@ -6,6 +6,7 @@ pub mod grpc_proto;
 pub mod guard;
 pub mod rest;
 pub mod telemetry;
+pub mod tls;
 
 use std::sync::Arc;
 

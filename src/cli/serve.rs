@@ -9,6 +9,7 @@ use clap::{Args, ValueEnum};
 use serde::Deserialize;
 
 use super::CliError;
+use crate::api::tls::TlsFiles;
 use crate::app::{ServeConfig, serve_until, shutdown_signal};
 
 /// How logs are written (to standard error).
@@ -27,7 +28,8 @@ pub enum LogFormat {
 pub struct ServeArgs {
     /// TOML file with any of the settings below (keys as the flags, with
     /// underscores: data_dir, http, grpc, ops, demo, log_format,
-    /// training_jobs) and the API tokens ([[tokens]] name, sha256, scopes).
+    /// training_jobs, store_warn_gib, tls_cert, tls_key) and the API tokens
+    /// ([[tokens]] name, sha256, scopes).
     #[arg(long, env = "TRAVD_CONFIG")]
     pub config: Option<PathBuf>,
     /// Directory of the embedded store [default: travd-data].
@@ -57,6 +59,12 @@ pub struct ServeArgs {
     /// Warn when the store passes this many GiB [default: 8].
     #[arg(long, env = "TRAVD_STORE_WARN_GIB")]
     pub store_warn_gib: Option<f64>,
+    /// PEM certificate chain: serve REST and gRPC over TLS (with --tls-key).
+    #[arg(long, env = "TRAVD_TLS_CERT")]
+    pub tls_cert: Option<PathBuf>,
+    /// PEM private key of --tls-cert.
+    #[arg(long, env = "TRAVD_TLS_KEY")]
+    pub tls_key: Option<PathBuf>,
 }
 
 /// The settings a `--config` file may hold.
@@ -79,6 +87,10 @@ pub struct FileSettings {
     pub ops: Option<SocketAddr>,
     /// See [`ServeArgs::store_warn_gib`].
     pub store_warn_gib: Option<f64>,
+    /// See [`ServeArgs::tls_cert`].
+    pub tls_cert: Option<PathBuf>,
+    /// See [`ServeArgs::tls_key`].
+    pub tls_key: Option<PathBuf>,
     /// API tokens (file only: secrets do not go on command lines).
     #[serde(default)]
     pub tokens: Vec<crate::api::auth::TokenConfig>,
@@ -107,6 +119,18 @@ pub fn resolve(args: &ServeArgs) -> Result<(ServeConfig, LogFormat), CliError> {
     if training_jobs == 0 {
         return Err(CliError::Usage("training_jobs must be at least 1".into()));
     }
+    let tls = match (
+        args.tls_cert.clone().or(file.tls_cert),
+        args.tls_key.clone().or(file.tls_key),
+    ) {
+        (Some(cert), Some(key)) => Some(TlsFiles { cert, key }),
+        (None, None) => None,
+        (Some(_), None) | (None, Some(_)) => {
+            return Err(CliError::Usage(
+                "TLS needs both tls_cert and tls_key (or neither, for plaintext)".into(),
+            ));
+        }
+    };
     let config = ServeConfig {
         data_dir: args
             .data_dir
@@ -130,6 +154,7 @@ pub fn resolve(args: &ServeArgs) -> Result<(ServeConfig, LogFormat), CliError> {
         tokens: file.tokens,
         store_warn_bytes: (args.store_warn_gib.or(file.store_warn_gib).unwrap_or(8.0)
             * (1u64 << 30) as f64) as u64,
+        tls,
     };
     let format = args
         .log_format
@@ -202,6 +227,27 @@ mod tests {
         let args =
             Wrapper::parse_from(["x", "--config", path.to_str().unwrap(), "--demo", "false"]).serve;
         assert!(!resolve(&args).unwrap().0.demo);
+    }
+
+    #[test]
+    fn tls_takes_both_files_from_anywhere_and_refuses_one_alone() {
+        let path = config_file("tls", "tls_cert = \"/etc/travd/cert.pem\"\n");
+        let args = Wrapper::parse_from(["x", "--config", path.to_str().unwrap()]).serve;
+        let e = resolve(&args).unwrap_err().to_string();
+        assert!(e.contains("tls_key"), "{e}");
+        let args = Wrapper::parse_from([
+            "x",
+            "--config",
+            path.to_str().unwrap(),
+            "--tls-key",
+            "/run/secrets/key.pem",
+        ])
+        .serve;
+        let tls = resolve(&args).unwrap().0.tls.unwrap();
+        assert_eq!(tls.cert, PathBuf::from("/etc/travd/cert.pem"));
+        assert_eq!(tls.key, PathBuf::from("/run/secrets/key.pem"));
+        let args = Wrapper::parse_from(["x"]).serve;
+        assert_eq!(resolve(&args).unwrap().0.tls, None);
     }
 
     #[test]

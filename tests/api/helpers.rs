@@ -22,6 +22,12 @@ pub fn fresh_dir(tag: &str) -> PathBuf {
     dir
 }
 
+/// A REST client; reqwest needs a rustls provider even for plain HTTP.
+pub fn http_client() -> reqwest::Client {
+    travd::api::tls::install_default_provider();
+    reqwest::Client::new()
+}
+
 /// Starts the app on an ephemeral port over `data_dir`.
 pub async fn spawn_app(data_dir: PathBuf, demo: bool) -> TestApp {
     spawn_app_with(data_dir, demo, vec![]).await
@@ -42,13 +48,14 @@ pub async fn spawn_app_with(
         ops: "127.0.0.1:0".parse().unwrap(),
         tokens,
         store_warn_bytes: u64::MAX,
+        tls: None,
     };
     let app = start(&config).await.expect("app starts");
     let base = format!("http://{}", app.http);
     TestApp {
         app: Some(app),
         base,
-        client: reqwest::Client::new(),
+        client: http_client(),
     }
 }
 

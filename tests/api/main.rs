@@ -12,3 +12,4 @@ mod library;
 mod migration;
 mod missions;
 mod telemetry;
+mod tls;

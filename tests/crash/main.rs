@@ -109,6 +109,7 @@ async fn stored_batches(
 async fn acknowledged_samples_survive_sigkill_exactly_once() {
     let dir = std::env::temp_dir().join(format!("travd-crash-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
+    travd::api::tls::install_default_provider();
     let client = reqwest::Client::builder()
         .timeout(Duration::from_secs(10))
         .build()
