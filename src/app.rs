@@ -232,7 +232,7 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
     };
     let listener = tokio::net::TcpListener::bind(http_addr).await?;
     let http = listener.local_addr()?;
-    let router = crate::api::rest::router(service.clone(), auth.clone());
+    let router = crate::api::rest::router(service.clone(), auth.clone(), shutdown_rx.clone());
     let ops_listener = tokio::net::TcpListener::bind(config.ops).await?;
     let ops = ops_listener.local_addr()?;
     let ops_server = tokio::spawn(serve_rest(

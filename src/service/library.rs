@@ -11,7 +11,7 @@ use super::batch::{Owner, normalise_batch};
 use super::error::ServiceError;
 use super::models::ModelStatus;
 use super::names::check_name;
-use super::references::Reference;
+use super::references::{Reference, ReferenceState};
 use super::trainer::Job;
 use super::training::fit_reference;
 use super::views::{DomainSummary, Promotion, ReferenceModelView, ReferenceView};
@@ -269,23 +269,7 @@ impl Service {
     ) -> Result<ReferenceView, ServiceError> {
         let index = Index::parse(index)?;
         let domain = self.domain_record(name)?;
-        let mut state = self.references.state(name, index);
-        if state.as_ref().is_none_or(|s| s.ready.is_none())
-            && let Some(stored) = self.store.reference(name, index)?
-        {
-            // After a restart the last fit is on disk only.
-            let reference = Reference {
-                model: std::sync::Arc::new(stored.model.to_model()?),
-                data_version: stored.data_version,
-                fitted_at: stored.fitted_at,
-            };
-            self.references.set_ready(name, index, reference);
-            if stored.data_version != domain.data_version {
-                self.references
-                    .set_status(name, index, ModelStatus::Training, None);
-            }
-            state = self.references.state(name, index);
-        }
+        let state = self.reference_state(name, index, domain.data_version)?;
         let (mut status, mut error, ready) = match state {
             Some(s) => (s.status, s.error, s.ready),
             // Nothing fitted and no fit asked for: one is queued at start for
@@ -316,6 +300,35 @@ impl Service {
                 data: with_data.then(|| DataExport::of(r.model.data())),
             }),
         })
+    }
+
+    /// What is known of a domain's reference, the last fit loaded from the
+    /// store after a restart; never fits.
+    pub(super) fn reference_state(
+        &self,
+        name: &str,
+        index: Index,
+        data_version: u64,
+    ) -> Result<Option<ReferenceState>, ServiceError> {
+        let state = self.references.state(name, index);
+        if state.as_ref().is_some_and(|s| s.ready.is_some()) {
+            return Ok(state);
+        }
+        let Some(stored) = self.store.reference(name, index)? else {
+            return Ok(state);
+        };
+        // After a restart the last fit is on disk only.
+        let reference = Reference {
+            model: std::sync::Arc::new(stored.model.to_model()?),
+            data_version: stored.data_version,
+            fitted_at: stored.fitted_at,
+        };
+        self.references.set_ready(name, index, reference);
+        if stored.data_version != data_version {
+            self.references
+                .set_status(name, index, ModelStatus::Training, None);
+        }
+        Ok(self.references.state(name, index))
     }
 
     /// A domain's data changed: refit its references, then the missions

@@ -104,6 +104,7 @@ impl Service {
         self.store.flush()?;
         metrics::counter!("travd_ingested_samples_total", "owner" => "mission")
             .increment(samples.len() as u64);
+        self.sample_events.stored(&mission.id, total);
         self.schedule_mission(&mission);
         Ok(total)
     }

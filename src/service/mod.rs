@@ -3,6 +3,7 @@
 
 mod batch;
 pub mod error;
+pub mod events;
 mod library;
 mod missions;
 pub mod models;
@@ -23,8 +24,8 @@ pub use error::ServiceError;
 pub use models::ModelStatus;
 pub use queries::MAX_QUERY_POINTS;
 pub use views::{
-    Curve, DomainSummary, ModelView, NewMission, PointRisk, Prediction, Promotion,
-    ReferenceModelView, ReferenceView, RiskAnswer,
+    Curve, DomainSummary, ModelView, NewMission, PointRisk, Prediction, Promotion, ReferenceCurve,
+    ReferenceModelView, ReferencePoint, ReferenceView, RiskAnswer,
 };
 
 use models::ModelRegistry;
@@ -42,6 +43,7 @@ pub struct Service {
     store: Arc<dyn Store>,
     models: ModelRegistry,
     references: ReferenceCache,
+    sample_events: events::SampleEvents,
     trainer: trainer::TrainerHandle,
 }
 
@@ -52,6 +54,7 @@ impl Service {
             store,
             models: ModelRegistry::default(),
             references: ReferenceCache::default(),
+            sample_events: events::SampleEvents::default(),
             trainer,
         }
     }
@@ -64,5 +67,10 @@ impl Service {
     /// Changes of any mission model, for watchers.
     pub fn subscribe_models(&self) -> tokio::sync::broadcast::Receiver<(String, Index)> {
         self.models.subscribe()
+    }
+
+    /// Samples stored in any mission, for live views.
+    pub fn subscribe_samples(&self) -> tokio::sync::broadcast::Receiver<events::MissionEvent> {
+        self.sample_events.subscribe()
     }
 }

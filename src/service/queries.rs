@@ -12,7 +12,7 @@ use crate::samples::Index;
 use super::Service;
 use super::error::ServiceError;
 use super::models::ModelState;
-use super::views::{Curve, PointRisk, Prediction, RiskAnswer};
+use super::views::{Curve, PointRisk, Prediction, ReferenceCurve, ReferencePoint, RiskAnswer};
 
 /// Most points one query may ask for.
 pub const MAX_QUERY_POINTS: usize = 10_000;
@@ -108,18 +108,7 @@ impl Service {
         step: f64,
         y_threshold: f64,
     ) -> Result<Curve, ServiceError> {
-        if !(from.is_finite() && to.is_finite() && step.is_finite()) || step <= 0.0 || to < from {
-            return Err(ServiceError::Invalid(format!(
-                "curve needs finite from <= to and step > 0; got from={from}, to={to}, step={step}"
-            )));
-        }
-        let n = ((to - from) / step + 1e-9).floor() as usize + 1;
-        if n > MAX_QUERY_POINTS {
-            return Err(ServiceError::TooLarge(format!(
-                "{n} curve points; at most {MAX_QUERY_POINTS}: widen the step"
-            )));
-        }
-        let x: Vec<Vec<f64>> = (0..n).map(|i| vec![from + step * i as f64]).collect();
+        let x = pitch_grid(from, to, step)?;
         let prediction = self.predict(id, index, &x, y_threshold)?;
         Ok(Curve {
             index: Index::parse(index)?,
@@ -128,6 +117,64 @@ impl Service {
             points: prediction.points,
         })
     }
+
+    /// A source domain's reference GPR along pitch: the last fit shown
+    /// (possibly of older data while a refit runs), never waiting for one.
+    pub fn reference_curve(
+        &self,
+        name: &str,
+        index: &str,
+        from: f64,
+        to: f64,
+        step: f64,
+    ) -> Result<ReferenceCurve, ServiceError> {
+        let index = Index::parse(index)?;
+        let x = pitch_grid(from, to, step)?;
+        let domain = self.domain_record(name)?;
+        let reference = self
+            .reference_state(name, index, domain.data_version)?
+            .and_then(|s| s.ready)
+            .ok_or_else(|| {
+                ServiceError::NotReady(format!(
+                    "the {} reference of {name} is still being fitted",
+                    index.name()
+                ))
+            })?;
+        // The GP's own predictive distribution (method.md, eq. 1-2): mean
+        // and the sd of an observation, noise included.
+        let prediction = reference.model.predict(query(&x)?.as_ref())?;
+        let points = x
+            .iter()
+            .zip(prediction.mean.iter().zip(&prediction.variance))
+            .map(|(x, (&mean, &variance))| ReferencePoint {
+                x: x.clone(),
+                mean,
+                sd: variance.max(0.0).sqrt(),
+            })
+            .collect();
+        Ok(ReferenceCurve {
+            domain: name.to_string(),
+            index,
+            data_version: reference.data_version,
+            points,
+        })
+    }
+}
+
+/// The pitch grid `from, from + step, ..., <= to`, bounded in size.
+fn pitch_grid(from: f64, to: f64, step: f64) -> Result<Vec<Vec<f64>>, ServiceError> {
+    if !(from.is_finite() && to.is_finite() && step.is_finite()) || step <= 0.0 || to < from {
+        return Err(ServiceError::Invalid(format!(
+            "curve needs finite from <= to and step > 0; got from={from}, to={to}, step={step}"
+        )));
+    }
+    let n = ((to - from) / step + 1e-9).floor() as usize + 1;
+    if n > MAX_QUERY_POINTS {
+        return Err(ServiceError::TooLarge(format!(
+            "{n} curve points; at most {MAX_QUERY_POINTS}: widen the step"
+        )));
+    }
+    Ok((0..n).map(|i| vec![from + step * i as f64]).collect())
 }
 
 fn query(x: &[Vec<f64>]) -> Result<faer::Mat<f64>, ServiceError> {

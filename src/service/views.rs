@@ -170,5 +170,29 @@ pub struct Curve {
     pub points: Vec<PointSummary>,
 }
 
+/// A reference GPR's predictive curve over a pitch range, for dashboards.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReferenceCurve {
+    /// Source domain.
+    pub domain: String,
+    /// Index.
+    pub index: Index,
+    /// Domain data version the shown fit was made on.
+    pub data_version: u64,
+    /// One per grid point.
+    pub points: Vec<ReferencePoint>,
+}
+
+/// The reference GPR at one point.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReferencePoint {
+    /// Features.
+    pub x: Vec<f64>,
+    /// Predictive mean.
+    pub mean: f64,
+    /// Predictive standard deviation of an observation.
+    pub sd: f64,
+}
+
 /// Each index's settings, as missions keep them.
 pub type IndexMap = BTreeMap<Index, IndexSettings>;

@@ -68,7 +68,16 @@ async fn every_endpoint_checks_its_token_and_scope() {
             let r = r.send().await.unwrap();
             let status = r.status().as_u16();
             let www = r.headers().get("www-authenticate").is_some();
-            let body: Value = r.json().await.unwrap_or(Value::Null);
+            // An event stream never ends: its status is the answer.
+            let streaming = r
+                .headers()
+                .get("content-type")
+                .is_some_and(|v| v.as_bytes().starts_with(b"text/event-stream"));
+            let body: Value = if streaming {
+                Value::Null
+            } else {
+                r.json().await.unwrap_or(Value::Null)
+            };
             (status, www, body)
         }
     };

@@ -143,6 +143,32 @@ async fn a_full_mission_answers_as_the_engine_does_and_survives_a_restart() {
         gravel["model"]["n_training"].as_u64().unwrap() as usize,
         d.measured.len() + d.anchors.len()
     );
+    // The dashboard's reference curve is that GP's predictive distribution.
+    let (_, curve) = app
+        .get("/v1/domains/gravel/curve?index=slip&from=0&to=30&step=2.5")
+        .await;
+    assert_schema(&doc, "ReferenceCurve", &curve);
+    let grid: Vec<Vec<f64>> = (0..=12).map(|i| vec![2.5 * i as f64]).collect();
+    let expected = engine_ref
+        .model
+        .predict(points(&grid).unwrap().as_ref())
+        .unwrap();
+    let drawn = curve["points"].as_array().unwrap();
+    assert_eq!(drawn.len(), grid.len());
+    for (i, p) in drawn.iter().enumerate() {
+        assert_eq!(p["x"][0].as_f64().unwrap(), grid[i][0]);
+        assert!(close(p["mean"].as_f64().unwrap(), expected.mean[i]), "{p}");
+        assert!(
+            close(p["sd"].as_f64().unwrap(), expected.variance[i].sqrt()),
+            "{p}"
+        );
+    }
+    let (status, problem) = app
+        .get("/v1/domains/gravel/curve?index=slip&y_threshold=0.6")
+        .await;
+    assert_eq!(status, 400, "{problem}");
+    let (status, _) = app.get("/v1/domains/no_such/curve").await;
+    assert_eq!(status, 404);
 
     let mut missions = MissionsClient::new(grpc_channel(&app).await);
     let mission = missions

@@ -130,7 +130,16 @@ async fn library_changes_refit_references_and_missions_promote_to_sources() {
             };
             let r = request.send().await.unwrap();
             let status = r.status().as_u16();
-            let body = r.text().await.unwrap();
+            // An event stream never ends: its status is the answer.
+            let streaming = r
+                .headers()
+                .get("content-type")
+                .is_some_and(|v| v.as_bytes().starts_with(b"text/event-stream"));
+            let body = if streaming {
+                String::new()
+            } else {
+                r.text().await.unwrap()
+            };
             assert!(
                 !(status == 404 && body.contains("no such path")) && status != 405,
                 "{method} {path} is documented but not served ({status})"

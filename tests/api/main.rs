@@ -5,6 +5,7 @@ mod helpers;
 
 mod access;
 mod bad_input;
+mod events;
 mod full_mission;
 mod grpc;
 mod ingest;

@@ -3,7 +3,7 @@
 
 mod convert;
 
-pub use convert::{record_to, sample_to};
+pub use convert::{record_from, record_to, sample_from, sample_to};
 mod domains;
 mod missions;
 mod status;

@@ -10,11 +10,11 @@ use axum::routing::{get, post};
 use serde::Deserialize;
 use serde_json::{Value, json};
 
-use super::blocking;
 use super::body::{ApiJson, RawBody, parse_batch};
 use super::error::ApiError;
+use super::{CurveQuery, QueryRejection, blocking, curve_query};
 use crate::samples::Sample;
-use crate::service::{DomainSummary, ReferenceView, Service};
+use crate::service::{DomainSummary, ReferenceCurve, ReferenceView, Service};
 use crate::store::DomainRecord;
 
 type AppState = State<Arc<Service>>;
@@ -31,6 +31,7 @@ pub fn routes() -> Router<Arc<Service>> {
             post(post_samples).get(get_samples),
         )
         .route("/v1/domains/{name}/models/{index}", get(get_model))
+        .route("/v1/domains/{name}/curve", get(curve))
 }
 
 async fn list(State(s): AppState) -> Result<Json<Vec<DomainSummary>>, ApiError> {
@@ -100,5 +101,30 @@ async fn get_model(
 ) -> Result<Json<ReferenceView>, ApiError> {
     Ok(Json(
         blocking(&s, move |s| s.reference_view(&name, &index, q.with_data)).await?,
+    ))
+}
+
+async fn curve(
+    State(s): AppState,
+    Path(name): Path<String>,
+    query: Result<Query<CurveQuery>, QueryRejection>,
+) -> Result<Json<ReferenceCurve>, ApiError> {
+    let q = curve_query(query)?;
+    if q.y_threshold.is_some() {
+        return Err(ApiError(crate::service::ServiceError::Invalid(
+            "a reference curve has no risk: y_threshold is for mission curves".into(),
+        )));
+    }
+    Ok(Json(
+        blocking(&s, move |s| {
+            s.reference_curve(
+                &name,
+                q.index.as_deref().unwrap_or("slip"),
+                q.from.unwrap_or(0.0),
+                q.to.unwrap_or(30.0),
+                q.step.unwrap_or(0.5),
+            )
+        })
+        .await?,
     ))
 }

@@ -10,13 +10,11 @@ use axum::routing::{get, post};
 use serde::Deserialize;
 use serde_json::{Value, json};
 
-use super::blocking;
 use super::body::{ApiJson, RawBody, parse_batch};
 use super::domains::WithData;
 use super::error::ApiError;
-use crate::service::{
-    Curve, ModelView, NewMission, Prediction, Promotion, RiskAnswer, Service, ServiceError,
-};
+use super::{CurveQuery, QueryRejection, blocking, curve_query};
+use crate::service::{Curve, ModelView, NewMission, Prediction, Promotion, RiskAnswer, Service};
 use crate::store::{DomainRecord, MissionRecord};
 
 type AppState = State<Arc<Service>>;
@@ -34,6 +32,10 @@ pub fn routes() -> Router<Arc<Service>> {
         .route("/v1/missions/{id}/risk", post(risk))
         .route("/v1/missions/{id}/curve", get(curve))
         .route("/v1/missions/{id}/promote", post(promote))
+        .route(
+            "/v1/missions/{id}/events",
+            get(super::events::mission_events),
+        )
 }
 
 async fn create(
@@ -135,25 +137,12 @@ async fn risk(
     ))
 }
 
-#[derive(Deserialize)]
-struct CurveQuery {
-    index: Option<String>,
-    from: Option<f64>,
-    to: Option<f64>,
-    step: Option<f64>,
-    y_threshold: Option<f64>,
-}
-
 async fn curve(
     State(s): AppState,
     Path(id): Path<String>,
-    query: Result<Query<CurveQuery>, axum::extract::rejection::QueryRejection>,
+    query: Result<Query<CurveQuery>, QueryRejection>,
 ) -> Result<Json<Curve>, ApiError> {
-    let Query(q) = query.map_err(|e| {
-        ApiError(ServiceError::Invalid(format!(
-            "curve takes ?index=slip&from=0&to=30&step=0.5 (numbers): {e}"
-        )))
-    })?;
+    let q = curve_query(query)?;
     Ok(Json(
         blocking(&s, move |s| {
             s.curve(

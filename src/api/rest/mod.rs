@@ -1,8 +1,10 @@
 //! The REST API (axum): routes, request bodies and the blocking bridge.
 
-mod body;
+pub mod body;
+mod dashboard;
 mod domains;
 pub mod error;
+mod events;
 mod missions;
 pub mod openapi;
 
@@ -46,6 +48,30 @@ async fn blocking<T: Send + 'static>(
     super::blocking(service, f).await.map_err(ApiError)
 }
 
+/// `?index=slip&from=0&to=30&step=0.5[&y_threshold=0.6]` of the curve
+/// endpoints.
+#[derive(serde::Deserialize)]
+struct CurveQuery {
+    index: Option<String>,
+    from: Option<f64>,
+    to: Option<f64>,
+    step: Option<f64>,
+    y_threshold: Option<f64>,
+}
+
+type QueryRejection = axum::extract::rejection::QueryRejection;
+
+/// The curve query, or a problem saying what it takes.
+fn curve_query(
+    query: Result<axum::extract::Query<CurveQuery>, QueryRejection>,
+) -> Result<CurveQuery, ApiError> {
+    query.map(|q| q.0).map_err(|e| {
+        ApiError(ServiceError::Invalid(format!(
+            "curve takes ?index=slip&from=0&to=30&step=0.5 (numbers): {e}"
+        )))
+    })
+}
+
 /// The operations router (its own port, never behind tokens): liveness,
 /// readiness and Prometheus metrics.
 pub fn ops_router() -> Router {
@@ -55,9 +81,15 @@ pub fn ops_router() -> Router {
         .route("/metrics", get(crate::api::telemetry::render))
 }
 
-/// The REST router, every request checked by `auth`.
-pub fn router(service: Arc<Service>, auth: Arc<crate::api::auth::Auth>) -> Router {
-    Router::new()
+/// The REST router, every API request checked by `auth` (the dashboard's
+/// page and assets are open: they hold no data). `shutdown` turning true
+/// ends the open event streams, so a graceful stop does not wait on them.
+pub fn router(
+    service: Arc<Service>,
+    auth: Arc<crate::api::auth::Auth>,
+    shutdown: tokio::sync::watch::Receiver<bool>,
+) -> Router {
+    let api = Router::new()
         .route("/openapi.json", get(openapi::document))
         .merge(domains::routes())
         .merge(missions::routes())
@@ -69,7 +101,10 @@ pub fn router(service: Arc<Service>, auth: Arc<crate::api::auth::Auth>) -> Route
         .layer(axum::middleware::from_fn_with_state(
             auth,
             crate::api::guard::rest_guard,
-        ))
+        ));
+    dashboard::routes()
+        .merge(api)
+        .layer(axum::Extension(events::Shutdown(shutdown)))
         .layer(axum::middleware::from_fn(time_limit))
         .layer(axum::middleware::from_fn(crate::api::telemetry::track_http))
         .layer(axum::extract::DefaultBodyLimit::max(MAX_BODY))

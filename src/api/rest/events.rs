@@ -1,0 +1,78 @@
+//! `GET /v1/missions/{id}/events`: server-sent events of a mission's
+//! changes, so a dashboard updates without polling. Each event names what
+//! changed; the client reads the new state from the ordinary endpoints.
+
+use std::convert::Infallible;
+use std::sync::Arc;
+use std::time::Duration;
+
+use axum::Extension;
+use axum::extract::{Path, State};
+use axum::response::sse::{Event, KeepAlive, Sse};
+use tokio::sync::watch;
+use tokio_stream::wrappers::errors::BroadcastStreamRecvError;
+use tokio_stream::wrappers::{BroadcastStream, WatchStream};
+use tokio_stream::{Stream, StreamExt};
+
+use super::blocking;
+use super::error::ApiError;
+use crate::service::Service;
+use crate::service::events::MissionEvent;
+
+/// Tells open event streams the service is stopping.
+#[derive(Clone)]
+pub struct Shutdown(pub watch::Receiver<bool>);
+
+/// One SSE event: `samples`, `model`, or `resync` after falling behind
+/// (the client then refetches everything).
+fn sse(event: Result<MissionEvent, BroadcastStreamRecvError>) -> Event {
+    match event {
+        Ok(e) => {
+            let name = match e {
+                MissionEvent::Samples { .. } => "samples",
+                MissionEvent::Model { .. } => "model",
+            };
+            Event::default()
+                .event(name)
+                .json_data(&e)
+                .unwrap_or_else(|_| Event::default().event("resync"))
+        }
+        Err(BroadcastStreamRecvError::Lagged(_)) => Event::default().event("resync").data("{}"),
+    }
+}
+
+/// The stream: `ready` first, then the mission's changes until the client
+/// goes or the service stops.
+pub async fn mission_events(
+    State(s): State<Arc<Service>>,
+    Extension(Shutdown(shutdown)): Extension<Shutdown>,
+    Path(id): Path<String>,
+) -> Result<Sse<impl Stream<Item = Result<Event, Infallible>>>, ApiError> {
+    // Subscribed before the mission is read: nothing between is missed.
+    let models = BroadcastStream::new(s.subscribe_models());
+    let samples = BroadcastStream::new(s.subscribe_samples());
+    let mission = blocking(&s, move |s| s.mission(&id)).await?.id;
+    let (for_models, for_samples) = (mission.clone(), mission.clone());
+    let models = models.filter_map(move |change| match change {
+        Ok((m, index)) if m == for_models => Some(Ok(MissionEvent::Model { mission: m, index })),
+        Ok(_) => None,
+        Err(e) => Some(Err(e)),
+    });
+    let samples = samples.filter(move |e| match e {
+        Ok(e) => e.mission() == for_samples,
+        Err(_) => true,
+    });
+    let ready = Event::default()
+        .event("ready")
+        .data(serde_json::json!({ "mission": mission }).to_string());
+    // The stop signal is merged in as an item; the stream ends at it.
+    let stop = WatchStream::new(shutdown)
+        .filter(|stopping| *stopping)
+        .map(|_| None);
+    let stream = tokio_stream::once(ready)
+        .chain(models.merge(samples).map(sse))
+        .map(Some)
+        .merge(stop)
+        .map_while(|item| item.map(Ok));
+    Ok(Sse::new(stream).keep_alive(KeepAlive::new().interval(Duration::from_secs(15))))
+}

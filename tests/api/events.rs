@@ -1,0 +1,103 @@
+//! `GET /v1/missions/{id}/events`: `ready` on connect, `samples` with the
+//! new total when a batch is stored, `model` when a version replaces the
+//! last; a missing mission is 404; a stop ends open streams.
+
+use std::time::Duration;
+
+use serde_json::{Value, json};
+
+use crate::helpers::{fresh_dir, spawn_app};
+
+/// Reads the stream until an event named `name` arrives; its data.
+async fn next_event(stream: &mut reqwest::Response, buffer: &mut String, name: &str) -> Value {
+    tokio::time::timeout(Duration::from_secs(120), async {
+        loop {
+            while let Some(end) = buffer.find("\n\n") {
+                let block: String = buffer.drain(..end + 2).collect();
+                let mut event = "message";
+                let mut data = String::new();
+                for line in block.lines() {
+                    if let Some(v) = line.strip_prefix("event:") {
+                        event = v.trim();
+                    } else if let Some(v) = line.strip_prefix("data:") {
+                        data.push_str(v.trim());
+                    }
+                }
+                if event == name {
+                    return serde_json::from_str(&data).unwrap();
+                }
+            }
+            let chunk = stream
+                .chunk()
+                .await
+                .unwrap()
+                .expect("the stream stays open");
+            buffer.push_str(std::str::from_utf8(&chunk).unwrap());
+        }
+    })
+    .await
+    .unwrap_or_else(|_| panic!("no {name} event within 120 s"))
+}
+
+#[tokio::test]
+async fn a_mission_stream_tells_of_samples_and_models_and_ends_at_stop() {
+    let mut app = spawn_app(fresh_dir("events"), true).await;
+    let (status, m) = app
+        .post(
+            "/v1/missions",
+            &json!({"name": "live", "sources": ["gravel", "bedrock"], "indices": {"slip": {}}}),
+        )
+        .await;
+    assert_eq!(status, 201, "{m}");
+    let id = m["id"].as_str().unwrap().to_string();
+    let (status, problem) = app.get("/v1/missions/m404/events").await;
+    assert_eq!(status, 404, "{problem}");
+
+    let mut stream = app
+        .client
+        .get(format!("{}/v1/missions/{id}/events", app.base))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(stream.status(), 200);
+    assert_eq!(
+        stream.headers()["content-type"].to_str().unwrap(),
+        "text/event-stream"
+    );
+    let mut buffer = String::new();
+    let ready = next_event(&mut stream, &mut buffer, "ready").await;
+    assert_eq!(ready["mission"], id.as_str());
+
+    let rows: Vec<Value> = (0..8)
+        .map(|i| json!({"pitch_deg": 0.5 * i as f64, "slip": 0.02 * i as f64 + 0.01}))
+        .collect();
+    let (status, reply) = app
+        .post(
+            &format!("/v1/missions/{id}/samples"),
+            &json!({"samples": rows}),
+        )
+        .await;
+    assert_eq!(status, 200, "{reply}");
+    let samples = next_event(&mut stream, &mut buffer, "samples").await;
+    assert_eq!(
+        samples,
+        json!({"kind": "samples", "mission": id, "total": 8})
+    );
+    let model = next_event(&mut stream, &mut buffer, "model").await;
+    assert_eq!(
+        model,
+        json!({"kind": "model", "mission": id, "index": "slip"})
+    );
+    let (_, view) = app.get(&format!("/v1/missions/{id}/models/slip")).await;
+    assert!(view["version"].as_u64() >= Some(1), "{view}");
+
+    // A stop must not wait on the open stream; the stream then ends.
+    tokio::time::timeout(Duration::from_secs(30), app.stop())
+        .await
+        .expect("the service stops with a stream open");
+    let rest = tokio::time::timeout(Duration::from_secs(10), async {
+        while let Ok(Some(_)) = stream.chunk().await {}
+    })
+    .await;
+    assert!(rest.is_ok(), "the stream ended at stop");
+}

@@ -1,0 +1,349 @@
+//! The dashboard in a real browser: headless Chromium (Debian's package,
+//! installed by `tests/browser/run.sh`) loads `/` for a mission this test
+//! made, the curves and lam bars on the page carry exactly the values the
+//! REST API returns, and samples streamed over gRPC bring a new model
+//! version onto the page without a reload. A screenshot is saved.
+//!
+//! Run with `bash tests/browser/run.sh` (`.ci/run` does).
+
+mod cdp;
+
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+use serde_json::{Value, json};
+use travd::api::grpc::sample_to;
+use travd::api::grpc_proto::v1 as pb;
+use travd::api::grpc_proto::v1::missions_client::MissionsClient;
+use travd::app::{DEMO_LIBRARY, ServeConfig, start};
+use travd::samples::Sample;
+use travd::samples::csv::{parse_samples, write_samples};
+
+use cdp::{Browser, chromium};
+
+/// Gentle-slope rough-sand samples of the demo library, split in two: the
+/// first batch trains version 1, the second is streamed while the page
+/// watches.
+fn mission_samples() -> (Vec<Sample>, Vec<Sample>) {
+    let rows: Vec<Sample> = parse_samples(DEMO_LIBRARY)
+        .unwrap()
+        .into_iter()
+        .filter(|s| s.domain == "rough_sand" && !s.anchor && s.pitch_deg < 8.0)
+        .collect();
+    assert!(rows.len() >= 12, "{} rough-sand samples", rows.len());
+    let half = rows.len() / 2;
+    (rows[..half].to_vec(), rows[half..].to_vec())
+}
+
+fn numbers(list: &Value) -> Vec<f64> {
+    list.as_str()
+        .unwrap_or_else(|| panic!("a data attribute, got {list}"))
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect()
+}
+
+/// Page values are JavaScript's shortest round-trip decimals of the same
+/// doubles: equal, not merely close.
+fn assert_same(page: &[f64], api: &[f64], what: &str) {
+    assert_eq!(page.len(), api.len(), "{what}: point count");
+    for (i, (p, a)) in page.iter().zip(api).enumerate() {
+        assert!(p == a, "{what}[{i}]: page {p}, API {a}");
+    }
+}
+
+struct Api {
+    base: String,
+    client: reqwest::Client,
+}
+
+impl Api {
+    async fn get(&self, path: &str) -> Value {
+        let r = self
+            .client
+            .get(format!("{}{path}", self.base))
+            .send()
+            .await
+            .unwrap();
+        assert!(r.status().is_success(), "GET {path}: {}", r.status());
+        r.json().await.unwrap()
+    }
+
+    async fn ready_model(&self, mission: &str, index: &str, version: u64) -> Value {
+        for _ in 0..600 {
+            let m = self
+                .get(&format!("/v1/missions/{mission}/models/{index}"))
+                .await;
+            if m["status"] == "ready" && m["version"].as_u64() >= Some(version) {
+                return m;
+            }
+            tokio::time::sleep(Duration::from_millis(200)).await;
+        }
+        panic!("{mission} {index}: no version {version} within 120 s");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "needs Chromium: run tests/browser/run.sh"]
+async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
+    let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("browser");
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).unwrap();
+    let app = start(&ServeConfig {
+        data_dir: out.join("store"),
+        http: "127.0.0.1:0".parse().unwrap(),
+        grpc: "127.0.0.1:0".parse().unwrap(),
+        demo: true,
+        training_jobs: 2,
+        ops: "127.0.0.1:0".parse().unwrap(),
+        tokens: vec![],
+        store_warn_bytes: u64::MAX,
+        tls: None,
+    })
+    .await
+    .unwrap();
+    travd::api::tls::install_default_provider();
+    let api = Api {
+        base: format!("http://{}", app.http),
+        client: reqwest::Client::new(),
+    };
+
+    // A mission on rough sand from three sources, trained on the first half.
+    let (first, second) = mission_samples();
+    let created = api
+        .client
+        .post(format!("{}/v1/missions", api.base))
+        .json(&json!({"name": "browser climb", "sources": ["gravel", "bedrock", "compacted_sand"]}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(created.status(), 201);
+    let mission = created.json::<Value>().await.unwrap()["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let stored = api
+        .client
+        .post(format!("{}/v1/missions/{mission}/samples", api.base))
+        .header("content-type", "text/csv")
+        .body(write_samples(&first))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(stored.status(), 200);
+    for index in ["slip", "power"] {
+        api.ready_model(&mission, index, 1).await;
+    }
+
+    let mut browser = Browser::launch(&chromium(), out.join("profile")).await;
+    browser
+        .navigate(&format!("{}/?mission={mission}", api.base))
+        .await;
+    browser
+        .wait_for(
+            "document.body.dataset.loaded === 'true' \
+             && document.querySelectorAll('#library-charts path.mean').length === 18",
+            Duration::from_secs(60),
+        )
+        .await;
+
+    // Mission curves: mean and the 95% interval from the mixture quantiles.
+    for index in ["slip", "power"] {
+        let threshold = if index == "slip" {
+            "&y_threshold=0.6"
+        } else {
+            ""
+        };
+        let curve = api
+            .get(&format!(
+                "/v1/missions/{mission}/curve?index={index}&from=0&to=30&step=0.5{threshold}"
+            ))
+            .await;
+        let points = curve["points"].as_array().unwrap();
+        let column = |f: &dyn Fn(&Value) -> f64| points.iter().map(f).collect::<Vec<f64>>();
+        let drawn = browser
+            .eval(&format!(
+                "(() => {{ const m = document.querySelector('#curve-{index} path.mean'); \
+                 const b = document.querySelector('#curve-{index} path.band'); \
+                 return {{ mean: m.dataset.mean, x: m.dataset.x, version: m.dataset.modelVersion, \
+                 lower: b.dataset.lower, upper: b.dataset.upper }}; }})()"
+            ))
+            .await;
+        assert_eq!(drawn["version"], curve["model_version"].to_string());
+        assert_same(
+            &numbers(&drawn["x"]),
+            &column(&|p| p["x"][0].as_f64().unwrap()),
+            "x",
+        );
+        assert_same(
+            &numbers(&drawn["mean"]),
+            &column(&|p| p["mean"].as_f64().unwrap()),
+            &format!("{index} mean"),
+        );
+        assert_same(
+            &numbers(&drawn["lower"]),
+            &column(&|p| p["interval95"][0].as_f64().unwrap()),
+            &format!("{index} 95% lower"),
+        );
+        assert_same(
+            &numbers(&drawn["upper"]),
+            &column(&|p| p["interval95"][1].as_f64().unwrap()),
+            &format!("{index} 95% upper"),
+        );
+        if index == "slip" {
+            let risk = browser
+                .eval("document.querySelector('#risk-slip path.mean').dataset.p")
+                .await;
+            assert_same(
+                &numbers(&risk),
+                &column(&|p| p["p_risk"].as_f64().unwrap()),
+                "p_risk",
+            );
+        }
+    }
+
+    // lam and weight bars: one per component, each the exported value.
+    for index in ["slip", "power"] {
+        let model = api
+            .get(&format!("/v1/missions/{mission}/models/{index}"))
+            .await;
+        // Per source: total weight, and lam averaged by weight (the
+        // posterior mean when a method spreads a source over several lam).
+        let mut exported: BTreeMap<String, (f64, f64)> = BTreeMap::new();
+        for c in model["model"]["components"].as_array().unwrap() {
+            let (lambda, weight) = (c["lambda"].as_f64().unwrap(), c["weight"].as_f64().unwrap());
+            let entry = exported
+                .entry(c["source"].as_str().unwrap().to_string())
+                .or_default();
+            entry.0 += weight * lambda;
+            entry.1 += weight;
+        }
+        for (weighted, weight) in exported.values_mut() {
+            assert!(*weight > 0.0, "{index}: a source without weight");
+            *weighted /= *weight;
+        }
+        assert!(exported.len() >= 3, "{index}: {exported:?}");
+        let bars = |kind: &str| {
+            format!(
+                "Object.fromEntries([...document.querySelectorAll('#bars-{index} rect.bar-{kind}')]\
+                 .map(r => [r.dataset.source, Number(r.dataset.value)]))"
+            )
+        };
+        let lambdas = browser.eval(&bars("lambda")).await;
+        let weights = browser.eval(&bars("weight")).await;
+        for (source, (lambda, weight)) in &exported {
+            let close =
+                |page: &Value, api: f64| page.as_f64().is_some_and(|p| (p - api).abs() <= 1e-12);
+            assert!(
+                close(&lambdas[source], *lambda),
+                "{index} lam {source}: page {}, API {lambda}",
+                lambdas[source]
+            );
+            assert!(
+                close(&weights[source], *weight),
+                "{index} weight {source}: page {}, API {weight}",
+                weights[source]
+            );
+        }
+        assert_eq!(lambdas.as_object().unwrap().len(), exported.len());
+        let rows = browser
+            .eval(&format!(
+                "document.querySelectorAll('#history-{index} tr[data-version]').length"
+            ))
+            .await;
+        assert_eq!(
+            rows.as_u64(),
+            Some(model["history"].as_array().unwrap().len() as u64)
+        );
+    }
+
+    // The library: every surface's sample count and reference curves.
+    let domains = api.get("/v1/domains").await;
+    for d in domains.as_array().unwrap() {
+        let name = d["name"].as_str().unwrap();
+        let count = browser
+            .eval(&format!(
+                "document.querySelector('#library tr[data-domain=\"{name}\"] .n-samples').textContent"
+            ))
+            .await;
+        assert_eq!(count, d["n_samples"].to_string(), "{name} sample count");
+    }
+    let reference = api
+        .get("/v1/domains/gravel/curve?index=slip&from=0&to=30&step=0.5")
+        .await;
+    let drawn = browser
+        .eval("document.querySelector('#library-charts path.mean[data-domain=\"gravel\"][data-index=\"slip\"]').dataset.mean")
+        .await;
+    assert_same(
+        &numbers(&drawn),
+        &reference["points"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p["mean"].as_f64().unwrap())
+            .collect::<Vec<_>>(),
+        "gravel reference slip mean",
+    );
+
+    // Live: stream the second half over gRPC; the page, not reloaded, shows
+    // the new sample count and a new version.
+    let before = browser
+        .eval("Number(document.getElementById('version-slip').dataset.version)")
+        .await
+        .as_u64()
+        .unwrap();
+    browser.eval("window.notReloaded = true").await;
+    browser
+        .wait_for(
+            "document.getElementById('live').textContent === 'live'",
+            Duration::from_secs(10),
+        )
+        .await;
+    let mut grpc = MissionsClient::connect(format!("http://{}", app.grpc))
+        .await
+        .unwrap();
+    let messages: Vec<pb::AppendSamplesRequest> = second
+        .chunks(3)
+        .map(|chunk| pb::AppendSamplesRequest {
+            mission_id: mission.clone(),
+            samples: chunk.iter().map(sample_to).collect(),
+        })
+        .collect();
+    let reply = grpc
+        .stream_samples(tokio_stream::iter(messages))
+        .await
+        .unwrap()
+        .into_inner();
+    let total = (first.len() + second.len()) as u64;
+    assert_eq!(reply.total, total);
+    let trained = api.ready_model(&mission, "slip", before + 1).await;
+    browser
+        .wait_for(
+            &format!(
+                "window.notReloaded === true \
+                 && document.getElementById('sample-count').textContent === '{total}' \
+                 && document.getElementById('version-slip').dataset.version === '{}' \
+                 && document.querySelector('#curve-slip path.mean').dataset.modelVersion === '{}'",
+                trained["version"], trained["version"]
+            ),
+            Duration::from_secs(60),
+        )
+        .await;
+    let samples_drawn = browser
+        .eval("document.querySelector('#curve-slip g.samples').dataset.count")
+        .await;
+    assert_eq!(samples_drawn, total.to_string());
+
+    let shot = out.join("dashboard.png");
+    browser.screenshot(&shot).await;
+    let size = std::fs::metadata(&shot).unwrap().len();
+    assert!(size > 20_000, "screenshot of {size} bytes");
+    println!("screenshot: {}", shot.display());
+    assert!(
+        browser.errors.is_empty(),
+        "errors in the page: {:?}",
+        browser.errors
+    );
+    drop(browser);
+    app.stop().await.unwrap();
+}

@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# The dashboard's browser test (tests/browser/main.rs): installs Debian's
+# Chromium when it is missing, then runs the test, which saves a screenshot
+# under target/tmp/browser/. `.ci/run` calls this after `cargo test`.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+if [ -z "${TRAVD_CHROMIUM:-}" ] && ! command -v chromium >/dev/null 2>&1; then
+  echo "installing Debian's chromium for the browser test" >&2
+  sudo=""
+  if [ "$(id -u)" -ne 0 ]; then sudo="sudo"; fi
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends chromium >/dev/null
+fi
+export TRAVD_CHROMIUM="${TRAVD_CHROMIUM:-$(command -v chromium)}"
+cargo test --locked --test browser -- --ignored --nocapture
