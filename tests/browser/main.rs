@@ -2,7 +2,9 @@
 //! installed by `tests/browser/run.sh`) loads `/` for a mission this test
 //! made, the curves and lam bars on the page carry exactly the values the
 //! REST API returns, and samples streamed over gRPC bring a new model
-//! version onto the page without a reload. A screenshot is saved.
+//! version onto the page without a reload. The service runs with tokens, as
+//! deployed: the page asks for one and the operator gives a read token. A
+//! screenshot is saved.
 //!
 //! Run with `bash tests/browser/run.sh` (`.ci/run` does).
 
@@ -12,6 +14,7 @@ use std::collections::BTreeMap;
 use std::time::Duration;
 
 use serde_json::{Value, json};
+use travd::api::auth::{TokenConfig, hash_token};
 use travd::api::grpc::sample_to;
 use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
@@ -52,6 +55,9 @@ fn assert_same(page: &[f64], api: &[f64], what: &str) {
     }
 }
 
+const ADMIN: &str = "browser-test-admin";
+const READ: &str = "browser-test-read";
+
 struct Api {
     base: String,
     client: reqwest::Client,
@@ -62,6 +68,7 @@ impl Api {
         let r = self
             .client
             .get(format!("{}{path}", self.base))
+            .bearer_auth(ADMIN)
             .send()
             .await
             .unwrap();
@@ -96,7 +103,18 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
         demo: true,
         training_jobs: 2,
         ops: "127.0.0.1:0".parse().unwrap(),
-        tokens: vec![],
+        tokens: vec![
+            TokenConfig {
+                name: "control".into(),
+                sha256: hash_token(ADMIN),
+                scopes: vec!["admin".into()],
+            },
+            TokenConfig {
+                name: "dashboard".into(),
+                sha256: hash_token(READ),
+                scopes: vec!["read".into()],
+            },
+        ],
         store_warn_bytes: u64::MAX,
         tls: None,
     })
@@ -113,6 +131,7 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
     let created = api
         .client
         .post(format!("{}/v1/missions", api.base))
+        .bearer_auth(ADMIN)
         .json(&json!({"name": "browser climb", "sources": ["gravel", "bedrock", "compacted_sand"]}))
         .send()
         .await
@@ -125,6 +144,7 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
     let stored = api
         .client
         .post(format!("{}/v1/missions/{mission}/samples", api.base))
+        .bearer_auth(ADMIN)
         .header("content-type", "text/csv")
         .body(write_samples(&first))
         .send()
@@ -139,6 +159,26 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
     browser
         .navigate(&format!("{}/?mission={mission}", api.base))
         .await;
+    // The API needs a token: the page asks, the operator gives a read one.
+    browser
+        .wait_for(
+            "!document.getElementById('token-form').hidden",
+            Duration::from_secs(30),
+        )
+        .await;
+    browser
+        .eval(&format!(
+            "document.getElementById('token').value = '{READ}'; \
+             document.getElementById('token-form').requestSubmit(); true"
+        ))
+        .await;
+    // The 401 that made the page ask is the only error expected.
+    assert!(
+        browser.errors.iter().all(|e| e.contains("401")),
+        "{:?}",
+        browser.errors
+    );
+    browser.errors.clear();
     browser
         .wait_for(
             "document.body.dataset.loaded === 'true' \
@@ -309,11 +349,11 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
             samples: chunk.iter().map(sample_to).collect(),
         })
         .collect();
-    let reply = grpc
-        .stream_samples(tokio_stream::iter(messages))
-        .await
-        .unwrap()
-        .into_inner();
+    let mut request = tonic::Request::new(tokio_stream::iter(messages));
+    request
+        .metadata_mut()
+        .insert("authorization", format!("Bearer {ADMIN}").parse().unwrap());
+    let reply = grpc.stream_samples(request).await.unwrap().into_inner();
     let total = (first.len() + second.len()) as u64;
     assert_eq!(reply.total, total);
     let trained = api.ready_model(&mission, "slip", before + 1).await;
