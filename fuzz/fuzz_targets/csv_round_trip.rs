@@ -14,7 +14,7 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     let written = write_samples(&samples);
-    let again = parse_samples(&written)
-        .unwrap_or_else(|e| panic!("written CSV refused: {e}\n{written}"));
+    let again =
+        parse_samples(&written).unwrap_or_else(|e| panic!("written CSV refused: {e}\n{written}"));
     assert_eq!(samples, again, "round trip changed the samples:\n{written}");
 });

@@ -20,7 +20,10 @@ fuzz_target!(|data: &[u8]| {
     if let Ok(samples) = parse_batch(&headers, &Bytes::copy_from_slice(body)) {
         if csv {
             for s in &samples {
-                assert!(s.validate().is_ok(), "the CSV parser passed an invalid sample: {s:?}");
+                assert!(
+                    s.validate().is_ok(),
+                    "the CSV parser passed an invalid sample: {s:?}"
+                );
             }
         }
     }

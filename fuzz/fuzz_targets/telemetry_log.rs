@@ -18,7 +18,10 @@ fuzz_target!(|data: &[u8]| {
     let profile = VehicleProfile::from_toml(PROFILE).expect("the example profile is valid");
     if let Ok((samples, _report)) = process(records, &profile, "fuzzed", 1.0) {
         for s in &samples {
-            assert!(s.validate().is_ok(), "windowing produced an invalid sample: {s:?}");
+            assert!(
+                s.validate().is_ok(),
+                "windowing produced an invalid sample: {s:?}"
+            );
         }
     }
 });
