@@ -76,17 +76,28 @@ impl Api {
         r.json().await.unwrap()
     }
 
-    async fn ready_model(&self, mission: &str, index: &str, version: u64) -> Value {
+    /// Polls until the model is ready, at `version` or later, trained on
+    /// `samples` (any number when `None`).
+    async fn ready_model(
+        &self,
+        mission: &str,
+        index: &str,
+        version: u64,
+        samples: Option<u64>,
+    ) -> Value {
         for _ in 0..600 {
             let m = self
                 .get(&format!("/v1/missions/{mission}/models/{index}"))
                 .await;
-            if m["status"] == "ready" && m["version"].as_u64() >= Some(version) {
+            if m["status"] == "ready"
+                && m["version"].as_u64() >= Some(version)
+                && samples.is_none_or(|n| m["trained_on"].as_u64() == Some(n))
+            {
                 return m;
             }
             tokio::time::sleep(Duration::from_millis(200)).await;
         }
-        panic!("{mission} {index}: no version {version} within 120 s");
+        panic!("{mission} {index}: no version {version} on {samples:?} samples within 120 s");
     }
 }
 
@@ -126,7 +137,8 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
         client: reqwest::Client::new(),
     };
 
-    // A mission on rough sand from three sources, trained on the first half.
+    // A mission on rough sand from three sources; the page is opened before
+    // any sample, then the first half arrives over REST.
     let (first, second) = mission_samples();
     let created = api
         .client
@@ -141,20 +153,6 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
         .as_str()
         .unwrap()
         .to_string();
-    let stored = api
-        .client
-        .post(format!("{}/v1/missions/{mission}/samples", api.base))
-        .bearer_auth(ADMIN)
-        .header("content-type", "text/csv")
-        .body(write_samples(&first))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(stored.status(), 200);
-    for index in ["slip", "power"] {
-        api.ready_model(&mission, index, 1).await;
-    }
-
     let mut browser = Browser::launch(&chromium(), out.join("profile")).await;
     browser
         .navigate(&format!("{}/?mission={mission}", api.base))
@@ -183,6 +181,47 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
         .wait_for(
             "document.body.dataset.loaded === 'true' \
              && document.querySelectorAll('#library-charts path.mean').length === 18",
+            Duration::from_secs(60),
+        )
+        .await;
+
+    // Opened before the rover has sent anything: no model yet, said so.
+    let waiting = browser
+        .eval("document.getElementById('curve-slip').textContent")
+        .await;
+    assert!(
+        waiting.as_str().is_some_and(|t| t.contains("no model yet")),
+        "{waiting}"
+    );
+    browser.eval("window.notReloaded = true").await;
+    browser
+        .wait_for(
+            "document.getElementById('live').textContent === 'live'",
+            Duration::from_secs(10),
+        )
+        .await;
+    let stored = api
+        .client
+        .post(format!("{}/v1/missions/{mission}/samples", api.base))
+        .bearer_auth(ADMIN)
+        .header("content-type", "text/csv")
+        .body(write_samples(&first))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(stored.status(), 200);
+    for index in ["slip", "power"] {
+        api.ready_model(&mission, index, 1, Some(first.len() as u64))
+            .await;
+    }
+
+    browser
+        .wait_for(
+            "window.notReloaded === true \
+             && document.getElementById('version-slip').dataset.version === '1' \
+             && document.getElementById('version-power').dataset.version === '1' \
+             && document.querySelector('#curve-slip path.mean') !== null \
+             && document.querySelector('#curve-power path.mean') !== null",
             Duration::from_secs(60),
         )
         .await;
@@ -356,7 +395,10 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
     let reply = grpc.stream_samples(request).await.unwrap().into_inner();
     let total = (first.len() + second.len()) as u64;
     assert_eq!(reply.total, total);
-    let trained = api.ready_model(&mission, "slip", before + 1).await;
+    // The page must follow every version up to the one on all samples.
+    let trained = api
+        .ready_model(&mission, "slip", before + 1, Some(total))
+        .await;
     browser
         .wait_for(
             &format!(

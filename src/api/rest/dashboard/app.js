@@ -59,6 +59,9 @@ async function referenceFigure(domain, index) {
   const holder = h("div", { class: "reference", dataset: { domain, index } });
   const draw = async () => {
     try {
+      // The status first: asking for a curve before the first fit is a 409.
+      const view = await api(`/v1/domains/${encodeURIComponent(domain)}/models/${index}`);
+      if (!view.model) throw new NotReady(domain);
       const c = await api(`/v1/domains/${encodeURIComponent(domain)}/curve?${curveQuery(index)}`);
       const x = c.points.map((p) => p.x[0]);
       const mean = c.points.map((p) => p.mean);
