@@ -58,6 +58,11 @@ pub enum Record {
     },
 }
 
+/// Largest record time magnitude accepted: Unix seconds for the next 1,000
+/// years fit, and the spacing of f64 there (~2e-5 s) stays far below any
+/// window, so windows always advance.
+pub const MAX_TIME_S: f64 = 1e11;
+
 impl Record {
     /// The record's time.
     pub fn time(&self) -> f64 {
@@ -69,8 +74,15 @@ impl Record {
         }
     }
 
-    /// Checks the numbers are finite and the quaternion has unit norm.
+    /// Checks the numbers are finite, the time within [`MAX_TIME_S`] of
+    /// zero and the quaternion of unit norm.
     pub fn validate(&self) -> Result<(), String> {
+        let t = self.time();
+        if t.is_finite() && t.abs() > MAX_TIME_S {
+            return Err(format!(
+                "time {t} s is beyond +-{MAX_TIME_S:e} s (mission or Unix seconds expected)"
+            ));
+        }
         let finite = |what: &str, values: &[f64]| {
             if values.iter().all(|v| v.is_finite()) {
                 Ok(())

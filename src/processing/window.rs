@@ -18,6 +18,11 @@ use crate::samples::Sample;
 /// (the ground under the wheels was seen before they reached it).
 const CLOUD_HORIZON_S: f64 = 30.0;
 
+/// Shortest window: far above the f64 spacing of any accepted record time
+/// (see [`super::records::MAX_TIME_S`]), so a window always ends after it
+/// starts.
+pub const MIN_WINDOW_S: f64 = 1e-3;
+
 /// Why a window gave no sample.
 #[derive(Debug, Clone, PartialEq)]
 pub enum SkipReason {
@@ -119,7 +124,7 @@ impl<T> Default for Series<T> {
     }
 }
 
-impl<T: Clone> Series<T> {
+impl<T> Series<T> {
     fn insert(&mut self, t: f64, v: T) {
         let at = self.points.partition_point(|(s, _)| *s <= t);
         self.points.insert(at, (t, v));
@@ -133,6 +138,15 @@ impl<T: Clone> Series<T> {
             .partition_point(|(s, _)| *s < t)
             .saturating_sub(1);
         self.points.drain(..keep_from);
+    }
+
+    /// Times of the last point at or before `t` and the first after it.
+    fn around(&self, t: f64) -> (Option<f64>, Option<f64>) {
+        let i = self.points.partition_point(|(s, _)| *s <= t);
+        (
+            i.checked_sub(1).map(|j| self.points[j].0),
+            self.points.get(i).map(|p| p.0),
+        )
     }
 
     /// The points bracketing [start, end]: the last at or before start to
@@ -192,9 +206,9 @@ impl Processor {
     /// A processor for one traverse of `profile` on `domain`, windows of
     /// `dt` seconds.
     pub fn new(profile: VehicleProfile, domain: &str, dt: f64) -> Result<Self, ProcessingError> {
-        if !(dt.is_finite() && dt > 0.0) {
+        if !(dt.is_finite() && dt >= MIN_WINDOW_S) {
             return Err(ProcessingError::Profile(format!(
-                "the window must be positive, got {dt} s"
+                "the window must be at least {MIN_WINDOW_S} s, got {dt} s"
             )));
         }
         Ok(Self {
@@ -275,6 +289,21 @@ impl Processor {
             if end + margin > self.latest {
                 break;
             }
+            let skipped = self.data_free_windows(start, margin);
+            if skipped >= 1.0 {
+                // Counted, not built: a clock jump of years must not make a
+                // window per second (the fuzzer found one eating gigabytes).
+                tracing::debug!(start, windows = skipped, "windows with no record skipped");
+                // At most 1e11 s / 1e-3 s windows: exact in f64 and usize.
+                let count = skipped as usize;
+                self.report.windows = self.report.windows.saturating_add(count);
+                let gaps = self.report.skipped.entry("gap".into()).or_insert(0);
+                *gaps = gaps.saturating_add(count);
+                let next = start + self.dt * skipped;
+                self.next_start = Some(next);
+                self.prune(next);
+                continue;
+            }
             let outcome = WindowOutcome {
                 start,
                 result: self.window(start, end),
@@ -285,6 +314,29 @@ impl Processor {
             self.prune(end);
         }
         out
+    }
+
+    /// How many windows from `start` lie wholly inside a stretch longer
+    /// than `max_gap_s` with no record of any channel, and may close now.
+    /// Each is a gap whatever else it would be checked for: every channel's
+    /// points straddling it are further apart than `max_gap_s`.
+    fn data_free_windows(&self, start: f64, margin: f64) -> f64 {
+        let (mut before, mut after) = (f64::NEG_INFINITY, f64::INFINITY);
+        let mut note = |(b, a): (Option<f64>, Option<f64>)| {
+            before = before.max(b.unwrap_or(f64::NEG_INFINITY));
+            after = after.min(a.unwrap_or(f64::INFINITY));
+        };
+        for s in self.encoders.values().chain(self.motors.values()) {
+            note(s.around(start));
+        }
+        note(self.poses.around(start));
+        note(self.clouds.around(start));
+        if !after.is_finite() || after - before <= self.profile.max_gap_s {
+            return 0.0;
+        }
+        let inside = ((after - start) / self.dt).floor();
+        let closable = ((self.latest - margin - start) / self.dt).floor();
+        inside.min(closable).max(0.0)
     }
 
     fn prune(&mut self, next_start: f64) {
@@ -404,7 +456,9 @@ impl Processor {
             .clouds
             .points
             .iter()
-            .filter(|(t, _)| *t <= end)
+            // Pruning keeps one older cloud for interpolation; the horizon
+            // keeps it (possibly from another traverse) off this terrain.
+            .filter(|(t, _)| (start - CLOUD_HORIZON_S..=end).contains(t))
             .flat_map(|(_, pts)| pts.iter())
             .map(|p| {
                 let d = p - mid.position;

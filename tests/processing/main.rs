@@ -192,6 +192,20 @@ fn bad_logs_and_profiles_are_refused_by_line_and_key() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("line 1") && e.contains("radar"), "{e}");
+    // A time so large that windows could not advance (f64 spacing beyond
+    // a window) is refused, and so is a window that short.
+    let e = parse_log("{\"channel\":\"encoder\",\"t\":1e300,\"wheel\":\"a\",\"counts\":1}")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("line 1") && e.contains("beyond"), "{e}");
+    assert!(
+        parse_log("{\"channel\":\"encoder\",\"t\":1.7e9,\"wheel\":\"a\",\"counts\":1}").is_ok()
+    );
+    let e = Processor::new(profile(), "x", 1e-6)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("at least"), "{e}");
     let e = VehicleProfile::from_toml(&format!("{PROFILE}\nwheel_diameter = 0.2\n"))
         .unwrap_err()
         .to_string();
@@ -254,4 +268,37 @@ pub fn example_traverse() -> Traverse {
         seed: 2026,
         origin: [0.0; 3],
     }
+}
+
+#[test]
+fn a_clock_jump_is_counted_as_gap_windows_without_building_them() {
+    // Two climbs ten million seconds apart (a clock reset, or a corrupt
+    // timestamp): the fuzzer found that each empty second was once built
+    // as its own window, gigabytes for one bad record.
+    let profile = profile();
+    let first = traverse(10.0, 0.0, 0.0, 0.2, 0.15).records(&profile, 0.0);
+    let second = traverse(14.0, 0.0, 0.0, 0.2, 0.12).records(&profile, 1e7);
+    let (alone_1, report_1) = process(first.clone(), &profile, "x", 1.0).unwrap();
+    let (alone_2, report_2) = process(second.clone(), &profile, "x", 1.0).unwrap();
+    let mut both = first;
+    both.extend(second);
+    let (samples, report) = process(both, &profile, "x", 1.0).unwrap();
+    // Each climb's samples as when processed alone, in order.
+    let expected: Vec<_> = alone_1.into_iter().chain(alone_2).collect();
+    assert_eq!(samples, expected);
+    // Every window between them is one gap, and every window is counted.
+    let gaps = report.skipped["gap"];
+    let gaps_alone =
+        report_1.skipped.get("gap").unwrap_or(&0) + report_2.skipped.get("gap").unwrap_or(&0);
+    let span_1 = report_1.windows;
+    assert_eq!(
+        gaps - gaps_alone,
+        10_000_000 - span_1,
+        "the empty seconds between the climbs"
+    );
+    assert_eq!(
+        report.windows,
+        report.samples + report.skipped.values().sum::<usize>()
+    );
+    assert_eq!(report.windows, 10_000_000 + report_2.windows);
 }
