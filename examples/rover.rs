@@ -262,38 +262,28 @@ mod tests {
         let csv = dir.join("samples.csv");
         let ca = fixtures.join("ca.pem");
         std::fs::write(&csv, write_samples(&rows)).unwrap();
-        let args = Args::parse_from([
-            "rover",
-            "--csv",
-            csv.to_str().unwrap(),
-            "--grpc",
-            &format!("https://{}", app.grpc),
-            "--ca",
-            ca.to_str().unwrap(),
-            "--token",
+        // The arguments every run here shares, then each run's own.
+        let grpc = format!("https://{}", app.grpc);
+        let rover = |token: &str, rest: &[&str]| {
+            let mut argv = vec!["rover", "--csv", csv.to_str().unwrap(), "--grpc", &grpc];
+            argv.extend(["--ca", ca.to_str().unwrap(), "--token", token]);
+            argv.extend(rest);
+            Args::parse_from(argv)
+        };
+        let args = rover(
             "rover-test-secret",
-            "--create",
-            "test climb",
-            "--sources",
-            "gravel,bedrock,compacted_sand",
-            "--batch",
-            "9",
-        ]);
+            &[
+                "--create",
+                "test climb",
+                "--sources",
+                "gravel,bedrock,compacted_sand",
+                "--batch",
+                "9",
+            ],
+        );
         let outcome = run(&args).await.unwrap();
         // Over TLS, a wrong token is refused; so is a plaintext client.
-        let mut wrong = Args::parse_from([
-            "rover",
-            "--csv",
-            csv.to_str().unwrap(),
-            "--grpc",
-            &format!("https://{}", app.grpc),
-            "--ca",
-            ca.to_str().unwrap(),
-            "--token",
-            "guess",
-            "--mission",
-            &outcome.mission,
-        ]);
+        let mut wrong = rover("guess", &["--mission", &outcome.mission]);
         let e = run(&wrong).await.unwrap_err().to_string();
         assert!(e.contains("token"), "{e}");
         wrong.grpc = format!("http://{}", app.grpc);
@@ -304,19 +294,7 @@ mod tests {
         assert_eq!(outcome.total as usize, rows.len());
         assert!(outcome.model_version.is_some_and(|v| v >= 1));
         // A mission that does not exist is a clear error, not a hang.
-        let missing = Args::parse_from([
-            "rover",
-            "--csv",
-            csv.to_str().unwrap(),
-            "--grpc",
-            &format!("https://{}", app.grpc),
-            "--ca",
-            ca.to_str().unwrap(),
-            "--token",
-            "rover-test-secret",
-            "--mission",
-            "m404",
-        ]);
+        let missing = rover("rover-test-secret", &["--mission", "m404"]);
         let e = run(&missing).await.unwrap_err().to_string();
         assert!(e.contains("m404"), "{e}");
         assert!(outcome.mission.starts_with('m'));

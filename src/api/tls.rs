@@ -123,20 +123,6 @@ impl TlsListener {
         Ok(Self { established, local })
     }
 
-    /// The bound address.
-    pub fn local_addr(&self) -> SocketAddr {
-        self.local
-    }
-
-    /// The next established connection; pending forever once the accept
-    /// task has gone (only after this listener's owner stopped).
-    pub async fn next(&mut self) -> (TlsStream<TcpStream>, SocketAddr) {
-        match self.established.recv().await {
-            Some(connection) => connection,
-            None => std::future::pending().await,
-        }
-    }
-
     /// The connections as a stream, as tonic's `serve_with_incoming` takes.
     pub fn into_stream(
         self,
@@ -192,8 +178,13 @@ impl axum::serve::Listener for TlsListener {
     type Io = TlsStream<TcpStream>;
     type Addr = SocketAddr;
 
+    /// The next established connection; pending forever once the accept
+    /// task has gone (only after this listener's owner stopped).
     async fn accept(&mut self) -> (Self::Io, Self::Addr) {
-        self.next().await
+        match self.established.recv().await {
+            Some(connection) => connection,
+            None => std::future::pending().await,
+        }
     }
 
     fn local_addr(&self) -> std::io::Result<Self::Addr> {

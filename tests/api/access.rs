@@ -7,7 +7,9 @@ use travd::api::auth::{TokenConfig, hash_token};
 use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 
-use crate::helpers::{fresh_dir, grpc_channel, openapi, spawn_app, spawn_app_with};
+use crate::helpers::{
+    fresh_dir, grpc_channel, is_event_stream, openapi, spawn_app, spawn_app_with,
+};
 
 /// A gRPC request with a bearer token.
 fn with<T>(bearer: &str, message: T) -> tonic::Request<T> {
@@ -68,12 +70,7 @@ async fn every_endpoint_checks_its_token_and_scope() {
             let r = r.send().await.unwrap();
             let status = r.status().as_u16();
             let www = r.headers().get("www-authenticate").is_some();
-            // An event stream never ends: its status is the answer.
-            let streaming = r
-                .headers()
-                .get("content-type")
-                .is_some_and(|v| v.as_bytes().starts_with(b"text/event-stream"));
-            let body: Value = if streaming {
+            let body: Value = if is_event_stream(&r) {
                 Value::Null
             } else {
                 r.json().await.unwrap_or(Value::Null)

@@ -22,6 +22,14 @@ pub fn fresh_dir(tag: &str) -> PathBuf {
     dir
 }
 
+/// Whether a reply is an event stream, whose body never ends: its status
+/// is the answer.
+pub fn is_event_stream(r: &reqwest::Response) -> bool {
+    r.headers()
+        .get("content-type")
+        .is_some_and(|v| v.as_bytes().starts_with(b"text/event-stream"))
+}
+
 /// A REST client; reqwest needs a rustls provider even for plain HTTP.
 pub fn http_client() -> reqwest::Client {
     travd::api::tls::install_default_provider();

@@ -4,7 +4,9 @@
 
 use serde_json::json;
 
-use crate::helpers::{assert_schema, demo_rows, fresh_dir, openapi, spawn_app, wait_reference};
+use crate::helpers::{
+    assert_schema, demo_rows, fresh_dir, is_event_stream, openapi, spawn_app, wait_reference,
+};
 
 #[tokio::test]
 async fn library_changes_refit_references_and_missions_promote_to_sources() {
@@ -130,12 +132,7 @@ async fn library_changes_refit_references_and_missions_promote_to_sources() {
             };
             let r = request.send().await.unwrap();
             let status = r.status().as_u16();
-            // An event stream never ends: its status is the answer.
-            let streaming = r
-                .headers()
-                .get("content-type")
-                .is_some_and(|v| v.as_bytes().starts_with(b"text/event-stream"));
-            let body = if streaming {
+            let body = if is_event_stream(&r) {
                 String::new()
             } else {
                 r.text().await.unwrap()

@@ -371,13 +371,6 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
         .await
         .as_u64()
         .unwrap();
-    browser.eval("window.notReloaded = true").await;
-    browser
-        .wait_for(
-            "document.getElementById('live').textContent === 'live'",
-            Duration::from_secs(10),
-        )
-        .await;
     let mut grpc = MissionsClient::connect(format!("http://{}", app.grpc))
         .await
         .unwrap();

@@ -105,6 +105,20 @@ async fn stored_batches(
     out
 }
 
+/// Every acknowledged batch is stored whole, and no batch is half stored.
+fn assert_each_once(stored: &BTreeMap<u64, usize>, acknowledged: &[u64], when: &str) {
+    for id in acknowledged {
+        assert_eq!(
+            stored.get(id),
+            Some(&BATCH),
+            "{when}: acknowledged batch {id} lost or duplicated"
+        );
+    }
+    for (id, n) in stored {
+        assert_eq!(*n, BATCH, "{when}: batch {id} half stored");
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn acknowledged_samples_survive_sigkill_exactly_once() {
     let dir = std::env::temp_dir().join(format!("travd-crash-{}", std::process::id()));
@@ -134,16 +148,7 @@ async fn acknowledged_samples_survive_sigkill_exactly_once() {
             server = start(&dir, false);
             wait_up(&client, &mut server).await;
             let stored = stored_batches(&client, &server.base, &mission).await;
-            for id in &acknowledged {
-                assert_eq!(
-                    stored.get(id),
-                    Some(&BATCH),
-                    "after kill {kill}: acknowledged batch {id} lost or duplicated"
-                );
-            }
-            for (id, n) in &stored {
-                assert_eq!(*n, BATCH, "after kill {kill}: batch {id} half stored");
-            }
+            assert_each_once(&stored, &acknowledged, &format!("after kill {kill}"));
             // Batches in flight at the kill that made it are acknowledged now.
             acknowledged = stored.keys().copied().collect();
         }
@@ -205,13 +210,7 @@ async fn acknowledged_samples_survive_sigkill_exactly_once() {
     let mut server = start(&dir, false);
     wait_up(&client, &mut server).await;
     let stored = stored_batches(&client, &server.base, &mission).await;
-    for id in &acknowledged {
-        assert_eq!(
-            stored.get(id),
-            Some(&BATCH),
-            "acknowledged batch {id} lost or duplicated"
-        );
-    }
+    assert_each_once(&stored, &acknowledged, "at the end");
     assert!(
         acknowledged.len() >= KILLS,
         "only {} batches acknowledged",

@@ -117,13 +117,7 @@ async fn curve(
     }
     Ok(Json(
         blocking(&s, move |s| {
-            s.reference_curve(
-                &name,
-                q.index.as_deref().unwrap_or("slip"),
-                q.from.unwrap_or(0.0),
-                q.to.unwrap_or(30.0),
-                q.step.unwrap_or(0.5),
-            )
+            s.reference_curve(&name, &q.index, q.from, q.to, q.step)
         })
         .await?,
     ))

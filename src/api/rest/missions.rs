@@ -147,10 +147,10 @@ async fn curve(
         blocking(&s, move |s| {
             s.curve(
                 &id,
-                q.index.as_deref().unwrap_or("slip"),
-                q.from.unwrap_or(0.0),
-                q.to.unwrap_or(30.0),
-                q.step.unwrap_or(0.5),
+                &q.index,
+                q.from,
+                q.to,
+                q.step,
                 q.y_threshold.unwrap_or_else(default_y_threshold),
             )
         })

@@ -49,14 +49,30 @@ async fn blocking<T: Send + 'static>(
 }
 
 /// `?index=slip&from=0&to=30&step=0.5[&y_threshold=0.6]` of the curve
-/// endpoints.
+/// endpoints; what is left out takes the default shown.
 #[derive(serde::Deserialize)]
 struct CurveQuery {
-    index: Option<String>,
-    from: Option<f64>,
-    to: Option<f64>,
-    step: Option<f64>,
+    #[serde(default = "CurveQuery::default_index")]
+    index: String,
+    #[serde(default)]
+    from: f64,
+    #[serde(default = "CurveQuery::default_to")]
+    to: f64,
+    #[serde(default = "CurveQuery::default_step")]
+    step: f64,
     y_threshold: Option<f64>,
+}
+
+impl CurveQuery {
+    fn default_index() -> String {
+        "slip".into()
+    }
+    fn default_to() -> f64 {
+        30.0
+    }
+    fn default_step() -> f64 {
+        0.5
+    }
 }
 
 type QueryRejection = axum::extract::rejection::QueryRejection;
