@@ -61,6 +61,7 @@ async fn main() {
         tokens: vec![],
         store_warn_bytes: u64::MAX,
         tls: None,
+        capacity: Default::default(),
     })
     .await
     .expect("service starts");

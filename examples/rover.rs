@@ -251,6 +251,7 @@ mod tests {
                 cert: fixtures.join("server.pem"),
                 key: fixtures.join("server.key"),
             }),
+            capacity: Default::default(),
         })
         .await
         .unwrap();

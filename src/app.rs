@@ -44,6 +44,17 @@ pub struct ServeConfig {
     /// Serve REST and gRPC over TLS with these files; `None` is plaintext.
     /// The operations listener stays plaintext for probes and scrapers.
     pub tls: Option<TlsFiles>,
+    /// How large sources and missions are handled, and the store's cache.
+    pub capacity: Capacity,
+}
+
+/// What bounds the service's cost and memory as the data grows.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Capacity {
+    /// Sparse sources and the target samples a retrain reads.
+    pub settings: crate::service::ServiceSettings,
+    /// sled's page cache, bytes.
+    pub cache_bytes: u64,
 }
 
 /// How often the store's size is checked.
@@ -165,11 +176,19 @@ fn load_demo(service: &Service) -> Result<(), AppError> {
 
 /// Opens the store, starts the trainer and the listener.
 pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
-    let store: Arc<dyn Store> = Arc::new(SledStore::open(&config.data_dir)?);
+    let cache = match config.capacity.cache_bytes {
+        0 => crate::store::sled_store::DEFAULT_CACHE_BYTES,
+        bytes => bytes,
+    };
+    let store: Arc<dyn Store> = Arc::new(SledStore::open_with_cache(&config.data_dir, cache)?);
     // Installed before anything records a metric.
     let _ = crate::api::telemetry::prometheus();
     let (handle, rx) = TrainerHandle::channel();
-    let service = Arc::new(Service::new(store, handle));
+    let service = Arc::new(Service::with_settings(
+        store,
+        handle,
+        config.capacity.settings,
+    ));
     let svc = service.clone();
     let demo = config.demo;
     tokio::task::spawn_blocking(move || {

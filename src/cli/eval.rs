@@ -47,6 +47,9 @@ pub struct EvalArgs {
     /// pseudo_bma). `loo` always runs every method.
     #[arg(long, default_value = "paper", value_parser = super::parse_learning)]
     pub learning: LearningMethod,
+    /// When a source is fitted sparse.
+    #[command(flatten)]
+    pub sparse: super::SparseArgs,
 }
 
 fn write(path: &Path, text: &str) -> Result<(), CliError> {
@@ -169,6 +172,7 @@ pub fn run(args: &EvalArgs) -> Result<String, CliError> {
     };
     let ctx = EvaluationContext::new(&samples, args.seed)
         .with_learning(args.learning)
+        .with_sparse(args.sparse.options())
         .with_progress(|step| bar.set_message(step.to_string()));
     let which: Vec<&str> = if args.evaluation == "all" {
         ALL.to_vec()

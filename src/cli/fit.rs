@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use super::{CliError, DataArgs, read_samples, to_json};
 use crate::engine::data::Normalization;
-use crate::engine::export::DataExport;
+use crate::engine::export::SourceDataExport;
 use crate::engine::fit::FitReport;
 use crate::engine::kernel::{Kernel, KernelKind};
 use crate::engine::reference::ReferenceGpr;
@@ -38,7 +38,7 @@ struct FitOutput {
     n_anchors: usize,
     fit: FitReport,
     #[serde(skip_serializing_if = "Option::is_none")]
-    training_data: Option<DataExport>,
+    training_data: Option<SourceDataExport>,
 }
 
 /// Fits and renders.
@@ -68,7 +68,7 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
         n_measured: data.measured.len(),
         n_anchors: data.anchors.len(),
         fit: reference.report.clone(),
-        training_data: args.data.with_data.then(|| DataExport::of(model.data())),
+        training_data: args.data.with_data.then(|| SourceDataExport::of(model)),
     };
     if args.data.json {
         return Ok(to_json(&out));
@@ -107,12 +107,28 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
         "log marginal likelihood = {:.6} ({} starts, seed {})",
         out.log_marginal_likelihood, out.fit.starts, out.fit.seed
     );
-    if let Some(d) = &out.training_data {
-        let _ = writeln!(s, "training data (x, y, anchor):");
-        for (i, (x, y)) in d.x.iter().zip(&d.y).enumerate() {
-            let a = d.anchor.get(i).copied().unwrap_or(false);
-            let _ = writeln!(s, "  {x:?} {y} {}", if a { "anchor" } else { "" });
+    if let Some(basis) = out.fit.basis_size {
+        let _ = writeln!(
+            s,
+            "sparse (VFE bound above), {basis} basis functions, jitter {:.3e}",
+            out.fit.jitter
+        );
+    }
+    match &out.training_data {
+        Some(SourceDataExport::Exact(d)) => {
+            let _ = writeln!(s, "training data (x, y, anchor):");
+            for (i, (x, y)) in d.x.iter().zip(&d.y).enumerate() {
+                let a = d.anchor.get(i).copied().unwrap_or(false);
+                let _ = writeln!(s, "  {x:?} {y} {}", if a { "anchor" } else { "" });
+            }
         }
+        Some(SourceDataExport::Sparse(sp)) => {
+            let _ = writeln!(s, "inducing inputs ({} samples summarised):", sp.n);
+            for u in &sp.inducing {
+                let _ = writeln!(s, "  {u:?}");
+            }
+        }
+        None => {}
     }
     Ok(s)
 }

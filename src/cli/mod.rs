@@ -85,6 +85,31 @@ pub struct DataArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
+    /// When a source is fitted sparse.
+    #[command(flatten)]
+    pub sparse: SparseArgs,
+}
+
+/// Where the exact path ends and the sparse one (method.md §9) begins.
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct SparseArgs {
+    /// Training sets with more samples than this are fitted as sparse GPs.
+    #[arg(long, default_value_t = crate::engine::sparse_fit::DEFAULT_SPARSE_THRESHOLD)]
+    pub sparse_threshold: usize,
+    /// Inducing inputs of a sparse squared-exponential source.
+    #[arg(long, default_value_t = crate::engine::sparse_fit::DEFAULT_INDUCING)]
+    pub inducing: usize,
+}
+
+impl SparseArgs {
+    /// The engine's options for these flags.
+    pub fn options(&self) -> crate::engine::sparse_fit::SparseOptions {
+        crate::engine::sparse_fit::SparseOptions {
+            threshold: self.sparse_threshold,
+            inducing: self.inducing,
+            ..Default::default()
+        }
+    }
 }
 
 /// Why a command failed.
@@ -207,6 +232,7 @@ impl DataArgs {
         crate::engine::fit::FitOptions {
             restarts: self.restarts,
             seed: self.seed,
+            sparse: self.sparse.options(),
             ..Default::default()
         }
     }

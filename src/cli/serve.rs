@@ -10,7 +10,10 @@ use serde::Deserialize;
 
 use super::CliError;
 use crate::api::tls::TlsFiles;
-use crate::app::{ServeConfig, serve_until, shutdown_signal};
+use crate::app::{Capacity, ServeConfig, serve_until, shutdown_signal};
+use crate::engine::sparse_fit::SparseOptions;
+use crate::service::ServiceSettings;
+use crate::store::sled_store::DEFAULT_CACHE_BYTES;
 
 /// How logs are written (to standard error).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Deserialize)]
@@ -28,7 +31,8 @@ pub enum LogFormat {
 pub struct ServeArgs {
     /// TOML file with any of the settings below (keys as the flags, with
     /// underscores: data_dir, http, grpc, ops, demo, log_format,
-    /// training_jobs, store_warn_gib, tls_cert, tls_key) and the API tokens
+    /// training_jobs, store_warn_gib, tls_cert, tls_key, sparse_threshold,
+    /// inducing_points, max_target_samples, cache_mib) and the API tokens
     /// ([[tokens]] name, sha256, scopes).
     #[arg(long, env = "TRAVD_CONFIG")]
     pub config: Option<PathBuf>,
@@ -65,6 +69,19 @@ pub struct ServeArgs {
     /// PEM private key of --tls-cert.
     #[arg(long, env = "TRAVD_TLS_KEY")]
     pub tls_key: Option<PathBuf>,
+    /// Reference GPRs of domains with more samples than this are sparse
+    /// [default: 1000].
+    #[arg(long, env = "TRAVD_SPARSE_THRESHOLD")]
+    pub sparse_threshold: Option<usize>,
+    /// Inducing inputs of a sparse reference GPR [default: 128].
+    #[arg(long, env = "TRAVD_INDUCING_POINTS")]
+    pub inducing_points: Option<usize>,
+    /// Most recent target samples a mission model is trained on [default: 400].
+    #[arg(long, env = "TRAVD_MAX_TARGET_SAMPLES")]
+    pub max_target_samples: Option<usize>,
+    /// The store's page cache in MiB [default: 64].
+    #[arg(long, env = "TRAVD_CACHE_MIB")]
+    pub cache_mib: Option<u64>,
 }
 
 /// The settings a `--config` file may hold.
@@ -91,6 +108,14 @@ pub struct FileSettings {
     pub tls_cert: Option<PathBuf>,
     /// See [`ServeArgs::tls_key`].
     pub tls_key: Option<PathBuf>,
+    /// See [`ServeArgs::sparse_threshold`].
+    pub sparse_threshold: Option<usize>,
+    /// See [`ServeArgs::inducing_points`].
+    pub inducing_points: Option<usize>,
+    /// See [`ServeArgs::max_target_samples`].
+    pub max_target_samples: Option<usize>,
+    /// See [`ServeArgs::cache_mib`].
+    pub cache_mib: Option<u64>,
     /// API tokens (file only: secrets do not go on command lines).
     #[serde(default)]
     pub tokens: Vec<crate::api::auth::TokenConfig>,
@@ -112,6 +137,7 @@ pub fn resolve(args: &ServeArgs) -> Result<(ServeConfig, LogFormat), CliError> {
         Some(path) => FileSettings::read(path)?,
         None => FileSettings::default(),
     };
+    let capacity = capacity(args, &file)?;
     let training_jobs = args
         .training_jobs
         .or(file.training_jobs)
@@ -155,12 +181,52 @@ pub fn resolve(args: &ServeArgs) -> Result<(ServeConfig, LogFormat), CliError> {
         store_warn_bytes: (args.store_warn_gib.or(file.store_warn_gib).unwrap_or(8.0)
             * (1u64 << 30) as f64) as u64,
         tls,
+        capacity,
     };
     let format = args
         .log_format
         .or(file.log_format)
         .unwrap_or(LogFormat::Pretty);
     Ok((config, format))
+}
+
+/// The size settings: flag or environment, else file, else default.
+fn capacity(args: &ServeArgs, file: &FileSettings) -> Result<Capacity, CliError> {
+    let defaults = ServiceSettings::default();
+    let sparse = SparseOptions {
+        threshold: args
+            .sparse_threshold
+            .or(file.sparse_threshold)
+            .unwrap_or(defaults.sparse.threshold),
+        inducing: args
+            .inducing_points
+            .or(file.inducing_points)
+            .unwrap_or(defaults.sparse.inducing),
+        ..defaults.sparse
+    };
+    let max_target_samples = args
+        .max_target_samples
+        .or(file.max_target_samples)
+        .unwrap_or(defaults.max_target_samples);
+    if sparse.inducing == 0 || max_target_samples < 2 {
+        return Err(CliError::Usage(
+            "inducing_points must be at least 1 and max_target_samples at least 2".into(),
+        ));
+    }
+    let cache_mib = args
+        .cache_mib
+        .or(file.cache_mib)
+        .unwrap_or(DEFAULT_CACHE_BYTES >> 20);
+    if cache_mib == 0 {
+        return Err(CliError::Usage("cache_mib must be at least 1".into()));
+    }
+    Ok(Capacity {
+        settings: ServiceSettings {
+            sparse,
+            max_target_samples,
+        },
+        cache_bytes: cache_mib << 20,
+    })
 }
 
 fn init_logging(format: LogFormat) {

@@ -66,7 +66,7 @@ mod tests {
             ..FitOptions::default()
         };
         let naive = gpr_naive(&target, KernelKind::SquaredExponential, &options).unwrap();
-        assert_eq!(naive.data().y(), target.y());
+        assert_eq!(naive.data().unwrap().y(), target.y());
         let conventional = gpr_conventional(
             &target,
             &source,
@@ -75,7 +75,14 @@ mod tests {
             &options,
         )
         .unwrap();
-        let pitches: Vec<f64> = conventional.data().x().col(0).iter().copied().collect();
+        let pitches: Vec<f64> = conventional
+            .data()
+            .unwrap()
+            .x()
+            .col(0)
+            .iter()
+            .copied()
+            .collect();
         assert_eq!(
             pitches,
             vec![

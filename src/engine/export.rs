@@ -7,12 +7,13 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use super::data::{Dataset, Normalization};
+use super::data::{Dataset, Normalization, points};
 use super::error::{EngineError, Result};
 use super::gpr::GpModel;
 use super::kernel::{Kernel, KernelKind};
 use super::learning::LearningResult;
 use super::mstgpr::MsTgpr;
+use super::sparse::{Basis, SparsePosterior, SparseSummary};
 use super::transfer::TransferPrior;
 
 /// One source component of the export.
@@ -69,11 +70,135 @@ impl DataExport {
     }
 }
 
+/// What a sparse source (method.md §9) is conditioned on: its basis and
+/// the summary of its data, in normalised output units. With the
+/// hyperparameters beside it this rebuilds the posterior exactly.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SparseExport {
+    /// Inducing inputs, one row each; empty for the linear kernel's exact
+    /// weight-space basis `[sqrt(a3), sqrt(a4) x]`.
+    pub inducing: Vec<Vec<f64>>,
+    /// Jitter added to `K_UU`'s diagonal (absolute).
+    pub jitter: f64,
+    /// Samples summarised.
+    pub n: usize,
+    /// `Phi = sum_i psi(x_i) psi(x_i)^T`, row by row.
+    pub phi: Vec<Vec<f64>>,
+    /// `b = sum_i psi(x_i) y~_i`.
+    pub b: Vec<f64>,
+    /// `sum_i y~_i^2`.
+    pub yty: f64,
+    /// `sum_i k(x_i, x_i)`.
+    pub trace_kff: f64,
+}
+
+impl SparseExport {
+    /// Exports a sparse posterior.
+    pub fn of(posterior: &SparsePosterior) -> Self {
+        let s = posterior.summary();
+        let m = s.b.len();
+        Self {
+            inducing: posterior
+                .basis()
+                .inducing()
+                .map(|u| {
+                    (0..u.nrows())
+                        .map(|i| (0..u.ncols()).map(|j| u[(i, j)]).collect())
+                        .collect()
+                })
+                .unwrap_or_default(),
+            jitter: posterior.requested_jitter(),
+            n: s.n,
+            phi: (0..m)
+                .map(|i| (0..m).map(|j| s.phi[(i, j)]).collect())
+                .collect(),
+            b: s.b.clone(),
+            yty: s.yty,
+            trace_kff: s.trace_kff,
+        }
+    }
+
+    /// Rebuilds the sparse GP under the given hyperparameters.
+    pub fn to_model(
+        &self,
+        kernel: Kernel,
+        noise_variance: f64,
+        normalization: Normalization,
+    ) -> Result<GpModel> {
+        let m = self.b.len();
+        if self.phi.len() != m || self.phi.iter().any(|r| r.len() != m) {
+            return Err(EngineError::InvalidExport {
+                reason: format!("sparse phi must be {m} x {m}"),
+            });
+        }
+        let (basis, dim) = if self.inducing.is_empty() {
+            (Basis::LinearWeights, m.saturating_sub(1))
+        } else {
+            let u = points(&self.inducing)?;
+            let d = u.ncols();
+            (Basis::Inducing(u), d)
+        };
+        let summary = SparseSummary {
+            n: self.n,
+            phi: faer::Mat::from_fn(m, m, |i, j| self.phi[i][j]),
+            b: self.b.clone(),
+            yty: self.yty,
+            trace_kff: self.trace_kff,
+        };
+        basis.validate(&kernel, dim)?;
+        let posterior = SparsePosterior::new(&kernel, noise_variance, basis, self.jitter, summary)?;
+        GpModel::sparse(kernel, noise_variance, normalization, dim, posterior)
+    }
+}
+
+/// A source's training data in an export: its samples, or for a sparse
+/// source its summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum SourceDataExport {
+    /// A sparse source's basis and summary.
+    Sparse(SparseExport),
+    /// An exact source's training set (anchors marked).
+    Exact(DataExport),
+}
+
+impl SourceDataExport {
+    /// What `model` is conditioned on.
+    pub fn of(model: &GpModel) -> Self {
+        match (model.data(), model.sparse_posterior()) {
+            (Some(data), _) => Self::Exact(DataExport::of(data)),
+            (None, Some(p)) => Self::Sparse(SparseExport::of(p)),
+            // A GP is exact or sparse: `GpModel` has no third state.
+            (None, None) => Self::Exact(DataExport {
+                x: vec![],
+                y: vec![],
+                anchor: vec![],
+            }),
+        }
+    }
+
+    /// Conditions a GP with these hyperparameters on it again.
+    pub fn to_model(
+        &self,
+        kernel: Kernel,
+        noise_variance: f64,
+        normalization: Normalization,
+    ) -> Result<GpModel> {
+        match self {
+            Self::Exact(data) => {
+                GpModel::new(data.to_dataset()?, kernel, noise_variance, normalization)
+            }
+            Self::Sparse(s) => s.to_model(kernel, noise_variance, normalization),
+        }
+    }
+}
+
 /// The exact training sets a model was conditioned on.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainingDataExport {
-    /// Per source, its reference GPR's training set (anchors marked).
-    pub sources: BTreeMap<String, DataExport>,
+    /// Per source, its reference GPR's training set (anchors marked), or
+    /// its sparse summary.
+    pub sources: BTreeMap<String, SourceDataExport>,
     /// The target training set.
     pub target: DataExport,
 }
@@ -174,7 +299,7 @@ impl ModelExport {
         let training_data = with_data.then(|| TrainingDataExport {
             sources: sources
                 .iter()
-                .map(|(name, m)| (name.clone(), DataExport::of(m.data())))
+                .map(|(name, m)| (name.clone(), SourceDataExport::of(m)))
                 .collect(),
             target: DataExport::of(target),
         });
@@ -235,8 +360,7 @@ impl ModelExport {
                     .ok_or_else(|| EngineError::InvalidExport {
                         reason: format!("no training data for source {}", c.source),
                     })?;
-            let model = GpModel::new(
-                source_data.to_dataset()?,
+            let model = source_data.to_model(
                 c.hyperparameters.clone(),
                 c.noise_variance,
                 c.normalization,
@@ -268,32 +392,51 @@ pub struct GpExport {
     pub noise_variance: f64,
     /// Output normalisation.
     pub normalization: Normalization,
-    /// Log marginal likelihood at these hyperparameters (normalised units).
+    /// Log marginal likelihood at these hyperparameters (normalised units);
+    /// the VFE bound of a sparse GP.
     pub log_marginal_likelihood: f64,
-    /// The training set, anchors marked.
-    pub data: DataExport,
+    /// The training set (anchors marked), or a sparse GP's summary.
+    #[serde(flatten)]
+    pub data: GpDataExport,
+}
+
+/// What a [`GpExport`] is conditioned on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GpDataExport {
+    /// The training set of an exact GP.
+    Data(DataExport),
+    /// A sparse GP's basis and summary.
+    Sparse(SparseExport),
 }
 
 impl GpExport {
     /// Exports a conditioned GP.
     pub fn of(model: &GpModel) -> Self {
+        let data = match SourceDataExport::of(model) {
+            SourceDataExport::Exact(d) => GpDataExport::Data(d),
+            SourceDataExport::Sparse(s) => GpDataExport::Sparse(s),
+        };
         Self {
             hyperparameters: model.kernel().clone(),
             noise_variance: model.noise_variance(),
             normalization: model.normalization(),
             log_marginal_likelihood: model.log_marginal_likelihood(),
-            data: DataExport::of(model.data()),
+            data,
         }
     }
 
-    /// Conditions the GP again on the exported data (eq. 5); the result
-    /// predicts exactly as the exported model did.
+    /// Conditions the GP again on the exported data (eq. 5, or §9 for a
+    /// sparse GP); the result predicts exactly as the exported model did.
     pub fn to_model(&self) -> Result<GpModel> {
-        GpModel::new(
-            self.data.to_dataset()?,
+        let (kernel, noise, norm) = (
             self.hyperparameters.clone(),
             self.noise_variance,
             self.normalization,
-        )
+        );
+        match &self.data {
+            GpDataExport::Data(d) => GpModel::new(d.to_dataset()?, kernel, noise, norm),
+            GpDataExport::Sparse(s) => s.to_model(kernel, noise, norm),
+        }
     }
 }

@@ -11,6 +11,7 @@ use super::gpr::{GpModel, lml_with_gradient};
 use super::kernel::{Kernel, KernelKind};
 use super::optimize::{Bounds, MinimizerState, Tolerances};
 use super::rng::SeededRng;
+use super::sparse_fit::{SparseOptions, fit_sparse};
 
 /// How hard to search for the hyperparameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -26,6 +27,9 @@ pub struct FitOptions {
     pub survivors: usize,
     /// Worker threads for the restarts (results do not depend on it).
     pub threads: usize,
+    /// When a training set is large enough to be fitted sparse (§9).
+    #[serde(default)]
+    pub sparse: SparseOptions,
 }
 
 impl Default for FitOptions {
@@ -36,6 +40,7 @@ impl Default for FitOptions {
             screening_iterations: 6,
             survivors: 3,
             threads: default_threads(),
+            sparse: SparseOptions::default(),
         }
     }
 }
@@ -53,15 +58,23 @@ pub struct FitReport {
     pub evaluations: usize,
     /// Jitter the final factorisation needed (0 if none).
     pub jitter: f64,
+    /// Basis functions of a sparse fit (inducing inputs, or the linear
+    /// kernel's weights); absent for an exact fit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub basis_size: Option<usize>,
 }
 
 /// Fits `kind`'s hyperparameters and noise on `data` and returns the
-/// conditioned model with a report of the search.
+/// conditioned model with a report of the search: exactly up to
+/// `options.sparse.threshold` samples, sparse (§9) above.
 pub fn fit_gpr(
     data: Dataset,
     kind: KernelKind,
     options: &FitOptions,
 ) -> Result<(GpModel, FitReport)> {
+    if data.len() > options.sparse.threshold {
+        return fit_sparse(&data, kind, options);
+    }
     let normalization = Normalization::of(data.y(), "training outputs")?;
     let y: Vec<f64> = data.y().iter().map(|&v| normalization.forward(v)).collect();
     let x = data.x();
@@ -133,7 +146,8 @@ pub fn fit_gpr(
         starts: n_starts,
         seed: options.seed,
         evaluations,
-        jitter: model.cholesky().jitter(),
+        jitter: model.jitter(),
+        basis_size: None,
     };
     Ok((model, report))
 }
@@ -185,7 +199,7 @@ pub fn parallel_map<T: Send, R: Send>(
 /// Bounds in log space; at least as wide as scikit-learn's defaults
 /// (1e-5..1e5 for every hyperparameter) so we can never do worse than it
 /// for lack of room.
-fn log_bounds(kind: KernelKind, data: &Dataset) -> Bounds {
+pub(crate) fn log_bounds(kind: KernelKind, data: &Dataset) -> Bounds {
     let noise = (1e-6f64.ln(), 1e5f64.ln());
     let (mut lo, mut hi) = match kind {
         KernelKind::SquaredExponential => {
@@ -209,7 +223,11 @@ fn log_bounds(kind: KernelKind, data: &Dataset) -> Bounds {
 }
 
 /// A data-informed first start, then seeded random ones spread around it.
-fn starting_points(kind: KernelKind, data: &Dataset, options: &FitOptions) -> Vec<Vec<f64>> {
+pub(crate) fn starting_points(
+    kind: KernelKind,
+    data: &Dataset,
+    options: &FitOptions,
+) -> Vec<Vec<f64>> {
     let mut rng = SeededRng::new(options.seed);
     let d = data.dim();
     let ranges: Vec<f64> = (0..d)
@@ -313,8 +331,13 @@ mod tests {
         p.push(gp.noise_variance().ln());
         let (_, g) = lml_with_gradient(
             KernelKind::SquaredExponential,
-            gp.data().x(),
-            &gp.y_normalised(),
+            gp.data().unwrap().x(),
+            &gp.data()
+                .unwrap()
+                .y()
+                .iter()
+                .map(|&v| gp.normalization().forward(v))
+                .collect::<Vec<_>>(),
             &p,
         )
         .unwrap();

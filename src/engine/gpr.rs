@@ -7,8 +7,9 @@ use faer::{Mat, MatRef};
 use super::data::{Dataset, Normalization, validate_queries};
 use super::error::{EngineError, Result};
 use super::kernel::{CovarianceFunction, Kernel, KernelKind};
-use super::linalg::{Cholesky, column_sq_norms, dot, mat_t_vec};
+use super::linalg::{Cholesky, a_b, column_sq_norms, dot, mat_t_vec};
 use super::normal::LN_2PI;
+use super::sparse::SparsePosterior;
 
 /// Predictive distribution at a batch of points, each a Gaussian.
 #[derive(Debug, Clone, PartialEq)]
@@ -21,15 +22,36 @@ pub struct GaussianPrediction {
     pub variance: Vec<f64>,
 }
 
-/// A GP conditioned on its training data, hyperparameters fixed.
+/// A GP conditioned on its training data, hyperparameters fixed: exactly
+/// (the data and the Cholesky factor of eq. 5) or sparsely (a summary of the
+/// data over m basis functions, §9).
 #[derive(Debug, Clone)]
 pub struct GpModel {
     kernel: Kernel,
     noise_variance: f64,
     normalization: Normalization,
-    data: Dataset,
-    chol: Cholesky,
-    alpha: Vec<f64>,
+    dim: usize,
+    posterior: Posterior,
+}
+
+#[derive(Debug, Clone)]
+enum Posterior {
+    Exact {
+        data: Dataset,
+        chol: Cholesky,
+        alpha: Vec<f64>,
+    },
+    Sparse(SparsePosterior),
+}
+
+fn check_noise(noise_variance: f64) -> Result<()> {
+    if !(noise_variance.is_finite() && noise_variance > 0.0) {
+        return Err(EngineError::InvalidParameter {
+            name: "noise_variance",
+            reason: format!("must be positive and finite, got {noise_variance}"),
+        });
+    }
+    Ok(())
 }
 
 impl GpModel {
@@ -43,12 +65,7 @@ impl GpModel {
     ) -> Result<Self> {
         kernel.validate(data.dim())?;
         normalization.validate()?;
-        if !(noise_variance.is_finite() && noise_variance > 0.0) {
-            return Err(EngineError::InvalidParameter {
-                name: "noise_variance",
-                reason: format!("must be positive and finite, got {noise_variance}"),
-            });
-        }
+        check_noise(noise_variance)?;
         let y: Vec<f64> = data.y().iter().map(|&v| normalization.forward(v)).collect();
         let chol = factor_gram(&kernel, data.x(), noise_variance)?;
         // eq. 5: alpha = (K_XX + s2 I)^-1 y~
@@ -57,9 +74,29 @@ impl GpModel {
             kernel,
             noise_variance,
             normalization,
-            data,
-            chol,
-            alpha,
+            dim: data.dim(),
+            posterior: Posterior::Exact { data, chol, alpha },
+        })
+    }
+
+    /// A sparse GP (§9) on `dim` features from its conditioned posterior.
+    pub fn sparse(
+        kernel: Kernel,
+        noise_variance: f64,
+        normalization: Normalization,
+        dim: usize,
+        posterior: SparsePosterior,
+    ) -> Result<Self> {
+        kernel.validate(dim)?;
+        normalization.validate()?;
+        check_noise(noise_variance)?;
+        posterior.basis().validate(&kernel, dim)?;
+        Ok(Self {
+            kernel,
+            noise_variance,
+            normalization,
+            dim,
+            posterior: Posterior::Sparse(posterior),
         })
     }
 
@@ -78,44 +115,122 @@ impl GpModel {
         self.normalization
     }
 
-    /// Training data (physical units).
-    pub fn data(&self) -> &Dataset {
-        &self.data
+    /// Number of features.
+    pub fn dim(&self) -> usize {
+        self.dim
     }
 
-    /// Cholesky factor of K_XX + s2 I.
-    pub fn cholesky(&self) -> &Cholesky {
-        &self.chol
+    /// Training data (physical units) of an exact GP; a sparse one keeps
+    /// only its summary.
+    pub fn data(&self) -> Option<&Dataset> {
+        match &self.posterior {
+            Posterior::Exact { data, .. } => Some(data),
+            Posterior::Sparse(_) => None,
+        }
     }
 
-    /// (K_XX + s2 I)^-1 y~.
-    pub fn alpha(&self) -> &[f64] {
-        &self.alpha
+    /// The sparse posterior, if the GP is sparse.
+    pub fn sparse_posterior(&self) -> Option<&SparsePosterior> {
+        match &self.posterior {
+            Posterior::Exact { .. } => None,
+            Posterior::Sparse(p) => Some(p),
+        }
     }
 
-    /// Normalised training outputs.
-    pub fn y_normalised(&self) -> Vec<f64> {
-        self.data
-            .y()
-            .iter()
-            .map(|&v| self.normalization.forward(v))
-            .collect()
+    /// Samples the GP is conditioned on.
+    pub fn n_training(&self) -> usize {
+        match &self.posterior {
+            Posterior::Exact { data, .. } => data.len(),
+            Posterior::Sparse(p) => p.summary().n,
+        }
     }
 
-    /// Log marginal likelihood of the normalised outputs:
-    /// `-1/2 y~^T alpha - 1/2 log|K + s2 I| - n/2 log 2 pi`.
+    /// Jitter the factorisation needed (0 if none).
+    pub fn jitter(&self) -> f64 {
+        match &self.posterior {
+            Posterior::Exact { chol, .. } => chol.jitter(),
+            Posterior::Sparse(p) => p.jitter(),
+        }
+    }
+
+    /// The basis the posterior is expressed in, evaluated at `z`: `K(X_S, z)`
+    /// for an exact GP, `psi(z)` for a sparse one (one column per point).
+    pub fn basis_features(&self, z: MatRef<'_, f64>) -> Mat<f64> {
+        match &self.posterior {
+            Posterior::Exact { data, .. } => self.kernel.cross(data.x(), z),
+            Posterior::Sparse(p) => p.basis().features(&self.kernel, z),
+        }
+    }
+
+    /// Weights of the posterior mean over the basis: `mu_S(z) =
+    /// features(z)^T weights` (alpha for an exact GP, w for a sparse one).
+    pub fn mean_weights(&self) -> &[f64] {
+        match &self.posterior {
+            Posterior::Exact { alpha, .. } => alpha,
+            Posterior::Sparse(p) => p.weights(),
+        }
+    }
+
+    /// `V_Z` from `features(Z)`, such that the covariance the source data
+    /// explain is `Q(Z, Z') = V_Z^T V_Z'` (§8: `L^-1 K_SZ`; §9: `T psi(Z)`).
+    pub fn project(&self, features: MatRef<'_, f64>) -> Mat<f64> {
+        match &self.posterior {
+            Posterior::Exact { chol, .. } => chol.lower_solve(features),
+            Posterior::Sparse(p) => a_b(p.projection(), features),
+        }
+    }
+
+    /// A sparse GP with more samples (physical outputs `y`): their summary
+    /// is added to the old one at the same hyperparameters and
+    /// normalisation (§9.4), in O(k m^2 + m^3). An exact GP refuses: its
+    /// update is a refit.
+    pub fn with_appended(&self, x: MatRef<'_, f64>, y: &[f64], threads: usize) -> Result<Self> {
+        let Posterior::Sparse(p) = &self.posterior else {
+            return Err(EngineError::InvalidParameter {
+                name: "source",
+                reason: "only a sparse GP is updated in place; refit an exact one".into(),
+            });
+        };
+        validate_queries(x, self.dim)?;
+        let y: Vec<f64> = y.iter().map(|&v| self.normalization.forward(v)).collect();
+        let mut summary = p.summary().clone();
+        summary.append(&self.kernel, p.basis(), x, &y, threads)?;
+        let posterior = SparsePosterior::new(
+            &self.kernel,
+            self.noise_variance,
+            p.basis().clone(),
+            p.requested_jitter(),
+            summary,
+        )?;
+        Ok(Self {
+            posterior: Posterior::Sparse(posterior),
+            ..self.clone()
+        })
+    }
+
+    /// Log marginal likelihood of the normalised outputs (the VFE bound for
+    /// a sparse GP): `-1/2 y~^T alpha - 1/2 log|K + s2 I| - n/2 log 2 pi`.
     pub fn log_marginal_likelihood(&self) -> f64 {
-        let y = self.y_normalised();
-        -0.5 * dot(&y, &self.alpha) - 0.5 * self.chol.log_det() - 0.5 * y.len() as f64 * LN_2PI
+        match &self.posterior {
+            Posterior::Exact { data, chol, alpha } => {
+                let y: Vec<f64> = data
+                    .y()
+                    .iter()
+                    .map(|&v| self.normalization.forward(v))
+                    .collect();
+                -0.5 * dot(&y, alpha) - 0.5 * chol.log_det() - 0.5 * y.len() as f64 * LN_2PI
+            }
+            Posterior::Sparse(p) => p.bound(),
+        }
     }
 
-    /// Latent mean and variance in normalised units (eqs. 5-6), batched:
-    /// one triangular solve with a column per query point.
+    /// Latent mean and variance in normalised units (eqs. 5-6; §9 for a
+    /// sparse GP), batched: `m = features^T weights`, `v = k** - |V_*|^2`.
     pub fn predict_normalised(&self, x: MatRef<'_, f64>) -> Result<(Vec<f64>, Vec<f64>)> {
-        validate_queries(x, self.data.dim())?;
-        let k_xq = self.kernel.cross(self.data.x(), x);
-        let mean = mat_t_vec(k_xq.as_ref(), &self.alpha);
-        let v = self.chol.lower_solve(k_xq.as_ref());
+        validate_queries(x, self.dim)?;
+        let features = self.basis_features(x);
+        let mean = mat_t_vec(features.as_ref(), self.mean_weights());
+        let v = self.project(features.as_ref());
         let reduction = column_sq_norms(v.as_ref());
         let var = self
             .kernel
@@ -177,7 +292,7 @@ pub fn lml_with_gradient(
     let k_inv = chol.inverse_entries();
     let q = Mat::from_fn(n, n, |i, j| alpha[i] * alpha[j] - k_inv[(i, j)]);
     let mut grad: Vec<f64> = kernel
-        .contract_gradient(x, k.as_ref(), q.as_ref())
+        .contract_gradient(x, x, k.as_ref(), q.as_ref())
         .into_iter()
         .map(|g| 0.5 * g)
         .collect();

@@ -58,13 +58,15 @@ pub trait CovarianceFunction {
         }
         k
     }
-    /// For each log hyperparameter theta_j, sum_ab q_ab dK(X,X)_ab/dtheta_j:
-    /// the contraction the log marginal likelihood gradient needs, without
-    /// building one n x n derivative matrix per parameter. `k` is K(X, X),
-    /// already computed by the caller.
+    /// For each log hyperparameter theta_j, sum_ab q_ab dK(A,B)_ab/dtheta_j:
+    /// the contraction the log marginal likelihood gradient (and the sparse
+    /// bound's, with A the inducing inputs) needs, without building one
+    /// derivative matrix per parameter. `k` is K(A, B), already computed by
+    /// the caller.
     fn contract_gradient(
         &self,
-        x: MatRef<'_, f64>,
+        a: MatRef<'_, f64>,
+        b: MatRef<'_, f64>,
         k: MatRef<'_, f64>,
         q: MatRef<'_, f64>,
     ) -> Vec<f64>;
@@ -171,11 +173,12 @@ impl CovarianceFunction for Kernel {
     }
     fn contract_gradient(
         &self,
-        x: MatRef<'_, f64>,
+        a: MatRef<'_, f64>,
+        b: MatRef<'_, f64>,
         k: MatRef<'_, f64>,
         q: MatRef<'_, f64>,
     ) -> Vec<f64> {
-        self.inner().contract_gradient(x, k, q)
+        self.inner().contract_gradient(a, b, k, q)
     }
 }
 
@@ -245,21 +248,21 @@ impl CovarianceFunction for SquaredExponential {
 
     fn contract_gradient(
         &self,
-        x: MatRef<'_, f64>,
+        a: MatRef<'_, f64>,
+        b: MatRef<'_, f64>,
         k: MatRef<'_, f64>,
         q: MatRef<'_, f64>,
     ) -> Vec<f64> {
-        let n = x.nrows();
         let d = self.a2.len();
         let mut g = vec![0.0; 1 + d];
-        for j in 0..n {
-            for i in 0..n {
+        for j in 0..b.nrows() {
+            for i in 0..a.nrows() {
                 let qk = q[(i, j)] * k[(i, j)];
                 // d k / d log a1 = k
                 g[0] += qk;
                 // d k / d log a2_m = -a2_m (x_m - x'_m)^2 k
                 for m in 0..d {
-                    let dm = x[(i, m)] - x[(j, m)];
+                    let dm = a[(i, m)] - b[(j, m)];
                     g[1 + m] -= qk * self.a2[m] * dm * dm;
                 }
             }
@@ -288,14 +291,14 @@ impl CovarianceFunction for Linear {
 
     fn contract_gradient(
         &self,
-        x: MatRef<'_, f64>,
+        a: MatRef<'_, f64>,
+        b: MatRef<'_, f64>,
         k: MatRef<'_, f64>,
         q: MatRef<'_, f64>,
     ) -> Vec<f64> {
-        let n = x.nrows();
         let mut g = [0.0; 2];
-        for j in 0..n {
-            for i in 0..n {
+        for j in 0..b.nrows() {
+            for i in 0..a.nrows() {
                 // d k / d log a3 = a3; d k / d log a4 = a4 x.x' = k - a3
                 g[0] += q[(i, j)] * self.a3;
                 g[1] += q[(i, j)] * (k[(i, j)] - self.a3);
@@ -343,7 +346,7 @@ mod tests {
         ] {
             let p = kernel.log_params();
             let kx = kernel.cross(x.as_ref(), x.as_ref());
-            let g = kernel.contract_gradient(x.as_ref(), kx.as_ref(), q.as_ref());
+            let g = kernel.contract_gradient(x.as_ref(), x.as_ref(), kx.as_ref(), q.as_ref());
             for j in 0..p.len() {
                 let h = 1e-6;
                 let f = |delta: f64| {

@@ -207,11 +207,11 @@ pub fn learn(
         });
     }
     for s in sources {
-        if s.model.data().dim() != target.dim() {
+        if s.model.dim() != target.dim() {
             return Err(EngineError::DimensionMismatch {
                 what: "source feature vector",
                 expected: target.dim(),
-                got: s.model.data().dim(),
+                got: s.model.dim(),
             });
         }
     }

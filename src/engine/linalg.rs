@@ -78,6 +78,11 @@ impl Cholesky {
         solve_lower_triangular_in_place(self.l.as_ref(), b, Par::Seq);
     }
 
+    /// In place: B <- L^-T B.
+    pub fn solve_upper_in_place(&self, b: MatMut<'_, f64>) {
+        solve_upper_triangular_in_place(self.l.transpose(), b, Par::Seq);
+    }
+
     /// In place: B <- A^-1 B, by two triangular solves.
     pub fn solve_in_place(&self, mut b: MatMut<'_, f64>) {
         solve_lower_triangular_in_place(self.l.as_ref(), b.as_mut(), Par::Seq);

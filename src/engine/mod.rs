@@ -21,6 +21,8 @@ pub mod optimize;
 pub mod reference;
 pub mod risk;
 pub mod rng;
+pub mod sparse;
+pub mod sparse_fit;
 pub mod summary;
 pub mod transfer;
 pub mod transfer_direct;

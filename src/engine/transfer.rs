@@ -1,6 +1,8 @@
 //! Transfer GPR between one source and the target (method.md §3), computed by
-//! the exact fast path of §8: the source is conditioned on once, so each
-//! (lambda, sigma_T) candidate costs one n_T x n_T factorisation.
+//! the fast path of §8 through the source posterior: the source is
+//! conditioned on once, so each (lambda, sigma_T) candidate costs one
+//! n_T x n_T factorisation. The source enters only through its posterior
+//! mean and `V_Z` (exact, or sparse as in §9), never its raw samples.
 
 use std::sync::Arc;
 
@@ -46,11 +48,11 @@ pub struct TransferPrior {
 impl TransferPrior {
     /// Conditions the target prior on `source`'s data, for target inputs `x_t`.
     pub fn new(source: Arc<GpModel>, x_t: MatRef<'_, f64>) -> Result<Self> {
-        validate_queries(x_t, source.data().dim())?;
+        validate_queries(x_t, source.dim())?;
         let kernel = source.kernel();
-        let k_st = kernel.cross(source.data().x(), x_t);
-        let mu0 = mat_t_vec(k_st.as_ref(), source.alpha());
-        let v_t = source.cholesky().lower_solve(k_st.as_ref());
+        let k_st = source.basis_features(x_t);
+        let mu0 = mat_t_vec(k_st.as_ref(), source.mean_weights());
+        let v_t = source.project(k_st.as_ref());
         let g = at_b(v_t.as_ref(), v_t.as_ref());
         let k_tt = kernel.gram(x_t);
         Ok(Self {
@@ -118,14 +120,15 @@ impl TransferPrior {
         let source = self.source.clone();
         let kernel = source.kernel();
         let q = Mat::from_fn(1, d, |_, j| x_new[j]);
-        let k_sq = kernel.cross(source.data().x(), q.as_ref());
-        let v = source.cholesky().lower_solve(k_sq.as_ref());
+        let k_sq = source.basis_features(q.as_ref());
+        let v = source.project(k_sq.as_ref());
         let n = self.x_t.nrows();
         let k_tq = kernel.cross(self.x_t.as_ref(), q.as_ref());
         let g_tq = at_b(self.v_t.as_ref(), v.as_ref());
         let k_qq = kernel.diag(q.as_ref())[0];
         let g_qq: f64 = v.col(0).iter().map(|x| x * x).sum();
-        self.mu0.push(mat_t_vec(k_sq.as_ref(), source.alpha())[0]);
+        self.mu0
+            .push(mat_t_vec(k_sq.as_ref(), source.mean_weights())[0]);
         let grow = |old: &Mat<f64>, cross: &Mat<f64>, corner: f64| {
             Mat::from_fn(n + 1, n + 1, |i, j| match (i < n, j < n) {
                 (true, true) => old[(i, j)],
@@ -233,13 +236,13 @@ impl TransferGpr {
     /// `v = k** - lam^2 V_*^T V_* - c*^T B^-1 c*`, `c* = K_T* - lam^2 V_T^T V_*`.
     pub fn predict_normalised(&self, x: MatRef<'_, f64>) -> Result<(Vec<f64>, Vec<f64>)> {
         let source = &self.prior.source;
-        validate_queries(x, source.data().dim())?;
+        validate_queries(x, source.dim())?;
         let kernel = source.kernel();
         let lam = self.lambda;
         let l2 = lam * lam;
-        let k_sq = kernel.cross(source.data().x(), x);
-        let source_mean = mat_t_vec(k_sq.as_ref(), source.alpha());
-        let v_q = source.cholesky().lower_solve(k_sq.as_ref());
+        let k_sq = source.basis_features(x);
+        let source_mean = mat_t_vec(k_sq.as_ref(), source.mean_weights());
+        let v_q = source.project(k_sq.as_ref());
         let mut c = kernel.cross(self.prior.x_t.as_ref(), x);
         let vtv = at_b(self.prior.v_t.as_ref(), v_q.as_ref());
         for j in 0..c.ncols() {

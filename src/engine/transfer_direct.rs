@@ -4,7 +4,8 @@
 
 use faer::{Mat, MatRef};
 
-use super::error::Result;
+use super::data::Dataset;
+use super::error::{EngineError, Result};
 use super::gpr::GpModel;
 use super::kernel::CovarianceFunction;
 use super::linalg::{Cholesky, column_sq_norms, mat_t_vec};
@@ -18,19 +19,30 @@ pub fn block_covariance(
     x_t: MatRef<'_, f64>,
     lambda: f64,
     noise_t: f64,
-) -> Mat<f64> {
-    let x_s = source.data().x();
+) -> Result<Mat<f64>> {
+    let x_s = exact_data(source)?.x();
     let kernel = source.kernel();
     let n_s = x_s.nrows();
     let n_t = x_t.nrows();
     let k_ss = kernel.gram(x_s);
     let k_st = kernel.cross(x_s, x_t);
     let k_tt = kernel.gram(x_t);
-    Mat::from_fn(n_s + n_t, n_s + n_t, |i, j| match (i < n_s, j < n_s) {
-        (true, true) => k_ss[(i, j)] + if i == j { source.noise_variance() } else { 0.0 },
-        (true, false) => lambda * k_st[(i, j - n_s)],
-        (false, true) => lambda * k_st[(j, i - n_s)],
-        (false, false) => k_tt[(i - n_s, j - n_s)] + if i == j { noise_t } else { 0.0 },
+    Ok(Mat::from_fn(n_s + n_t, n_s + n_t, |i, j| {
+        match (i < n_s, j < n_s) {
+            (true, true) => k_ss[(i, j)] + if i == j { source.noise_variance() } else { 0.0 },
+            (true, false) => lambda * k_st[(i, j - n_s)],
+            (false, true) => lambda * k_st[(j, i - n_s)],
+            (false, false) => k_tt[(i - n_s, j - n_s)] + if i == j { noise_t } else { 0.0 },
+        }
+    }))
+}
+
+/// The training set of an exact source: the direct formulas need every
+/// source sample, which a sparse source does not keep.
+pub fn exact_data(source: &GpModel) -> Result<&Dataset> {
+    source.data().ok_or_else(|| EngineError::InvalidParameter {
+        name: "source",
+        reason: "the direct block-matrix formulas need an exact (not sparse) source".into(),
     })
 }
 
@@ -48,14 +60,15 @@ pub fn predict_direct(
     check_sigma_t(sigma_t)?;
     let norm = source.normalization();
     let noise_t = (sigma_t / norm.std).powi(2);
-    let c = block_covariance(source, x_t, lambda, noise_t);
+    let c = block_covariance(source, x_t, lambda, noise_t)?;
     let chol = Cholesky::factor(c.as_ref())?;
-    let mut y = source.y_normalised();
+    let data = exact_data(source)?;
+    let mut y: Vec<f64> = data.y().iter().map(|&v| norm.forward(v)).collect();
     y.extend(y_t.iter().map(|&v| norm.forward(v)));
     let weights = chol.solve_vec(&y);
     let kernel = source.kernel();
-    let n_s = source.data().len();
-    let k_sq = kernel.cross(source.data().x(), x);
+    let n_s = data.len();
+    let k_sq = kernel.cross(data.x(), x);
     let k_tq = kernel.cross(x_t, x);
     // Transfer cross-covariance k*^T = [lam K(x*, X_S), K(x*, X_T)] (eq. 10).
     let k_star = Mat::from_fn(n_s + x_t.nrows(), x.nrows(), |i, j| {

@@ -9,6 +9,7 @@ use crate::engine::calibrated::LearningMethod;
 use crate::engine::fit::FitOptions;
 use crate::engine::learning::SourceModel;
 use crate::engine::reference::ReferenceGpr;
+use crate::engine::sparse_fit::SparseOptions;
 use crate::samples::selection::{Selection, domain_data};
 use crate::samples::{Feature, Index, Sample};
 
@@ -42,6 +43,12 @@ impl<'a> EvaluationContext<'a> {
             progress: None,
             learning: LearningMethod::Paper,
         }
+    }
+
+    /// Fits reference GPRs sparse as `sparse` says (method.md §9).
+    pub fn with_sparse(mut self, sparse: SparseOptions) -> Self {
+        self.fit.sparse = sparse;
+        self
     }
 
     /// Learns every MS-TGPR model of the evaluations with `method`.

@@ -129,10 +129,21 @@ pub fn parse_samples(text: &str) -> Result<Vec<Sample>, SampleError> {
     Ok(out)
 }
 
+/// The header line [`write_samples`] writes: every column of the format.
+pub const CSV_HEADER: &str =
+    "domain,pitch_deg,roll_deg,roughness_m,slip,power_w,anchor,rover,time\n";
+
 /// Writes samples as CSV with every column of the format.
 pub fn write_samples(samples: &[Sample]) -> String {
-    let mut s =
-        String::from("domain,pitch_deg,roll_deg,roughness_m,slip,power_w,anchor,rover,time\n");
+    let mut s = String::from(CSV_HEADER);
+    s.push_str(&write_rows(samples));
+    s
+}
+
+/// The CSV rows of `samples`, without the header (for a CSV written in
+/// pages).
+pub fn write_rows(samples: &[Sample]) -> String {
+    let mut s = String::new();
     let opt = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
     let text = |v: &Option<String>| v.as_deref().map(quote).unwrap_or_default();
     for x in samples {

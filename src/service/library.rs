@@ -3,7 +3,7 @@
 
 use std::sync::PoisonError;
 
-use crate::engine::export::{DataExport, GpExport};
+use crate::engine::export::{DataExport, GpDataExport, GpExport};
 use crate::samples::{Index, Sample};
 use crate::store::{DomainRecord, ReferenceRecord};
 
@@ -13,12 +13,16 @@ use super::models::ModelStatus;
 use super::names::check_name;
 use super::references::{Reference, ReferenceState};
 use super::trainer::Job;
-use super::training::fit_reference;
+use super::training::{fit_reference, update_reference};
 use super::views::{DomainSummary, Promotion, ReferenceModelView, ReferenceView};
 use super::{Service, now_unix};
 
 /// Every index a reference GPR is kept for.
 const INDICES: [Index; 2] = [Index::Slip, Index::Power];
+
+/// A sparse reference is updated in place until its domain holds this many
+/// times the samples its hyperparameters were fitted on; then it is refitted.
+pub const REFIT_GROWTH: f64 = 2.0;
 
 impl Service {
     /// Every domain.
@@ -205,10 +209,9 @@ impl Service {
         }
         self.references
             .set_status(name, index, ModelStatus::Training, None);
-        let samples = self.store.domain_samples(name)?;
         let started = std::time::Instant::now();
-        match fit_reference(&domain, &samples, index, 0) {
-            Ok(model) => {
+        match self.fit_or_update(&domain, index) {
+            Ok((model, samples_seen, fitted_on)) => {
                 let fitted_at = now_unix();
                 self.store.put_reference(&ReferenceRecord {
                     domain: name.to_string(),
@@ -216,6 +219,9 @@ impl Service {
                     data_version: version,
                     fitted_at,
                     model: GpExport::of(&model),
+                    samples_seen,
+                    fitted_on,
+                    anchors: domain.anchors.clone(),
                 })?;
                 self.store.flush()?;
                 metrics::histogram!("travd_reference_fit_seconds")
@@ -230,6 +236,8 @@ impl Service {
                     domain = name,
                     index = index.name(),
                     data_version = version,
+                    samples = samples_seen,
+                    updated = fitted_on < samples_seen,
                     "reference GPR fitted"
                 );
                 Ok(reference)
@@ -244,6 +252,42 @@ impl Service {
                 Err(e)
             }
         }
+    }
+
+    /// The reference for a domain's current data: a sparse one updated with
+    /// the samples appended since (no refit) while the data has grown by
+    /// less than [`REFIT_GROWTH`] since its hyperparameters were fitted and
+    /// its anchors are unchanged; otherwise a fit on every sample. Returns
+    /// the model, the samples it covers and the samples its
+    /// hyperparameters were fitted on.
+    fn fit_or_update(
+        &self,
+        domain: &DomainRecord,
+        index: Index,
+    ) -> Result<(crate::engine::gpr::GpModel, usize, usize), ServiceError> {
+        let name = domain.name.as_str();
+        let total = self.store.domain_sample_count(name)?;
+        if let Some(stored) = self.store.reference(name, index)?
+            && matches!(stored.model.data, GpDataExport::Sparse(_))
+            && stored.anchors == domain.anchors
+            && stored.samples_seen <= total
+            && (total as f64) <= REFIT_GROWTH * stored.fitted_on as f64
+        {
+            let appended = self.store.domain_samples_from(name, stored.samples_seen)?;
+            let previous = match self.references.state(name, index).and_then(|s| s.ready) {
+                Some(r) if r.data_version == stored.data_version => r.model,
+                _ => std::sync::Arc::new(stored.model.to_model()?),
+            };
+            let model = update_reference(&previous, &appended, index, name)?;
+            return Ok((
+                model,
+                stored.samples_seen + appended.len(),
+                stored.fitted_on,
+            ));
+        }
+        let samples = self.store.domain_samples(name)?;
+        let model = fit_reference(domain, &samples, index, 0, self.settings.sparse)?;
+        Ok((model, samples.len(), samples.len()))
     }
 
     /// Fits (or loads) every reference GPR of a domain: the background job
@@ -296,8 +340,11 @@ impl Service {
                 normalization: r.model.normalization(),
                 noise_variance: r.model.noise_variance(),
                 log_marginal_likelihood: r.model.log_marginal_likelihood(),
-                n_training: r.model.data().len(),
-                data: with_data.then(|| DataExport::of(r.model.data())),
+                n_training: r.model.n_training(),
+                sparse_basis: r.model.sparse_posterior().map(|p| p.weights().len()),
+                data: with_data
+                    .then(|| r.model.data().map(DataExport::of))
+                    .flatten(),
             }),
         })
     }

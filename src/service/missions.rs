@@ -15,8 +15,13 @@ use super::error::ServiceError;
 use super::models::{ModelState, ModelStatus};
 use super::names::check_name;
 use super::trainer::Job;
-use super::training::train;
-use super::views::{ModelView, NewMission};
+use super::training::{TargetSamples, train};
+use super::views::{ModelView, NewMission, SamplePage};
+
+/// Samples a page holds when no limit is asked for.
+pub const DEFAULT_SAMPLE_PAGE: usize = 1_000;
+/// Most samples one page may hold.
+pub const MAX_SAMPLE_PAGE: usize = 10_000;
 
 impl Service {
     /// Creates a mission and returns it.
@@ -109,10 +114,37 @@ impl Service {
         Ok(total)
     }
 
-    /// A mission's samples.
-    pub fn mission_samples(&self, id: &str) -> Result<Vec<Sample>, ServiceError> {
+    /// How many samples a mission holds.
+    pub fn mission_sample_count(&self, id: &str) -> Result<usize, ServiceError> {
         self.mission(id)?;
-        Ok(self.store.mission_samples(id)?)
+        Ok(self.store.mission_sample_count(id)?)
+    }
+
+    /// One page of a mission's samples in arrival order: up to `limit`
+    /// (default [`DEFAULT_SAMPLE_PAGE`], at most [`MAX_SAMPLE_PAGE`]) after
+    /// the cursor `after` of an earlier page.
+    pub fn mission_samples_page(
+        &self,
+        id: &str,
+        after: Option<u64>,
+        limit: Option<usize>,
+    ) -> Result<SamplePage, ServiceError> {
+        self.mission(id)?;
+        let limit = limit.unwrap_or(DEFAULT_SAMPLE_PAGE);
+        if !(1..=MAX_SAMPLE_PAGE).contains(&limit) {
+            return Err(ServiceError::Invalid(format!(
+                "limit must be from 1 to {MAX_SAMPLE_PAGE}, got {limit}"
+            )));
+        }
+        let page = self.store.mission_samples_page(id, after, limit)?;
+        let next = (page.len() == limit)
+            .then(|| page.last().map(|(cursor, _)| *cursor))
+            .flatten();
+        Ok(SamplePage {
+            samples: page.into_iter().map(|(_, s)| s).collect(),
+            next,
+            total: self.store.mission_sample_count(id)?,
+        })
     }
 
     pub(super) fn model_index(
@@ -175,9 +207,8 @@ impl Service {
     /// a blocking thread), persists it, then swaps it in.
     pub fn retrain(&self, id: &str, index: Index) -> Result<(), ServiceError> {
         let mission = self.mission(id)?;
-        let target = self.store.mission_samples(id)?;
         let previous = self.models.get(id, index);
-        let have = target.iter().filter(|s| s.value(index).is_some()).count();
+        let have = self.store.mission_sample_count(id)?;
         if previous.model.is_some()
             && previous.trained_on == have
             && previous.source_versions == self.source_versions(&mission)?
@@ -198,7 +229,15 @@ impl Service {
             })
             .collect();
         let next = match sources {
-            Ok(sources) => train(&mission, index, &sources, versions, &target, &previous),
+            Ok(sources) => {
+                let target = TargetSamples {
+                    recent: self
+                        .store
+                        .recent_mission_samples(id, self.settings.max_target_samples)?,
+                    stored: have,
+                };
+                train(&mission, index, &sources, versions, &target, &previous)
+            }
             Err(e) => ModelState {
                 status: ModelStatus::Failed,
                 error: Some(format!("a source could not be fitted: {e}")),
@@ -290,10 +329,9 @@ impl Service {
         }
         let mut stale = 0;
         for mission in self.store.missions()? {
-            let samples = self.store.mission_samples(&mission.id)?;
+            let have = self.store.mission_sample_count(&mission.id)?;
             for &index in mission.indices.keys() {
                 let state = self.models.get(&mission.id, index);
-                let have = samples.iter().filter(|s| s.value(index).is_some()).count();
                 let sources: BTreeMap<String, u64> = mission
                     .sources
                     .iter()

@@ -16,16 +16,18 @@ pub mod views;
 
 use std::sync::Arc;
 
+use crate::engine::sparse_fit::SparseOptions;
 use crate::samples::Index;
 use crate::store::Store;
 
 pub use batch::MAX_BATCH;
 pub use error::ServiceError;
+pub use missions::{DEFAULT_SAMPLE_PAGE, MAX_SAMPLE_PAGE};
 pub use models::ModelStatus;
 pub use queries::MAX_QUERY_POINTS;
 pub use views::{
     Curve, DomainSummary, ModelView, NewMission, PointRisk, Prediction, Promotion, ReferenceCurve,
-    ReferenceModelView, ReferencePoint, ReferenceView, RiskAnswer,
+    ReferenceModelView, ReferencePoint, ReferenceView, RiskAnswer, SamplePage,
 };
 
 use models::ModelRegistry;
@@ -45,17 +47,48 @@ pub struct Service {
     references: ReferenceCache,
     sample_events: events::SampleEvents,
     trainer: trainer::TrainerHandle,
+    settings: ServiceSettings,
+}
+
+/// How large sources and missions are handled.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ServiceSettings {
+    /// When a reference GPR is fitted sparse, and with how many inducing
+    /// inputs (method.md §9).
+    pub sparse: SparseOptions,
+    /// Most recent target samples a mission model is conditioned on.
+    pub max_target_samples: usize,
+}
+
+impl Default for ServiceSettings {
+    fn default() -> Self {
+        Self {
+            sparse: SparseOptions::default(),
+            max_target_samples: training::MAX_TARGET_SAMPLES,
+        }
+    }
 }
 
 impl Service {
-    /// A service over `store`; `trainer` receives the background jobs.
+    /// A service over `store` with the default settings; `trainer` receives
+    /// the background jobs.
     pub fn new(store: Arc<dyn Store>, trainer: trainer::TrainerHandle) -> Self {
+        Self::with_settings(store, trainer, ServiceSettings::default())
+    }
+
+    /// A service with explicit settings.
+    pub fn with_settings(
+        store: Arc<dyn Store>,
+        trainer: trainer::TrainerHandle,
+        settings: ServiceSettings,
+    ) -> Self {
         Self {
             store,
             models: ModelRegistry::default(),
             references: ReferenceCache::default(),
             sample_events: events::SampleEvents::default(),
             trainer,
+            settings,
         }
     }
 

@@ -5,10 +5,11 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use crate::engine::export::{ExportLabels, ModelExport};
-use crate::engine::fit::FitOptions;
+use crate::engine::fit::{FitOptions, default_threads};
 use crate::engine::gpr::GpModel;
 use crate::engine::learning::{LearningOptions, SourceModel, learn};
 use crate::engine::reference::ReferenceGpr;
+use crate::engine::sparse_fit::SparseOptions;
 use crate::engine::{Dataset, EngineError};
 use crate::samples::{Index, Sample};
 use crate::store::{DomainRecord, MissionRecord, VersionInfo};
@@ -23,6 +24,7 @@ pub fn fit_reference(
     samples: &[Sample],
     index: Index,
     seed: u64,
+    sparse: SparseOptions,
 ) -> Result<GpModel, ServiceError> {
     let rows: Vec<&Sample> = samples
         .iter()
@@ -49,6 +51,7 @@ pub fn fit_reference(
         .collect();
     let fit = FitOptions {
         seed,
+        sparse,
         ..FitOptions::default()
     };
     Ok(ReferenceGpr::fit(
@@ -59,6 +62,28 @@ pub fn fit_reference(
         &fit,
     )?
     .model)
+}
+
+/// A sparse reference updated with samples appended since it was fitted
+/// (method.md §9.4): their summary is added to the old one, the
+/// hyperparameters and normalisation stay. Exact repetitions within the
+/// new samples are dropped as in a fit.
+pub fn update_reference(
+    previous: &GpModel,
+    appended: &[Sample],
+    index: Index,
+    owner: &str,
+) -> Result<GpModel, ServiceError> {
+    let rows: Vec<&Sample> = appended
+        .iter()
+        .filter(|s| s.value(index).is_some())
+        .collect();
+    if rows.is_empty() {
+        return Ok(previous.clone());
+    }
+    let (x, y) = distinct_rows(&rows, index, owner);
+    let x = crate::engine::data::points(&x)?;
+    Ok(previous.with_appended(x.as_ref(), &y, default_threads())?)
 }
 
 /// Inputs and outputs of `rows` with exact repetitions dropped: a batch
@@ -85,11 +110,20 @@ fn distinct_rows(rows: &[&Sample], index: Index, owner: &str) -> (Vec<Vec<f64>>,
     (x, y)
 }
 
-/// Most target samples a mission model is conditioned on: the most recent
-/// ones. The transfer GP costs O(n^3) in them, and a rover streaming for
-/// hours would otherwise make every retrain slower than the last; the
-/// newest samples describe the terrain being driven.
+/// Most target samples a mission model is conditioned on by default: the
+/// most recent ones. The transfer GP costs O(n^3) in them, and a rover
+/// streaming for hours would otherwise make every retrain slower than the
+/// last; the newest samples describe the terrain being driven.
 pub const MAX_TARGET_SAMPLES: usize = 400;
+
+/// What a retrain sees of a mission's samples: only the most recent ones,
+/// read without touching the rest, and how many are stored in all.
+pub struct TargetSamples {
+    /// The most recent samples, in arrival order.
+    pub recent: Vec<Sample>,
+    /// Samples the mission holds (the model's `trained_on`).
+    pub stored: usize,
+}
 
 /// Most versions a model's history keeps.
 pub const HISTORY_LIMIT: usize = 500;
@@ -101,10 +135,14 @@ pub fn train(
     index: Index,
     sources: &[(String, Arc<GpModel>)],
     source_versions: BTreeMap<String, u64>,
-    target: &[Sample],
+    target: &TargetSamples,
     previous: &ModelState,
 ) -> ModelState {
-    let rows: Vec<&Sample> = target.iter().filter(|s| s.value(index).is_some()).collect();
+    let rows: Vec<&Sample> = target
+        .recent
+        .iter()
+        .filter(|s| s.value(index).is_some())
+        .collect();
     let keep_previous = |status: ModelStatus, error: String| ModelState {
         status,
         error: Some(error),
@@ -120,17 +158,15 @@ pub fn train(
             ),
         );
     }
-    let (mut x, mut y) = distinct_rows(&rows, index, &mission.id);
-    if x.len() > MAX_TARGET_SAMPLES {
+    let (x, y) = distinct_rows(&rows, index, &mission.id);
+    if target.stored > target.recent.len() {
         tracing::info!(
             mission = %mission.id,
             index = index.name(),
-            samples = x.len(),
-            kept = MAX_TARGET_SAMPLES,
+            stored = target.stored,
+            kept = x.len(),
             "conditioning on the most recent target samples"
         );
-        x.drain(..x.len() - MAX_TARGET_SAMPLES);
-        y.drain(..y.len() - MAX_TARGET_SAMPLES);
     }
     let settings = mission.indices.get(&index).cloned().unwrap_or_default();
     let result = Dataset::new(&x, &y).and_then(|data| {
@@ -164,7 +200,7 @@ pub fn train(
             history.push(VersionInfo {
                 version,
                 trained_at,
-                trained_on: rows.len(),
+                trained_on: target.stored,
                 objective: export.objective,
             });
             if history.len() > HISTORY_LIMIT {
@@ -173,7 +209,7 @@ pub fn train(
             ModelState {
                 version,
                 status: ModelStatus::Ready,
-                trained_on: rows.len(),
+                trained_on: target.stored,
                 error: None,
                 model: Some(Arc::new(model)),
                 export: Some(Arc::new(export)),

@@ -9,7 +9,7 @@ use crate::engine::export::DataExport;
 use crate::engine::kernel::Kernel;
 use crate::engine::risk::RiskLabel;
 use crate::engine::summary::PointSummary;
-use crate::samples::{Feature, Index};
+use crate::samples::{Feature, Index, Sample};
 use crate::store::{IndexSettings, VersionInfo};
 
 use super::models::ModelStatus;
@@ -142,7 +142,11 @@ pub struct ReferenceModelView {
     pub log_marginal_likelihood: f64,
     /// Training samples, anchors included.
     pub n_training: usize,
-    /// The training set, when asked for.
+    /// Basis functions of a sparse reference (method.md §9); absent when
+    /// it is exact.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sparse_basis: Option<usize>,
+    /// The training set of an exact reference, when asked for.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub data: Option<DataExport>,
 }
@@ -196,3 +200,14 @@ pub struct ReferencePoint {
 
 /// Each index's settings, as missions keep them.
 pub type IndexMap = BTreeMap<Index, IndexSettings>;
+
+/// One page of a mission's samples.
+#[derive(Debug, Clone, Serialize)]
+pub struct SamplePage {
+    /// The samples, in arrival order.
+    pub samples: Vec<Sample>,
+    /// Cursor of the next page (`?after=`), absent on the last one.
+    pub next: Option<u64>,
+    /// Samples the mission holds in all.
+    pub total: usize,
+}

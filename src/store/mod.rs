@@ -69,7 +69,9 @@ pub trait Store: Send + Sync {
     ) -> StoreResult<usize>;
     /// A domain's samples in arrival order.
     fn domain_samples(&self, name: &str) -> StoreResult<Vec<Sample>>;
-    /// How many samples a domain has (without decoding them).
+    /// A domain's samples from position `start` (0-based, arrival order) on.
+    fn domain_samples_from(&self, name: &str, start: usize) -> StoreResult<Vec<Sample>>;
+    /// How many samples a domain has (a kept count: O(1)).
     fn domain_sample_count(&self, name: &str) -> StoreResult<usize>;
     /// Creates or replaces a mission record.
     fn put_mission(&self, mission: &MissionRecord) -> StoreResult<()>;
@@ -81,6 +83,19 @@ pub trait Store: Send + Sync {
     fn append_mission_samples(&self, id: &str, samples: &[Sample]) -> StoreResult<usize>;
     /// A mission's samples in arrival order.
     fn mission_samples(&self, id: &str) -> StoreResult<Vec<Sample>>;
+    /// How many samples a mission has (a kept count: O(1)).
+    fn mission_sample_count(&self, id: &str) -> StoreResult<usize>;
+    /// A mission's `n` most recent samples, in arrival order; reads only
+    /// those, whatever the mission holds.
+    fn recent_mission_samples(&self, id: &str, n: usize) -> StoreResult<Vec<Sample>>;
+    /// Up to `limit` of a mission's samples after `cursor` (from the start
+    /// when `None`), in arrival order, each with the cursor that follows it.
+    fn mission_samples_page(
+        &self,
+        id: &str,
+        cursor: Option<u64>,
+        limit: usize,
+    ) -> StoreResult<Vec<(u64, Sample)>>;
     /// Creates or replaces the persisted reference GPR of a domain's index.
     fn put_reference(&self, reference: &ReferenceRecord) -> StoreResult<()>;
     /// The persisted reference GPR of a domain's index.

@@ -86,8 +86,18 @@ pub struct ReferenceRecord {
     pub data_version: u64,
     /// When it was fitted (seconds since the Unix epoch).
     pub fitted_at: f64,
-    /// The GP and its training set.
+    /// The GP and its training set (or a sparse GP's summary).
     pub model: GpExport,
+    /// Measured samples, in arrival order, the model is conditioned on: a
+    /// sparse reference is updated from the next one on.
+    #[serde(default)]
+    pub samples_seen: usize,
+    /// Measured samples when its hyperparameters were last fitted.
+    #[serde(default)]
+    pub fitted_on: usize,
+    /// The anchors it was fitted with: other anchors mean a refit.
+    #[serde(default)]
+    pub anchors: Vec<Sample>,
 }
 
 /// One trained version of a mission model, as the history lists it.

@@ -14,7 +14,14 @@ use super::{
 };
 use crate::samples::{Index, Sample};
 
+/// sled's page cache by default: 64 MiB (sled's own default is 1 GiB, more
+/// than a rover-side deployment has to spare; see the README's memory table).
+pub const DEFAULT_CACHE_BYTES: u64 = 64 << 20;
+
 const META: &str = "meta";
+const COUNTS: &str = "sample_counts";
+const DOMAIN_SAMPLES: &str = "domain_samples";
+const MISSION_SAMPLES: &str = "mission_samples";
 const SCHEMA_KEY: &[u8] = b"schema_version";
 
 /// sled-backed store.
@@ -36,6 +43,34 @@ fn model_key(owner: &str, index: Index) -> String {
     format!("{owner}\0{}", index.name())
 }
 
+fn count_key(tree: &str, owner: &str) -> Vec<u8> {
+    let mut k = tree.as_bytes().to_vec();
+    k.push(0);
+    k.extend_from_slice(owner.as_bytes());
+    k
+}
+
+fn read_count(value: Option<&[u8]>) -> u64 {
+    value
+        .and_then(|v| <[u8; 8]>::try_from(v).ok())
+        .map_or(0, u64::from_be_bytes)
+}
+
+fn transaction_error(e: sled::transaction::TransactionError<StoreError>) -> StoreError {
+    match e {
+        sled::transaction::TransactionError::Abort(e) => e,
+        sled::transaction::TransactionError::Storage(e) => backend(e),
+    }
+}
+
+/// The arrival id at the end of a sample key (owner, 0, big-endian id).
+fn key_id(key: &[u8]) -> u64 {
+    key.len()
+        .checked_sub(8)
+        .and_then(|at| <[u8; 8]>::try_from(&key[at..]).ok())
+        .map_or(0, u64::from_be_bytes)
+}
+
 fn encode<T: Serialize>(value: &T) -> StoreResult<Vec<u8>> {
     serde_json::to_vec(value).map_err(|e| StoreError::Backend(e.to_string()))
 }
@@ -48,16 +83,26 @@ fn decode<T: DeserializeOwned>(tree: &'static str, bytes: &[u8]) -> StoreResult<
 }
 
 impl SledStore {
-    /// Opens (creating if needed) the store in `dir`, migrating it to the
-    /// current schema; refuses a store from a newer travd.
+    /// Opens (creating if needed) the store in `dir` with the default page
+    /// cache, migrating it to the current schema; refuses a store from a
+    /// newer travd.
     pub fn open(dir: &Path) -> StoreResult<Self> {
+        Self::open_with_cache(dir, DEFAULT_CACHE_BYTES)
+    }
+
+    /// [`SledStore::open`] with a page cache of at most `cache_bytes`.
+    pub fn open_with_cache(dir: &Path, cache_bytes: u64) -> StoreResult<Self> {
         // sled releases its file lock only when its background flusher has
         // exited, a moment after the last handle drops: a store closed and
         // reopened in one process (a restart in place, the tests) needs a few
         // tries. Another holder of the lock still fails within 2 s.
         let mut attempt = 0;
         let db = loop {
-            match sled::open(dir) {
+            match sled::Config::new()
+                .path(dir)
+                .cache_capacity(cache_bytes)
+                .open()
+            {
                 Ok(db) => break db,
                 Err(sled::Error::Io(io)) if io.to_string().contains("lock") => {
                     attempt += 1;
@@ -99,6 +144,9 @@ impl SledStore {
         for step in steps()?.into_iter().filter(|s| s.version > found) {
             for tree in &step.create_trees {
                 self.db.open_tree(tree).map_err(backend)?;
+            }
+            if step.recount_samples {
+                self.recount_samples()?;
             }
             // The version is written last: a crash mid-step re-runs the step,
             // and every step is idempotent (creating a tree that exists is a no-op).
@@ -160,17 +208,49 @@ impl SledStore {
     }
 
     fn append(&self, tree: &'static str, owner: &str, samples: &[Sample]) -> StoreResult<usize> {
-        let t = self.tree(tree)?;
-        let mut batch = sled::Batch::default();
-        for (key, value) in self.sample_entries(owner, samples)? {
-            batch.insert(key, value);
-        }
-        t.apply_batch(batch).map_err(backend)?;
-        self.count_owned(tree, owner)
+        use sled::Transactional;
+        let stored = self.tree(tree)?;
+        let counts = self.tree(COUNTS)?;
+        let entries = self.sample_entries(owner, samples)?;
+        let key = count_key(tree, owner);
+        // Samples and their count change in one transaction: the count is
+        // what every later ingest and retrain trusts instead of a scan.
+        (&stored, &counts)
+            .transaction(|(s, c)| {
+                for (k, v) in &entries {
+                    s.insert(k.as_slice(), v.as_slice())?;
+                }
+                let total = read_count(c.get(&key)?.as_deref()) + entries.len() as u64;
+                c.insert(key.as_slice(), &total.to_be_bytes())?;
+                Ok(total as usize)
+            })
+            .map_err(transaction_error)
     }
 
     fn count_owned(&self, tree: &'static str, owner: &str) -> StoreResult<usize> {
-        Ok(self.tree(tree)?.scan_prefix(owner_prefix(owner)).count())
+        let counts = self.tree(COUNTS)?;
+        let value = counts.get(count_key(tree, owner)).map_err(backend)?;
+        Ok(read_count(value.as_deref()) as usize)
+    }
+
+    /// Computes every owner's count from the samples (migration step 3).
+    fn recount_samples(&self) -> StoreResult<()> {
+        let counts = self.tree(COUNTS)?;
+        for tree in [DOMAIN_SAMPLES, MISSION_SAMPLES] {
+            let mut per_owner: std::collections::BTreeMap<Vec<u8>, u64> = Default::default();
+            for kv in self.tree(tree)?.iter() {
+                let (key, _) = kv.map_err(backend)?;
+                let owner_len = key.len().saturating_sub(8 + 1);
+                *per_owner.entry(key[..owner_len].to_vec()).or_default() += 1;
+            }
+            for (owner, n) in per_owner {
+                let owner = String::from_utf8_lossy(&owner).into_owned();
+                counts
+                    .insert(count_key(tree, &owner), &n.to_be_bytes())
+                    .map_err(backend)?;
+            }
+        }
+        Ok(())
     }
 
     fn owned(&self, tree: &'static str, owner: &str) -> StoreResult<Vec<Sample>> {
@@ -206,6 +286,9 @@ impl Store for SledStore {
             batch.remove(kv.map_err(backend)?.0);
         }
         samples.apply_batch(batch).map_err(backend)?;
+        self.tree(COUNTS)?
+            .remove(count_key(DOMAIN_SAMPLES, name))
+            .map_err(backend)?;
         let models = self.tree("domain_models")?;
         let mut batch = sled::Batch::default();
         for kv in models.scan_prefix(owner_prefix(name)) {
@@ -222,9 +305,11 @@ impl Store for SledStore {
         data_version: u64,
     ) -> StoreResult<usize> {
         use sled::Transactional;
-        use sled::transaction::{ConflictableTransactionError, TransactionError};
+        use sled::transaction::ConflictableTransactionError;
         let domains = self.tree("domains")?;
         let stored = self.tree("domain_samples")?;
+        let counts = self.tree(COUNTS)?;
+        let count = count_key(DOMAIN_SAMPLES, name);
         let entries = self.sample_entries(name, samples)?;
         let fresh = DomainRecord {
             name: name.to_string(),
@@ -236,8 +321,8 @@ impl Store for SledStore {
         // One transaction over both trees: a reader (or a crash) never sees
         // the new samples under the old data version, which would leave a
         // stale reference GPR looking current.
-        (&domains, &stored)
-            .transaction(|(d, s)| {
+        (&domains, &stored, &counts)
+            .transaction(|(d, s, c)| {
                 let mut record = match d.get(name.as_bytes())? {
                     Some(v) => decode::<DomainRecord>("domains", &v)
                         .map_err(ConflictableTransactionError::Abort)?,
@@ -251,21 +336,30 @@ impl Store for SledStore {
                 for (key, value) in &entries {
                     s.insert(key.as_slice(), value.as_slice())?;
                 }
-                Ok(())
+                let total = read_count(c.get(&count)?.as_deref()) + entries.len() as u64;
+                c.insert(count.as_slice(), &total.to_be_bytes())?;
+                Ok(total as usize)
             })
-            .map_err(|e| match e {
-                TransactionError::Abort(e) => e,
-                TransactionError::Storage(e) => backend(e),
-            })?;
-        self.count_owned("domain_samples", name)
+            .map_err(transaction_error)
     }
 
     fn domain_samples(&self, name: &str) -> StoreResult<Vec<Sample>> {
         self.owned("domain_samples", name)
     }
 
+    fn domain_samples_from(&self, name: &str, start: usize) -> StoreResult<Vec<Sample>> {
+        self.tree(DOMAIN_SAMPLES)?
+            .scan_prefix(owner_prefix(name))
+            .skip(start)
+            .map(|kv| {
+                kv.map_err(backend)
+                    .and_then(|(_, v)| decode(DOMAIN_SAMPLES, &v))
+            })
+            .collect()
+    }
+
     fn domain_sample_count(&self, name: &str) -> StoreResult<usize> {
-        self.count_owned("domain_samples", name)
+        self.count_owned(DOMAIN_SAMPLES, name)
     }
 
     fn put_mission(&self, mission: &MissionRecord) -> StoreResult<()> {
@@ -286,6 +380,49 @@ impl Store for SledStore {
 
     fn mission_samples(&self, id: &str) -> StoreResult<Vec<Sample>> {
         self.owned("mission_samples", id)
+    }
+
+    fn mission_sample_count(&self, id: &str) -> StoreResult<usize> {
+        self.count_owned(MISSION_SAMPLES, id)
+    }
+
+    fn recent_mission_samples(&self, id: &str, n: usize) -> StoreResult<Vec<Sample>> {
+        let mut recent: Vec<Sample> = self
+            .tree(MISSION_SAMPLES)?
+            .scan_prefix(owner_prefix(id))
+            .rev()
+            .take(n)
+            .map(|kv| {
+                kv.map_err(backend)
+                    .and_then(|(_, v)| decode(MISSION_SAMPLES, &v))
+            })
+            .collect::<StoreResult<_>>()?;
+        recent.reverse();
+        Ok(recent)
+    }
+
+    fn mission_samples_page(
+        &self,
+        id: &str,
+        cursor: Option<u64>,
+        limit: usize,
+    ) -> StoreResult<Vec<(u64, Sample)>> {
+        let prefix = owner_prefix(id);
+        let mut start = prefix.clone();
+        if let Some(c) = cursor {
+            // The first key after the cursor's.
+            start.extend_from_slice(&c.saturating_add(1).to_be_bytes());
+        }
+        let mut end = prefix;
+        end.extend_from_slice(&u64::MAX.to_be_bytes());
+        self.tree(MISSION_SAMPLES)?
+            .range(start..=end)
+            .take(limit)
+            .map(|kv| {
+                let (k, v) = kv.map_err(backend)?;
+                Ok((key_id(&k), decode(MISSION_SAMPLES, &v)?))
+            })
+            .collect()
     }
 
     fn put_reference(&self, reference: &ReferenceRecord) -> StoreResult<()> {
@@ -408,12 +545,17 @@ mod tests {
                     std: 1.0,
                 },
                 log_marginal_likelihood: -1.0,
-                data: crate::engine::export::DataExport {
-                    x: vec![vec![1.0]],
-                    y: vec![0.5],
-                    anchor: vec![],
-                },
+                data: crate::engine::export::GpDataExport::Data(
+                    crate::engine::export::DataExport {
+                        x: vec![vec![1.0]],
+                        y: vec![0.5],
+                        anchor: vec![],
+                    },
+                ),
             },
+            samples_seen: 1,
+            fitted_on: 1,
+            anchors: vec![],
         };
         store.put_reference(&reference("a")).unwrap();
         store.put_reference(&reference("ab")).unwrap();

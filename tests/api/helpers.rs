@@ -57,6 +57,7 @@ pub async fn spawn_app_with(
         tokens,
         store_warn_bytes: u64::MAX,
         tls: None,
+        capacity: Default::default(),
     };
     let app = start(&config).await.expect("app starts");
     let base = format!("http://{}", app.http);

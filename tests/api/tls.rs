@@ -31,6 +31,7 @@ fn config(tag: &str, key: &str) -> ServeConfig {
             cert: fixture("server.pem"),
             key: fixture(key),
         }),
+        capacity: Default::default(),
     }
 }
 
@@ -91,6 +92,7 @@ async fn an_unusable_key_stops_the_start_and_names_the_file() {
             cert: fixture("server.pem"),
             key: fixture("ca.pem"),
         }),
+        capacity: Default::default(),
         ..config("tls-bad", "server.key")
     };
     match start(&bad).await {

@@ -128,6 +128,7 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
         ],
         store_warn_bytes: u64::MAX,
         tls: None,
+        capacity: Default::default(),
     })
     .await
     .unwrap();

@@ -82,25 +82,35 @@ async fn stored_batches(
     base: &str,
     mission: &str,
 ) -> BTreeMap<u64, usize> {
-    let v: Value = client
-        .get(format!("{base}/v1/missions/{mission}/samples"))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
     let mut out = BTreeMap::new();
-    for s in v["samples"].as_array().unwrap() {
-        let id: u64 = s["time"]
-            .as_str()
+    let mut after: Option<u64> = None;
+    loop {
+        let cursor = after.map(|c| format!("&after={c}")).unwrap_or_default();
+        let v: Value = client
+            .get(format!(
+                "{base}/v1/missions/{mission}/samples?limit=10000{cursor}"
+            ))
+            .send()
+            .await
             .unwrap()
-            .split('-')
-            .next()
-            .unwrap()
-            .parse()
+            .json()
+            .await
             .unwrap();
-        *out.entry(id).or_insert(0) += 1;
+        for s in v["samples"].as_array().unwrap() {
+            let id: u64 = s["time"]
+                .as_str()
+                .unwrap()
+                .split('-')
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap();
+            *out.entry(id).or_insert(0) += 1;
+        }
+        match v["next"].as_u64() {
+            Some(next) => after = Some(next),
+            None => break,
+        }
     }
     out
 }

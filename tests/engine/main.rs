@@ -8,4 +8,5 @@ mod export;
 mod learning;
 mod properties;
 mod sklearn_reference;
+mod sparse;
 mod transfer_identities;

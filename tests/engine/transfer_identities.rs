@@ -20,15 +20,17 @@ fn target_marginal_is_the_schur_complement_of_the_joint() {
     let prior = TransferPrior::new(source.clone(), target.x()).unwrap();
     let (lambda, noise_t) = (0.73, 0.015);
     // Direct: condition the joint block matrix on y_S with a general LU solve.
-    let c = block_covariance(&source, target.x(), lambda, noise_t);
-    let ns = source.data().len();
+    let c = block_covariance(&source, target.x(), lambda, noise_t).unwrap();
+    let source_data = source.data().unwrap();
+    let ns = source_data.len();
     let nt = target.len();
     let c_ss = Mat::from_fn(ns, ns, |i, j| c[(i, j)]);
     let c_st = Mat::from_fn(ns, nt, |i, j| c[(i, ns + j)]);
     let lu = c_ss.partial_piv_lu();
     use faer::linalg::solvers::Solve;
     let sol = lu.solve(&c_st);
-    let y_s = Mat::from_fn(ns, 1, |i, _| source.y_normalised()[i]);
+    let norm = source.normalization();
+    let y_s = Mat::from_fn(ns, 1, |i, _| norm.forward(source_data.y()[i]));
     let w = lu.solve(&y_s);
     let b = prior.b_matrix(lambda, noise_t);
     for i in 0..nt {
@@ -144,7 +146,7 @@ fn lambda_one_with_source_noise_is_a_gpr_on_pooled_data() {
     let sigma_s = source.noise_variance().sqrt() * norm.std;
     let prior = TransferPrior::new(source.clone(), target.x()).unwrap();
     let tgpr = prior.condition(1.0, sigma_s, target.y()).unwrap();
-    let pooled = source.data().concat(&target).unwrap();
+    let pooled = source.data().unwrap().concat(&target).unwrap();
     let gp = GpModel::new(
         pooled,
         source.kernel().clone(),

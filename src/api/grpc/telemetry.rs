@@ -101,9 +101,7 @@ pub(super) async fn stream_telemetry(
         Some(t) => t,
         None => {
             let id = mission.clone();
-            blocking(service, move |s| s.mission_samples(&id))
-                .await?
-                .len() as u64
+            blocking(service, move |s| s.mission_sample_count(&id)).await? as u64
         }
     };
     let report = processor.report();

@@ -5,7 +5,8 @@ use std::sync::Arc;
 use axum::Json;
 use axum::Router;
 use axum::extract::{Path, Query, State};
-use axum::http::{HeaderMap, StatusCode};
+use axum::http::{HeaderMap, StatusCode, header};
+use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use serde::Deserialize;
 use serde_json::{Value, json};
@@ -14,7 +15,11 @@ use super::body::{ApiJson, RawBody, parse_batch};
 use super::domains::WithData;
 use super::error::ApiError;
 use super::{CurveQuery, QueryRejection, blocking, curve_query};
-use crate::service::{Curve, ModelView, NewMission, Prediction, Promotion, RiskAnswer, Service};
+use crate::samples::csv::{CSV_HEADER, write_rows};
+use crate::service::{
+    Curve, MAX_SAMPLE_PAGE, ModelView, NewMission, Prediction, Promotion, RiskAnswer, Service,
+    ServiceError,
+};
 use crate::store::{DomainRecord, MissionRecord};
 
 type AppState = State<Arc<Service>>;
@@ -68,9 +73,73 @@ async fn post_samples(
     Ok(Json(json!({ "accepted": accepted, "total": total })))
 }
 
-async fn get_samples(State(s): AppState, Path(id): Path<String>) -> Result<Json<Value>, ApiError> {
-    let samples = blocking(&s, move |s| s.mission_samples(&id)).await?;
-    Ok(Json(json!({ "samples": samples })))
+/// `?after=CURSOR&limit=N` of the sample listing.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PageQuery {
+    after: Option<u64>,
+    limit: Option<usize>,
+}
+
+/// One page of samples as JSON, or with `Accept: text/csv` every sample
+/// from the cursor on as CSV, read and sent page by page so neither side
+/// holds the whole mission.
+async fn get_samples(
+    State(s): AppState,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+    query: Result<Query<PageQuery>, QueryRejection>,
+) -> Result<Response, ApiError> {
+    let q = query.map(|q| q.0).map_err(|e| {
+        ApiError(ServiceError::Invalid(format!(
+            "samples take ?after=CURSOR&limit=N (whole numbers): {e}"
+        )))
+    })?;
+    let wants_csv = headers
+        .get(header::ACCEPT)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.contains("text/csv"));
+    let (after, limit) = (q.after, q.limit);
+    let first = blocking(&s, {
+        let id = id.clone();
+        let limit = if wants_csv {
+            Some(MAX_SAMPLE_PAGE)
+        } else {
+            limit
+        };
+        move |s| s.mission_samples_page(&id, after, limit)
+    })
+    .await?;
+    if !wants_csv {
+        return Ok(Json(first).into_response());
+    }
+    let (tx, rx) = tokio::sync::mpsc::channel::<Result<String, std::io::Error>>(2);
+    tokio::spawn(async move {
+        let mut text = String::from(CSV_HEADER);
+        let mut page = first;
+        loop {
+            text.push_str(&write_rows(&page.samples));
+            if tx.send(Ok(std::mem::take(&mut text))).await.is_err() {
+                return; // the client left
+            }
+            let Some(next) = page.next else { return };
+            let id = id.clone();
+            page = match blocking(&s, move |s| {
+                s.mission_samples_page(&id, Some(next), Some(MAX_SAMPLE_PAGE))
+            })
+            .await
+            {
+                Ok(p) => p,
+                Err(e) => {
+                    tracing::warn!(error = %e.0, "CSV sample stream ended early");
+                    let _ = tx.send(Err(std::io::Error::other(e.0.to_string()))).await;
+                    return;
+                }
+            };
+        }
+    });
+    let body = axum::body::Body::from_stream(tokio_stream::wrappers::ReceiverStream::new(rx));
+    Ok(([(header::CONTENT_TYPE, "text/csv")], body).into_response())
 }
 
 async fn model(
