@@ -14,16 +14,16 @@ pub struct Migration {
     /// Trees the step creates.
     #[serde(default)]
     pub create_trees: Vec<String>,
-    /// Whether the step computes every owner's sample count from the
-    /// samples stored (idempotent: counts are written, not added).
+    /// Whether the step rewrites one-sample-per-key entries as blocks with
+    /// a count per owner (idempotent: only schema-2 entries are rewritten).
     #[serde(default)]
-    pub recount_samples: bool,
+    pub reblock_samples: bool,
 }
 
 const STEPS: [&str; 3] = [
     include_str!("../../migrations/0001_create_v1.json"),
     include_str!("../../migrations/0002_models.json"),
-    include_str!("../../migrations/0003_sample_counts.json"),
+    include_str!("../../migrations/0003_sample_blocks.json"),
 ];
 
 /// Every step, in order; a malformed embedded step is a build-time mistake

@@ -3,6 +3,7 @@
 //! ([`sled_store::SledStore`]), kept behind the trait because sled is beta
 //! and a switch to another embedded store must stay a local change.
 
+pub mod blocks;
 pub mod migrations;
 pub mod records;
 pub mod sled_store;

@@ -7,6 +7,9 @@ use std::path::Path;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
+use super::blocks::{
+    block_first, block_key, blocks_of, count_key, is_block_key, owner_prefix, read_u64, version_key,
+};
 use super::migrations::{current_version, steps};
 use super::{
     DomainRecord, MissionModelRecord, MissionRecord, ReferenceRecord, Store, StoreError,
@@ -19,7 +22,6 @@ use crate::samples::{Index, Sample};
 pub const DEFAULT_CACHE_BYTES: u64 = 64 << 20;
 
 const META: &str = "meta";
-const COUNTS: &str = "sample_counts";
 const DOMAIN_SAMPLES: &str = "domain_samples";
 const MISSION_SAMPLES: &str = "mission_samples";
 const SCHEMA_KEY: &[u8] = b"schema_version";
@@ -27,48 +29,15 @@ const SCHEMA_KEY: &[u8] = b"schema_version";
 /// sled-backed store.
 pub struct SledStore {
     db: sled::Db,
+    append_lock: std::sync::Mutex<()>,
 }
 
 fn backend(e: sled::Error) -> StoreError {
     StoreError::Backend(e.to_string())
 }
 
-fn owner_prefix(owner: &str) -> Vec<u8> {
-    let mut k = owner.as_bytes().to_vec();
-    k.push(0);
-    k
-}
-
 fn model_key(owner: &str, index: Index) -> String {
     format!("{owner}\0{}", index.name())
-}
-
-fn count_key(tree: &str, owner: &str) -> Vec<u8> {
-    let mut k = tree.as_bytes().to_vec();
-    k.push(0);
-    k.extend_from_slice(owner.as_bytes());
-    k
-}
-
-fn read_count(value: Option<&[u8]>) -> u64 {
-    value
-        .and_then(|v| <[u8; 8]>::try_from(v).ok())
-        .map_or(0, u64::from_be_bytes)
-}
-
-fn transaction_error(e: sled::transaction::TransactionError<StoreError>) -> StoreError {
-    match e {
-        sled::transaction::TransactionError::Abort(e) => e,
-        sled::transaction::TransactionError::Storage(e) => backend(e),
-    }
-}
-
-/// The arrival id at the end of a sample key (owner, 0, big-endian id).
-fn key_id(key: &[u8]) -> u64 {
-    key.len()
-        .checked_sub(8)
-        .and_then(|at| <[u8; 8]>::try_from(&key[at..]).ok())
-        .map_or(0, u64::from_be_bytes)
 }
 
 fn encode<T: Serialize>(value: &T) -> StoreResult<Vec<u8>> {
@@ -114,7 +83,10 @@ impl SledStore {
                 Err(other) => return Err(backend(other)),
             }
         };
-        let store = Self { db };
+        let store = Self {
+            db,
+            append_lock: std::sync::Mutex::new(()),
+        };
         store.migrate()?;
         Ok(store)
     }
@@ -145,8 +117,8 @@ impl SledStore {
             for tree in &step.create_trees {
                 self.db.open_tree(tree).map_err(backend)?;
             }
-            if step.recount_samples {
-                self.recount_samples()?;
+            if step.reblock_samples {
+                self.reblock_samples()?;
             }
             // The version is written last: a crash mid-step re-runs the step,
             // and every step is idempotent (creating a tree that exists is a no-op).
@@ -192,72 +164,151 @@ impl SledStore {
             .collect()
     }
 
-    fn sample_entries(
+    /// Appends samples in blocks with their new count in one atomic batch;
+    /// `version`, when given, is written in the same batch (a domain's data
+    /// version).
+    fn append(
         &self,
+        tree: &'static str,
         owner: &str,
         samples: &[Sample],
-    ) -> StoreResult<Vec<(Vec<u8>, Vec<u8>)>> {
-        samples
-            .iter()
-            .map(|s| {
-                let mut key = owner_prefix(owner);
-                key.extend_from_slice(&self.db.generate_id().map_err(backend)?.to_be_bytes());
-                Ok((key, encode(s)?))
-            })
-            .collect()
+        version: Option<u64>,
+    ) -> StoreResult<usize> {
+        let stored = self.tree(tree)?;
+        // Read-modify-write of the count: appends are serialised.
+        let _one_at_a_time = self
+            .append_lock
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let key = count_key(owner);
+        let before = read_u64(stored.get(&key).map_err(backend)?.as_deref());
+        let total = before + samples.len() as u64;
+        let mut batch = sled::Batch::default();
+        for (first, block) in blocks_of(before, samples) {
+            batch.insert(block_key(owner, first), encode(&block)?);
+        }
+        batch.insert(key, &total.to_be_bytes());
+        if let Some(v) = version {
+            batch.insert(version_key(owner), &v.to_be_bytes());
+        }
+        stored.apply_batch(batch).map_err(backend)?;
+        Ok(total as usize)
     }
 
-    fn append(&self, tree: &'static str, owner: &str, samples: &[Sample]) -> StoreResult<usize> {
-        use sled::Transactional;
-        let stored = self.tree(tree)?;
-        let counts = self.tree(COUNTS)?;
-        let entries = self.sample_entries(owner, samples)?;
-        let key = count_key(tree, owner);
-        // Samples and their count change in one transaction: the count is
-        // what every later ingest and retrain trusts instead of a scan.
-        (&stored, &counts)
-            .transaction(|(s, c)| {
-                for (k, v) in &entries {
-                    s.insert(k.as_slice(), v.as_slice())?;
+    /// Decoded blocks of an owner from `from` (a key) on, each with the
+    /// arrival index of its first sample.
+    fn blocks(
+        &self,
+        tree: &'static str,
+        owner: &str,
+        from: u64,
+    ) -> StoreResult<impl DoubleEndedIterator<Item = StoreResult<(u64, Vec<Sample>)>>> {
+        let start = self.block_containing(tree, owner, from)?;
+        let end = block_key(owner, u64::MAX);
+        Ok(self
+            .tree(tree)?
+            .range(block_key(owner, start)..=end)
+            .map(move |kv| {
+                let (k, v) = kv.map_err(backend)?;
+                Ok((block_first(&k), decode(tree, &v)?))
+            }))
+    }
+
+    /// The first index of the block holding sample `index` (or `index`
+    /// itself when no block starts at or before it).
+    fn block_containing(&self, tree: &'static str, owner: &str, index: u64) -> StoreResult<u64> {
+        let at_or_before = self
+            .tree(tree)?
+            .range(block_key(owner, 0)..=block_key(owner, index))
+            .next_back()
+            .transpose()
+            .map_err(backend)?;
+        Ok(at_or_before.map_or(index, |(k, _)| block_first(&k)))
+    }
+
+    /// Samples of an owner from arrival index `from` on, at most `limit`,
+    /// each with its index.
+    fn samples_from(
+        &self,
+        tree: &'static str,
+        owner: &str,
+        from: u64,
+        limit: usize,
+    ) -> StoreResult<Vec<(u64, Sample)>> {
+        let mut out = Vec::new();
+        for block in self.blocks(tree, owner, from)? {
+            let (first, samples) = block?;
+            for (i, s) in samples.into_iter().enumerate() {
+                let index = first + i as u64;
+                if index >= from {
+                    if out.len() == limit {
+                        return Ok(out);
+                    }
+                    out.push((index, s));
                 }
-                let total = read_count(c.get(&key)?.as_deref()) + entries.len() as u64;
-                c.insert(key.as_slice(), &total.to_be_bytes())?;
-                Ok(total as usize)
-            })
-            .map_err(transaction_error)
+            }
+        }
+        Ok(out)
     }
 
     fn count_owned(&self, tree: &'static str, owner: &str) -> StoreResult<usize> {
-        let counts = self.tree(COUNTS)?;
-        let value = counts.get(count_key(tree, owner)).map_err(backend)?;
-        Ok(read_count(value.as_deref()) as usize)
+        let value = self.tree(tree)?.get(count_key(owner)).map_err(backend)?;
+        Ok(read_u64(value.as_deref()) as usize)
     }
 
-    /// Computes every owner's count from the samples (migration step 3).
-    fn recount_samples(&self) -> StoreResult<()> {
-        let counts = self.tree(COUNTS)?;
+    /// A domain record with the data version its samples' last batch set,
+    /// when that is the newer one.
+    fn with_sample_version(&self, mut record: DomainRecord) -> StoreResult<DomainRecord> {
+        let stored = self.tree(DOMAIN_SAMPLES)?;
+        if let Some(v) = stored.get(version_key(&record.name)).map_err(backend)? {
+            record.data_version = record.data_version.max(read_u64(Some(&v)));
+        }
+        Ok(record)
+    }
+
+    /// Migration step 3: rewrites each owner's one-sample-per-key entries
+    /// (schema 2) as blocks with a count, one atomic batch per owner, so a
+    /// crash mid-step leaves every owner in one format or the other and the
+    /// step can run again.
+    fn reblock_samples(&self) -> StoreResult<()> {
         for tree in [DOMAIN_SAMPLES, MISSION_SAMPLES] {
-            let mut per_owner: std::collections::BTreeMap<Vec<u8>, u64> = Default::default();
-            for kv in self.tree(tree)?.iter() {
-                let (key, _) = kv.map_err(backend)?;
-                let owner_len = key.len().saturating_sub(8 + 1);
-                *per_owner.entry(key[..owner_len].to_vec()).or_default() += 1;
+            let t = self.tree(tree)?;
+            let mut per_owner: std::collections::BTreeMap<Vec<u8>, Vec<(sled::IVec, Sample)>> =
+                Default::default();
+            for kv in t.iter() {
+                let (key, value) = kv.map_err(backend)?;
+                // A schema-2 entry is one sample: a JSON object, not a block.
+                if is_block_key(&key) && value.first() == Some(&b'{') {
+                    let owner = key[..key.len() - 9].to_vec();
+                    per_owner
+                        .entry(owner)
+                        .or_default()
+                        .push((key, decode(tree, &value)?));
+                }
             }
-            for (owner, n) in per_owner {
+            for (owner, entries) in per_owner {
                 let owner = String::from_utf8_lossy(&owner).into_owned();
-                counts
-                    .insert(count_key(tree, &owner), &n.to_be_bytes())
-                    .map_err(backend)?;
+                let mut batch = sled::Batch::default();
+                let samples: Vec<Sample> = entries.iter().map(|(_, s)| s.clone()).collect();
+                for (key, _) in &entries {
+                    batch.remove(key.clone());
+                }
+                for (first, block) in blocks_of(0, &samples) {
+                    batch.insert(block_key(&owner, first), encode(&block)?);
+                }
+                batch.insert(count_key(&owner), &(samples.len() as u64).to_be_bytes());
+                t.apply_batch(batch).map_err(backend)?;
             }
         }
         Ok(())
     }
 
     fn owned(&self, tree: &'static str, owner: &str) -> StoreResult<Vec<Sample>> {
-        self.tree(tree)?
-            .scan_prefix(owner_prefix(owner))
-            .map(|kv| kv.map_err(backend).and_then(|(_, v)| decode(tree, &v)))
-            .collect()
+        let mut out = Vec::new();
+        for block in self.blocks(tree, owner, 0)? {
+            out.extend(block?.1);
+        }
+        Ok(out)
     }
 }
 
@@ -267,11 +318,16 @@ impl Store for SledStore {
     }
 
     fn domain(&self, name: &str) -> StoreResult<Option<DomainRecord>> {
-        self.get("domains", name)
+        self.get::<DomainRecord>("domains", name)?
+            .map(|d| self.with_sample_version(d))
+            .transpose()
     }
 
     fn domains(&self) -> StoreResult<Vec<DomainRecord>> {
-        self.all("domains")
+        self.all::<DomainRecord>("domains")?
+            .into_iter()
+            .map(|d| self.with_sample_version(d))
+            .collect()
     }
 
     fn delete_domain(&self, name: &str) -> StoreResult<bool> {
@@ -285,10 +341,9 @@ impl Store for SledStore {
         for kv in samples.scan_prefix(owner_prefix(name)) {
             batch.remove(kv.map_err(backend)?.0);
         }
+        batch.remove(count_key(name));
+        batch.remove(version_key(name));
         samples.apply_batch(batch).map_err(backend)?;
-        self.tree(COUNTS)?
-            .remove(count_key(DOMAIN_SAMPLES, name))
-            .map_err(backend)?;
         let models = self.tree("domain_models")?;
         let mut batch = sled::Batch::default();
         for kv in models.scan_prefix(owner_prefix(name)) {
@@ -304,43 +359,19 @@ impl Store for SledStore {
         samples: &[Sample],
         data_version: u64,
     ) -> StoreResult<usize> {
-        use sled::Transactional;
-        use sled::transaction::ConflictableTransactionError;
-        let domains = self.tree("domains")?;
-        let stored = self.tree("domain_samples")?;
-        let counts = self.tree(COUNTS)?;
-        let count = count_key(DOMAIN_SAMPLES, name);
-        let entries = self.sample_entries(name, samples)?;
-        let fresh = DomainRecord {
-            name: name.to_string(),
-            description: String::new(),
-            anchors: vec![],
-            provenance: None,
-            data_version,
-        };
-        // One transaction over both trees: a reader (or a crash) never sees
-        // the new samples under the old data version, which would leave a
-        // stale reference GPR looking current.
-        (&domains, &stored, &counts)
-            .transaction(|(d, s, c)| {
-                let mut record = match d.get(name.as_bytes())? {
-                    Some(v) => decode::<DomainRecord>("domains", &v)
-                        .map_err(ConflictableTransactionError::Abort)?,
-                    None => fresh.clone(),
-                };
-                record.data_version = data_version;
-                d.insert(
-                    name.as_bytes(),
-                    encode(&record).map_err(ConflictableTransactionError::Abort)?,
-                )?;
-                for (key, value) in &entries {
-                    s.insert(key.as_slice(), value.as_slice())?;
-                }
-                let total = read_count(c.get(&count)?.as_deref()) + entries.len() as u64;
-                c.insert(count.as_slice(), &total.to_be_bytes())?;
-                Ok(total as usize)
-            })
-            .map_err(transaction_error)
+        if self.domain(name)?.is_none() {
+            self.put_domain(&DomainRecord {
+                name: name.to_string(),
+                description: String::new(),
+                anchors: vec![],
+                provenance: None,
+                data_version,
+            })?;
+        }
+        // The samples and the data version go in one batch: a reader (or a
+        // crash) never sees the new samples under the old data version,
+        // which would leave a stale reference GPR looking current.
+        self.append(DOMAIN_SAMPLES, name, samples, Some(data_version))
     }
 
     fn domain_samples(&self, name: &str) -> StoreResult<Vec<Sample>> {
@@ -348,14 +379,11 @@ impl Store for SledStore {
     }
 
     fn domain_samples_from(&self, name: &str, start: usize) -> StoreResult<Vec<Sample>> {
-        self.tree(DOMAIN_SAMPLES)?
-            .scan_prefix(owner_prefix(name))
-            .skip(start)
-            .map(|kv| {
-                kv.map_err(backend)
-                    .and_then(|(_, v)| decode(DOMAIN_SAMPLES, &v))
-            })
-            .collect()
+        Ok(self
+            .samples_from(DOMAIN_SAMPLES, name, start as u64, usize::MAX)?
+            .into_iter()
+            .map(|(_, s)| s)
+            .collect())
     }
 
     fn domain_sample_count(&self, name: &str) -> StoreResult<usize> {
@@ -375,7 +403,7 @@ impl Store for SledStore {
     }
 
     fn append_mission_samples(&self, id: &str, samples: &[Sample]) -> StoreResult<usize> {
-        self.append("mission_samples", id, samples)
+        self.append(MISSION_SAMPLES, id, samples, None)
     }
 
     fn mission_samples(&self, id: &str) -> StoreResult<Vec<Sample>> {
@@ -387,16 +415,15 @@ impl Store for SledStore {
     }
 
     fn recent_mission_samples(&self, id: &str, n: usize) -> StoreResult<Vec<Sample>> {
-        let mut recent: Vec<Sample> = self
-            .tree(MISSION_SAMPLES)?
-            .scan_prefix(owner_prefix(id))
-            .rev()
-            .take(n)
-            .map(|kv| {
-                kv.map_err(backend)
-                    .and_then(|(_, v)| decode(MISSION_SAMPLES, &v))
-            })
-            .collect::<StoreResult<_>>()?;
+        let mut recent: Vec<Sample> = Vec::with_capacity(n);
+        for block in self.blocks(MISSION_SAMPLES, id, 0)?.rev() {
+            let (_, samples) = block?;
+            recent.extend(samples.into_iter().rev());
+            if recent.len() >= n {
+                break;
+            }
+        }
+        recent.truncate(n);
         recent.reverse();
         Ok(recent)
     }
@@ -407,22 +434,8 @@ impl Store for SledStore {
         cursor: Option<u64>,
         limit: usize,
     ) -> StoreResult<Vec<(u64, Sample)>> {
-        let prefix = owner_prefix(id);
-        let mut start = prefix.clone();
-        if let Some(c) = cursor {
-            // The first key after the cursor's.
-            start.extend_from_slice(&c.saturating_add(1).to_be_bytes());
-        }
-        let mut end = prefix;
-        end.extend_from_slice(&u64::MAX.to_be_bytes());
-        self.tree(MISSION_SAMPLES)?
-            .range(start..=end)
-            .take(limit)
-            .map(|kv| {
-                let (k, v) = kv.map_err(backend)?;
-                Ok((key_id(&k), decode(MISSION_SAMPLES, &v)?))
-            })
-            .collect()
+        let from = cursor.map_or(0, |c| c.saturating_add(1));
+        self.samples_from(MISSION_SAMPLES, id, from, limit)
     }
 
     fn put_reference(&self, reference: &ReferenceRecord) -> StoreResult<()> {
@@ -479,6 +492,54 @@ mod tests {
         let d = std::env::temp_dir().join(format!("travd-store-{tag}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&d);
         d
+    }
+
+    #[test]
+    fn pages_recent_samples_and_positions_cross_block_boundaries() {
+        let dir = temp_dir("blocks");
+        let store = SledStore::open(&dir).unwrap();
+        let pitch = |i: usize| i as f64 / 100.0;
+        // Three batches: 700 (two blocks), 5, 900 (two blocks).
+        let mut all = 0;
+        for n in [700, 5, 900] {
+            let batch: Vec<Sample> = (all..all + n).map(|i| sample("m", pitch(i))).collect();
+            all += n;
+            assert_eq!(store.append_mission_samples("m", &batch).unwrap(), all);
+        }
+        store
+            .append_mission_samples("m2", &[sample("m2", 1.0)])
+            .unwrap();
+        assert_eq!(store.mission_sample_count("m").unwrap(), 1605);
+        let recent = store.recent_mission_samples("m", 600).unwrap();
+        let want: Vec<f64> = (1005..1605).map(pitch).collect();
+        assert_eq!(recent.iter().map(|s| s.pitch_deg).collect::<Vec<_>>(), want);
+        assert_eq!(store.recent_mission_samples("m", 5000).unwrap().len(), 1605);
+        // Paging from the start to the end, 333 at a time, sees each once.
+        let (mut seen, mut cursor) = (Vec::new(), None);
+        loop {
+            let page = store.mission_samples_page("m", cursor, 333).unwrap();
+            if page.is_empty() {
+                break;
+            }
+            cursor = page.last().map(|(c, _)| *c);
+            seen.extend(page.into_iter().map(|(c, s)| (c, s.pitch_deg)));
+        }
+        let want: Vec<(u64, f64)> = (0..1605).map(|i| (i as u64, pitch(i))).collect();
+        assert_eq!(seen, want);
+        let from: Vec<f64> = store
+            .append_domain_samples(
+                "d",
+                &(0..1200).map(|i| sample("d", pitch(i))).collect::<Vec<_>>(),
+                4,
+            )
+            .and_then(|_| store.domain_samples_from("d", 1100))
+            .unwrap()
+            .iter()
+            .map(|s| s.pitch_deg)
+            .collect();
+        assert_eq!(from, (1100..1200).map(pitch).collect::<Vec<_>>());
+        assert!(store.delete_domain("d").unwrap());
+        assert_eq!(store.domain_sample_count("d").unwrap(), 0);
     }
 
     #[test]
