@@ -77,7 +77,9 @@ fn run_measured(args: &[&str]) -> (f64, f64) {
 fn process_table(dir: &Path) {
     println!("| reference fit (`travd fit`, whole process) | n | path | time | peak RSS |");
     println!("|---|---|---|---|---|");
-    let cases: [(usize, &str); 6] = [
+    let cases: [(usize, &str); 8] = [
+        (500, "exact"),
+        (500, "sparse"),
         (1_000, "exact"),
         (1_000, "sparse"),
         (3_000, "sparse"),

@@ -1,5 +1,5 @@
 //! The numerical core of travd: GP regression, transfer GPR and MS-TGPR
-//! learning, risk and metrics, exactly as `shared/docs/method.md`
+//! learning, risk and metrics, exactly as `docs/method.md`
 //! specifies. Pure: no I/O, no async, no knowledge of transport or storage.
 
 pub mod baselines;

@@ -47,6 +47,16 @@ pub async fn spawn_app_with(
     demo: bool,
     tokens: Vec<travd::api::auth::TokenConfig>,
 ) -> TestApp {
+    spawn_app_sized(data_dir, demo, tokens, Default::default()).await
+}
+
+/// Starts the app with API tokens and size settings.
+pub async fn spawn_app_sized(
+    data_dir: PathBuf,
+    demo: bool,
+    tokens: Vec<travd::api::auth::TokenConfig>,
+    capacity: travd::app::Capacity,
+) -> TestApp {
     let config = ServeConfig {
         data_dir,
         http: "127.0.0.1:0".parse().unwrap(),
@@ -57,7 +67,7 @@ pub async fn spawn_app_with(
         tokens,
         store_warn_bytes: u64::MAX,
         tls: None,
-        capacity: Default::default(),
+        capacity,
     };
     let app = start(&config).await.expect("app starts");
     let base = format!("http://{}", app.http);

@@ -12,5 +12,6 @@ mod ingest;
 mod library;
 mod migration;
 mod missions;
+mod sparse_sources;
 mod telemetry;
 mod tls;
