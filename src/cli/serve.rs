@@ -70,7 +70,7 @@ pub struct ServeArgs {
     #[arg(long, env = "TRAVD_TLS_KEY")]
     pub tls_key: Option<PathBuf>,
     /// Reference GPRs of domains with more samples than this are sparse
-    /// [default: 1000].
+    /// [default: 500].
     #[arg(long, env = "TRAVD_SPARSE_THRESHOLD")]
     pub sparse_threshold: Option<usize>,
     /// Inducing inputs of a sparse reference GPR [default: 128].

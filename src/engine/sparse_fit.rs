@@ -32,7 +32,7 @@ pub struct SparseOptions {
 }
 
 /// Training sets above this many samples are fitted sparse by default.
-pub const DEFAULT_SPARSE_THRESHOLD: usize = 1000;
+pub const DEFAULT_SPARSE_THRESHOLD: usize = 500;
 /// Inducing inputs of a sparse squared-exponential source by default.
 pub const DEFAULT_INDUCING: usize = 128;
 

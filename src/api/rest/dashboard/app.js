@@ -125,7 +125,8 @@ function slot(id, cls) {
 async function loadSummary(id) {
   const [record, samples] = await Promise.all([
     api(`/v1/missions/${encodeURIComponent(id)}`),
-    api(`/v1/missions/${encodeURIComponent(id)}/samples`),
+    // One page of up to 10,000 samples is drawn; the count is the total.
+    api(`/v1/missions/${encodeURIComponent(id)}/samples?limit=10000`),
   ]);
   state.record = record;
   state.samples = samples.samples;
@@ -134,7 +135,7 @@ async function loadSummary(id) {
   $("mission-summary").replaceChildren(
     h("p", {},
       h("strong", {}, record.name), ` (${record.id}), on `, record.sources.join(", "), ". ",
-      h("span", { id: "sample-count", dataset: { count: samples.samples.length } }, samples.samples.length),
+      h("span", { id: "sample-count", dataset: { count: samples.total } }, samples.total),
       " in-situ samples. Models: ", ...versions.flatMap((v, i) => (i ? [", ", v] : [v]))));
 }
 
