@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::data::{Dataset, Normalization, points};
 use super::error::{EngineError, Result};
-use super::gpr::GpModel;
+use super::gpr::{Conditioning, GpModel};
 use super::kernel::{Kernel, KernelKind};
 use super::learning::LearningResult;
 use super::mstgpr::MsTgpr;
@@ -165,15 +165,9 @@ pub enum SourceDataExport {
 impl SourceDataExport {
     /// What `model` is conditioned on.
     pub fn of(model: &GpModel) -> Self {
-        match (model.data(), model.sparse_posterior()) {
-            (Some(data), _) => Self::Exact(DataExport::of(data)),
-            (None, Some(p)) => Self::Sparse(SparseExport::of(p)),
-            // A GP is exact or sparse: `GpModel` has no third state.
-            (None, None) => Self::Exact(DataExport {
-                x: vec![],
-                y: vec![],
-                anchor: vec![],
-            }),
+        match model.conditioning() {
+            Conditioning::Exact(data) => Self::Exact(DataExport::of(data)),
+            Conditioning::Sparse(p) => Self::Sparse(SparseExport::of(p)),
         }
     }
 

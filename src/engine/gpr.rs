@@ -34,6 +34,15 @@ pub struct GpModel {
     posterior: Posterior,
 }
 
+/// What a [`GpModel`] is conditioned on.
+#[derive(Debug, Clone, Copy)]
+pub enum Conditioning<'a> {
+    /// Every training sample (physical units).
+    Exact(&'a Dataset),
+    /// A sparse posterior over m basis functions.
+    Sparse(&'a SparsePosterior),
+}
+
 #[derive(Debug, Clone)]
 enum Posterior {
     Exact {
@@ -126,6 +135,15 @@ impl GpModel {
         match &self.posterior {
             Posterior::Exact { data, .. } => Some(data),
             Posterior::Sparse(_) => None,
+        }
+    }
+
+    /// What the GP is conditioned on: its training set, or its sparse
+    /// posterior.
+    pub fn conditioning(&self) -> Conditioning<'_> {
+        match &self.posterior {
+            Posterior::Exact { data, .. } => Conditioning::Exact(data),
+            Posterior::Sparse(p) => Conditioning::Sparse(p),
         }
     }
 

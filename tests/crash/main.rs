@@ -5,75 +5,26 @@
 //! is present exactly once, no batch is half stored, and the model comes
 //! back.
 
+#[path = "../common/server.rs"]
+mod server;
+
 use std::collections::BTreeMap;
-use std::net::TcpListener;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
+
+use server::Server;
 
 use serde_json::{Value, json};
 
 const KILLS: usize = 20;
 const BATCH: usize = 5;
 
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-struct Server {
-    child: Child,
-    base: String,
-    ops: String,
-}
-
-impl Drop for Server {
-    // A failing assertion must not leave a server holding the store.
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
 fn start(dir: &Path, demo: bool) -> Server {
-    let (http, grpc, ops) = (free_port(), free_port(), free_port());
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_travd"));
-    cmd.args(["serve", "--data-dir"])
-        .arg(dir)
-        .args(["--http", &format!("127.0.0.1:{http}")])
-        .args(["--grpc", &format!("127.0.0.1:{grpc}")])
-        .args(["--ops", &format!("127.0.0.1:{ops}")])
-        .args(["--training-jobs", "2"])
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::null())
-        .stderr(Stdio::null());
+    let mut extra = vec!["--training-jobs", "2"];
     if demo {
-        cmd.arg("--demo");
+        extra.push("--demo");
     }
-    Server {
-        child: cmd.spawn().expect("travd starts"),
-        base: format!("http://127.0.0.1:{http}"),
-        ops: format!("http://127.0.0.1:{ops}"),
-    }
-}
-
-async fn wait_up(client: &reqwest::Client, server: &mut Server) {
-    let deadline = Instant::now() + Duration::from_secs(60);
-    loop {
-        if let Ok(r) = client.get(format!("{}/healthz", server.ops)).send().await
-            && r.status().is_success()
-        {
-            return;
-        }
-        if let Ok(Some(status)) = server.child.try_wait() {
-            panic!("travd exited at start: {status}");
-        }
-        assert!(Instant::now() < deadline, "travd did not come up");
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    Server::start(dir, &extra)
 }
 
 /// Batch id -> how many of its samples the store holds.
@@ -139,7 +90,7 @@ async fn acknowledged_samples_survive_sigkill_exactly_once() {
         .build()
         .unwrap();
     let mut server = start(&dir, true);
-    wait_up(&client, &mut server).await;
+    server.wait_up(&client).await;
     let m: Value = client
         .post(format!("{}/v1/missions", server.base))
         .json(&json!({"name": "crash", "sources": ["gravel", "bedrock", "rough_sand"], "indices": {"slip": {}}}))
@@ -156,7 +107,7 @@ async fn acknowledged_samples_survive_sigkill_exactly_once() {
     for kill in 0..KILLS {
         if kill > 0 {
             server = start(&dir, false);
-            wait_up(&client, &mut server).await;
+            server.wait_up(&client).await;
             let stored = stored_batches(&client, &server.base, &mission).await;
             assert_each_once(&stored, &acknowledged, &format!("after kill {kill}"));
             // Batches in flight at the kill that made it are acknowledged now.
@@ -218,7 +169,7 @@ async fn acknowledged_samples_survive_sigkill_exactly_once() {
     }
     // Last restart: everything acknowledged is there and the model is back.
     let mut server = start(&dir, false);
-    wait_up(&client, &mut server).await;
+    server.wait_up(&client).await;
     let stored = stored_batches(&client, &server.base, &mission).await;
     assert_each_once(&stored, &acknowledged, "at the end");
     assert!(

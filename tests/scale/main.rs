@@ -5,11 +5,14 @@
 //! retrains as fast as one holding 1,000, and the server's peak resident
 //! memory stays under 1 GiB throughout.
 
+#[path = "../common/server.rs"]
+mod server;
+
 use std::fmt::Write as _;
-use std::net::TcpListener;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
+
+use server::Server;
 
 use serde_json::{Value, json};
 
@@ -18,84 +21,25 @@ const LONG_MISSION: usize = 1_000_000;
 const SHORT_MISSION: usize = 1_000;
 const BATCH: usize = 100_000;
 
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+/// Peak resident memory of the server so far, from /proc (VmHWM), bytes.
+fn peak_rss(server: &Server) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{}/status", server.child.id()))
+        .expect("reads /proc status");
+    let kib: u64 = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .expect("VmHWM in /proc status");
+    kib * 1024
 }
 
-struct Server {
-    child: Child,
-    base: String,
-    ops: String,
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-impl Server {
-    fn start(dir: &Path) -> Self {
-        let (http, grpc, ops) = (free_port(), free_port(), free_port());
-        let child = Command::new(env!("CARGO_BIN_EXE_travd"))
-            .args(["serve", "--data-dir"])
-            .arg(dir)
-            .args(["--http", &format!("127.0.0.1:{http}")])
-            .args(["--grpc", &format!("127.0.0.1:{grpc}")])
-            .args(["--ops", &format!("127.0.0.1:{ops}")])
-            .env("RUST_LOG", "warn")
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("travd starts");
-        Self {
-            child,
-            base: format!("http://127.0.0.1:{http}"),
-            ops: format!("http://127.0.0.1:{ops}"),
-        }
-    }
-
-    /// Peak resident memory so far, from /proc (VmHWM), in bytes.
-    fn peak_rss(&self) -> u64 {
-        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id()))
-            .expect("reads /proc status");
-        let kib: u64 = status
-            .lines()
-            .find_map(|l| l.strip_prefix("VmHWM:"))
-            .and_then(|v| v.split_whitespace().next())
-            .and_then(|v| v.parse().ok())
-            .expect("VmHWM in /proc status");
-        kib * 1024
-    }
-
-    /// SIGTERM, then wait for the graceful stop.
-    fn stop(mut self) {
-        // SAFETY: signalling our own child process.
-        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
-        let status = self.child.wait().expect("travd stops");
-        assert!(status.success(), "travd stopped with {status}");
-    }
-}
-
-async fn wait_up(client: &reqwest::Client, server: &mut Server) {
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while !client
-        .get(format!("{}/healthz", server.ops))
-        .send()
-        .await
-        .is_ok_and(|r| r.status().is_success())
-    {
-        if let Ok(Some(status)) = server.child.try_wait() {
-            panic!("travd exited at start: {status}");
-        }
-        assert!(Instant::now() < deadline, "travd did not come up");
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+/// SIGTERM, then wait for the graceful stop.
+fn stop(mut server: Server) {
+    // SAFETY: signalling our own child process.
+    unsafe { libc::kill(server.child.id() as i32, libc::SIGTERM) };
+    let status = server.child.wait().expect("travd stops");
+    assert!(status.success(), "travd stopped with {status}");
 }
 
 /// Deterministic pseudo-random numbers in [0, 1) (SplitMix64).
@@ -212,8 +156,8 @@ async fn a_large_library_and_a_long_mission_stay_fast_and_small() {
         .timeout(Duration::from_secs(300))
         .build()
         .unwrap();
-    let mut server = Server::start(&dir);
-    wait_up(&client, &mut server).await;
+    let mut server = Server::start(&dir, &[]);
+    server.wait_up(&client).await;
     let base = server.base.clone();
     let mut rng = Rng(7);
 
@@ -281,7 +225,7 @@ async fn a_large_library_and_a_long_mission_stay_fast_and_small() {
         long_best <= 2.0 * short_best + 0.5,
         "retrain with 1e6 stored samples {long_best:.2} s, with 1e3 {short_best:.2} s"
     );
-    let peak = server.peak_rss();
+    let peak = peak_rss(&server);
     assert!(peak < 1 << 30, "peak resident memory {} MiB", peak >> 20);
     eprintln!(
         "reference ready in {seconds:.1} s; retrain {short_best:.2} s (1e3 stored) vs {long_best:.2} s (1e6); peak RSS {} MiB",
@@ -289,9 +233,9 @@ async fn a_large_library_and_a_long_mission_stay_fast_and_small() {
     );
 
     // A restart loads the reference; it does not refit it.
-    server.stop();
-    let mut server = Server::start(&dir);
-    wait_up(&client, &mut server).await;
+    stop(server);
+    let mut server = Server::start(&dir, &[]);
+    server.wait_up(&client).await;
     let again = get(
         &client,
         format!("{}/v1/domains/big/models/slip", server.base),
@@ -303,6 +247,6 @@ async fn a_large_library_and_a_long_mission_stay_fast_and_small() {
         again["model"]["log_marginal_likelihood"],
         slip["model"]["log_marginal_likelihood"]
     );
-    server.stop();
+    stop(server);
     let _ = std::fs::remove_dir_all(&dir);
 }
