@@ -217,6 +217,10 @@ fn a_large_source_is_fitted_sparse_close_to_the_exact_fit_and_exports_round_trip
     let data = slip_domain(700, 0.0, 28.0, 14.0, 0.05, 11);
     let exact_options = FitOptions {
         restarts: 2,
+        sparse: SparseOptions {
+            threshold: usize::MAX,
+            ..SparseOptions::default()
+        },
         ..FitOptions::default()
     };
     let sparse_options = FitOptions {
