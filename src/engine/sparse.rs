@@ -22,7 +22,7 @@ use faer::{Mat, MatRef, Side};
 use super::error::{EngineError, Result, ensure_finite};
 use super::fit::parallel_map;
 use super::kernel::{CovarianceFunction, Kernel, KernelKind};
-use super::linalg::{Cholesky, a_b, dot};
+use super::linalg::{Cholesky, a_b, column, dot, mat_t_vec};
 use super::normal::LN_2PI;
 
 /// Jitter added to `K_UU`'s diagonal, relative to its mean diagonal (the
@@ -205,7 +205,7 @@ impl SparseSummary {
             let f = basis.features(kernel, xb);
             let yb = &y[start..start + len];
             let phi = a_b(f.as_ref(), f.transpose());
-            let b: Vec<f64> = (0..m).map(|r| dot_row(f.as_ref(), r, yb)).collect();
+            let b = mat_t_vec(f.transpose(), yb);
             let trace: f64 = kernel.diag(xb).iter().sum();
             (phi, b, dot(yb, yb), trace)
         });
@@ -227,11 +227,6 @@ pub(crate) fn blocks(n: usize) -> Vec<(usize, usize)> {
     (0..n.div_ceil(BLOCK))
         .map(|k| (k * BLOCK, BLOCK.min(n - k * BLOCK)))
         .collect()
-}
-
-/// Row `r` of `f` dotted with `v`.
-pub(crate) fn dot_row(f: MatRef<'_, f64>, r: usize, v: &[f64]) -> f64 {
-    (0..f.ncols()).map(|i| f[(r, i)] * v[i]).sum()
 }
 
 /// The sparse posterior of a source: a summary conditioned on at fixed
@@ -283,7 +278,7 @@ impl SparsePosterior {
         let p = eig.U().to_owned();
         let eigen: Vec<f64> = (0..m).map(|i| eig.S()[i].max(0.0)).collect();
         // r = L^-1 b / s2; w = L^-T P diag(1/(1+e)) P^T r.
-        let mut r = chol_prior.lower_solve(column_of(&summary.b).as_ref());
+        let mut r = chol_prior.lower_solve(column(&summary.b).as_ref());
         for v in r.col_mut(0).iter_mut() {
             *v /= noise;
         }
@@ -363,8 +358,4 @@ impl SparsePosterior {
     pub fn bound(&self) -> f64 {
         self.bound
     }
-}
-
-fn column_of(v: &[f64]) -> Mat<f64> {
-    Mat::from_fn(v.len(), 1, |i, _| v[i])
 }

@@ -11,10 +11,10 @@ use super::error::{EngineError, Result};
 use super::fit::{FitOptions, FitReport, log_bounds, parallel_map, starting_points};
 use super::gpr::GpModel;
 use super::kernel::{CovarianceFunction, Kernel, KernelKind};
-use super::linalg::{a_b, at_b, column};
+use super::linalg::{a_b, at_b, column, mat_t_vec};
 use super::optimize::{MinimizerState, Tolerances};
 use super::rng::SeededRng;
-use super::sparse::{Basis, INDUCING_JITTER, SparsePosterior, SparseSummary, blocks, dot_row};
+use super::sparse::{Basis, INDUCING_JITTER, SparsePosterior, SparseSummary, blocks};
 
 /// When and how a source becomes sparse. Defaults chosen by `benches/scale.rs`
 /// (README, "Large sources").
@@ -84,7 +84,7 @@ pub fn vfe_with_gradient(
         let xb = x.subrows(start, len);
         let f = basis.features(&kernel, xb);
         let alpha = residual(xb, &f, &y[start..start + len]);
-        let kuf_alpha: Vec<f64> = (0..m).map(|r| dot_row(f.as_ref(), r, &alpha)).collect();
+        let kuf_alpha = mat_t_vec(f.transpose(), &alpha);
         (kuf_alpha, alpha.iter().map(|a| a * a).sum::<f64>())
     });
     let mut kuf_alpha = vec![0.0; m];
