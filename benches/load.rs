@@ -37,7 +37,7 @@ async fn create(client: &mut MissionsClient<tonic::transport::Channel>, name: &s
     client
         .create_mission(pb::CreateMissionRequest {
             name: name.into(),
-            sources: vec![],
+            sources: None,
             indices: vec![],
             seed: 1,
         })

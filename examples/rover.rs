@@ -104,7 +104,9 @@ async fn run(args: &Args) -> Result<Outcome, Box<dyn std::error::Error>> {
             let created = client
                 .create_mission(pb::CreateMissionRequest {
                     name: name.clone(),
-                    sources: args.sources.clone(),
+                    sources: (!args.sources.is_empty()).then(|| pb::SourceList {
+                        names: args.sources.clone(),
+                    }),
                     indices: vec![],
                     seed: 0,
                 })

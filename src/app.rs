@@ -163,12 +163,15 @@ fn load_demo(service: &Service) -> Result<(), AppError> {
             .filter(|s| s.domain == domain)
             .cloned()
             .partition(|s| s.anchor);
+        let name = crate::domain::DomainName::parse("domain", &domain).map_err(ServiceError::from)?;
         service.put_domain(
-            &domain,
+            &name,
             "synthetic demo surface (travd demo-data)".into(),
             anchors,
         )?;
-        service.ingest_domain_samples(&domain, measured)?;
+        let batch = crate::domain::Batch::parse(crate::domain::Owner::Domain(&domain), measured)
+            .map_err(ServiceError::from)?;
+        service.ingest_domain_samples(&name, batch)?;
     }
     tracing::info!(domains = service.domains()?.len(), "demo library loaded");
     Ok(())
@@ -182,7 +185,7 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
     };
     let store: Arc<dyn Store> = Arc::new(SledStore::open_with_cache(&config.data_dir, cache)?);
     // Installed before anything records a metric.
-    let _ = crate::api::telemetry::prometheus();
+    let _ = crate::api::observability::prometheus();
     let (handle, rx) = TrainerHandle::channel();
     let service = Arc::new(Service::with_settings(
         store,
@@ -256,7 +259,7 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
     let ops = ops_listener.local_addr()?;
     let ops_server = tokio::spawn(serve_rest(
         ops_listener,
-        crate::api::rest::ops_router(),
+        crate::api::rest::ops_router(service.clone()),
         shutdown_rx.clone(),
     ));
     let grpc_listener = tokio::net::TcpListener::bind(grpc_addr).await?;

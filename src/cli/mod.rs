@@ -200,10 +200,20 @@ fn read_samples(path: &Path) -> Result<Vec<Sample>, CliError> {
         path: path.display().to_string(),
         source,
     })?;
-    parse_samples(&text).map_err(|source| CliError::Samples {
+    let samples = parse_samples(&text).map_err(|source| CliError::Samples {
         path: path.display().to_string(),
         source,
-    })
+    })?;
+    // A file read here mixes domains: each row must say which it is.
+    if let Some(i) = samples.iter().position(|s| s.domain.trim().is_empty()) {
+        return Err(CliError::Samples {
+            path: path.display().to_string(),
+            source: SampleError::Invalid(format!(
+                "sample {i} has no domain (the file needs a domain column)"
+            )),
+        });
+    }
+    Ok(samples)
 }
 
 impl DataArgs {

@@ -38,7 +38,7 @@ fn read(path: &Path) -> Result<String, CliError> {
 
 /// Processes and writes; prints what was made and what was skipped, why.
 pub fn run(args: &ProcessArgs) -> Result<String, CliError> {
-    crate::service::names::check_name("domain", &args.domain)
+    crate::domain::DomainName::parse("--domain", &args.domain)
         .map_err(|e| CliError::Usage(e.to_string()))?;
     let profile = VehicleProfile::from_toml(&read(&args.vehicle)?)?;
     let records = parse_log(&read(&args.log)?)?;

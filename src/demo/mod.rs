@@ -194,8 +194,8 @@ pub fn mean_slip(s: &SurfaceProfile, pitch: f64) -> f64 {
 pub fn generate(params: &DemoParameters) -> Vec<Sample> {
     let mut rng = SeededRng::new(params.seed);
     let mut out = Vec::new();
-    for s in &params.surfaces {
-        for &tilt in &s.tilts_deg {
+    for (surface, s) in params.surfaces.iter().enumerate() {
+        for (tilt_at, &tilt) in s.tilts_deg.iter().enumerate() {
             for traverse in 0..s.traverses_per_tilt {
                 for w in 0..params.windows_per_traverse {
                     let pitch = tilt + params.pitch_noise_deg * rng.normal();
@@ -217,7 +217,11 @@ pub fn generate(params: &DemoParameters) -> Vec<Sample> {
                         power_w: Some(round(power, 2)),
                         anchor: false,
                         rover: Some("demo-rover".into()),
-                        time: Some(format!("{}-{traverse}-{w:02}", s.name)),
+                        time: Some(demo_time(
+                            surface,
+                            tilt_at * s.traverses_per_tilt + traverse,
+                            w,
+                        )),
                     });
                 }
             }
@@ -282,4 +286,15 @@ mod tests {
         assert!(mean_slip(by("gravel"), 20.0) > mean_slip(by("gravel_with_sand"), 20.0));
         assert!((0.8..1.05).contains(&mean_slip(by("small_rocks"), 20.0)));
     }
+}
+
+/// A demo window's time stamp: surface `surface` driven on day `surface`
+/// of 2026, traverse `traverse` starting every 10 minutes, windows of 1 s.
+fn demo_time(surface: usize, traverse: usize, window: usize) -> String {
+    // 2026-01-01T00:00:00Z in Unix seconds.
+    const START: u64 = 1_767_225_600;
+    let t = START + surface as u64 * 86_400 + traverse as u64 * 600 + window as u64;
+    crate::domain::SampleTime::parse("time", &t.to_string())
+        .map(|t| t.as_str().to_string())
+        .unwrap_or_else(|_| t.to_string())
 }

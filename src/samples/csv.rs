@@ -1,11 +1,13 @@
-//! The sample CSV format: header `domain,pitch_deg,slip,power_w` plus
-//! optional `roll_deg`, `roughness_m`, `anchor`, `rover`, `time`, in any
-//! order. Unknown columns are ignored; an empty slip or power cell means
-//! "not measured". A malformed row is an error naming its line.
+//! The sample CSV format: header `pitch_deg` with `slip` and/or `power_w`,
+//! plus optional `domain`, `roll_deg`, `roughness_m`, `anchor`, `rover`,
+//! `time`, in any order. Unknown columns are ignored; an empty slip or
+//! power cell means "not measured"; an empty or missing domain is the
+//! owner's (the domain or mission the file is posted to). A malformed row
+//! is an error naming its line.
 
 use super::{Sample, SampleError};
 
-const REQUIRED: [&str; 2] = ["domain", "pitch_deg"];
+const REQUIRED: [&str; 1] = ["pitch_deg"];
 
 /// Splits one CSV record, honouring double quotes (`""` inside quotes is a quote).
 fn split_record(line: &str) -> Result<Vec<String>, String> {
@@ -104,9 +106,7 @@ pub fn parse_samples(text: &str) -> Result<Vec<Sample>, SampleError> {
             }
         };
         let sample = Sample {
-            domain: cell(domain)
-                .ok_or_else(|| err("domain is empty".into()))?
-                .to_string(),
+            domain: cell(domain).unwrap_or_default().to_string(),
             pitch_deg: number(pitch, "pitch_deg")?
                 .ok_or_else(|| err("pitch_deg is empty".into()))?,
             roll_deg: number(roll, "roll_deg")?,
@@ -123,7 +123,7 @@ pub fn parse_samples(text: &str) -> Result<Vec<Sample>, SampleError> {
             rover: cell(rover).map(str::to_string),
             time: cell(time).map(str::to_string),
         };
-        sample.validate().map_err(|e| err(e.to_string()))?;
+        sample.validate_values().map_err(|e| err(e.to_string()))?;
         out.push(sample);
     }
     Ok(out)

@@ -78,8 +78,10 @@ impl Feature {
     }
 }
 
-/// One 1-second traverse window, or an artificial anchor.
+/// One 1-second traverse window, or an artificial anchor. Unknown fields
+/// are refused: a misspelt `slipp` must not pass as "not measured".
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Sample {
     /// Surface domain label (may be left out where the URL names it).
     #[serde(default)]
@@ -148,6 +150,12 @@ impl Sample {
         if self.domain.trim().is_empty() {
             return Err(SampleError::Invalid("domain is empty".into()));
         }
+        self.validate_values()
+    }
+
+    /// Checks the numbers alone (finite, pitch in range, a measurement):
+    /// what a file can be checked for before its owner labels it.
+    pub fn validate_values(&self) -> Result<(), SampleError> {
         let numbers = [
             ("pitch_deg", Some(self.pitch_deg)),
             ("roll_deg", self.roll_deg),

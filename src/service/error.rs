@@ -2,6 +2,7 @@
 
 use thiserror::Error;
 
+use crate::domain::{BatchError, FieldError};
 use crate::engine::EngineError;
 use crate::samples::SampleError;
 use crate::store::StoreError;
@@ -15,6 +16,10 @@ pub enum ServiceError {
     /// The request is malformed or inconsistent; nothing was stored.
     #[error("invalid request: {0}")]
     Invalid(String),
+    /// A field of the request holds a value the domain forbids; nothing
+    /// was stored.
+    #[error("invalid request: {0}")]
+    Field(#[from] FieldError),
     /// The request asks for more than the service takes in one go.
     #[error("too large: {0}")]
     TooLarge(String),
@@ -49,4 +54,13 @@ pub enum ServiceError {
     /// A background task died.
     #[error("internal: {0}")]
     Internal(String),
+}
+
+impl From<BatchError> for ServiceError {
+    fn from(e: BatchError) -> Self {
+        match e {
+            BatchError::TooLarge(_) => Self::TooLarge(e.to_string()),
+            BatchError::Field(f) => Self::Field(f),
+        }
+    }
 }

@@ -3,14 +3,15 @@
 
 use std::sync::PoisonError;
 
+use crate::domain::{
+    Batch, DomainName, MissionId, ReferenceFit, SourceDomain, parse_anchors,
+};
 use crate::engine::export::{DataExport, GpDataExport, GpExport};
 use crate::samples::{Index, Sample};
-use crate::store::{DomainRecord, ReferenceRecord};
+use crate::store::StoreError;
 
-use super::batch::{Owner, normalise_batch};
 use super::error::ServiceError;
 use super::models::ModelStatus;
-use super::names::check_name;
 use super::references::{Reference, ReferenceState};
 use super::trainer::Job;
 use super::training::{fit_reference, update_reference};
@@ -32,7 +33,7 @@ impl Service {
             .into_iter()
             .map(|d| {
                 Ok(DomainSummary {
-                    n_samples: self.store.domain_sample_count(&d.name)?,
+                    n_samples: self.store.domain_sample_count(d.name.as_str())?,
                     n_anchors: d.anchors.len(),
                     name: d.name,
                     description: d.description,
@@ -46,25 +47,14 @@ impl Service {
     /// Creates or updates a domain's description and anchors.
     pub fn put_domain(
         &self,
-        name: &str,
+        name: &DomainName,
         description: String,
         anchors: Vec<Sample>,
-    ) -> Result<DomainRecord, ServiceError> {
-        check_name("domain", name)?;
-        let anchors: Vec<Sample> = anchors
-            .into_iter()
-            .enumerate()
-            .map(|(i, mut a)| {
-                a.domain = name.to_string();
-                a.anchor = true;
-                a.validate()
-                    .map(|_| a)
-                    .map_err(|e| ServiceError::Invalid(format!("anchor {i}: {e}")))
-            })
-            .collect::<Result<_, _>>()?;
-        let provenance = self.store.domain(name)?.and_then(|d| d.provenance);
-        let record = DomainRecord {
-            name: name.to_string(),
+    ) -> Result<SourceDomain, ServiceError> {
+        let anchors = parse_anchors(name.as_str(), anchors)?;
+        let provenance = self.store.domain(name.as_str())?.and_then(|d| d.provenance);
+        let record = SourceDomain {
+            name: name.clone(),
             description,
             anchors,
             provenance,
@@ -76,8 +66,8 @@ impl Service {
         Ok(record)
     }
 
-    pub(super) fn domain_record(&self, name: &str) -> Result<DomainRecord, ServiceError> {
-        check_name("domain", name)?;
+    /// A domain, or not found.
+    pub fn domain_record(&self, name: &str) -> Result<SourceDomain, ServiceError> {
         self.store
             .domain(name)?
             .ok_or_else(|| ServiceError::NotFound(format!("domain {name:?}")))
@@ -87,35 +77,34 @@ impl Service {
     /// nothing, durable before it returns. Returns the domain's total.
     pub fn ingest_domain_samples(
         &self,
-        name: &str,
-        samples: Vec<Sample>,
+        name: &DomainName,
+        batch: Batch,
     ) -> Result<usize, ServiceError> {
-        check_name("domain", name)?;
-        let samples = normalise_batch(Owner::Domain(name), samples)?;
         let version = self.store.next_id()?;
-        let total = self.store.append_domain_samples(name, &samples, version)?;
+        let total = self
+            .store
+            .append_domain_samples(name.as_str(), batch.samples(), version)?;
         self.store.flush()?;
         metrics::counter!("travd_ingested_samples_total", "owner" => "domain")
-            .increment(samples.len() as u64);
+            .increment(batch.len() as u64);
         self.domain_changed(name);
         Ok(total)
     }
 
     /// A domain's measured samples.
-    pub fn domain_samples(&self, name: &str) -> Result<Vec<Sample>, ServiceError> {
-        self.domain_record(name)?;
-        Ok(self.store.domain_samples(name)?)
+    pub fn domain_samples(&self, name: &DomainName) -> Result<Vec<Sample>, ServiceError> {
+        self.domain_record(name.as_str())?;
+        Ok(self.store.domain_samples(name.as_str())?)
     }
 
     /// Deletes a domain no mission uses.
-    pub fn delete_domain(&self, name: &str) -> Result<(), ServiceError> {
-        check_name("domain", name)?;
+    pub fn delete_domain(&self, name: &DomainName) -> Result<(), ServiceError> {
         let users: Vec<String> = self
             .store
             .missions()?
             .into_iter()
-            .filter(|m| m.sources.iter().any(|s| s == name))
-            .map(|m| m.id)
+            .filter(|m| m.uses(name.as_str()))
+            .map(|m| m.id.to_string())
             .collect();
         if !users.is_empty() {
             return Err(ServiceError::Conflict(format!(
@@ -123,28 +112,32 @@ impl Service {
                 users.join(", ")
             )));
         }
-        if !self.store.delete_domain(name)? {
-            return Err(ServiceError::NotFound(format!("domain {name:?}")));
+        if !self.store.delete_domain(name.as_str())? {
+            return Err(ServiceError::NotFound(format!("domain {:?}", name.as_str())));
         }
         self.store.flush()?;
-        self.references.forget(name);
+        self.references.forget(name.as_str());
         Ok(())
     }
 
     /// Adds a mission's samples to the library as a new source domain:
     /// today's target is tomorrow's source (the paper's lifelong learning).
-    pub fn promote(&self, id: &str, request: Promotion) -> Result<DomainRecord, ServiceError> {
+    pub fn promote(
+        &self,
+        id: &MissionId,
+        request: Promotion,
+    ) -> Result<SourceDomain, ServiceError> {
         let mission = self.mission(id)?;
-        check_name("domain", &request.domain)?;
-        if self.store.domain(&request.domain)?.is_some() {
-            return Err(ServiceError::Exists(format!("domain {:?}", request.domain)));
+        let name = DomainName::parse("domain", &request.domain)?;
+        if self.store.domain(name.as_str())?.is_some() {
+            return Err(ServiceError::Exists(format!("domain {:?}", name.as_str())));
         }
         let samples: Vec<Sample> = self
             .store
-            .mission_samples(id)?
+            .mission_samples(id.as_str())?
             .into_iter()
             .map(|mut s| {
-                s.domain = request.domain.clone();
+                s.domain = name.to_string();
                 s
             })
             .collect();
@@ -156,15 +149,15 @@ impl Service {
         let provenance = format!(
             "promoted from mission {} ({:?}) with {} samples at {:.0} s since the Unix epoch",
             mission.id,
-            mission.name,
+            mission.name.as_str(),
             samples.len(),
             now_unix()
         );
-        let record = DomainRecord {
-            name: request.domain.clone(),
+        let record = SourceDomain {
+            name: name.clone(),
             description: request
                 .description
-                .unwrap_or_else(|| format!("in-situ samples of mission {:?}", mission.name)),
+                .unwrap_or_else(|| format!("in-situ samples of mission {:?}", mission.name.as_str())),
             anchors: vec![],
             provenance: Some(provenance),
             data_version: self.store.next_id()?,
@@ -172,14 +165,28 @@ impl Service {
         self.store.put_domain(&record)?;
         let version = self.store.next_id()?;
         self.store
-            .append_domain_samples(&record.name, &samples, version)?;
+            .append_domain_samples(name.as_str(), &samples, version)?;
         self.store.flush()?;
-        self.domain_changed(&record.name);
-        tracing::info!(mission = id, domain = %record.name, samples = samples.len(), "mission promoted to a source domain");
-        Ok(DomainRecord {
+        self.domain_changed(&name);
+        tracing::info!(mission = %id, domain = %name, samples = samples.len(), "mission promoted to a source domain");
+        Ok(SourceDomain {
             data_version: version,
             ..record
         })
+    }
+
+    /// The persisted fit of a domain's index, if one decodes: a quarantined
+    /// one is refitted, and the new fit replaces (and releases) it.
+    pub(super) fn stored_reference(
+        &self,
+        name: &str,
+        index: Index,
+    ) -> Result<Option<ReferenceFit>, ServiceError> {
+        match self.store.reference(name, index) {
+            Ok(r) => Ok(r),
+            Err(StoreError::Corrupt { .. }) => Ok(None),
+            Err(e) => Err(e.into()),
+        }
     }
 
     /// The reference GPR of a domain for its current data: from memory, else
@@ -196,7 +203,7 @@ impl Service {
         if let Some(r) = self.references.current(name, index, version) {
             return Ok(r);
         }
-        if let Some(stored) = self.store.reference(name, index)?
+        if let Some(stored) = self.stored_reference(name, index)?
             && stored.data_version == version
         {
             let reference = Reference {
@@ -213,8 +220,8 @@ impl Service {
         match self.fit_or_update(&domain, index) {
             Ok((model, samples_seen, fitted_on)) => {
                 let fitted_at = now_unix();
-                self.store.put_reference(&ReferenceRecord {
-                    domain: name.to_string(),
+                self.store.put_reference(&ReferenceFit {
+                    domain: domain.name.clone(),
                     index,
                     data_version: version,
                     fitted_at,
@@ -262,12 +269,12 @@ impl Service {
     /// hyperparameters were fitted on.
     fn fit_or_update(
         &self,
-        domain: &DomainRecord,
+        domain: &SourceDomain,
         index: Index,
     ) -> Result<(crate::engine::gpr::GpModel, usize, usize), ServiceError> {
         let name = domain.name.as_str();
         let total = self.store.domain_sample_count(name)?;
-        if let Some(stored) = self.store.reference(name, index)?
+        if let Some(stored) = self.stored_reference(name, index)?
             && matches!(stored.model.data, GpDataExport::Sparse(_))
             && stored.anchors == domain.anchors
             && stored.samples_seen <= total
@@ -292,9 +299,9 @@ impl Service {
 
     /// Fits (or loads) every reference GPR of a domain: the background job
     /// after a change. An index without data is not an error.
-    pub fn refit_domain(&self, name: &str) -> Result<(), ServiceError> {
+    pub fn refit_domain(&self, name: &DomainName) -> Result<(), ServiceError> {
         for index in INDICES {
-            match self.reference(name, index) {
+            match self.reference(name.as_str(), index) {
                 Ok(_) | Err(ServiceError::NotReady(_)) => {}
                 // Deleted meanwhile: nothing to fit.
                 Err(ServiceError::NotFound(_)) => return Ok(()),
@@ -307,13 +314,12 @@ impl Service {
     /// A domain's reference GPR as the API shows it; never fits.
     pub fn reference_view(
         &self,
-        name: &str,
-        index: &str,
+        name: &DomainName,
+        index: Index,
         with_data: bool,
     ) -> Result<ReferenceView, ServiceError> {
-        let index = Index::parse(index)?;
-        let domain = self.domain_record(name)?;
-        let state = self.reference_state(name, index, domain.data_version)?;
+        let domain = self.domain_record(name.as_str())?;
+        let state = self.reference_state(name.as_str(), index, domain.data_version)?;
         let (mut status, mut error, ready) = match state {
             Some(s) => (s.status, s.error, s.ready),
             // Nothing fitted and no fit asked for: one is queued at start for
@@ -328,7 +334,7 @@ impl Service {
             (status, error) = (ModelStatus::Ready, None);
         }
         Ok(ReferenceView {
-            domain: name.to_string(),
+            domain: name.clone(),
             index,
             status,
             data_version: domain.data_version,
@@ -361,7 +367,7 @@ impl Service {
         if state.as_ref().is_some_and(|s| s.ready.is_some()) {
             return Ok(state);
         }
-        let Some(stored) = self.store.reference(name, index)? else {
+        let Some(stored) = self.stored_reference(name, index)? else {
             return Ok(state);
         };
         // After a restart the last fit is on disk only.
@@ -380,19 +386,21 @@ impl Service {
 
     /// A domain's data changed: refit its references, then the missions
     /// that use it.
-    fn domain_changed(&self, name: &str) {
+    fn domain_changed(&self, name: &DomainName) {
         for index in INDICES {
             self.references
-                .set_status(name, index, ModelStatus::Training, None);
+                .set_status(name.as_str(), index, ModelStatus::Training, None);
         }
-        self.trainer.submit(Job::Reference(name.to_string()));
-        if let Ok(missions) = self.store.missions() {
-            for m in missions
-                .iter()
-                .filter(|m| m.sources.iter().any(|s| s == name))
-            {
-                self.schedule_mission(m);
+        self.trainer.submit(Job::Reference(name.clone()));
+        match self.store.missions() {
+            Ok(missions) => {
+                for m in missions.iter().filter(|m| m.uses(name.as_str())) {
+                    self.schedule_mission(m);
+                }
             }
+            // The data is stored; only the retrain of its users is missed
+            // until their next sample or a restart.
+            Err(e) => tracing::error!(domain = %name, error = %e, "could not list the missions to retrain after a domain changed"),
         }
     }
 }

@@ -5,18 +5,16 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
+use crate::domain::{Batch, Mission, MissionId, MissionModel, MissionSpec};
 use crate::engine::gpr::GpModel;
-use crate::samples::{Feature, Index, Sample};
-use crate::store::{IndexSettings, MissionModelRecord, MissionRecord};
+use crate::samples::Index;
 
 use super::Service;
-use super::batch::{Owner, normalise_batch};
 use super::error::ServiceError;
 use super::models::{ModelState, ModelStatus};
-use super::names::check_name;
 use super::trainer::Job;
 use super::training::{TargetSamples, train};
-use super::views::{ModelView, NewMission, SamplePage};
+use super::views::{ModelView, SamplePage};
 
 /// Samples a page holds when no limit is asked for.
 pub const DEFAULT_SAMPLE_PAGE: usize = 1_000;
@@ -24,100 +22,70 @@ pub const DEFAULT_SAMPLE_PAGE: usize = 1_000;
 pub const MAX_SAMPLE_PAGE: usize = 10_000;
 
 impl Service {
-    /// Creates a mission and returns it.
-    pub fn create_mission(&self, request: NewMission) -> Result<MissionRecord, ServiceError> {
-        if request.name.trim().is_empty() {
-            return Err(ServiceError::Invalid("mission name is empty".into()));
-        }
-        let all: Vec<String> = self.store.domains()?.into_iter().map(|d| d.name).collect();
-        let sources = request.sources.unwrap_or_else(|| all.clone());
+    /// Creates a mission and returns it. What the spec cannot know (that
+    /// its sources exist) is checked here.
+    pub fn create_mission(&self, spec: MissionSpec) -> Result<Mission, ServiceError> {
+        let all: Vec<_> = self.store.domains()?.into_iter().map(|d| d.name).collect();
+        let sources = spec.sources.unwrap_or_else(|| all.clone());
         if sources.is_empty() {
-            return Err(ServiceError::Invalid(
-                "a mission needs at least one source domain".into(),
+            return Err(ServiceError::Conflict(
+                "the library has no source domains yet: add one before creating a mission".into(),
             ));
         }
-        if let Some(missing) = sources.iter().find(|s| !all.contains(s)) {
-            return Err(ServiceError::Invalid(format!(
-                "source domain {missing:?} does not exist"
+        if let Some((i, missing)) = sources.iter().enumerate().find(|(_, s)| !all.contains(s)) {
+            return Err(ServiceError::Field(crate::domain::FieldError::new(
+                format!("sources[{i}]"),
+                format!("source domain {:?} does not exist", missing.as_str()),
             )));
         }
-        let features = request.features.unwrap_or_else(|| vec![Feature::PitchDeg]);
-        if features != [Feature::PitchDeg] {
-            return Err(ServiceError::Invalid(
-                "only features [\"pitch_deg\"] are supported so far".into(),
-            ));
-        }
-        let indices = request.indices.unwrap_or_else(|| {
-            [
-                (Index::Slip, IndexSettings::default()),
-                (Index::Power, IndexSettings::default()),
-            ]
-            .into_iter()
-            .collect()
-        });
-        if indices.is_empty() {
-            return Err(ServiceError::Invalid(
-                "a mission needs at least one index".into(),
-            ));
-        }
-        for (i, s) in &indices {
-            if s.lambda_threshold.is_nan() || s.lambda_threshold > 1.0 {
-                return Err(ServiceError::Invalid(format!(
-                    "{} lambda_threshold {} must be at most 1",
-                    i.name(),
-                    s.lambda_threshold
-                )));
-            }
-        }
-        let id = format!("m{}", self.store.next_id()?);
-        let mission = MissionRecord {
-            id,
-            name: request.name,
+        let mission = Mission {
+            id: MissionId::from_sequence(self.store.next_id()?),
+            name: spec.name,
             sources,
-            indices,
-            features,
-            seed: request.seed,
+            indices: spec.indices,
+            features: spec.features,
+            seed: spec.seed,
         };
         self.store.put_mission(&mission)?;
         self.store.flush()?;
         Ok(mission)
     }
 
-    /// Every mission.
-    pub fn missions(&self) -> Result<Vec<MissionRecord>, ServiceError> {
+    /// Every mission (quarantined records left out: see `/readyz`).
+    pub fn missions(&self) -> Result<Vec<Mission>, ServiceError> {
         Ok(self.store.missions()?)
     }
 
     /// One mission.
-    pub fn mission(&self, id: &str) -> Result<MissionRecord, ServiceError> {
-        check_name("mission", id)?;
+    pub fn mission(&self, id: &MissionId) -> Result<Mission, ServiceError> {
         self.store
-            .mission(id)?
-            .ok_or_else(|| ServiceError::NotFound(format!("mission {id:?}")))
+            .mission(id.as_str())?
+            .ok_or_else(|| ServiceError::NotFound(format!("mission {:?}", id.as_str())))
     }
 
     /// Appends in-situ samples to a mission, all or nothing, durable before
     /// it returns, and schedules retraining. Returns the mission's total.
     pub fn ingest_mission_samples(
         &self,
-        id: &str,
-        samples: Vec<Sample>,
+        id: &MissionId,
+        batch: Batch,
     ) -> Result<usize, ServiceError> {
         let mission = self.mission(id)?;
-        let samples = normalise_batch(Owner::Mission(&mission.id), samples)?;
-        let total = self.store.append_mission_samples(id, &samples)?;
+        let total = self
+            .store
+            .append_mission_samples(id.as_str(), batch.samples())?;
         self.store.flush()?;
         metrics::counter!("travd_ingested_samples_total", "owner" => "mission")
-            .increment(samples.len() as u64);
-        self.sample_events.stored(&mission.id, total);
+            .increment(batch.len() as u64);
+        self.sample_events.stored(id.as_str(), total);
         self.schedule_mission(&mission);
         Ok(total)
     }
 
     /// How many samples a mission holds.
-    pub fn mission_sample_count(&self, id: &str) -> Result<usize, ServiceError> {
+    pub fn mission_sample_count(&self, id: &MissionId) -> Result<usize, ServiceError> {
         self.mission(id)?;
-        Ok(self.store.mission_sample_count(id)?)
+        Ok(self.store.mission_sample_count(id.as_str())?)
     }
 
     /// One page of a mission's samples in arrival order: up to `limit`
@@ -125,34 +93,35 @@ impl Service {
     /// the cursor `after` of an earlier page.
     pub fn mission_samples_page(
         &self,
-        id: &str,
+        id: &MissionId,
         after: Option<u64>,
         limit: Option<usize>,
     ) -> Result<SamplePage, ServiceError> {
         self.mission(id)?;
         let limit = limit.unwrap_or(DEFAULT_SAMPLE_PAGE);
         if !(1..=MAX_SAMPLE_PAGE).contains(&limit) {
-            return Err(ServiceError::Invalid(format!(
-                "limit must be from 1 to {MAX_SAMPLE_PAGE}, got {limit}"
+            return Err(ServiceError::Field(crate::domain::FieldError::new(
+                "limit",
+                format!("must be from 1 to {MAX_SAMPLE_PAGE}, got {limit}"),
             )));
         }
-        let page = self.store.mission_samples_page(id, after, limit)?;
+        let page = self.store.mission_samples_page(id.as_str(), after, limit)?;
         let next = (page.len() == limit)
             .then(|| page.last().map(|(cursor, _)| *cursor))
             .flatten();
         Ok(SamplePage {
             samples: page.into_iter().map(|(_, s)| s).collect(),
             next,
-            total: self.store.mission_sample_count(id)?,
+            total: self.store.mission_sample_count(id.as_str())?,
         })
     }
 
+    /// `index` if the mission models it.
     pub(super) fn model_index(
         &self,
-        mission: &MissionRecord,
-        index: &str,
+        mission: &Mission,
+        index: Index,
     ) -> Result<Index, ServiceError> {
-        let index = Index::parse(index)?;
         if !mission.indices.contains_key(&index) {
             return Err(ServiceError::NotFound(format!(
                 "index {} in mission {}",
@@ -166,13 +135,13 @@ impl Service {
     /// The current model of a mission's index.
     pub fn mission_model(
         &self,
-        id: &str,
-        index: &str,
+        id: &MissionId,
+        index: Index,
         with_data: bool,
     ) -> Result<ModelView, ServiceError> {
         let mission = self.mission(id)?;
         let index = self.model_index(&mission, index)?;
-        let state = self.models.get(id, index);
+        let state = self.models.get(id.as_str(), index);
         let model = match &state.export {
             Some(e) if with_data => Some(e.as_ref().clone()),
             Some(e) => Some(crate::engine::export::ModelExport {
@@ -196,17 +165,18 @@ impl Service {
 
     /// Queues a retrain of each of the mission's indices (coalesced with
     /// what is queued); the current models keep answering meanwhile.
-    pub(super) fn schedule_mission(&self, mission: &MissionRecord) {
+    pub(super) fn schedule_mission(&self, mission: &Mission) {
         for &index in mission.indices.keys() {
-            self.models.mark_training(&mission.id, index);
+            self.models.mark_training(mission.id.as_str(), index);
             self.trainer.submit(Job::Mission(mission.id.clone(), index));
         }
     }
 
     /// Trains a new version of one mission model (the trainer calls this on
     /// a blocking thread), persists it, then swaps it in.
-    pub fn retrain(&self, id: &str, index: Index) -> Result<(), ServiceError> {
+    pub fn retrain(&self, id: &MissionId, index: Index) -> Result<(), ServiceError> {
         let mission = self.mission(id)?;
+        let id = id.as_str();
         let previous = self.models.get(id, index);
         let have = self.store.mission_sample_count(id)?;
         if previous.model.is_some()
@@ -223,9 +193,9 @@ impl Service {
             .sources
             .iter()
             .map(|s| {
-                let r = self.reference(s, index)?;
-                versions.insert(s.clone(), r.data_version);
-                Ok((s.clone(), r.model))
+                let r = self.reference(s.as_str(), index)?;
+                versions.insert(s.to_string(), r.data_version);
+                Ok((s.to_string(), r.model))
             })
             .collect();
         let next = match sources {
@@ -249,8 +219,8 @@ impl Service {
         {
             // Persist before anyone can read it: a restart answers with the
             // same version.
-            self.store.put_mission_model(&MissionModelRecord {
-                mission: id.to_string(),
+            self.store.put_mission_model(&MissionModel {
+                mission: mission.id.clone(),
                 index,
                 version: next.version,
                 trained_on: next.trained_on,
@@ -270,12 +240,12 @@ impl Service {
     /// The current data version of each of the mission's sources.
     fn source_versions(
         &self,
-        mission: &MissionRecord,
+        mission: &Mission,
     ) -> Result<BTreeMap<String, u64>, ServiceError> {
         mission
             .sources
             .iter()
-            .map(|s| Ok((s.clone(), self.domain_record(s)?.data_version)))
+            .map(|s| Ok((s.to_string(), self.domain_record(s.as_str())?.data_version)))
             .collect()
     }
 
@@ -283,6 +253,34 @@ impl Service {
     /// model trained on fewer samples or older sources than the store now
     /// holds, a model never trained, a reference GPR never fitted.
     pub fn restore(&self) -> Result<(), ServiceError> {
+        let restored = self.load_persisted_models()?;
+        let domains: BTreeMap<String, u64> = self
+            .store
+            .domains()?
+            .into_iter()
+            .map(|d| (d.name.to_string(), d.data_version))
+            .collect();
+        for domain in self.store.domains()? {
+            let mut fitted = true;
+            for index in [Index::Slip, Index::Power] {
+                let stored = self.stored_reference(domain.name.as_str(), index)?;
+                fitted &= stored.is_some_and(|r| r.data_version == domain.data_version);
+            }
+            if !fitted {
+                self.trainer.submit(Job::Reference(domain.name));
+            }
+        }
+        let mut stale = 0;
+        for mission in self.store.missions()? {
+            stale += self.queue_if_stale(&mission, &domains)?;
+        }
+        let quarantined = self.store.quarantined().len();
+        tracing::info!(restored, stale, quarantined, "persisted models loaded");
+        Ok(())
+    }
+
+    /// Serves every persisted model that rebuilds; returns how many.
+    fn load_persisted_models(&self) -> Result<usize, ServiceError> {
         let mut restored = 0;
         for record in self.store.mission_models()? {
             let model = match record.export.to_model() {
@@ -292,62 +290,49 @@ impl Service {
                     continue;
                 }
             };
-            self.models.set(
-                &record.mission,
-                record.index,
-                ModelState {
-                    version: record.version,
-                    status: ModelStatus::Ready,
-                    trained_on: record.trained_on,
-                    error: None,
-                    model: Some(Arc::new(model)),
-                    export: Some(Arc::new(record.export)),
-                    trained_at: record.history.last().map(|h| h.trained_at),
-                    source_versions: record.source_versions,
-                    history: record.history,
-                },
-            );
+            let state = ModelState {
+                version: record.version,
+                status: ModelStatus::Ready,
+                trained_on: record.trained_on,
+                error: None,
+                model: Some(Arc::new(model)),
+                export: Some(Arc::new(record.export)),
+                trained_at: record.history.last().map(|h| h.trained_at),
+                source_versions: record.source_versions,
+                history: record.history,
+            };
+            self.models.set(record.mission.as_str(), record.index, state);
             restored += 1;
         }
-        let domains: BTreeMap<String, u64> = self
-            .store
-            .domains()?
-            .into_iter()
-            .map(|d| (d.name, d.data_version))
+        Ok(restored)
+    }
+
+    /// Queues a retrain of each of the mission's models that is behind its
+    /// samples or sources; returns how many.
+    fn queue_if_stale(
+        &self,
+        mission: &Mission,
+        domains: &BTreeMap<String, u64>,
+    ) -> Result<usize, ServiceError> {
+        let id = mission.id.as_str();
+        let have = self.store.mission_sample_count(id)?;
+        let sources: BTreeMap<String, u64> = mission
+            .sources
+            .iter()
+            .filter_map(|s| domains.get(s.as_str()).map(|v| (s.to_string(), *v)))
             .collect();
-        for (name, version) in &domains {
-            let fitted = [Index::Slip, Index::Power].iter().all(|&i| {
-                self.store
-                    .reference(name, i)
-                    .ok()
-                    .flatten()
-                    .is_some_and(|r| r.data_version == *version)
-            });
-            if !fitted {
-                self.trainer.submit(Job::Reference(name.clone()));
+        let mut queued = 0;
+        for &index in mission.indices.keys() {
+            let state = self.models.get(id, index);
+            let current = state.model.is_some()
+                && state.trained_on == have
+                && state.source_versions == sources;
+            if !current && (have > 0 || state.model.is_some()) {
+                self.models.mark_training(id, index);
+                self.trainer.submit(Job::Mission(mission.id.clone(), index));
+                queued += 1;
             }
         }
-        let mut stale = 0;
-        for mission in self.store.missions()? {
-            let have = self.store.mission_sample_count(&mission.id)?;
-            for &index in mission.indices.keys() {
-                let state = self.models.get(&mission.id, index);
-                let sources: BTreeMap<String, u64> = mission
-                    .sources
-                    .iter()
-                    .filter_map(|s| domains.get(s).map(|v| (s.clone(), *v)))
-                    .collect();
-                let current = state.model.is_some()
-                    && state.trained_on == have
-                    && state.source_versions == sources;
-                if !current && (have > 0 || state.model.is_some()) {
-                    self.models.mark_training(&mission.id, index);
-                    self.trainer.submit(Job::Mission(mission.id.clone(), index));
-                    stale += 1;
-                }
-            }
-        }
-        tracing::info!(restored, stale, "persisted models loaded");
-        Ok(())
+        Ok(queued)
     }
 }

@@ -1,15 +1,14 @@
 //! The use cases both transports share: the source library, missions, ingest,
 //! background retraining and queries. Knows the store only as [`Store`].
 
-mod batch;
 pub mod error;
 pub mod events;
 mod library;
 mod missions;
 pub mod models;
-pub mod names;
 mod queries;
 pub mod references;
+pub mod telemetry;
 pub mod trainer;
 pub mod training;
 pub mod views;
@@ -20,14 +19,14 @@ use crate::engine::sparse_fit::SparseOptions;
 use crate::samples::Index;
 use crate::store::Store;
 
-pub use batch::MAX_BATCH;
 pub use error::ServiceError;
 pub use missions::{DEFAULT_SAMPLE_PAGE, MAX_SAMPLE_PAGE};
 pub use models::ModelStatus;
 pub use queries::MAX_QUERY_POINTS;
+pub use telemetry::{TelemetryHeader, TelemetryReport, TelemetrySession};
 pub use views::{
-    Curve, DomainSummary, ModelView, NewMission, PointRisk, Prediction, Promotion, ReferenceCurve,
-    ReferenceModelView, ReferencePoint, ReferenceView, RiskAnswer, SamplePage,
+    Curve, DomainSummary, ModelView, PointRisk, Prediction, Promotion, ReferenceCurve,
+    QuarantinedRecord, ReferenceModelView, ReferencePoint, ReferenceView, RiskAnswer, SamplePage,
 };
 
 use models::ModelRegistry;
@@ -95,6 +94,19 @@ impl Service {
     /// The store (for shutdown).
     pub fn store(&self) -> &Arc<dyn Store> {
         &self.store
+    }
+
+    /// Stored records that did not decode: not served, reported.
+    pub fn quarantined(&self) -> Vec<views::QuarantinedRecord> {
+        self.store
+            .quarantined()
+            .into_iter()
+            .map(|q| views::QuarantinedRecord {
+                kind: q.tree,
+                key: q.key.replace('\0', "/"),
+                reason: q.reason,
+            })
+            .collect()
     }
 
     /// Changes of any mission model, for watchers.

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::engine::export::ModelExport;
 use crate::engine::mstgpr::MsTgpr;
 use crate::samples::Index;
-use crate::store::VersionInfo;
+use crate::domain::VersionInfo;
 
 /// Where a model is in its life.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

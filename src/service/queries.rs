@@ -7,6 +7,7 @@ use crate::engine::data::points;
 use crate::engine::mstgpr::MixturePrediction;
 use crate::engine::risk::{check_probability, cvar, label, p_risk};
 use crate::engine::summary::summarize;
+use crate::domain::{DomainName, MissionId};
 use crate::samples::Index;
 
 use super::Service;
@@ -23,8 +24,8 @@ impl Service {
     /// names, then what it asks, then readiness.
     fn predict_mixture(
         &self,
-        id: &str,
-        index: &str,
+        id: &MissionId,
+        index: Index,
         x: &[Vec<f64>],
         y_threshold: f64,
     ) -> Result<(Arc<ModelState>, faer::Mat<f64>, MixturePrediction), ServiceError> {
@@ -34,7 +35,7 @@ impl Service {
         let mission = self.mission(id)?;
         let index = self.model_index(&mission, index)?;
         let q = query(x)?;
-        let state = self.models.get(id, index);
+        let state = self.models.get(id.as_str(), index);
         if state.model.is_none() {
             let why = state
                 .error
@@ -56,8 +57,8 @@ impl Service {
     /// Predictive distributions at `x` (one row of features per point).
     pub fn predict(
         &self,
-        id: &str,
-        index: &str,
+        id: &MissionId,
+        index: Index,
         x: &[Vec<f64>],
         y_threshold: f64,
     ) -> Result<Prediction, ServiceError> {
@@ -71,8 +72,8 @@ impl Service {
     /// Risk at `x` (method.md §6).
     pub fn risk(
         &self,
-        id: &str,
-        index: &str,
+        id: &MissionId,
+        index: Index,
         x: &[Vec<f64>],
         y_threshold: f64,
         p_threshold: f64,
@@ -101,8 +102,8 @@ impl Service {
     /// The predictive curve on `from..=to` every `step` degrees of pitch.
     pub fn curve(
         &self,
-        id: &str,
-        index: &str,
+        id: &MissionId,
+        index: Index,
         from: f64,
         to: f64,
         step: f64,
@@ -111,7 +112,7 @@ impl Service {
         let x = pitch_grid(from, to, step)?;
         let prediction = self.predict(id, index, &x, y_threshold)?;
         Ok(Curve {
-            index: Index::parse(index)?,
+            index,
             model_version: prediction.model_version,
             y_threshold,
             points: prediction.points,
@@ -122,17 +123,16 @@ impl Service {
     /// (possibly of older data while a refit runs), never waiting for one.
     pub fn reference_curve(
         &self,
-        name: &str,
-        index: &str,
+        name: &DomainName,
+        index: Index,
         from: f64,
         to: f64,
         step: f64,
     ) -> Result<ReferenceCurve, ServiceError> {
-        let index = Index::parse(index)?;
         let x = pitch_grid(from, to, step)?;
-        let domain = self.domain_record(name)?;
+        let domain = self.domain_record(name.as_str())?;
         let reference = self
-            .reference_state(name, index, domain.data_version)?
+            .reference_state(name.as_str(), index, domain.data_version)?
             .and_then(|s| s.ready)
             .ok_or_else(|| {
                 ServiceError::NotReady(format!(
@@ -153,7 +153,7 @@ impl Service {
             })
             .collect();
         Ok(ReferenceCurve {
-            domain: name.to_string(),
+            domain: name.clone(),
             index,
             data_version: reference.data_version,
             points,

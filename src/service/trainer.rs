@@ -13,6 +13,7 @@ use tokio::sync::{mpsc, watch};
 use tokio::task::JoinSet;
 
 use super::{Service, ServiceError};
+use crate::domain::{DomainName, MissionId};
 use crate::samples::Index;
 
 /// What a background job rebuilds. Reference jobs order first, so sources
@@ -20,9 +21,9 @@ use crate::samples::Index;
 #[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Job {
     /// A domain's reference GPRs.
-    Reference(String),
+    Reference(DomainName),
     /// One mission model.
-    Mission(String, Index),
+    Mission(MissionId, Index),
 }
 
 impl Job {

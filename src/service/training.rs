@@ -12,7 +12,7 @@ use crate::engine::reference::ReferenceGpr;
 use crate::engine::sparse_fit::SparseOptions;
 use crate::engine::{Dataset, EngineError};
 use crate::samples::{Index, Sample};
-use crate::store::{DomainRecord, MissionRecord, VersionInfo};
+use crate::domain::{IndexSettings, Mission, SourceDomain, VersionInfo};
 
 use super::error::ServiceError;
 use super::models::{ModelState, ModelStatus};
@@ -20,7 +20,7 @@ use super::now_unix;
 
 /// Fits a domain's reference GPR for `index` from its samples and anchors.
 pub fn fit_reference(
-    domain: &DomainRecord,
+    domain: &SourceDomain,
     samples: &[Sample],
     index: Index,
     seed: u64,
@@ -37,7 +37,7 @@ pub fn fit_reference(
             index.name()
         )));
     }
-    let (x, y) = distinct_rows(&rows, index, &domain.name);
+    let (x, y) = distinct_rows(&rows, index, domain.name.as_str());
     let measured = Dataset::new(&x, &y)?;
     let anchors: Vec<_> = domain
         .anchors
@@ -55,7 +55,7 @@ pub fn fit_reference(
         ..FitOptions::default()
     };
     Ok(ReferenceGpr::fit(
-        &domain.name,
+        domain.name.as_str(),
         &measured,
         &anchors,
         index.default_kernel(),
@@ -131,7 +131,7 @@ pub const HISTORY_LIMIT: usize = 500;
 /// Trains `mission`'s `index` model on `target` with `sources` (of the given
 /// data versions), producing the next state after `previous`.
 pub fn train(
-    mission: &MissionRecord,
+    mission: &Mission,
     index: Index,
     sources: &[(String, Arc<GpModel>)],
     source_versions: BTreeMap<String, u64>,
@@ -158,7 +158,7 @@ pub fn train(
             ),
         );
     }
-    let (x, y) = distinct_rows(&rows, index, &mission.id);
+    let (x, y) = distinct_rows(&rows, index, mission.id.as_str());
     if target.stored > target.recent.len() {
         tracing::info!(
             mission = %mission.id,
@@ -168,60 +168,80 @@ pub fn train(
             "conditioning on the most recent target samples"
         );
     }
-    let settings = mission.indices.get(&index).cloned().unwrap_or_default();
-    let result = Dataset::new(&x, &y).and_then(|data| {
-        let models: Vec<SourceModel> = sources
-            .iter()
-            .map(|(n, m)| SourceModel {
-                name: n.clone(),
-                model: m.clone(),
-            })
-            .collect();
-        let options = LearningOptions {
-            lambda_threshold: settings.lambda_threshold,
-            seed: mission.seed,
-            method: settings.learning,
-            ..LearningOptions::default()
-        };
-        let learned = learn(&models, &data, &options)?;
-        let labels = ExportLabels {
-            index: index.name().into(),
-            features: vec!["pitch_deg".into()],
-            lambda_threshold: settings.lambda_threshold,
-        };
-        let export = ModelExport::from_learning(&learned, sources, &data, &labels, true)?;
-        Ok::<_, EngineError>((learned.model, export))
-    });
+    let settings = mission.indices.get(&index).copied().unwrap_or_default();
+    let result = Dataset::new(&x, &y)
+        .and_then(|data| learn_model(sources, &data, index, settings, mission.seed));
     match result {
-        Ok((model, export)) => {
-            let version = previous.version + 1;
-            let trained_at = now_unix();
-            let mut history = previous.history.clone();
-            history.push(VersionInfo {
-                version,
-                trained_at,
-                trained_on: target.stored,
-                objective: export.objective,
-            });
-            if history.len() > HISTORY_LIMIT {
-                history.drain(..history.len() - HISTORY_LIMIT);
-            }
-            ModelState {
-                version,
-                status: ModelStatus::Ready,
-                trained_on: target.stored,
-                error: None,
-                model: Some(Arc::new(model)),
-                export: Some(Arc::new(export)),
-                trained_at: Some(trained_at),
-                source_versions,
-                history,
-            }
-        }
+        Ok((model, export)) => next_version(previous, model, export, target.stored, source_versions),
         Err(EngineError::ZeroVariance { .. }) => keep_previous(
             ModelStatus::InsufficientData,
             "the target samples all have the same value; more varied samples are needed".into(),
         ),
         Err(e) => keep_previous(ModelStatus::Failed, e.to_string()),
+    }
+}
+
+/// Learns the transfer model (method.md §3-§5) and its export.
+fn learn_model(
+    sources: &[(String, Arc<GpModel>)],
+    data: &Dataset,
+    index: Index,
+    settings: IndexSettings,
+    seed: u64,
+) -> Result<(crate::engine::mstgpr::MsTgpr, ModelExport), EngineError> {
+    let models: Vec<SourceModel> = sources
+        .iter()
+        .map(|(n, m)| SourceModel {
+            name: n.clone(),
+            model: m.clone(),
+        })
+        .collect();
+    let options = LearningOptions {
+        lambda_threshold: settings.lambda_threshold.get(),
+        seed,
+        method: settings.learning,
+        ..LearningOptions::default()
+    };
+    let learned = learn(&models, data, &options)?;
+    let labels = ExportLabels {
+        index: index.name().into(),
+        features: vec!["pitch_deg".into()],
+        lambda_threshold: settings.lambda_threshold.get(),
+    };
+    let export = ModelExport::from_learning(&learned, sources, data, &labels, true)?;
+    Ok((learned.model, export))
+}
+
+/// The state after `previous` with a newly trained model: the next
+/// version, its history entry appended (bounded by [`HISTORY_LIMIT`]).
+fn next_version(
+    previous: &ModelState,
+    model: crate::engine::mstgpr::MsTgpr,
+    export: ModelExport,
+    trained_on: usize,
+    source_versions: BTreeMap<String, u64>,
+) -> ModelState {
+    let version = previous.version + 1;
+    let trained_at = now_unix();
+    let mut history = previous.history.clone();
+    history.push(VersionInfo {
+        version,
+        trained_at,
+        trained_on,
+        objective: export.objective,
+    });
+    if history.len() > HISTORY_LIMIT {
+        history.drain(..history.len() - HISTORY_LIMIT);
+    }
+    ModelState {
+        version,
+        status: ModelStatus::Ready,
+        trained_on,
+        error: None,
+        model: Some(Arc::new(model)),
+        export: Some(Arc::new(export)),
+        trained_at: Some(trained_at),
+        source_versions,
+        history,
     }
 }

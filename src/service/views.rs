@@ -1,7 +1,5 @@
 //! What the use cases take and give: plain data the transports translate.
 
-use std::collections::BTreeMap;
-
 use serde::{Deserialize, Serialize};
 
 use crate::engine::data::Normalization;
@@ -9,16 +7,16 @@ use crate::engine::export::DataExport;
 use crate::engine::kernel::Kernel;
 use crate::engine::risk::RiskLabel;
 use crate::engine::summary::PointSummary;
-use crate::samples::{Feature, Index, Sample};
-use crate::store::{IndexSettings, VersionInfo};
+use crate::samples::{Index, Sample};
+use crate::domain::{DomainName, VersionInfo};
 
 use super::models::ModelStatus;
 
 /// A domain as listed.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize)]
 pub struct DomainSummary {
     /// Name.
-    pub name: String,
+    pub name: DomainName,
     /// Description.
     pub description: String,
     /// Measured samples.
@@ -29,25 +27,6 @@ pub struct DomainSummary {
     pub provenance: Option<String>,
     /// Data version (changes with every change of anchors or samples).
     pub data_version: u64,
-}
-
-/// What a client sends to create a mission.
-#[derive(Debug, Clone, Deserialize)]
-pub struct NewMission {
-    /// Human name.
-    pub name: String,
-    /// Sources (default: every domain).
-    #[serde(default)]
-    pub sources: Option<Vec<String>>,
-    /// Indices to model (default: slip and power with lam_th 0.8).
-    #[serde(default)]
-    pub indices: Option<IndexMap>,
-    /// Features (only pitch_deg is supported so far).
-    #[serde(default)]
-    pub features: Option<Vec<Feature>>,
-    /// Seed.
-    #[serde(default)]
-    pub seed: u64,
 }
 
 /// A model as the API shows it.
@@ -108,7 +87,7 @@ pub struct RiskAnswer {
 #[derive(Debug, Clone, Serialize)]
 pub struct ReferenceView {
     /// Domain.
-    pub domain: String,
+    pub domain: DomainName,
     /// Index.
     pub index: Index,
     /// Where the fit for the domain's current data is.
@@ -178,7 +157,7 @@ pub struct Curve {
 #[derive(Debug, Clone, Serialize)]
 pub struct ReferenceCurve {
     /// Source domain.
-    pub domain: String,
+    pub domain: DomainName,
     /// Index.
     pub index: Index,
     /// Domain data version the shown fit was made on.
@@ -198,9 +177,6 @@ pub struct ReferencePoint {
     pub sd: f64,
 }
 
-/// Each index's settings, as missions keep them.
-pub type IndexMap = BTreeMap<Index, IndexSettings>;
-
 /// One page of a mission's samples.
 #[derive(Debug, Clone, Serialize)]
 pub struct SamplePage {
@@ -210,4 +186,15 @@ pub struct SamplePage {
     pub next: Option<u64>,
     /// Samples the mission holds in all.
     pub total: usize,
+}
+
+/// A stored record the service does not serve because it does not decode.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct QuarantinedRecord {
+    /// What kind of record (`missions`, `domains`, `mission_models`, ...).
+    pub kind: &'static str,
+    /// Its key: a mission id, a domain name, `owner/index`.
+    pub key: String,
+    /// Why it does not decode.
+    pub reason: String,
 }

@@ -5,15 +5,25 @@
 
 pub mod blocks;
 pub mod migrations;
-pub mod records;
+mod records;
 pub mod sled_store;
 
 use thiserror::Error;
 
+use crate::domain::{Mission, MissionModel, ReferenceFit, SourceDomain};
 use crate::samples::{Index, Sample};
-pub use records::{
-    DomainRecord, IndexSettings, MissionModelRecord, MissionRecord, ReferenceRecord, VersionInfo,
-};
+
+/// A stored record that did not decode at start or since: not served,
+/// reported instead.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Quarantined {
+    /// Tree (record kind).
+    pub tree: &'static str,
+    /// Key (a domain name, a mission id, `owner\0index`).
+    pub key: String,
+    /// Why it does not decode.
+    pub reason: String,
+}
 
 /// Why the store failed.
 #[derive(Debug, Error)]
@@ -34,6 +44,17 @@ pub enum StoreError {
     /// Another process holds the store.
     #[error("the store at {0} is in use by another process (could not acquire its lock)")]
     Locked(String),
+    /// A value would be written as a record that does not read back: the
+    /// write is refused, nothing is stored.
+    #[error("refused to write {tree} record {key:?}: it would not read back ({reason})")]
+    Unwritable {
+        /// Tree.
+        tree: &'static str,
+        /// Key.
+        key: String,
+        /// Why.
+        reason: String,
+    },
     /// A record on disk does not decode.
     #[error("corrupt record in {tree}: {reason}")]
     Corrupt {
@@ -51,11 +72,11 @@ pub type StoreResult<T> = Result<T, StoreError>;
 /// [`Store::flush`] makes everything written so far durable.
 pub trait Store: Send + Sync {
     /// Creates or replaces a domain record.
-    fn put_domain(&self, domain: &DomainRecord) -> StoreResult<()>;
+    fn put_domain(&self, domain: &SourceDomain) -> StoreResult<()>;
     /// A domain record.
-    fn domain(&self, name: &str) -> StoreResult<Option<DomainRecord>>;
+    fn domain(&self, name: &str) -> StoreResult<Option<SourceDomain>>;
     /// Every domain record, by name.
-    fn domains(&self) -> StoreResult<Vec<DomainRecord>>;
+    fn domains(&self) -> StoreResult<Vec<SourceDomain>>;
     /// Deletes a domain, its samples and its reference GPRs; false if it
     /// did not exist.
     fn delete_domain(&self, name: &str) -> StoreResult<bool>;
@@ -75,11 +96,11 @@ pub trait Store: Send + Sync {
     /// How many samples a domain has (a kept count: O(1)).
     fn domain_sample_count(&self, name: &str) -> StoreResult<usize>;
     /// Creates or replaces a mission record.
-    fn put_mission(&self, mission: &MissionRecord) -> StoreResult<()>;
+    fn put_mission(&self, mission: &Mission) -> StoreResult<()>;
     /// A mission record.
-    fn mission(&self, id: &str) -> StoreResult<Option<MissionRecord>>;
+    fn mission(&self, id: &str) -> StoreResult<Option<Mission>>;
     /// Every mission record.
-    fn missions(&self) -> StoreResult<Vec<MissionRecord>>;
+    fn missions(&self) -> StoreResult<Vec<Mission>>;
     /// Appends samples to a mission, all or nothing; returns the new total.
     fn append_mission_samples(&self, id: &str, samples: &[Sample]) -> StoreResult<usize>;
     /// A mission's samples in arrival order.
@@ -98,17 +119,19 @@ pub trait Store: Send + Sync {
         limit: usize,
     ) -> StoreResult<Vec<(u64, Sample)>>;
     /// Creates or replaces the persisted reference GPR of a domain's index.
-    fn put_reference(&self, reference: &ReferenceRecord) -> StoreResult<()>;
+    fn put_reference(&self, reference: &ReferenceFit) -> StoreResult<()>;
     /// The persisted reference GPR of a domain's index.
-    fn reference(&self, domain: &str, index: Index) -> StoreResult<Option<ReferenceRecord>>;
+    fn reference(&self, domain: &str, index: Index) -> StoreResult<Option<ReferenceFit>>;
     /// Creates or replaces the persisted current model of a mission's index.
-    fn put_mission_model(&self, model: &MissionModelRecord) -> StoreResult<()>;
+    fn put_mission_model(&self, model: &MissionModel) -> StoreResult<()>;
     /// Every persisted mission model.
-    fn mission_models(&self) -> StoreResult<Vec<MissionModelRecord>>;
+    fn mission_models(&self) -> StoreResult<Vec<MissionModel>>;
     /// A fresh unique id (monotonic).
     fn next_id(&self) -> StoreResult<u64>;
     /// Bytes the store takes on disk.
     fn size_on_disk(&self) -> StoreResult<u64>;
+    /// Records that did not decode (skipped by every listing).
+    fn quarantined(&self) -> Vec<Quarantined>;
     /// Makes every write so far durable; call before acknowledging data.
     fn flush(&self) -> StoreResult<()>;
 }

@@ -1,134 +1,258 @@
-//! The records the store keeps. They are plain data: the service decides
-//! what they mean.
+//! The records the store keeps, private to it: their serde is the on-disk
+//! format (schema version in `migrations/`), separate from the domain types
+//! the service works with and from any wire format. A change of these
+//! shapes is a migration. Decoding a record parses it back into its domain
+//! type, so a value the domain forbids never leaves the store.
 
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+use crate::domain::{
+    DomainName, IndexSettings, LambdaThreshold, Mission, MissionId, MissionModel, MissionName,
+    ReferenceFit, SourceDomain, VersionInfo,
+};
 use crate::engine::calibrated::LearningMethod;
 use crate::engine::export::{GpExport, ModelExport};
 use crate::samples::{Feature, Index, Sample};
 
-/// A source domain of the library.
+/// A record type and the domain type it stores.
+pub(super) trait Record: Serialize + serde::de::DeserializeOwned {
+    /// The domain type.
+    type Domain;
+    /// The record of a domain value.
+    fn of(value: &Self::Domain) -> Self;
+    /// The domain value, or why this record does not make one.
+    fn parse(self) -> Result<Self::Domain, String>;
+}
+
+fn reason(e: crate::domain::FieldError) -> String {
+    e.to_string()
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct DomainRecord {
-    /// Domain name (a safe key).
+pub(super) struct DomainRecord {
     pub name: String,
-    /// Free text.
     #[serde(default)]
     pub description: String,
-    /// Artificial anchor samples (method.md §1), kept apart from measurements.
     #[serde(default)]
     pub anchors: Vec<Sample>,
-    /// Where the data came from, e.g. the mission it was promoted from.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub provenance: Option<String>,
-    /// Changes whenever the domain's anchors or samples change (a store-wide
-    /// monotonic id, so a domain deleted and made again never reuses one).
     #[serde(default)]
     pub data_version: u64,
 }
 
-/// Per-index settings of a mission.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct IndexSettings {
-    /// lam_th.
-    #[serde(default = "default_threshold")]
-    pub lambda_threshold: f64,
-    /// How the model is learned.
-    #[serde(default = "default_learning")]
-    pub learning: LearningMethod,
-}
-
-/// The learning method of a mission index when none is asked for.
-pub fn default_learning() -> LearningMethod {
-    crate::engine::calibrated::RECOMMENDED
-}
-
-fn default_threshold() -> f64 {
-    0.8
-}
-
-impl Default for IndexSettings {
-    fn default() -> Self {
+impl Record for DomainRecord {
+    type Domain = SourceDomain;
+    fn of(d: &SourceDomain) -> Self {
         Self {
-            lambda_threshold: default_threshold(),
-            learning: default_learning(),
+            name: d.name.to_string(),
+            description: d.description.clone(),
+            anchors: d.anchors.clone(),
+            provenance: d.provenance.clone(),
+            data_version: d.data_version,
         }
+    }
+    fn parse(self) -> Result<SourceDomain, String> {
+        let name = DomainName::parse("name", &self.name).map_err(reason)?;
+        let anchors = crate::domain::parse_anchors(name.as_str(), self.anchors).map_err(reason)?;
+        Ok(SourceDomain {
+            name,
+            description: self.description,
+            anchors,
+            provenance: self.provenance,
+            data_version: self.data_version,
+        })
     }
 }
 
-/// A mission: a target domain being driven, with its chosen sources.
+/// Records of schema 1 may lack either field; they read as the defaults
+/// they were written under.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MissionRecord {
-    /// Identifier.
+struct IndexSettingsRecord {
+    #[serde(default = "default_threshold")]
+    lambda_threshold: f64,
+    #[serde(default = "default_learning")]
+    learning: LearningMethod,
+}
+
+fn default_threshold() -> f64 {
+    crate::domain::mission::DEFAULT_LAMBDA_THRESHOLD
+}
+
+fn default_learning() -> LearningMethod {
+    crate::engine::calibrated::RECOMMENDED
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(super) struct MissionRecord {
     pub id: String,
-    /// Human name.
-    pub name: String,
-    /// Source domains.
-    pub sources: Vec<String>,
-    /// Modelled indices and their settings.
-    pub indices: std::collections::BTreeMap<Index, IndexSettings>,
-    /// Model inputs.
-    pub features: Vec<Feature>,
-    /// Seed of every search.
-    pub seed: u64,
+    name: String,
+    sources: Vec<String>,
+    indices: BTreeMap<Index, IndexSettingsRecord>,
+    features: Vec<Feature>,
+    seed: u64,
 }
 
-/// A domain's reference GPR for one index, fitted on one data version.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ReferenceRecord {
-    /// Domain.
-    pub domain: String,
-    /// Index.
-    pub index: Index,
-    /// The domain data version it was fitted on.
-    pub data_version: u64,
-    /// When it was fitted (seconds since the Unix epoch).
-    pub fitted_at: f64,
-    /// The GP and its training set (or a sparse GP's summary).
-    pub model: GpExport,
-    /// Measured samples, in arrival order, the model is conditioned on: a
-    /// sparse reference is updated from the next one on.
-    #[serde(default)]
-    pub samples_seen: usize,
-    /// Measured samples when its hyperparameters were last fitted.
-    #[serde(default)]
-    pub fitted_on: usize,
-    /// The anchors it was fitted with: other anchors mean a refit.
-    #[serde(default)]
-    pub anchors: Vec<Sample>,
+impl Record for MissionRecord {
+    type Domain = Mission;
+    fn of(m: &Mission) -> Self {
+        Self {
+            id: m.id.to_string(),
+            name: m.name.to_string(),
+            sources: m.sources.iter().map(ToString::to_string).collect(),
+            indices: m
+                .indices
+                .iter()
+                .map(|(i, s)| {
+                    let record = IndexSettingsRecord {
+                        lambda_threshold: s.lambda_threshold.get(),
+                        learning: s.learning,
+                    };
+                    (*i, record)
+                })
+                .collect(),
+            features: m.features.clone(),
+            seed: m.seed,
+        }
+    }
+    fn parse(self) -> Result<Mission, String> {
+        let sources = self
+            .sources
+            .iter()
+            .map(|s| DomainName::parse("sources", s))
+            .collect::<Result<_, _>>()
+            .map_err(reason)?;
+        let indices = self
+            .indices
+            .into_iter()
+            .map(|(i, s)| {
+                let threshold = LambdaThreshold::parse("lambda_threshold", s.lambda_threshold)?;
+                let settings = IndexSettings {
+                    lambda_threshold: threshold,
+                    learning: s.learning,
+                };
+                Ok((i, settings))
+            })
+            .collect::<Result<BTreeMap<_, _>, _>>()
+            .map_err(reason)?;
+        if indices.is_empty() {
+            return Err("a mission without indices".into());
+        }
+        Ok(Mission {
+            id: MissionId::parse("id", &self.id).map_err(reason)?,
+            name: MissionName::parse("name", &self.name).map_err(reason)?,
+            sources,
+            indices,
+            features: self.features,
+            seed: self.seed,
+        })
+    }
 }
 
-/// One trained version of a mission model, as the history lists it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct VersionInfo {
-    /// Version.
-    pub version: u64,
-    /// When it was trained (seconds since the Unix epoch).
-    pub trained_at: f64,
-    /// Target samples it was trained on.
-    pub trained_on: usize,
-    /// The CV log-likelihood the search reached.
-    pub objective: f64,
+pub(super) struct ReferenceRecord {
+    domain: String,
+    index: Index,
+    data_version: u64,
+    fitted_at: f64,
+    model: GpExport,
+    #[serde(default)]
+    samples_seen: usize,
+    #[serde(default)]
+    fitted_on: usize,
+    #[serde(default)]
+    anchors: Vec<Sample>,
 }
 
-/// The current model of a mission's index, with how it came to be.
+impl Record for ReferenceRecord {
+    type Domain = ReferenceFit;
+    fn of(r: &ReferenceFit) -> Self {
+        Self {
+            domain: r.domain.to_string(),
+            index: r.index,
+            data_version: r.data_version,
+            fitted_at: r.fitted_at,
+            model: r.model.clone(),
+            samples_seen: r.samples_seen,
+            fitted_on: r.fitted_on,
+            anchors: r.anchors.clone(),
+        }
+    }
+    fn parse(self) -> Result<ReferenceFit, String> {
+        Ok(ReferenceFit {
+            domain: DomainName::parse("domain", &self.domain).map_err(reason)?,
+            index: self.index,
+            data_version: self.data_version,
+            fitted_at: self.fitted_at,
+            model: self.model,
+            samples_seen: self.samples_seen,
+            fitted_on: self.fitted_on,
+            anchors: self.anchors,
+        })
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MissionModelRecord {
-    /// Mission.
-    pub mission: String,
-    /// Index.
-    pub index: Index,
-    /// Version.
-    pub version: u64,
-    /// Target samples it was trained on.
-    pub trained_on: usize,
-    /// Each source's data version at training time: a restart retrains when
-    /// a source changed meanwhile.
-    pub source_versions: BTreeMap<String, u64>,
-    /// The export with its training data, which rebuilds the model exactly.
-    pub export: ModelExport,
-    /// Every version so far, oldest first (bounded).
-    pub history: Vec<VersionInfo>,
+struct VersionRecord {
+    version: u64,
+    trained_at: f64,
+    trained_on: usize,
+    objective: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(super) struct MissionModelRecord {
+    mission: String,
+    index: Index,
+    version: u64,
+    trained_on: usize,
+    source_versions: BTreeMap<String, u64>,
+    export: ModelExport,
+    history: Vec<VersionRecord>,
+}
+
+impl Record for MissionModelRecord {
+    type Domain = MissionModel;
+    fn of(m: &MissionModel) -> Self {
+        Self {
+            mission: m.mission.to_string(),
+            index: m.index,
+            version: m.version,
+            trained_on: m.trained_on,
+            source_versions: m.source_versions.clone(),
+            export: m.export.clone(),
+            history: m
+                .history
+                .iter()
+                .map(|h| VersionRecord {
+                    version: h.version,
+                    trained_at: h.trained_at,
+                    trained_on: h.trained_on,
+                    objective: h.objective,
+                })
+                .collect(),
+        }
+    }
+    fn parse(self) -> Result<MissionModel, String> {
+        Ok(MissionModel {
+            mission: MissionId::parse("mission", &self.mission).map_err(reason)?,
+            index: self.index,
+            version: self.version,
+            trained_on: self.trained_on,
+            source_versions: self.source_versions,
+            export: self.export,
+            history: self
+                .history
+                .into_iter()
+                .map(|h| VersionInfo {
+                    version: h.version,
+                    trained_at: h.trained_at,
+                    trained_on: h.trained_on,
+                    objective: h.objective,
+                })
+                .collect(),
+        })
+    }
 }

@@ -235,7 +235,11 @@ async fn bad_input_is_refused_with_the_right_error_and_nothing_is_stored() {
     let e = missions
         .append_samples(pb::AppendSamplesRequest {
             mission_id: "m999999".into(),
-            samples: vec![],
+            samples: vec![pb::Sample {
+                pitch_deg: 1.0,
+                slip: Some(0.1),
+                ..Default::default()
+            }],
         })
         .await
         .unwrap_err();

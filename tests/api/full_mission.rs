@@ -60,7 +60,7 @@ fn engine_model(target: &[Sample], index: Index) -> travd::engine::mstgpr::MsTgp
     let options = LearningOptions {
         lambda_threshold: 0.8,
         seed: SEED,
-        method: travd::store::records::default_learning(),
+        method: travd::engine::calibrated::RECOMMENDED,
         ..LearningOptions::default()
     };
     learn(&sources, &data, &options).unwrap().model
@@ -174,7 +174,9 @@ async fn a_full_mission_answers_as_the_engine_does_and_survives_a_restart() {
     let mission = missions
         .create_mission(pb::CreateMissionRequest {
             name: "rough sand climb".into(),
-            sources: SOURCES.iter().map(|s| s.to_string()).collect(),
+            sources: Some(pb::SourceList {
+                names: SOURCES.iter().map(|s| s.to_string()).collect(),
+            }),
             indices: vec![
                 pb::IndexSettings {
                     index: "slip".into(),

@@ -76,12 +76,14 @@ async fn rover_streams_samples_and_watches_the_model_arrive() {
     let mission = missions
         .create_mission(pb::CreateMissionRequest {
             name: "gravel traverse".into(),
-            sources: vec![
-                "compacted_sand".into(),
-                "small_rocks".into(),
-                "gravel".into(),
-                "bedrock".into(),
-            ],
+            sources: Some(pb::SourceList {
+                names: vec![
+                    "compacted_sand".into(),
+                    "small_rocks".into(),
+                    "gravel".into(),
+                    "bedrock".into(),
+                ],
+            }),
             indices: vec![pb::IndexSettings {
                 index: "slip".into(),
                 lambda_threshold: Some(0.5),
@@ -95,7 +97,9 @@ async fn rover_streams_samples_and_watches_the_model_arrive() {
     let bad = missions
         .create_mission(pb::CreateMissionRequest {
             name: "x".into(),
-            sources: vec!["nope".into()],
+            sources: Some(pb::SourceList {
+                names: vec!["nope".into()],
+            }),
             indices: vec![],
             seed: 0,
         })

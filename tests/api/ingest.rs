@@ -25,7 +25,7 @@ async fn bad_batches_are_refused_whole_and_store_nothing() {
         )
         .await;
     assert_eq!(status, 400);
-    assert!(v["detail"].as_str().unwrap().contains("sample 1"), "{v}");
+    assert_eq!(v["field"], "samples[1].pitch_deg", "{v}");
     let (_, v) = app.get("/v1/domains/gravel/samples").await;
     assert_eq!(v["samples"].as_array().unwrap().len(), 2);
     // A malformed CSV row names its line.

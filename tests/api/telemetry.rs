@@ -34,7 +34,9 @@ async fn streamed_telemetry_becomes_samples_and_a_model() {
     let mission = missions
         .create_mission(pb::CreateMissionRequest {
             name: "raw telemetry".into(),
-            sources: vec!["gravel".into(), "bedrock".into(), "rough_sand".into()],
+            sources: Some(pb::SourceList {
+                names: vec!["gravel".into(), "bedrock".into(), "rough_sand".into()],
+            }),
             indices: vec![pb::IndexSettings {
                 index: "slip".into(),
                 lambda_threshold: None,

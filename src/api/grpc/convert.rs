@@ -1,12 +1,11 @@
 //! Between protobuf messages and the service's types.
 
 use crate::api::grpc_proto::v1 as pb;
-use crate::engine::calibrated::LearningMethod;
+use crate::domain::{IndexDraft, Mission, MissionDraft, SourceDomain};
 use crate::engine::summary::PointSummary;
 use crate::processing::Record;
-use crate::samples::{Index, Sample};
+use crate::samples::Sample;
 use crate::service::{ModelView, PointRisk, ReferenceView, ServiceError};
-use crate::store::{DomainRecord, IndexSettings, MissionRecord};
 
 fn non_empty(s: String) -> Option<String> {
     (!s.is_empty()).then_some(s)
@@ -41,10 +40,10 @@ pub fn sample_to(s: &Sample) -> pb::Sample {
     }
 }
 
-/// A domain record as protobuf.
-pub fn domain_to(d: &DomainRecord) -> pb::Domain {
+/// A source domain as protobuf.
+pub fn domain_to(d: &SourceDomain) -> pb::Domain {
     pb::Domain {
-        name: d.name.clone(),
+        name: d.name.to_string(),
         description: d.description.clone(),
         anchors: d.anchors.iter().map(sample_to).collect(),
         provenance: d.provenance.clone().unwrap_or_default(),
@@ -52,18 +51,18 @@ pub fn domain_to(d: &DomainRecord) -> pb::Domain {
     }
 }
 
-/// A mission record as protobuf.
-pub fn mission_to(m: &MissionRecord) -> pb::Mission {
+/// A mission as protobuf.
+pub fn mission_to(m: &Mission) -> pb::Mission {
     pb::Mission {
-        id: m.id.clone(),
-        name: m.name.clone(),
-        sources: m.sources.clone(),
+        id: m.id.to_string(),
+        name: m.name.to_string(),
+        sources: m.sources.iter().map(ToString::to_string).collect(),
         indices: m
             .indices
             .iter()
             .map(|(i, s)| pb::IndexSettings {
                 index: i.name().into(),
-                lambda_threshold: Some(s.lambda_threshold),
+                lambda_threshold: Some(s.lambda_threshold.get()),
                 learning: Some(s.learning.name().into()),
             })
             .collect(),
@@ -71,29 +70,25 @@ pub fn mission_to(m: &MissionRecord) -> pb::Mission {
     }
 }
 
-/// Protobuf index settings as the service's map.
-pub fn indices_from(
-    list: Vec<pb::IndexSettings>,
-) -> Result<std::collections::BTreeMap<Index, IndexSettings>, ServiceError> {
-    list.into_iter()
-        .map(|s| {
-            let index = Index::parse(&s.index)?;
-            let defaults = IndexSettings::default();
-            let learning = match s.learning.as_deref() {
-                None | Some("") => defaults.learning,
-                Some(name) => LearningMethod::parse(name).ok_or_else(|| {
-                    ServiceError::Invalid(format!(
-                        "unknown learning method {name:?}; one of marginal, paper, refined, stacking, pseudo_bma"
-                    ))
-                })?,
-            };
-            let settings = IndexSettings {
-                lambda_threshold: s.lambda_threshold.unwrap_or(defaults.lambda_threshold),
-                learning,
-            };
-            Ok((index, settings))
-        })
-        .collect()
+/// A protobuf mission request as the draft both transports build: an
+/// unset `sources` is every domain, no indices the defaults.
+pub fn mission_draft(r: pb::CreateMissionRequest) -> MissionDraft {
+    MissionDraft {
+        name: r.name,
+        sources: r.sources.map(|s| s.names),
+        indices: (!r.indices.is_empty()).then(|| {
+            r.indices
+                .into_iter()
+                .map(|s| IndexDraft {
+                    index: s.index,
+                    lambda_threshold: s.lambda_threshold,
+                    learning: s.learning.filter(|l| !l.is_empty()),
+                })
+                .collect()
+        }),
+        features: None,
+        seed: Some(r.seed),
+    }
 }
 
 /// A model view as protobuf.
@@ -122,7 +117,7 @@ pub fn model_to(v: &ModelView) -> pb::Model {
 pub fn reference_to(v: &ReferenceView) -> pb::ReferenceModel {
     let m = v.model.as_ref();
     pb::ReferenceModel {
-        domain: v.domain.clone(),
+        domain: v.domain.to_string(),
         index: v.index.name().into(),
         hyperparameters_json: m
             .and_then(|m| serde_json::to_string(&m.hyperparameters).ok())

@@ -5,9 +5,11 @@ use std::sync::Arc;
 use tonic::{Request, Response, Status};
 
 use super::convert::{domain_to, reference_to, sample_from, sample_to};
+use crate::api::parse;
 use crate::api::blocking;
+use crate::domain::{Batch, Owner};
 use crate::api::grpc_proto::v1 as pb;
-use crate::service::Service;
+use crate::service::{Service, ServiceError};
 
 /// The Domains service.
 pub struct DomainsApi {
@@ -25,7 +27,7 @@ impl pb::domains_server::Domains for DomainsApi {
             domains: domains
                 .into_iter()
                 .map(|d| pb::DomainSummary {
-                    name: d.name,
+                    name: d.name.to_string(),
                     description: d.description,
                     n_samples: d.n_samples as u64,
                     n_anchors: d.n_anchors as u64,
@@ -41,9 +43,10 @@ impl pb::domains_server::Domains for DomainsApi {
         r: Request<pb::PutDomainRequest>,
     ) -> Result<Response<pb::Domain>, Status> {
         let r = r.into_inner();
+        let name = parse::domain_name(&r.name)?;
         let anchors = r.anchors.into_iter().map(sample_from).collect();
         let record = blocking(&self.service, move |s| {
-            s.put_domain(&r.name, r.description, anchors)
+            s.put_domain(&name, r.description, anchors)
         })
         .await?;
         Ok(Response::new(domain_to(&record)))
@@ -54,10 +57,13 @@ impl pb::domains_server::Domains for DomainsApi {
         r: Request<pb::AppendDomainSamplesRequest>,
     ) -> Result<Response<pb::IngestReply>, Status> {
         let r = r.into_inner();
+        let name = parse::domain_name(&r.name)?;
         let samples: Vec<_> = r.samples.into_iter().map(sample_from).collect();
-        let accepted = samples.len() as u64;
+        let batch =
+            Batch::parse(Owner::Domain(name.as_str()), samples).map_err(ServiceError::from)?;
+        let accepted = batch.len() as u64;
         let total = blocking(&self.service, move |s| {
-            s.ingest_domain_samples(&r.name, samples)
+            s.ingest_domain_samples(&name, batch)
         })
         .await?;
         Ok(Response::new(pb::IngestReply {
@@ -70,7 +76,7 @@ impl pb::domains_server::Domains for DomainsApi {
         &self,
         r: Request<pb::DomainRef>,
     ) -> Result<Response<pb::SampleList>, Status> {
-        let name = r.into_inner().name;
+        let name = parse::domain_name(&r.into_inner().name)?;
         let samples = blocking(&self.service, move |s| s.domain_samples(&name)).await?;
         Ok(Response::new(pb::SampleList {
             samples: samples.iter().map(sample_to).collect(),
@@ -82,8 +88,9 @@ impl pb::domains_server::Domains for DomainsApi {
         r: Request<pb::ReferenceModelRequest>,
     ) -> Result<Response<pb::ReferenceModel>, Status> {
         let r = r.into_inner();
+        let (name, index) = (parse::domain_name(&r.name)?, parse::index(&r.index)?);
         let view = blocking(&self.service, move |s| {
-            s.reference_view(&r.name, &r.index, false)
+            s.reference_view(&name, index, false)
         })
         .await?;
         Ok(Response::new(reference_to(&view)))
@@ -93,7 +100,7 @@ impl pb::domains_server::Domains for DomainsApi {
         &self,
         r: Request<pb::DomainRef>,
     ) -> Result<Response<pb::DeleteDomainReply>, Status> {
-        let name = r.into_inner().name;
+        let name = parse::domain_name(&r.into_inner().name)?;
         blocking(&self.service, move |s| s.delete_domain(&name)).await?;
         Ok(Response::new(pb::DeleteDomainReply {}))
     }

@@ -5,15 +5,18 @@ use std::sync::Arc;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Request, Response, Status, Streaming};
 
-use super::convert::{
-    domain_to, indices_from, mission_to, model_to, point_to, risk_to, sample_from,
-};
+use super::convert::{domain_to, mission_draft, mission_to, model_to, point_to, risk_to};
 use crate::api::auth::Need;
 use crate::api::blocking;
 use crate::api::grpc_proto::v1 as pb;
 use crate::api::guard::{principal_of, require_ingest};
-use crate::samples::Index;
-use crate::service::{NewMission, Promotion, Service};
+use crate::api::parse;
+use crate::domain::query::{
+    DEFAULT_CURVE_FROM, DEFAULT_CURVE_INDEX, DEFAULT_CURVE_STEP, DEFAULT_CURVE_TO,
+    DEFAULT_Y_THRESHOLD,
+};
+use crate::domain::{Batch, MissionSpec, Owner};
+use crate::service::{Promotion, Service, ServiceError};
 
 /// The Missions service.
 pub struct MissionsApi {
@@ -25,26 +28,32 @@ fn points(x: Vec<pb::Point>) -> Vec<Vec<f64>> {
     x.into_iter().map(|p| p.x).collect()
 }
 
+/// A protobuf batch for mission `id`, parsed as REST parses its body.
+fn batch(id: &crate::domain::MissionId, samples: Vec<pb::Sample>) -> Result<Batch, Status> {
+    let samples = samples.into_iter().map(super::sample_from).collect();
+    Ok(Batch::parse(Owner::Mission(id.as_str()), samples).map_err(ServiceError::from)?)
+}
+
+/// Adds how many samples earlier messages stored to a refusal, so the
+/// rover resends only from the refused one.
+fn after_stored(status: Status, accepted: u64) -> Status {
+    Status::new(
+        status.code(),
+        format!(
+            "{} ({accepted} samples of earlier messages were stored)",
+            status.message()
+        ),
+    )
+}
+
 #[tonic::async_trait]
 impl pb::missions_server::Missions for MissionsApi {
     async fn create_mission(
         &self,
         r: Request<pb::CreateMissionRequest>,
     ) -> Result<Response<pb::Mission>, Status> {
-        let r = r.into_inner();
-        let indices = if r.indices.is_empty() {
-            None
-        } else {
-            Some(indices_from(r.indices)?)
-        };
-        let request = NewMission {
-            name: r.name,
-            sources: (!r.sources.is_empty()).then_some(r.sources),
-            indices,
-            features: None,
-            seed: r.seed,
-        };
-        let mission = blocking(&self.service, move |s| s.create_mission(request)).await?;
+        let spec = MissionSpec::parse(mission_draft(r.into_inner())).map_err(ServiceError::from)?;
+        let mission = blocking(&self.service, move |s| s.create_mission(spec)).await?;
         Ok(Response::new(mission_to(&mission)))
     }
 
@@ -62,7 +71,7 @@ impl pb::missions_server::Missions for MissionsApi {
         &self,
         r: Request<pb::MissionRef>,
     ) -> Result<Response<pb::Mission>, Status> {
-        let id = r.into_inner().id;
+        let id = parse::mission_id(&r.into_inner().id)?;
         let mission = blocking(&self.service, move |s| s.mission(&id)).await?;
         Ok(Response::new(mission_to(&mission)))
     }
@@ -73,12 +82,10 @@ impl pb::missions_server::Missions for MissionsApi {
     ) -> Result<Response<pb::IngestReply>, Status> {
         require_ingest(&r, &r.get_ref().mission_id)?;
         let r = r.into_inner();
-        let samples: Vec<_> = r.samples.into_iter().map(sample_from).collect();
-        let accepted = samples.len() as u64;
-        let total = blocking(&self.service, move |s| {
-            s.ingest_mission_samples(&r.mission_id, samples)
-        })
-        .await?;
+        let id = parse::mission_id(&r.mission_id)?;
+        let batch = batch(&id, r.samples)?;
+        let accepted = batch.len() as u64;
+        let total = blocking(&self.service, move |s| s.ingest_mission_samples(&id, batch)).await?;
         Ok(Response::new(pb::IngestReply {
             accepted,
             total: total as u64,
@@ -95,35 +102,23 @@ impl pb::missions_server::Missions for MissionsApi {
         let mut total = 0u64;
         // Each message is stored (durably) before the next is read, so what
         // the reply counts is exactly what survives a crash after it.
-        while let Some(batch) = stream.message().await? {
+        while let Some(message) = stream.message().await? {
             principal
-                .require(&Need::Ingest(batch.mission_id.clone()))
-                .map_err(|e| Status::from(crate::service::ServiceError::from(e)))?;
-            let samples: Vec<_> = batch.samples.into_iter().map(sample_from).collect();
-            let n = samples.len() as u64;
+                .require(&Need::Ingest(message.mission_id.clone()))
+                .map_err(|e| Status::from(ServiceError::from(e)))?;
+            let id = parse::mission_id(&message.mission_id)
+                .map_err(|e| after_stored(e.into(), accepted))?;
+            let batch = batch(&id, message.samples).map_err(|e| after_stored(e, accepted))?;
+            let n = batch.len() as u64;
             if accepted + n > super::MAX_STREAM_SAMPLES {
                 return Err(Status::resource_exhausted(format!(
                     "a stream carries at most {} samples ({accepted} were stored): open a new stream",
                     super::MAX_STREAM_SAMPLES
                 )));
             }
-            let id = batch.mission_id;
-            total = blocking(&self.service, move |s| {
-                s.ingest_mission_samples(&id, samples)
-            })
-            .await
-            .map_err(|e| {
-                // Earlier messages are stored: say how many, so the rover
-                // resends only from the refused one.
-                let status = Status::from(e);
-                Status::new(
-                    status.code(),
-                    format!(
-                        "{} ({accepted} samples of earlier messages were stored)",
-                        status.message()
-                    ),
-                )
-            })? as u64;
+            total = blocking(&self.service, move |s| s.ingest_mission_samples(&id, batch))
+                .await
+                .map_err(|e| after_stored(e.into(), accepted))? as u64;
             accepted += n;
         }
         Ok(Response::new(pb::IngestReply { accepted, total }))
@@ -131,8 +126,9 @@ impl pb::missions_server::Missions for MissionsApi {
 
     async fn get_model(&self, r: Request<pb::ModelRequest>) -> Result<Response<pb::Model>, Status> {
         let r = r.into_inner();
+        let (id, index) = (parse::mission_id(&r.mission_id)?, parse::index(&r.index)?);
         let view = blocking(&self.service, move |s| {
-            s.mission_model(&r.mission_id, &r.index, r.with_data)
+            s.mission_model(&id, index, r.with_data)
         })
         .await?;
         Ok(Response::new(model_to(&view)))
@@ -145,13 +141,13 @@ impl pb::missions_server::Missions for MissionsApi {
         r: Request<pb::ModelRequest>,
     ) -> Result<Response<Self::WatchModelStream>, Status> {
         let r = r.into_inner();
-        let index = Index::parse(&r.index).map_err(|e| Status::invalid_argument(e.to_string()))?;
+        let (id, index) = (parse::mission_id(&r.mission_id)?, parse::index(&r.index)?);
         let mut changes = self.service.subscribe_models();
-        let (mission, with_data) = (r.mission_id.clone(), r.with_data);
-        let current = blocking(&self.service, move |s| {
-            s.mission_model(&r.mission_id, &r.index, r.with_data)
-        })
-        .await?;
+        let with_data = r.with_data;
+        let current = {
+            let id = id.clone();
+            blocking(&self.service, move |s| s.mission_model(&id, index, with_data)).await?
+        };
         let (tx, rx) = tokio::sync::mpsc::channel(8);
         let service = self.service.clone();
         let mut shutdown = self.shutdown.clone();
@@ -165,15 +161,12 @@ impl pb::missions_server::Missions for MissionsApi {
                     _ = shutdown.wait_for(|s| *s) => return,
                 };
                 match change {
-                    Ok((m, i)) if m == mission && i == index => {
-                        let (m, name) = (mission.clone(), index.name());
-                        let view =
-                            match blocking(&service, move |s| s.mission_model(&m, name, with_data))
-                                .await
-                            {
-                                Ok(v) => Ok(model_to(&v)),
-                                Err(e) => Err(Status::from(e)),
-                            };
+                    Ok((m, i)) if id == *m.as_str() && i == index => {
+                        let id = id.clone();
+                        let view = blocking(&service, move |s| s.mission_model(&id, index, with_data))
+                            .await
+                            .map(|v| model_to(&v))
+                            .map_err(Status::from);
                         if tx.send(view).await.is_err() {
                             return;
                         }
@@ -191,12 +184,10 @@ impl pb::missions_server::Missions for MissionsApi {
         r: Request<pb::PredictRequest>,
     ) -> Result<Response<pb::PredictReply>, Status> {
         let r = r.into_inner();
+        let (id, index) = (parse::mission_id(&r.mission_id)?, parse::index(&r.index)?);
         let x = points(r.x);
-        let y_threshold = r.y_threshold.unwrap_or(0.6);
-        let p = blocking(&self.service, move |s| {
-            s.predict(&r.mission_id, &r.index, &x, y_threshold)
-        })
-        .await?;
+        let y_threshold = r.y_threshold.unwrap_or(DEFAULT_Y_THRESHOLD);
+        let p = blocking(&self.service, move |s| s.predict(&id, index, &x, y_threshold)).await?;
         Ok(Response::new(pb::PredictReply {
             model_version: p.model_version,
             points: p.points.iter().map(point_to).collect(),
@@ -205,16 +196,10 @@ impl pb::missions_server::Missions for MissionsApi {
 
     async fn risk(&self, r: Request<pb::RiskRequest>) -> Result<Response<pb::RiskReply>, Status> {
         let r = r.into_inner();
+        let (id, index) = (parse::mission_id(&r.mission_id)?, parse::index(&r.index)?);
         let x = points(r.x);
         let answer = blocking(&self.service, move |s| {
-            s.risk(
-                &r.mission_id,
-                &r.index,
-                &x,
-                r.y_threshold,
-                r.p_threshold,
-                r.cvar_alpha,
-            )
+            s.risk(&id, index, &x, r.y_threshold, r.p_threshold, r.cvar_alpha)
         })
         .await?;
         Ok(Response::new(pb::RiskReply {
@@ -228,19 +213,20 @@ impl pb::missions_server::Missions for MissionsApi {
         r: Request<pb::CurveRequest>,
     ) -> Result<Response<pb::CurveReply>, Status> {
         let r = r.into_inner();
+        let id = parse::mission_id(&r.mission_id)?;
         let index = if r.index.is_empty() {
-            "slip".to_string()
+            DEFAULT_CURVE_INDEX
         } else {
-            r.index
+            parse::index(&r.index)?
         };
         let curve = blocking(&self.service, move |s| {
             s.curve(
-                &r.mission_id,
-                &index,
-                r.from.unwrap_or(0.0),
-                r.to.unwrap_or(30.0),
-                r.step.unwrap_or(0.5),
-                r.y_threshold.unwrap_or(0.6),
+                &id,
+                index,
+                r.from.unwrap_or(DEFAULT_CURVE_FROM),
+                r.to.unwrap_or(DEFAULT_CURVE_TO),
+                r.step.unwrap_or(DEFAULT_CURVE_STEP),
+                r.y_threshold.unwrap_or(DEFAULT_Y_THRESHOLD),
             )
         })
         .await?;
@@ -257,11 +243,12 @@ impl pb::missions_server::Missions for MissionsApi {
         r: Request<pb::PromoteRequest>,
     ) -> Result<Response<pb::Domain>, Status> {
         let r = r.into_inner();
+        let id = parse::mission_id(&r.mission_id)?;
         let request = Promotion {
             domain: r.domain,
             description: (!r.description.is_empty()).then_some(r.description),
         };
-        let domain = blocking(&self.service, move |s| s.promote(&r.mission_id, request)).await?;
+        let domain = blocking(&self.service, move |s| s.promote(&id, request)).await?;
         Ok(Response::new(domain_to(&domain)))
     }
 

@@ -8,7 +8,10 @@ impl From<ServiceError> for Status {
     fn from(e: ServiceError) -> Self {
         match &e {
             ServiceError::NotFound(_) => Status::not_found(e.to_string()),
-            ServiceError::Invalid(_) | ServiceError::Samples(_) | ServiceError::Engine(_) => {
+            ServiceError::Invalid(_)
+            | ServiceError::Field(_)
+            | ServiceError::Samples(_)
+            | ServiceError::Engine(_) => {
                 Status::invalid_argument(e.to_string())
             }
             ServiceError::NotReady(_) => Status::failed_precondition(e.to_string()),

@@ -14,8 +14,9 @@ use super::body::{ApiJson, RawBody, parse_batch};
 use super::error::ApiError;
 use super::{CurveQuery, QueryRejection, blocking, curve_query};
 use crate::samples::Sample;
-use crate::service::{DomainSummary, ReferenceCurve, ReferenceView, Service};
-use crate::store::DomainRecord;
+use crate::service::{DomainSummary, ReferenceCurve, ReferenceView, Service, ServiceError};
+use crate::api::parse;
+use crate::domain::{Batch, Owner, SourceDomain};
 
 type AppState = State<Arc<Service>>;
 
@@ -51,7 +52,8 @@ async fn put_domain(
     State(s): AppState,
     Path(name): Path<String>,
     ApiJson(body): ApiJson<PutDomain>,
-) -> Result<Json<DomainRecord>, ApiError> {
+) -> Result<Json<SourceDomain>, ApiError> {
+    let name = parse::domain_name(&name)?;
     Ok(Json(
         blocking(&s, move |s| {
             s.put_domain(&name, body.description, body.anchors)
@@ -64,6 +66,7 @@ async fn delete_domain(
     State(s): AppState,
     Path(name): Path<String>,
 ) -> Result<StatusCode, ApiError> {
+    let name = parse::domain_name(&name)?;
     blocking(&s, move |s| s.delete_domain(&name)).await?;
     Ok(StatusCode::NO_CONTENT)
 }
@@ -74,9 +77,11 @@ async fn post_samples(
     headers: HeaderMap,
     RawBody(body): RawBody,
 ) -> Result<Json<Value>, ApiError> {
+    let name = parse::domain_name(&name)?;
     let samples = parse_batch(&headers, &body)?;
-    let accepted = samples.len();
-    let total = blocking(&s, move |s| s.ingest_domain_samples(&name, samples)).await?;
+    let batch = Batch::parse(Owner::Domain(name.as_str()), samples).map_err(ServiceError::from)?;
+    let accepted = batch.len();
+    let total = blocking(&s, move |s| s.ingest_domain_samples(&name, batch)).await?;
     Ok(Json(json!({ "accepted": accepted, "total": total })))
 }
 
@@ -84,11 +89,13 @@ async fn get_samples(
     State(s): AppState,
     Path(name): Path<String>,
 ) -> Result<Json<Value>, ApiError> {
+    let name = parse::domain_name(&name)?;
     let samples = blocking(&s, move |s| s.domain_samples(&name)).await?;
     Ok(Json(json!({ "samples": samples })))
 }
 
 #[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
 pub(super) struct WithData {
     #[serde(default)]
     pub with_data: bool,
@@ -99,8 +106,9 @@ async fn get_model(
     Path((name, index)): Path<(String, String)>,
     Query(q): Query<WithData>,
 ) -> Result<Json<ReferenceView>, ApiError> {
+    let (name, index) = (parse::domain_name(&name)?, parse::index(&index)?);
     Ok(Json(
-        blocking(&s, move |s| s.reference_view(&name, &index, q.with_data)).await?,
+        blocking(&s, move |s| s.reference_view(&name, index, q.with_data)).await?,
     ))
 }
 
@@ -115,9 +123,10 @@ async fn curve(
             "a reference curve has no risk: y_threshold is for mission curves".into(),
         )));
     }
+    let (name, index) = (parse::domain_name(&name)?, parse::index(&q.index)?);
     Ok(Json(
         blocking(&s, move |s| {
-            s.reference_curve(&name, &q.index, q.from, q.to, q.step)
+            s.reference_curve(&name, index, q.from, q.to, q.step)
         })
         .await?,
     ))

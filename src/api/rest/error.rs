@@ -20,7 +20,10 @@ impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let (status, title) = match &self.0 {
             ServiceError::NotFound(_) => (StatusCode::NOT_FOUND, "not found"),
-            ServiceError::Invalid(_) | ServiceError::Samples(_) | ServiceError::Engine(_) => {
+            ServiceError::Invalid(_)
+            | ServiceError::Field(_)
+            | ServiceError::Samples(_)
+            | ServiceError::Engine(_) => {
                 (StatusCode::BAD_REQUEST, "invalid request")
             }
             ServiceError::NotReady(_) => (StatusCode::CONFLICT, "model not ready"),
@@ -41,7 +44,12 @@ impl IntoResponse for ApiError {
         } else {
             self.0.to_string()
         };
-        let body = json!({ "type": "about:blank", "title": title, "status": status.as_u16(), "detail": detail });
+        let mut body = json!({ "type": "about:blank", "title": title, "status": status.as_u16(), "detail": detail });
+        if let ServiceError::Field(f) = &self.0 {
+            // RFC 9457 extension member: which field, for clients that
+            // point at it in a form.
+            body["field"] = json!(f.field);
+        }
         let mut response = (
             status,
             [(header::CONTENT_TYPE, "application/problem+json")],

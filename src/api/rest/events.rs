@@ -51,7 +51,8 @@ pub async fn mission_events(
     // Subscribed before the mission is read: nothing between is missed.
     let models = BroadcastStream::new(s.subscribe_models());
     let samples = BroadcastStream::new(s.subscribe_samples());
-    let mission = blocking(&s, move |s| s.mission(&id)).await?.id;
+    let id = crate::api::parse::mission_id(&id)?;
+    let mission = blocking(&s, move |s| s.mission(&id)).await?.id.to_string();
     let (for_models, for_samples) = (mission.clone(), mission.clone());
     let models = models.filter_map(move |change| match change {
         Ok((m, index)) if m == for_models => Some(Ok(MissionEvent::Model { mission: m, index })),

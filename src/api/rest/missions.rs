@@ -1,5 +1,6 @@
 //! `/v1/missions`: missions, their samples, models and queries.
 
+use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use axum::Json;
@@ -15,12 +16,13 @@ use super::body::{ApiJson, RawBody, parse_batch};
 use super::domains::WithData;
 use super::error::ApiError;
 use super::{CurveQuery, QueryRejection, blocking, curve_query};
+use crate::api::parse;
+use crate::domain::query::DEFAULT_Y_THRESHOLD;
+use crate::domain::{Batch, IndexDraft, Mission, MissionDraft, MissionSpec, Owner, SourceDomain};
 use crate::samples::csv::{CSV_HEADER, write_rows};
 use crate::service::{
-    Curve, MAX_SAMPLE_PAGE, ModelView, NewMission, Prediction, Promotion, RiskAnswer, Service,
-    ServiceError,
+    Curve, MAX_SAMPLE_PAGE, ModelView, Prediction, Promotion, RiskAnswer, Service, ServiceError,
 };
-use crate::store::{DomainRecord, MissionRecord};
 
 type AppState = State<Arc<Service>>;
 
@@ -38,26 +40,76 @@ pub fn routes() -> Router<Arc<Service>> {
         .route("/v1/missions/{id}/curve", get(curve))
         .route("/v1/missions/{id}/promote", post(promote))
         .route(
+            "/v1/missions/{id}/telemetry",
+            post(super::telemetry::post_telemetry),
+        )
+        .route(
             "/v1/missions/{id}/events",
             get(super::events::mission_events),
         )
 }
 
+/// `POST /v1/missions` as JSON; unknown fields are refused.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MissionRequest {
+    name: String,
+    #[serde(default)]
+    sources: Option<Vec<String>>,
+    #[serde(default)]
+    indices: Option<BTreeMap<String, IndexRequest>>,
+    #[serde(default)]
+    features: Option<Vec<String>>,
+    #[serde(default)]
+    seed: Option<u64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct IndexRequest {
+    #[serde(default)]
+    lambda_threshold: Option<f64>,
+    #[serde(default)]
+    learning: Option<String>,
+}
+
+impl From<MissionRequest> for MissionDraft {
+    fn from(r: MissionRequest) -> Self {
+        Self {
+            name: r.name,
+            sources: r.sources,
+            indices: r.indices.map(|m| {
+                m.into_iter()
+                    .map(|(index, s)| IndexDraft {
+                        index,
+                        lambda_threshold: s.lambda_threshold,
+                        learning: s.learning,
+                    })
+                    .collect()
+            }),
+            features: r.features,
+            seed: r.seed,
+        }
+    }
+}
+
 async fn create(
     State(s): AppState,
-    ApiJson(body): ApiJson<NewMission>,
-) -> Result<(StatusCode, Json<MissionRecord>), ApiError> {
+    ApiJson(body): ApiJson<MissionRequest>,
+) -> Result<(StatusCode, Json<Mission>), ApiError> {
+    let spec = MissionSpec::parse(body.into()).map_err(ServiceError::from)?;
     Ok((
         StatusCode::CREATED,
-        Json(blocking(&s, move |s| s.create_mission(body)).await?),
+        Json(blocking(&s, move |s| s.create_mission(spec)).await?),
     ))
 }
 
-async fn list(State(s): AppState) -> Result<Json<Vec<MissionRecord>>, ApiError> {
+async fn list(State(s): AppState) -> Result<Json<Vec<Mission>>, ApiError> {
     Ok(Json(blocking(&s, |s| s.missions()).await?))
 }
 
-async fn one(State(s): AppState, Path(id): Path<String>) -> Result<Json<MissionRecord>, ApiError> {
+async fn one(State(s): AppState, Path(id): Path<String>) -> Result<Json<Mission>, ApiError> {
+    let id = parse::mission_id(&id)?;
     Ok(Json(blocking(&s, move |s| s.mission(&id)).await?))
 }
 
@@ -67,9 +119,11 @@ async fn post_samples(
     headers: HeaderMap,
     RawBody(body): RawBody,
 ) -> Result<Json<Value>, ApiError> {
+    let id = parse::mission_id(&id)?;
     let samples = parse_batch(&headers, &body)?;
-    let accepted = samples.len();
-    let total = blocking(&s, move |s| s.ingest_mission_samples(&id, samples)).await?;
+    let batch = Batch::parse(Owner::Mission(id.as_str()), samples).map_err(ServiceError::from)?;
+    let accepted = batch.len();
+    let total = blocking(&s, move |s| s.ingest_mission_samples(&id, batch)).await?;
     Ok(Json(json!({ "accepted": accepted, "total": total })))
 }
 
@@ -90,6 +144,7 @@ async fn get_samples(
     headers: HeaderMap,
     query: Result<Query<PageQuery>, QueryRejection>,
 ) -> Result<Response, ApiError> {
+    let id = parse::mission_id(&id)?;
     let q = query.map(|q| q.0).map_err(|e| {
         ApiError(ServiceError::Invalid(format!(
             "samples take ?after=CURSOR&limit=N (whole numbers): {e}"
@@ -147,13 +202,14 @@ async fn model(
     Path((id, index)): Path<(String, String)>,
     Query(q): Query<WithData>,
 ) -> Result<Json<ModelView>, ApiError> {
+    let (id, index) = (parse::mission_id(&id)?, parse::index(&index)?);
     Ok(Json(
-        blocking(&s, move |s| s.mission_model(&id, &index, q.with_data)).await?,
+        blocking(&s, move |s| s.mission_model(&id, index, q.with_data)).await?,
     ))
 }
 
 fn default_y_threshold() -> f64 {
-    0.6
+    DEFAULT_Y_THRESHOLD
 }
 
 #[derive(Deserialize)]
@@ -170,8 +226,9 @@ async fn predict(
     Path(id): Path<String>,
     ApiJson(r): ApiJson<PredictRequest>,
 ) -> Result<Json<Prediction>, ApiError> {
+    let (id, index) = (parse::mission_id(&id)?, parse::index(&r.index)?);
     Ok(Json(
-        blocking(&s, move |s| s.predict(&id, &r.index, &r.x, r.y_threshold)).await?,
+        blocking(&s, move |s| s.predict(&id, index, &r.x, r.y_threshold)).await?,
     ))
 }
 
@@ -191,11 +248,12 @@ async fn risk(
     Path(id): Path<String>,
     ApiJson(r): ApiJson<RiskRequest>,
 ) -> Result<Json<RiskAnswer>, ApiError> {
+    let (id, index) = (parse::mission_id(&id)?, parse::index(&r.index)?);
     Ok(Json(
         blocking(&s, move |s| {
             s.risk(
                 &id,
-                &r.index,
+                index,
                 &r.x,
                 r.y_threshold,
                 r.p_threshold,
@@ -212,11 +270,12 @@ async fn curve(
     query: Result<Query<CurveQuery>, QueryRejection>,
 ) -> Result<Json<Curve>, ApiError> {
     let q = curve_query(query)?;
+    let (id, index) = (parse::mission_id(&id)?, parse::index(&q.index)?);
     Ok(Json(
         blocking(&s, move |s| {
             s.curve(
                 &id,
-                &q.index,
+                index,
                 q.from,
                 q.to,
                 q.step,
@@ -231,7 +290,8 @@ async fn promote(
     State(s): AppState,
     Path(id): Path<String>,
     ApiJson(body): ApiJson<Promotion>,
-) -> Result<(StatusCode, Json<DomainRecord>), ApiError> {
+) -> Result<(StatusCode, Json<SourceDomain>), ApiError> {
+    let id = parse::mission_id(&id)?;
     Ok((
         StatusCode::CREATED,
         Json(blocking(&s, move |s| s.promote(&id, body)).await?),

@@ -7,12 +7,14 @@ pub mod error;
 mod events;
 mod missions;
 pub mod openapi;
+mod telemetry;
 
 use std::sync::Arc;
 
 use axum::Router;
 use axum::routing::get;
 
+use crate::domain::query;
 use crate::service::{Service, ServiceError};
 use error::ApiError;
 
@@ -49,12 +51,13 @@ async fn blocking<T: Send + 'static>(
 }
 
 /// `?index=slip&from=0&to=30&step=0.5[&y_threshold=0.6]` of the curve
-/// endpoints; what is left out takes the default shown.
+/// endpoints; what is left out takes the default (`crate::domain::query`).
 #[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 struct CurveQuery {
     #[serde(default = "CurveQuery::default_index")]
     index: String,
-    #[serde(default)]
+    #[serde(default = "CurveQuery::default_from")]
     from: f64,
     #[serde(default = "CurveQuery::default_to")]
     to: f64,
@@ -65,13 +68,16 @@ struct CurveQuery {
 
 impl CurveQuery {
     fn default_index() -> String {
-        "slip".into()
+        query::DEFAULT_CURVE_INDEX.name().into()
+    }
+    fn default_from() -> f64 {
+        query::DEFAULT_CURVE_FROM
     }
     fn default_to() -> f64 {
-        30.0
+        query::DEFAULT_CURVE_TO
     }
     fn default_step() -> f64 {
-        0.5
+        query::DEFAULT_CURVE_STEP
     }
 }
 
@@ -90,11 +96,23 @@ fn curve_query(
 
 /// The operations router (its own port, never behind tokens): liveness,
 /// readiness and Prometheus metrics.
-pub fn ops_router() -> Router {
+pub fn ops_router(service: Arc<Service>) -> Router {
     Router::new()
         .route("/healthz", get(|| async { "ok" }))
-        .route("/readyz", get(|| async { "ready" }))
-        .route("/metrics", get(crate::api::telemetry::render))
+        .route("/readyz", get(move || readiness(service.clone())))
+        .route("/metrics", get(crate::api::observability::render))
+}
+
+/// Ready whenever the service runs: `{"status": "ready", "quarantined":
+/// [...]}`, listing each stored record that did not decode (the service
+/// answers for everything else, so it stays in rotation; an operator
+/// repairs or deletes the record).
+async fn readiness(service: Arc<Service>) -> axum::Json<serde_json::Value> {
+    let quarantined = service.quarantined();
+    axum::Json(serde_json::json!({
+        "status": if quarantined.is_empty() { "ready" } else { "degraded" },
+        "quarantined": quarantined,
+    }))
 }
 
 /// The REST router, every API request checked by `auth` (the dashboard's
@@ -122,7 +140,7 @@ pub fn router(
         .merge(api)
         .layer(axum::Extension(events::Shutdown(shutdown)))
         .layer(axum::middleware::from_fn(time_limit))
-        .layer(axum::middleware::from_fn(crate::api::telemetry::track_http))
+        .layer(axum::middleware::from_fn(crate::api::observability::track_http))
         .layer(axum::extract::DefaultBodyLimit::max(MAX_BODY))
         .with_state(service)
 }

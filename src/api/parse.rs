@@ -1,0 +1,21 @@
+//! Wire strings both transports turn into domain values, with the field
+//! name a client sees in the error.
+
+use crate::domain::{DomainName, MissionId, parse_index};
+use crate::samples::Index;
+use crate::service::ServiceError;
+
+/// A mission id from a path segment or a `mission_id` field.
+pub fn mission_id(s: &str) -> Result<MissionId, ServiceError> {
+    Ok(MissionId::parse("mission_id", s)?)
+}
+
+/// A domain name from a path segment or a `name` field.
+pub fn domain_name(s: &str) -> Result<DomainName, ServiceError> {
+    Ok(DomainName::parse("name", s)?)
+}
+
+/// An index from a path segment or an `index` field.
+pub fn index(s: &str) -> Result<Index, ServiceError> {
+    Ok(parse_index("index", s)?)
+}

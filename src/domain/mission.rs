@@ -1,0 +1,300 @@
+//! A mission and what creating one takes: the wire's loose values parsed
+//! into settings that cannot be out of range, with every default declared
+//! here once.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use crate::engine::calibrated::{LearningMethod, RECOMMENDED};
+use crate::samples::{Feature, Index};
+
+use super::field::FieldError;
+use super::names::{DomainName, MissionId, MissionName};
+
+/// lam_th when none is asked for (method.md §4).
+pub const DEFAULT_LAMBDA_THRESHOLD: f64 = 0.8;
+/// The features a mission models when none are asked for.
+pub const DEFAULT_FEATURES: [Feature; 1] = [Feature::PitchDeg];
+/// The features the engine supports today.
+pub const SUPPORTED_FEATURES: [Feature; 1] = [Feature::PitchDeg];
+/// The indices a mission models when none are asked for.
+pub const DEFAULT_INDICES: [Index; 2] = [Index::Slip, Index::Power];
+
+/// lam_th: a similarity threshold, finite and in [-1, 1] (method.md §4:
+/// lam is a correlation-like weight in [-1, 1]).
+#[derive(Debug, Clone, Copy, PartialEq, PartialOrd, Serialize)]
+#[serde(transparent)]
+pub struct LambdaThreshold(f64);
+
+impl LambdaThreshold {
+    /// Parses a threshold.
+    pub fn parse(field: &str, v: f64) -> Result<Self, FieldError> {
+        if v.is_finite() && (-1.0..=1.0).contains(&v) {
+            Ok(Self(v))
+        } else {
+            Err(FieldError::new(
+                field,
+                format!("must be a finite number in [-1, 1], got {v}"),
+            ))
+        }
+    }
+
+    /// The threshold.
+    pub fn get(self) -> f64 {
+        self.0
+    }
+}
+
+impl Default for LambdaThreshold {
+    fn default() -> Self {
+        Self(DEFAULT_LAMBDA_THRESHOLD)
+    }
+}
+
+/// How one index of a mission is learned.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct IndexSettings {
+    /// lam_th.
+    pub lambda_threshold: LambdaThreshold,
+    /// The learning method.
+    pub learning: LearningMethod,
+}
+
+impl Default for IndexSettings {
+    fn default() -> Self {
+        Self {
+            lambda_threshold: LambdaThreshold::default(),
+            learning: RECOMMENDED,
+        }
+    }
+}
+
+/// A mission: a target domain being driven, with its chosen sources.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Mission {
+    /// Identifier.
+    pub id: MissionId,
+    /// Human name.
+    pub name: MissionName,
+    /// Source domains, each once.
+    pub sources: Vec<DomainName>,
+    /// Modelled indices and their settings (at least one).
+    pub indices: BTreeMap<Index, IndexSettings>,
+    /// Model inputs.
+    pub features: Vec<Feature>,
+    /// Seed of every search.
+    pub seed: u64,
+}
+
+impl Mission {
+    /// Whether `domain` is one of the mission's sources.
+    pub fn uses(&self, domain: &str) -> bool {
+        self.sources.iter().any(|s| s == domain)
+    }
+}
+
+/// One index's settings as a transport received them, unparsed.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct IndexDraft {
+    /// Index name.
+    pub index: String,
+    /// lam_th, when given.
+    pub lambda_threshold: Option<f64>,
+    /// Learning method name, when given.
+    pub learning: Option<String>,
+}
+
+/// A mission as a transport received it, unparsed: both transports build
+/// one, so both refuse the same values with the same message.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MissionDraft {
+    /// Human name.
+    pub name: String,
+    /// Source domain names; `None`: every domain of the library.
+    pub sources: Option<Vec<String>>,
+    /// Per-index settings; `None`: [`DEFAULT_INDICES`] with the defaults.
+    pub indices: Option<Vec<IndexDraft>>,
+    /// Feature names; `None`: [`DEFAULT_FEATURES`].
+    pub features: Option<Vec<String>>,
+    /// Seed; `None`: 0.
+    pub seed: Option<u64>,
+}
+
+/// A parsed request for a new mission.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissionSpec {
+    /// Human name.
+    pub name: MissionName,
+    /// Sources, each once; `None`: every domain at creation.
+    pub sources: Option<Vec<DomainName>>,
+    /// Indices and settings.
+    pub indices: BTreeMap<Index, IndexSettings>,
+    /// Features.
+    pub features: Vec<Feature>,
+    /// Seed.
+    pub seed: u64,
+}
+
+impl MissionSpec {
+    /// Parses a draft, naming the first field that is wrong.
+    pub fn parse(draft: MissionDraft) -> Result<Self, FieldError> {
+        Ok(Self {
+            name: MissionName::parse("name", &draft.name)?,
+            sources: draft.sources.map(|s| parse_sources(&s)).transpose()?,
+            indices: match draft.indices {
+                None => DEFAULT_INDICES
+                    .into_iter()
+                    .map(|i| (i, IndexSettings::default()))
+                    .collect(),
+                Some(list) => parse_indices(list)?,
+            },
+            features: match draft.features {
+                None => DEFAULT_FEATURES.to_vec(),
+                Some(names) => parse_features(&names)?,
+            },
+            seed: draft.seed.unwrap_or(0),
+        })
+    }
+}
+
+fn parse_sources(names: &[String]) -> Result<Vec<DomainName>, FieldError> {
+    if names.is_empty() {
+        return Err(FieldError::new(
+            "sources",
+            "is empty: a mission needs at least one source domain (leave it out for every domain)",
+        ));
+    }
+    let mut out: Vec<DomainName> = Vec::with_capacity(names.len());
+    for (i, name) in names.iter().enumerate() {
+        let name = DomainName::parse(&format!("sources[{i}]"), name)?;
+        if out.contains(&name) {
+            return Err(FieldError::new(
+                format!("sources[{i}]"),
+                format!("{name:?} is listed twice"),
+            ));
+        }
+        out.push(name);
+    }
+    Ok(out)
+}
+
+fn parse_indices(list: Vec<IndexDraft>) -> Result<BTreeMap<Index, IndexSettings>, FieldError> {
+    if list.is_empty() {
+        return Err(FieldError::new(
+            "indices",
+            "is empty: a mission needs at least one index (leave it out for slip and power)",
+        ));
+    }
+    let mut out = BTreeMap::new();
+    for draft in list {
+        let index = Index::parse(&draft.index).map_err(|_| {
+            FieldError::new(
+                format!("indices.{}", draft.index),
+                "is not an index (known: slip, power)",
+            )
+        })?;
+        let field = format!("indices.{}", index.name());
+        let defaults = IndexSettings::default();
+        let settings = IndexSettings {
+            lambda_threshold: match draft.lambda_threshold {
+                None => defaults.lambda_threshold,
+                Some(v) => LambdaThreshold::parse(&format!("{field}.lambda_threshold"), v)?,
+            },
+            learning: match draft.learning.as_deref() {
+                None => defaults.learning,
+                Some(name) => parse_learning(&format!("{field}.learning"), name)?,
+            },
+        };
+        if out.insert(index, settings).is_some() {
+            return Err(FieldError::new(field, "is given twice"));
+        }
+    }
+    Ok(out)
+}
+
+/// Parses a learning method's name.
+pub fn parse_learning(field: &str, name: &str) -> Result<LearningMethod, FieldError> {
+    LearningMethod::parse(name).ok_or_else(|| {
+        let known: Vec<&str> = LearningMethod::ALL.iter().map(|m| m.name()).collect();
+        FieldError::new(
+            field,
+            format!("{name:?} is not a learning method (known: {})", known.join(", ")),
+        )
+    })
+}
+
+fn parse_features(names: &[String]) -> Result<Vec<Feature>, FieldError> {
+    let mut out = Vec::with_capacity(names.len());
+    for (i, name) in names.iter().enumerate() {
+        let field = format!("features[{i}]");
+        let feature = Feature::parse(name).map_err(|e| FieldError::new(&field, e.to_string()))?;
+        if out.contains(&feature) {
+            return Err(FieldError::new(field, format!("{name:?} is listed twice")));
+        }
+        out.push(feature);
+    }
+    if out != SUPPORTED_FEATURES {
+        let names: Vec<&str> = SUPPORTED_FEATURES.iter().map(|f| f.name()).collect();
+        return Err(FieldError::new(
+            "features",
+            format!("only [{}] is supported so far", names.join(", ")),
+        ));
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn draft() -> MissionDraft {
+        MissionDraft {
+            name: "dune".into(),
+            ..MissionDraft::default()
+        }
+    }
+
+    #[test]
+    fn defaults_are_slip_and_power_at_lam_th_08_with_pitch() {
+        let spec = MissionSpec::parse(draft()).unwrap();
+        assert_eq!(spec.indices.len(), 2);
+        assert_eq!(spec.indices[&Index::Slip].lambda_threshold.get(), 0.8);
+        assert_eq!(spec.indices[&Index::Power].learning, RECOMMENDED);
+        assert_eq!(spec.features, [Feature::PitchDeg]);
+        assert_eq!(spec.sources, None);
+    }
+
+    #[test]
+    fn each_bad_value_names_its_field() {
+        let index = |v: f64| IndexDraft {
+            index: "slip".into(),
+            lambda_threshold: Some(v),
+            learning: None,
+        };
+        let cases: Vec<(MissionDraft, &str)> = vec![
+            (MissionDraft { indices: Some(vec![index(f64::NEG_INFINITY)]), ..draft() }, "indices.slip.lambda_threshold"),
+            (MissionDraft { indices: Some(vec![index(-5.0)]), ..draft() }, "indices.slip.lambda_threshold"),
+            (MissionDraft { indices: Some(vec![index(f64::NAN)]), ..draft() }, "indices.slip.lambda_threshold"),
+            (MissionDraft { indices: Some(vec![index(0.3), index(0.4)]), ..draft() }, "indices.slip"),
+            (MissionDraft { indices: Some(vec![IndexDraft { index: "slop".into(), ..IndexDraft::default() }]), ..draft() }, "indices.slop"),
+            (MissionDraft { sources: Some(vec![]), ..draft() }, "sources"),
+            (MissionDraft { sources: Some(vec!["gravel".into(), "gravel".into()]), ..draft() }, "sources[1]"),
+            (MissionDraft { sources: Some(vec!["..".into()]), ..draft() }, "sources[0]"),
+            (MissionDraft { name: " ".into(), ..draft() }, "name"),
+            (MissionDraft { features: Some(vec!["pitch_deg".into(), "tilt".into()]), ..draft() }, "features[1]"),
+        ];
+        for (d, field) in cases {
+            let e = MissionSpec::parse(d.clone()).unwrap_err();
+            assert_eq!(e.field, field, "{d:?}: {e}");
+        }
+        assert_eq!(
+            MissionSpec::parse(MissionDraft { indices: Some(vec![index(-1.0)]), ..draft() })
+                .unwrap()
+                .indices[&Index::Slip]
+                .lambda_threshold
+                .get(),
+            -1.0
+        );
+    }
+}

@@ -1,0 +1,22 @@
+//! travd's vocabulary as values that cannot be invalid: transports parse
+//! their wire types into these (parse, don't validate), the service works
+//! with them, and the store maps them to records of its own. Knows nothing
+//! of transport or storage.
+
+pub mod batch;
+pub mod field;
+pub mod library;
+pub mod mission;
+pub mod names;
+pub mod query;
+pub mod time;
+
+pub use batch::{Batch, BatchError, MAX_BATCH, Owner, parse_anchors};
+pub use field::FieldError;
+pub use library::{MissionModel, ReferenceFit, SourceDomain, VersionInfo};
+pub use mission::{
+    IndexDraft, IndexSettings, LambdaThreshold, Mission, MissionDraft, MissionSpec, parse_learning,
+};
+pub use names::{DomainName, MissionId, MissionName};
+pub use query::parse_index;
+pub use time::SampleTime;

@@ -1,0 +1,22 @@
+//! Query parameters' defaults, declared once for both transports.
+
+use crate::samples::Index;
+
+use super::field::FieldError;
+
+/// Risk threshold of `p_risk` when a prediction or curve names none.
+pub const DEFAULT_Y_THRESHOLD: f64 = 0.6;
+/// The index a curve is drawn for when none is named.
+pub const DEFAULT_CURVE_INDEX: Index = Index::Slip;
+/// A curve's first pitch (degrees) when none is given.
+pub const DEFAULT_CURVE_FROM: f64 = 0.0;
+/// A curve's last pitch (degrees) when none is given.
+pub const DEFAULT_CURVE_TO: f64 = 30.0;
+/// A curve's pitch step (degrees) when none is given.
+pub const DEFAULT_CURVE_STEP: f64 = 0.5;
+
+/// Parses an index name.
+pub fn parse_index(field: &str, s: &str) -> Result<Index, FieldError> {
+    Index::parse(s)
+        .map_err(|_| FieldError::new(field, format!("{s:?} is not an index (known: slip, power)")))
+}

@@ -1,0 +1,401 @@
+//! The [`Store`] on sled: one tree per record kind, samples keyed by owner
+//! then a big-endian id so iteration is arrival order, batches applied
+//! atomically, and the schema version checked and migrated at open.
+
+use std::path::Path;
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use super::blocks::{
+    block_first, block_key, blocks_of, count_key, is_block_key, read_u64, version_key,
+};
+use super::migrations::{current_version, steps};
+use super::records::Record;
+use super::{Quarantined, StoreError, StoreResult};
+use crate::domain::SourceDomain;
+use crate::samples::{Index, Sample};
+
+/// sled's page cache by default: 64 MiB (sled's own default is 1 GiB, more
+/// than a rover-side deployment has to spare; see the README's memory table).
+pub const DEFAULT_CACHE_BYTES: u64 = 64 << 20;
+
+const META: &str = "meta";
+const DOMAIN_SAMPLES: &str = "domain_samples";
+const MISSION_SAMPLES: &str = "mission_samples";
+const SCHEMA_KEY: &[u8] = b"schema_version";
+
+/// sled-backed store.
+pub struct SledStore {
+    db: sled::Db,
+    append_lock: std::sync::Mutex<()>,
+    /// Records that did not decode, by tree and key: skipped by every
+    /// listing, reported by `/readyz`, counted in a metric.
+    quarantine: std::sync::Mutex<std::collections::BTreeMap<(&'static str, String), String>>,
+}
+
+fn backend(e: sled::Error) -> StoreError {
+    StoreError::Backend(e.to_string())
+}
+
+fn model_key(owner: &str, index: Index) -> String {
+    format!("{owner}\0{}", index.name())
+}
+
+fn encode<T: Serialize>(value: &T) -> StoreResult<Vec<u8>> {
+    serde_json::to_vec(value).map_err(|e| StoreError::Backend(e.to_string()))
+}
+
+fn decode<T: DeserializeOwned>(tree: &'static str, bytes: &[u8]) -> StoreResult<T> {
+    serde_json::from_slice(bytes).map_err(|e| StoreError::Corrupt {
+        tree,
+        reason: e.to_string(),
+    })
+}
+
+impl SledStore {
+    /// Opens (creating if needed) the store in `dir` with the default page
+    /// cache, migrating it to the current schema; refuses a store from a
+    /// newer travd.
+    pub fn open(dir: &Path) -> StoreResult<Self> {
+        Self::open_with_cache(dir, DEFAULT_CACHE_BYTES)
+    }
+
+    /// [`SledStore::open`] with a page cache of at most `cache_bytes`.
+    pub fn open_with_cache(dir: &Path, cache_bytes: u64) -> StoreResult<Self> {
+        // sled releases its file lock only when its background flusher has
+        // exited, a moment after the last handle drops: a store closed and
+        // reopened in one process (a restart in place, the tests) needs a few
+        // tries. Another holder of the lock still fails within 2 s.
+        let mut attempt = 0;
+        let db = loop {
+            match sled::Config::new()
+                .path(dir)
+                .cache_capacity(cache_bytes)
+                .open()
+            {
+                Ok(db) => break db,
+                Err(sled::Error::Io(io)) if io.to_string().contains("lock") => {
+                    attempt += 1;
+                    if attempt >= 40 {
+                        return Err(StoreError::Locked(dir.display().to_string()));
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(50));
+                }
+                Err(other) => return Err(backend(other)),
+            }
+        };
+        let store = Self {
+            db,
+            append_lock: std::sync::Mutex::new(()),
+            quarantine: Default::default(),
+        };
+        store.migrate()?;
+        Ok(store)
+    }
+
+    /// The schema version on disk (0 for a new store).
+    pub fn schema_version(&self) -> StoreResult<u32> {
+        let meta = self.db.open_tree(META).map_err(backend)?;
+        Ok(match meta.get(SCHEMA_KEY).map_err(backend)? {
+            Some(v) if v.len() == 4 => u32::from_be_bytes([v[0], v[1], v[2], v[3]]),
+            Some(_) => {
+                return Err(StoreError::Corrupt {
+                    tree: META,
+                    reason: "schema_version is not 4 bytes".into(),
+                });
+            }
+            None => 0,
+        })
+    }
+
+    fn migrate(&self) -> StoreResult<()> {
+        let found = self.schema_version()?;
+        let supported = current_version();
+        if found > supported {
+            return Err(StoreError::TooNew { found, supported });
+        }
+        let meta = self.db.open_tree(META).map_err(backend)?;
+        for step in steps()?.into_iter().filter(|s| s.version > found) {
+            for tree in &step.create_trees {
+                self.db.open_tree(tree).map_err(backend)?;
+            }
+            if step.reblock_samples {
+                self.reblock_samples()?;
+            }
+            // The version is written last: a crash mid-step re-runs the step,
+            // and every step is idempotent (creating a tree that exists is a no-op).
+            meta.insert(SCHEMA_KEY, &step.version.to_be_bytes())
+                .map_err(backend)?;
+        }
+        self.db.flush().map_err(backend)?;
+        Ok(())
+    }
+
+    /// Writes a raw schema version: for tests that make stores of other versions.
+    pub fn force_schema_version(&self, version: u32) -> StoreResult<()> {
+        let meta = self.db.open_tree(META).map_err(backend)?;
+        meta.insert(SCHEMA_KEY, &version.to_be_bytes())
+            .map_err(backend)?;
+        self.db.flush().map_err(backend)?;
+        Ok(())
+    }
+
+    fn tree(&self, name: &'static str) -> StoreResult<sled::Tree> {
+        self.db.open_tree(name).map_err(backend)
+    }
+
+    /// Writes a domain value as its record, after checking that the bytes
+    /// read back into the same kind of value: what would not decode is
+    /// refused here, never found corrupt at the next start.
+    fn put<R: Record>(&self, tree: &'static str, key: &str, value: &R::Domain) -> StoreResult<()> {
+        let bytes = encode(&R::of(value))?;
+        decode::<R>(tree, &bytes)
+            .and_then(|r| {
+                r.parse()
+                    .map_err(|reason| StoreError::Corrupt { tree, reason })
+            })
+            .map_err(|e| StoreError::Unwritable {
+                tree,
+                key: key.to_string(),
+                reason: e.to_string(),
+            })?;
+        self.tree(tree)?
+            .insert(key.as_bytes(), bytes)
+            .map_err(backend)?;
+        self.release(tree, key);
+        Ok(())
+    }
+
+    /// One record as its domain value; a record that does not decode is
+    /// quarantined and reported as corrupt.
+    fn get<R: Record>(&self, tree: &'static str, key: &str) -> StoreResult<Option<R::Domain>> {
+        let Some(bytes) = self.tree(tree)?.get(key.as_bytes()).map_err(backend)? else {
+            return Ok(None);
+        };
+        self.parse::<R>(tree, key, &bytes).map(Some)
+    }
+
+    /// Every record of a tree that decodes; the others are quarantined.
+    fn all<R: Record>(&self, tree: &'static str) -> StoreResult<Vec<R::Domain>> {
+        let mut out = Vec::new();
+        for kv in self.tree(tree)?.iter() {
+            let (key, bytes) = kv.map_err(backend)?;
+            let key = String::from_utf8_lossy(&key).into_owned();
+            match self.parse::<R>(tree, &key, &bytes) {
+                Ok(value) => out.push(value),
+                Err(StoreError::Corrupt { .. }) => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(out)
+    }
+
+    fn parse<R: Record>(&self, tree: &'static str, key: &str, bytes: &[u8]) -> StoreResult<R::Domain> {
+        let parsed = decode::<R>(tree, bytes).and_then(|r| {
+            r.parse()
+                .map_err(|reason| StoreError::Corrupt { tree, reason })
+        });
+        if let Err(StoreError::Corrupt { reason, .. }) = &parsed {
+            self.hold(tree, key, reason);
+        }
+        parsed
+    }
+
+    fn hold(&self, tree: &'static str, key: &str, reason: &str) {
+        let mut q = self
+            .quarantine
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if q.insert((tree, key.to_string()), reason.to_string()).is_none() {
+            tracing::error!(tree, key, reason, "a stored record does not decode; it is quarantined and everything else is served");
+        }
+        metrics::gauge!("travd_store_quarantined_records").set(q.len() as f64);
+    }
+
+    /// A record rewritten whole is no longer in quarantine.
+    fn release(&self, tree: &'static str, key: &str) {
+        let mut q = self
+            .quarantine
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if q.remove(&(tree, key.to_string())).is_some() {
+            metrics::gauge!("travd_store_quarantined_records").set(q.len() as f64);
+        }
+    }
+
+    /// Every quarantined record.
+    fn quarantined_records(&self) -> Vec<Quarantined> {
+        self.quarantine
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .iter()
+            .map(|((tree, key), reason)| Quarantined {
+                tree,
+                key: key.clone(),
+                reason: reason.clone(),
+            })
+            .collect()
+    }
+
+    /// Writes raw bytes under a record key, bypassing every check: the
+    /// test hook that makes an undecodable record (a store from a buggy
+    /// build, a disk that flipped a bit) to show quarantine at work.
+    #[doc(hidden)]
+    pub fn put_raw_for_tests(&self, tree: &'static str, key: &str, bytes: &[u8]) -> StoreResult<()> {
+        self.tree(tree)?.insert(key.as_bytes(), bytes).map_err(backend)?;
+        self.db.flush().map_err(backend)?;
+        Ok(())
+    }
+
+    /// Appends samples in blocks with their new count in one atomic batch;
+    /// `version`, when given, is written in the same batch (a domain's data
+    /// version).
+    fn append(
+        &self,
+        tree: &'static str,
+        owner: &str,
+        samples: &[Sample],
+        version: Option<u64>,
+    ) -> StoreResult<usize> {
+        let stored = self.tree(tree)?;
+        // Read-modify-write of the count: appends are serialised.
+        let _one_at_a_time = self
+            .append_lock
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let key = count_key(owner);
+        let before = read_u64(stored.get(&key).map_err(backend)?.as_deref());
+        let total = before + samples.len() as u64;
+        let mut batch = sled::Batch::default();
+        for (first, block) in blocks_of(before, samples) {
+            batch.insert(block_key(owner, first), encode(&block)?);
+        }
+        batch.insert(key, &total.to_be_bytes());
+        if let Some(v) = version {
+            batch.insert(version_key(owner), &v.to_be_bytes());
+        }
+        stored.apply_batch(batch).map_err(backend)?;
+        Ok(total as usize)
+    }
+
+    /// Decoded blocks of an owner from `from` (a key) on, each with the
+    /// arrival index of its first sample.
+    fn blocks(
+        &self,
+        tree: &'static str,
+        owner: &str,
+        from: u64,
+    ) -> StoreResult<impl DoubleEndedIterator<Item = StoreResult<(u64, Vec<Sample>)>>> {
+        let start = self.block_containing(tree, owner, from)?;
+        let end = block_key(owner, u64::MAX);
+        Ok(self
+            .tree(tree)?
+            .range(block_key(owner, start)..=end)
+            .map(move |kv| {
+                let (k, v) = kv.map_err(backend)?;
+                Ok((block_first(&k), decode(tree, &v)?))
+            }))
+    }
+
+    /// The first index of the block holding sample `index` (or `index`
+    /// itself when no block starts at or before it).
+    fn block_containing(&self, tree: &'static str, owner: &str, index: u64) -> StoreResult<u64> {
+        let at_or_before = self
+            .tree(tree)?
+            .range(block_key(owner, 0)..=block_key(owner, index))
+            .next_back()
+            .transpose()
+            .map_err(backend)?;
+        Ok(at_or_before.map_or(index, |(k, _)| block_first(&k)))
+    }
+
+    /// Samples of an owner from arrival index `from` on, at most `limit`,
+    /// each with its index.
+    fn samples_from(
+        &self,
+        tree: &'static str,
+        owner: &str,
+        from: u64,
+        limit: usize,
+    ) -> StoreResult<Vec<(u64, Sample)>> {
+        let mut out = Vec::new();
+        for block in self.blocks(tree, owner, from)? {
+            let (first, samples) = block?;
+            for (i, s) in samples.into_iter().enumerate() {
+                let index = first + i as u64;
+                if index >= from {
+                    if out.len() == limit {
+                        return Ok(out);
+                    }
+                    out.push((index, s));
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    fn count_owned(&self, tree: &'static str, owner: &str) -> StoreResult<usize> {
+        let value = self.tree(tree)?.get(count_key(owner)).map_err(backend)?;
+        Ok(read_u64(value.as_deref()) as usize)
+    }
+
+    /// A domain record with the data version its samples' last batch set,
+    /// when that is the newer one.
+    fn with_sample_version(&self, mut record: SourceDomain) -> StoreResult<SourceDomain> {
+        let stored = self.tree(DOMAIN_SAMPLES)?;
+        if let Some(v) = stored.get(version_key(record.name.as_str())).map_err(backend)? {
+            record.data_version = record.data_version.max(read_u64(Some(&v)));
+        }
+        Ok(record)
+    }
+
+    /// Migration step 3: rewrites each owner's one-sample-per-key entries
+    /// (schema 2) as blocks with a count, one atomic batch per owner, so a
+    /// crash mid-step leaves every owner in one format or the other and the
+    /// step can run again.
+    fn reblock_samples(&self) -> StoreResult<()> {
+        for tree in [DOMAIN_SAMPLES, MISSION_SAMPLES] {
+            let t = self.tree(tree)?;
+            let mut per_owner: std::collections::BTreeMap<Vec<u8>, Vec<(sled::IVec, Sample)>> =
+                Default::default();
+            for kv in t.iter() {
+                let (key, value) = kv.map_err(backend)?;
+                // A schema-2 entry is one sample: a JSON object, not a block.
+                if is_block_key(&key) && value.first() == Some(&b'{') {
+                    let owner = key[..key.len() - 9].to_vec();
+                    per_owner
+                        .entry(owner)
+                        .or_default()
+                        .push((key, decode(tree, &value)?));
+                }
+            }
+            for (owner, entries) in per_owner {
+                let owner = String::from_utf8_lossy(&owner).into_owned();
+                let mut batch = sled::Batch::default();
+                let samples: Vec<Sample> = entries.iter().map(|(_, s)| s.clone()).collect();
+                for (key, _) in &entries {
+                    batch.remove(key.clone());
+                }
+                for (first, block) in blocks_of(0, &samples) {
+                    batch.insert(block_key(&owner, first), encode(&block)?);
+                }
+                batch.insert(count_key(&owner), &(samples.len() as u64).to_be_bytes());
+                t.apply_batch(batch).map_err(backend)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn owned(&self, tree: &'static str, owner: &str) -> StoreResult<Vec<Sample>> {
+        let mut out = Vec::new();
+        for block in self.blocks(tree, owner, 0)? {
+            out.extend(block?.1);
+        }
+        Ok(out)
+    }
+}
+
+mod store_impl;
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,178 @@
+//! [`Store`] on [`SledStore`]: each record kind in its tree, decoded into
+//! its domain type (undecodable records quarantined), samples in blocks.
+
+use super::super::records::{DomainRecord, MissionModelRecord, MissionRecord, ReferenceRecord};
+use super::super::{Quarantined, Store, StoreResult};
+use super::{DOMAIN_SAMPLES, MISSION_SAMPLES, SledStore, backend, model_key};
+use crate::domain::{Mission, MissionModel, ReferenceFit, SourceDomain};
+use crate::samples::{Index, Sample};
+use crate::store::blocks::{count_key, owner_prefix, version_key};
+
+impl Store for SledStore {
+    fn put_domain(&self, domain: &SourceDomain) -> StoreResult<()> {
+        self.put::<DomainRecord>("domains", domain.name.as_str(), domain)
+    }
+
+    fn domain(&self, name: &str) -> StoreResult<Option<SourceDomain>> {
+        self.get::<DomainRecord>("domains", name)?
+            .map(|d| self.with_sample_version(d))
+            .transpose()
+    }
+
+    fn domains(&self) -> StoreResult<Vec<SourceDomain>> {
+        self.all::<DomainRecord>("domains")?
+            .into_iter()
+            .map(|d| self.with_sample_version(d))
+            .collect()
+    }
+
+    fn delete_domain(&self, name: &str) -> StoreResult<bool> {
+        let existed = self
+            .tree("domains")?
+            .remove(name.as_bytes())
+            .map_err(backend)?
+            .is_some();
+        let samples = self.tree("domain_samples")?;
+        let mut batch = sled::Batch::default();
+        for kv in samples.scan_prefix(owner_prefix(name)) {
+            batch.remove(kv.map_err(backend)?.0);
+        }
+        batch.remove(count_key(name));
+        batch.remove(version_key(name));
+        samples.apply_batch(batch).map_err(backend)?;
+        let models = self.tree("domain_models")?;
+        let mut batch = sled::Batch::default();
+        for kv in models.scan_prefix(owner_prefix(name)) {
+            batch.remove(kv.map_err(backend)?.0);
+        }
+        models.apply_batch(batch).map_err(backend)?;
+        Ok(existed)
+    }
+
+    fn append_domain_samples(
+        &self,
+        name: &str,
+        samples: &[Sample],
+        data_version: u64,
+    ) -> StoreResult<usize> {
+        if self.domain(name)?.is_none() {
+            self.put_domain(&SourceDomain {
+                name: crate::domain::DomainName::parse("name", name)
+                    .map_err(|e| super::super::StoreError::Backend(e.to_string()))?,
+                description: String::new(),
+                anchors: vec![],
+                provenance: None,
+                data_version,
+            })?;
+        }
+        // The samples and the data version go in one batch: a reader (or a
+        // crash) never sees the new samples under the old data version,
+        // which would leave a stale reference GPR looking current.
+        self.append(DOMAIN_SAMPLES, name, samples, Some(data_version))
+    }
+
+    fn domain_samples(&self, name: &str) -> StoreResult<Vec<Sample>> {
+        self.owned("domain_samples", name)
+    }
+
+    fn domain_samples_from(&self, name: &str, start: usize) -> StoreResult<Vec<Sample>> {
+        Ok(self
+            .samples_from(DOMAIN_SAMPLES, name, start as u64, usize::MAX)?
+            .into_iter()
+            .map(|(_, s)| s)
+            .collect())
+    }
+
+    fn domain_sample_count(&self, name: &str) -> StoreResult<usize> {
+        self.count_owned(DOMAIN_SAMPLES, name)
+    }
+
+    fn put_mission(&self, mission: &Mission) -> StoreResult<()> {
+        self.put::<MissionRecord>("missions", mission.id.as_str(), mission)
+    }
+
+    fn mission(&self, id: &str) -> StoreResult<Option<Mission>> {
+        self.get::<MissionRecord>("missions", id)
+    }
+
+    fn missions(&self) -> StoreResult<Vec<Mission>> {
+        self.all::<MissionRecord>("missions")
+    }
+
+    fn append_mission_samples(&self, id: &str, samples: &[Sample]) -> StoreResult<usize> {
+        self.append(MISSION_SAMPLES, id, samples, None)
+    }
+
+    fn mission_samples(&self, id: &str) -> StoreResult<Vec<Sample>> {
+        self.owned("mission_samples", id)
+    }
+
+    fn mission_sample_count(&self, id: &str) -> StoreResult<usize> {
+        self.count_owned(MISSION_SAMPLES, id)
+    }
+
+    fn recent_mission_samples(&self, id: &str, n: usize) -> StoreResult<Vec<Sample>> {
+        let mut recent: Vec<Sample> = Vec::with_capacity(n);
+        for block in self.blocks(MISSION_SAMPLES, id, 0)?.rev() {
+            let (_, samples) = block?;
+            recent.extend(samples.into_iter().rev());
+            if recent.len() >= n {
+                break;
+            }
+        }
+        recent.truncate(n);
+        recent.reverse();
+        Ok(recent)
+    }
+
+    fn mission_samples_page(
+        &self,
+        id: &str,
+        cursor: Option<u64>,
+        limit: usize,
+    ) -> StoreResult<Vec<(u64, Sample)>> {
+        let from = cursor.map_or(0, |c| c.saturating_add(1));
+        self.samples_from(MISSION_SAMPLES, id, from, limit)
+    }
+
+    fn put_reference(&self, reference: &ReferenceFit) -> StoreResult<()> {
+        self.put::<ReferenceRecord>(
+            "domain_models",
+            &model_key(reference.domain.as_str(), reference.index),
+            reference,
+        )
+    }
+
+    fn reference(&self, domain: &str, index: Index) -> StoreResult<Option<ReferenceFit>> {
+        self.get::<ReferenceRecord>("domain_models", &model_key(domain, index))
+    }
+
+    fn put_mission_model(&self, model: &MissionModel) -> StoreResult<()> {
+        self.put::<MissionModelRecord>(
+            "mission_models",
+            &model_key(model.mission.as_str(), model.index),
+            model,
+        )
+    }
+
+    fn mission_models(&self) -> StoreResult<Vec<MissionModel>> {
+        self.all::<MissionModelRecord>("mission_models")
+    }
+
+    fn next_id(&self) -> StoreResult<u64> {
+        self.db.generate_id().map_err(backend)
+    }
+
+    fn size_on_disk(&self) -> StoreResult<u64> {
+        self.db.size_on_disk().map_err(backend)
+    }
+
+    fn quarantined(&self) -> Vec<Quarantined> {
+        self.quarantined_records()
+    }
+
+    fn flush(&self) -> StoreResult<()> {
+        self.db.flush().map(|_| ()).map_err(backend)
+    }
+}
+

@@ -1,0 +1,189 @@
+//! The sled store's own tests: blocks, reopen, locks, migration.
+
+use super::*;
+use crate::store::Store;
+
+fn sample(domain: &str, pitch: f64) -> Sample {
+    Sample {
+        slip: Some(pitch / 30.0),
+        power_w: Some(20.0 + pitch),
+        rover: Some("r1".into()),
+        ..Sample::at(domain, pitch)
+    }
+}
+
+fn temp_dir(tag: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("travd-store-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn pages_recent_samples_and_positions_cross_block_boundaries() {
+    let dir = temp_dir("blocks");
+    let store = SledStore::open(&dir).unwrap();
+    let pitch = |i: usize| i as f64 / 100.0;
+    // Three batches: 700 (two blocks), 5, 900 (two blocks).
+    let mut all = 0;
+    for n in [700, 5, 900] {
+        let batch: Vec<Sample> = (all..all + n).map(|i| sample("m", pitch(i))).collect();
+        all += n;
+        assert_eq!(store.append_mission_samples("m", &batch).unwrap(), all);
+    }
+    store
+        .append_mission_samples("m2", &[sample("m2", 1.0)])
+        .unwrap();
+    assert_eq!(store.mission_sample_count("m").unwrap(), 1605);
+    let recent = store.recent_mission_samples("m", 600).unwrap();
+    let want: Vec<f64> = (1005..1605).map(pitch).collect();
+    assert_eq!(recent.iter().map(|s| s.pitch_deg).collect::<Vec<_>>(), want);
+    assert_eq!(store.recent_mission_samples("m", 5000).unwrap().len(), 1605);
+    // Paging from the start to the end, 333 at a time, sees each once.
+    let (mut seen, mut cursor) = (Vec::new(), None);
+    loop {
+        let page = store.mission_samples_page("m", cursor, 333).unwrap();
+        if page.is_empty() {
+            break;
+        }
+        cursor = page.last().map(|(c, _)| *c);
+        seen.extend(page.into_iter().map(|(c, s)| (c, s.pitch_deg)));
+    }
+    let want: Vec<(u64, f64)> = (0..1605).map(|i| (i as u64, pitch(i))).collect();
+    assert_eq!(seen, want);
+    let from: Vec<f64> = store
+        .append_domain_samples(
+            "d",
+            &(0..1200).map(|i| sample("d", pitch(i))).collect::<Vec<_>>(),
+            4,
+        )
+        .and_then(|_| store.domain_samples_from("d", 1100))
+        .unwrap()
+        .iter()
+        .map(|s| s.pitch_deg)
+        .collect();
+    assert_eq!(from, (1100..1200).map(pitch).collect::<Vec<_>>());
+    assert!(store.delete_domain("d").unwrap());
+    assert_eq!(store.domain_sample_count("d").unwrap(), 0);
+}
+
+#[test]
+fn samples_keep_arrival_order_per_owner_and_survive_reopen() {
+    let dir = temp_dir("order");
+    {
+        let store = SledStore::open(&dir).unwrap();
+        assert_eq!(store.schema_version().unwrap(), current_version());
+        let a: Vec<Sample> = (0..5).map(|i| sample("a", i as f64)).collect();
+        assert_eq!(store.append_domain_samples("a", &a, 1).unwrap(), 5);
+        assert_eq!(
+            store
+                .append_domain_samples("ab", &[sample("ab", 9.0)], 2)
+                .unwrap(),
+            1
+        );
+        assert_eq!(
+            store
+                .append_domain_samples("a", &[sample("a", 7.0)], 3)
+                .unwrap(),
+            6
+        );
+        store.flush().unwrap();
+    }
+    let store = SledStore::open(&dir).unwrap();
+    let pitches: Vec<f64> = store
+        .domain_samples("a")
+        .unwrap()
+        .iter()
+        .map(|s| s.pitch_deg)
+        .collect();
+    assert_eq!(pitches, vec![0.0, 1.0, 2.0, 3.0, 4.0, 7.0]);
+    assert_eq!(store.domain_samples("ab").unwrap().len(), 1);
+    assert_eq!(store.domain_sample_count("a").unwrap(), 6);
+    let record = store.domain("a").unwrap().unwrap();
+    assert_eq!(
+        (record.data_version, record.description.as_str()),
+        (3, ""),
+        "appending made the record and moved its data version"
+    );
+    store
+        .put_domain(&SourceDomain {
+            name: crate::domain::DomainName::parse("name", "a").unwrap(),
+            description: "d".into(),
+            anchors: vec![],
+            provenance: None,
+            data_version: 1,
+        })
+        .unwrap();
+    let reference = |domain: &str| crate::domain::ReferenceFit {
+        domain: crate::domain::DomainName::parse("domain", domain).unwrap(),
+        index: Index::Slip,
+        data_version: 1,
+        fitted_at: 0.0,
+        model: crate::engine::export::GpExport {
+            hyperparameters: crate::engine::kernel::Kernel::from_log_params(
+                crate::engine::KernelKind::SquaredExponential,
+                1,
+                &[0.0, 1.0],
+            ),
+            noise_variance: 0.1,
+            normalization: crate::engine::data::Normalization {
+                mean: 0.0,
+                std: 1.0,
+            },
+            log_marginal_likelihood: -1.0,
+            data: crate::engine::export::GpDataExport::Data(
+                crate::engine::export::DataExport {
+                    x: vec![vec![1.0]],
+                    y: vec![0.5],
+                    anchor: vec![],
+                },
+            ),
+        },
+        samples_seen: 1,
+        fitted_on: 1,
+        anchors: vec![],
+    };
+    store.put_reference(&reference("a")).unwrap();
+    store.put_reference(&reference("ab")).unwrap();
+    assert_eq!(
+        store.reference("a", Index::Slip).unwrap(),
+        Some(reference("a"))
+    );
+    assert_eq!(store.reference("a", Index::Power).unwrap(), None);
+    assert!(store.delete_domain("a").unwrap());
+    assert_eq!(store.reference("a", Index::Slip).unwrap(), None);
+    assert!(store.reference("ab", Index::Slip).unwrap().is_some());
+    assert!(store.domain_samples("a").unwrap().is_empty());
+    assert_eq!(
+        store.domain_samples("ab").unwrap().len(),
+        1,
+        "a prefix of another domain is untouched"
+    );
+}
+
+#[test]
+fn a_store_in_use_is_refused_with_a_clear_error() {
+    let dir = temp_dir("locked");
+    let _held = SledStore::open(&dir).unwrap();
+    assert!(matches!(SledStore::open(&dir), Err(StoreError::Locked(_))));
+}
+
+#[test]
+fn newer_store_is_refused_and_v0_is_migrated() {
+    let dir = temp_dir("version");
+    {
+        let store = SledStore::open(&dir).unwrap();
+        store.force_schema_version(current_version() + 1).unwrap();
+    }
+    assert!(
+        matches!(SledStore::open(&dir), Err(StoreError::TooNew { found, .. }) if found == current_version() + 1)
+    );
+    let dir0 = temp_dir("v0");
+    {
+        let store = SledStore::open(&dir0).unwrap();
+        store.force_schema_version(0).unwrap();
+    }
+    assert_eq!(
+        SledStore::open(&dir0).unwrap().schema_version().unwrap(),
+        current_version()
+    );
+}
