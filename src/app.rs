@@ -163,7 +163,8 @@ fn load_demo(service: &Service) -> Result<(), AppError> {
             .filter(|s| s.domain == domain)
             .cloned()
             .partition(|s| s.anchor);
-        let name = crate::domain::DomainName::parse("domain", &domain).map_err(ServiceError::from)?;
+        let name =
+            crate::domain::DomainName::parse("domain", &domain).map_err(ServiceError::from)?;
         service.put_domain(
             &name,
             "synthetic demo surface (travd demo-data)".into(),

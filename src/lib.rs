@@ -1,6 +1,8 @@
 //! travd: terrain traversability prediction for off-road vehicles by
 //! multi-source transfer Gaussian process regression.
 
+#![warn(clippy::too_many_lines)]
+
 pub mod api;
 pub mod app;
 pub mod cli;

@@ -205,7 +205,9 @@ pub fn rest_need(method: &axum::http::Method, path: &str) -> Need {
     match (method.as_str(), parts.as_slice()) {
         ("GET", _) => Need::Read,
         ("POST", ["v1", "missions", _, "predict" | "risk"]) => Need::Read,
-        ("POST", ["v1", "missions", id, "samples"]) => Need::Ingest((*id).to_string()),
+        ("POST", ["v1", "missions", id, "samples" | "telemetry"]) => {
+            Need::Ingest((*id).to_string())
+        }
         _ => Need::Admin,
     }
 }
@@ -219,7 +221,7 @@ pub fn grpc_need(path: &str) -> Option<Need> {
         m if m.starts_with("List")
             || m.starts_with("Get")
             || m.starts_with("Watch")
-            || matches!(m, "Predict" | "Risk" | "Curve") =>
+            || matches!(m, "Predict" | "Risk" | "Curve" | "ReferenceCurve") =>
         {
             Some(Need::Read)
         }

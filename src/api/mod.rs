@@ -4,9 +4,9 @@ pub mod auth;
 pub mod grpc;
 pub mod grpc_proto;
 pub mod guard;
+pub mod observability;
 pub mod parse;
 pub mod rest;
-pub mod observability;
 pub mod tls;
 
 use std::sync::Arc;

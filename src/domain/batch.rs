@@ -176,18 +176,52 @@ mod tests {
             vec![sample("", 3.0), sample("sand", 2.0)],
         )
         .unwrap_err();
-        assert_eq!(e, BatchError::Field(FieldError::new("samples[1].domain", "says \"sand\", posted to domain \"gravel\"")));
+        assert_eq!(
+            e,
+            BatchError::Field(FieldError::new(
+                "samples[1].domain",
+                "says \"sand\", posted to domain \"gravel\""
+            ))
+        );
         let mission = Batch::parse(Owner::Mission("m1"), vec![sample("sand", 2.0)]).unwrap();
-        assert_eq!(mission.samples()[0].domain, "sand", "a rover's own surface label is kept");
-        let timed = Sample { time: Some("1797400642".into()), ..sample("", 1.0) };
+        assert_eq!(
+            mission.samples()[0].domain,
+            "sand",
+            "a rover's own surface label is kept"
+        );
+        let timed = Sample {
+            time: Some("1797400642".into()),
+            ..sample("", 1.0)
+        };
         let batch = Batch::parse(Owner::Mission("m1"), vec![timed]).unwrap();
-        assert_eq!(batch.samples()[0].time.as_deref(), Some("2026-12-16T05:57:22Z"));
+        assert_eq!(
+            batch.samples()[0].time.as_deref(),
+            Some("2026-12-16T05:57:22Z")
+        );
         let cases = [
             (sample("", f64::NAN), "samples[0].pitch_deg"),
             (sample("", 91.0), "samples[0].pitch_deg"),
-            (Sample { slip: None, ..sample("", 1.0) }, "samples[0].slip"),
-            (Sample { time: Some("noon".into()), ..sample("", 1.0) }, "samples[0].time"),
-            (Sample { anchor: true, ..sample("", 1.0) }, "samples[0].anchor"),
+            (
+                Sample {
+                    slip: None,
+                    ..sample("", 1.0)
+                },
+                "samples[0].slip",
+            ),
+            (
+                Sample {
+                    time: Some("noon".into()),
+                    ..sample("", 1.0)
+                },
+                "samples[0].time",
+            ),
+            (
+                Sample {
+                    anchor: true,
+                    ..sample("", 1.0)
+                },
+                "samples[0].anchor",
+            ),
             (sample("..", 1.0), "samples[0].domain"),
         ];
         for (s, field) in cases {

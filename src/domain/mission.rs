@@ -219,7 +219,10 @@ pub fn parse_learning(field: &str, name: &str) -> Result<LearningMethod, FieldEr
         let known: Vec<&str> = LearningMethod::ALL.iter().map(|m| m.name()).collect();
         FieldError::new(
             field,
-            format!("{name:?} is not a learning method (known: {})", known.join(", ")),
+            format!(
+                "{name:?} is not a learning method (known: {})",
+                known.join(", ")
+            ),
         )
     })
 }
@@ -273,25 +276,91 @@ mod tests {
             learning: None,
         };
         let cases: Vec<(MissionDraft, &str)> = vec![
-            (MissionDraft { indices: Some(vec![index(f64::NEG_INFINITY)]), ..draft() }, "indices.slip.lambda_threshold"),
-            (MissionDraft { indices: Some(vec![index(-5.0)]), ..draft() }, "indices.slip.lambda_threshold"),
-            (MissionDraft { indices: Some(vec![index(f64::NAN)]), ..draft() }, "indices.slip.lambda_threshold"),
-            (MissionDraft { indices: Some(vec![index(0.3), index(0.4)]), ..draft() }, "indices.slip"),
-            (MissionDraft { indices: Some(vec![IndexDraft { index: "slop".into(), ..IndexDraft::default() }]), ..draft() }, "indices.slop"),
-            (MissionDraft { sources: Some(vec![]), ..draft() }, "sources"),
-            (MissionDraft { sources: Some(vec!["gravel".into(), "gravel".into()]), ..draft() }, "sources[1]"),
-            (MissionDraft { sources: Some(vec!["..".into()]), ..draft() }, "sources[0]"),
-            (MissionDraft { name: " ".into(), ..draft() }, "name"),
-            (MissionDraft { features: Some(vec!["pitch_deg".into(), "tilt".into()]), ..draft() }, "features[1]"),
+            (
+                MissionDraft {
+                    indices: Some(vec![index(f64::NEG_INFINITY)]),
+                    ..draft()
+                },
+                "indices.slip.lambda_threshold",
+            ),
+            (
+                MissionDraft {
+                    indices: Some(vec![index(-5.0)]),
+                    ..draft()
+                },
+                "indices.slip.lambda_threshold",
+            ),
+            (
+                MissionDraft {
+                    indices: Some(vec![index(f64::NAN)]),
+                    ..draft()
+                },
+                "indices.slip.lambda_threshold",
+            ),
+            (
+                MissionDraft {
+                    indices: Some(vec![index(0.3), index(0.4)]),
+                    ..draft()
+                },
+                "indices.slip",
+            ),
+            (
+                MissionDraft {
+                    indices: Some(vec![IndexDraft {
+                        index: "slop".into(),
+                        ..IndexDraft::default()
+                    }]),
+                    ..draft()
+                },
+                "indices.slop",
+            ),
+            (
+                MissionDraft {
+                    sources: Some(vec![]),
+                    ..draft()
+                },
+                "sources",
+            ),
+            (
+                MissionDraft {
+                    sources: Some(vec!["gravel".into(), "gravel".into()]),
+                    ..draft()
+                },
+                "sources[1]",
+            ),
+            (
+                MissionDraft {
+                    sources: Some(vec!["..".into()]),
+                    ..draft()
+                },
+                "sources[0]",
+            ),
+            (
+                MissionDraft {
+                    name: " ".into(),
+                    ..draft()
+                },
+                "name",
+            ),
+            (
+                MissionDraft {
+                    features: Some(vec!["pitch_deg".into(), "tilt".into()]),
+                    ..draft()
+                },
+                "features[1]",
+            ),
         ];
         for (d, field) in cases {
             let e = MissionSpec::parse(d.clone()).unwrap_err();
             assert_eq!(e.field, field, "{d:?}: {e}");
         }
         assert_eq!(
-            MissionSpec::parse(MissionDraft { indices: Some(vec![index(-1.0)]), ..draft() })
-                .unwrap()
-                .indices[&Index::Slip]
+            MissionSpec::parse(MissionDraft {
+                indices: Some(vec![index(-1.0)]),
+                ..draft()
+            })
+            .unwrap()
+            .indices[&Index::Slip]
                 .lambda_threshold
                 .get(),
             -1.0

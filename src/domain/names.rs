@@ -133,7 +133,17 @@ mod tests {
     fn keys_refuse_paths_flags_and_odd_characters() {
         assert!(DomainName::parse("name", "loose_sand-2.b").is_ok());
         assert!(MissionId::parse("id", "m12").is_ok());
-        for bad in ["", ".", "..", "-rf", ".hidden", "a b", "a/b", "x\u{0}", &"a".repeat(65)] {
+        for bad in [
+            "",
+            ".",
+            "..",
+            "-rf",
+            ".hidden",
+            "a b",
+            "a/b",
+            "x\u{0}",
+            &"a".repeat(65),
+        ] {
             let e = DomainName::parse("name", bad).unwrap_err();
             assert_eq!(e.field, "name", "{bad:?}");
         }
@@ -142,7 +152,10 @@ mod tests {
 
     #[test]
     fn human_names_are_trimmed_and_bounded() {
-        assert_eq!(MissionName::parse("name", "  dune 1 ").unwrap().as_str(), "dune 1");
+        assert_eq!(
+            MissionName::parse("name", "  dune 1 ").unwrap().as_str(),
+            "dune 1"
+        );
         assert!(MissionName::parse("name", "   ").is_err());
         assert!(MissionName::parse("name", "a\nb").is_err());
         assert!(MissionName::parse("name", &"x".repeat(201)).is_err());

@@ -12,7 +12,8 @@ use super::field::FieldError;
 #[serde(transparent)]
 pub struct SampleTime(String);
 
-const FORMS: &str = "RFC 3339 (2026-12-16T05:57:22Z, with an offset or Z) or Unix seconds (1797400642.5)";
+const FORMS: &str =
+    "RFC 3339 (2026-12-16T05:57:22Z, with an offset or Z) or Unix seconds (1797400642.5)";
 
 impl SampleTime {
     /// Parses RFC 3339 or (non-negative, decimal) Unix seconds.
@@ -95,7 +96,11 @@ fn rfc3339(s: &str) -> Result<(i64, &str), &'static str> {
             && rest.as_bytes()[3] == b':' =>
         {
             let minutes = digits(rest, 1, 2)? * 60 + digits(rest, 4, 2)?;
-            if rest.starts_with('-') { -minutes } else { minutes }
+            if rest.starts_with('-') {
+                -minutes
+            } else {
+                minutes
+            }
         }
         _ => return Err("lacks its UTC offset (Z or +HH:MM)"),
     };
@@ -134,7 +139,15 @@ fn civil_from_days(z: i64) -> (i64, i64, i64) {
     let mp = (5 * doy + 2) / 153;
     let d = doy - (153 * mp + 2) / 5 + 1;
     let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    (if m <= 2 { yoe + era * 400 + 1 } else { yoe + era * 400 }, m, d)
+    (
+        if m <= 2 {
+            yoe + era * 400 + 1
+        } else {
+            yoe + era * 400
+        },
+        m,
+        d,
+    )
 }
 
 #[cfg(test)]

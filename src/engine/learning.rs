@@ -235,88 +235,156 @@ pub fn learn(
     })
     .into_iter()
     .collect::<Result<_>>()?;
-    let y_t = target.y();
-    let threshold = options.lambda_threshold;
-    let names: Vec<String> = sources.iter().map(|s| s.name.clone()).collect();
-    let record = |model: MsTgpr, lambdas: Vec<f64>, sigma_t: f64, objective: f64| LearningResult {
+    let search = Search {
+        priors: &priors,
+        names: sources.iter().map(|s| s.name.clone()).collect(),
+        y_t: target.y(),
+        sigmas,
+        folds,
+        options,
+    };
+    let (model, lambdas, sigma_t, objective) = match options.method {
+        LearningMethod::Paper | LearningMethod::Refined => search.paper()?,
+        LearningMethod::Stacking | LearningMethod::PseudoBma | LearningMethod::Marginal => {
+            search.calibrated()?
+        }
+    };
+    Ok(LearningResult {
         model,
         lambdas,
         sigma_t,
         objective,
         seed: options.seed,
         lambda_candidates: options.lambda_candidates,
-        sigma_grid: sigmas.clone(),
+        sigma_grid: search.sigmas,
         folds,
         method: options.method,
-    };
-    let no_source = |best_lambda: f64| EngineError::NoSourceAboveThreshold {
-        threshold,
-        best_lambda,
-    };
-    match options.method {
-        LearningMethod::Paper | LearningMethod::Refined => {
-            let candidates =
-                lambda_candidates(options.lambda_candidates, sources.len(), options.seed);
-            let (mut objective, si, ci) =
-                random_search(&priors, y_t, &sigmas, &candidates, folds, options)?.ok_or_else(
-                    || {
-                        no_source(
-                            candidates
-                                .iter()
-                                .flatten()
-                                .copied()
-                                .fold(f64::NEG_INFINITY, f64::max),
-                        )
-                    },
-                )?;
-            let mut lambdas = candidates[ci].clone();
-            let mut sigma_t = sigmas[si];
-            if options.method == LearningMethod::Refined {
-                (lambdas, sigma_t, objective) = refine(
-                    &priors, y_t, &sigmas, folds, threshold, lambdas, sigma_t, objective,
-                )?;
-            }
-            let model = MsTgpr::with_softmax(&priors, &names, &lambdas, threshold, sigma_t, y_t)?;
-            Ok(record(model, lambdas, sigma_t, objective))
+    })
+}
+
+/// What one search works on: the sources' priors over the target inputs,
+/// the target outputs, the sigma_T grid and the CV folds.
+struct Search<'a> {
+    priors: &'a [TransferPrior],
+    names: Vec<String>,
+    y_t: &'a [f64],
+    sigmas: Vec<f64>,
+    folds: usize,
+    options: &'a LearningOptions,
+}
+
+/// A learned mixture with its lambdas, sigma_T and objective.
+type Learned = (MsTgpr, Vec<f64>, f64, f64);
+
+impl Search<'_> {
+    fn no_source(&self, best_lambda: f64) -> EngineError {
+        EngineError::NoSourceAboveThreshold {
+            threshold: self.options.lambda_threshold,
+            best_lambda,
         }
-        LearningMethod::Stacking | LearningMethod::PseudoBma | LearningMethod::Marginal => {
-            let fit_at = |sigma: f64| -> Result<Option<CalibratedFit>> {
-                let systems = cv_systems(&priors, y_t, sigma, folds)?;
-                Ok(calibrated_fit(&systems, threshold, options.method))
-            };
-            let objective_at = |sigma: f64| {
-                fit_at(sigma)
-                    .ok()
+    }
+
+    /// The paper's search (method.md §4): random lambda candidates, the
+    /// sigma_T grid, softmax weights; `refined` polishes the best.
+    fn paper(&self) -> Result<Learned> {
+        let options = self.options;
+        let threshold = options.lambda_threshold;
+        let candidates =
+            lambda_candidates(options.lambda_candidates, self.priors.len(), options.seed);
+        let best = random_search(
+            self.priors,
+            self.y_t,
+            &self.sigmas,
+            &candidates,
+            self.folds,
+            options,
+        )?;
+        let (mut objective, si, ci) = best.ok_or_else(|| {
+            self.no_source(
+                candidates
+                    .iter()
                     .flatten()
-                    .map_or(f64::NEG_INFINITY, |f| f.objective)
-            };
-            let sigma_t = best_sigma(&sigmas, options.threads, objective_at)
-                .ok_or_else(|| no_source(f64::NEG_INFINITY))?;
-            let fit = fit_at(sigma_t)?.ok_or_else(|| no_source(f64::NEG_INFINITY))?;
-            // One prior per component: under `marginal` the same source is
-            // conditioned at each lam of the quadrature.
-            let component_priors: Vec<TransferPrior> = fit
-                .components
-                .iter()
-                .map(|c| priors[c.source].clone())
-                .collect();
-            let component_names: Vec<String> = fit
-                .components
-                .iter()
-                .map(|c| names[c.source].clone())
-                .collect();
-            let lambdas: Vec<f64> = fit.components.iter().map(|c| c.lambda).collect();
-            let weights: Vec<f64> = fit.components.iter().map(|c| c.weight).collect();
-            let model = MsTgpr::with_weights(
-                &component_priors,
-                &component_names,
-                &lambdas,
-                &weights,
+                    .copied()
+                    .fold(f64::NEG_INFINITY, f64::max),
+            )
+        })?;
+        let mut lambdas = candidates[ci].clone();
+        let mut sigma_t = self.sigmas[si];
+        if options.method == LearningMethod::Refined {
+            (lambdas, sigma_t, objective) = refine(
+                self.priors,
+                self.y_t,
+                &self.sigmas,
+                self.folds,
+                threshold,
+                lambdas,
                 sigma_t,
-                y_t,
+                objective,
             )?;
-            Ok(record(model, lambdas, sigma_t, fit.objective))
         }
+        let model = MsTgpr::with_softmax(
+            self.priors,
+            &self.names,
+            &lambdas,
+            threshold,
+            sigma_t,
+            self.y_t,
+        )?;
+        Ok((model, lambdas, sigma_t, objective))
+    }
+
+    /// The calibrated methods (method.md §7): per sigma_T the CV systems,
+    /// then stacking, pseudo-BMA or the lambda marginal.
+    fn calibrated(&self) -> Result<Learned> {
+        let options = self.options;
+        let fit_at = |sigma: f64| -> Result<Option<CalibratedFit>> {
+            let systems = cv_systems(self.priors, self.y_t, sigma, self.folds)?;
+            Ok(calibrated_fit(
+                &systems,
+                options.lambda_threshold,
+                options.method,
+            ))
+        };
+        let objective_at = |sigma: f64| match fit_at(sigma) {
+            Ok(fit) => fit.map_or(f64::NEG_INFINITY, |f| f.objective),
+            // Reported below if no sigma_T works at all.
+            Err(_) => f64::NEG_INFINITY,
+        };
+        let sigma_t = match best_sigma(&self.sigmas, options.threads, objective_at) {
+            Some(s) => s,
+            // Say what failed: a numerical error at every sigma_T is not
+            // "no similar source".
+            None => {
+                if let Some(&first) = self.sigmas.first() {
+                    fit_at(first)?;
+                }
+                return Err(self.no_source(f64::NEG_INFINITY));
+            }
+        };
+        let fit = fit_at(sigma_t)?.ok_or_else(|| self.no_source(f64::NEG_INFINITY))?;
+        // One prior per component: under `marginal` the same source is
+        // conditioned at each lam of the quadrature.
+        let component_priors: Vec<TransferPrior> = fit
+            .components
+            .iter()
+            .map(|c| self.priors[c.source].clone())
+            .collect();
+        let component_names: Vec<String> = fit
+            .components
+            .iter()
+            .map(|c| self.names[c.source].clone())
+            .collect();
+        let lambdas: Vec<f64> = fit.components.iter().map(|c| c.lambda).collect();
+        let weights: Vec<f64> = fit.components.iter().map(|c| c.weight).collect();
+        let model = MsTgpr::with_weights(
+            &component_priors,
+            &component_names,
+            &lambdas,
+            &weights,
+            sigma_t,
+            self.y_t,
+        )?;
+        Ok((model, lambdas, sigma_t, fit.objective))
     }
 }
 

@@ -3,9 +3,7 @@
 
 use std::sync::PoisonError;
 
-use crate::domain::{
-    Batch, DomainName, MissionId, ReferenceFit, SourceDomain, parse_anchors,
-};
+use crate::domain::{Batch, DomainName, MissionId, ReferenceFit, SourceDomain, parse_anchors};
 use crate::engine::export::{DataExport, GpDataExport, GpExport};
 use crate::samples::{Index, Sample};
 use crate::store::StoreError;
@@ -113,7 +111,10 @@ impl Service {
             )));
         }
         if !self.store.delete_domain(name.as_str())? {
-            return Err(ServiceError::NotFound(format!("domain {:?}", name.as_str())));
+            return Err(ServiceError::NotFound(format!(
+                "domain {:?}",
+                name.as_str()
+            )));
         }
         self.store.flush()?;
         self.references.forget(name.as_str());
@@ -155,9 +156,9 @@ impl Service {
         );
         let record = SourceDomain {
             name: name.clone(),
-            description: request
-                .description
-                .unwrap_or_else(|| format!("in-situ samples of mission {:?}", mission.name.as_str())),
+            description: request.description.unwrap_or_else(|| {
+                format!("in-situ samples of mission {:?}", mission.name.as_str())
+            }),
             anchors: vec![],
             provenance: Some(provenance),
             data_version: self.store.next_id()?,
@@ -400,7 +401,9 @@ impl Service {
             }
             // The data is stored; only the retrain of its users is missed
             // until their next sample or a restart.
-            Err(e) => tracing::error!(domain = %name, error = %e, "could not list the missions to retrain after a domain changed"),
+            Err(e) => {
+                tracing::error!(domain = %name, error = %e, "could not list the missions to retrain after a domain changed")
+            }
         }
     }
 }

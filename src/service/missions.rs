@@ -238,10 +238,7 @@ impl Service {
     }
 
     /// The current data version of each of the mission's sources.
-    fn source_versions(
-        &self,
-        mission: &Mission,
-    ) -> Result<BTreeMap<String, u64>, ServiceError> {
+    fn source_versions(&self, mission: &Mission) -> Result<BTreeMap<String, u64>, ServiceError> {
         mission
             .sources
             .iter()
@@ -301,7 +298,8 @@ impl Service {
                 source_versions: record.source_versions,
                 history: record.history,
             };
-            self.models.set(record.mission.as_str(), record.index, state);
+            self.models
+                .set(record.mission.as_str(), record.index, state);
             restored += 1;
         }
         Ok(restored)

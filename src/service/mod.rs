@@ -25,8 +25,8 @@ pub use models::ModelStatus;
 pub use queries::MAX_QUERY_POINTS;
 pub use telemetry::{TelemetryHeader, TelemetryReport, TelemetrySession};
 pub use views::{
-    Curve, DomainSummary, ModelView, PointRisk, Prediction, Promotion, ReferenceCurve,
-    QuarantinedRecord, ReferenceModelView, ReferencePoint, ReferenceView, RiskAnswer, SamplePage,
+    Curve, DomainSummary, ModelView, PointRisk, Prediction, Promotion, QuarantinedRecord,
+    ReferenceCurve, ReferenceModelView, ReferencePoint, ReferenceView, RiskAnswer, SamplePage,
 };
 
 use models::ModelRegistry;

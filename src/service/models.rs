@@ -8,10 +8,10 @@ use std::sync::{Arc, PoisonError, RwLock};
 
 use serde::{Deserialize, Serialize};
 
+use crate::domain::VersionInfo;
 use crate::engine::export::ModelExport;
 use crate::engine::mstgpr::MsTgpr;
 use crate::samples::Index;
-use crate::domain::VersionInfo;
 
 /// Where a model is in its life.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

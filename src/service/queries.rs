@@ -3,11 +3,11 @@
 
 use std::sync::Arc;
 
+use crate::domain::{DomainName, MissionId};
 use crate::engine::data::points;
 use crate::engine::mstgpr::MixturePrediction;
 use crate::engine::risk::{check_probability, cvar, label, p_risk};
 use crate::engine::summary::summarize;
-use crate::domain::{DomainName, MissionId};
 use crate::samples::Index;
 
 use super::Service;

@@ -60,8 +60,12 @@ impl Service {
             None | Some("") => id.to_string(),
             Some(d) => DomainName::parse("domain", d)?.to_string(),
         };
-        let processor = Processor::new(profile, &domain, header.window_s.unwrap_or(DEFAULT_WINDOW_S))
-            .map_err(|e| FieldError::new("window_s", e.to_string()))?;
+        let processor = Processor::new(
+            profile,
+            &domain,
+            header.window_s.unwrap_or(DEFAULT_WINDOW_S),
+        )
+        .map_err(|e| FieldError::new("window_s", e.to_string()))?;
         Ok(TelemetrySession {
             mission: id.clone(),
             processor,

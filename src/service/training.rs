@@ -4,6 +4,7 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
+use crate::domain::{IndexSettings, Mission, SourceDomain, VersionInfo};
 use crate::engine::export::{ExportLabels, ModelExport};
 use crate::engine::fit::{FitOptions, default_threads};
 use crate::engine::gpr::GpModel;
@@ -12,7 +13,6 @@ use crate::engine::reference::ReferenceGpr;
 use crate::engine::sparse_fit::SparseOptions;
 use crate::engine::{Dataset, EngineError};
 use crate::samples::{Index, Sample};
-use crate::domain::{IndexSettings, Mission, SourceDomain, VersionInfo};
 
 use super::error::ServiceError;
 use super::models::{ModelState, ModelStatus};
@@ -172,7 +172,9 @@ pub fn train(
     let result = Dataset::new(&x, &y)
         .and_then(|data| learn_model(sources, &data, index, settings, mission.seed));
     match result {
-        Ok((model, export)) => next_version(previous, model, export, target.stored, source_versions),
+        Ok((model, export)) => {
+            next_version(previous, model, export, target.stored, source_versions)
+        }
         Err(EngineError::ZeroVariance { .. }) => keep_previous(
             ModelStatus::InsufficientData,
             "the target samples all have the same value; more varied samples are needed".into(),

@@ -2,13 +2,13 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::domain::{DomainName, VersionInfo};
 use crate::engine::data::Normalization;
 use crate::engine::export::DataExport;
 use crate::engine::kernel::Kernel;
 use crate::engine::risk::RiskLabel;
 use crate::engine::summary::PointSummary;
 use crate::samples::{Index, Sample};
-use crate::domain::{DomainName, VersionInfo};
 
 use super::models::ModelStatus;
 

@@ -94,8 +94,9 @@ async fn every_endpoint_checks_its_token_and_scope() {
             );
             let (status, _, _) = send(method, &concrete, Some("not-a-token")).await;
             assert_eq!(status, 401, "{method} {path} with a wrong token");
-            let is_ingest =
-                method == "post" && path.ends_with("/samples") && path.contains("missions");
+            let is_ingest = method == "post"
+                && (path.ends_with("/samples") || path.ends_with("/telemetry"))
+                && path.contains("missions");
             let is_read = method == "get" || path.ends_with("/predict") || path.ends_with("/risk");
             // The rover's token covers its mission's samples only; the read
             // token covers reading only.

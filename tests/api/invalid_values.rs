@@ -64,20 +64,27 @@ fn rows(mission: &str) -> Vec<Row> {
         Row {
             what: "lambda_threshold below -1",
             field: threshold,
-            rest: rest_create(json!({"name": "probe", "indices": {"slip": {"lambda_threshold": -5}}})),
+            rest: rest_create(
+                json!({"name": "probe", "indices": {"slip": {"lambda_threshold": -5}}}),
+            ),
             grpc: Some(create(vec![index("slip", Some(-5.0), None)], None)),
         },
         Row {
             what: "lambda_threshold above 1",
             field: threshold,
-            rest: rest_create(json!({"name": "probe", "indices": {"slip": {"lambda_threshold": 1.5}}})),
+            rest: rest_create(
+                json!({"name": "probe", "indices": {"slip": {"lambda_threshold": 1.5}}}),
+            ),
             grpc: Some(create(vec![index("slip", Some(1.5), None)], None)),
         },
         Row {
             what: "lambda_threshold -Infinity",
             field: threshold,
             rest: None,
-            grpc: Some(create(vec![index("slip", Some(f64::NEG_INFINITY), None)], None)),
+            grpc: Some(create(
+                vec![index("slip", Some(f64::NEG_INFINITY), None)],
+                None,
+            )),
         },
         Row {
             what: "lambda_threshold NaN",
@@ -121,7 +128,9 @@ fn rows(mission: &str) -> Vec<Row> {
         Row {
             what: "a misspelt field",
             field: "lambda_treshold",
-            rest: rest_create(json!({"name": "probe", "indices": {"slip": {"lambda_treshold": 0.3}}})),
+            rest: rest_create(
+                json!({"name": "probe", "indices": {"slip": {"lambda_treshold": 0.3}}}),
+            ),
             grpc: None,
         },
         Row {
@@ -135,7 +144,10 @@ fn rows(mission: &str) -> Vec<Row> {
             grpc: None,
         },
     ];
-    for (what, bad, encoded) in [("the domain name .", ".", "%2E"), ("the domain name ..", "..", "%2E%2E")] {
+    for (what, bad, encoded) in [
+        ("the domain name .", ".", "%2E"),
+        ("the domain name ..", "..", "%2E%2E"),
+    ] {
         rows.push(Row {
             what,
             field: "name",
@@ -226,7 +238,10 @@ async fn both_transports_refuse_the_same_values_naming_the_same_field() {
     let (status, v) = send_rest(&app, "PUT", "/v1/domains/gravel", &json!({})).await;
     assert_eq!(status, 200, "{v}");
     let (status, mission) = app
-        .post("/v1/missions", &json!({"name": "target", "sources": ["gravel"]}))
+        .post(
+            "/v1/missions",
+            &json!({"name": "target", "sources": ["gravel"]}),
+        )
         .await;
     assert_eq!(status, 201, "{mission}");
     let id = mission["id"].as_str().unwrap().to_string();
@@ -239,12 +254,22 @@ async fn both_transports_refuse_the_same_values_naming_the_same_field() {
             let (status, problem) = send_rest(&app, method, path, body).await;
             assert_eq!(status, 400, "{} over REST: {problem}", row.what);
             let detail = problem["detail"].as_str().unwrap_or_default();
-            assert!(detail.contains(row.field), "{} over REST names {}: {detail}", row.what, row.field);
+            assert!(
+                detail.contains(row.field),
+                "{} over REST names {}: {detail}",
+                row.what,
+                row.field
+            );
             checked.0 += 1;
         }
         if let Some(call) = row.grpc {
             let status = send_grpc(&mut missions, &mut domains, call).await;
-            assert_eq!(status.code(), tonic::Code::InvalidArgument, "{} over gRPC: {status:?}", row.what);
+            assert_eq!(
+                status.code(),
+                tonic::Code::InvalidArgument,
+                "{} over gRPC: {status:?}",
+                row.what
+            );
             assert!(
                 status.message().contains(row.field),
                 "{} over gRPC names {}: {}",
@@ -257,7 +282,13 @@ async fn both_transports_refuse_the_same_values_naming_the_same_field() {
     }
     assert_eq!(checked, (16, 16), "rows checked over (REST, gRPC)");
     // REST's problem names the field in its own member too.
-    let (_, problem) = send_rest(&app, "POST", "/v1/missions", &json!({"name": "p", "sources": []})).await;
+    let (_, problem) = send_rest(
+        &app,
+        "POST",
+        "/v1/missions",
+        &json!({"name": "p", "sources": []}),
+    )
+    .await;
     assert_eq!(problem["field"], "sources", "{problem}");
 
     // Nothing stored: the one mission, the one domain, no samples.
@@ -280,7 +311,11 @@ async fn both_transports_refuse_the_same_values_naming_the_same_field() {
     app.stop().await;
     let mut again = spawn_app(dir, false).await;
     let (status, listed) = again.get("/v1/missions").await;
-    assert_eq!((status, listed.as_array().map(Vec::len)), (200, Some(1)), "{listed}");
+    assert_eq!(
+        (status, listed.as_array().map(Vec::len)),
+        (200, Some(1)),
+        "{listed}"
+    );
     again.stop().await;
 }
 
@@ -289,7 +324,10 @@ async fn times_are_stored_in_one_normalised_form_whatever_the_transport() {
     let mut app = spawn_app(fresh_dir("times"), false).await;
     send_rest(&app, "PUT", "/v1/domains/gravel", &json!({})).await;
     let (_, mission) = app
-        .post("/v1/missions", &json!({"name": "t", "sources": ["gravel"], "indices": {"slip": {}}}))
+        .post(
+            "/v1/missions",
+            &json!({"name": "t", "sources": ["gravel"], "indices": {"slip": {}}}),
+        )
         .await;
     let id = mission["id"].as_str().unwrap().to_string();
     let (status, v) = app

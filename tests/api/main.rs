@@ -12,6 +12,7 @@ mod ingest;
 mod invalid_values;
 mod library;
 mod migration;
+mod mirror;
 mod missions;
 mod quarantine;
 mod sparse_sources;

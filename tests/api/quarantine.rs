@@ -23,7 +23,10 @@ async fn undecodable_records_are_quarantined_and_everything_else_is_served() {
     let mut ids = Vec::new();
     for name in ["first", "second"] {
         let (status, m) = app
-            .post("/v1/missions", &json!({"name": name, "sources": ["gravel"]}))
+            .post(
+                "/v1/missions",
+                &json!({"name": name, "sources": ["gravel"]}),
+            )
             .await;
         assert_eq!(status, 201, "{m}");
         ids.push(m["id"].as_str().unwrap().to_string());
@@ -62,7 +65,10 @@ async fn undecodable_records_are_quarantined_and_everything_else_is_served() {
         assert_eq!((status, m["id"].as_str()), (200, Some(id.as_str())), "{m}");
     }
     let (status, _) = app.get("/v1/missions/m901").await;
-    assert_eq!(status, 500, "a quarantined mission is not served as if it were whole");
+    assert_eq!(
+        status, 500,
+        "a quarantined mission is not served as if it were whole"
+    );
 
     let client = &app.client;
     let ready: Value = client

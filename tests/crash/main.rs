@@ -48,7 +48,7 @@ async fn stored_batches(
             .await
             .unwrap();
         for s in v["samples"].as_array().unwrap() {
-            let id: u64 = s["time"]
+            let id: u64 = s["rover"]
                 .as_str()
                 .unwrap()
                 .split('-')
@@ -142,7 +142,7 @@ async fn acknowledged_samples_survive_sigkill_exactly_once() {
                     let rows: Vec<Value> = (0..BATCH)
                         .map(|j| {
                             let pitch = ((b * 7 + j as u64) % 50) as f64 / 10.0;
-                            json!({"pitch_deg": pitch, "slip": 0.02 + pitch * 0.03 + (b % 89) as f64 * 1e-4, "time": format!("{b}-{j}")})
+                            json!({"pitch_deg": pitch, "slip": 0.02 + pitch * 0.03 + (b % 89) as f64 * 1e-4, "rover": format!("{b}-{j}")})
                         })
                         .collect();
                     let r = client

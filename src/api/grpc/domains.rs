@@ -5,10 +5,10 @@ use std::sync::Arc;
 use tonic::{Request, Response, Status};
 
 use super::convert::{domain_to, reference_to, sample_from, sample_to};
-use crate::api::parse;
 use crate::api::blocking;
-use crate::domain::{Batch, Owner};
 use crate::api::grpc_proto::v1 as pb;
+use crate::api::parse;
+use crate::domain::{Batch, Owner};
 use crate::service::{Service, ServiceError};
 
 /// The Domains service.
@@ -103,5 +103,45 @@ impl pb::domains_server::Domains for DomainsApi {
         let name = parse::domain_name(&r.into_inner().name)?;
         blocking(&self.service, move |s| s.delete_domain(&name)).await?;
         Ok(Response::new(pb::DeleteDomainReply {}))
+    }
+
+    async fn reference_curve(
+        &self,
+        r: Request<pb::ReferenceCurveRequest>,
+    ) -> Result<Response<pb::ReferenceCurveReply>, Status> {
+        use crate::domain::query::{
+            DEFAULT_CURVE_FROM, DEFAULT_CURVE_INDEX, DEFAULT_CURVE_STEP, DEFAULT_CURVE_TO,
+        };
+        let r = r.into_inner();
+        let name = parse::domain_name(&r.name)?;
+        let index = if r.index.is_empty() {
+            DEFAULT_CURVE_INDEX
+        } else {
+            parse::index(&r.index)?
+        };
+        let curve = blocking(&self.service, move |s| {
+            s.reference_curve(
+                &name,
+                index,
+                r.from.unwrap_or(DEFAULT_CURVE_FROM),
+                r.to.unwrap_or(DEFAULT_CURVE_TO),
+                r.step.unwrap_or(DEFAULT_CURVE_STEP),
+            )
+        })
+        .await?;
+        Ok(Response::new(pb::ReferenceCurveReply {
+            domain: curve.domain.to_string(),
+            index: curve.index.name().into(),
+            data_version: curve.data_version,
+            points: curve
+                .points
+                .iter()
+                .map(|p| pb::ReferencePoint {
+                    x: p.x.clone(),
+                    mean: p.mean,
+                    sd: p.sd,
+                })
+                .collect(),
+        }))
     }
 }

@@ -124,6 +124,24 @@ impl pb::missions_server::Missions for MissionsApi {
         Ok(Response::new(pb::IngestReply { accepted, total }))
     }
 
+    async fn list_samples(
+        &self,
+        r: Request<pb::ListSamplesRequest>,
+    ) -> Result<Response<pb::SamplePage>, Status> {
+        let r = r.into_inner();
+        let id = parse::mission_id(&r.mission_id)?;
+        let limit = r.limit.map(|l| usize::try_from(l).unwrap_or(usize::MAX));
+        let page = blocking(&self.service, move |s| {
+            s.mission_samples_page(&id, r.after, limit)
+        })
+        .await?;
+        Ok(Response::new(pb::SamplePage {
+            samples: page.samples.iter().map(super::sample_to).collect(),
+            next: page.next,
+            total: page.total as u64,
+        }))
+    }
+
     async fn get_model(&self, r: Request<pb::ModelRequest>) -> Result<Response<pb::Model>, Status> {
         let r = r.into_inner();
         let (id, index) = (parse::mission_id(&r.mission_id)?, parse::index(&r.index)?);
@@ -146,7 +164,10 @@ impl pb::missions_server::Missions for MissionsApi {
         let with_data = r.with_data;
         let current = {
             let id = id.clone();
-            blocking(&self.service, move |s| s.mission_model(&id, index, with_data)).await?
+            blocking(&self.service, move |s| {
+                s.mission_model(&id, index, with_data)
+            })
+            .await?
         };
         let (tx, rx) = tokio::sync::mpsc::channel(8);
         let service = self.service.clone();
@@ -163,10 +184,11 @@ impl pb::missions_server::Missions for MissionsApi {
                 match change {
                     Ok((m, i)) if id == *m.as_str() && i == index => {
                         let id = id.clone();
-                        let view = blocking(&service, move |s| s.mission_model(&id, index, with_data))
-                            .await
-                            .map(|v| model_to(&v))
-                            .map_err(Status::from);
+                        let view =
+                            blocking(&service, move |s| s.mission_model(&id, index, with_data))
+                                .await
+                                .map(|v| model_to(&v))
+                                .map_err(Status::from);
                         if tx.send(view).await.is_err() {
                             return;
                         }
@@ -187,7 +209,10 @@ impl pb::missions_server::Missions for MissionsApi {
         let (id, index) = (parse::mission_id(&r.mission_id)?, parse::index(&r.index)?);
         let x = points(r.x);
         let y_threshold = r.y_threshold.unwrap_or(DEFAULT_Y_THRESHOLD);
-        let p = blocking(&self.service, move |s| s.predict(&id, index, &x, y_threshold)).await?;
+        let p = blocking(&self.service, move |s| {
+            s.predict(&id, index, &x, y_threshold)
+        })
+        .await?;
         Ok(Response::new(pb::PredictReply {
             model_version: p.model_version,
             points: p.points.iter().map(point_to).collect(),

@@ -66,6 +66,8 @@ pub async fn routes(
             auth,
             crate::api::guard::grpc_guard,
         ))
-        .layer(axum::middleware::from_fn(crate::api::observability::track_grpc));
+        .layer(axum::middleware::from_fn(
+            crate::api::observability::track_grpc,
+        ));
     Ok(Routes::from(router))
 }

@@ -11,9 +11,7 @@ impl From<ServiceError> for Status {
             ServiceError::Invalid(_)
             | ServiceError::Field(_)
             | ServiceError::Samples(_)
-            | ServiceError::Engine(_) => {
-                Status::invalid_argument(e.to_string())
-            }
+            | ServiceError::Engine(_) => Status::invalid_argument(e.to_string()),
             ServiceError::NotReady(_) => Status::failed_precondition(e.to_string()),
             ServiceError::Conflict(_) => Status::failed_precondition(e.to_string()),
             ServiceError::Exists(_) => Status::already_exists(e.to_string()),

@@ -13,10 +13,10 @@ use serde_json::{Value, json};
 use super::body::{ApiJson, RawBody, parse_batch};
 use super::error::ApiError;
 use super::{CurveQuery, QueryRejection, blocking, curve_query};
-use crate::samples::Sample;
-use crate::service::{DomainSummary, ReferenceCurve, ReferenceView, Service, ServiceError};
 use crate::api::parse;
 use crate::domain::{Batch, Owner, SourceDomain};
+use crate::samples::Sample;
+use crate::service::{DomainSummary, ReferenceCurve, ReferenceView, Service, ServiceError};
 
 type AppState = State<Arc<Service>>;
 

@@ -23,9 +23,7 @@ impl IntoResponse for ApiError {
             ServiceError::Invalid(_)
             | ServiceError::Field(_)
             | ServiceError::Samples(_)
-            | ServiceError::Engine(_) => {
-                (StatusCode::BAD_REQUEST, "invalid request")
-            }
+            | ServiceError::Engine(_) => (StatusCode::BAD_REQUEST, "invalid request"),
             ServiceError::NotReady(_) => (StatusCode::CONFLICT, "model not ready"),
             ServiceError::Conflict(_) => (StatusCode::CONFLICT, "conflict"),
             ServiceError::Exists(_) => (StatusCode::CONFLICT, "already exists"),

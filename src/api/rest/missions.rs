@@ -251,14 +251,7 @@ async fn risk(
     let (id, index) = (parse::mission_id(&id)?, parse::index(&r.index)?);
     Ok(Json(
         blocking(&s, move |s| {
-            s.risk(
-                &id,
-                index,
-                &r.x,
-                r.y_threshold,
-                r.p_threshold,
-                r.cvar_alpha,
-            )
+            s.risk(&id, index, &r.x, r.y_threshold, r.p_threshold, r.cvar_alpha)
         })
         .await?,
     ))

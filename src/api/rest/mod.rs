@@ -140,7 +140,9 @@ pub fn router(
         .merge(api)
         .layer(axum::Extension(events::Shutdown(shutdown)))
         .layer(axum::middleware::from_fn(time_limit))
-        .layer(axum::middleware::from_fn(crate::api::observability::track_http))
+        .layer(axum::middleware::from_fn(
+            crate::api::observability::track_http,
+        ))
         .layer(axum::extract::DefaultBodyLimit::max(MAX_BODY))
         .with_state(service)
 }

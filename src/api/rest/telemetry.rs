@@ -13,9 +13,9 @@ use axum::Json;
 use axum::extract::{Path, State};
 use serde::Deserialize;
 
+use super::blocking;
 use super::body::RawBody;
 use super::error::ApiError;
-use super::blocking;
 use crate::api::parse;
 use crate::domain::FieldError;
 use crate::processing::Record;
@@ -54,7 +54,10 @@ pub(super) async fn post_telemetry(
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty());
     let (_, first) = lines.next().ok_or_else(|| {
-        line_error(1, "empty body: the first line is the header with vehicle_toml")
+        line_error(
+            1,
+            "empty body: the first line is the header with vehicle_toml",
+        )
     })?;
     let header: Header = serde_json::from_str(first).map_err(|e| line_error(1, e))?;
     let header = TelemetryHeader {

@@ -191,7 +191,12 @@ impl SledStore {
         Ok(out)
     }
 
-    fn parse<R: Record>(&self, tree: &'static str, key: &str, bytes: &[u8]) -> StoreResult<R::Domain> {
+    fn parse<R: Record>(
+        &self,
+        tree: &'static str,
+        key: &str,
+        bytes: &[u8],
+    ) -> StoreResult<R::Domain> {
         let parsed = decode::<R>(tree, bytes).and_then(|r| {
             r.parse()
                 .map_err(|reason| StoreError::Corrupt { tree, reason })
@@ -207,8 +212,15 @@ impl SledStore {
             .quarantine
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner);
-        if q.insert((tree, key.to_string()), reason.to_string()).is_none() {
-            tracing::error!(tree, key, reason, "a stored record does not decode; it is quarantined and everything else is served");
+        if q.insert((tree, key.to_string()), reason.to_string())
+            .is_none()
+        {
+            tracing::error!(
+                tree,
+                key,
+                reason,
+                "a stored record does not decode; it is quarantined and everything else is served"
+            );
         }
         metrics::gauge!("travd_store_quarantined_records").set(q.len() as f64);
     }
@@ -242,8 +254,15 @@ impl SledStore {
     /// test hook that makes an undecodable record (a store from a buggy
     /// build, a disk that flipped a bit) to show quarantine at work.
     #[doc(hidden)]
-    pub fn put_raw_for_tests(&self, tree: &'static str, key: &str, bytes: &[u8]) -> StoreResult<()> {
-        self.tree(tree)?.insert(key.as_bytes(), bytes).map_err(backend)?;
+    pub fn put_raw_for_tests(
+        &self,
+        tree: &'static str,
+        key: &str,
+        bytes: &[u8],
+    ) -> StoreResult<()> {
+        self.tree(tree)?
+            .insert(key.as_bytes(), bytes)
+            .map_err(backend)?;
         self.db.flush().map_err(backend)?;
         Ok(())
     }
@@ -344,7 +363,10 @@ impl SledStore {
     /// when that is the newer one.
     fn with_sample_version(&self, mut record: SourceDomain) -> StoreResult<SourceDomain> {
         let stored = self.tree(DOMAIN_SAMPLES)?;
-        if let Some(v) = stored.get(version_key(record.name.as_str())).map_err(backend)? {
+        if let Some(v) = stored
+            .get(version_key(record.name.as_str()))
+            .map_err(backend)?
+        {
             record.data_version = record.data_version.max(read_u64(Some(&v)));
         }
         Ok(record)

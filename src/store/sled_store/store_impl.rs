@@ -175,4 +175,3 @@ impl Store for SledStore {
         self.db.flush().map(|_| ()).map_err(backend)
     }
 }
-

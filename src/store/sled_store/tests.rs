@@ -130,13 +130,11 @@ fn samples_keep_arrival_order_per_owner_and_survive_reopen() {
                 std: 1.0,
             },
             log_marginal_likelihood: -1.0,
-            data: crate::engine::export::GpDataExport::Data(
-                crate::engine::export::DataExport {
-                    x: vec![vec![1.0]],
-                    y: vec![0.5],
-                    anchor: vec![],
-                },
-            ),
+            data: crate::engine::export::GpDataExport::Data(crate::engine::export::DataExport {
+                x: vec![vec![1.0]],
+                y: vec![0.5],
+                anchor: vec![],
+            }),
         },
         samples_seen: 1,
         fitted_on: 1,
