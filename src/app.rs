@@ -178,8 +178,17 @@ fn load_demo(service: &Service) -> Result<(), AppError> {
     Ok(())
 }
 
-/// Opens the store, starts the trainer and the listener.
-pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
+/// Opens the store and the service over it, loads the demo library when
+/// asked, and restores the persisted models.
+async fn open_service(
+    config: &ServeConfig,
+) -> Result<
+    (
+        Arc<Service>,
+        tokio::sync::mpsc::UnboundedReceiver<trainer::Job>,
+    ),
+    AppError,
+> {
     let cache = match config.capacity.cache_bytes {
         0 => crate::store::sled_store::DEFAULT_CACHE_BYTES,
         bytes => bytes,
@@ -204,34 +213,29 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
     })
     .await
     .map_err(std::io::Error::other)??;
-    let (shutdown, shutdown_rx) = watch::channel(false);
-    check_store_size(service.store().as_ref(), config.store_warn_bytes);
-    {
-        let (svc, limit, mut stop) = (
-            service.clone(),
-            config.store_warn_bytes,
-            shutdown_rx.clone(),
-        );
-        tokio::spawn(async move {
-            loop {
-                tokio::select! {
-                    _ = tokio::time::sleep(STORE_CHECK) => {}
-                    _ = stop.wait_for(|s| *s) => return,
-                }
-                let svc = svc.clone();
-                let _ = tokio::task::spawn_blocking(move || {
-                    check_store_size(svc.store().as_ref(), limit)
-                })
-                .await;
+    Ok((service, rx))
+}
+
+/// Checks the store's size now and every [`STORE_CHECK`] until shutdown.
+fn watch_store_size(service: &Arc<Service>, limit: u64, mut stop: watch::Receiver<bool>) {
+    check_store_size(service.store().as_ref(), limit);
+    let svc = service.clone();
+    tokio::spawn(async move {
+        loop {
+            tokio::select! {
+                _ = tokio::time::sleep(STORE_CHECK) => {}
+                _ = stop.wait_for(|s| *s) => return,
             }
-        });
-    }
-    let trainer = tokio::spawn(trainer::run(
-        service.clone(),
-        rx,
-        shutdown_rx.clone(),
-        config.training_jobs,
-    ));
+            let svc = svc.clone();
+            let _ =
+                tokio::task::spawn_blocking(move || check_store_size(svc.store().as_ref(), limit))
+                    .await;
+        }
+    });
+}
+
+/// The configured tokens, and a log line saying whether access control is on.
+fn access_control(config: &ServeConfig) -> Result<Arc<Auth>, AppError> {
     let auth = Arc::new(Auth::new(&config.tokens).map_err(AppError::Auth)?);
     if auth.enabled() {
         tracing::info!(
@@ -243,6 +247,29 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
             "no API tokens configured: access control is off, so REST and gRPC bind loopback only"
         );
     }
+    Ok(auth)
+}
+
+/// Sets TCP_NODELAY: small replies must not wait for a delayed ACK (Nagle).
+fn no_delay(tcp: &tokio::net::TcpStream) {
+    if let Err(e) = tcp.set_nodelay(true) {
+        tracing::debug!(error = %e, "TCP_NODELAY not set");
+    }
+}
+
+/// The REST and gRPC servers on their bound listeners, over TLS when
+/// configured.
+type Servers = (
+    JoinHandle<std::io::Result<()>>,
+    JoinHandle<Result<(), tonic::transport::Error>>,
+);
+
+async fn serve_api(
+    config: &ServeConfig,
+    service: &Arc<Service>,
+    auth: Arc<Auth>,
+    shutdown: watch::Receiver<bool>,
+) -> Result<(SocketAddr, SocketAddr, Servers), AppError> {
     let (http_addr, grpc_addr) = config.effective(&auth);
     // Both configurations are built before anything binds: a bad pair
     // fails the start, not the first connection.
@@ -255,7 +282,53 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
     };
     let listener = tokio::net::TcpListener::bind(http_addr).await?;
     let http = listener.local_addr()?;
-    let router = crate::api::rest::router(service.clone(), auth.clone(), shutdown_rx.clone());
+    let router = crate::api::rest::router(service.clone(), auth.clone(), shutdown.clone());
+    let grpc_listener = tokio::net::TcpListener::bind(grpc_addr).await?;
+    let grpc = grpc_listener.local_addr()?;
+    let grpc_routes = crate::api::grpc::routes(service.clone(), shutdown.clone(), auth)
+        .await
+        .map_err(std::io::Error::other)?;
+    let servers = match tls_configs {
+        Some((rest_tls, grpc_tls)) => (
+            tokio::spawn(serve_rest(
+                TlsListener::new(listener, rest_tls)?,
+                router,
+                shutdown.clone(),
+            )),
+            tokio::spawn(serve_grpc(
+                TlsListener::new(grpc_listener, grpc_tls)?.into_stream(),
+                grpc_routes,
+                shutdown,
+            )),
+        ),
+        None => {
+            use axum::serve::ListenerExt;
+            let listener = listener.tap_io(|tcp| no_delay(tcp));
+            let incoming = tokio_stream::StreamExt::map(
+                tokio_stream::wrappers::TcpListenerStream::new(grpc_listener),
+                |stream| stream.inspect(no_delay),
+            );
+            (
+                tokio::spawn(serve_rest(listener, router, shutdown.clone())),
+                tokio::spawn(serve_grpc(incoming, grpc_routes, shutdown)),
+            )
+        }
+    };
+    Ok((http, grpc, servers))
+}
+
+/// Opens the store, starts the trainer and the listeners.
+pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
+    let (service, jobs) = open_service(config).await?;
+    let (shutdown, shutdown_rx) = watch::channel(false);
+    watch_store_size(&service, config.store_warn_bytes, shutdown_rx.clone());
+    let trainer = tokio::spawn(trainer::run(
+        service.clone(),
+        jobs,
+        shutdown_rx.clone(),
+        config.training_jobs,
+    ));
+    let auth = access_control(config)?;
     let ops_listener = tokio::net::TcpListener::bind(config.ops).await?;
     let ops = ops_listener.local_addr()?;
     let ops_server = tokio::spawn(serve_rest(
@@ -263,48 +336,8 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
         crate::api::rest::ops_router(service.clone()),
         shutdown_rx.clone(),
     ));
-    let grpc_listener = tokio::net::TcpListener::bind(grpc_addr).await?;
-    let grpc = grpc_listener.local_addr()?;
-    let grpc_routes = crate::api::grpc::routes(service.clone(), shutdown_rx.clone(), auth)
-        .await
-        .map_err(std::io::Error::other)?;
-    let (server, grpc_server) = match tls_configs {
-        Some((rest_tls, grpc_tls)) => (
-            tokio::spawn(serve_rest(
-                TlsListener::new(listener, rest_tls)?,
-                router,
-                shutdown_rx.clone(),
-            )),
-            tokio::spawn(serve_grpc(
-                TlsListener::new(grpc_listener, grpc_tls)?.into_stream(),
-                grpc_routes,
-                shutdown_rx,
-            )),
-        ),
-        None => {
-            use axum::serve::ListenerExt;
-            // Small replies must not wait for a delayed ACK (Nagle).
-            let listener = listener.tap_io(|tcp| {
-                if let Err(e) = tcp.set_nodelay(true) {
-                    tracing::debug!(error = %e, "TCP_NODELAY not set");
-                }
-            });
-            let incoming = tokio_stream::StreamExt::map(
-                tokio_stream::wrappers::TcpListenerStream::new(grpc_listener),
-                |stream| {
-                    stream.inspect(|s| {
-                        if let Err(e) = s.set_nodelay(true) {
-                            tracing::debug!(error = %e, "TCP_NODELAY not set");
-                        }
-                    })
-                },
-            );
-            (
-                tokio::spawn(serve_rest(listener, router, shutdown_rx.clone())),
-                tokio::spawn(serve_grpc(incoming, grpc_routes, shutdown_rx)),
-            )
-        }
-    };
+    let (http, grpc, (server, grpc_server)) =
+        serve_api(config, &service, auth, shutdown_rx).await?;
     let transport = if config.tls.is_some() {
         "TLS"
     } else {

@@ -73,6 +73,11 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
     if args.data.json {
         return Ok(to_json(&out));
     }
+    Ok(render(&out))
+}
+
+/// The fit as text for a terminal.
+fn render(out: &FitOutput) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -130,5 +135,5 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
         }
         None => {}
     }
-    Ok(s)
+    s
 }

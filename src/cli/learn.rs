@@ -107,21 +107,7 @@ pub fn run(args: &LearnArgs) -> Result<String, CliError> {
         ));
     }
     let samples = read_samples(&args.data.csv)?;
-    let mut sources = Vec::new();
-    for name in &args.sources {
-        let data = domain_data(&samples, name, index, &features, Selection::all())?;
-        let reference = ReferenceGpr::fit(
-            name,
-            &data.measured,
-            &data.anchors,
-            kind,
-            &args.data.fit_options(),
-        )?;
-        sources.push(SourceModel {
-            name: name.clone(),
-            model: Arc::new(reference.model),
-        });
-    }
+    let sources = fit_sources(args, &samples, index, &features, kind)?;
     let selection = Selection {
         max_pitch_exclusive: Some(args.train_max_slope),
         min_pitch_inclusive: None,
@@ -160,6 +146,37 @@ pub fn run(args: &LearnArgs) -> Result<String, CliError> {
     if args.data.json {
         return Ok(to_json(&out));
     }
+    Ok(render(args, &out))
+}
+
+/// The reference GPR of each source (method.md §2).
+fn fit_sources(
+    args: &LearnArgs,
+    samples: &[crate::samples::Sample],
+    index: crate::samples::Index,
+    features: &[crate::samples::Feature],
+    kind: crate::engine::KernelKind,
+) -> Result<Vec<SourceModel>, CliError> {
+    let mut sources = Vec::new();
+    for name in &args.sources {
+        let data = domain_data(samples, name, index, features, Selection::all())?;
+        let reference = ReferenceGpr::fit(
+            name,
+            &data.measured,
+            &data.anchors,
+            kind,
+            &args.data.fit_options(),
+        )?;
+        sources.push(SourceModel {
+            name: name.clone(),
+            model: Arc::new(reference.model),
+        });
+    }
+    Ok(sources)
+}
+
+/// The learned model and its predictions as text for a terminal.
+fn render(args: &LearnArgs, out: &LearnOutput) -> String {
     let mut s = String::new();
     let m = &out.model;
     let _ = writeln!(
@@ -193,5 +210,5 @@ pub fn run(args: &LearnArgs) -> Result<String, CliError> {
             p.p_risk
         );
     }
-    Ok(s)
+    s
 }

@@ -96,91 +96,102 @@ impl DemoParameters {
             seed,
             windows_per_traverse: 15,
             pitch_noise_deg: 1.0,
-            surfaces: vec![
-                surface(
-                    "rough_sand",
-                    (0.02, 1.0, 11.5, 3.2),
-                    (0.05, 0.004),
-                    &t5,
-                    2,
-                    (24.0, 1.55, 2.5),
-                    24.0,
-                ),
-                surface(
-                    "loose_sand",
-                    (0.0, 0.95, 13.0, 3.0),
-                    (0.035, 0.001),
-                    &t5,
-                    2,
-                    (23.0, 1.40, 1.7),
-                    26.0,
-                ),
-                surface(
-                    "compacted_sand",
-                    (0.0, 0.9, 15.0, 3.0),
-                    (0.035, 0.001),
-                    &t6,
-                    2,
-                    (22.0, 1.30, 1.4),
-                    28.0,
-                ),
-                surface(
-                    "small_rocks",
-                    (0.05, 1.05, 13.5, 4.5),
-                    (0.12, 0.009),
-                    &t5,
-                    2,
-                    (26.0, 1.50, 3.0),
-                    24.0,
-                ),
-                surface(
-                    "gravel",
-                    (0.03, 0.95, 18.0, 4.5),
-                    (0.06, 0.004),
-                    &t6,
-                    2,
-                    (23.0, 1.20, 2.0),
-                    32.0,
-                ),
-                surface(
-                    "gravel_with_sand",
-                    (0.02, 0.9, 19.5, 4.5),
-                    (0.05, 0.002),
-                    &t6,
-                    2,
-                    (22.5, 1.15, 1.7),
-                    34.0,
-                ),
-                surface(
-                    "sand_over_bedrock",
-                    (0.02, 1.0, 18.5, 1.8),
-                    (0.05, 0.006),
-                    &t6,
-                    2,
-                    (21.0, 1.20, 2.0),
-                    27.0,
-                ),
-                surface(
-                    "sand_covered_bedrock",
-                    (0.01, 1.0, 19.0, 1.5),
-                    (0.03, 0.003),
-                    &t6,
-                    2,
-                    (20.5, 1.15, 1.6),
-                    27.0,
-                ),
-                surface(
-                    "bedrock",
-                    (0.0, 0.9, 34.0, 3.0),
-                    (0.02, 0.0),
-                    &t7,
-                    2,
-                    (20.0, 0.95, 1.3),
-                    42.0,
-                ),
-            ],
+            surfaces: [sand_surfaces(&t5, &t6), rock_surfaces(&t5, &t6, &t7)].concat(),
         }
     }
+}
+
+/// The sands: fast-rising slip, rough sand noisiest and highest.
+fn sand_surfaces(t5: &[f64], t6: &[f64]) -> Vec<SurfaceProfile> {
+    vec![
+        surface(
+            "rough_sand",
+            (0.02, 1.0, 11.5, 3.2),
+            (0.05, 0.004),
+            t5,
+            2,
+            (24.0, 1.55, 2.5),
+            24.0,
+        ),
+        surface(
+            "loose_sand",
+            (0.0, 0.95, 13.0, 3.0),
+            (0.035, 0.001),
+            t5,
+            2,
+            (23.0, 1.40, 1.7),
+            26.0,
+        ),
+        surface(
+            "compacted_sand",
+            (0.0, 0.9, 15.0, 3.0),
+            (0.035, 0.001),
+            t6,
+            2,
+            (22.0, 1.30, 1.4),
+            28.0,
+        ),
+    ]
+}
+
+/// Rocks, gravels and bedrock: slower rises, bedrock ~0 to 25 deg.
+fn rock_surfaces(t5: &[f64], t6: &[f64], t7: &[f64]) -> Vec<SurfaceProfile> {
+    vec![
+        surface(
+            "small_rocks",
+            (0.05, 1.05, 13.5, 4.5),
+            (0.12, 0.009),
+            t5,
+            2,
+            (26.0, 1.50, 3.0),
+            24.0,
+        ),
+        surface(
+            "gravel",
+            (0.03, 0.95, 18.0, 4.5),
+            (0.06, 0.004),
+            t6,
+            2,
+            (23.0, 1.20, 2.0),
+            32.0,
+        ),
+        surface(
+            "gravel_with_sand",
+            (0.02, 0.9, 19.5, 4.5),
+            (0.05, 0.002),
+            t6,
+            2,
+            (22.5, 1.15, 1.7),
+            34.0,
+        ),
+        surface(
+            "sand_over_bedrock",
+            (0.02, 1.0, 18.5, 1.8),
+            (0.05, 0.006),
+            t6,
+            2,
+            (21.0, 1.20, 2.0),
+            27.0,
+        ),
+        surface(
+            "sand_covered_bedrock",
+            (0.01, 1.0, 19.0, 1.5),
+            (0.03, 0.003),
+            t6,
+            2,
+            (20.5, 1.15, 1.6),
+            27.0,
+        ),
+        surface(
+            "bedrock",
+            (0.0, 0.9, 34.0, 3.0),
+            (0.02, 0.0),
+            t7,
+            2,
+            (20.0, 0.95, 1.3),
+            42.0,
+        ),
+    ]
 }
 
 /// Mean slip of a surface at `pitch`: a logistic rise from floor to top.
@@ -248,6 +259,17 @@ fn round(v: f64, digits: i32) -> f64 {
     (v * f).round() / f
 }
 
+/// A demo window's time stamp: surface `surface` driven on day `surface`
+/// of 2026, traverse `traverse` starting every 10 minutes, windows of 1 s.
+fn demo_time(surface: usize, traverse: usize, window: usize) -> String {
+    // 2026-01-01T00:00:00Z in Unix seconds.
+    const START: u64 = 1_767_225_600;
+    let t = START + surface as u64 * 86_400 + traverse as u64 * 600 + window as u64;
+    crate::domain::SampleTime::parse("time", &t.to_string())
+        .map(|t| t.as_str().to_string())
+        .unwrap_or_else(|_| t.to_string())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -286,15 +308,4 @@ mod tests {
         assert!(mean_slip(by("gravel"), 20.0) > mean_slip(by("gravel_with_sand"), 20.0));
         assert!((0.8..1.05).contains(&mean_slip(by("small_rocks"), 20.0)));
     }
-}
-
-/// A demo window's time stamp: surface `surface` driven on day `surface`
-/// of 2026, traverse `traverse` starting every 10 minutes, windows of 1 s.
-fn demo_time(surface: usize, traverse: usize, window: usize) -> String {
-    // 2026-01-01T00:00:00Z in Unix seconds.
-    const START: u64 = 1_767_225_600;
-    let t = START + surface as u64 * 86_400 + traverse as u64 * 600 + window as u64;
-    crate::domain::SampleTime::parse("time", &t.to_string())
-        .map(|t| t.as_str().to_string())
-        .unwrap_or_else(|_| t.to_string())
 }

@@ -268,102 +268,63 @@ mod tests {
         assert_eq!(spec.sources, None);
     }
 
+    fn with_indices(list: Vec<IndexDraft>) -> MissionDraft {
+        MissionDraft {
+            indices: Some(list),
+            ..draft()
+        }
+    }
+
+    fn with_sources(names: &[&str]) -> MissionDraft {
+        MissionDraft {
+            sources: Some(names.iter().map(|s| s.to_string()).collect()),
+            ..draft()
+        }
+    }
+
+    fn index(name: &str, lambda: Option<f64>) -> IndexDraft {
+        IndexDraft {
+            index: name.into(),
+            lambda_threshold: lambda,
+            learning: None,
+        }
+    }
+
+    fn field_of(d: MissionDraft) -> String {
+        MissionSpec::parse(d).unwrap_err().field
+    }
+
     #[test]
     fn each_bad_value_names_its_field() {
-        let index = |v: f64| IndexDraft {
-            index: "slip".into(),
-            lambda_threshold: Some(v),
-            learning: None,
-        };
-        let cases: Vec<(MissionDraft, &str)> = vec![
-            (
-                MissionDraft {
-                    indices: Some(vec![index(f64::NEG_INFINITY)]),
-                    ..draft()
-                },
-                "indices.slip.lambda_threshold",
-            ),
-            (
-                MissionDraft {
-                    indices: Some(vec![index(-5.0)]),
-                    ..draft()
-                },
-                "indices.slip.lambda_threshold",
-            ),
-            (
-                MissionDraft {
-                    indices: Some(vec![index(f64::NAN)]),
-                    ..draft()
-                },
-                "indices.slip.lambda_threshold",
-            ),
-            (
-                MissionDraft {
-                    indices: Some(vec![index(0.3), index(0.4)]),
-                    ..draft()
-                },
-                "indices.slip",
-            ),
-            (
-                MissionDraft {
-                    indices: Some(vec![IndexDraft {
-                        index: "slop".into(),
-                        ..IndexDraft::default()
-                    }]),
-                    ..draft()
-                },
-                "indices.slop",
-            ),
-            (
-                MissionDraft {
-                    sources: Some(vec![]),
-                    ..draft()
-                },
-                "sources",
-            ),
-            (
-                MissionDraft {
-                    sources: Some(vec!["gravel".into(), "gravel".into()]),
-                    ..draft()
-                },
-                "sources[1]",
-            ),
-            (
-                MissionDraft {
-                    sources: Some(vec!["..".into()]),
-                    ..draft()
-                },
-                "sources[0]",
-            ),
-            (
-                MissionDraft {
-                    name: " ".into(),
-                    ..draft()
-                },
-                "name",
-            ),
-            (
-                MissionDraft {
-                    features: Some(vec!["pitch_deg".into(), "tilt".into()]),
-                    ..draft()
-                },
-                "features[1]",
-            ),
-        ];
-        for (d, field) in cases {
-            let e = MissionSpec::parse(d.clone()).unwrap_err();
-            assert_eq!(e.field, field, "{d:?}: {e}");
+        let threshold = "indices.slip.lambda_threshold";
+        for v in [f64::NEG_INFINITY, f64::INFINITY, f64::NAN, -5.0, 1.0001] {
+            assert_eq!(
+                field_of(with_indices(vec![index("slip", Some(v))])),
+                threshold,
+                "{v}"
+            );
         }
+        let twice = vec![index("slip", Some(0.3)), index("slip", Some(0.4))];
+        assert_eq!(field_of(with_indices(twice)), "indices.slip");
         assert_eq!(
-            MissionSpec::parse(MissionDraft {
-                indices: Some(vec![index(-1.0)]),
-                ..draft()
-            })
-            .unwrap()
-            .indices[&Index::Slip]
-                .lambda_threshold
-                .get(),
-            -1.0
+            field_of(with_indices(vec![index("slop", None)])),
+            "indices.slop"
         );
+        assert_eq!(field_of(with_indices(vec![])), "indices");
+        assert_eq!(field_of(with_sources(&[])), "sources");
+        assert_eq!(field_of(with_sources(&["gravel", "gravel"])), "sources[1]");
+        assert_eq!(field_of(with_sources(&[".."])), "sources[0]");
+        let blank = MissionDraft {
+            name: " ".into(),
+            ..draft()
+        };
+        assert_eq!(field_of(blank), "name");
+        let tilt = MissionDraft {
+            features: Some(vec!["pitch_deg".into(), "tilt".into()]),
+            ..draft()
+        };
+        assert_eq!(field_of(tilt), "features[1]");
+        let lowest = MissionSpec::parse(with_indices(vec![index("slip", Some(-1.0))])).unwrap();
+        assert_eq!(lowest.indices[&Index::Slip].lambda_threshold.get(), -1.0);
     }
 }

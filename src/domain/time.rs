@@ -23,7 +23,7 @@ impl SampleTime {
         let (seconds, fraction) = if s.bytes().all(|b| b.is_ascii_digit() || b == b'.') {
             unix_seconds(s).ok_or_else(|| bad("is not a number of seconds"))?
         } else {
-            rfc3339(s).map_err(|why| bad(why))?
+            rfc3339(s).map_err(bad)?
         };
         let days = seconds.div_euclid(86_400);
         let (y, m, d) = civil_from_days(days);

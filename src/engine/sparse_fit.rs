@@ -12,7 +12,7 @@ use super::fit::{FitOptions, FitReport, log_bounds, parallel_map, starting_point
 use super::gpr::GpModel;
 use super::kernel::{CovarianceFunction, Kernel, KernelKind};
 use super::linalg::{a_b, at_b, column, mat_t_vec};
-use super::optimize::{MinimizerState, Tolerances};
+use super::optimize::{Bounds, MinimizerState, Tolerances};
 use super::rng::SeededRng;
 use super::sparse::{Basis, INDUCING_JITTER, SparsePosterior, SparseSummary, blocks};
 
@@ -45,6 +45,30 @@ impl Default for SparseOptions {
             refine_iterations: 60,
         }
     }
+}
+
+/// The bound's gradient through K_uu (method.md §9.3): <J, dK_uu> with
+/// J = (T^T E T + p p^T) / 2, for inducing inputs `u`.
+fn prior_gradient(
+    kernel: &Kernel,
+    basis: &Basis,
+    u: MatRef<'_, f64>,
+    post: &SparsePosterior,
+    p: MatRef<'_, f64>,
+    jitter: f64,
+) -> Vec<f64> {
+    let m = post.weights().len();
+    let t = post.projection();
+    let e = post.eigenvalues();
+    let te = Mat::from_fn(m, m, |i, j| t[(i, j)] * e[i]);
+    let mut j_mat = at_b(t, te.as_ref());
+    for a in 0..m {
+        for b in 0..m {
+            j_mat[(a, b)] = 0.5 * (j_mat[(a, b)] + p[(a, 0)] * p[(b, 0)]);
+        }
+    }
+    let kuu = basis.prior(kernel, jitter, m);
+    kernel.contract_gradient(u, u, kuu.as_ref(), j_mat.as_ref())
 }
 
 /// The VFE bound of normalised outputs `y` and its gradient with respect to
@@ -117,16 +141,7 @@ pub fn vfe_with_gradient(
         }
     }
     if let Basis::Inducing(u) = basis {
-        let e = post.eigenvalues();
-        let te = Mat::from_fn(m, m, |i, j| t[(i, j)] * e[i]);
-        let mut j_mat = at_b(t, te.as_ref());
-        for a in 0..m {
-            for b in 0..m {
-                j_mat[(a, b)] = 0.5 * (j_mat[(a, b)] + p[(a, 0)] * p[(b, 0)]);
-            }
-        }
-        let kuu = basis.prior(&kernel, jitter, m);
-        let g_uu = kernel.contract_gradient(u.as_ref(), u.as_ref(), kuu.as_ref(), j_mat.as_ref());
+        let g_uu = prior_gradient(&kernel, basis, u.as_ref(), &post, p.as_ref(), jitter);
         for (acc, v) in grad.iter_mut().zip(g_uu) {
             *acc -= v;
         }
@@ -276,6 +291,62 @@ fn distinct_rows(x: MatRef<'_, f64>) -> Vec<usize> {
     idx
 }
 
+/// The bound and its gradient negated, for the minimiser; `None` where
+/// the bound cannot be evaluated.
+fn negated(r: Result<(f64, Vec<f64>)>) -> Option<(f64, Vec<f64>)> {
+    r.ok()
+        .map(|(f, g)| (-f, g.into_iter().map(|v| -v).collect()))
+}
+
+/// Screens the restarts on a strided subsample of at most
+/// `screening_samples` (method.md §9.3) and finishes the best survivors
+/// there; returns the best state and the evaluations spent.
+fn screen(
+    kind: KernelKind,
+    basis: &Basis,
+    x: MatRef<'_, f64>,
+    y: &[f64],
+    bounds: &Bounds,
+    starts: Vec<Vec<f64>>,
+    options: &FitOptions,
+) -> Result<(MinimizerState, usize)> {
+    let sparse = options.sparse;
+    let n = x.nrows();
+    let stride = n.div_ceil(sparse.screening_samples.max(1)).max(1);
+    let sub: Vec<usize> = (0..n).step_by(stride).collect();
+    let x_sub = Mat::from_fn(sub.len(), x.ncols(), |i, j| x[(sub[i], j)]);
+    let y_sub: Vec<f64> = sub.iter().map(|&i| y[i]).collect();
+    let on_subsample =
+        |p: &[f64]| negated(vfe_with_gradient(kind, basis, x_sub.as_ref(), &y_sub, p, 1));
+    let tol = Tolerances::default();
+    let threads = options.threads.max(1);
+    let screened = parallel_map(starts, threads, |x0| {
+        let mut s = MinimizerState::start(&on_subsample, bounds, x0)?;
+        s.advance(&on_subsample, bounds, &tol, options.screening_iterations);
+        Some(s)
+    });
+    let mut ranked: Vec<MinimizerState> = screened.into_iter().flatten().collect();
+    if ranked.is_empty() {
+        return Err(EngineError::Optimisation {
+            reason: "the sparse bound could not be evaluated at any start".into(),
+        });
+    }
+    ranked.sort_by(|a, b| a.f.total_cmp(&b.f));
+    ranked.truncate(options.survivors.max(1));
+    let finished = parallel_map(ranked, threads, |mut s| {
+        s.advance(&on_subsample, bounds, &tol, tol.max_iterations);
+        s
+    });
+    let evaluations: usize = finished.iter().map(|s| s.evaluations).sum();
+    let best = finished
+        .into_iter()
+        .min_by(|a, b| a.f.total_cmp(&b.f))
+        .ok_or_else(|| EngineError::Optimisation {
+            reason: "every surviving start failed".into(),
+        })?;
+    Ok((best, evaluations))
+}
+
 /// Fits a sparse GP of `kind` on `data`: restarts screened on a strided
 /// subsample, the best refined on the full bound, then conditioned on every
 /// sample.
@@ -293,55 +364,13 @@ pub fn fit_sparse(
     });
     let bounds = log_bounds(kind, data);
     let starts = starting_points(kind, data, options);
-    let stride = data.len().div_ceil(sparse.screening_samples.max(1)).max(1);
-    let sub: Vec<usize> = (0..data.len()).step_by(stride).collect();
-    let x_sub = Mat::from_fn(sub.len(), x.ncols(), |i, j| x[(sub[i], j)]);
-    let y_sub: Vec<f64> = sub.iter().map(|&i| y[i]).collect();
-    let negate = |r: Result<(f64, Vec<f64>)>| {
-        r.ok()
-            .map(|(f, g)| (-f, g.into_iter().map(|v| -v).collect::<Vec<f64>>()))
-    };
-    let on_subsample = |p: &[f64]| {
-        negate(vfe_with_gradient(
-            kind,
-            &basis,
-            x_sub.as_ref(),
-            &y_sub,
-            p,
-            1,
-        ))
-    };
-    let tol = Tolerances::default();
     let threads = options.threads.max(1);
-    let screened = parallel_map(starts, threads, |x0| {
-        let mut s = MinimizerState::start(&on_subsample, &bounds, x0)?;
-        s.advance(&on_subsample, &bounds, &tol, options.screening_iterations);
-        Some(s)
-    });
-    let mut ranked: Vec<MinimizerState> = screened.into_iter().flatten().collect();
     let n_starts = options.restarts + 1;
-    if ranked.is_empty() {
-        return Err(EngineError::Optimisation {
-            reason: "the sparse bound could not be evaluated at any start".into(),
-        });
-    }
-    ranked.sort_by(|a, b| a.f.total_cmp(&b.f));
-    ranked.truncate(options.survivors.max(1));
-    let finished = parallel_map(ranked, threads, |mut s| {
-        s.advance(&on_subsample, &bounds, &tol, tol.max_iterations);
-        s
-    });
-    let mut evaluations: usize = finished.iter().map(|s| s.evaluations).sum();
-    let best = finished
-        .into_iter()
-        .min_by(|a, b| a.f.total_cmp(&b.f))
-        .ok_or_else(|| EngineError::Optimisation {
-            reason: "every surviving start failed".into(),
-        })?;
-    let on_all = |p: &[f64]| negate(vfe_with_gradient(kind, &basis, x, &y, p, threads));
+    let (best, mut evaluations) = screen(kind, &basis, x, &y, &bounds, starts, options)?;
+    let on_all = |p: &[f64]| negated(vfe_with_gradient(kind, &basis, x, &y, p, threads));
     let refine = Tolerances {
         relative_decrease: 1e-9,
-        ..tol
+        ..Tolerances::default()
     };
     let mut state = MinimizerState::start(&on_all, &bounds, best.x).ok_or_else(|| {
         EngineError::Optimisation {

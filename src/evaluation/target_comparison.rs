@@ -74,83 +74,10 @@ pub fn run(
     design: &TargetComparisonDesign,
     index: Index,
 ) -> Result<TargetComparisonReport, EvaluationError> {
-    let samples = ctx.samples();
-    let fit = ctx.fit_options();
     let sources = ctx.sources(&design.sources, index)?;
-    let kind = index.default_kernel();
-    let grid = slope_grid();
     let mut targets = Vec::new();
     for &target in &design.targets {
-        let split = slope_split(samples, target, index, design.max_train_deg)?;
-        let truth = ctx.reference(target, index)?;
-        let similar = design.similar_source(target).ok_or_else(|| {
-            EvaluationError::MissingDomain(format!("visually similar source of {target}"))
-        })?;
-        let similar_data = domain_data(
-            samples,
-            similar,
-            index,
-            &[Feature::PitchDeg],
-            Selection::all(),
-        )?
-        .measured;
-
-        let naive = gpr_naive(&split.train, kind, fit)?;
-        let conventional =
-            gpr_conventional(&split.train, &similar_data, design.max_train_deg, kind, fit)?;
-        let options = LearningOptions {
-            lambda_threshold: design.lambda_threshold,
-            seed: ctx.seed(),
-            method: ctx.learning(),
-            ..LearningOptions::default()
-        };
-        let learned = learn(&sources, &split.train, &options)?;
-        let test_x = split.test.x();
-        let methods: Vec<(String, Vec<Mixture>, Vec<Mixture>)> = vec![
-            (
-                "GPR-naive".into(),
-                gaussians_of(&naive.predict(test_x)?),
-                gaussians_of(&naive.predict(grid.as_ref())?),
-            ),
-            (
-                format!("GPR-conventional (+{similar})"),
-                gaussians_of(&conventional.predict(test_x)?),
-                gaussians_of(&conventional.predict(grid.as_ref())?),
-            ),
-            (
-                "MS-TGPR".into(),
-                mixtures_of(&learned.model.predict(test_x)?),
-                mixtures_of(&learned.model.predict(grid.as_ref())?),
-            ),
-        ];
-        let mut scores = Vec::new();
-        let mut curves = Vec::new();
-        for (name, at_test, along) in &methods {
-            scores.push(score(at_test, &split.test, &truth.model)?);
-            curves.push(Curve::of(name, grid.as_ref(), along));
-        }
-        targets.push(TargetResult {
-            target: target.to_string(),
-            n_train: split.train.len(),
-            gpr_naive: scores[0],
-            gpr_conventional: scores[1],
-            conventional_source: similar.to_string(),
-            ms_tgpr: scores[2],
-            similarities: learned
-                .model
-                .sources()
-                .iter()
-                .map(|s| Similarity {
-                    source: s.source.clone(),
-                    lambda: s.lambda,
-                    weight: s.weight,
-                })
-                .collect(),
-            sigma_t: learned.sigma_t,
-            train: points_of(&split.train),
-            test: points_of(&split.test),
-            curves,
-        });
+        targets.push(compare_target(ctx, design, index, &sources, target)?);
     }
     Ok(TargetComparisonReport {
         index,
@@ -205,4 +132,90 @@ pub fn markdown(title: &str, report: &TargetComparisonReport) -> String {
         s.push_str(&format!(" {:.4} |\n", t.sigma_t));
     }
     s
+}
+
+/// One target's comparison: GPR-naive, GPR-conventional with its visually
+/// similar source, and MS-TGPR, trained below `max_train_deg` and scored
+/// at and above it.
+fn compare_target(
+    ctx: &EvaluationContext<'_>,
+    design: &TargetComparisonDesign,
+    index: Index,
+    sources: &[crate::engine::learning::SourceModel],
+    target: &str,
+) -> Result<TargetResult, EvaluationError> {
+    let samples = ctx.samples();
+    let fit = ctx.fit_options();
+    let kind = index.default_kernel();
+    let grid = slope_grid();
+    let split = slope_split(samples, target, index, design.max_train_deg)?;
+    let truth = ctx.reference(target, index)?;
+    let similar = design.similar_source(target).ok_or_else(|| {
+        EvaluationError::MissingDomain(format!("visually similar source of {target}"))
+    })?;
+    let similar_data = domain_data(
+        samples,
+        similar,
+        index,
+        &[Feature::PitchDeg],
+        Selection::all(),
+    )?
+    .measured;
+
+    let naive = gpr_naive(&split.train, kind, fit)?;
+    let conventional =
+        gpr_conventional(&split.train, &similar_data, design.max_train_deg, kind, fit)?;
+    let options = LearningOptions {
+        lambda_threshold: design.lambda_threshold,
+        seed: ctx.seed(),
+        method: ctx.learning(),
+        ..LearningOptions::default()
+    };
+    let learned = learn(sources, &split.train, &options)?;
+    let test_x = split.test.x();
+    let methods: Vec<(String, Vec<Mixture>, Vec<Mixture>)> = vec![
+        (
+            "GPR-naive".into(),
+            gaussians_of(&naive.predict(test_x)?),
+            gaussians_of(&naive.predict(grid.as_ref())?),
+        ),
+        (
+            format!("GPR-conventional (+{similar})"),
+            gaussians_of(&conventional.predict(test_x)?),
+            gaussians_of(&conventional.predict(grid.as_ref())?),
+        ),
+        (
+            "MS-TGPR".into(),
+            mixtures_of(&learned.model.predict(test_x)?),
+            mixtures_of(&learned.model.predict(grid.as_ref())?),
+        ),
+    ];
+    let mut scores = Vec::new();
+    let mut curves = Vec::new();
+    for (name, at_test, along) in &methods {
+        scores.push(score(at_test, &split.test, &truth.model)?);
+        curves.push(Curve::of(name, grid.as_ref(), along));
+    }
+    Ok(TargetResult {
+        target: target.to_string(),
+        n_train: split.train.len(),
+        gpr_naive: scores[0],
+        gpr_conventional: scores[1],
+        conventional_source: similar.to_string(),
+        ms_tgpr: scores[2],
+        similarities: learned
+            .model
+            .sources()
+            .iter()
+            .map(|s| Similarity {
+                source: s.source.clone(),
+                lambda: s.lambda,
+                weight: s.weight,
+            })
+            .collect(),
+        sigma_t: learned.sigma_t,
+        train: points_of(&split.train),
+        test: points_of(&split.test),
+        curves,
+    })
 }

@@ -349,10 +349,49 @@ impl Processor {
     }
 
     fn window(&self, start: f64, end: f64) -> Result<Sample, SkipReason> {
+        let d_w = self.wheel_travel(start, end)?;
+        let d_vi = self.visual_travel(start, end)?;
+        // Reversing: both distances change sign; eq. 18 is for forward travel.
+        let (d_w, d_vi) = if d_w < 0.0 {
+            (-d_w, -d_vi)
+        } else {
+            (d_w, d_vi)
+        };
+        // eq. 18
+        let slip = if d_vi <= d_w {
+            1.0 - d_vi / d_w
+        } else {
+            d_w / d_vi - 1.0
+        };
+
+        let power = self.power(start, end)?;
+        let (pitch, roll, roughness) = self.terrain(start, end)?;
+        for (what, v) in [
+            ("slip", slip),
+            ("power", power),
+            ("pitch", pitch),
+            ("roll", roll),
+            ("roughness", roughness),
+        ] {
+            if !v.is_finite() {
+                return Err(SkipReason::NonFinite { what });
+            }
+        }
+        Ok(Sample {
+            slip: Some(slip),
+            power_w: Some(power),
+            roll_deg: Some(roll),
+            roughness_m: Some(roughness),
+            rover: Some(self.profile.name.clone()),
+            time: Some(format!("{start:.3}")),
+            ..Sample::at(&self.domain, pitch)
+        })
+    }
+
+    /// d_w: mean wheel travel from interpolated cumulative counts.
+    fn wheel_travel(&self, start: f64, end: f64) -> Result<f64, SkipReason> {
         let gap = |channel: String| SkipReason::Gap { channel };
         let max_gap = self.profile.max_gap_s;
-
-        // d_w: mean wheel travel from interpolated cumulative counts.
         let per_count = 2.0 * std::f64::consts::PI * self.profile.wheel_radius_m
             / self.profile.counts_per_revolution;
         let mut wheel_travel = Vec::new();
@@ -375,50 +414,38 @@ impl Processor {
         if d_w.abs() < self.profile.min_distance_m {
             return Err(SkipReason::Stationary { distance_m: d_w });
         }
+        Ok(d_w)
+    }
 
-        // d_vi: the pose track's travel along the vehicle's forward axis.
+    /// d_vi: the pose track's travel along the vehicle's forward axis.
+    fn visual_travel(&self, start: f64, end: f64) -> Result<f64, SkipReason> {
+        let max_gap = self.profile.max_gap_s;
         let poses = self
             .poses
             .covering(start, end, max_gap)
-            .ok_or_else(|| gap("pose".into()))?;
-        let pose_at = |t: f64| {
-            let i = poses
-                .partition_point(|(s, _)| *s <= t)
-                .clamp(1, poses.len() - 1);
-            let ((t0, a), (t1, b)) = (&poses[i - 1], &poses[i]);
-            let f = if t1 > t0 { (t - t0) / (t1 - t0) } else { 1.0 };
-            Pose {
-                position: a.position + (b.position - a.position) * f,
-                orientation: a.orientation.slerp(&b.orientation, f),
-            }
-        };
-        let mut track: Vec<Pose> = vec![pose_at(start)];
+            .ok_or_else(|| SkipReason::Gap {
+                channel: "pose".into(),
+            })?;
+        let mut track: Vec<Pose> = vec![pose_at(poses, start)];
         track.extend(
             poses
                 .iter()
                 .filter(|(t, _)| *t > start && *t < end)
                 .map(|(_, p)| p.clone()),
         );
-        track.push(pose_at(end));
+        track.push(pose_at(poses, end));
         let d_vi: f64 = track
             .windows(2)
             .map(|w| (w[1].position - w[0].position).dot(&w[0].forward()))
             .sum();
-        // Reversing: both distances change sign; eq. 18 is for forward travel.
-        let (d_w, d_vi) = if d_w < 0.0 {
-            (-d_w, -d_vi)
-        } else {
-            (d_w, d_vi)
-        };
-        // eq. 18
-        let slip = if d_vi <= d_w {
-            1.0 - d_vi / d_w
-        } else {
-            d_w / d_vi - 1.0
-        };
+        Ok(d_vi)
+    }
 
-        // Power: the mean V*I of each logged motor over the window, times
-        // the motors it stands for.
+    /// Power: the mean V*I of each logged motor over the window, times the
+    /// motors it stands for.
+    fn power(&self, start: f64, end: f64) -> Result<f64, SkipReason> {
+        let gap = |channel: String| SkipReason::Gap { channel };
+        let max_gap = self.profile.max_gap_s;
         let mut power = 0.0;
         for motor in &self.profile.logged_motors {
             let span = self
@@ -437,10 +464,20 @@ impl Processor {
             power += inside.iter().sum::<f64>() / inside.len() as f64
                 * self.profile.motor_multiplicity(motor);
         }
+        Ok(power)
+    }
 
-        // Terrain: the heading frame at mid-window (x along the heading,
-        // horizontal; z up), the wheels' strips swept over the window.
-        let mid = pose_at(0.5 * (start + end));
+    /// Terrain pitch, roll and roughness: the heading frame at mid-window
+    /// (x along the heading, horizontal; z up), the wheels' strips swept
+    /// over the window, a plane fitted through their points.
+    fn terrain(&self, start: f64, end: f64) -> Result<(f64, f64, f64), SkipReason> {
+        let poses = self
+            .poses
+            .covering(start, end, self.profile.max_gap_s)
+            .ok_or_else(|| SkipReason::Gap {
+                channel: "pose".into(),
+            })?;
+        let mid = pose_at(poses, 0.5 * (start + end));
         let f = mid.forward();
         let heading = Vector3::new(f.x, f.y, 0.0);
         if heading.norm() < 1e-9 {
@@ -448,7 +485,7 @@ impl Processor {
         }
         let x_h = heading.normalize();
         let y_h = Vector3::new(-x_h.y, x_h.x, 0.0);
-        let travel = (pose_at(end).position - pose_at(start).position)
+        let travel = (pose_at(poses, end).position - pose_at(poses, start).position)
             .dot(&x_h)
             .abs();
         let half_width = 0.5 * self.profile.wheel_width_m;
@@ -485,26 +522,21 @@ impl Processor {
             .sqrt();
         let pitch = a.atan().to_degrees();
         let roll = b.atan().to_degrees();
-        for (what, v) in [
-            ("slip", slip),
-            ("power", power),
-            ("pitch", pitch),
-            ("roll", roll),
-            ("roughness", roughness),
-        ] {
-            if !v.is_finite() {
-                return Err(SkipReason::NonFinite { what });
-            }
-        }
-        Ok(Sample {
-            slip: Some(slip),
-            power_w: Some(power),
-            roll_deg: Some(roll),
-            roughness_m: Some(roughness),
-            rover: Some(self.profile.name.clone()),
-            time: Some(format!("{start:.3}")),
-            ..Sample::at(&self.domain, pitch)
-        })
+        Ok((pitch, roll, roughness))
+    }
+}
+
+/// The pose at `t`, interpolated (slerp for the orientation) within the
+/// covering `poses`.
+fn pose_at(poses: &[(f64, Pose)], t: f64) -> Pose {
+    let i = poses
+        .partition_point(|(s, _)| *s <= t)
+        .clamp(1, poses.len() - 1);
+    let ((t0, a), (t1, b)) = (&poses[i - 1], &poses[i]);
+    let f = if t1 > t0 { (t - t0) / (t1 - t0) } else { 1.0 };
+    Pose {
+        position: a.position + (b.position - a.position) * f,
+        orientation: a.orientation.slerp(&b.orientation, f),
     }
 }
 

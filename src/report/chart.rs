@@ -127,85 +127,9 @@ pub fn panel<DB: DrawingBackend>(
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(err)?;
-    let clip = |v: f64| v.clamp(y0, y1);
     let mut legend = false;
     for s in series {
-        match s {
-            Series::Band {
-                x,
-                lower,
-                upper,
-                color,
-            } => {
-                let mut outline: Vec<(f64, f64)> = x
-                    .iter()
-                    .zip(upper.iter())
-                    .map(|(&a, &b)| (a, clip(b)))
-                    .collect();
-                outline.extend(
-                    x.iter()
-                        .zip(lower.iter())
-                        .rev()
-                        .map(|(&a, &b)| (a, clip(b))),
-                );
-                chart
-                    .draw_series(std::iter::once(Polygon::new(
-                        outline,
-                        color.mix(0.18).filled(),
-                    )))
-                    .map_err(err)?;
-            }
-            Series::Line { x, y, color, label } => {
-                let drawn = chart
-                    .draw_series(LineSeries::new(
-                        // Undefined values (a precision with nothing predicted High) are gaps.
-                        x.iter()
-                            .zip(y.iter())
-                            .filter(|(_, b)| b.is_finite())
-                            .map(|(&a, &b)| (a, clip(b))),
-                        color.stroke_width(2),
-                    ))
-                    .map_err(err)?;
-                if !label.is_empty() {
-                    let c = *color;
-                    drawn.label(label.as_str()).legend(move |(lx, ly)| {
-                        PathElement::new(vec![(lx, ly), (lx + 16, ly)], c.stroke_width(2))
-                    });
-                    legend = true;
-                }
-            }
-            Series::Points {
-                points,
-                color,
-                label,
-            } => {
-                let c = *color;
-                let drawn = chart
-                    .draw_series(
-                        points
-                            .iter()
-                            .filter(|p| p[1] >= y0 && p[1] <= y1)
-                            .map(move |p| Circle::new((p[0], p[1]), 2, c.mix(0.7).filled())),
-                    )
-                    .map_err(err)?;
-                if !label.is_empty() {
-                    drawn
-                        .label(label.as_str())
-                        .legend(move |(lx, ly)| Circle::new((lx + 8, ly), 3, c.filled()));
-                    legend = true;
-                }
-            }
-            Series::Level { y, color, label } => {
-                let c = *color;
-                let drawn = chart
-                    .draw_series(LineSeries::new(vec![(x0, *y), (x1, *y)], c.stroke_width(1)))
-                    .map_err(err)?;
-                drawn
-                    .label(label.as_str())
-                    .legend(move |(lx, ly)| PathElement::new(vec![(lx, ly), (lx + 16, ly)], c));
-                legend = true;
-            }
-        }
+        legend |= draw(&mut chart, s, (x0, x1), (y0, y1))?;
     }
     if legend {
         chart
@@ -218,4 +142,97 @@ pub fn panel<DB: DrawingBackend>(
             .map_err(err)?;
     }
     Ok(())
+}
+
+/// Draws one series; true when it added a legend entry.
+fn draw<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    s: &Series<'_>,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+) -> Result<bool, String> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let clip = |v: f64| v.clamp(y0, y1);
+    let mut labelled = false;
+    match s {
+        Series::Band {
+            x,
+            lower,
+            upper,
+            color,
+        } => {
+            let mut outline: Vec<(f64, f64)> = x
+                .iter()
+                .zip(upper.iter())
+                .map(|(&a, &b)| (a, clip(b)))
+                .collect();
+            outline.extend(
+                x.iter()
+                    .zip(lower.iter())
+                    .rev()
+                    .map(|(&a, &b)| (a, clip(b))),
+            );
+            chart
+                .draw_series(std::iter::once(Polygon::new(
+                    outline,
+                    color.mix(0.18).filled(),
+                )))
+                .map_err(err)?;
+        }
+        Series::Line { x, y, color, label } => {
+            let drawn = chart
+                .draw_series(LineSeries::new(
+                    // Undefined values (a precision with nothing predicted High) are gaps.
+                    x.iter()
+                        .zip(y.iter())
+                        .filter(|(_, b)| b.is_finite())
+                        .map(|(&a, &b)| (a, clip(b))),
+                    color.stroke_width(2),
+                ))
+                .map_err(err)?;
+            if !label.is_empty() {
+                let c = *color;
+                drawn.label(label.as_str()).legend(move |(lx, ly)| {
+                    PathElement::new(vec![(lx, ly), (lx + 16, ly)], c.stroke_width(2))
+                });
+                labelled = true;
+            }
+        }
+        Series::Points {
+            points,
+            color,
+            label,
+        } => {
+            let c = *color;
+            let drawn = chart
+                .draw_series(
+                    points
+                        .iter()
+                        .filter(|p| p[1] >= y0 && p[1] <= y1)
+                        .map(move |p| Circle::new((p[0], p[1]), 2, c.mix(0.7).filled())),
+                )
+                .map_err(err)?;
+            if !label.is_empty() {
+                drawn
+                    .label(label.as_str())
+                    .legend(move |(lx, ly)| Circle::new((lx + 8, ly), 3, c.filled()));
+                labelled = true;
+            }
+        }
+        Series::Level { y, color, label } => {
+            let c = *color;
+            let drawn = chart
+                .draw_series(LineSeries::new(vec![(x0, *y), (x1, *y)], c.stroke_width(1)))
+                .map_err(err)?;
+            drawn
+                .label(label.as_str())
+                .legend(move |(lx, ly)| PathElement::new(vec![(lx, ly), (lx + 16, ly)], c));
+            labelled = true;
+        }
+    }
+    Ok(labelled)
 }

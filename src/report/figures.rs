@@ -247,6 +247,17 @@ pub fn training_range(report: &TrainingRangeReport) -> Drawn {
     })
 }
 
+/// Test points drawn at 1 (truly High: slip at or above `y_threshold`) and
+/// at 0 (truly Low).
+fn truth_marks(test: &[[f64; 2]], y_threshold: f64) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+    let (high, low): (Vec<&[f64; 2]>, Vec<&[f64; 2]>) =
+        test.iter().partition(|p| p[1] >= y_threshold);
+    (
+        high.into_iter().map(|p| [p[0], 1.0]).collect(),
+        low.into_iter().map(|p| [p[0], 0.0]).collect(),
+    )
+}
+
 /// Risk probability along the slope with the test points (Fig. 13), and
 /// recall and precision against p_th (Fig. 15).
 pub fn risk(report: &RiskReport) -> Drawn {
@@ -273,18 +284,7 @@ pub fn risk(report: &RiskReport) -> Drawn {
         let (top, bottom) = root.split_vertically(320);
         let top_areas = top.split_evenly((1, cols));
         for (c, t) in report.targets.iter().enumerate() {
-            let high: Vec<[f64; 2]> = t
-                .test
-                .iter()
-                .filter(|p| p[1] >= report.y_threshold)
-                .map(|p| [p[0], 1.0])
-                .collect();
-            let low: Vec<[f64; 2]> = t
-                .test
-                .iter()
-                .filter(|p| p[1] < report.y_threshold)
-                .map(|p| [p[0], 0.0])
-                .collect();
+            let (high, low) = truth_marks(&t.test, report.y_threshold);
             let series = [
                 Series::Line {
                     x: &t.slope,

@@ -34,65 +34,66 @@ fn split_record(line: &str) -> Result<Vec<String>, String> {
     Ok(fields)
 }
 
-/// Parses a whole CSV document into samples, all or nothing.
-pub fn parse_samples(text: &str) -> Result<Vec<Sample>, SampleError> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    let (header_idx, header) = lines.next().ok_or(SampleError::Csv {
-        line: 1,
-        reason: "empty document: expected a header line".into(),
-    })?;
-    let names: Vec<String> = split_record(header.trim_start_matches('\u{feff}'))
-        .map_err(|reason| SampleError::Csv {
-            line: header_idx + 1,
-            reason,
-        })?
-        .into_iter()
-        .map(|n| n.trim().to_string())
-        .collect();
-    let col = |name: &str| names.iter().position(|n| n == name);
-    for required in REQUIRED {
-        if col(required).is_none() {
-            return Err(SampleError::Csv {
-                line: header_idx + 1,
-                reason: format!(
-                    "header lacks required column {required:?} (needs {})",
-                    REQUIRED.join(",")
-                ),
-            });
+/// Where each column of the format is in one document's header.
+struct Columns {
+    width: usize,
+    domain: Option<usize>,
+    pitch: Option<usize>,
+    roll: Option<usize>,
+    rough: Option<usize>,
+    slip: Option<usize>,
+    power: Option<usize>,
+    anchor: Option<usize>,
+    rover: Option<usize>,
+    time: Option<usize>,
+}
+
+impl Columns {
+    /// Reads the header on line `line`, refusing one without the required
+    /// columns.
+    fn parse(line: usize, header: &str) -> Result<Self, SampleError> {
+        let err = |reason: String| SampleError::Csv { line, reason };
+        let names: Vec<String> = split_record(header.trim_start_matches('\u{feff}'))
+            .map_err(err)?
+            .into_iter()
+            .map(|n| n.trim().to_string())
+            .collect();
+        let col = |name: &str| names.iter().position(|n| n == name);
+        if let Some(required) = REQUIRED.iter().find(|r| col(r).is_none()) {
+            return Err(err(format!(
+                "header lacks required column {required:?} (needs {})",
+                REQUIRED.join(",")
+            )));
         }
+        if col("slip").is_none() && col("power_w").is_none() {
+            return Err(err("header has neither a slip nor a power_w column".into()));
+        }
+        Ok(Self {
+            width: names.len(),
+            domain: col("domain"),
+            pitch: col("pitch_deg"),
+            roll: col("roll_deg"),
+            rough: col("roughness_m"),
+            slip: col("slip"),
+            power: col("power_w"),
+            anchor: col("anchor"),
+            rover: col("rover"),
+            time: col("time"),
+        })
     }
-    if col("slip").is_none() && col("power_w").is_none() {
-        return Err(SampleError::Csv {
-            line: header_idx + 1,
-            reason: "header has neither a slip nor a power_w column".into(),
-        });
-    }
-    let idx = |name: &str| col(name);
-    let (domain, pitch, slip, power) =
-        (idx("domain"), idx("pitch_deg"), idx("slip"), idx("power_w"));
-    let (roll, rough, anchor, rover, time) = (
-        idx("roll_deg"),
-        idx("roughness_m"),
-        idx("anchor"),
-        idx("rover"),
-        idx("time"),
-    );
-    let mut out = Vec::new();
-    for (i, line) in lines {
-        let line_no = i + 1;
+
+    /// The sample on line `line_no`.
+    fn sample(&self, line_no: usize, line: &str) -> Result<Sample, SampleError> {
         let err = |reason: String| SampleError::Csv {
             line: line_no,
             reason,
         };
         let fields = split_record(line.trim_end_matches('\r')).map_err(err)?;
-        if fields.len() != names.len() {
+        if fields.len() != self.width {
             return Err(err(format!(
                 "{} fields, header has {}",
                 fields.len(),
-                names.len()
+                self.width
             )));
         }
         let cell = |c: Option<usize>| c.map(|c| fields[c].trim()).filter(|s| !s.is_empty());
@@ -106,27 +107,40 @@ pub fn parse_samples(text: &str) -> Result<Vec<Sample>, SampleError> {
             }
         };
         let sample = Sample {
-            domain: cell(domain).unwrap_or_default().to_string(),
-            pitch_deg: number(pitch, "pitch_deg")?
+            domain: cell(self.domain).unwrap_or_default().to_string(),
+            pitch_deg: number(self.pitch, "pitch_deg")?
                 .ok_or_else(|| err("pitch_deg is empty".into()))?,
-            roll_deg: number(roll, "roll_deg")?,
-            roughness_m: number(rough, "roughness_m")?,
-            slip: number(slip, "slip")?,
-            power_w: number(power, "power_w")?,
-            anchor: match cell(anchor) {
+            roll_deg: number(self.roll, "roll_deg")?,
+            roughness_m: number(self.rough, "roughness_m")?,
+            slip: number(self.slip, "slip")?,
+            power_w: number(self.power, "power_w")?,
+            anchor: match cell(self.anchor) {
                 None | Some("0") | Some("false") => false,
                 Some("1") | Some("true") => true,
                 Some(s) => {
                     return Err(err(format!("anchor {s:?} is not one of 0, 1, true, false")));
                 }
             },
-            rover: cell(rover).map(str::to_string),
-            time: cell(time).map(str::to_string),
+            rover: cell(self.rover).map(str::to_string),
+            time: cell(self.time).map(str::to_string),
         };
         sample.validate_values().map_err(|e| err(e.to_string()))?;
-        out.push(sample);
+        Ok(sample)
     }
-    Ok(out)
+}
+
+/// Parses a whole CSV document into samples, all or nothing.
+pub fn parse_samples(text: &str) -> Result<Vec<Sample>, SampleError> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let (header_idx, header) = lines.next().ok_or(SampleError::Csv {
+        line: 1,
+        reason: "empty document: expected a header line".into(),
+    })?;
+    let columns = Columns::parse(header_idx + 1, header)?;
+    lines.map(|(i, line)| columns.sample(i + 1, line)).collect()
 }
 
 /// The header line [`write_samples`] writes: every column of the format.

@@ -161,7 +161,7 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
         .put_domain(pb::PutDomainRequest {
             name: "twin".into(),
             description: "d".into(),
-            anchors: pb_samples(&[anchor.clone()]),
+            anchors: pb_samples(std::slice::from_ref(&anchor)),
         })
         .await
         .unwrap()
@@ -629,4 +629,43 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
     }
     let mut app = app;
     app.stop().await;
+}
+
+fn rust_files(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            rust_files(&path, out);
+        } else if path.extension().is_some_and(|e| e == "rs") {
+            out.push(path);
+        }
+    }
+}
+
+#[test]
+fn the_transports_import_nothing_from_the_store_and_docs_stay_in_the_repository() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files = Vec::new();
+    rust_files(&root.join("src/api"), &mut files);
+    assert!(files.len() > 10, "{files:?}");
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap();
+        assert!(
+            !text.contains("crate::store") && !text.contains("travd::store"),
+            "{} reaches into the store",
+            f.display()
+        );
+    }
+    let mut everything = Vec::new();
+    rust_files(&root.join("src"), &mut everything);
+    everything.push(root.join("README.md"));
+    everything.push(root.join("docs/method.md"));
+    for f in &everything {
+        let text = std::fs::read_to_string(f).unwrap();
+        assert!(
+            !text.contains("shared/docs") && !text.contains("../shared"),
+            "{} refers to a path outside the repository",
+            f.display()
+        );
+    }
 }

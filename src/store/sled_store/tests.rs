@@ -66,6 +66,37 @@ fn pages_recent_samples_and_positions_cross_block_boundaries() {
     assert_eq!(store.domain_sample_count("d").unwrap(), 0);
 }
 
+/// A one-sample exact reference GPR of `domain`.
+fn reference(domain: &str) -> crate::domain::ReferenceFit {
+    crate::domain::ReferenceFit {
+        domain: crate::domain::DomainName::parse("domain", domain).unwrap(),
+        index: Index::Slip,
+        data_version: 1,
+        fitted_at: 0.0,
+        model: crate::engine::export::GpExport {
+            hyperparameters: crate::engine::kernel::Kernel::from_log_params(
+                crate::engine::KernelKind::SquaredExponential,
+                1,
+                &[0.0, 1.0],
+            ),
+            noise_variance: 0.1,
+            normalization: crate::engine::data::Normalization {
+                mean: 0.0,
+                std: 1.0,
+            },
+            log_marginal_likelihood: -1.0,
+            data: crate::engine::export::GpDataExport::Data(crate::engine::export::DataExport {
+                x: vec![vec![1.0]],
+                y: vec![0.5],
+                anchor: vec![],
+            }),
+        },
+        samples_seen: 1,
+        fitted_on: 1,
+        anchors: vec![],
+    }
+}
+
 #[test]
 fn samples_keep_arrival_order_per_owner_and_survive_reopen() {
     let dir = temp_dir("order");
@@ -113,33 +144,6 @@ fn samples_keep_arrival_order_per_owner_and_survive_reopen() {
             data_version: 1,
         })
         .unwrap();
-    let reference = |domain: &str| crate::domain::ReferenceFit {
-        domain: crate::domain::DomainName::parse("domain", domain).unwrap(),
-        index: Index::Slip,
-        data_version: 1,
-        fitted_at: 0.0,
-        model: crate::engine::export::GpExport {
-            hyperparameters: crate::engine::kernel::Kernel::from_log_params(
-                crate::engine::KernelKind::SquaredExponential,
-                1,
-                &[0.0, 1.0],
-            ),
-            noise_variance: 0.1,
-            normalization: crate::engine::data::Normalization {
-                mean: 0.0,
-                std: 1.0,
-            },
-            log_marginal_likelihood: -1.0,
-            data: crate::engine::export::GpDataExport::Data(crate::engine::export::DataExport {
-                x: vec![vec![1.0]],
-                y: vec![0.5],
-                anchor: vec![],
-            }),
-        },
-        samples_seen: 1,
-        fitted_on: 1,
-        anchors: vec![],
-    };
     store.put_reference(&reference("a")).unwrap();
     store.put_reference(&reference("ab")).unwrap();
     assert_eq!(
@@ -184,4 +188,23 @@ fn newer_store_is_refused_and_v0_is_migrated() {
         SledStore::open(&dir0).unwrap().schema_version().unwrap(),
         current_version()
     );
+}
+
+#[test]
+fn a_value_that_would_not_read_back_is_refused_and_nothing_written() {
+    let dir = temp_dir("unwritable");
+    let store = SledStore::open(&dir).unwrap();
+    // JSON has no NaN: serde writes null, which does not read back as f64.
+    let bad = crate::domain::ReferenceFit {
+        fitted_at: f64::NAN,
+        ..reference("a")
+    };
+    match store.put_reference(&bad) {
+        Err(StoreError::Unwritable { tree, key, .. }) => {
+            assert_eq!((tree, key.as_str()), ("domain_models", "a\0slip"));
+        }
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(store.reference("a", Index::Slip).unwrap(), None);
+    assert!(store.quarantined_records().is_empty());
 }
