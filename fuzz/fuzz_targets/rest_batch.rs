@@ -1,12 +1,14 @@
 //! The REST sample-batch decoder (JSON or CSV by content type), as a
 //! request body reaches it: it answers samples or an error, never panics,
-//! and a CSV batch it accepts holds only valid samples.
+//! a CSV batch it accepts holds only samples with valid values (the owner
+//! labels them), and parsing a batch for an owner never panics either.
 #![no_main]
 
 use axum::body::Bytes;
 use axum::http::{HeaderMap, HeaderValue, header};
 use libfuzzer_sys::fuzz_target;
 use travd::api::rest::body::parse_batch;
+use travd::domain::{Batch, Owner};
 
 fuzz_target!(|data: &[u8]| {
     // The first byte picks the content type; the rest is the body.
@@ -21,9 +23,14 @@ fuzz_target!(|data: &[u8]| {
         if csv {
             for s in &samples {
                 assert!(
-                    s.validate().is_ok(),
+                    s.validate_values().is_ok(),
                     "the CSV parser passed an invalid sample: {s:?}"
                 );
+            }
+        }
+        if let Ok(batch) = Batch::parse(Owner::Mission("m1"), samples) {
+            for s in batch.samples() {
+                assert!(s.validate().is_ok(), "a parsed batch holds {s:?}");
             }
         }
     }

@@ -171,7 +171,7 @@ fn parse_sources(names: &[String]) -> Result<Vec<DomainName>, FieldError> {
         if out.contains(&name) {
             return Err(FieldError::new(
                 format!("sources[{i}]"),
-                format!("{name:?} is listed twice"),
+                format!("{:?} is listed twice", name.as_str()),
             ));
         }
         out.push(name);

@@ -132,6 +132,7 @@ pub struct ReferenceModelView {
 
 /// What `promote` is asked.
 #[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Promotion {
     /// Name of the new source domain.
     pub domain: String,
