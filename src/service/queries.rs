@@ -168,12 +168,14 @@ fn pitch_grid(from: f64, to: f64, step: f64) -> Result<Vec<Vec<f64>>, ServiceErr
             "curve needs finite from <= to and step > 0; got from={from}, to={to}, step={step}"
         )));
     }
-    let n = ((to - from) / step + 1e-9).floor() as usize + 1;
-    if n > MAX_QUERY_POINTS {
+    // Counted in f64 first: a tiny step makes more points than usize holds.
+    let count = ((to - from) / step + 1e-9).floor() + 1.0;
+    if count > MAX_QUERY_POINTS as f64 {
         return Err(ServiceError::TooLarge(format!(
-            "{n} curve points; at most {MAX_QUERY_POINTS}: widen the step"
+            "step {step:e} gives {count:.3e} curve points from {from} to {to}; at most {MAX_QUERY_POINTS}: widen the step"
         )));
     }
+    let n = count as usize;
     Ok((0..n).map(|i| vec![from + step * i as f64]).collect())
 }
 

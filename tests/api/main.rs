@@ -8,6 +8,7 @@ mod bad_input;
 mod events;
 mod full_mission;
 mod grpc;
+mod hardening;
 mod ingest;
 mod invalid_values;
 mod library;

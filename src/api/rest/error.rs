@@ -7,6 +7,17 @@ use serde_json::json;
 
 use crate::service::ServiceError;
 
+/// A problem+json answer made by the REST layer itself (media type, host).
+pub fn problem(status: StatusCode, title: &str, detail: &str) -> Response {
+    let body = json!({ "type": "about:blank", "title": title, "status": status.as_u16(), "detail": detail });
+    (
+        status,
+        [(header::CONTENT_TYPE, "application/problem+json")],
+        Json(body),
+    )
+        .into_response()
+}
+
 /// A service error on its way to the client.
 pub struct ApiError(pub ServiceError);
 

@@ -1,5 +1,6 @@
 //! The REST API (axum): routes, request bodies and the blocking bridge.
 
+mod admission;
 pub mod body;
 mod dashboard;
 mod domains;
@@ -133,11 +134,12 @@ pub fn router(
             ))
         })
         .layer(axum::middleware::from_fn_with_state(
-            auth,
+            auth.clone(),
             crate::api::guard::rest_guard,
         ));
     dashboard::routes()
         .merge(api)
+        .layer(axum::middleware::from_fn_with_state(auth, admission::admit))
         .layer(axum::Extension(events::Shutdown(shutdown)))
         .layer(axum::middleware::from_fn(time_limit))
         .layer(axum::middleware::from_fn(

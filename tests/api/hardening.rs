@@ -1,0 +1,161 @@
+//! Careless or hostile clients: made-up methods and paths do not grow the
+//! metrics, bodies of other media types and foreign hosts are refused
+//! before any handler, and a tiny curve step is named as such.
+
+use serde_json::json;
+
+use crate::helpers::{TestApp, fresh_dir, grpc_channel, spawn_app};
+
+async fn metrics_text(app: &TestApp) -> String {
+    app.client
+        .get(format!("{}/metrics", app.ops_base()))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap()
+}
+
+/// A raw HTTP/1.1 request; returns the status code.
+async fn raw(app: &TestApp, request: String) -> u16 {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let mut socket = tokio::net::TcpStream::connect(app.app.as_ref().unwrap().http)
+        .await
+        .unwrap();
+    socket.write_all(request.as_bytes()).await.unwrap();
+    let mut reply = String::new();
+    socket.read_to_string(&mut reply).await.unwrap();
+    reply[9..12].parse().unwrap()
+}
+
+#[tokio::test]
+async fn made_up_methods_and_paths_do_not_grow_the_metrics() {
+    let mut app = spawn_app(fresh_dir("labels"), false).await;
+    // Warm: the series a normal client makes, and one of each refusal.
+    app.get("/v1/domains").await;
+    let before = metrics_text(&app).await;
+    let addr = app.app.as_ref().unwrap().http;
+    for i in 0..1000 {
+        let status = raw(
+            &app,
+            format!("M{i}X /made/up/{i} HTTP/1.1\r\nHost: {addr}\r\nconnection: close\r\n\r\n"),
+        )
+        .await;
+        assert!(status >= 400, "{status}");
+    }
+    let mut grpc = tonic::client::Grpc::new(grpc_channel(&app).await);
+    for i in 0..300 {
+        grpc.ready().await.unwrap();
+        let path = if i % 2 == 0 {
+            format!("/made.up.Service{i}/Call")
+        } else {
+            format!("/travd.v1.Missions/Bogus{i}")
+        };
+        let e = grpc
+            .unary(
+                tonic::Request::new(()),
+                path.parse().unwrap(),
+                tonic_prost::ProstCodec::<(), ()>::default(),
+            )
+            .await
+            .unwrap_err();
+        assert_eq!(e.code(), tonic::Code::Unimplemented, "{path}: {e:?}");
+    }
+    // Only the series these calls can make: other tests in this process
+    // share the recorder, so their lines are left out of the count.
+    let after = metrics_text(&app).await;
+    let old: std::collections::HashSet<&str> = before.lines().collect();
+    let new: Vec<&str> = after
+        .lines()
+        .filter(|l| {
+            !old.contains(l)
+                && (l.contains("travd_http_request") || l.contains("travd_grpc_request"))
+        })
+        .filter(|l| !l.contains("route=\"/v1/") && !l.contains("method=\"/travd.v1.Missions/Get"))
+        .collect();
+    let grown: usize = new.iter().map(|l| l.len() + 1).sum();
+    assert!(
+        grown < 5_000,
+        "/metrics grew by {grown} bytes:\n{}",
+        new.join("\n")
+    );
+    assert!(
+        new.iter().any(|l| l.contains("unmatched")),
+        "the calls are counted, under one label: {new:?}"
+    );
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn other_media_types_and_foreign_hosts_are_refused_before_any_handler() {
+    let mut app = spawn_app(fresh_dir("admission"), false).await;
+    // What a web page may send cross-site without a preflight.
+    let r = app
+        .client
+        .post(format!("{}/v1/missions", app.base))
+        .header("content-type", "text/plain")
+        .body(r#"{"name": "x"}"#)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status().as_u16(), 415);
+    let problem: serde_json::Value = r.json().await.unwrap();
+    assert!(
+        problem["detail"]
+            .as_str()
+            .unwrap()
+            .contains("application/json"),
+        "{problem}"
+    );
+    let (_, listed) = app.get("/v1/missions").await;
+    assert_eq!(listed, json!([]), "nothing was created");
+    // DNS rebinding: a foreign name resolving to loopback.
+    let status = raw(
+        &app,
+        "GET /v1/domains HTTP/1.1\r\nHost: rebind.example:8080\r\nconnection: close\r\n\r\n".into(),
+    )
+    .await;
+    assert_eq!(status, 421);
+    let addr = app.app.as_ref().unwrap().http;
+    let status = raw(
+        &app,
+        format!("GET /v1/domains HTTP/1.1\r\nHost: {addr}\r\nOrigin: https://evil.example\r\nconnection: close\r\n\r\n"),
+    )
+    .await;
+    assert_eq!(status, 403);
+    let status = raw(
+        &app,
+        format!("GET /v1/domains HTTP/1.1\r\nHost: localhost:{}\r\nOrigin: http://localhost:{}\r\nconnection: close\r\n\r\n", addr.port(), addr.port()),
+    )
+    .await;
+    assert_eq!(status, 200);
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_tiny_curve_step_is_named_not_an_empty_curve() {
+    let mut app = spawn_app(fresh_dir("tiny-step"), false).await;
+    app.client
+        .put(format!("{}/v1/domains/gravel", app.base))
+        .json(&json!({}))
+        .send()
+        .await
+        .unwrap();
+    let (_, m) = app
+        .post("/v1/missions", &json!({"name": "m", "sources": ["gravel"]}))
+        .await;
+    let id = m["id"].as_str().unwrap();
+    let (status, problem) = app
+        .get(&format!("/v1/missions/{id}/curve?step=1e-300"))
+        .await;
+    assert_eq!(status, 413, "{problem}");
+    assert!(
+        problem["detail"]
+            .as_str()
+            .unwrap()
+            .contains("step 1e-300 gives"),
+        "{problem}"
+    );
+    app.stop().await;
+}
