@@ -6,12 +6,13 @@ use thiserror::Error;
 use crate::samples::Sample;
 
 use super::field::FieldError;
+use super::names::DomainName;
 use super::time::SampleTime;
 
 /// Most samples one ingest batch may carry.
 pub const MAX_BATCH: usize = 100_000;
-/// Pitch a sample may have, degrees.
-pub const PITCH_RANGE: std::ops::RangeInclusive<f64> = -90.0..=90.0;
+/// Longest rover name a sample may carry.
+pub const MAX_ROVER_LEN: usize = 200;
 
 /// Whose samples a batch is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -115,39 +116,19 @@ pub fn parse_anchors(domain: &str, anchors: Vec<Sample>) -> Result<Vec<Sample>, 
         .collect()
 }
 
-/// Finite numbers, a pitch in range, a measurement, a label, a real time
-/// (normalised in place).
+/// The sample's values ([`Sample::value_error`]), a label that is a valid
+/// name, a sane rover name and a real time (normalised in place).
 fn check_values(s: &mut Sample) -> Result<(), FieldError> {
-    let numbers = [
-        ("pitch_deg", Some(s.pitch_deg)),
-        ("roll_deg", s.roll_deg),
-        ("roughness_m", s.roughness_m),
-        ("slip", s.slip),
-        ("power_w", s.power_w),
-    ];
-    for (name, v) in numbers {
-        if let Some(v) = v.filter(|v| !v.is_finite()) {
-            return Err(FieldError::new(name, format!("is not finite ({v})")));
-        }
+    if let Some((field, reason)) = s.value_error() {
+        return Err(FieldError::new(field, reason));
     }
-    if !PITCH_RANGE.contains(&s.pitch_deg) {
-        return Err(FieldError::new(
-            "pitch_deg",
-            format!("{} is outside [-90, 90]", s.pitch_deg),
-        ));
-    }
-    if s.slip.is_none() && s.power_w.is_none() {
-        return Err(FieldError::new("slip", "neither slip nor power_w is given"));
-    }
-    if let Err(e) = crate::domain::DomainName::parse("domain", &s.domain) {
-        return Err(FieldError::new("domain", e.reason));
-    }
+    DomainName::parse("domain", &s.domain)?;
     if let Some(rover) = &s.rover
-        && (rover.len() > 200 || rover.chars().any(char::is_control))
+        && (rover.len() > MAX_ROVER_LEN || rover.chars().any(char::is_control))
     {
         return Err(FieldError::new(
             "rover",
-            "must be at most 200 characters without control characters",
+            format!("must be at most {MAX_ROVER_LEN} characters without control characters"),
         ));
     }
     if let Some(time) = &s.time {

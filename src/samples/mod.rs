@@ -8,6 +8,9 @@ pub mod selection;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+/// Pitch a sample may have, degrees.
+pub const PITCH_RANGE: std::ops::RangeInclusive<f64> = -90.0..=90.0;
+
 /// A traversability index: each is a separate model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -156,6 +159,16 @@ impl Sample {
     /// Checks the numbers alone (finite, pitch in range, a measurement):
     /// what a file can be checked for before its owner labels it.
     pub fn validate_values(&self) -> Result<(), SampleError> {
+        match self.value_error() {
+            Some((field, reason)) => Err(SampleError::Invalid(format!("{field}: {reason}"))),
+            None => Ok(()),
+        }
+    }
+
+    /// The first of the sample's numbers that is wrong, as its field and
+    /// what is wrong with it; `None` when they are all fine. The one
+    /// definition of a valid sample's values, for files and batches alike.
+    pub fn value_error(&self) -> Option<(&'static str, String)> {
         let numbers = [
             ("pitch_deg", Some(self.pitch_deg)),
             ("roll_deg", self.roll_deg),
@@ -163,23 +176,20 @@ impl Sample {
             ("slip", self.slip),
             ("power_w", self.power_w),
         ];
-        for (name, v) in numbers {
-            if v.is_some_and(|v| !v.is_finite()) {
-                return Err(SampleError::Invalid(format!("{name} is not finite")));
-            }
+        if let Some((name, v)) = numbers
+            .into_iter()
+            .find_map(|(name, v)| v.filter(|v| !v.is_finite()).map(|v| (name, v)))
+        {
+            return Some((name, format!("is not finite ({v})")));
         }
-        if !(-90.0..=90.0).contains(&self.pitch_deg) {
-            return Err(SampleError::Invalid(format!(
-                "pitch_deg {} is outside [-90, 90]",
-                self.pitch_deg
-            )));
+        if !PITCH_RANGE.contains(&self.pitch_deg) {
+            let reason = format!("{} is outside [-90, 90]", self.pitch_deg);
+            return Some(("pitch_deg", reason));
         }
         if self.slip.is_none() && self.power_w.is_none() {
-            return Err(SampleError::Invalid(
-                "neither slip nor power_w is given".into(),
-            ));
+            return Some(("slip", "neither slip nor power_w is given".into()));
         }
-        Ok(())
+        None
     }
 }
 

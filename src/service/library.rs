@@ -17,7 +17,7 @@ use super::views::{DomainSummary, Promotion, ReferenceModelView, ReferenceView};
 use super::{Service, now_unix};
 
 /// Every index a reference GPR is kept for.
-const INDICES: [Index; 2] = [Index::Slip, Index::Power];
+pub(super) const INDICES: [Index; 2] = [Index::Slip, Index::Power];
 
 /// A sparse reference is updated in place until its domain holds this many
 /// times the samples its hyperparameters were fitted on; then it is refitted.

@@ -251,18 +251,14 @@ impl Service {
     /// holds, a model never trained, a reference GPR never fitted.
     pub fn restore(&self) -> Result<(), ServiceError> {
         let restored = self.load_persisted_models()?;
-        let domains: BTreeMap<String, u64> = self
-            .store
-            .domains()?
-            .into_iter()
-            .map(|d| (d.name.to_string(), d.data_version))
-            .collect();
+        let mut domains: BTreeMap<String, u64> = BTreeMap::new();
         for domain in self.store.domains()? {
             let mut fitted = true;
-            for index in [Index::Slip, Index::Power] {
+            for index in super::library::INDICES {
                 let stored = self.stored_reference(domain.name.as_str(), index)?;
                 fitted &= stored.is_some_and(|r| r.data_version == domain.data_version);
             }
+            domains.insert(domain.name.to_string(), domain.data_version);
             if !fitted {
                 self.trainer.submit(Job::Reference(domain.name));
             }

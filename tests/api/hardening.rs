@@ -4,7 +4,7 @@
 
 use serde_json::json;
 
-use crate::helpers::{TestApp, fresh_dir, grpc_channel, spawn_app};
+use crate::helpers::{TestApp, fresh_dir, grpc_channel, raw_http, spawn_app};
 
 async fn metrics_text(app: &TestApp) -> String {
     app.client
@@ -19,14 +19,7 @@ async fn metrics_text(app: &TestApp) -> String {
 
 /// A raw HTTP/1.1 request; returns the status code.
 async fn raw(app: &TestApp, request: String) -> u16 {
-    use tokio::io::{AsyncReadExt, AsyncWriteExt};
-    let mut socket = tokio::net::TcpStream::connect(app.app.as_ref().unwrap().http)
-        .await
-        .unwrap();
-    socket.write_all(request.as_bytes()).await.unwrap();
-    let mut reply = String::new();
-    socket.read_to_string(&mut reply).await.unwrap();
-    reply[9..12].parse().unwrap()
+    raw_http(app, &request).await.0
 }
 
 #[tokio::test]

@@ -243,6 +243,24 @@ fn check(doc: &Value, schema: &Value, value: &Value, at: &str) {
     }
 }
 
+/// Sends `request` as written over a bare socket to the REST port (HTTP
+/// clients tidy what a hostile client need not: dot segments, methods,
+/// Host); returns the status and the body.
+pub async fn raw_http(app: &TestApp, request: &str) -> (u16, String) {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let mut socket = tokio::net::TcpStream::connect(app.app.as_ref().unwrap().http)
+        .await
+        .unwrap();
+    socket.write_all(request.as_bytes()).await.unwrap();
+    let mut reply = String::new();
+    socket.read_to_string(&mut reply).await.unwrap();
+    let status = reply[9..12].parse().unwrap();
+    let body = reply
+        .split_once("\r\n\r\n")
+        .map_or(String::new(), |(_, b)| b.to_string());
+    (status, body)
+}
+
 /// A gRPC channel to the app.
 pub async fn grpc_channel(app: &TestApp) -> tonic::transport::Channel {
     let grpc = app.app.as_ref().unwrap().grpc;

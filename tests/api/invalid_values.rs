@@ -7,7 +7,7 @@ use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::domains_client::DomainsClient;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 
-use crate::helpers::{TestApp, fresh_dir, grpc_channel, spawn_app};
+use crate::helpers::{TestApp, fresh_dir, grpc_channel, raw_http, spawn_app};
 
 /// One invalid request, as each transport can carry it.
 struct Row {
@@ -199,23 +199,14 @@ async fn send_rest(app: &TestApp, method: &str, path: &str, body: &Value) -> (u1
 /// path segments (even percent-encoded) before sending, a hostile client
 /// need not.
 async fn send_raw(app: &TestApp, method: &str, path: &str, body: &Value) -> (u16, Value) {
-    use tokio::io::{AsyncReadExt, AsyncWriteExt};
     let addr = app.app.as_ref().unwrap().http;
-    let mut socket = tokio::net::TcpStream::connect(addr).await.unwrap();
     let body = body.to_string();
     let request = format!(
         "{method} {path} HTTP/1.1\r\nHost: {addr}\r\ncontent-type: application/json\r\ncontent-length: {}\r\nconnection: close\r\n\r\n{body}",
         body.len()
     );
-    socket.write_all(request.as_bytes()).await.unwrap();
-    let mut reply = String::new();
-    socket.read_to_string(&mut reply).await.unwrap();
-    let status = reply[9..12].parse().unwrap();
-    let json = reply
-        .split_once("\r\n\r\n")
-        .and_then(|(_, b)| serde_json::from_str(b).ok())
-        .unwrap_or(Value::Null);
-    (status, json)
+    let (status, reply) = raw_http(app, &request).await;
+    (status, serde_json::from_str(&reply).unwrap_or(Value::Null))
 }
 
 async fn send_grpc(

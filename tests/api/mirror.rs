@@ -413,12 +413,13 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
 
     const MODEL: &str = "`GET /v1/missions/{id}/models/{index}[?with_data=true]`";
     let rest = app.wait_ready(&main, "slip", 1).await;
+    let slip_model = pb::ModelRequest {
+        mission_id: main.clone(),
+        index: "slip".into(),
+        with_data: false,
+    };
     let grpc = missions
-        .get_model(pb::ModelRequest {
-            mission_id: main.clone(),
-            index: "slip".into(),
-            with_data: false,
-        })
+        .get_model(slip_model.clone())
         .await
         .unwrap()
         .into_inner();
@@ -436,15 +437,7 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
         .await
         .unwrap();
     assert!(crate::helpers::is_event_stream(&r));
-    let mut watch = missions
-        .watch_model(pb::ModelRequest {
-            mission_id: main.clone(),
-            index: "slip".into(),
-            with_data: false,
-        })
-        .await
-        .unwrap()
-        .into_inner();
+    let mut watch = missions.watch_model(slip_model).await.unwrap().into_inner();
     let current = watch.message().await.unwrap().unwrap();
     assert_eq!(current.version, grpc.version);
     drop(r);
@@ -452,6 +445,7 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
 
     const PREDICT: &str = "`POST /v1/missions/{id}/predict`";
     let x = [2.0, 9.0, 18.0];
+    let grpc_points: Vec<pb::Point> = x.iter().map(|&p| pb::Point { x: vec![p] }).collect();
     let (status, rest) = send(
         &app,
         Method::POST,
@@ -464,7 +458,7 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
         .predict(pb::PredictRequest {
             mission_id: main.clone(),
             index: "slip".into(),
-            x: x.iter().map(|&p| pb::Point { x: vec![p] }).collect(),
+            x: grpc_points.clone(),
             y_threshold: None,
         })
         .await
@@ -486,7 +480,7 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
         .risk(pb::RiskRequest {
             mission_id: main.clone(),
             index: "slip".into(),
-            x: x.iter().map(|&p| pb::Point { x: vec![p] }).collect(),
+            x: grpc_points,
             y_threshold: 0.5,
             p_threshold: 0.1,
             cvar_alpha: Some(0.9),

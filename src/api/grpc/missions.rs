@@ -182,7 +182,7 @@ impl pb::missions_server::Missions for MissionsApi {
                     _ = shutdown.wait_for(|s| *s) => return,
                 };
                 match change {
-                    Ok((m, i)) if id == *m.as_str() && i == index => {
+                    Ok((m, i)) if id.as_str() == m && i == index => {
                         let id = id.clone();
                         let view =
                             blocking(&service, move |s| s.mission_model(&id, index, with_data))

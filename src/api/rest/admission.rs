@@ -18,7 +18,7 @@ use crate::api::auth::Auth;
 pub const BODY_TYPES: [&str; 3] = ["application/json", "text/csv", "application/x-ndjson"];
 
 /// Host names that are this machine; the only ones served without tokens.
-const LOCAL_HOSTS: [&str; 4] = ["localhost", "127.0.0.1", "[::1]", "::1"];
+const LOCAL_HOSTS: [&str; 3] = ["localhost", "127.0.0.1", "[::1]"];
 
 fn media_type(headers: &HeaderMap) -> Option<String> {
     headers
