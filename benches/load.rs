@@ -62,6 +62,7 @@ async fn main() {
         store_warn_bytes: u64::MAX,
         tls: None,
         capacity: Default::default(),
+        limits: Default::default(),
     })
     .await
     .expect("service starts");
@@ -85,6 +86,7 @@ async fn main() {
     let target_len = target.len() as u64;
     client
         .append_samples(pb::AppendSamplesRequest {
+            batch_id: String::new(),
             mission_id: queried.clone(),
             samples: target,
         })
@@ -120,6 +122,7 @@ async fn main() {
     let messages: Vec<pb::AppendSamplesRequest> = rows
         .chunks(INGEST_BATCH)
         .map(|c| pb::AppendSamplesRequest {
+            batch_id: String::new(),
             mission_id: ingest.clone(),
             samples: c.to_vec(),
         })
@@ -154,6 +157,7 @@ async fn main() {
                 let chunk: Vec<pb::Sample> = rows.iter().cycle().skip(i).take(5).cloned().collect();
                 i += 5;
                 c.append_samples(pb::AppendSamplesRequest {
+                    batch_id: String::new(),
                     mission_id: mission.clone(),
                     samples: chunk,
                 })

@@ -117,10 +117,18 @@ async fn run(args: &Args) -> Result<Outcome, Box<dyn std::error::Error>> {
         }
         (None, None) => return Err("give --mission ID or --create NAME".into()),
     };
+    // One run's batches share a prefix: a resend within the run is stored
+    // once, a later run with new data is new data.
+    let run = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
     let messages: Vec<pb::AppendSamplesRequest> = samples
         .chunks(args.batch)
-        .map(|chunk| pb::AppendSamplesRequest {
+        .enumerate()
+        .map(|(i, chunk)| pb::AppendSamplesRequest {
             mission_id: mission.clone(),
+            // Resending after a lost connection stores nothing twice.
+            batch_id: format!("{}-{run}-{i}", args.rover),
             samples: chunk
                 .iter()
                 .map(|s| pb::Sample {
@@ -254,6 +262,7 @@ mod tests {
                 key: fixtures.join("server.key"),
             }),
             capacity: Default::default(),
+            limits: Default::default(),
         })
         .await
         .unwrap();

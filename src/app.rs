@@ -11,6 +11,8 @@ use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
 use crate::api::auth::Auth;
+use crate::api::limits::Limits;
+use crate::api::listen::{guard_incoming, serve_rest};
 use crate::api::tls::{self, TlsError, TlsFiles, TlsListener};
 use crate::samples::csv::parse_samples;
 use crate::samples::selection::domains;
@@ -46,6 +48,8 @@ pub struct ServeConfig {
     pub tls: Option<TlsFiles>,
     /// How large sources and missions are handled, and the store's cache.
     pub capacity: Capacity,
+    /// What one client may hold: connections, time, streams, queued work.
+    pub limits: Limits,
 }
 
 /// What bounds the service's cost and memory as the data grows.
@@ -130,6 +134,7 @@ pub struct RunningApp {
     grpc_server: JoinHandle<Result<(), tonic::transport::Error>>,
     trainer: JoinHandle<()>,
     service: Arc<Service>,
+    grace: std::time::Duration,
 }
 
 impl RunningApp {
@@ -138,7 +143,18 @@ impl RunningApp {
     pub async fn stop(self) -> Result<(), AppError> {
         let _ = self.shutdown.send(true);
         let served = self.server.await.map_err(std::io::Error::other)?;
-        let grpc_served = self.grpc_server.await.map_err(std::io::Error::other)?;
+        // Streams end themselves after the grace period; this bounds what
+        // tonic might still wait on (a connection that never closes).
+        let mut grpc_server = self.grpc_server;
+        let bound = self.grace + std::time::Duration::from_secs(2);
+        let grpc_served = match tokio::time::timeout(bound, &mut grpc_server).await {
+            Ok(joined) => joined.map_err(std::io::Error::other)?,
+            Err(_) => {
+                tracing::warn!("gRPC connections still open after the grace period: closing them");
+                grpc_server.abort();
+                Ok(())
+            }
+        };
         let _ = self.trainer.await;
         let ops_served = self.ops_server.await.map_err(std::io::Error::other)?;
         self.service.store().flush()?;
@@ -234,6 +250,26 @@ fn watch_store_size(service: &Arc<Service>, limit: u64, mut stop: watch::Receive
     });
 }
 
+/// How often the metric histograms are drained into their buckets.
+const METRICS_UPKEEP: std::time::Duration = std::time::Duration::from_secs(5);
+
+/// Drains the histograms every [`METRICS_UPKEEP`] until shutdown: the
+/// recorder keeps each observation until then, so without it memory grows
+/// with every request between two scrapes.
+fn metrics_upkeep(mut stop: watch::Receiver<bool>) {
+    tokio::spawn(async move {
+        loop {
+            tokio::select! {
+                _ = tokio::time::sleep(METRICS_UPKEEP) => {}
+                _ = stop.wait_for(|s| *s) => return,
+            }
+            if let Some(handle) = crate::api::observability::prometheus() {
+                handle.run_upkeep();
+            }
+        }
+    });
+}
+
 /// The configured tokens, and a log line saying whether access control is on.
 fn access_control(config: &ServeConfig) -> Result<Arc<Auth>, AppError> {
     let auth = Arc::new(Auth::new(&config.tokens).map_err(AppError::Auth)?);
@@ -280,12 +316,18 @@ async fn serve_api(
         )),
         None => None,
     };
-    let listener = tokio::net::TcpListener::bind(http_addr).await?;
+    let listener = crate::api::listen::bind(http_addr)?;
     let http = listener.local_addr()?;
-    let router = crate::api::rest::router(service.clone(), auth.clone(), shutdown.clone());
-    let grpc_listener = tokio::net::TcpListener::bind(grpc_addr).await?;
+    let load = crate::api::load::Load::new(config.limits);
+    let router = crate::api::rest::router(
+        service.clone(),
+        auth.clone(),
+        shutdown.clone(),
+        load.clone(),
+    );
+    let grpc_listener = crate::api::listen::bind(grpc_addr)?;
     let grpc = grpc_listener.local_addr()?;
-    let grpc_routes = crate::api::grpc::routes(service.clone(), shutdown.clone(), auth)
+    let grpc_routes = crate::api::grpc::routes(service.clone(), shutdown.clone(), auth, load)
         .await
         .map_err(std::io::Error::other)?;
     let servers = match tls_configs {
@@ -293,11 +335,16 @@ async fn serve_api(
             tokio::spawn(serve_rest(
                 TlsListener::new(listener, rest_tls)?,
                 router,
+                config.limits,
                 shutdown.clone(),
             )),
             tokio::spawn(serve_grpc(
-                TlsListener::new(grpc_listener, grpc_tls)?.into_stream(),
+                guard_incoming(
+                    TlsListener::new(grpc_listener, grpc_tls)?.into_stream(),
+                    config.limits,
+                ),
                 grpc_routes,
+                config.limits,
                 shutdown,
             )),
         ),
@@ -309,8 +356,18 @@ async fn serve_api(
                 |stream| stream.inspect(no_delay),
             );
             (
-                tokio::spawn(serve_rest(listener, router, shutdown.clone())),
-                tokio::spawn(serve_grpc(incoming, grpc_routes, shutdown)),
+                tokio::spawn(serve_rest(
+                    listener,
+                    router,
+                    config.limits,
+                    shutdown.clone(),
+                )),
+                tokio::spawn(serve_grpc(
+                    guard_incoming(incoming, config.limits),
+                    grpc_routes,
+                    config.limits,
+                    shutdown,
+                )),
             )
         }
     };
@@ -322,6 +379,7 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
     let (service, jobs) = open_service(config).await?;
     let (shutdown, shutdown_rx) = watch::channel(false);
     watch_store_size(&service, config.store_warn_bytes, shutdown_rx.clone());
+    metrics_upkeep(shutdown_rx.clone());
     let trainer = tokio::spawn(trainer::run(
         service.clone(),
         jobs,
@@ -329,11 +387,12 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
         config.training_jobs,
     ));
     let auth = access_control(config)?;
-    let ops_listener = tokio::net::TcpListener::bind(config.ops).await?;
+    let ops_listener = crate::api::listen::bind(config.ops)?;
     let ops = ops_listener.local_addr()?;
     let ops_server = tokio::spawn(serve_rest(
         ops_listener,
         crate::api::rest::ops_router(service.clone()),
+        config.limits,
         shutdown_rx.clone(),
     ));
     let (http, grpc, (server, grpc_server)) =
@@ -354,30 +413,15 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
         grpc_server,
         trainer,
         service,
+        grace: config.limits.grace,
     })
-}
-
-/// Serves `router` on `listener` until shutdown, letting requests finish.
-async fn serve_rest<L>(
-    listener: L,
-    router: axum::Router,
-    mut stop: watch::Receiver<bool>,
-) -> std::io::Result<()>
-where
-    L: axum::serve::Listener,
-    L::Addr: std::fmt::Debug,
-{
-    axum::serve(listener, router)
-        .with_graceful_shutdown(async move {
-            let _ = stop.wait_for(|s| *s).await;
-        })
-        .await
 }
 
 /// Serves the gRPC routes on `incoming` connections until shutdown.
 async fn serve_grpc<S, IO>(
     incoming: S,
     routes: tonic::service::Routes,
+    limits: Limits,
     mut stop: watch::Receiver<bool>,
 ) -> Result<(), tonic::transport::Error>
 where
@@ -390,6 +434,9 @@ where
         + 'static,
 {
     tonic::transport::Server::builder()
+        .max_concurrent_streams(limits.max_streams)
+        .http2_keepalive_interval(Some(limits.keepalive))
+        .http2_keepalive_timeout(Some(limits.keepalive))
         .add_routes(routes)
         .serve_with_incoming_shutdown(incoming, async move {
             let _ = stop.wait_for(|s| *s).await;

@@ -63,6 +63,12 @@ pub fn prometheus() -> Option<&'static PrometheusHandle> {
 
 /// `GET /metrics` in the Prometheus text format.
 pub async fn render() -> String {
+    // Tasks alive in the runtime: a leak (a stream's task outliving its
+    // client) shows as a count that only grows.
+    let tasks = tokio::runtime::Handle::current()
+        .metrics()
+        .num_alive_tasks();
+    metrics::gauge!("travd_runtime_alive_tasks").set(tasks as f64);
     prometheus().map(|h| h.render()).unwrap_or_default()
 }
 

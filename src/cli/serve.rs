@@ -4,11 +4,13 @@
 use std::io::IsTerminal;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 use clap::{Args, ValueEnum};
 use serde::Deserialize;
 
 use super::CliError;
+use crate::api::limits::Limits;
 use crate::api::tls::TlsFiles;
 use crate::app::{Capacity, ServeConfig, serve_until, shutdown_signal};
 use crate::engine::sparse_fit::SparseOptions;
@@ -82,6 +84,42 @@ pub struct ServeArgs {
     /// The store's page cache in MiB [default: 64].
     #[arg(long, env = "TRAVD_CACHE_MIB")]
     pub cache_mib: Option<u64>,
+    /// What one client may hold (in a file: the `[limits]` table).
+    #[command(flatten)]
+    pub limits: LimitSettings,
+}
+
+/// Connection, time and queue limits; defaults in [`crate::api::limits`].
+#[derive(Debug, Default, Args, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LimitSettings {
+    /// Most open connections per listener [default: 1024].
+    #[arg(long, env = "TRAVD_MAX_CONNECTIONS")]
+    pub max_connections: Option<usize>,
+    /// Seconds a connection has to send a request header (and an idle
+    /// HTTP/1 connection stays open) [default: 20].
+    #[arg(long, env = "TRAVD_HEADER_TIMEOUT_S")]
+    pub header_timeout_s: Option<f64>,
+    /// Seconds one REST request or unary gRPC call may run [default: 60].
+    #[arg(long, env = "TRAVD_CALL_TIMEOUT_S")]
+    pub call_timeout_s: Option<f64>,
+    /// Seconds a client stream may go without a message [default: 300].
+    #[arg(long, env = "TRAVD_STREAM_IDLE_S")]
+    pub stream_idle_s: Option<f64>,
+    /// Seconds shutdown waits for open requests and streams [default: 10].
+    #[arg(long, env = "TRAVD_GRACE_S")]
+    pub grace_s: Option<f64>,
+    /// Most concurrent HTTP/2 streams per connection [default: 128].
+    #[arg(long, env = "TRAVD_MAX_STREAMS")]
+    pub max_streams: Option<u32>,
+    /// Seconds between HTTP/2 keepalive pings, and to wait for the answer
+    /// [default: 30].
+    #[arg(long, env = "TRAVD_KEEPALIVE_S")]
+    pub keepalive_s: Option<f64>,
+    /// Most requests in flight before the service sheds load with 503
+    /// [default: 512].
+    #[arg(long, env = "TRAVD_MAX_QUEUED")]
+    pub max_queued: Option<usize>,
 }
 
 /// The settings a `--config` file may hold.
@@ -116,6 +154,9 @@ pub struct FileSettings {
     pub max_target_samples: Option<usize>,
     /// See [`ServeArgs::cache_mib`].
     pub cache_mib: Option<u64>,
+    /// See [`LimitSettings`].
+    #[serde(default)]
+    pub limits: LimitSettings,
     /// API tokens (file only: secrets do not go on command lines).
     #[serde(default)]
     pub tokens: Vec<crate::api::auth::TokenConfig>,
@@ -138,6 +179,7 @@ pub fn resolve(args: &ServeArgs) -> Result<(ServeConfig, LogFormat), CliError> {
         None => FileSettings::default(),
     };
     let capacity = capacity(args, &file)?;
+    let limits = limits(args, &file)?;
     let training_jobs = args
         .training_jobs
         .or(file.training_jobs)
@@ -182,6 +224,7 @@ pub fn resolve(args: &ServeArgs) -> Result<(ServeConfig, LogFormat), CliError> {
             * (1u64 << 30) as f64) as u64,
         tls,
         capacity,
+        limits,
     };
     let format = args
         .log_format
@@ -226,6 +269,71 @@ fn capacity(args: &ServeArgs, file: &FileSettings) -> Result<Capacity, CliError>
             max_target_samples,
         },
         cache_bytes: cache_mib << 20,
+    })
+}
+
+/// Seconds from a flag or file as a duration: positive and finite.
+fn seconds(
+    name: &str,
+    flag: Option<f64>,
+    file: Option<f64>,
+    default: Duration,
+) -> Result<Duration, CliError> {
+    match flag.or(file) {
+        None => Ok(default),
+        Some(s) if s.is_finite() && s > 0.0 => Ok(Duration::from_secs_f64(s)),
+        Some(s) => Err(CliError::Usage(format!(
+            "{name} must be a positive number of seconds, not {s}"
+        ))),
+    }
+}
+
+/// A count from a flag or file: at least 1.
+fn count<T: Copy + PartialOrd + From<u8>>(
+    name: &str,
+    flag: Option<T>,
+    file: Option<T>,
+    default: T,
+) -> Result<T, CliError> {
+    let value = flag.or(file).unwrap_or(default);
+    if value < T::from(1) {
+        return Err(CliError::Usage(format!("{name} must be at least 1")));
+    }
+    Ok(value)
+}
+
+/// The limits: flag or environment, else the file's `[limits]`, else default.
+fn limits(args: &ServeArgs, file: &FileSettings) -> Result<Limits, CliError> {
+    let (a, f, d) = (&args.limits, &file.limits, Limits::default());
+    Ok(Limits {
+        max_connections: count(
+            "max_connections",
+            a.max_connections,
+            f.max_connections,
+            d.max_connections,
+        )?,
+        header_timeout: seconds(
+            "header_timeout_s",
+            a.header_timeout_s,
+            f.header_timeout_s,
+            d.header_timeout,
+        )?,
+        call_timeout: seconds(
+            "call_timeout_s",
+            a.call_timeout_s,
+            f.call_timeout_s,
+            d.call_timeout,
+        )?,
+        stream_idle: seconds(
+            "stream_idle_s",
+            a.stream_idle_s,
+            f.stream_idle_s,
+            d.stream_idle,
+        )?,
+        grace: seconds("grace_s", a.grace_s, f.grace_s, d.grace)?,
+        max_streams: count("max_streams", a.max_streams, f.max_streams, d.max_streams)?,
+        keepalive: seconds("keepalive_s", a.keepalive_s, f.keepalive_s, d.keepalive)?,
+        max_queued: count("max_queued", a.max_queued, f.max_queued, d.max_queued)?,
     })
 }
 
@@ -314,6 +422,31 @@ mod tests {
         assert_eq!(tls.key, PathBuf::from("/run/secrets/key.pem"));
         let args = Wrapper::parse_from(["x"]).serve;
         assert_eq!(resolve(&args).unwrap().0.tls, None);
+    }
+
+    #[test]
+    fn limits_come_from_flags_then_the_limits_table_then_defaults() {
+        let path = config_file(
+            "limits",
+            "[limits]\nmax_connections = 50\nheader_timeout_s = 2.5\n",
+        );
+        let args = Wrapper::parse_from([
+            "x",
+            "--config",
+            path.to_str().unwrap(),
+            "--max-connections",
+            "7",
+        ])
+        .serve;
+        let limits = resolve(&args).unwrap().0.limits;
+        assert_eq!(limits.max_connections, 7, "flag wins");
+        assert_eq!(limits.header_timeout, Duration::from_millis(2500));
+        assert_eq!(limits.grace, crate::api::limits::DEFAULT_GRACE);
+        for bad in [["--grace-s", "0"], ["--max-queued", "0"]] {
+            let args = Wrapper::parse_from(["x", bad[0], bad[1]]).serve;
+            let e = resolve(&args).unwrap_err().to_string();
+            assert!(e.contains(&bad[0][2..].replace('-', "_")), "{e}");
+        }
     }
 
     #[test]

@@ -6,6 +6,7 @@ use thiserror::Error;
 use crate::samples::Sample;
 
 use super::field::FieldError;
+use super::idempotency::{BatchKey, Receipt};
 use super::names::DomainName;
 use super::time::SampleTime;
 
@@ -37,7 +38,10 @@ pub enum BatchError {
 /// A non-empty batch of measured samples, each valid, labelled with its
 /// surface and with its time in the one normalised form.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Batch(Vec<Sample>);
+pub struct Batch {
+    samples: Vec<Sample>,
+    key: Option<BatchKey>,
+}
 
 impl Batch {
     /// Parses `samples` for `owner`, naming the first bad field
@@ -54,27 +58,38 @@ impl Batch {
             .enumerate()
             .map(|(i, s)| measured(owner, s).map_err(|e| e.within(&format!("samples[{i}]"))))
             .collect::<Result<_, _>>()?;
-        Ok(Self(samples))
+        Ok(Self { samples, key: None })
+    }
+
+    /// The batch under the client's key: a retry under it is stored once.
+    #[must_use]
+    pub fn with_key(self, key: Option<BatchKey>) -> Self {
+        Self { key, ..self }
+    }
+
+    /// What the store keeps to recognise a retry, if the batch has a key.
+    pub fn receipt(&self) -> Option<Receipt> {
+        self.key.clone().map(|key| Receipt::of(key, self))
     }
 
     /// The samples.
     pub fn samples(&self) -> &[Sample] {
-        &self.0
+        &self.samples
     }
 
     /// How many.
     pub fn len(&self) -> usize {
-        self.0.len()
+        self.samples.len()
     }
 
     /// Never true: a batch holds at least one sample.
     pub fn is_empty(&self) -> bool {
-        self.0.is_empty()
+        self.samples.is_empty()
     }
 
     /// The samples, owned.
     pub fn into_samples(self) -> Vec<Sample> {
-        self.0
+        self.samples
     }
 }
 

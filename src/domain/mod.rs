@@ -5,6 +5,7 @@
 
 pub mod batch;
 pub mod field;
+pub mod idempotency;
 pub mod library;
 pub mod mission;
 pub mod names;
@@ -13,6 +14,7 @@ pub mod time;
 
 pub use batch::{Batch, BatchError, MAX_BATCH, Owner, parse_anchors};
 pub use field::FieldError;
+pub use idempotency::{BatchKey, Receipt};
 pub use library::{MissionModel, ReferenceFit, SourceDomain, VersionInfo};
 pub use mission::{
     IndexDraft, IndexSettings, LambdaThreshold, Mission, MissionDraft, MissionSpec, parse_learning,

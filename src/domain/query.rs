@@ -20,3 +20,7 @@ pub fn parse_index(field: &str, s: &str) -> Result<Index, FieldError> {
     Index::parse(s)
         .map_err(|_| FieldError::new(field, format!("{s:?} is not an index (known: slip, power)")))
 }
+
+/// Most coordinates a query point may carry on the wire (more than any
+/// mission's features; the exact count is checked against the mission).
+pub const MAX_POINT_COORDINATES: usize = 16;

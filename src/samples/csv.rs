@@ -131,6 +131,12 @@ impl Columns {
 
 /// Parses a whole CSV document into samples, all or nothing.
 pub fn parse_samples(text: &str) -> Result<Vec<Sample>, SampleError> {
+    parse_samples_at_most(text, usize::MAX)
+}
+
+/// [`parse_samples`] that stops at the first row past `max` rows, so what
+/// it holds is bounded by `max`, not by the document.
+pub fn parse_samples_at_most(text: &str, max: usize) -> Result<Vec<Sample>, SampleError> {
     let mut lines = text
         .lines()
         .enumerate()
@@ -140,7 +146,14 @@ pub fn parse_samples(text: &str) -> Result<Vec<Sample>, SampleError> {
         reason: "empty document: expected a header line".into(),
     })?;
     let columns = Columns::parse(header_idx + 1, header)?;
-    lines.map(|(i, line)| columns.sample(i + 1, line)).collect()
+    let mut samples = Vec::new();
+    for (i, line) in lines {
+        if samples.len() == max {
+            return Err(SampleError::TooMany { line: i + 1, max });
+        }
+        samples.push(columns.sample(i + 1, line)?);
+    }
+    Ok(samples)
 }
 
 /// The header line [`write_samples`] writes: every column of the format.

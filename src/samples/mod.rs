@@ -207,6 +207,15 @@ pub enum SampleError {
     /// A sample is inconsistent.
     #[error("invalid sample: {0}")]
     Invalid(String),
+    /// The document holds more rows than the reader takes; reading stopped
+    /// at the first row past the limit.
+    #[error("line {line}: more than {max} samples: split the batch")]
+    TooMany {
+        /// The line of the first row past the limit.
+        line: usize,
+        /// The most rows read.
+        max: usize,
+    },
     /// Unknown index name.
     #[error("unknown index {0:?} (known: slip, power)")]
     UnknownIndex(String),

@@ -14,6 +14,7 @@ use super::references::{Reference, ReferenceState};
 use super::trainer::Job;
 use super::training::{fit_reference, update_reference};
 use super::views::{DomainSummary, Promotion, ReferenceModelView, ReferenceView};
+use super::{Ingested, key_reused};
 use super::{Service, now_unix};
 
 /// Every index a reference GPR is kept for.
@@ -22,6 +23,14 @@ pub(super) const INDICES: [Index; 2] = [Index::Slip, Index::Power];
 /// A sparse reference is updated in place until its domain holds this many
 /// times the samples its hyperparameters were fitted on; then it is refitted.
 pub const REFIT_GROWTH: f64 = 2.0;
+
+/// A fit just computed, on its way to the store.
+struct Fit {
+    model: crate::engine::gpr::GpModel,
+    samples_seen: usize,
+    fitted_on: usize,
+    started: std::time::Instant,
+}
 
 impl Service {
     /// Every domain.
@@ -50,6 +59,7 @@ impl Service {
         anchors: Vec<Sample>,
     ) -> Result<SourceDomain, ServiceError> {
         let anchors = parse_anchors(name.as_str(), anchors)?;
+        let _change = self.library_change();
         let provenance = self.store.domain(name.as_str())?.and_then(|d| d.provenance);
         let record = SourceDomain {
             name: name.clone(),
@@ -77,16 +87,26 @@ impl Service {
         &self,
         name: &DomainName,
         batch: Batch,
-    ) -> Result<usize, ServiceError> {
+    ) -> Result<Ingested, ServiceError> {
+        let _change = self.library_change();
         let version = self.store.next_id()?;
-        let total = self
+        let appended = self
             .store
-            .append_domain_samples(name.as_str(), batch.samples(), version)?;
+            .append_domain_samples(
+                name.as_str(),
+                batch.samples(),
+                version,
+                batch.receipt().as_ref(),
+            )
+            .map_err(key_reused)?;
+        if appended.replayed {
+            return Ok(Ingested::of(&batch, appended));
+        }
         self.store.flush()?;
         metrics::counter!("travd_ingested_samples_total", "owner" => "domain")
             .increment(batch.len() as u64);
         self.domain_changed(name);
-        Ok(total)
+        Ok(Ingested::of(&batch, appended))
     }
 
     /// A domain's measured samples.
@@ -97,6 +117,7 @@ impl Service {
 
     /// Deletes a domain no mission uses.
     pub fn delete_domain(&self, name: &DomainName) -> Result<(), ServiceError> {
+        let _change = self.library_change();
         let users: Vec<String> = self
             .store
             .missions()?
@@ -130,6 +151,7 @@ impl Service {
     ) -> Result<SourceDomain, ServiceError> {
         let mission = self.mission(id)?;
         let name = DomainName::parse("domain", &request.domain)?;
+        let _change = self.library_change();
         if self.store.domain(name.as_str())?.is_some() {
             return Err(ServiceError::Exists(format!("domain {:?}", name.as_str())));
         }
@@ -166,7 +188,7 @@ impl Service {
         self.store.put_domain(&record)?;
         let version = self.store.next_id()?;
         self.store
-            .append_domain_samples(name.as_str(), &samples, version)?;
+            .append_domain_samples(name.as_str(), &samples, version, None)?;
         self.store.flush()?;
         self.domain_changed(&name);
         tracing::info!(mission = %id, domain = %name, samples = samples.len(), "mission promoted to a source domain");
@@ -220,35 +242,13 @@ impl Service {
         let started = std::time::Instant::now();
         match self.fit_or_update(&domain, index) {
             Ok((model, samples_seen, fitted_on)) => {
-                let fitted_at = now_unix();
-                self.store.put_reference(&ReferenceFit {
-                    domain: domain.name.clone(),
-                    index,
-                    data_version: version,
-                    fitted_at,
-                    model: GpExport::of(&model),
+                let fit = Fit {
+                    model,
                     samples_seen,
                     fitted_on,
-                    anchors: domain.anchors.clone(),
-                })?;
-                self.store.flush()?;
-                metrics::histogram!("travd_reference_fit_seconds")
-                    .record(started.elapsed().as_secs_f64());
-                let reference = Reference {
-                    model: std::sync::Arc::new(model),
-                    data_version: version,
-                    fitted_at,
+                    started,
                 };
-                self.references.set_ready(name, index, reference.clone());
-                tracing::info!(
-                    domain = name,
-                    index = index.name(),
-                    data_version = version,
-                    samples = samples_seen,
-                    updated = fitted_on < samples_seen,
-                    "reference GPR fitted"
-                );
-                Ok(reference)
+                self.keep_fit(&domain, index, fit)
             }
             Err(e) => {
                 let status = match e {
@@ -260,6 +260,73 @@ impl Service {
                 Err(e)
             }
         }
+    }
+
+    /// Writes a finished fit back and makes it current, if the domain still
+    /// holds the data it was fitted on.
+    fn keep_fit(
+        &self,
+        domain: &SourceDomain,
+        index: Index,
+        fit: Fit,
+    ) -> Result<Reference, ServiceError> {
+        let Fit {
+            model,
+            samples_seen,
+            fitted_on,
+            started,
+        } = fit;
+        let name = domain.name.as_str();
+        let version = domain.data_version;
+        let fitted_at = now_unix();
+        // Written back only for the data it was fitted on: a domain
+        // deleted or changed meanwhile gets nothing.
+        let _still = self.library_still();
+        match self.store.domain(name)?.map(|d| d.data_version) {
+            None => {
+                self.references.forget(name);
+                return Err(ServiceError::NotFound(format!(
+                    "domain {name:?} (deleted while it was fitted)"
+                )));
+            }
+            // Changed: this fit answers the caller, the fit of the
+            // new data (already queued) is what gets kept.
+            Some(current) if current != version => {
+                return Ok(Reference {
+                    model: std::sync::Arc::new(model),
+                    data_version: version,
+                    fitted_at,
+                });
+            }
+            Some(_) => {}
+        }
+        self.store.put_reference(&ReferenceFit {
+            domain: domain.name.clone(),
+            index,
+            data_version: version,
+            fitted_at,
+            model: GpExport::of(&model),
+            samples_seen,
+            fitted_on,
+            anchors: domain.anchors.clone(),
+        })?;
+        self.store.flush()?;
+        metrics::histogram!("travd_reference_fit_seconds").record(started.elapsed().as_secs_f64());
+        let reference = Reference {
+            model: std::sync::Arc::new(model),
+            data_version: version,
+            fitted_at,
+        };
+        self.references.set_ready(name, index, reference.clone());
+        tracing::info!(
+            domain = name,
+            index = index.name(),
+            data_version = version,
+            samples = samples_seen,
+            updated = fitted_on < samples_seen,
+            "reference GPR fitted"
+        );
+        Ok(reference)
     }
 
     /// The reference for a domain's current data: a sparse one updated with

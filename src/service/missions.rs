@@ -9,12 +9,12 @@ use crate::domain::{Batch, Mission, MissionId, MissionModel, MissionSpec};
 use crate::engine::gpr::GpModel;
 use crate::samples::Index;
 
-use super::Service;
 use super::error::ServiceError;
 use super::models::{ModelState, ModelStatus};
 use super::trainer::Job;
 use super::training::{TargetSamples, train};
 use super::views::{ModelView, SamplePage};
+use super::{Ingested, Service, key_reused};
 
 /// Samples a page holds when no limit is asked for.
 pub const DEFAULT_SAMPLE_PAGE: usize = 1_000;
@@ -25,6 +25,7 @@ impl Service {
     /// Creates a mission and returns it. What the spec cannot know (that
     /// its sources exist) is checked here.
     pub fn create_mission(&self, spec: MissionSpec) -> Result<Mission, ServiceError> {
+        let _change = self.library_change();
         let all: Vec<_> = self.store.domains()?.into_iter().map(|d| d.name).collect();
         let sources = spec.sources.unwrap_or_else(|| all.clone());
         if sources.is_empty() {
@@ -69,17 +70,21 @@ impl Service {
         &self,
         id: &MissionId,
         batch: Batch,
-    ) -> Result<usize, ServiceError> {
+    ) -> Result<Ingested, ServiceError> {
         let mission = self.mission(id)?;
-        let total = self
+        let appended = self
             .store
-            .append_mission_samples(id.as_str(), batch.samples())?;
+            .append_mission_samples(id.as_str(), batch.samples(), batch.receipt().as_ref())
+            .map_err(key_reused)?;
+        if appended.replayed {
+            return Ok(Ingested::of(&batch, appended));
+        }
         self.store.flush()?;
         metrics::counter!("travd_ingested_samples_total", "owner" => "mission")
             .increment(batch.len() as u64);
-        self.sample_events.stored(id.as_str(), total);
+        self.sample_events.stored(id.as_str(), appended.total);
         self.schedule_mission(&mission);
-        Ok(total)
+        Ok(Ingested::of(&batch, appended))
     }
 
     /// How many samples a mission holds.

@@ -39,6 +39,35 @@ pub fn now_unix() -> f64 {
         .map_or(0.0, |d| d.as_secs_f64())
 }
 
+/// What an ingest did: the client's acknowledgement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Ingested {
+    /// Samples in the batch.
+    pub accepted: usize,
+    /// The owner's total after it (for a replay: as first acknowledged).
+    pub total: usize,
+    /// A retry of a batch already stored under its key: nothing was written.
+    pub replayed: bool,
+}
+
+impl Ingested {
+    fn of(batch: &crate::domain::Batch, appended: crate::store::Appended) -> Self {
+        Self {
+            accepted: batch.len(),
+            total: appended.total,
+            replayed: appended.replayed,
+        }
+    }
+}
+
+/// A reused batch key is the client's conflict, not a store failure.
+fn key_reused(e: crate::store::StoreError) -> ServiceError {
+    match e {
+        crate::store::StoreError::KeyReused(_) => ServiceError::Conflict(e.to_string()),
+        e => ServiceError::Store(e),
+    }
+}
+
 /// The application core.
 pub struct Service {
     store: Arc<dyn Store>,
@@ -47,6 +76,11 @@ pub struct Service {
     sample_events: events::SampleEvents,
     trainer: trainer::TrainerHandle,
     settings: ServiceSettings,
+    /// Held for writing by every change to the library's membership (a
+    /// domain put, appended, deleted or promoted; a mission created on
+    /// sources), for reading by a fit's write-back: each such change is
+    /// atomic with respect to the others, whatever the store's writes.
+    library: std::sync::RwLock<()>,
 }
 
 /// How large sources and missions are handled.
@@ -88,7 +122,22 @@ impl Service {
             sample_events: events::SampleEvents::default(),
             trainer,
             settings,
+            library: std::sync::RwLock::new(()),
         }
+    }
+
+    /// The library for a change (see [`Service::library`]'s field).
+    fn library_change(&self) -> std::sync::RwLockWriteGuard<'_, ()> {
+        self.library
+            .write()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    /// The library held still while a fit is written back.
+    fn library_still(&self) -> std::sync::RwLockReadGuard<'_, ()> {
+        self.library
+            .read()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 
     /// The store (for shutdown).

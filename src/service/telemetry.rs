@@ -139,7 +139,7 @@ impl TelemetrySession {
             .ingest_mission_samples(&self.mission, batch)
             .map_err(with_context)?;
         self.stored += n;
-        self.total = Some(total as u64);
+        self.total = Some(total.total as u64);
         Ok(())
     }
 }

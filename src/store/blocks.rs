@@ -52,6 +52,21 @@ pub fn version_key(owner: &str) -> Vec<u8> {
     k
 }
 
+/// Where the receipt of an owner's keyed batch is kept (`owner, 3, key`),
+/// next to its samples so one write stores both and a delete removes both.
+pub fn receipt_key(owner: &str, key: &str) -> Vec<u8> {
+    let mut k = receipt_prefix(owner);
+    k.extend_from_slice(key.as_bytes());
+    k
+}
+
+/// The prefix of every receipt key of an owner.
+pub fn receipt_prefix(owner: &str) -> Vec<u8> {
+    let mut k = owner.as_bytes().to_vec();
+    k.push(3);
+    k
+}
+
 /// A count or version value.
 pub fn read_u64(value: Option<&[u8]>) -> u64 {
     value

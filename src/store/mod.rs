@@ -10,7 +10,7 @@ pub mod sled_store;
 
 use thiserror::Error;
 
-use crate::domain::{Mission, MissionModel, ReferenceFit, SourceDomain};
+use crate::domain::{Mission, MissionModel, Receipt, ReferenceFit, SourceDomain};
 use crate::samples::{Index, Sample};
 
 /// A stored record that did not decode at start or since: not served,
@@ -41,6 +41,9 @@ pub enum StoreError {
         /// Newest version this binary knows.
         supported: u32,
     },
+    /// A batch key already names a different batch of this owner.
+    #[error("batch key {0:?} was already used for a different batch")]
+    KeyReused(String),
     /// Another process holds the store.
     #[error("the store at {0} is in use by another process (could not acquire its lock)")]
     Locked(String),
@@ -65,6 +68,15 @@ pub enum StoreError {
     },
 }
 
+/// What an append did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Appended {
+    /// The owner's total after the batch (for a replay: as it was then).
+    pub total: usize,
+    /// The batch's receipt was already stored: nothing was written.
+    pub replayed: bool,
+}
+
 /// Result of store operations.
 pub type StoreResult<T> = Result<T, StoreError>;
 
@@ -81,14 +93,16 @@ pub trait Store: Send + Sync {
     /// did not exist.
     fn delete_domain(&self, name: &str) -> StoreResult<bool>;
     /// Appends samples to a domain and sets its data version, in one
-    /// all-or-nothing step (creating a bare record if there is none);
-    /// returns the new total.
+    /// all-or-nothing step (creating a bare record if there is none) that
+    /// also keeps `receipt`; a batch whose receipt is already kept is not
+    /// stored again ([`StoreError::KeyReused`] if its digest differs).
     fn append_domain_samples(
         &self,
         name: &str,
         samples: &[Sample],
         data_version: u64,
-    ) -> StoreResult<usize>;
+        receipt: Option<&Receipt>,
+    ) -> StoreResult<Appended>;
     /// A domain's samples in arrival order.
     fn domain_samples(&self, name: &str) -> StoreResult<Vec<Sample>>;
     /// A domain's samples from position `start` (0-based, arrival order) on.
@@ -101,8 +115,14 @@ pub trait Store: Send + Sync {
     fn mission(&self, id: &str) -> StoreResult<Option<Mission>>;
     /// Every mission record.
     fn missions(&self) -> StoreResult<Vec<Mission>>;
-    /// Appends samples to a mission, all or nothing; returns the new total.
-    fn append_mission_samples(&self, id: &str, samples: &[Sample]) -> StoreResult<usize>;
+    /// Appends samples to a mission, all or nothing, with `receipt` as for
+    /// [`Store::append_domain_samples`].
+    fn append_mission_samples(
+        &self,
+        id: &str,
+        samples: &[Sample],
+        receipt: Option<&Receipt>,
+    ) -> StoreResult<Appended>;
     /// A mission's samples in arrival order.
     fn mission_samples(&self, id: &str) -> StoreResult<Vec<Sample>>;
     /// How many samples a mission has (a kept count: O(1)).

@@ -201,6 +201,7 @@ async fn every_endpoint_checks_its_token_and_scope() {
         .append_samples(with(
             "rover-secret",
             pb::AppendSamplesRequest {
+                batch_id: String::new(),
                 mission_id: theirs.clone(),
                 samples: vec![sample.clone()],
             },
@@ -209,6 +210,7 @@ async fn every_endpoint_checks_its_token_and_scope() {
         .unwrap_err();
     assert_eq!(e.code(), tonic::Code::PermissionDenied, "{e}");
     let stream = tokio_stream::iter(vec![pb::AppendSamplesRequest {
+        batch_id: String::new(),
         mission_id: theirs.clone(),
         samples: vec![sample.clone()],
     }]);
@@ -218,6 +220,7 @@ async fn every_endpoint_checks_its_token_and_scope() {
         .unwrap_err();
     assert_eq!(e.code(), tonic::Code::PermissionDenied, "{e}");
     let stream = tokio_stream::iter(vec![pb::AppendSamplesRequest {
+        batch_id: String::new(),
         mission_id: mine.clone(),
         samples: vec![sample],
     }]);

@@ -234,6 +234,7 @@ async fn bad_input_is_refused_with_the_right_error_and_nothing_is_stored() {
     assert_eq!(e.code(), tonic::Code::InvalidArgument, "{e}");
     let e = missions
         .append_samples(pb::AppendSamplesRequest {
+            batch_id: String::new(),
             mission_id: "m999999".into(),
             samples: vec![pb::Sample {
                 pitch_deg: 1.0,
@@ -253,10 +254,12 @@ async fn bad_input_is_refused_with_the_right_error_and_nothing_is_stored() {
     // error says so; nothing of the bad message is.
     let stream = vec![
         pb::AppendSamplesRequest {
+            batch_id: String::new(),
             mission_id: id.clone(),
             samples: vec![sample(4.0, 0.1), sample(4.5, 0.12)],
         },
         pb::AppendSamplesRequest {
+            batch_id: String::new(),
             mission_id: id.clone(),
             samples: vec![sample(5.0, 0.1), sample(f64::NAN, 0.1)],
         },

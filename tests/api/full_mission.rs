@@ -202,6 +202,7 @@ async fn a_full_mission_answers_as_the_engine_does_and_survives_a_restart() {
     let batches: Vec<pb::AppendSamplesRequest> = target
         .chunks(7)
         .map(|c| pb::AppendSamplesRequest {
+            batch_id: String::new(),
             mission_id: mission.id.clone(),
             samples: c.iter().map(|s| sample_pb(s, "rover-1")).collect(),
         })

@@ -123,6 +123,7 @@ async fn rover_streams_samples_and_watches_the_model_arrive() {
     let batches: Vec<pb::AppendSamplesRequest> = rows
         .chunks(10)
         .map(|c| pb::AppendSamplesRequest {
+            batch_id: String::new(),
             mission_id: mission.id.clone(),
             samples: c.iter().map(to_pb).collect(),
         })

@@ -1,83 +1,14 @@
-//! Careless or hostile clients: made-up methods and paths do not grow the
-//! metrics, bodies of other media types and foreign hosts are refused
+//! Careless or hostile clients, in process (tests/limits drives the real
+//! binary): bodies of other media types and foreign hosts are refused
 //! before any handler, and a tiny curve step is named as such.
 
 use serde_json::json;
 
-use crate::helpers::{TestApp, fresh_dir, grpc_channel, raw_http, spawn_app};
-
-async fn metrics_text(app: &TestApp) -> String {
-    app.client
-        .get(format!("{}/metrics", app.ops_base()))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap()
-}
+use crate::helpers::{TestApp, fresh_dir, raw_http, spawn_app};
 
 /// A raw HTTP/1.1 request; returns the status code.
 async fn raw(app: &TestApp, request: String) -> u16 {
     raw_http(app, &request).await.0
-}
-
-#[tokio::test]
-async fn made_up_methods_and_paths_do_not_grow_the_metrics() {
-    let mut app = spawn_app(fresh_dir("labels"), false).await;
-    // Warm: the series a normal client makes, and one of each refusal.
-    app.get("/v1/domains").await;
-    let before = metrics_text(&app).await;
-    let addr = app.app.as_ref().unwrap().http;
-    for i in 0..1000 {
-        let status = raw(
-            &app,
-            format!("M{i}X /made/up/{i} HTTP/1.1\r\nHost: {addr}\r\nconnection: close\r\n\r\n"),
-        )
-        .await;
-        assert!(status >= 400, "{status}");
-    }
-    let mut grpc = tonic::client::Grpc::new(grpc_channel(&app).await);
-    for i in 0..300 {
-        grpc.ready().await.unwrap();
-        let path = if i % 2 == 0 {
-            format!("/made.up.Service{i}/Call")
-        } else {
-            format!("/travd.v1.Missions/Bogus{i}")
-        };
-        let e = grpc
-            .unary(
-                tonic::Request::new(()),
-                path.parse().unwrap(),
-                tonic_prost::ProstCodec::<(), ()>::default(),
-            )
-            .await
-            .unwrap_err();
-        assert_eq!(e.code(), tonic::Code::Unimplemented, "{path}: {e:?}");
-    }
-    // Only the series these calls can make: other tests in this process
-    // share the recorder, so their lines are left out of the count.
-    let after = metrics_text(&app).await;
-    let old: std::collections::HashSet<&str> = before.lines().collect();
-    let new: Vec<&str> = after
-        .lines()
-        .filter(|l| {
-            !old.contains(l)
-                && (l.contains("travd_http_request") || l.contains("travd_grpc_request"))
-        })
-        .filter(|l| !l.contains("route=\"/v1/") && !l.contains("method=\"/travd.v1.Missions/Get"))
-        .collect();
-    let grown: usize = new.iter().map(|l| l.len() + 1).sum();
-    assert!(
-        grown < 5_000,
-        "/metrics grew by {grown} bytes:\n{}",
-        new.join("\n")
-    );
-    assert!(
-        new.iter().any(|l| l.contains("unmatched")),
-        "the calls are counted, under one label: {new:?}"
-    );
-    app.stop().await;
 }
 
 #[tokio::test]

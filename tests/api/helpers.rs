@@ -68,6 +68,7 @@ pub async fn spawn_app_sized(
         store_warn_bytes: u64::MAX,
         tls: None,
         capacity,
+        limits: Default::default(),
     };
     let app = start(&config).await.expect("app starts");
     let base = format!("http://{}", app.http);

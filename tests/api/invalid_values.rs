@@ -174,6 +174,7 @@ fn rows(mission: &str) -> Vec<Row> {
                 json!({"samples": [{"pitch_deg": 3.0, "slip": 0.1, "time": time}]}),
             )),
             grpc: Some(GrpcCall::Append(pb::AppendSamplesRequest {
+                batch_id: String::new(),
                 mission_id: mission.into(),
                 samples: vec![timed_sample(time)],
             })),
@@ -331,6 +332,7 @@ async fn times_are_stored_in_one_normalised_form_whatever_the_transport() {
     let mut missions = MissionsClient::new(grpc_channel(&app).await);
     missions
         .append_samples(pb::AppendSamplesRequest {
+            batch_id: String::new(),
             mission_id: id.clone(),
             samples: vec![timed_sample("1797400642.5")],
         })

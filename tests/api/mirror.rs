@@ -186,6 +186,7 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
     assert_eq!(status, 200, "{rest}");
     let grpc = domains
         .append_domain_samples(pb::AppendDomainSamplesRequest {
+            batch_id: String::new(),
             name: "twin".into(),
             samples: pb_samples(&gravel)
                 .into_iter()
@@ -338,6 +339,7 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
     assert_eq!(status, 200, "{rest}");
     let grpc = missions
         .append_samples(pb::AppendSamplesRequest {
+            batch_id: String::new(),
             mission_id: grpc_id.clone(),
             samples: pb_samples(&target),
         })
@@ -346,6 +348,7 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
         .into_inner();
     assert_eq!(rest["total"], json!(grpc.total));
     let stream = tokio_stream::iter(vec![pb::AppendSamplesRequest {
+        batch_id: String::new(),
         mission_id: main.clone(),
         samples: pb_samples(&target),
     }]);

@@ -32,6 +32,7 @@ fn config(tag: &str, key: &str) -> ServeConfig {
             key: fixture(key),
         }),
         capacity: Default::default(),
+        limits: Default::default(),
     }
 }
 
@@ -93,6 +94,7 @@ async fn an_unusable_key_stops_the_start_and_names_the_file() {
             key: fixture("ca.pem"),
         }),
         capacity: Default::default(),
+        limits: Default::default(),
         ..config("tls-bad", "server.key")
     };
     match start(&bad).await {

@@ -129,6 +129,7 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
         store_warn_bytes: u64::MAX,
         tls: None,
         capacity: Default::default(),
+        limits: Default::default(),
     })
     .await
     .unwrap();
@@ -378,6 +379,7 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
     let messages: Vec<pb::AppendSamplesRequest> = second
         .chunks(3)
         .map(|chunk| pb::AppendSamplesRequest {
+            batch_id: String::new(),
             mission_id: mission.clone(),
             samples: chunk.iter().map(sample_to).collect(),
         })

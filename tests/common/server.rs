@@ -3,6 +3,9 @@
 //! flags, wait until it answers, kill on drop so a failing assertion never
 //! leaves a server holding the store.
 
+// Each test binary uses a part of this helper.
+#![allow(dead_code)]
+
 use std::net::TcpListener;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -25,6 +28,8 @@ pub struct Server {
     pub base: String,
     /// Operations base URL.
     pub ops: String,
+    /// gRPC URL.
+    pub grpc: String,
 }
 
 impl Drop for Server {
@@ -54,7 +59,53 @@ impl Server {
             child,
             base: format!("http://127.0.0.1:{http}"),
             ops: format!("http://127.0.0.1:{ops}"),
+            grpc: format!("http://127.0.0.1:{grpc}"),
         }
+    }
+
+    /// The REST listener's address.
+    pub fn http_addr(&self) -> std::net::SocketAddr {
+        self.base.trim_start_matches("http://").parse().unwrap()
+    }
+
+    /// Resident memory now and at its peak (kB), from /proc.
+    pub fn memory_kb(&self) -> (u64, u64) {
+        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id())).unwrap();
+        let field = |name: &str| -> u64 {
+            let line = status.lines().find(|l| l.starts_with(name)).unwrap();
+            line.split_whitespace().nth(1).unwrap().parse().unwrap()
+        };
+        (field("VmRSS:"), field("VmHWM:"))
+    }
+
+    /// The value of the first /metrics sample line starting with `series`.
+    pub async fn metric(&self, client: &reqwest::Client, series: &str) -> Option<f64> {
+        let text = client
+            .get(format!("{}/metrics", self.ops))
+            .send()
+            .await
+            .ok()?
+            .text()
+            .await
+            .ok()?;
+        text.lines()
+            .find(|l| l.starts_with(series))
+            .and_then(|l| l.rsplit(' ').next()?.parse().ok())
+    }
+
+    /// Sends SIGTERM and waits (at most `limit`) for the exit; the time taken.
+    pub fn terminate(&mut self, limit: Duration) -> Option<Duration> {
+        let started = Instant::now();
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
+        while started.elapsed() < limit {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return Some(started.elapsed());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        None
     }
 
     /// Waits until the operations port answers /healthz (at most 60 s).

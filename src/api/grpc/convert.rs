@@ -278,3 +278,12 @@ pub fn record_to(r: &Record) -> pb::TelemetryRecord {
         kind: Some(kind),
     }
 }
+
+/// An ingest's acknowledgement.
+pub(super) fn ingest_to(ingested: crate::service::Ingested) -> pb::IngestReply {
+    pb::IngestReply {
+        accepted: ingested.accepted as u64,
+        total: ingested.total as u64,
+        replayed: ingested.replayed,
+    }
+}

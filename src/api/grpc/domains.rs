@@ -8,7 +8,7 @@ use super::convert::{domain_to, reference_to, sample_from, sample_to};
 use crate::api::blocking;
 use crate::api::grpc_proto::v1 as pb;
 use crate::api::parse;
-use crate::domain::{Batch, Owner};
+use crate::domain::{Batch, BatchKey, Owner};
 use crate::service::{Service, ServiceError};
 
 /// The Domains service.
@@ -59,17 +59,15 @@ impl pb::domains_server::Domains for DomainsApi {
         let r = r.into_inner();
         let name = parse::domain_name(&r.name)?;
         let samples: Vec<_> = r.samples.into_iter().map(sample_from).collect();
-        let batch =
-            Batch::parse(Owner::Domain(name.as_str()), samples).map_err(ServiceError::from)?;
-        let accepted = batch.len() as u64;
-        let total = blocking(&self.service, move |s| {
+        let key = BatchKey::parse("batch_id", &r.batch_id).map_err(ServiceError::from)?;
+        let batch = Batch::parse(Owner::Domain(name.as_str()), samples)
+            .map_err(ServiceError::from)?
+            .with_key(key);
+        let ingested = blocking(&self.service, move |s| {
             s.ingest_domain_samples(&name, batch)
         })
         .await?;
-        Ok(Response::new(pb::IngestReply {
-            accepted,
-            total: total as u64,
-        }))
+        Ok(Response::new(super::convert::ingest_to(ingested)))
     }
 
     async fn list_domain_samples(

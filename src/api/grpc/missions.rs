@@ -15,13 +15,20 @@ use crate::domain::query::{
     DEFAULT_CURVE_FROM, DEFAULT_CURVE_INDEX, DEFAULT_CURVE_STEP, DEFAULT_CURVE_TO,
     DEFAULT_Y_THRESHOLD,
 };
-use crate::domain::{Batch, MissionSpec, Owner};
+use crate::domain::{Batch, BatchKey, MissionSpec, Owner};
 use crate::service::{Promotion, Service, ServiceError};
 
 /// The Missions service.
 pub struct MissionsApi {
     pub(super) service: Arc<Service>,
     pub(super) shutdown: tokio::sync::watch::Receiver<bool>,
+    pub(super) limits: crate::api::limits::Limits,
+}
+
+impl MissionsApi {
+    fn client_stream<T>(&self, inner: Streaming<T>) -> super::ClientStream<T> {
+        super::ClientStream::new(inner, self.limits, self.shutdown.clone())
+    }
 }
 
 fn points(x: Vec<pb::Point>) -> Vec<Vec<f64>> {
@@ -29,9 +36,16 @@ fn points(x: Vec<pb::Point>) -> Vec<Vec<f64>> {
 }
 
 /// A protobuf batch for mission `id`, parsed as REST parses its body.
-fn batch(id: &crate::domain::MissionId, samples: Vec<pb::Sample>) -> Result<Batch, Status> {
+fn batch(
+    id: &crate::domain::MissionId,
+    samples: Vec<pb::Sample>,
+    batch_id: &str,
+) -> Result<Batch, Status> {
+    let key = BatchKey::parse("batch_id", batch_id).map_err(ServiceError::from)?;
     let samples = samples.into_iter().map(super::sample_from).collect();
-    Ok(Batch::parse(Owner::Mission(id.as_str()), samples).map_err(ServiceError::from)?)
+    Ok(Batch::parse(Owner::Mission(id.as_str()), samples)
+        .map_err(ServiceError::from)?
+        .with_key(key))
 }
 
 /// Adds how many samples earlier messages stored to a refusal, so the
@@ -83,13 +97,10 @@ impl pb::missions_server::Missions for MissionsApi {
         require_ingest(&r, &r.get_ref().mission_id)?;
         let r = r.into_inner();
         let id = parse::mission_id(&r.mission_id)?;
-        let batch = batch(&id, r.samples)?;
-        let accepted = batch.len() as u64;
-        let total = blocking(&self.service, move |s| s.ingest_mission_samples(&id, batch)).await?;
-        Ok(Response::new(pb::IngestReply {
-            accepted,
-            total: total as u64,
-        }))
+        let batch = batch(&id, r.samples, &r.batch_id)?;
+        let ingested =
+            blocking(&self.service, move |s| s.ingest_mission_samples(&id, batch)).await?;
+        Ok(Response::new(super::convert::ingest_to(ingested)))
     }
 
     async fn stream_samples(
@@ -97,18 +108,23 @@ impl pb::missions_server::Missions for MissionsApi {
         r: Request<Streaming<pb::AppendSamplesRequest>>,
     ) -> Result<Response<pb::IngestReply>, Status> {
         let principal = principal_of(&r);
-        let mut stream = r.into_inner();
+        let mut stream = self.client_stream(r.into_inner());
         let mut accepted = 0u64;
         let mut total = 0u64;
         // Each message is stored (durably) before the next is read, so what
         // the reply counts is exactly what survives a crash after it.
-        while let Some(message) = stream.message().await? {
+        while let Some(message) = stream
+            .message()
+            .await
+            .map_err(|e| after_stored(e, accepted))?
+        {
             principal
                 .require(&Need::Ingest(message.mission_id.clone()))
                 .map_err(|e| Status::from(ServiceError::from(e)))?;
             let id = parse::mission_id(&message.mission_id)
                 .map_err(|e| after_stored(e.into(), accepted))?;
-            let batch = batch(&id, message.samples).map_err(|e| after_stored(e, accepted))?;
+            let batch = batch(&id, message.samples, &message.batch_id)
+                .map_err(|e| after_stored(e, accepted))?;
             let n = batch.len() as u64;
             if accepted + n > super::MAX_STREAM_SAMPLES {
                 return Err(Status::resource_exhausted(format!(
@@ -118,10 +134,15 @@ impl pb::missions_server::Missions for MissionsApi {
             }
             total = blocking(&self.service, move |s| s.ingest_mission_samples(&id, batch))
                 .await
-                .map_err(|e| after_stored(e.into(), accepted))? as u64;
+                .map_err(|e| after_stored(e.into(), accepted))?
+                .total as u64;
             accepted += n;
         }
-        Ok(Response::new(pb::IngestReply { accepted, total }))
+        Ok(Response::new(pb::IngestReply {
+            accepted,
+            total,
+            replayed: false,
+        }))
     }
 
     async fn list_samples(
@@ -177,9 +198,12 @@ impl pb::missions_server::Missions for MissionsApi {
                 return;
             }
             loop {
+                // A watcher that left ends its task now, not at the next
+                // model change (which may never come).
                 let change = tokio::select! {
                     c = changes.recv() => c,
                     _ = shutdown.wait_for(|s| *s) => return,
+                    _ = tx.closed() => return,
                 };
                 match change {
                     Ok((m, i)) if id.as_str() == m && i == index => {
@@ -282,8 +306,12 @@ impl pb::missions_server::Missions for MissionsApi {
         r: Request<Streaming<pb::TelemetryMessage>>,
     ) -> Result<Response<pb::TelemetryReply>, Status> {
         let principal = principal_of(&r);
-        let reply =
-            super::telemetry::stream_telemetry(&self.service, r.into_inner(), principal).await?;
+        let reply = super::telemetry::stream_telemetry(
+            &self.service,
+            self.client_stream(r.into_inner()),
+            principal,
+        )
+        .await?;
         Ok(Response::new(reply))
     }
 }

@@ -22,6 +22,51 @@ pub const MAX_STREAM_SAMPLES: u64 = 1_000_000;
 /// Largest gRPC message accepted (bytes).
 pub const MAX_MESSAGE: usize = 16 * 1024 * 1024;
 
+/// A client stream whose reads end on the stream-idle timeout, and on
+/// shutdown once the grace period has passed, so an idle rover can hold
+/// neither a connection nor the server's stop forever.
+pub(crate) struct ClientStream<T> {
+    inner: tonic::Streaming<T>,
+    limits: crate::api::limits::Limits,
+    shutdown: tokio::sync::watch::Receiver<bool>,
+}
+
+impl<T> ClientStream<T> {
+    pub(crate) fn new(
+        inner: tonic::Streaming<T>,
+        limits: crate::api::limits::Limits,
+        shutdown: tokio::sync::watch::Receiver<bool>,
+    ) -> Self {
+        Self {
+            inner,
+            limits,
+            shutdown,
+        }
+    }
+
+    /// The next message; `None` at the client's end of stream.
+    pub(crate) async fn message(&mut self) -> Result<Option<T>, tonic::Status> {
+        let grace = self.limits.grace;
+        let idle = self.limits.stream_idle;
+        let shutdown = &mut self.shutdown;
+        let stopping = async move {
+            let _ = shutdown.wait_for(|s| *s).await;
+            tokio::time::sleep(grace).await;
+        };
+        tokio::select! {
+            message = tokio::time::timeout(idle, self.inner.message()) => message.unwrap_or_else(|_| {
+                Err(tonic::Status::deadline_exceeded(format!(
+                    "no message for {} s: the stream is closed, open a new one",
+                    idle.as_secs_f64()
+                )))
+            }),
+            _ = stopping => Err(tonic::Status::unavailable(
+                "the server is shutting down: reopen the stream on a running server",
+            )),
+        }
+    }
+}
+
 /// Every gRPC service of travd, ready to serve.
 /// `shutdown` turning true ends the open WatchModel streams, so a graceful
 /// stop does not wait on watchers forever.
@@ -29,7 +74,9 @@ pub async fn routes(
     service: Arc<Service>,
     shutdown: tokio::sync::watch::Receiver<bool>,
     auth: Arc<crate::api::auth::Auth>,
+    load: Arc<crate::api::load::Load>,
 ) -> Result<Routes, tonic_reflection::server::Error> {
+    let limits = load.limits();
     let (health_reporter, health) = tonic_health::server::health_reporter();
     health_reporter
         .set_serving::<pb::domains_server::DomainsServer<domains::DomainsApi>>()
@@ -55,13 +102,21 @@ pub async fn routes(
             .max_decoding_message_size(MAX_MESSAGE),
         )
         .add_service(
-            pb::missions_server::MissionsServer::new(missions::MissionsApi { service, shutdown })
-                .max_decoding_message_size(MAX_MESSAGE),
+            pb::missions_server::MissionsServer::new(missions::MissionsApi {
+                service,
+                shutdown,
+                limits,
+            })
+            .max_decoding_message_size(MAX_MESSAGE),
         );
     // The same middleware as REST counts calls: tonic routes are an axum router.
     let router = routes
         .routes()
         .into_axum_router()
+        .layer(axum::middleware::from_fn_with_state(
+            load,
+            crate::api::load::admit_grpc,
+        ))
         .layer(axum::middleware::from_fn_with_state(
             auth,
             crate::api::guard::grpc_guard,

@@ -3,7 +3,9 @@
 
 use std::sync::Arc;
 
-use tonic::{Status, Streaming};
+use tonic::Status;
+
+use super::ClientStream;
 
 use super::convert::record_from;
 use crate::api::auth::{Need, Principal};
@@ -14,7 +16,7 @@ use crate::service::{Service, ServiceError, TelemetryHeader};
 /// Consumes the stream; replies with windows, samples stored and skips.
 pub(super) async fn stream_telemetry(
     service: &Arc<Service>,
-    mut stream: Streaming<pb::TelemetryMessage>,
+    mut stream: ClientStream<pb::TelemetryMessage>,
     principal: Principal,
 ) -> Result<pb::TelemetryReply, Status> {
     let first = stream.message().await?.ok_or_else(|| {

@@ -3,14 +3,17 @@
 
 use axum::body::Bytes;
 use axum::extract::{FromRequest, Request};
-use axum::http::{HeaderMap, StatusCode, header};
+use axum::http::{HeaderMap, header};
 use serde::Deserialize;
 use serde::de::DeserializeOwned;
 
+use super::bounded::{Bounded, decode_json};
 use super::error::ApiError;
-use crate::samples::Sample;
-use crate::samples::csv::parse_samples;
-use crate::service::ServiceError;
+use crate::domain::BatchKey;
+use crate::domain::MAX_BATCH;
+use crate::samples::csv::parse_samples_at_most;
+use crate::samples::{Sample, SampleError};
+use crate::service::{Ingested, ServiceError};
 
 /// The raw body, or a 413 over the size limit.
 pub struct RawBody(pub Bytes);
@@ -18,20 +21,37 @@ pub struct RawBody(pub Bytes);
 impl<S: Send + Sync> FromRequest<S> for RawBody {
     type Rejection = ApiError;
 
-    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
-        Bytes::from_request(req, state)
-            .await
-            .map(Self)
-            .map_err(|e| {
-                ApiError(if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
-                    ServiceError::TooLarge(format!(
-                        "the body is over {} bytes: send smaller batches",
-                        super::MAX_BODY
-                    ))
-                } else {
-                    ServiceError::Invalid(format!("could not read the body: {e}"))
-                })
-            })
+    /// Reads the body into one buffer sized from `content-length` (never
+    /// past [`super::MAX_BODY`]), so a large body is held once, not once
+    /// in chunks and again joined.
+    async fn from_request(req: Request, _: &S) -> Result<Self, Self::Rejection> {
+        let too_large = || {
+            ApiError(ServiceError::TooLarge(format!(
+                "the body is over {} bytes: send smaller batches",
+                super::MAX_BODY
+            )))
+        };
+        let declared = req
+            .headers()
+            .get(header::CONTENT_LENGTH)
+            .and_then(|v| v.to_str().ok()?.parse::<usize>().ok());
+        if declared.is_some_and(|n| n > super::MAX_BODY) {
+            return Err(too_large());
+        }
+        let mut buffer = Vec::with_capacity(declared.unwrap_or(0));
+        let mut frames = req.into_body().into_data_stream();
+        while let Some(frame) = tokio_stream::StreamExt::next(&mut frames).await {
+            let chunk = frame.map_err(|e| {
+                ApiError(ServiceError::Invalid(format!(
+                    "could not read the body: {e}"
+                )))
+            })?;
+            if buffer.len() + chunk.len() > super::MAX_BODY {
+                return Err(too_large());
+            }
+            buffer.extend_from_slice(&chunk);
+        }
+        Ok(Self(Bytes::from(buffer)))
     }
 }
 
@@ -43,18 +63,16 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ApiJson<T> {
 
     async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
         let RawBody(bytes) = RawBody::from_request(req, state).await?;
-        serde_json::from_slice(&bytes).map(Self).map_err(|e| {
-            ApiError(ServiceError::Invalid(format!(
-                "the JSON body does not decode: {e}"
-            )))
-        })
+        decode_json(&bytes, "the JSON body does not decode")
+            .map(Self)
+            .map_err(ApiError)
     }
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SampleBatch {
-    samples: Vec<Sample>,
+    samples: Bounded<Sample, MAX_BATCH>,
 }
 
 /// Samples from a JSON `{"samples": [...]}` or a `text/csv` body.
@@ -66,13 +84,48 @@ pub fn parse_batch(headers: &HeaderMap, body: &Bytes) -> Result<Vec<Sample>, Api
     if is_csv {
         let text = std::str::from_utf8(body)
             .map_err(|e| ApiError(ServiceError::Invalid(format!("CSV is not UTF-8: {e}"))))?;
-        parse_samples(text).map_err(|e| ApiError(ServiceError::Samples(e)))
+        parse_samples_at_most(text, MAX_BATCH).map_err(|e| match e {
+            SampleError::TooMany { .. } => ApiError(ServiceError::TooLarge(e.to_string())),
+            e => ApiError(ServiceError::Samples(e)),
+        })
     } else {
-        let batch: SampleBatch = serde_json::from_slice(body).map_err(|e| {
-            ApiError(ServiceError::Invalid(format!(
-                "body is not {{\"samples\": [...]}} (or send text/csv): {e}"
-            )))
-        })?;
-        Ok(batch.samples)
+        let batch: SampleBatch =
+            decode_json(body, "body is not {\"samples\": [...]} (or send text/csv)")?;
+        Ok(batch.samples.0)
     }
+}
+
+/// The `Idempotency-Key` header, if any, as a batch key.
+pub fn batch_key(headers: &HeaderMap) -> Result<Option<BatchKey>, ApiError> {
+    let Some(value) = headers.get(IDEMPOTENCY_KEY) else {
+        return Ok(None);
+    };
+    let value = value.to_str().map_err(|_| {
+        ApiError(ServiceError::Field(crate::domain::FieldError::new(
+            IDEMPOTENCY_KEY,
+            "only visible ASCII characters",
+        )))
+    })?;
+    Ok(BatchKey::parse(IDEMPOTENCY_KEY, value).map_err(ServiceError::from)?)
+}
+
+/// The header naming a batch, so a retry is stored once.
+pub const IDEMPOTENCY_KEY: &str = "idempotency-key";
+
+/// The acknowledgement of an ingest; a replay says so in a header too.
+pub fn ingest_reply(ingested: Ingested) -> axum::response::Response {
+    use axum::response::IntoResponse;
+    let body = serde_json::json!({
+        "accepted": ingested.accepted,
+        "total": ingested.total,
+        "replayed": ingested.replayed,
+    });
+    let mut response = axum::Json(body).into_response();
+    if ingested.replayed {
+        response.headers_mut().insert(
+            "idempotent-replayed",
+            axum::http::HeaderValue::from_static("true"),
+        );
+    }
+    response
 }

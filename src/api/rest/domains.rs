@@ -10,7 +10,7 @@ use axum::routing::{get, post};
 use serde::Deserialize;
 use serde_json::{Value, json};
 
-use super::body::{ApiJson, RawBody, parse_batch};
+use super::body::{ApiJson, RawBody, batch_key, ingest_reply, parse_batch};
 use super::error::ApiError;
 use super::{CurveQuery, QueryRejection, blocking, curve_query};
 use crate::api::parse;
@@ -76,13 +76,15 @@ async fn post_samples(
     Path(name): Path<String>,
     headers: HeaderMap,
     RawBody(body): RawBody,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<axum::response::Response, ApiError> {
     let name = parse::domain_name(&name)?;
     let samples = parse_batch(&headers, &body)?;
-    let batch = Batch::parse(Owner::Domain(name.as_str()), samples).map_err(ServiceError::from)?;
-    let accepted = batch.len();
-    let total = blocking(&s, move |s| s.ingest_domain_samples(&name, batch)).await?;
-    Ok(Json(json!({ "accepted": accepted, "total": total })))
+    let batch = Batch::parse(Owner::Domain(name.as_str()), samples)
+        .map_err(ServiceError::from)?
+        .with_key(batch_key(&headers)?);
+    Ok(ingest_reply(
+        blocking(&s, move |s| s.ingest_domain_samples(&name, batch)).await?,
+    ))
 }
 
 async fn get_samples(

@@ -10,16 +10,17 @@ use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use serde::Deserialize;
-use serde_json::{Value, json};
 
-use super::body::{ApiJson, RawBody, parse_batch};
+use super::body::{ApiJson, RawBody, batch_key, ingest_reply, parse_batch};
+use super::bounded::Bounded;
 use super::domains::WithData;
 use super::error::ApiError;
 use super::{CurveQuery, QueryRejection, blocking, curve_query};
 use crate::api::parse;
-use crate::domain::query::DEFAULT_Y_THRESHOLD;
+use crate::domain::query::{DEFAULT_Y_THRESHOLD, MAX_POINT_COORDINATES};
 use crate::domain::{Batch, IndexDraft, Mission, MissionDraft, MissionSpec, Owner, SourceDomain};
 use crate::samples::csv::{CSV_HEADER, write_rows};
+use crate::service::MAX_QUERY_POINTS;
 use crate::service::{
     Curve, MAX_SAMPLE_PAGE, ModelView, Prediction, Promotion, RiskAnswer, Service, ServiceError,
 };
@@ -118,13 +119,15 @@ async fn post_samples(
     Path(id): Path<String>,
     headers: HeaderMap,
     RawBody(body): RawBody,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Response, ApiError> {
     let id = parse::mission_id(&id)?;
     let samples = parse_batch(&headers, &body)?;
-    let batch = Batch::parse(Owner::Mission(id.as_str()), samples).map_err(ServiceError::from)?;
-    let accepted = batch.len();
-    let total = blocking(&s, move |s| s.ingest_mission_samples(&id, batch)).await?;
-    Ok(Json(json!({ "accepted": accepted, "total": total })))
+    let batch = Batch::parse(Owner::Mission(id.as_str()), samples)
+        .map_err(ServiceError::from)?
+        .with_key(batch_key(&headers)?);
+    Ok(ingest_reply(
+        blocking(&s, move |s| s.ingest_mission_samples(&id, batch)).await?,
+    ))
 }
 
 /// `?after=CURSOR&limit=N` of the sample listing.
@@ -212,11 +215,20 @@ fn default_y_threshold() -> f64 {
     DEFAULT_Y_THRESHOLD
 }
 
+/// Query points, their number and length bounded while decoding.
+type QueryPoints = Bounded<Bounded<f64, MAX_POINT_COORDINATES>, MAX_QUERY_POINTS>;
+
+impl QueryPoints {
+    fn points(self) -> Vec<Vec<f64>> {
+        self.0.into_iter().map(|p| p.0).collect()
+    }
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PredictRequest {
     index: String,
-    x: Vec<Vec<f64>>,
+    x: QueryPoints,
     #[serde(default = "default_y_threshold")]
     y_threshold: f64,
 }
@@ -228,7 +240,10 @@ async fn predict(
 ) -> Result<Json<Prediction>, ApiError> {
     let (id, index) = (parse::mission_id(&id)?, parse::index(&r.index)?);
     Ok(Json(
-        blocking(&s, move |s| s.predict(&id, index, &r.x, r.y_threshold)).await?,
+        blocking(&s, move |s| {
+            s.predict(&id, index, &r.x.points(), r.y_threshold)
+        })
+        .await?,
     ))
 }
 
@@ -236,7 +251,7 @@ async fn predict(
 #[serde(deny_unknown_fields)]
 struct RiskRequest {
     index: String,
-    x: Vec<Vec<f64>>,
+    x: QueryPoints,
     y_threshold: f64,
     p_threshold: f64,
     #[serde(default)]
@@ -251,7 +266,14 @@ async fn risk(
     let (id, index) = (parse::mission_id(&id)?, parse::index(&r.index)?);
     Ok(Json(
         blocking(&s, move |s| {
-            s.risk(&id, index, &r.x, r.y_threshold, r.p_threshold, r.cvar_alpha)
+            s.risk(
+                &id,
+                index,
+                &r.x.points(),
+                r.y_threshold,
+                r.p_threshold,
+                r.cvar_alpha,
+            )
         })
         .await?,
     ))

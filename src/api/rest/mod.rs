@@ -2,6 +2,7 @@
 
 mod admission;
 pub mod body;
+mod bounded;
 mod dashboard;
 mod domains;
 pub mod error;
@@ -21,27 +22,6 @@ use error::ApiError;
 
 /// Largest request body accepted (bytes).
 pub const MAX_BODY: usize = 16 * 1024 * 1024;
-
-/// Longest a REST request may take before it is answered 503.
-pub const REQUEST_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(60);
-
-/// Answers 503 problem+json to a request still running after
-/// [`REQUEST_TIMEOUT`]; its work on the blocking pool runs to its end, so
-/// nothing is left half done.
-async fn time_limit(
-    request: axum::extract::Request,
-    next: axum::middleware::Next,
-) -> axum::response::Response {
-    use axum::response::IntoResponse;
-    match tokio::time::timeout(REQUEST_TIMEOUT, next.run(request)).await {
-        Ok(response) => response,
-        Err(_) => ApiError(ServiceError::Unavailable(format!(
-            "the request took longer than {} s",
-            REQUEST_TIMEOUT.as_secs()
-        )))
-        .into_response(),
-    }
-}
 
 /// [`crate::api::blocking`] with the error mapped for REST.
 async fn blocking<T: Send + 'static>(
@@ -116,13 +96,15 @@ async fn readiness(service: Arc<Service>) -> axum::Json<serde_json::Value> {
     }))
 }
 
-/// The REST router, every API request checked by `auth` (the dashboard's
+/// The REST router, every request admitted by `load` (bounded in
+/// number and time) and every API request checked by `auth` (the dashboard's
 /// page and assets are open: they hold no data). `shutdown` turning true
 /// ends the open event streams, so a graceful stop does not wait on them.
 pub fn router(
     service: Arc<Service>,
     auth: Arc<crate::api::auth::Auth>,
     shutdown: tokio::sync::watch::Receiver<bool>,
+    load: Arc<crate::api::load::Load>,
 ) -> Router {
     let api = Router::new()
         .route("/openapi.json", get(openapi::document))
@@ -141,7 +123,10 @@ pub fn router(
         .merge(api)
         .layer(axum::middleware::from_fn_with_state(auth, admission::admit))
         .layer(axum::Extension(events::Shutdown(shutdown)))
-        .layer(axum::middleware::from_fn(time_limit))
+        .layer(axum::middleware::from_fn_with_state(
+            load,
+            crate::api::load::admit_rest,
+        ))
         .layer(axum::middleware::from_fn(
             crate::api::observability::track_http,
         ))

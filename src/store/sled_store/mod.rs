@@ -8,12 +8,12 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use super::blocks::{
-    block_first, block_key, blocks_of, count_key, is_block_key, read_u64, version_key,
+    block_first, block_key, blocks_of, count_key, is_block_key, read_u64, receipt_key, version_key,
 };
 use super::migrations::{current_version, steps};
 use super::records::Record;
-use super::{Quarantined, StoreError, StoreResult};
-use crate::domain::SourceDomain;
+use super::{Appended, Quarantined, StoreError, StoreResult};
+use crate::domain::{Receipt, SourceDomain};
 use crate::samples::{Index, Sample};
 
 /// sled's page cache by default: 64 MiB (sled's own default is 1 GiB, more
@@ -24,6 +24,30 @@ const META: &str = "meta";
 const DOMAIN_SAMPLES: &str = "domain_samples";
 const MISSION_SAMPLES: &str = "mission_samples";
 const SCHEMA_KEY: &[u8] = b"schema_version";
+
+/// The answer to a retried batch whose receipt is `kept`: its first
+/// acknowledgement again, or a refusal if the key named other samples.
+fn replayed(receipt: &Receipt, kept: &[u8]) -> StoreResult<Appended> {
+    let total = kept
+        .get(32..40)
+        .and_then(|t| <[u8; 8]>::try_from(t).ok())
+        .map(u64::from_be_bytes);
+    match total {
+        Some(total) if kept[..32] == receipt.digest => Ok(Appended {
+            total: total as usize,
+            replayed: true,
+        }),
+        Some(_) => Err(StoreError::KeyReused(receipt.key.as_str().to_string())),
+        None => Err(StoreError::Corrupt {
+            tree: "receipts",
+            reason: format!(
+                "receipt of {:?} is {} bytes",
+                receipt.key.as_str(),
+                kept.len()
+            ),
+        }),
+    }
+}
 
 /// sled-backed store.
 pub struct SledStore {
@@ -276,13 +300,21 @@ impl SledStore {
         owner: &str,
         samples: &[Sample],
         version: Option<u64>,
-    ) -> StoreResult<usize> {
+        receipt: Option<&Receipt>,
+    ) -> StoreResult<Appended> {
         let stored = self.tree(tree)?;
         // Read-modify-write of the count: appends are serialised.
         let _one_at_a_time = self
             .append_lock
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if let Some(receipt) = receipt
+            && let Some(kept) = stored
+                .get(receipt_key(owner, receipt.key.as_str()))
+                .map_err(backend)?
+        {
+            return replayed(receipt, &kept);
+        }
         let key = count_key(owner);
         let before = read_u64(stored.get(&key).map_err(backend)?.as_deref());
         let total = before + samples.len() as u64;
@@ -294,8 +326,17 @@ impl SledStore {
         if let Some(v) = version {
             batch.insert(version_key(owner), &v.to_be_bytes());
         }
+        if let Some(receipt) = receipt {
+            // The digest, then the total the client was told.
+            let mut kept = receipt.digest.to_vec();
+            kept.extend_from_slice(&total.to_be_bytes());
+            batch.insert(receipt_key(owner, receipt.key.as_str()), kept);
+        }
         stored.apply_batch(batch).map_err(backend)?;
-        Ok(total as usize)
+        Ok(Appended {
+            total: total as usize,
+            replayed: false,
+        })
     }
 
     /// Decoded blocks of an owner from `from` (a key) on, each with the

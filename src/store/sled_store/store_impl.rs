@@ -2,11 +2,11 @@
 //! its domain type (undecodable records quarantined), samples in blocks.
 
 use super::super::records::{DomainRecord, MissionModelRecord, MissionRecord, ReferenceRecord};
-use super::super::{Quarantined, Store, StoreResult};
+use super::super::{Appended, Quarantined, Store, StoreResult};
 use super::{DOMAIN_SAMPLES, MISSION_SAMPLES, SledStore, backend, model_key};
-use crate::domain::{Mission, MissionModel, ReferenceFit, SourceDomain};
+use crate::domain::{Mission, MissionModel, Receipt, ReferenceFit, SourceDomain};
 use crate::samples::{Index, Sample};
-use crate::store::blocks::{count_key, owner_prefix, version_key};
+use crate::store::blocks::{count_key, owner_prefix, receipt_prefix, version_key};
 
 impl Store for SledStore {
     fn put_domain(&self, domain: &SourceDomain) -> StoreResult<()> {
@@ -37,6 +37,9 @@ impl Store for SledStore {
         for kv in samples.scan_prefix(owner_prefix(name)) {
             batch.remove(kv.map_err(backend)?.0);
         }
+        for kv in samples.scan_prefix(receipt_prefix(name)) {
+            batch.remove(kv.map_err(backend)?.0);
+        }
         batch.remove(count_key(name));
         batch.remove(version_key(name));
         samples.apply_batch(batch).map_err(backend)?;
@@ -54,7 +57,8 @@ impl Store for SledStore {
         name: &str,
         samples: &[Sample],
         data_version: u64,
-    ) -> StoreResult<usize> {
+        receipt: Option<&Receipt>,
+    ) -> StoreResult<Appended> {
         if self.domain(name)?.is_none() {
             self.put_domain(&SourceDomain {
                 name: crate::domain::DomainName::parse("name", name)
@@ -68,7 +72,7 @@ impl Store for SledStore {
         // The samples and the data version go in one batch: a reader (or a
         // crash) never sees the new samples under the old data version,
         // which would leave a stale reference GPR looking current.
-        self.append(DOMAIN_SAMPLES, name, samples, Some(data_version))
+        self.append(DOMAIN_SAMPLES, name, samples, Some(data_version), receipt)
     }
 
     fn domain_samples(&self, name: &str) -> StoreResult<Vec<Sample>> {
@@ -99,8 +103,13 @@ impl Store for SledStore {
         self.all::<MissionRecord>("missions")
     }
 
-    fn append_mission_samples(&self, id: &str, samples: &[Sample]) -> StoreResult<usize> {
-        self.append(MISSION_SAMPLES, id, samples, None)
+    fn append_mission_samples(
+        &self,
+        id: &str,
+        samples: &[Sample],
+        receipt: Option<&Receipt>,
+    ) -> StoreResult<Appended> {
+        self.append(MISSION_SAMPLES, id, samples, None, receipt)
     }
 
     fn mission_samples(&self, id: &str) -> StoreResult<Vec<Sample>> {

@@ -28,10 +28,16 @@ fn pages_recent_samples_and_positions_cross_block_boundaries() {
     for n in [700, 5, 900] {
         let batch: Vec<Sample> = (all..all + n).map(|i| sample("m", pitch(i))).collect();
         all += n;
-        assert_eq!(store.append_mission_samples("m", &batch).unwrap(), all);
+        assert_eq!(
+            store
+                .append_mission_samples("m", &batch, None)
+                .unwrap()
+                .total,
+            all
+        );
     }
     store
-        .append_mission_samples("m2", &[sample("m2", 1.0)])
+        .append_mission_samples("m2", &[sample("m2", 1.0)], None)
         .unwrap();
     assert_eq!(store.mission_sample_count("m").unwrap(), 1605);
     let recent = store.recent_mission_samples("m", 600).unwrap();
@@ -55,6 +61,7 @@ fn pages_recent_samples_and_positions_cross_block_boundaries() {
             "d",
             &(0..1200).map(|i| sample("d", pitch(i))).collect::<Vec<_>>(),
             4,
+            None,
         )
         .and_then(|_| store.domain_samples_from("d", 1100))
         .unwrap()
@@ -104,17 +111,22 @@ fn samples_keep_arrival_order_per_owner_and_survive_reopen() {
         let store = SledStore::open(&dir).unwrap();
         assert_eq!(store.schema_version().unwrap(), current_version());
         let a: Vec<Sample> = (0..5).map(|i| sample("a", i as f64)).collect();
-        assert_eq!(store.append_domain_samples("a", &a, 1).unwrap(), 5);
+        assert_eq!(
+            store.append_domain_samples("a", &a, 1, None).unwrap().total,
+            5
+        );
         assert_eq!(
             store
-                .append_domain_samples("ab", &[sample("ab", 9.0)], 2)
-                .unwrap(),
+                .append_domain_samples("ab", &[sample("ab", 9.0)], 2, None)
+                .unwrap()
+                .total,
             1
         );
         assert_eq!(
             store
-                .append_domain_samples("a", &[sample("a", 7.0)], 3)
-                .unwrap(),
+                .append_domain_samples("a", &[sample("a", 7.0)], 3, None)
+                .unwrap()
+                .total,
             6
         );
         store.flush().unwrap();
@@ -207,4 +219,60 @@ fn a_value_that_would_not_read_back_is_refused_and_nothing_written() {
     }
     assert_eq!(store.reference("a", Index::Slip).unwrap(), None);
     assert!(store.quarantined_records().is_empty());
+}
+
+#[test]
+fn a_keyed_batch_is_stored_once_survives_reopen_and_its_key_dies_with_its_domain() {
+    use crate::domain::{Batch, BatchKey, Owner, Receipt};
+    let dir = temp_dir("receipts");
+    let keyed = |pitch: f64| {
+        let s = Sample {
+            slip: Some(0.1),
+            ..Sample::at("", pitch)
+        };
+        let batch = Batch::parse(Owner::Mission("m"), vec![s]).unwrap();
+        let key = BatchKey::parse("k", "rover-1/7").unwrap().unwrap();
+        (Receipt::of(key, &batch), batch)
+    };
+    let (receipt, batch) = keyed(5.0);
+    {
+        let store = SledStore::open(&dir).unwrap();
+        let first = store
+            .append_mission_samples("m", batch.samples(), Some(&receipt))
+            .unwrap();
+        assert_eq!((first.total, first.replayed), (1, false));
+        store
+            .append_mission_samples("m", batch.samples(), None)
+            .unwrap();
+        store.flush().unwrap();
+    }
+    let store = SledStore::open(&dir).unwrap();
+    let again = store
+        .append_mission_samples("m", batch.samples(), Some(&receipt))
+        .unwrap();
+    assert_eq!(
+        (again.total, again.replayed),
+        (1, true),
+        "the first answer, again"
+    );
+    assert_eq!(store.mission_sample_count("m").unwrap(), 2);
+    let (other, other_batch) = keyed(6.0);
+    let e = store
+        .append_mission_samples("m", other_batch.samples(), Some(&other))
+        .unwrap_err();
+    assert!(matches!(e, StoreError::KeyReused(_)), "{e}");
+    assert_eq!(
+        store.mission_sample_count("m").unwrap(),
+        2,
+        "nothing stored"
+    );
+    // A domain's receipts go with it: the key is free for the next one.
+    store
+        .append_domain_samples("d", batch.samples(), 1, Some(&receipt))
+        .unwrap();
+    assert!(store.delete_domain("d").unwrap());
+    let fresh = store
+        .append_domain_samples("d", other_batch.samples(), 2, Some(&other))
+        .unwrap();
+    assert_eq!((fresh.total, fresh.replayed), (1, false));
 }

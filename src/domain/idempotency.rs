@@ -1,0 +1,108 @@
+//! Idempotent ingest: a client names a batch (REST `Idempotency-Key`, gRPC
+//! `batch_id`), so a retry after a lost reply is acknowledged again instead
+//! of being stored twice.
+
+use sha2::{Digest, Sha256};
+
+use super::batch::Batch;
+use super::field::FieldError;
+
+/// Longest batch key.
+pub const MAX_BATCH_KEY_LEN: usize = 128;
+
+/// A client's name for one batch: 1-128 visible ASCII characters.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BatchKey(String);
+
+impl BatchKey {
+    /// Parses `value` of `field`; an empty value means no key.
+    pub fn parse(field: &str, value: &str) -> Result<Option<Self>, FieldError> {
+        if value.is_empty() {
+            return Ok(None);
+        }
+        if value.len() > MAX_BATCH_KEY_LEN {
+            return Err(FieldError::new(
+                field,
+                format!("{} characters; at most {MAX_BATCH_KEY_LEN}", value.len()),
+            ));
+        }
+        if !value.bytes().all(|b| b.is_ascii_graphic()) {
+            return Err(FieldError::new(
+                field,
+                "only visible ASCII characters (no spaces or controls)",
+            ));
+        }
+        Ok(Some(Self(value.to_string())))
+    }
+
+    /// The key as given.
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+}
+
+/// What the store keeps of a keyed batch, in the same write as its
+/// samples: the key, and a digest that tells a retry from a different
+/// batch sent under the same key.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Receipt {
+    /// The client's key.
+    pub key: BatchKey,
+    /// SHA-256 of the batch's samples in their stored (normalised) form.
+    pub digest: [u8; 32],
+}
+
+impl Receipt {
+    /// The receipt of `batch` sent under `key`.
+    pub fn of(key: BatchKey, batch: &Batch) -> Self {
+        let mut hasher = Sha256::new();
+        for sample in batch.samples() {
+            // Sample serialises infallibly (plain fields); the separator
+            // keeps two batches from hashing alike by regrouping.
+            hasher.update(serde_json::to_vec(sample).unwrap_or_default());
+            hasher.update(b"\n");
+        }
+        Self {
+            key,
+            digest: hasher.finalize().into(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::Owner;
+    use crate::samples::Sample;
+
+    fn batch(slip: f64) -> Batch {
+        let s = Sample {
+            slip: Some(slip),
+            ..Sample::at("", 5.0)
+        };
+        Batch::parse(Owner::Mission("m1"), vec![s]).unwrap()
+    }
+
+    #[test]
+    fn a_key_is_visible_ascii_of_bounded_length_and_empty_means_none() {
+        assert_eq!(BatchKey::parse("k", "").unwrap(), None);
+        assert_eq!(
+            BatchKey::parse("k", "rover-7/batch:42")
+                .unwrap()
+                .unwrap()
+                .as_str(),
+            "rover-7/batch:42"
+        );
+        assert!(BatchKey::parse("k", "a b").is_err());
+        assert!(BatchKey::parse("k", "é").is_err());
+        assert!(BatchKey::parse("k", &"x".repeat(129)).is_err());
+    }
+
+    #[test]
+    fn the_digest_tells_a_retry_from_a_different_batch() {
+        let key = || BatchKey::parse("k", "b1").unwrap().unwrap();
+        let first = Receipt::of(key(), &batch(0.1));
+        assert_eq!(first, Receipt::of(key(), &batch(0.1)));
+        assert_ne!(first.digest, Receipt::of(key(), &batch(0.2)).digest);
+    }
+}
