@@ -6,6 +6,10 @@
 //! the most recent samples or the samples from a position on be read
 //! without decoding the rest.
 //!
+//! A batch first fills the owner's last block, if it has room, so small
+//! batches (a rover's five samples at a time) make one key per [`BLOCK`]
+//! samples too, not one per batch.
+//!
 //! Beside its blocks an owner has its sample count (`owner, 1`) and, for a
 //! domain, the data version of its last batch (`owner, 2`).
 

@@ -8,7 +8,8 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use super::blocks::{
-    block_first, block_key, blocks_of, count_key, is_block_key, read_u64, receipt_key, version_key,
+    BLOCK, block_first, block_key, blocks_of, count_key, is_block_key, read_u64, receipt_key,
+    version_key,
 };
 use super::migrations::{current_version, steps};
 use super::records::Record;
@@ -319,7 +320,18 @@ impl SledStore {
         let before = read_u64(stored.get(&key).map_err(backend)?.as_deref());
         let total = before + samples.len() as u64;
         let mut batch = sled::Batch::default();
-        for (first, block) in blocks_of(before, samples) {
+        // Small batches fill the last block before starting a new one:
+        // sled holds memory per key, so keys must grow with the samples,
+        // not with the number of batches.
+        let mut rest = samples;
+        if let Some((first, mut last)) = self.partial_last_block(tree, owner, before)? {
+            let (fill, tail) = rest.split_at((BLOCK - last.len()).min(rest.len()));
+            last.extend_from_slice(fill);
+            batch.insert(block_key(owner, first), encode(&last)?);
+            rest = tail;
+        }
+        let start = total - rest.len() as u64;
+        for (first, block) in blocks_of(start, rest) {
             batch.insert(block_key(owner, first), encode(&block)?);
         }
         batch.insert(key, &total.to_be_bytes());
@@ -337,6 +349,29 @@ impl SledStore {
             total: total as usize,
             replayed: false,
         })
+    }
+
+    /// The owner's last block if it ends at `before` with room left: its
+    /// first index and samples.
+    fn partial_last_block(
+        &self,
+        tree: &'static str,
+        owner: &str,
+        before: u64,
+    ) -> StoreResult<Option<(u64, Vec<Sample>)>> {
+        let last = self
+            .tree(tree)?
+            .range(block_key(owner, 0)..block_key(owner, before))
+            .next_back()
+            .transpose()
+            .map_err(backend)?;
+        let Some((key, value)) = last else {
+            return Ok(None);
+        };
+        let first = block_first(&key);
+        let samples: Vec<Sample> = decode(tree, &value)?;
+        let ends_here = first + samples.len() as u64 == before;
+        Ok((ends_here && samples.len() < BLOCK).then_some((first, samples)))
     }
 
     /// Decoded blocks of an owner from `from` (a key) on, each with the

@@ -276,3 +276,50 @@ fn a_keyed_batch_is_stored_once_survives_reopen_and_its_key_dies_with_its_domain
         .unwrap();
     assert_eq!((fresh.total, fresh.replayed), (1, false));
 }
+
+#[test]
+fn small_batches_fill_the_last_block_so_keys_grow_with_samples_not_batches() {
+    let dir = temp_dir("coalesce");
+    let store = SledStore::open(&dir).unwrap();
+    let pitch = |i: usize| i as f64 / 1000.0;
+    // 300 batches of 5: 1,500 samples, which fit in three blocks of 512.
+    for b in 0..300 {
+        let batch: Vec<Sample> = (b * 5..b * 5 + 5).map(|i| sample("m", pitch(i))).collect();
+        assert_eq!(
+            store
+                .append_mission_samples("m", &batch, None)
+                .unwrap()
+                .total,
+            b * 5 + 5
+        );
+    }
+    let blocks = store
+        .tree(MISSION_SAMPLES)
+        .unwrap()
+        .scan_prefix(crate::store::blocks::owner_prefix("m"))
+        .count();
+    assert_eq!(blocks, 3);
+    // Order, positions and paging are those of one sample per arrival.
+    let all: Vec<f64> = store
+        .mission_samples("m")
+        .unwrap()
+        .iter()
+        .map(|s| s.pitch_deg)
+        .collect();
+    assert_eq!(all, (0..1500).map(pitch).collect::<Vec<_>>());
+    let page = store.mission_samples_page("m", Some(1022), 3).unwrap();
+    let got: Vec<(u64, f64)> = page.into_iter().map(|(c, s)| (c, s.pitch_deg)).collect();
+    assert_eq!(
+        got,
+        vec![
+            (1023, pitch(1023)),
+            (1024, pitch(1024)),
+            (1025, pitch(1025))
+        ]
+    );
+    let recent = store.recent_mission_samples("m", 4).unwrap();
+    assert_eq!(
+        recent.iter().map(|s| s.pitch_deg).collect::<Vec<_>>(),
+        (1496..1500).map(pitch).collect::<Vec<_>>()
+    );
+}
