@@ -270,6 +270,21 @@ fn metrics_upkeep(mut stop: watch::Receiver<bool>) {
     });
 }
 
+/// Hands the allocator's free pages back to the kernel each
+/// [`crate::memory::TRIM_EVERY`] until shutdown, on a blocking thread: a
+/// trim walks every arena under its lock.
+fn memory_upkeep(mut stop: watch::Receiver<bool>) {
+    tokio::spawn(async move {
+        loop {
+            tokio::select! {
+                _ = tokio::time::sleep(crate::memory::TRIM_EVERY) => {}
+                _ = stop.wait_for(|s| *s) => return,
+            }
+            let _ = tokio::task::spawn_blocking(crate::memory::release_free_pages).await;
+        }
+    });
+}
+
 /// The configured tokens, and a log line saying whether access control is on.
 fn access_control(config: &ServeConfig) -> Result<Arc<Auth>, AppError> {
     let auth = Arc::new(Auth::new(&config.tokens).map_err(AppError::Auth)?);
@@ -380,6 +395,7 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
     let (shutdown, shutdown_rx) = watch::channel(false);
     watch_store_size(&service, config.store_warn_bytes, shutdown_rx.clone());
     metrics_upkeep(shutdown_rx.clone());
+    memory_upkeep(shutdown_rx.clone());
     let trainer = tokio::spawn(trainer::run(
         service.clone(),
         jobs,

@@ -10,6 +10,7 @@ pub mod demo;
 pub mod domain;
 pub mod engine;
 pub mod evaluation;
+pub mod memory;
 pub mod processing;
 pub mod report;
 pub mod samples;

@@ -355,6 +355,7 @@ fn init_logging(format: LogFormat) {
 pub fn run(args: &ServeArgs) -> Result<String, CliError> {
     let (config, format) = resolve(args)?;
     init_logging(format);
+    crate::memory::tune_allocator();
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Serve(e.into()))?;
     runtime.block_on(serve_until(&config, shutdown_signal()))?;
     Ok("travd stopped cleanly".into())

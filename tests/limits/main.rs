@@ -10,6 +10,7 @@ mod bodies;
 mod connections;
 mod idempotency;
 mod races;
+mod soak;
 mod streams;
 
 use std::path::PathBuf;

@@ -1,0 +1,55 @@
+//! The allocator's part of resident memory in a long-running service.
+//!
+//! Training builds matrices of a few MB on blocking threads and frees them
+//! a moment later. glibc gives each thread that allocates its own arena (up
+//! to eight per core), serves blocks below a threshold that rises with
+//! every large free from those arenas, and keeps freed pages inside them:
+//! resident memory climbs with every new thread and stays at the sum of
+//! their peaks. Fewer arenas, a fixed threshold (larger blocks are mapped
+//! and unmapped on their own) and a trim each second hand those pages back
+//! (README, "Limits": the soak's figures).
+
+use std::time::Duration;
+
+/// How often [`release_free_pages`] should run.
+pub const TRIM_EVERY: Duration = Duration::from_secs(1);
+
+/// Arenas when `MALLOC_ARENA_MAX` is not set: enough that the runtime's
+/// workers rarely contend on one.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+const ARENAS: libc::c_int = 4;
+
+/// Blocks from this size up are mapped on their own when
+/// `MALLOC_MMAP_THRESHOLD_` is not set; a matrix of 90 x 90 f64 is one.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+const MAP_FROM_BYTES: libc::c_int = 64 * 1024;
+
+/// Caps glibc's malloc arenas and fixes its mapping threshold, each unless
+/// the operator set it in the environment. Call before any thread starts.
+pub fn tune_allocator() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    for (variable, option, value) in [
+        ("MALLOC_ARENA_MAX", libc::M_ARENA_MAX, ARENAS),
+        (
+            "MALLOC_MMAP_THRESHOLD_",
+            libc::M_MMAP_THRESHOLD,
+            MAP_FROM_BYTES,
+        ),
+    ] {
+        if std::env::var_os(variable).is_none() {
+            // SAFETY: mallopt only sets a tunable; no thread allocates yet.
+            unsafe {
+                libc::mallopt(option, value);
+            }
+        }
+    }
+}
+
+/// Returns the free pages inside the heap's arenas to the kernel.
+pub fn release_free_pages() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim takes the arenas' locks itself.
+    unsafe {
+        libc::malloc_trim(0);
+    }
+}
