@@ -7,12 +7,16 @@ use crate::service::ServiceError;
 
 /// A mission id from a path segment or a `mission_id` field.
 pub fn mission_id(s: &str) -> Result<MissionId, ServiceError> {
-    Ok(MissionId::parse("mission_id", s)?)
+    let id = MissionId::parse("mission_id", s)?;
+    crate::api::request_id::record_mission(id.as_str());
+    Ok(id)
 }
 
 /// A domain name from a path segment or a `name` field.
 pub fn domain_name(s: &str) -> Result<DomainName, ServiceError> {
-    Ok(DomainName::parse("name", s)?)
+    let name = DomainName::parse("name", s)?;
+    crate::api::request_id::record_domain(name.as_str());
+    Ok(name)
 }
 
 /// An index from a path segment or an `index` field.

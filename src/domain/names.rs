@@ -82,7 +82,7 @@ key_type!(
 );
 
 impl MissionId {
-    /// The id of the `n`-th id the store handed out.
+    /// The id of the store's `n`-th mission.
     pub fn from_sequence(n: u64) -> Self {
         Self(format!("m{n}"))
     }

@@ -28,6 +28,14 @@ impl KernelKind {
         }
     }
 
+    /// The name the export and the APIs use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::SquaredExponential => "squared_exponential",
+            Self::Linear => "linear",
+        }
+    }
+
     /// Number of kernel hyperparameters for d features.
     pub fn n_params(self, d: usize) -> usize {
         match self {

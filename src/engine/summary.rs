@@ -15,6 +15,9 @@ use super::risk::p_risk;
 pub struct ComponentSummary {
     /// Source domain.
     pub source: String,
+    /// The component's similarity lambda (a method may give a source
+    /// several, each with its own weight).
+    pub lambda: f64,
     /// Mixture weight.
     pub weight: f64,
     /// Component mean.
@@ -40,6 +43,59 @@ pub struct PointSummary {
     pub p_risk: f64,
     /// Active components.
     pub components: Vec<ComponentSummary>,
+}
+
+/// One source's part in a mixture, over its components.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SourceSummary {
+    /// Source domain.
+    pub source: String,
+    /// Total weight of its components.
+    pub weight: f64,
+    /// Weight-averaged lambda of its components (the posterior mean of
+    /// lambda for a method that spreads a source over several); the plain
+    /// mean when all its weights are 0.
+    pub lambda: f64,
+    /// How many components it has.
+    pub components: usize,
+}
+
+/// Each source's total weight and mean lambda, in the mixture's order of
+/// first appearance.
+pub fn summarize_sources(prediction: &MixturePrediction) -> Vec<SourceSummary> {
+    let mut out: Vec<(SourceSummary, f64)> = Vec::new();
+    for (s, _) in &prediction.components {
+        let at = match out.iter().position(|(o, _)| o.source == s.source) {
+            Some(at) => at,
+            None => {
+                out.push((
+                    SourceSummary {
+                        source: s.source.clone(),
+                        weight: 0.0,
+                        lambda: 0.0,
+                        components: 0,
+                    },
+                    0.0,
+                ));
+                out.len() - 1
+            }
+        };
+        let (o, plain) = &mut out[at];
+        o.weight += s.weight;
+        o.lambda += s.weight * s.lambda;
+        o.components += 1;
+        *plain += s.lambda;
+    }
+    out.into_iter()
+        .map(|(mut o, plain)| {
+            o.lambda = if o.weight > 0.0 {
+                o.lambda / o.weight
+            } else {
+                plain / o.components as f64
+            };
+            o
+        })
+        .collect()
 }
 
 /// Summarises `prediction` at the rows of `x`, with risk at `y_threshold`.
@@ -86,6 +142,7 @@ fn summarize_range(
                     .iter()
                     .map(|(s, p)| ComponentSummary {
                         source: s.source.clone(),
+                        lambda: s.lambda,
                         weight: s.weight,
                         mean: p.mean[i],
                         variance: p.variance[i],
@@ -94,4 +151,49 @@ fn summarize_range(
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::mstgpr::SourceWeight;
+    use crate::engine::transfer::ComponentPrediction;
+
+    fn component(source: &str, lambda: f64, weight: f64) -> (SourceWeight, ComponentPrediction) {
+        let point = ComponentPrediction {
+            mean: vec![0.1],
+            latent_variance: vec![0.01],
+            variance: vec![0.02],
+        };
+        let weight = SourceWeight {
+            source: source.into(),
+            lambda,
+            weight,
+        };
+        (weight, point)
+    }
+
+    #[test]
+    fn a_source_sums_its_weights_and_averages_its_lambdas_by_weight() {
+        let prediction = MixturePrediction {
+            components: vec![
+                component("gravel", 0.2, 0.1),
+                component("sand", 0.9, 0.5),
+                component("gravel", 0.6, 0.3),
+                component("rock", 0.1, 0.0),
+                component("rock", 0.3, 0.0),
+            ],
+        };
+        let sources = summarize_sources(&prediction);
+        let names: Vec<&str> = sources.iter().map(|s| s.source.as_str()).collect();
+        assert_eq!(names, ["gravel", "sand", "rock"]);
+        // gravel: weight 0.4, lambda (0.1 * 0.2 + 0.3 * 0.6) / 0.4 = 0.5.
+        assert!((sources[0].weight - 0.4).abs() < 1e-15);
+        assert!((sources[0].lambda - 0.5).abs() < 1e-15);
+        assert_eq!(sources[0].components, 2);
+        assert_eq!((sources[1].weight, sources[1].lambda), (0.5, 0.9));
+        // No weight: the plain mean, (0.1 + 0.3) / 2.
+        assert_eq!(sources[2].weight, 0.0);
+        assert!((sources[2].lambda - 0.2).abs() < 1e-15);
+    }
 }

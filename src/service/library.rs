@@ -52,6 +52,7 @@ impl Service {
     }
 
     /// Creates or updates a domain's description and anchors.
+    #[tracing::instrument(skip_all, fields(domain = name.as_str()))]
     pub fn put_domain(
         &self,
         name: &DomainName,
@@ -83,6 +84,7 @@ impl Service {
 
     /// Appends measured samples to a domain (created on first use), all or
     /// nothing, durable before it returns. Returns the domain's total.
+    #[tracing::instrument(skip_all, fields(domain = name.as_str(), samples = batch.samples().len()))]
     pub fn ingest_domain_samples(
         &self,
         name: &DomainName,
@@ -116,6 +118,7 @@ impl Service {
     }
 
     /// Deletes a domain no mission uses.
+    #[tracing::instrument(skip_all, fields(domain = name.as_str()))]
     pub fn delete_domain(&self, name: &DomainName) -> Result<(), ServiceError> {
         let _change = self.library_change();
         let users: Vec<String> = self
@@ -144,6 +147,7 @@ impl Service {
 
     /// Adds a mission's samples to the library as a new source domain:
     /// today's target is tomorrow's source (the paper's lifelong learning).
+    #[tracing::instrument(skip_all, fields(mission = id.as_str(), domain = %request.domain))]
     pub fn promote(
         &self,
         id: &MissionId,
@@ -367,6 +371,7 @@ impl Service {
 
     /// Fits (or loads) every reference GPR of a domain: the background job
     /// after a change. An index without data is not an error.
+    #[tracing::instrument(skip_all, fields(domain = name.as_str()))]
     pub fn refit_domain(&self, name: &DomainName) -> Result<(), ServiceError> {
         for index in INDICES {
             match self.reference(name.as_str(), index) {

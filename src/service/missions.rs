@@ -24,6 +24,7 @@ pub const MAX_SAMPLE_PAGE: usize = 10_000;
 impl Service {
     /// Creates a mission and returns it. What the spec cannot know (that
     /// its sources exist) is checked here.
+    #[tracing::instrument(skip_all, fields(name = %spec.name))]
     pub fn create_mission(&self, spec: MissionSpec) -> Result<Mission, ServiceError> {
         let _change = self.library_change();
         let all: Vec<_> = self.store.domains()?.into_iter().map(|d| d.name).collect();
@@ -40,7 +41,7 @@ impl Service {
             )));
         }
         let mission = Mission {
-            id: MissionId::from_sequence(self.store.next_id()?),
+            id: MissionId::from_sequence(self.store.next_mission_number()?),
             name: spec.name,
             sources,
             indices: spec.indices,
@@ -66,6 +67,7 @@ impl Service {
 
     /// Appends in-situ samples to a mission, all or nothing, durable before
     /// it returns, and schedules retraining. Returns the mission's total.
+    #[tracing::instrument(skip_all, fields(mission = id.as_str(), samples = batch.samples().len()))]
     pub fn ingest_mission_samples(
         &self,
         id: &MissionId,
@@ -154,9 +156,7 @@ impl Service {
                 ..e.as_ref().clone()
             }),
             None => None,
-        }
-        .map(|e| serde_json::to_value(e).map_err(|e| ServiceError::Internal(e.to_string())))
-        .transpose()?;
+        };
         Ok(ModelView {
             version: state.version,
             status: state.status,
@@ -179,6 +179,7 @@ impl Service {
 
     /// Trains a new version of one mission model (the trainer calls this on
     /// a blocking thread), persists it, then swaps it in.
+    #[tracing::instrument(skip_all, fields(mission = id.as_str(), index = index.name()))]
     pub fn retrain(&self, id: &MissionId, index: Index) -> Result<(), ServiceError> {
         let mission = self.mission(id)?;
         let id = id.as_str();

@@ -7,7 +7,7 @@ use crate::domain::{DomainName, MissionId};
 use crate::engine::data::points;
 use crate::engine::mstgpr::MixturePrediction;
 use crate::engine::risk::{check_probability, cvar, label, p_risk};
-use crate::engine::summary::summarize;
+use crate::engine::summary::{summarize, summarize_sources};
 use crate::samples::Index;
 
 use super::Service;
@@ -55,6 +55,7 @@ impl Service {
     }
 
     /// Predictive distributions at `x` (one row of features per point).
+    #[tracing::instrument(skip_all, fields(mission = id.as_str(), index = index.name(), points = x.len()))]
     pub fn predict(
         &self,
         id: &MissionId,
@@ -66,10 +67,12 @@ impl Service {
         Ok(Prediction {
             model_version: state.version,
             points: summarize(&p, q.as_ref(), y_threshold),
+            sources: summarize_sources(&p),
         })
     }
 
     /// Risk at `x` (method.md §6).
+    #[tracing::instrument(skip_all, fields(mission = id.as_str(), index = index.name(), points = x.len()))]
     pub fn risk(
         &self,
         id: &MissionId,
@@ -100,6 +103,7 @@ impl Service {
     }
 
     /// The predictive curve on `from..=to` every `step` degrees of pitch.
+    #[tracing::instrument(skip_all, fields(mission = id.as_str(), index = index.name()))]
     pub fn curve(
         &self,
         id: &MissionId,
@@ -121,6 +125,7 @@ impl Service {
 
     /// A source domain's reference GPR along pitch: the last fit shown
     /// (possibly of older data while a refit runs), never waiting for one.
+    #[tracing::instrument(skip_all, fields(domain = name.as_str(), index = index.name()))]
     pub fn reference_curve(
         &self,
         name: &DomainName,

@@ -48,7 +48,7 @@ pub struct ModelView {
     pub history: Vec<VersionInfo>,
     /// The model export, without or with training data.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub model: Option<serde_json::Value>,
+    pub model: Option<crate::engine::export::ModelExport>,
 }
 
 /// Predictions at query points.
@@ -58,6 +58,8 @@ pub struct Prediction {
     pub model_version: u64,
     /// One per point.
     pub points: Vec<PointSummary>,
+    /// Each source's total weight and weight-averaged lambda.
+    pub sources: Vec<crate::engine::summary::SourceSummary>,
 }
 
 /// Risk at one point.

@@ -148,6 +148,9 @@ pub trait Store: Send + Sync {
     fn mission_models(&self) -> StoreResult<Vec<MissionModel>>;
     /// A fresh unique id (monotonic).
     fn next_id(&self) -> StoreResult<u64>;
+    /// The next mission's number: 1 in a fresh store, then one more each
+    /// call, safe against concurrent callers.
+    fn next_mission_number(&self) -> StoreResult<u64>;
     /// Bytes the store takes on disk.
     fn size_on_disk(&self) -> StoreResult<u64>;
     /// Records that did not decode (skipped by every listing).

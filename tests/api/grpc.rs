@@ -65,11 +65,17 @@ async fn rover_streams_samples_and_watches_the_model_arrive() {
     let Some(MessageResponse::ListServicesResponse(list)) = reply.message_response else {
         panic!("not a service list")
     };
-    let names: Vec<String> = list.service.into_iter().map(|s| s.name).collect();
-    assert!(
-        names.contains(&"travd.v1.Missions".to_string())
-            && names.contains(&"travd.v1.Domains".to_string()),
-        "{names:?}"
+    let mut names: Vec<String> = list.service.into_iter().map(|s| s.name).collect();
+    names.sort();
+    // Every service served, health included.
+    assert_eq!(
+        names,
+        [
+            "grpc.health.v1.Health",
+            "grpc.reflection.v1.ServerReflection",
+            "travd.v1.Domains",
+            "travd.v1.Missions"
+        ],
     );
 
     let mut missions = MissionsClient::new(channel);
@@ -147,7 +153,12 @@ async fn rover_streams_samples_and_watches_the_model_arrive() {
     })
     .await
     .expect("a ready model within 2 minutes");
-    assert!(ready.version >= 1 && !ready.model_json.is_empty());
+    let detail = ready.detail.as_ref().expect("a typed model");
+    assert!(ready.version >= 1 && !detail.components.is_empty());
+    assert!(
+        ready.export_json.is_empty(),
+        "the JSON export only with_data"
+    );
 
     let p = missions
         .predict(pb::PredictRequest {

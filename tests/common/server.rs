@@ -42,6 +42,16 @@ impl Drop for Server {
 impl Server {
     /// Starts `travd serve` on `dir` with free ports and `extra` flags.
     pub fn start(dir: &Path, extra: &[&str]) -> Self {
+        Self::start_with(dir, extra, "warn", Stdio::null())
+    }
+
+    /// As [`Server::start`], logging at `filter` (`RUST_LOG`) to `log`.
+    pub fn start_logging(dir: &Path, extra: &[&str], filter: &str, log: &Path) -> Self {
+        let file = std::fs::File::create(log).expect("log file");
+        Self::start_with(dir, extra, filter, Stdio::from(file))
+    }
+
+    fn start_with(dir: &Path, extra: &[&str], filter: &str, stderr: Stdio) -> Self {
         let (http, grpc, ops) = (free_port(), free_port(), free_port());
         let child = Command::new(env!("CARGO_BIN_EXE_travd"))
             .args(["serve", "--data-dir"])
@@ -50,9 +60,9 @@ impl Server {
             .args(["--grpc", &format!("127.0.0.1:{grpc}")])
             .args(["--ops", &format!("127.0.0.1:{ops}")])
             .args(extra)
-            .env("RUST_LOG", "warn")
+            .env("RUST_LOG", filter)
             .stdout(Stdio::null())
-            .stderr(Stdio::null())
+            .stderr(stderr)
             .spawn()
             .expect("travd starts");
         Self {

@@ -2,7 +2,9 @@
 
 use crate::api::grpc_proto::v1 as pb;
 use crate::domain::{IndexDraft, Mission, MissionDraft, SourceDomain};
-use crate::engine::summary::PointSummary;
+use crate::engine::export::ModelExport;
+use crate::engine::kernel::Kernel;
+use crate::engine::summary::{PointSummary, SourceSummary};
 use crate::processing::Record;
 use crate::samples::Sample;
 use crate::service::{ModelView, PointRisk, ReferenceView, ServiceError};
@@ -91,25 +93,77 @@ pub fn mission_draft(r: pb::CreateMissionRequest) -> MissionDraft {
     }
 }
 
-/// A model view as protobuf.
-pub fn model_to(v: &ModelView) -> pb::Model {
-    pb::Model {
+/// A model view as protobuf: typed, and with the JSON export too when the
+/// view carries training data (the caller asked `with_data`).
+pub fn model_to(v: &ModelView) -> Result<pb::Model, ServiceError> {
+    let export_json = match &v.model {
+        Some(m) if m.training_data.is_some() => {
+            serde_json::to_vec(m).map_err(|e| ServiceError::Internal(e.to_string()))?
+        }
+        _ => Vec::new(),
+    };
+    Ok(pb::Model {
         version: v.version,
         status: v.status.name().into(),
         trained_on: v.trained_on as u64,
         error: v.error.clone().unwrap_or_default(),
-        model_json: v.model.as_ref().map(|m| m.to_string()).unwrap_or_default(),
-        trained_at: v.trained_at.unwrap_or_default(),
+        trained_at_unix_s: v.trained_at.unwrap_or_default(),
         history: v
             .history
             .iter()
             .map(|h| pb::VersionInfo {
                 version: h.version,
-                trained_at: h.trained_at,
+                trained_at_unix_s: h.trained_at,
                 trained_on: h.trained_on as u64,
                 objective: h.objective,
             })
             .collect(),
+        detail: v.model.as_ref().map(detail_to),
+        export_json,
+    })
+}
+
+/// A model export's fields as protobuf.
+fn detail_to(m: &ModelExport) -> pb::ModelDetail {
+    pb::ModelDetail {
+        index: m.index.clone(),
+        kernel: m.kernel.name().into(),
+        features: m.features.clone(),
+        method: m.method.clone(),
+        sigma_t: m.sigma_t,
+        lambda_threshold: m.lambda_threshold,
+        objective: m.objective,
+        seed: m.seed,
+        lambda_candidates: m.search.lambda_candidates as u64,
+        sigma_grid: m.search.sigma_grid.clone(),
+        folds: m.search.folds as u64,
+        components: m
+            .components
+            .iter()
+            .map(|c| pb::ModelComponent {
+                source: c.source.clone(),
+                lambda: c.lambda,
+                weight: c.weight,
+                normalization_mean: c.normalization.mean,
+                normalization_std: c.normalization.std,
+                hyperparameters: Some(hyperparameters_to(&c.hyperparameters)),
+                noise_variance: c.noise_variance,
+            })
+            .collect(),
+        n_target: m.n_target as u64,
+    }
+}
+
+fn hyperparameters_to(k: &Kernel) -> pb::Hyperparameters {
+    use pb::hyperparameters::Kernel as Pb;
+    pb::Hyperparameters {
+        kernel: Some(match k {
+            Kernel::SquaredExponential(k) => Pb::SquaredExponential(pb::SquaredExponential {
+                a1: k.a1,
+                a2: k.a2.clone(),
+            }),
+            Kernel::Linear(k) => Pb::Linear(pb::Linear { a3: k.a3, a4: k.a4 }),
+        }),
     }
 }
 
@@ -150,11 +204,22 @@ pub fn point_to(p: &PointSummary) -> pb::PointPrediction {
             .iter()
             .map(|c| pb::Component {
                 source: c.source.clone(),
+                lambda: c.lambda,
                 weight: c.weight,
                 mean: c.mean,
                 variance: c.variance,
             })
             .collect(),
+    }
+}
+
+/// A source's part in a mixture as protobuf.
+pub fn source_to(s: &SourceSummary) -> pb::SourceSummary {
+    pb::SourceSummary {
+        source: s.source.clone(),
+        weight: s.weight,
+        lambda: s.lambda,
+        components: s.components as u64,
     }
 }
 

@@ -5,7 +5,9 @@ use std::sync::Arc;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Request, Response, Status, Streaming};
 
-use super::convert::{domain_to, mission_draft, mission_to, model_to, point_to, risk_to};
+use super::convert::{
+    domain_to, mission_draft, mission_to, model_to, point_to, risk_to, source_to,
+};
 use crate::api::auth::Need;
 use crate::api::blocking;
 use crate::api::grpc_proto::v1 as pb;
@@ -170,7 +172,7 @@ impl pb::missions_server::Missions for MissionsApi {
             s.mission_model(&id, index, r.with_data)
         })
         .await?;
-        Ok(Response::new(model_to(&view)))
+        Ok(Response::new(model_to(&view)?))
     }
 
     type WatchModelStream = ReceiverStream<Result<pb::Model, Status>>;
@@ -194,7 +196,11 @@ impl pb::missions_server::Missions for MissionsApi {
         let service = self.service.clone();
         let mut shutdown = self.shutdown.clone();
         tokio::spawn(async move {
-            if tx.send(Ok(model_to(&current))).await.is_err() {
+            if tx
+                .send(model_to(&current).map_err(Status::from))
+                .await
+                .is_err()
+            {
                 return;
             }
             loop {
@@ -211,7 +217,7 @@ impl pb::missions_server::Missions for MissionsApi {
                         let view =
                             blocking(&service, move |s| s.mission_model(&id, index, with_data))
                                 .await
-                                .map(|v| model_to(&v))
+                                .and_then(|v| model_to(&v))
                                 .map_err(Status::from);
                         if tx.send(view).await.is_err() {
                             return;
@@ -240,6 +246,7 @@ impl pb::missions_server::Missions for MissionsApi {
         Ok(Response::new(pb::PredictReply {
             model_version: p.model_version,
             points: p.points.iter().map(point_to).collect(),
+            sources: p.sources.iter().map(source_to).collect(),
         }))
     }
 

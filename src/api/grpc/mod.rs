@@ -84,11 +84,14 @@ pub async fn routes(
     health_reporter
         .set_serving::<pb::missions_server::MissionsServer<missions::MissionsApi>>()
         .await;
+    // Reflection lists every service served here, health included.
     let reflection_v1 = tonic_reflection::server::Builder::configure()
         .register_encoded_file_descriptor_set(pb::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1()?;
     let reflection_v1alpha = tonic_reflection::server::Builder::configure()
         .register_encoded_file_descriptor_set(pb::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1alpha()?;
     let mut routes = Routes::builder();
     routes
@@ -123,6 +126,9 @@ pub async fn routes(
         ))
         .layer(axum::middleware::from_fn(
             crate::api::observability::track_grpc,
+        ))
+        .layer(axum::middleware::from_fn(
+            crate::api::request_id::trace_grpc,
         ));
     Ok(Routes::from(router))
 }

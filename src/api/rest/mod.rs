@@ -130,6 +130,9 @@ pub fn router(
         .layer(axum::middleware::from_fn(
             crate::api::observability::track_http,
         ))
+        .layer(axum::middleware::from_fn(
+            crate::api::request_id::trace_http,
+        ))
         .layer(axum::extract::DefaultBodyLimit::max(MAX_BODY))
         .with_state(service)
 }

@@ -3,10 +3,13 @@
 
 use super::super::records::{DomainRecord, MissionModelRecord, MissionRecord, ReferenceRecord};
 use super::super::{Appended, Quarantined, Store, StoreResult};
-use super::{DOMAIN_SAMPLES, MISSION_SAMPLES, SledStore, backend, model_key};
+use super::{DOMAIN_SAMPLES, META, MISSION_SAMPLES, SledStore, backend, model_key};
 use crate::domain::{Mission, MissionModel, Receipt, ReferenceFit, SourceDomain};
 use crate::samples::{Index, Sample};
-use crate::store::blocks::{count_key, owner_prefix, receipt_prefix, version_key};
+use crate::store::blocks::{count_key, owner_prefix, read_u64, receipt_prefix, version_key};
+
+/// The meta key holding the last mission number handed out.
+const MISSION_NUMBER: &[u8] = b"mission_number";
 
 impl Store for SledStore {
     fn put_domain(&self, domain: &SourceDomain) -> StoreResult<()> {
@@ -170,6 +173,31 @@ impl Store for SledStore {
 
     fn next_id(&self) -> StoreResult<u64> {
         self.db.generate_id().map_err(backend)
+    }
+
+    fn next_mission_number(&self) -> StoreResult<u64> {
+        let meta = self.tree(META)?;
+        loop {
+            let old = meta.get(MISSION_NUMBER).map_err(backend)?;
+            let last = match &old {
+                Some(v) => read_u64(Some(v)),
+                // Missions made before this counter took numbers from the
+                // shared id sequence: go on past the highest.
+                None => self
+                    .missions()?
+                    .iter()
+                    .filter_map(|m| m.id.as_str().strip_prefix('m')?.parse::<u64>().ok())
+                    .max()
+                    .unwrap_or(0),
+            };
+            let next = (last + 1).to_be_bytes();
+            let swapped = meta
+                .compare_and_swap(MISSION_NUMBER, old, Some(&next[..]))
+                .map_err(backend)?;
+            if swapped.is_ok() {
+                return Ok(last + 1);
+            }
+        }
     }
 
     fn size_on_disk(&self) -> StoreResult<u64> {

@@ -323,3 +323,54 @@ fn small_batches_fill_the_last_block_so_keys_grow_with_samples_not_batches() {
         (1496..1500).map(pitch).collect::<Vec<_>>()
     );
 }
+
+#[test]
+fn mission_numbers_count_from_one_and_go_on_past_older_missions() {
+    let fresh = SledStore::open(&temp_dir("numbers-fresh")).unwrap();
+    // Ids taken for other things do not move the mission count.
+    fresh.next_id().unwrap();
+    let numbers: Vec<u64> = (0..3)
+        .map(|_| fresh.next_mission_number().unwrap())
+        .collect();
+    assert_eq!(numbers, [1, 2, 3]);
+
+    // A store whose missions took numbers from the shared id sequence.
+    let dir = temp_dir("numbers-older");
+    let older = SledStore::open(&dir).unwrap();
+    let mission = crate::domain::Mission {
+        id: crate::domain::MissionId::from_sequence(1578),
+        name: crate::domain::MissionName::parse("name", "old").unwrap(),
+        sources: vec![],
+        indices: [(Index::Slip, Default::default())].into(),
+        features: vec![crate::samples::Feature::PitchDeg],
+        seed: 0,
+    };
+    older.put_mission(&mission).unwrap();
+    assert_eq!(older.next_mission_number().unwrap(), 1579);
+    drop(older);
+    let reopened = SledStore::open(&dir).unwrap();
+    assert_eq!(
+        reopened.next_mission_number().unwrap(),
+        1580,
+        "kept across a reopen"
+    );
+
+    // Concurrent callers never get the same number.
+    let shared = std::sync::Arc::new(fresh);
+    let handles: Vec<_> = (0..4)
+        .map(|_| {
+            let store = shared.clone();
+            std::thread::spawn(move || {
+                (0..50)
+                    .map(|_| store.next_mission_number().unwrap())
+                    .collect::<Vec<_>>()
+            })
+        })
+        .collect();
+    let mut all: Vec<u64> = handles
+        .into_iter()
+        .flat_map(|h| h.join().unwrap())
+        .collect();
+    all.sort_unstable();
+    assert_eq!(all, (4..204).collect::<Vec<u64>>());
+}

@@ -1,0 +1,158 @@
+//! A gRPC client reads every field of a model typed, without parsing JSON:
+//! the typed fields equal the JSON export, which stays available opt-in.
+
+use std::time::{Duration, Instant};
+
+use serde_json::{Value, json};
+use travd::api::grpc_proto::v1 as pb;
+use travd::api::grpc_proto::v1::missions_client::MissionsClient;
+
+use crate::server::Server;
+
+fn close(a: f64, b: &Value) -> bool {
+    let b = b.as_f64().unwrap();
+    a == b || (a - b).abs() <= 1e-12 * b.abs().max(1.0)
+}
+
+fn assert_detail_is_export(detail: &pb::ModelDetail, export: &Value) {
+    assert_eq!(detail.index, export["index"]);
+    assert_eq!(detail.kernel, export["kernel"]);
+    assert_eq!(json!(detail.features), export["features"]);
+    assert_eq!(detail.method, export["method"]);
+    assert!(close(detail.sigma_t, &export["sigma_t"]));
+    assert!(close(detail.lambda_threshold, &export["lambda_threshold"]));
+    assert!(close(detail.objective, &export["objective"]));
+    assert_eq!(json!(detail.seed), export["seed"]);
+    assert_eq!(
+        json!(detail.lambda_candidates),
+        export["search"]["lambda_candidates"]
+    );
+    assert_eq!(json!(detail.folds), export["search"]["folds"]);
+    assert_eq!(json!(detail.sigma_grid), export["search"]["sigma_grid"]);
+    assert_eq!(json!(detail.n_target), export["n_target"]);
+    let components = export["components"].as_array().unwrap();
+    assert_eq!(detail.components.len(), components.len());
+    for (typed, json) in detail.components.iter().zip(components) {
+        assert_eq!(typed.source, json["source"]);
+        assert!(close(typed.lambda, &json["lambda"]));
+        assert!(close(typed.weight, &json["weight"]));
+        assert!(close(
+            typed.normalization_mean,
+            &json["normalization"]["mean"]
+        ));
+        assert!(close(
+            typed.normalization_std,
+            &json["normalization"]["std"]
+        ));
+        assert!(close(typed.noise_variance, &json["noise_variance"]));
+        let h = &json["hyperparameters"];
+        match typed
+            .hyperparameters
+            .as_ref()
+            .and_then(|h| h.kernel.as_ref())
+            .unwrap()
+        {
+            pb::hyperparameters::Kernel::SquaredExponential(k) => {
+                assert_eq!(detail.kernel, "squared_exponential");
+                assert!(close(k.a1, &h["a1"]));
+                assert_eq!(json!(k.a2), h["a2"]);
+            }
+            pb::hyperparameters::Kernel::Linear(k) => {
+                assert_eq!(detail.kernel, "linear");
+                assert!(close(k.a3, &h["a3"]) && close(k.a4, &h["a4"]));
+            }
+        }
+    }
+}
+
+#[tokio::test]
+async fn typed_model_fields_equal_the_json_export_for_both_indices() {
+    travd::api::tls::install_default_provider();
+    let dir = std::env::temp_dir().join(format!("travd-contract-model-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut server = Server::start(&dir, &["--demo"]);
+    let http = reqwest::Client::new();
+    server.wait_up(&http).await;
+    let mission: Value = http
+        .post(format!("{}/v1/missions", server.base))
+        .json(&json!({"name": "typed", "sources": ["compacted_sand", "gravel"], "seed": 3}))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let id = mission["id"].as_str().unwrap().to_string();
+    let samples: Vec<Value> = (0..10)
+        .map(|i| {
+            let pitch = f64::from(i) * 0.5;
+            json!({"pitch_deg": pitch, "slip": 0.04 + 0.012 * pitch, "power_w": 80.0 + 2.0 * pitch})
+        })
+        .collect();
+    let stored = http
+        .post(format!("{}/v1/missions/{id}/samples", server.base))
+        .json(&json!({ "samples": samples }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(stored.status(), 200);
+    let channel = tonic::transport::Endpoint::from_shared(server.grpc.clone())
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let mut missions = MissionsClient::new(channel);
+    for index in ["slip", "power"] {
+        let request = |with_data| pb::ModelRequest {
+            mission_id: id.clone(),
+            index: index.into(),
+            with_data,
+        };
+        let deadline = Instant::now() + Duration::from_secs(120);
+        let model = loop {
+            let m = missions
+                .get_model(request(true))
+                .await
+                .unwrap()
+                .into_inner();
+            if m.status == "ready" {
+                break m;
+            }
+            assert!(Instant::now() < deadline, "{index}: no model");
+            tokio::time::sleep(Duration::from_millis(200)).await;
+        };
+        let detail = model.detail.as_ref().expect("typed detail");
+        let export: Value = serde_json::from_slice(&model.export_json).unwrap();
+        assert!(
+            export["training_data"].is_object(),
+            "with_data carries the training sets"
+        );
+        assert_detail_is_export(detail, &export);
+        // The REST document agrees, and without with_data no JSON is sent.
+        let rest: Value = http
+            .get(format!("{}/v1/missions/{id}/models/{index}", server.base))
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        assert_eq!(rest["version"], json!(model.version));
+        assert_detail_is_export(detail, &rest["model"]);
+        let lean = missions
+            .get_model(request(false))
+            .await
+            .unwrap()
+            .into_inner();
+        assert!(lean.export_json.is_empty());
+        assert_eq!(lean.detail.as_ref(), Some(detail));
+        assert_eq!(model.history.last().map(|h| h.version), Some(model.version));
+        eprintln!(
+            "{index}: {} typed components, method {}, sigma_T {}",
+            detail.components.len(),
+            detail.method,
+            detail.sigma_t
+        );
+    }
+    server.terminate(Duration::from_secs(15));
+}
