@@ -112,7 +112,7 @@ fn prediction(c: &mut Criterion) {
     group.bench_function("full_distribution", |b| {
         b.iter(|| {
             let p = model.predict(black_box(x.as_ref())).expect("predicts");
-            summarize(&p, x.as_ref(), 0.6)
+            summarize(&p, x.as_ref(), Some(0.6))
         })
     });
     group.finish();

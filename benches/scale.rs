@@ -167,7 +167,7 @@ fn mission_benchmarks(c: &mut Criterion) {
     group.bench_function("predict_10000_points", |b| {
         b.iter(|| {
             let p = learned.predict(black_box(x.as_ref())).expect("predicts");
-            summarize(&p, x.as_ref(), 0.6)
+            summarize(&p, x.as_ref(), Some(0.6))
         })
     });
     group.finish();

@@ -138,7 +138,7 @@ pub fn run(args: &LearnArgs) -> Result<String, CliError> {
         ModelExport::from_learning(&result, &pairs, &target, &labels, args.data.with_data)?;
     let x = points(&grid.iter().map(|&g| vec![g]).collect::<Vec<_>>())?;
     let prediction = result.model.predict(x.as_ref())?;
-    let predictions = summarize(&prediction, x.as_ref(), args.y_threshold);
+    let predictions = summarize(&prediction, x.as_ref(), Some(args.y_threshold));
     let out = LearnOutput {
         model: export,
         predictions,
@@ -207,7 +207,7 @@ fn render(args: &LearnArgs, out: &LearnOutput) -> String {
             p.variance.sqrt(),
             p.interval95[0],
             p.interval95[1],
-            p.p_risk
+            p.p_risk.unwrap_or(f64::NAN)
         );
     }
     s

@@ -4,8 +4,18 @@ use crate::samples::Index;
 
 use super::field::FieldError;
 
-/// Risk threshold of `p_risk` when a prediction or curve names none.
-pub const DEFAULT_Y_THRESHOLD: f64 = 0.6;
+/// Slip's risk threshold of `p_risk` when a prediction or curve names none.
+pub const DEFAULT_SLIP_THRESHOLD: f64 = 0.6;
+
+/// The threshold `p_risk` is computed at when a request names none: slip
+/// has a customary one; power, in watts, has none that fits every rover, so
+/// its `p_risk` is given only for a threshold the client names.
+pub fn default_y_threshold(index: Index) -> Option<f64> {
+    match index {
+        Index::Slip => Some(DEFAULT_SLIP_THRESHOLD),
+        Index::Power => None,
+    }
+}
 /// The index a curve is drawn for when none is named.
 pub const DEFAULT_CURVE_INDEX: Index = Index::Slip;
 /// A curve's first pitch (degrees) when none is given.

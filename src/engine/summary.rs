@@ -39,8 +39,10 @@ pub struct PointSummary {
     pub latent_variance: f64,
     /// Central 95% interval of an observation, from the mixture quantiles.
     pub interval95: [f64; 2],
-    /// P(y >= y_threshold) for an observation (eq. 17).
-    pub p_risk: f64,
+    /// P(y >= y_threshold) for an observation (eq. 17), when there is a
+    /// threshold.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub p_risk: Option<f64>,
     /// Active components.
     pub components: Vec<ComponentSummary>,
 }
@@ -98,11 +100,12 @@ pub fn summarize_sources(prediction: &MixturePrediction) -> Vec<SourceSummary> {
         .collect()
 }
 
-/// Summarises `prediction` at the rows of `x`, with risk at `y_threshold`.
+/// Summarises `prediction` at the rows of `x`, with risk at `y_threshold`
+/// if there is one.
 pub fn summarize(
     prediction: &MixturePrediction,
     x: MatRef<'_, f64>,
-    y_threshold: f64,
+    y_threshold: Option<f64>,
 ) -> Vec<PointSummary> {
     // Root finding per point dominates: spread blocks of points over the cores.
     let n = prediction.len();
@@ -123,7 +126,7 @@ const BLOCK: usize = 1024;
 fn summarize_range(
     prediction: &MixturePrediction,
     x: MatRef<'_, f64>,
-    y_threshold: f64,
+    y_threshold: Option<f64>,
     range: Range<usize>,
 ) -> Vec<PointSummary> {
     range
@@ -136,7 +139,7 @@ fn summarize_range(
                 variance: obs.variance(),
                 latent_variance: prediction.latent(i).variance(),
                 interval95: [lo, hi],
-                p_risk: p_risk(&obs, y_threshold),
+                p_risk: y_threshold.map(|t| p_risk(&obs, t)),
                 components: prediction
                     .components
                     .iter()

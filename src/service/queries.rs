@@ -3,6 +3,7 @@
 
 use std::sync::Arc;
 
+use crate::domain::query::default_y_threshold;
 use crate::domain::{DomainName, MissionId};
 use crate::engine::data::points;
 use crate::engine::mstgpr::MixturePrediction;
@@ -27,9 +28,9 @@ impl Service {
         id: &MissionId,
         index: Index,
         x: &[Vec<f64>],
-        y_threshold: f64,
+        y_threshold: Option<f64>,
     ) -> Result<(Arc<ModelState>, faer::Mat<f64>, MixturePrediction), ServiceError> {
-        if !y_threshold.is_finite() {
+        if y_threshold.is_some_and(|t| !t.is_finite()) {
             return Err(ServiceError::Invalid("y_threshold must be finite".into()));
         }
         let mission = self.mission(id)?;
@@ -54,15 +55,17 @@ impl Service {
         Ok((state, q, prediction))
     }
 
-    /// Predictive distributions at `x` (one row of features per point).
+    /// Predictive distributions at `x` (one row of features per point);
+    /// `p_risk` at `y_threshold`, or at the index's default if it has one.
     #[tracing::instrument(skip_all, fields(mission = id.as_str(), index = index.name(), points = x.len()))]
     pub fn predict(
         &self,
         id: &MissionId,
         index: Index,
         x: &[Vec<f64>],
-        y_threshold: f64,
+        y_threshold: Option<f64>,
     ) -> Result<Prediction, ServiceError> {
+        let y_threshold = y_threshold.or_else(|| default_y_threshold(index));
         let (state, q, p) = self.predict_mixture(id, index, x, y_threshold)?;
         Ok(Prediction {
             model_version: state.version,
@@ -83,7 +86,7 @@ impl Service {
         cvar_alpha: Option<f64>,
     ) -> Result<RiskAnswer, ServiceError> {
         check_probability("p_threshold", p_threshold)?;
-        let (state, _, p) = self.predict_mixture(id, index, x, y_threshold)?;
+        let (state, _, p) = self.predict_mixture(id, index, x, Some(y_threshold))?;
         let points = (0..p.len())
             .map(|i| {
                 let obs = p.observation(i);
@@ -111,9 +114,10 @@ impl Service {
         from: f64,
         to: f64,
         step: f64,
-        y_threshold: f64,
+        y_threshold: Option<f64>,
     ) -> Result<Curve, ServiceError> {
         let x = pitch_grid(from, to, step)?;
+        let y_threshold = y_threshold.or_else(|| default_y_threshold(index));
         let prediction = self.predict(id, index, &x, y_threshold)?;
         Ok(Curve {
             index,

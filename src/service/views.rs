@@ -151,7 +151,8 @@ pub struct Curve {
     /// Version of the model that answered.
     pub model_version: u64,
     /// Risk threshold used for `p_risk`.
-    pub y_threshold: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub y_threshold: Option<f64>,
     /// One per grid point.
     pub points: Vec<PointSummary>,
 }

@@ -472,7 +472,7 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
             close(r["mean"].as_f64().unwrap(), g.mean)
                 && close(r["variance"].as_f64().unwrap(), g.variance)
         );
-        assert!(close(r["p_risk"].as_f64().unwrap(), g.p_risk));
+        assert!(close(r["p_risk"].as_f64().unwrap(), g.p_risk.unwrap()));
     }
     done.insert(PREDICT);
 

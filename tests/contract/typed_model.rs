@@ -65,6 +65,91 @@ fn assert_detail_is_export(detail: &pb::ModelDetail, export: &Value) {
     }
 }
 
+/// A prediction's components carry their lambda, its per-source summary
+/// adds up the model's components, and `p_risk` is there for slip by
+/// default but for power only at a threshold the client names (in W).
+async fn predictions_name_lambdas_and_risk_only_with_a_threshold(
+    server: &Server,
+    http: &reqwest::Client,
+    missions: &mut MissionsClient<tonic::transport::Channel>,
+    id: &str,
+    index: &str,
+    detail: &pb::ModelDetail,
+) {
+    let predict = |threshold: Option<f64>| {
+        let mut body = json!({"index": index, "x": [[4.0], [12.0]]});
+        if let Some(t) = threshold {
+            body["y_threshold"] = json!(t);
+        }
+        http.post(format!("{}/v1/missions/{id}/predict", server.base))
+            .json(&body)
+            .send()
+    };
+    let rest: Value = predict(None).await.unwrap().json().await.unwrap();
+    let point = &rest["points"][0];
+    let components = point["components"].as_array().unwrap();
+    assert_eq!(components.len(), detail.components.len());
+    for (c, typed) in components.iter().zip(&detail.components) {
+        assert_eq!(c["source"], typed.source.as_str());
+        assert!(close(typed.lambda, &c["lambda"]) && close(typed.weight, &c["weight"]));
+    }
+    let sources = rest["sources"].as_array().unwrap();
+    let total: f64 = sources.iter().map(|s| s["weight"].as_f64().unwrap()).sum();
+    assert!((total - 1.0).abs() < 1e-9, "weights sum to 1: {total}");
+    for s in sources {
+        let mine: Vec<&pb::ModelComponent> = detail
+            .components
+            .iter()
+            .filter(|c| c.source == s["source"])
+            .collect();
+        let weight: f64 = mine.iter().map(|c| c.weight).sum();
+        assert_eq!(s["components"], json!(mine.len()));
+        assert!(close(weight, &s["weight"]));
+        if weight > 0.0 {
+            let lambda = mine.iter().map(|c| c.weight * c.lambda).sum::<f64>() / weight;
+            assert!((lambda - s["lambda"].as_f64().unwrap()).abs() < 1e-12);
+        }
+    }
+    let grpc = missions
+        .predict(pb::PredictRequest {
+            mission_id: id.into(),
+            index: index.into(),
+            x: vec![pb::Point { x: vec![4.0] }, pb::Point { x: vec![12.0] }],
+            y_threshold: None,
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(grpc.sources.len(), sources.len());
+    if index == "slip" {
+        let p = point["p_risk"]
+            .as_f64()
+            .expect("slip has a default threshold");
+        assert!((p - grpc.points[0].p_risk.unwrap()).abs() < 1e-12);
+    } else {
+        assert!(
+            point.get("p_risk").is_none(),
+            "no watts threshold given: {point}"
+        );
+        assert_eq!(grpc.points[0].p_risk, None);
+        let at: Value = predict(Some(85.0)).await.unwrap().json().await.unwrap();
+        let p = at["points"][1]["p_risk"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&p), "{p}");
+        let curve: Value = http
+            .get(format!(
+                "{}/v1/missions/{id}/curve?index=power&from=0&to=10&step=5",
+                server.base
+            ))
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        assert!(curve.get("y_threshold").is_none() && curve["points"][0].get("p_risk").is_none());
+    }
+}
+
 #[tokio::test]
 async fn typed_model_fields_equal_the_json_export_for_both_indices() {
     travd::api::tls::install_default_provider();
@@ -147,6 +232,15 @@ async fn typed_model_fields_equal_the_json_export_for_both_indices() {
         assert!(lean.export_json.is_empty());
         assert_eq!(lean.detail.as_ref(), Some(detail));
         assert_eq!(model.history.last().map(|h| h.version), Some(model.version));
+        predictions_name_lambdas_and_risk_only_with_a_threshold(
+            &server,
+            &http,
+            &mut missions,
+            &id,
+            index,
+            detail,
+        )
+        .await;
         eprintln!(
             "{index}: {} typed components, method {}, sigma_T {}",
             detail.components.len(),

@@ -15,7 +15,6 @@ use crate::api::guard::{principal_of, require_ingest};
 use crate::api::parse;
 use crate::domain::query::{
     DEFAULT_CURVE_FROM, DEFAULT_CURVE_INDEX, DEFAULT_CURVE_STEP, DEFAULT_CURVE_TO,
-    DEFAULT_Y_THRESHOLD,
 };
 use crate::domain::{Batch, BatchKey, MissionSpec, Owner};
 use crate::service::{Promotion, Service, ServiceError};
@@ -238,9 +237,8 @@ impl pb::missions_server::Missions for MissionsApi {
         let r = r.into_inner();
         let (id, index) = (parse::mission_id(&r.mission_id)?, parse::index(&r.index)?);
         let x = points(r.x);
-        let y_threshold = r.y_threshold.unwrap_or(DEFAULT_Y_THRESHOLD);
         let p = blocking(&self.service, move |s| {
-            s.predict(&id, index, &x, y_threshold)
+            s.predict(&id, index, &x, r.y_threshold)
         })
         .await?;
         Ok(Response::new(pb::PredictReply {
@@ -282,7 +280,7 @@ impl pb::missions_server::Missions for MissionsApi {
                 r.from.unwrap_or(DEFAULT_CURVE_FROM),
                 r.to.unwrap_or(DEFAULT_CURVE_TO),
                 r.step.unwrap_or(DEFAULT_CURVE_STEP),
-                r.y_threshold.unwrap_or(DEFAULT_Y_THRESHOLD),
+                r.y_threshold,
             )
         })
         .await?;

@@ -17,7 +17,7 @@ use super::domains::WithData;
 use super::error::ApiError;
 use super::{CurveQuery, QueryRejection, blocking, curve_query};
 use crate::api::parse;
-use crate::domain::query::{DEFAULT_Y_THRESHOLD, MAX_POINT_COORDINATES};
+use crate::domain::query::MAX_POINT_COORDINATES;
 use crate::domain::{Batch, IndexDraft, Mission, MissionDraft, MissionSpec, Owner, SourceDomain};
 use crate::samples::csv::{CSV_HEADER, write_rows};
 use crate::service::MAX_QUERY_POINTS;
@@ -211,10 +211,6 @@ async fn model(
     ))
 }
 
-fn default_y_threshold() -> f64 {
-    DEFAULT_Y_THRESHOLD
-}
-
 /// Query points, their number and length bounded while decoding.
 type QueryPoints = Bounded<Bounded<f64, MAX_POINT_COORDINATES>, MAX_QUERY_POINTS>;
 
@@ -229,8 +225,8 @@ impl QueryPoints {
 struct PredictRequest {
     index: String,
     x: QueryPoints,
-    #[serde(default = "default_y_threshold")]
-    y_threshold: f64,
+    #[serde(default)]
+    y_threshold: Option<f64>,
 }
 
 async fn predict(
@@ -288,14 +284,7 @@ async fn curve(
     let (id, index) = (parse::mission_id(&id)?, parse::index(&q.index)?);
     Ok(Json(
         blocking(&s, move |s| {
-            s.curve(
-                &id,
-                index,
-                q.from,
-                q.to,
-                q.step,
-                q.y_threshold.unwrap_or_else(default_y_threshold),
-            )
+            s.curve(&id, index, q.from, q.to, q.step, q.y_threshold)
         })
         .await?,
     ))
