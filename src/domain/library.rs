@@ -53,7 +53,8 @@ pub struct ReferenceFit {
 pub struct VersionInfo {
     /// Version.
     pub version: u64,
-    /// When it was trained (seconds since the Unix epoch).
+    /// When it was trained (seconds since the Unix epoch; RFC 3339 in JSON).
+    #[serde(serialize_with = "super::time::unix_as_rfc3339")]
     pub trained_at: f64,
     /// Target samples it was trained on.
     pub trained_on: usize,

@@ -45,6 +45,35 @@ impl SampleTime {
     pub fn as_str(&self) -> &str {
         &self.0
     }
+
+    /// The time `seconds` after the Unix epoch, to the millisecond (the
+    /// service's own clock readings; 0 for anything before the epoch).
+    pub fn from_unix(seconds: f64) -> Self {
+        let seconds = if seconds.is_finite() {
+            seconds.max(0.0)
+        } else {
+            0.0
+        };
+        Self::parse("time", &format!("{seconds:.3}"))
+            .unwrap_or_else(|_| Self("1970-01-01T00:00:00Z".into()))
+    }
+}
+
+/// Serialises Unix seconds as RFC 3339 in UTC: JSON answers carry times a
+/// person can read, while the store and gRPC (`*_unix_s`) keep numbers.
+pub fn unix_as_rfc3339<S: serde::Serializer>(seconds: &f64, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(SampleTime::from_unix(*seconds).as_str())
+}
+
+/// [`unix_as_rfc3339`] for an optional time (skip `None` at the field).
+pub fn option_unix_as_rfc3339<S: serde::Serializer>(
+    seconds: &Option<f64>,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    match seconds {
+        Some(t) => unix_as_rfc3339(t, s),
+        None => s.serialize_none(),
+    }
 }
 
 /// Whole seconds and the fraction's digits of `123.45`.
@@ -156,6 +185,27 @@ mod tests {
 
     fn t(s: &str) -> String {
         SampleTime::parse("time", s).unwrap().0
+    }
+
+    #[test]
+    fn clock_readings_become_rfc3339_to_the_millisecond() {
+        assert_eq!(
+            SampleTime::from_unix(1_797_400_642.5).as_str(),
+            "2026-12-16T05:57:22.5Z"
+        );
+        assert_eq!(
+            SampleTime::from_unix(1_797_400_642.0).as_str(),
+            "2026-12-16T05:57:22Z"
+        );
+        assert_eq!(
+            SampleTime::from_unix(0.0012).as_str(),
+            "1970-01-01T00:00:00.001Z"
+        );
+        assert_eq!(SampleTime::from_unix(-5.0).as_str(), "1970-01-01T00:00:00Z");
+        assert_eq!(
+            SampleTime::from_unix(f64::NAN).as_str(),
+            "1970-01-01T00:00:00Z"
+        );
     }
 
     #[test]

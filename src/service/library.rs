@@ -174,11 +174,11 @@ impl Service {
             )));
         }
         let provenance = format!(
-            "promoted from mission {} ({:?}) with {} samples at {:.0} s since the Unix epoch",
+            "promoted from mission {} ({:?}) with {} samples at {}",
             mission.id,
             mission.name.as_str(),
             samples.len(),
-            now_unix()
+            crate::domain::SampleTime::from_unix(now_unix()).as_str()
         );
         let record = SourceDomain {
             name: name.clone(),

@@ -41,8 +41,12 @@ pub struct ModelView {
     /// Why training failed or could not run.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
-    /// When the current version was trained (seconds since the Unix epoch).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// When the current version was trained (seconds since the Unix epoch;
+    /// RFC 3339 in JSON).
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "crate::domain::time::option_unix_as_rfc3339"
+    )]
     pub trained_at: Option<f64>,
     /// Every version so far, oldest first.
     pub history: Vec<VersionInfo>,
@@ -111,7 +115,8 @@ pub struct ReferenceView {
 /// A fitted reference GPR.
 #[derive(Debug, Clone, Serialize)]
 pub struct ReferenceModelView {
-    /// When it was fitted (seconds since the Unix epoch).
+    /// When it was fitted (seconds since the Unix epoch; RFC 3339 in JSON).
+    #[serde(serialize_with = "crate::domain::time::unix_as_rfc3339")]
     pub fitted_at: f64,
     /// Kernel hyperparameters (normalised units).
     pub hyperparameters: Kernel,

@@ -223,6 +223,21 @@ async fn typed_model_fields_equal_the_json_export_for_both_indices() {
             .await
             .unwrap();
         assert_eq!(rest["version"], json!(model.version));
+        // Times: RFC 3339 in JSON, Unix seconds (named so) over gRPC.
+        let when = travd::domain::SampleTime::from_unix(model.trained_at_unix_s);
+        assert!(
+            model.trained_at_unix_s > 1.7e9,
+            "{}",
+            model.trained_at_unix_s
+        );
+        assert_eq!(rest["trained_at"], when.as_str());
+        assert!(when.as_str().ends_with('Z') && when.as_str().contains('T'));
+        let last = model.history.last().unwrap();
+        let listed = rest["history"].as_array().unwrap().last().unwrap();
+        assert_eq!(
+            listed["trained_at"],
+            travd::domain::SampleTime::from_unix(last.trained_at_unix_s).as_str()
+        );
         assert_detail_is_export(detail, &rest["model"]);
         let lean = missions
             .get_model(request(false))

@@ -185,7 +185,7 @@ pub fn reference_to(v: &ReferenceView) -> pb::ReferenceModel {
         data_version: v.data_version,
         version: v.version.unwrap_or_default(),
         error: v.error.clone().unwrap_or_default(),
-        fitted_at: m.map_or(0.0, |m| m.fitted_at),
+        fitted_at_unix_s: m.map_or(0.0, |m| m.fitted_at),
     }
 }
 

@@ -264,7 +264,7 @@ function drawHistory(holder, index, model) {
   const rows = model.history.slice().reverse().map((v) =>
     h("tr", { dataset: { version: v.version, index } },
       h("td", {}, `v${v.version}`),
-      h("td", {}, new Date(v.trained_at * 1000).toLocaleString()),
+      h("td", {}, new Date(v.trained_at).toLocaleString()),
       h("td", {}, v.trained_on),
       h("td", {}, v.objective.toFixed(3))));
   holder.replaceChildren(
