@@ -1,13 +1,16 @@
 //! The real `travd` binary as a child process, shared by the test binaries
 //! that drive it from outside (crash, scale): free ports, start with extra
 //! flags, wait until it answers, kill on drop so a failing assertion never
-//! leaves a server holding the store.
+//! leaves a server holding the store. Its log goes to a file: a server that
+//! exits at start is reported with the log's end, and one whose free port
+//! was taken meanwhile (by another process's outgoing connection, say) is
+//! started again on others.
 
 // Each test binary uses a part of this helper.
 #![allow(dead_code)]
 
 use std::net::TcpListener;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -30,6 +33,16 @@ pub struct Server {
     pub ops: String,
     /// gRPC URL.
     pub grpc: String,
+    /// How it was started, to start it again on other ports.
+    launch: Launch,
+}
+
+/// The store, flags, log filter and log file of a server.
+struct Launch {
+    dir: PathBuf,
+    extra: Vec<String>,
+    filter: String,
+    log: PathBuf,
 }
 
 impl Drop for Server {
@@ -39,37 +52,54 @@ impl Drop for Server {
     }
 }
 
+/// Starts the process on three free ports: it and its three URLs.
+fn spawn(launch: &Launch) -> (Child, String, String, String) {
+    let (http, grpc, ops) = (free_port(), free_port(), free_port());
+    let log = std::fs::File::create(&launch.log).expect("log file");
+    let child = Command::new(env!("CARGO_BIN_EXE_travd"))
+        .args(["serve", "--data-dir"])
+        .arg(&launch.dir)
+        .args(["--http", &format!("127.0.0.1:{http}")])
+        .args(["--grpc", &format!("127.0.0.1:{grpc}")])
+        .args(["--ops", &format!("127.0.0.1:{ops}")])
+        .args(&launch.extra)
+        .env("RUST_LOG", &launch.filter)
+        .stdout(Stdio::null())
+        .stderr(Stdio::from(log))
+        .spawn()
+        .expect("travd starts");
+    (
+        child,
+        format!("http://127.0.0.1:{http}"),
+        format!("http://127.0.0.1:{ops}"),
+        format!("http://127.0.0.1:{grpc}"),
+    )
+}
+
 impl Server {
-    /// Starts `travd serve` on `dir` with free ports and `extra` flags.
+    /// Starts `travd serve` on `dir` with free ports and `extra` flags,
+    /// logging warnings and errors to `dir` + `.log`.
     pub fn start(dir: &Path, extra: &[&str]) -> Self {
-        Self::start_with(dir, extra, "warn", Stdio::null())
+        let mut log = dir.as_os_str().to_owned();
+        log.push(".log");
+        Self::start_logging(dir, extra, "warn", Path::new(&log))
     }
 
     /// As [`Server::start`], logging at `filter` (`RUST_LOG`) to `log`.
     pub fn start_logging(dir: &Path, extra: &[&str], filter: &str, log: &Path) -> Self {
-        let file = std::fs::File::create(log).expect("log file");
-        Self::start_with(dir, extra, filter, Stdio::from(file))
-    }
-
-    fn start_with(dir: &Path, extra: &[&str], filter: &str, stderr: Stdio) -> Self {
-        let (http, grpc, ops) = (free_port(), free_port(), free_port());
-        let child = Command::new(env!("CARGO_BIN_EXE_travd"))
-            .args(["serve", "--data-dir"])
-            .arg(dir)
-            .args(["--http", &format!("127.0.0.1:{http}")])
-            .args(["--grpc", &format!("127.0.0.1:{grpc}")])
-            .args(["--ops", &format!("127.0.0.1:{ops}")])
-            .args(extra)
-            .env("RUST_LOG", filter)
-            .stdout(Stdio::null())
-            .stderr(stderr)
-            .spawn()
-            .expect("travd starts");
+        let launch = Launch {
+            dir: dir.to_path_buf(),
+            extra: extra.iter().map(|s| s.to_string()).collect(),
+            filter: filter.to_string(),
+            log: log.to_path_buf(),
+        };
+        let (child, base, ops, grpc) = spawn(&launch);
         Self {
             child,
-            base: format!("http://127.0.0.1:{http}"),
-            ops: format!("http://127.0.0.1:{ops}"),
-            grpc: format!("http://127.0.0.1:{grpc}"),
+            base,
+            ops,
+            grpc,
+            launch,
         }
     }
 
@@ -118,9 +148,12 @@ impl Server {
         None
     }
 
-    /// Waits until the operations port answers /healthz (at most 60 s).
+    /// Waits until the operations port answers /healthz (at most 60 s);
+    /// a start that lost one of its ports is retried on others (the URLs
+    /// change, so read them after this).
     pub async fn wait_up(&mut self, client: &reqwest::Client) {
         let deadline = Instant::now() + Duration::from_secs(60);
+        let mut retries = 3;
         loop {
             if let Ok(r) = client.get(format!("{}/healthz", self.ops)).send().await
                 && r.status().is_success()
@@ -128,7 +161,17 @@ impl Server {
                 return;
             }
             if let Ok(Some(status)) = self.child.try_wait() {
-                panic!("travd exited at start: {status}");
+                let log = std::fs::read_to_string(&self.launch.log).unwrap_or_default();
+                if log.contains("in use") && retries > 0 {
+                    retries -= 1;
+                    (self.child, self.base, self.ops, self.grpc) = spawn(&self.launch);
+                    continue;
+                }
+                let end: Vec<&str> = log.lines().rev().take(20).collect();
+                panic!(
+                    "travd exited at start: {status}; its log ends:\n{}",
+                    end.into_iter().rev().collect::<Vec<_>>().join("\n")
+                );
             }
             assert!(Instant::now() < deadline, "travd did not come up");
             tokio::time::sleep(Duration::from_millis(50)).await;

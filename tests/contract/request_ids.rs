@@ -9,6 +9,7 @@ use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 
 use crate::server::Server;
+use crate::{fresh_dir, grpc_channel, json_of};
 
 const ID: &str = "abc123";
 
@@ -32,8 +33,7 @@ fn request_id_of(line: &Value) -> Option<&str> {
 #[tokio::test]
 async fn a_request_id_comes_back_and_names_every_log_line_the_request_caused() {
     travd::api::tls::install_default_provider();
-    let dir = std::env::temp_dir().join(format!("travd-contract-ids-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = fresh_dir("ids");
     std::fs::create_dir_all(&dir).unwrap();
     let log = dir.join("travd.log");
     let mut server = Server::start_logging(
@@ -52,15 +52,11 @@ async fn a_request_id_comes_back_and_names_every_log_line_the_request_caused() {
         .await
         .unwrap();
     assert_eq!(put.status(), 200);
-    let created: Value = http
-        .post(format!("{}/v1/missions", server.base))
-        .json(&json!({"name": "traced", "sources": ["gravel"]}))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let created: Value = json_of(
+        http.post(format!("{}/v1/missions", server.base))
+            .json(&json!({"name": "traced", "sources": ["gravel"]})),
+    )
+    .await;
     let mission = created["id"].as_str().unwrap().to_string();
     tokio::time::sleep(Duration::from_millis(300)).await;
     let from = std::fs::metadata(&log).unwrap().len() as usize;
@@ -99,11 +95,7 @@ async fn a_request_id_comes_back_and_names_every_log_line_the_request_caused() {
     assert!(statuses[2] >= 400, "{statuses:?}");
 
     // gRPC: the id in the request metadata comes back in the reply's.
-    let channel = tonic::transport::Endpoint::from_shared(server.grpc.clone())
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
+    let channel = grpc_channel(&server).await;
     let mut missions = MissionsClient::new(channel);
     let mut request = tonic::Request::new(pb::MissionRef {
         id: mission.clone(),

@@ -8,6 +8,7 @@ use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 
 use crate::server::Server;
+use crate::{fresh_dir, grpc_channel, json_of};
 
 fn close(a: f64, b: &Value) -> bool {
     let b = b.as_f64().unwrap();
@@ -83,9 +84,8 @@ async fn predictions_name_lambdas_and_risk_only_with_a_threshold(
         }
         http.post(format!("{}/v1/missions/{id}/predict", server.base))
             .json(&body)
-            .send()
     };
-    let rest: Value = predict(None).await.unwrap().json().await.unwrap();
+    let rest: Value = json_of(predict(None)).await;
     let point = &rest["points"][0];
     let components = point["components"].as_array().unwrap();
     assert_eq!(components.len(), detail.components.len());
@@ -132,20 +132,14 @@ async fn predictions_name_lambdas_and_risk_only_with_a_threshold(
             "no watts threshold given: {point}"
         );
         assert_eq!(grpc.points[0].p_risk, None);
-        let at: Value = predict(Some(85.0)).await.unwrap().json().await.unwrap();
+        let at: Value = json_of(predict(Some(85.0))).await;
         let p = at["points"][1]["p_risk"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&p), "{p}");
-        let curve: Value = http
-            .get(format!(
-                "{}/v1/missions/{id}/curve?index=power&from=0&to=10&step=5",
-                server.base
-            ))
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+        let curve: Value = json_of(http.get(format!(
+            "{}/v1/missions/{id}/curve?index=power&from=0&to=10&step=5",
+            server.base
+        )))
+        .await;
         assert!(curve.get("y_threshold").is_none() && curve["points"][0].get("p_risk").is_none());
     }
 }
@@ -153,20 +147,14 @@ async fn predictions_name_lambdas_and_risk_only_with_a_threshold(
 #[tokio::test]
 async fn typed_model_fields_equal_the_json_export_for_both_indices() {
     travd::api::tls::install_default_provider();
-    let dir = std::env::temp_dir().join(format!("travd-contract-model-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let mut server = Server::start(&dir, &["--demo"]);
+    let mut server = Server::start(&fresh_dir("model"), &["--demo"]);
     let http = reqwest::Client::new();
     server.wait_up(&http).await;
-    let mission: Value = http
-        .post(format!("{}/v1/missions", server.base))
-        .json(&json!({"name": "typed", "sources": ["compacted_sand", "gravel"], "seed": 3}))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let mission: Value = json_of(
+        http.post(format!("{}/v1/missions", server.base))
+            .json(&json!({"name": "typed", "sources": ["compacted_sand", "gravel"], "seed": 3})),
+    )
+    .await;
     let id = mission["id"].as_str().unwrap().to_string();
     let samples: Vec<Value> = (0..10)
         .map(|i| {
@@ -181,11 +169,7 @@ async fn typed_model_fields_equal_the_json_export_for_both_indices() {
         .await
         .unwrap();
     assert_eq!(stored.status(), 200);
-    let channel = tonic::transport::Endpoint::from_shared(server.grpc.clone())
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
+    let channel = grpc_channel(&server).await;
     let mut missions = MissionsClient::new(channel);
     for index in ["slip", "power"] {
         let request = |with_data| pb::ModelRequest {
@@ -214,14 +198,8 @@ async fn typed_model_fields_equal_the_json_export_for_both_indices() {
         );
         assert_detail_is_export(detail, &export);
         // The REST document agrees, and without with_data no JSON is sent.
-        let rest: Value = http
-            .get(format!("{}/v1/missions/{id}/models/{index}", server.base))
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+        let rest: Value =
+            json_of(http.get(format!("{}/v1/missions/{id}/models/{index}", server.base))).await;
         assert_eq!(rest["version"], json!(model.version));
         // Times: RFC 3339 in JSON, Unix seconds (named so) over gRPC.
         let when = travd::domain::SampleTime::from_unix(model.trained_at_unix_s);
