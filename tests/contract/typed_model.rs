@@ -5,6 +5,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
 use travd::api::grpc_proto::v1 as pb;
+use travd::api::grpc_proto::v1::domains_client::DomainsClient;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 
 use crate::server::Server;
@@ -240,6 +241,37 @@ async fn typed_model_fields_equal_the_json_export_for_both_indices() {
             detail.method,
             detail.sigma_t
         );
+    }
+    // A reference GPR's hyperparameters are typed too, equal to REST's.
+    let mut domains = DomainsClient::new(grpc_channel(&server).await);
+    for (name, index) in [("gravel", "slip"), ("gravel", "power")] {
+        let typed = domains
+            .get_reference_model(pb::ReferenceModelRequest {
+                name: name.into(),
+                index: index.into(),
+            })
+            .await
+            .unwrap()
+            .into_inner();
+        let rest =
+            json_of(http.get(format!("{}/v1/domains/{name}/models/{index}", server.base))).await;
+        let h = &rest["model"]["hyperparameters"];
+        match typed
+            .hyperparameters
+            .and_then(|h| h.kernel)
+            .expect("typed hyperparameters")
+        {
+            pb::hyperparameters::Kernel::SquaredExponential(k) => {
+                assert!(close(k.a1, &h["a1"]) && json!(k.a2) == h["a2"], "{h}");
+            }
+            pb::hyperparameters::Kernel::Linear(k) => {
+                assert!(close(k.a3, &h["a3"]) && close(k.a4, &h["a4"]), "{h}");
+            }
+        }
+        assert!(close(
+            typed.noise_variance,
+            &rest["model"]["noise_variance"]
+        ));
     }
     server.terminate(Duration::from_secs(15));
 }

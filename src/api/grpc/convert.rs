@@ -173,9 +173,7 @@ pub fn reference_to(v: &ReferenceView) -> pb::ReferenceModel {
     pb::ReferenceModel {
         domain: v.domain.to_string(),
         index: v.index.name().into(),
-        hyperparameters_json: m
-            .and_then(|m| serde_json::to_string(&m.hyperparameters).ok())
-            .unwrap_or_default(),
+        hyperparameters: m.map(|m| hyperparameters_to(&m.hyperparameters)),
         normalization_mean: m.map_or(0.0, |m| m.normalization.mean),
         normalization_std: m.map_or(0.0, |m| m.normalization.std),
         noise_variance: m.map_or(0.0, |m| m.noise_variance),
