@@ -253,35 +253,40 @@ fn watch_store_size(service: &Arc<Service>, limit: u64, mut stop: watch::Receive
 /// How often the metric histograms are drained into their buckets.
 const METRICS_UPKEEP: std::time::Duration = std::time::Duration::from_secs(5);
 
-/// Drains the histograms every [`METRICS_UPKEEP`] until shutdown: the
-/// recorder keeps each observation until then, so without it memory grows
-/// with every request between two scrapes.
-fn metrics_upkeep(mut stop: watch::Receiver<bool>) {
+/// Runs `work` every `period` until shutdown.
+fn every<F, Fut>(period: std::time::Duration, mut stop: watch::Receiver<bool>, mut work: F)
+where
+    F: FnMut() -> Fut + Send + 'static,
+    Fut: std::future::Future<Output = ()> + Send,
+{
     tokio::spawn(async move {
         loop {
             tokio::select! {
-                _ = tokio::time::sleep(METRICS_UPKEEP) => {}
+                _ = tokio::time::sleep(period) => {}
                 _ = stop.wait_for(|s| *s) => return,
             }
-            if let Some(handle) = crate::api::observability::prometheus() {
-                handle.run_upkeep();
-            }
+            work().await;
+        }
+    });
+}
+
+/// Drains the histograms every [`METRICS_UPKEEP`]: the recorder keeps each
+/// observation until then, so without it memory grows with every request
+/// between two scrapes.
+fn metrics_upkeep(stop: watch::Receiver<bool>) {
+    every(METRICS_UPKEEP, stop, || async {
+        if let Some(handle) = crate::api::observability::prometheus() {
+            handle.run_upkeep();
         }
     });
 }
 
 /// Hands the allocator's free pages back to the kernel each
-/// [`crate::memory::TRIM_EVERY`] until shutdown, on a blocking thread: a
-/// trim walks every arena under its lock.
-fn memory_upkeep(mut stop: watch::Receiver<bool>) {
-    tokio::spawn(async move {
-        loop {
-            tokio::select! {
-                _ = tokio::time::sleep(crate::memory::TRIM_EVERY) => {}
-                _ = stop.wait_for(|s| *s) => return,
-            }
-            let _ = tokio::task::spawn_blocking(crate::memory::release_free_pages).await;
-        }
+/// [`crate::memory::TRIM_EVERY`], on a blocking thread: a trim walks every
+/// arena under its lock.
+fn memory_upkeep(stop: watch::Receiver<bool>) {
+    every(crate::memory::TRIM_EVERY, stop, || async {
+        let _ = tokio::task::spawn_blocking(crate::memory::release_free_pages).await;
     });
 }
 

@@ -41,19 +41,39 @@ pub enum ServiceError {
     NotReady(String),
     /// Samples were refused; nothing was stored.
     #[error(transparent)]
-    Samples(#[from] SampleError),
+    Samples(SampleError),
     /// The engine refused.
     #[error(transparent)]
     Engine(#[from] EngineError),
     /// Persistence failed.
     #[error(transparent)]
-    Store(#[from] StoreError),
+    Store(StoreError),
     /// The service could not answer in time; retry.
     #[error("unavailable: {0}")]
     Unavailable(String),
     /// A background task died.
     #[error("internal: {0}")]
     Internal(String),
+}
+
+impl From<SampleError> for ServiceError {
+    /// Too many samples is a size limit (413), like an oversized batch.
+    fn from(e: SampleError) -> Self {
+        match e {
+            SampleError::TooMany { .. } => Self::TooLarge(e.to_string()),
+            e => Self::Samples(e),
+        }
+    }
+}
+
+impl From<StoreError> for ServiceError {
+    /// A reused batch key is the client's conflict, not a store failure.
+    fn from(e: StoreError) -> Self {
+        match e {
+            StoreError::KeyReused(_) => Self::Conflict(e.to_string()),
+            e => Self::Store(e),
+        }
+    }
 }
 
 impl From<BatchError> for ServiceError {

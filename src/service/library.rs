@@ -8,13 +8,13 @@ use crate::engine::export::{DataExport, GpDataExport, GpExport};
 use crate::samples::{Index, Sample};
 use crate::store::StoreError;
 
+use super::Ingested;
 use super::error::ServiceError;
 use super::models::ModelStatus;
 use super::references::{Reference, ReferenceState};
 use super::trainer::Job;
 use super::training::{fit_reference, update_reference};
 use super::views::{DomainSummary, Promotion, ReferenceModelView, ReferenceView};
-use super::{Ingested, key_reused};
 use super::{Service, now_unix};
 
 /// Every index a reference GPR is kept for.
@@ -92,15 +92,12 @@ impl Service {
     ) -> Result<Ingested, ServiceError> {
         let _change = self.library_change();
         let version = self.store.next_id()?;
-        let appended = self
-            .store
-            .append_domain_samples(
-                name.as_str(),
-                batch.samples(),
-                version,
-                batch.receipt().as_ref(),
-            )
-            .map_err(key_reused)?;
+        let appended = self.store.append_domain_samples(
+            name.as_str(),
+            batch.samples(),
+            version,
+            batch.receipt().as_ref(),
+        )?;
         if appended.replayed {
             return Ok(Ingested::of(&batch, appended));
         }

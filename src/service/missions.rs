@@ -14,7 +14,7 @@ use super::models::{ModelState, ModelStatus};
 use super::trainer::Job;
 use super::training::{TargetSamples, train};
 use super::views::{ModelView, SamplePage};
-use super::{Ingested, Service, key_reused};
+use super::{Ingested, Service};
 
 /// Samples a page holds when no limit is asked for.
 pub const DEFAULT_SAMPLE_PAGE: usize = 1_000;
@@ -74,10 +74,11 @@ impl Service {
         batch: Batch,
     ) -> Result<Ingested, ServiceError> {
         let mission = self.mission(id)?;
-        let appended = self
-            .store
-            .append_mission_samples(id.as_str(), batch.samples(), batch.receipt().as_ref())
-            .map_err(key_reused)?;
+        let appended = self.store.append_mission_samples(
+            id.as_str(),
+            batch.samples(),
+            batch.receipt().as_ref(),
+        )?;
         if appended.replayed {
             return Ok(Ingested::of(&batch, appended));
         }

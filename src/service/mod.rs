@@ -39,8 +39,8 @@ pub fn now_unix() -> f64 {
         .map_or(0.0, |d| d.as_secs_f64())
 }
 
-/// What an ingest did: the client's acknowledgement.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// What an ingest did: the client's acknowledgement (REST answers it as is).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub struct Ingested {
     /// Samples in the batch.
     pub accepted: usize,
@@ -57,14 +57,6 @@ impl Ingested {
             total: appended.total,
             replayed: appended.replayed,
         }
-    }
-}
-
-/// A reused batch key is the client's conflict, not a store failure.
-fn key_reused(e: crate::store::StoreError) -> ServiceError {
-    match e {
-        crate::store::StoreError::KeyReused(_) => ServiceError::Conflict(e.to_string()),
-        e => ServiceError::Store(e),
     }
 }
 

@@ -11,8 +11,8 @@ use super::bounded::{Bounded, decode_json};
 use super::error::ApiError;
 use crate::domain::BatchKey;
 use crate::domain::MAX_BATCH;
+use crate::samples::Sample;
 use crate::samples::csv::parse_samples_at_most;
-use crate::samples::{Sample, SampleError};
 use crate::service::{Ingested, ServiceError};
 
 /// The raw body, or a 413 over the size limit.
@@ -84,10 +84,7 @@ pub fn parse_batch(headers: &HeaderMap, body: &Bytes) -> Result<Vec<Sample>, Api
     if is_csv {
         let text = std::str::from_utf8(body)
             .map_err(|e| ApiError(ServiceError::Invalid(format!("CSV is not UTF-8: {e}"))))?;
-        parse_samples_at_most(text, MAX_BATCH).map_err(|e| match e {
-            SampleError::TooMany { .. } => ApiError(ServiceError::TooLarge(e.to_string())),
-            e => ApiError(ServiceError::Samples(e)),
-        })
+        parse_samples_at_most(text, MAX_BATCH).map_err(|e| ApiError(e.into()))
     } else {
         let batch: SampleBatch =
             decode_json(body, "body is not {\"samples\": [...]} (or send text/csv)")?;
@@ -115,12 +112,7 @@ pub const IDEMPOTENCY_KEY: &str = "idempotency-key";
 /// The acknowledgement of an ingest; a replay says so in a header too.
 pub fn ingest_reply(ingested: Ingested) -> axum::response::Response {
     use axum::response::IntoResponse;
-    let body = serde_json::json!({
-        "accepted": ingested.accepted,
-        "total": ingested.total,
-        "replayed": ingested.replayed,
-    });
-    let mut response = axum::Json(body).into_response();
+    let mut response = axum::Json(ingested).into_response();
     if ingested.replayed {
         response.headers_mut().insert(
             "idempotent-replayed",
