@@ -139,7 +139,7 @@ fn check_values(s: &mut Sample) -> Result<(), FieldError> {
     }
     DomainName::parse("domain", &s.domain)?;
     if let Some(rover) = &s.rover
-        && (rover.len() > MAX_ROVER_LEN || rover.chars().any(char::is_control))
+        && (rover.chars().count() > MAX_ROVER_LEN || rover.chars().any(char::is_control))
     {
         return Err(FieldError::new(
             "rover",

@@ -14,6 +14,20 @@ pub const MAX_BATCH_KEY_LEN: usize = 128;
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct BatchKey(String);
 
+impl utoipa::PartialSchema for BatchKey {
+    fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+        utoipa::openapi::ObjectBuilder::new()
+            .schema_type(utoipa::openapi::Type::String)
+            .pattern(Some(format!("^[!-~]{{0,{MAX_BATCH_KEY_LEN}}}$")))
+            .description(Some(
+                "1-128 visible ASCII characters (no spaces); empty: no key",
+            ))
+            .into()
+    }
+}
+
+impl utoipa::ToSchema for BatchKey {}
+
 impl BatchKey {
     /// Parses `value` of `field`; an empty value means no key.
     pub fn parse(field: &str, value: &str) -> Result<Option<Self>, FieldError> {

@@ -10,7 +10,7 @@ use crate::samples::{Index, Sample};
 use super::names::{DomainName, MissionId};
 
 /// A source domain: a surface of past traverses.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct SourceDomain {
     /// Name.
     pub name: DomainName,
@@ -49,12 +49,13 @@ pub struct ReferenceFit {
 }
 
 /// One trained version of a mission model, as the history lists it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct VersionInfo {
     /// Version.
     pub version: u64,
     /// When it was trained (seconds since the Unix epoch; RFC 3339 in JSON).
     #[serde(serialize_with = "super::time::unix_as_rfc3339")]
+    #[schema(value_type = String, format = DateTime)]
     pub trained_at: f64,
     /// Target samples it was trained on.
     pub trained_on: usize,

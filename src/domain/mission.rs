@@ -18,6 +18,9 @@ pub const DEFAULT_LAMBDA_THRESHOLD: f64 = 0.8;
 pub const DEFAULT_FEATURES: [Feature; 1] = [Feature::PitchDeg];
 /// The features the engine supports today.
 pub const SUPPORTED_FEATURES: [Feature; 1] = [Feature::PitchDeg];
+/// The largest seed: 2^53 - 1, the largest whole number every JSON client
+/// (JavaScript's among them) reads exactly.
+pub const MAX_SEED: u64 = (1 << 53) - 1;
 /// The indices a mission models when none are asked for.
 pub const DEFAULT_INDICES: [Index; 2] = [Index::Slip, Index::Power];
 
@@ -26,6 +29,21 @@ pub const DEFAULT_INDICES: [Index; 2] = [Index::Slip, Index::Power];
 #[derive(Debug, Clone, Copy, PartialEq, PartialOrd, Serialize)]
 #[serde(transparent)]
 pub struct LambdaThreshold(f64);
+
+impl utoipa::PartialSchema for LambdaThreshold {
+    fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+        utoipa::openapi::ObjectBuilder::new()
+            .schema_type(utoipa::openapi::Type::Number)
+            .minimum(Some(-1.0))
+            .maximum(Some(1.0))
+            .description(Some(
+                "lam_th: sources (or lambda values) below it are left out (method.md §4)",
+            ))
+            .into()
+    }
+}
+
+impl utoipa::ToSchema for LambdaThreshold {}
 
 impl LambdaThreshold {
     /// Parses a threshold.
@@ -53,7 +71,7 @@ impl Default for LambdaThreshold {
 }
 
 /// How one index of a mission is learned.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct IndexSettings {
     /// lam_th.
     pub lambda_threshold: LambdaThreshold,
@@ -71,7 +89,7 @@ impl Default for IndexSettings {
 }
 
 /// A mission: a target domain being driven, with its chosen sources.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct Mission {
     /// Identifier.
     pub id: MissionId,
@@ -153,7 +171,16 @@ impl MissionSpec {
                 None => DEFAULT_FEATURES.to_vec(),
                 Some(names) => parse_features(&names)?,
             },
-            seed: draft.seed.unwrap_or(0),
+            seed: match draft.seed {
+                None => 0,
+                Some(seed) if seed <= MAX_SEED => seed,
+                Some(seed) => {
+                    return Err(FieldError::new(
+                        "seed",
+                        format!("must be at most {MAX_SEED} (2^53 - 1), got {seed}"),
+                    ));
+                }
+            },
         })
     }
 }

@@ -12,7 +12,7 @@ pub mod names;
 pub mod query;
 pub mod time;
 
-pub use batch::{Batch, BatchError, MAX_BATCH, Owner, parse_anchors};
+pub use batch::{Batch, BatchError, MAX_BATCH, MAX_ROVER_LEN, Owner, parse_anchors};
 pub use field::FieldError;
 pub use idempotency::{BatchKey, Receipt};
 pub use library::{MissionModel, ReferenceFit, SourceDomain, VersionInfo};

@@ -10,6 +10,32 @@ pub const MAX_NAME_LEN: usize = 64;
 /// Longest human mission name.
 pub const MAX_TITLE_LEN: usize = 200;
 
+/// [`check_key`]'s rule as a regular expression, for API documents (a test
+/// checks the two agree).
+pub const KEY_PATTERN: &str = "^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$";
+
+/// [`MissionName`]'s rule as a regular expression: no control character
+/// and at least one that is not white space.
+pub const TITLE_PATTERN: &str =
+    "^[^\\x00-\\x1f\\x7f-\\x9f]*[^\\s\\x00-\\x1f\\x7f-\\x9f][^\\x00-\\x1f\\x7f-\\x9f]*$";
+
+/// A string schema for API documents.
+fn string_schema(
+    description: &str,
+    pattern: &str,
+    max_length: usize,
+    example: &str,
+) -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+    utoipa::openapi::ObjectBuilder::new()
+        .schema_type(utoipa::openapi::Type::String)
+        .description(Some(description))
+        .examples([example])
+        .pattern(Some(pattern))
+        .min_length(Some(1))
+        .max_length(Some(max_length))
+        .into()
+}
+
 /// 1-64 characters of `[A-Za-z0-9_.-]`, the first a letter or digit (so
 /// `.`, `..` and `-x` are refused: they read as paths or flags).
 fn check_key(field: &str, what: &str, s: &str) -> Result<(), FieldError> {
@@ -31,7 +57,7 @@ fn check_key(field: &str, what: &str, s: &str) -> Result<(), FieldError> {
 }
 
 macro_rules! key_type {
-    ($(#[$doc:meta])* $name:ident, $what:literal) => {
+    ($(#[$doc:meta])* $name:ident, $what:literal, $example:literal) => {
         $(#[$doc])*
         #[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
         #[serde(transparent)]
@@ -49,6 +75,22 @@ macro_rules! key_type {
                 &self.0
             }
         }
+
+        impl utoipa::PartialSchema for $name {
+            fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+                string_schema(
+                    concat!(
+                        "A ", $what, ": 1-64 letters, digits, '_', '-', '.', ",
+                        "starting with a letter or digit."
+                    ),
+                    KEY_PATTERN,
+                    MAX_NAME_LEN,
+                    $example,
+                )
+            }
+        }
+
+        impl utoipa::ToSchema for $name {}
 
         impl std::fmt::Display for $name {
             fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -73,12 +115,14 @@ macro_rules! key_type {
 key_type!(
     /// The name of a source domain of the library.
     DomainName,
-    "domain name"
+    "domain name",
+    "gravel"
 );
 key_type!(
     /// A mission's identifier (`m` and a store-wide sequence number).
     MissionId,
-    "mission id"
+    "mission id",
+    "m1"
 );
 
 impl MissionId {
@@ -95,13 +139,15 @@ impl MissionId {
 pub struct MissionName(String);
 
 impl MissionName {
-    /// Parses a human name.
+    /// Parses a human name. Its length is counted as sent, before the
+    /// trim, as a schema's `maxLength` counts it.
     pub fn parse(field: &str, s: &str) -> Result<Self, FieldError> {
+        let long = s.chars().count() > MAX_TITLE_LEN;
         let s = s.trim();
         if s.is_empty() {
             return Err(FieldError::new(field, "is empty"));
         }
-        if s.chars().count() > MAX_TITLE_LEN {
+        if long {
             return Err(FieldError::new(
                 field,
                 format!("is longer than {MAX_TITLE_LEN} characters"),
@@ -118,6 +164,19 @@ impl MissionName {
         &self.0
     }
 }
+
+impl utoipa::PartialSchema for MissionName {
+    fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+        string_schema(
+            "A mission's human name: at most 200 characters, not blank, no control characters; kept trimmed.",
+            TITLE_PATTERN,
+            MAX_TITLE_LEN,
+            "dune climb 1",
+        )
+    }
+}
+
+impl utoipa::ToSchema for MissionName {}
 
 impl std::fmt::Display for MissionName {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {

@@ -15,21 +15,52 @@ pub struct SampleTime(String);
 const FORMS: &str =
     "RFC 3339 (2026-12-16T05:57:22Z, with an offset or Z) or Unix seconds (1797400642.5)";
 
+/// What [`SampleTime::parse`] takes, as a regular expression for API
+/// documents (a test checks the two agree): Unix seconds of at most 11
+/// digits, or an RFC 3339 date-time of a real date in the written years
+/// 1970-9999 (29 February only in leap years).
+pub const TIME_PATTERN: &str = concat!(
+    "^([0-9]{1,11}(\\.[0-9]{0,9})?",
+    "|(((19[7-9][0-9]|[2-9][0-9]{3})-",
+    "((0[13578]|1[02])-(0[1-9]|[12][0-9]|3[01])|(0[469]|11)-(0[1-9]|[12][0-9]|30)|02-(0[1-9]|1[0-9]|2[0-8]))",
+    "|(19(7[26]|8[048]|9[26])|[2-9][0-9](0[48]|[2468][048]|[13579][26])|([2468][048]|[3579][26])00)-02-29)",
+    "[Tt ]([01][0-9]|2[0-3]):[0-5][0-9]:[0-5][0-9](\\.[0-9]{1,9})?([Zz]|[+-][0-9]{2}:[0-9]{2})))$"
+);
+
+impl utoipa::PartialSchema for SampleTime {
+    fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+        utoipa::openapi::ObjectBuilder::new()
+            .schema_type(utoipa::openapi::Type::String)
+            .pattern(Some(TIME_PATTERN))
+            .description(Some(
+                "RFC 3339 (with Z or an offset) or Unix seconds; stored and answered as RFC 3339 in UTC (2026-12-16T05:57:22.5Z).",
+            ))
+            .into()
+    }
+}
+
+impl utoipa::ToSchema for SampleTime {}
+
 impl SampleTime {
-    /// Parses RFC 3339 or (non-negative, decimal) Unix seconds.
+    /// Parses RFC 3339 or (non-negative, decimal) Unix seconds, exactly as
+    /// sent (a CSV cell is trimmed before). The year range applies to the
+    /// year written, so the rule is one a schema can state.
     pub fn parse(field: &str, s: &str) -> Result<Self, FieldError> {
         let bad = |why: &str| FieldError::new(field, format!("{s:?} {why}; expected {FORMS}"));
-        let s = s.trim();
         let (seconds, fraction) = if s.bytes().all(|b| b.is_ascii_digit() || b == b'.') {
             unix_seconds(s).ok_or_else(|| bad("is not a number of seconds"))?
         } else {
+            if !s
+                .get(..4)
+                .and_then(|y| y.parse::<i64>().ok())
+                .is_some_and(|y| (1970..=9999).contains(&y))
+            {
+                return Err(bad("is outside the years 1970-9999"));
+            }
             rfc3339(s).map_err(bad)?
         };
         let days = seconds.div_euclid(86_400);
         let (y, m, d) = civil_from_days(days);
-        if !(1970..=9999).contains(&y) {
-            return Err(bad("is outside the years 1970-9999"));
-        }
         let secs = seconds.rem_euclid(86_400);
         let fraction = fraction.trim_end_matches('0');
         let dot = if fraction.is_empty() { "" } else { "." };
@@ -79,7 +110,7 @@ pub fn option_unix_as_rfc3339<S: serde::Serializer>(
 /// Whole seconds and the fraction's digits of `123.45`.
 fn unix_seconds(s: &str) -> Option<(i64, &str)> {
     let (whole, fraction) = s.split_once('.').unwrap_or((s, ""));
-    if whole.is_empty() || whole.len() > 12 || fraction.contains('.') || fraction.len() > 9 {
+    if whole.is_empty() || whole.len() > 11 || fraction.contains('.') || fraction.len() > 9 {
         return None;
     }
     Some((whole.parse().ok()?, fraction))

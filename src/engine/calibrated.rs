@@ -20,7 +20,9 @@ use super::cv::ComponentCv;
 use super::mixture::log_sum_exp;
 
 /// Which learning method made a model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize, utoipa::ToSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum LearningMethod {
     /// The paper: random search over lam, grid over sigma_T, softmax weights.

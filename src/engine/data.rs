@@ -148,7 +148,7 @@ impl Dataset {
 }
 
 /// Output normalisation `y~ = (y - mean) / std` (method.md §2).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct Normalization {
     /// Mean of the training outputs.
     pub mean: f64,

@@ -81,7 +81,7 @@ pub trait CovarianceFunction {
 }
 
 /// eq. 3: `k(x,x') = a1 exp(-(x-x')^T diag(a2) (x-x'))`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct SquaredExponential {
     /// Signal variance a1.
     pub a1: f64,
@@ -90,7 +90,7 @@ pub struct SquaredExponential {
 }
 
 /// eq. 4: `k(x,x') = a3 + a4 x^T x'`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct Linear {
     /// Offset variance a3.
     pub a3: f64,
@@ -100,7 +100,7 @@ pub struct Linear {
 
 /// A kernel of either family; serialises as its bare hyperparameters
 /// (`{a1, a2}` or `{a3, a4}`), the model export's format.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(untagged)]
 pub enum Kernel {
     /// eq. 3.

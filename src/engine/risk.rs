@@ -8,7 +8,7 @@ use super::error::{EngineError, Result};
 use super::mixture::Mixture;
 
 /// eq. 16's label.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum RiskLabel {
     /// `p_risk >= p_th`.

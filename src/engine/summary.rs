@@ -11,7 +11,7 @@ use super::mstgpr::MixturePrediction;
 use super::risk::p_risk;
 
 /// One component's part in a point's prediction.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct ComponentSummary {
     /// Source domain.
     pub source: String,
@@ -27,7 +27,7 @@ pub struct ComponentSummary {
 }
 
 /// The predictive distribution at one point.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct PointSummary {
     /// Features of the point.
     pub x: Vec<f64>,
@@ -48,7 +48,7 @@ pub struct PointSummary {
 }
 
 /// One source's part in a mixture, over its components.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct SourceSummary {
     /// Source domain.
     pub source: String,

@@ -12,7 +12,19 @@ use thiserror::Error;
 pub const PITCH_RANGE: std::ops::RangeInclusive<f64> = -90.0..=90.0;
 
 /// A traversability index: each is a separate model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    utoipa::ToSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Index {
     /// Longitudinal slip ratio (dimensionless).
@@ -49,7 +61,7 @@ impl Index {
 }
 
 /// A terrain feature usable as model input.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Feature {
     /// Terrain pitch in degrees (always available).
@@ -83,7 +95,7 @@ impl Feature {
 
 /// One 1-second traverse window, or an artificial anchor. Unknown fields
 /// are refused: a misspelt `slipp` must not pass as "not measured".
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Sample {
     /// Surface domain label (may be left out where the URL names it).
@@ -109,8 +121,9 @@ pub struct Sample {
     /// Rover that drove it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rover: Option<String>,
-    /// Time stamp as given (provenance only).
+    /// Time stamp (provenance only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<crate::domain::time::SampleTime>)]
     pub time: Option<String>,
 }
 

@@ -7,7 +7,7 @@ use tokio::sync::broadcast;
 use crate::samples::Index;
 
 /// One change, as a live view is told of it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum MissionEvent {
     /// A batch of samples was stored; `total` is the mission's count now.

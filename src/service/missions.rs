@@ -35,9 +35,10 @@ impl Service {
             ));
         }
         if let Some((i, missing)) = sources.iter().enumerate().find(|(_, s)| !all.contains(s)) {
-            return Err(ServiceError::Field(crate::domain::FieldError::new(
-                format!("sources[{i}]"),
-                format!("source domain {:?} does not exist", missing.as_str()),
+            // 404 like any other missing resource the request names.
+            return Err(ServiceError::NotFound(format!(
+                "sources[{i}]: source domain {:?} does not exist",
+                missing.as_str()
             )));
         }
         let mission = Mission {

@@ -40,7 +40,7 @@ pub fn now_unix() -> f64 {
 }
 
 /// What an ingest did: the client's acknowledgement (REST answers it as is).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, utoipa::ToSchema)]
 pub struct Ingested {
     /// Samples in the batch.
     pub accepted: usize,

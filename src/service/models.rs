@@ -14,7 +14,7 @@ use crate::engine::mstgpr::MsTgpr;
 use crate::samples::Index;
 
 /// Where a model is in its life.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum ModelStatus {
     /// A version is being trained (the previous one, if any, still answers).

@@ -9,7 +9,7 @@ use crate::engine::data::points;
 use crate::engine::mstgpr::MixturePrediction;
 use crate::engine::risk::{check_probability, cvar, label, p_risk};
 use crate::engine::summary::{summarize, summarize_sources};
-use crate::samples::Index;
+use crate::samples::{Index, PITCH_RANGE};
 
 use super::Service;
 use super::error::ServiceError;
@@ -172,9 +172,12 @@ impl Service {
 
 /// The pitch grid `from, from + step, ..., <= to`, bounded in size.
 fn pitch_grid(from: f64, to: f64, step: f64) -> Result<Vec<Vec<f64>>, ServiceError> {
-    if !(from.is_finite() && to.is_finite() && step.is_finite()) || step <= 0.0 || to < from {
+    if !(PITCH_RANGE.contains(&from) && PITCH_RANGE.contains(&to) && step.is_finite())
+        || step <= 0.0
+        || to < from
+    {
         return Err(ServiceError::Invalid(format!(
-            "curve needs finite from <= to and step > 0; got from={from}, to={to}, step={step}"
+            "curve needs from <= to in [-90, 90] and step > 0; got from={from}, to={to}, step={step}"
         )));
     }
     // Counted in f64 first: a tiny step makes more points than usize holds.
@@ -202,6 +205,12 @@ fn query(x: &[Vec<f64>]) -> Result<faer::Mat<f64>, ServiceError> {
         return Err(ServiceError::Invalid(format!(
             "query point {i} has {} values; each point is [pitch_deg]",
             x[i].len()
+        )));
+    }
+    if let Some(i) = x.iter().position(|r| !PITCH_RANGE.contains(&r[0])) {
+        return Err(ServiceError::Invalid(format!(
+            "query point {i} has pitch {} outside [-90, 90] degrees",
+            x[i][0]
         )));
     }
     Ok(points(x)?)

@@ -25,7 +25,7 @@ pub struct TelemetryHeader {
 }
 
 /// What a finished telemetry stream did.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, utoipa::ToSchema)]
 pub struct TelemetryReport {
     /// Windows closed.
     pub windows: u64,

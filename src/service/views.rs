@@ -13,7 +13,7 @@ use crate::samples::{Index, Sample};
 use super::models::ModelStatus;
 
 /// A domain as listed.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct DomainSummary {
     /// Name.
     pub name: DomainName,
@@ -30,7 +30,7 @@ pub struct DomainSummary {
 }
 
 /// A model as the API shows it.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct ModelView {
     /// Version (0 before the first model).
     pub version: u64,
@@ -47,16 +47,18 @@ pub struct ModelView {
         skip_serializing_if = "Option::is_none",
         serialize_with = "crate::domain::time::option_unix_as_rfc3339"
     )]
+    #[schema(value_type = Option<String>, format = DateTime)]
     pub trained_at: Option<f64>,
     /// Every version so far, oldest first.
     pub history: Vec<VersionInfo>,
     /// The model export, without or with training data.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Object>)]
     pub model: Option<crate::engine::export::ModelExport>,
 }
 
 /// Predictions at query points.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct Prediction {
     /// Version of the model that answered.
     pub model_version: u64,
@@ -67,7 +69,7 @@ pub struct Prediction {
 }
 
 /// Risk at one point.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct PointRisk {
     /// Features.
     pub x: Vec<f64>,
@@ -81,7 +83,7 @@ pub struct PointRisk {
 }
 
 /// Risk at query points.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct RiskAnswer {
     /// Version of the model that answered.
     pub model_version: u64,
@@ -90,7 +92,7 @@ pub struct RiskAnswer {
 }
 
 /// A domain's reference GPR as the API shows it.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct ReferenceView {
     /// Domain.
     pub domain: DomainName,
@@ -113,10 +115,11 @@ pub struct ReferenceView {
 }
 
 /// A fitted reference GPR.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct ReferenceModelView {
     /// When it was fitted (seconds since the Unix epoch; RFC 3339 in JSON).
     #[serde(serialize_with = "crate::domain::time::unix_as_rfc3339")]
+    #[schema(value_type = String, format = DateTime)]
     pub fitted_at: f64,
     /// Kernel hyperparameters (normalised units).
     pub hyperparameters: Kernel,
@@ -134,22 +137,25 @@ pub struct ReferenceModelView {
     pub sparse_basis: Option<usize>,
     /// The training set of an exact reference, when asked for.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Object>)]
     pub data: Option<DataExport>,
 }
 
 /// What `promote` is asked.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Promotion {
     /// Name of the new source domain.
+    #[schema(value_type = crate::domain::DomainName)]
     pub domain: String,
     /// Its description (default: says where it came from).
     #[serde(default)]
+    #[schema(nullable = false)]
     pub description: Option<String>,
 }
 
 /// A predictive curve over a pitch range, for dashboards.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct Curve {
     /// Index.
     pub index: Index,
@@ -163,7 +169,7 @@ pub struct Curve {
 }
 
 /// A reference GPR's predictive curve over a pitch range, for dashboards.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct ReferenceCurve {
     /// Source domain.
     pub domain: DomainName,
@@ -176,7 +182,7 @@ pub struct ReferenceCurve {
 }
 
 /// The reference GPR at one point.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct ReferencePoint {
     /// Features.
     pub x: Vec<f64>,
@@ -187,7 +193,7 @@ pub struct ReferencePoint {
 }
 
 /// One page of a mission's samples.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct SamplePage {
     /// The samples, in arrival order.
     pub samples: Vec<Sample>,

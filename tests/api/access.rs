@@ -232,3 +232,49 @@ async fn every_endpoint_checks_its_token_and_scope() {
     assert_eq!(reply.accepted, 1);
     app.stop().await;
 }
+
+/// The contract and its browsable page hold no data: open with tokens
+/// configured, the page's assets compiled in and pointing at the document.
+#[tokio::test]
+async fn the_api_document_and_its_page_are_open_and_served_from_the_binary() {
+    let app = spawn_app_with(
+        fresh_dir("api-page"),
+        false,
+        vec![token("control", "admin-secret", &["admin"])],
+    )
+    .await;
+    let get = |path: &str| {
+        let request = app.client.get(format!("{}{path}", app.base));
+        async move {
+            let r = request.send().await.unwrap();
+            let status = r.status().as_u16();
+            let kind = r
+                .headers()
+                .get("content-type")
+                .map(|v| v.to_str().unwrap().to_string())
+                .unwrap_or_default();
+            (status, kind, r.text().await.unwrap())
+        }
+    };
+    let (status, kind, doc) = get("/openapi.json").await;
+    assert_eq!((status, kind.as_str()), (200, "application/json"));
+    let doc: Value = serde_json::from_str(&doc).unwrap();
+    assert_eq!(doc, openapi(), "the served document is the generated one");
+    let (status, kind, page) = get("/api/").await;
+    assert_eq!(status, 200);
+    assert!(kind.starts_with("text/html"), "{kind}");
+    assert!(page.contains("swagger-ui"), "{page}");
+    let (status, _, init) = get("/api/swagger-initializer.js").await;
+    assert_eq!(status, 200);
+    assert!(init.contains("/openapi.json"), "{init}");
+    let (status, _, bundle) = get("/api/swagger-ui-bundle.js").await;
+    assert_eq!(status, 200);
+    assert!(
+        bundle.len() > 100_000,
+        "the bundle is {} bytes",
+        bundle.len()
+    );
+    // The API itself still needs the token.
+    let (status, _, _) = get("/v1/domains").await;
+    assert_eq!(status, 401);
+}

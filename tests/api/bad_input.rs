@@ -203,7 +203,8 @@ async fn bad_input_is_refused_with_the_right_error_and_nothing_is_stored() {
             &json!({"name": "x", "sources": ["atlantis"]}),
         )
         .await;
-    assert_eq!(status, 400);
+    // A source the library lacks is a missing resource, like a path's.
+    assert_eq!(status, 404);
     assert!(v["detail"].as_str().unwrap().contains("atlantis"), "{v}");
     let (status, _) = app.get("/v1/domains/atlantis/models/slip").await;
     assert_eq!(status, 404);

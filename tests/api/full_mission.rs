@@ -113,7 +113,7 @@ async fn a_full_mission_answers_as_the_engine_does_and_survives_a_restart() {
     // Reference GPRs are fitted in the background, as the engine fits them.
     let all = library();
     let gravel = wait_reference(&app, "gravel", "slip").await;
-    assert_schema(&doc, "ReferenceModel", &gravel);
+    assert_schema(&doc, "ReferenceView", &gravel);
     let d = domain_data(
         &all,
         "gravel",
@@ -219,7 +219,7 @@ async fn a_full_mission_answers_as_the_engine_does_and_survives_a_restart() {
     let id = mission.id.clone();
     let slip = app.wait_trained_on(&id, "slip", target.len()).await;
     let power = app.wait_trained_on(&id, "power", target.len()).await;
-    assert_schema(&doc, "Model", &slip);
+    assert_schema(&doc, "ModelView", &slip);
     assert_eq!(slip["trained_on"].as_u64().unwrap() as usize, target.len());
 
     // Predictions and risk equal the engine's for the same data.

@@ -111,7 +111,7 @@ async fn rover_streams_samples_and_watches_the_model_arrive() {
         })
         .await
         .unwrap_err();
-    assert_eq!(bad.code(), tonic::Code::InvalidArgument);
+    assert_eq!(bad.code(), tonic::Code::NotFound);
 
     let mut watch = missions
         .watch_model(pb::ModelRequest {

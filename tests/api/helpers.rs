@@ -174,7 +174,7 @@ pub fn demo_rows(domain: &str, max_pitch: f64) -> Vec<Value> {
 
 /// The served OpenAPI document.
 pub fn openapi() -> Value {
-    serde_json::from_str(travd::api::rest::openapi::DOCUMENT).expect("openapi.json parses")
+    serde_json::to_value(travd::api::rest::openapi_document()).expect("the document serialises")
 }
 
 /// Checks `value` against the document's schema `name`: types, required

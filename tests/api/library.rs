@@ -76,7 +76,7 @@ async fn library_changes_refit_references_and_missions_promote_to_sources() {
         )
         .await;
     assert_eq!(status, 201, "{d}");
-    assert_schema(&doc, "Domain", &d);
+    assert_schema(&doc, "SourceDomain", &d);
     assert!(d["provenance"].as_str().unwrap().contains(&id), "{d}");
     let (_, samples) = app.get("/v1/domains/scout_site/samples").await;
     assert_eq!(samples["samples"].as_array().unwrap().len(), rows.len());

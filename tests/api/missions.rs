@@ -22,7 +22,7 @@ async fn mission_learns_in_the_background_and_answers_queries() {
     let (status, _) = app
         .post("/v1/missions", &json!({"name": "x", "sources": ["nope"]}))
         .await;
-    assert_eq!(status, 400);
+    assert_eq!(status, 404);
 
     // Before any sample there is no model, and queries say so.
     let (_, model) = app.get(&format!("/v1/missions/{id}/models/slip")).await;

@@ -4,6 +4,7 @@
 #[path = "../common/server.rs"]
 mod server;
 
+mod document;
 mod request_ids;
 mod typed_model;
 

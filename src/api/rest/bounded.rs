@@ -54,6 +54,13 @@ impl<'de, T: Deserialize<'de>, const MAX: usize> Deserialize<'de> for Bounded<T,
 /// Decodes a JSON body: a [`Bounded`] array past its limit is `TooLarge`
 /// (413), any other failure `Invalid` (400) prefixed by `what`.
 pub fn decode_json<T: DeserializeOwned>(bytes: &[u8], what: &str) -> Result<T, ServiceError> {
+    // Every body is an object; serde would also take a struct as an array
+    // of its fields in order, which no client means.
+    if bytes.iter().find(|b| !b.is_ascii_whitespace()) != Some(&b'{') {
+        return Err(ServiceError::Invalid(format!(
+            "{what}: expected a JSON object"
+        )));
+    }
     EXCEEDED.set(None);
     serde_json::from_slice(bytes).map_err(|e| match EXCEEDED.take() {
         Some(max) => ServiceError::TooLarge(format!("{what}: {e} (at most {max})")),

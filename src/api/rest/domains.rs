@@ -3,54 +3,68 @@
 use std::sync::Arc;
 
 use axum::Json;
-use axum::Router;
-use axum::extract::{Path, Query, State};
+use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
-use axum::routing::{get, post};
-use serde::Deserialize;
-use serde_json::{Value, json};
+use serde::{Deserialize, Serialize};
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
 
 use super::body::{ApiJson, RawBody, batch_key, ingest_reply, parse_batch};
 use super::error::ApiError;
-use super::{CurveQuery, QueryRejection, blocking, curve_query};
+use super::extract::{ApiPath, ApiQuery};
+use super::openapi::{Anchors, BodyRefusals, Conflicts, DomainBatch, Refusals};
+use super::{ReferenceCurveQuery, blocking};
 use crate::api::parse;
-use crate::domain::{Batch, Owner, SourceDomain};
-use crate::samples::Sample;
-use crate::service::{DomainSummary, ReferenceCurve, ReferenceView, Service, ServiceError};
+use crate::domain::{Batch, DomainName, Owner, SourceDomain};
+use crate::samples::{Index, Sample};
+use crate::service::{
+    DomainSummary, Ingested, ReferenceCurve, ReferenceView, Service, ServiceError,
+};
 
 type AppState = State<Arc<Service>>;
 
-pub fn routes() -> Router<Arc<Service>> {
-    Router::new()
-        .route("/v1/domains", get(list))
-        .route(
-            "/v1/domains/{name}",
-            axum::routing::put(put_domain).delete(delete_domain),
-        )
-        .route(
-            "/v1/domains/{name}/samples",
-            post(post_samples).get(get_samples),
-        )
-        .route("/v1/domains/{name}/models/{index}", get(get_model))
-        .route("/v1/domains/{name}/curve", get(curve))
+/// The library's operations, documented by their `#[utoipa::path]`.
+pub fn routes() -> OpenApiRouter<Arc<Service>> {
+    OpenApiRouter::new()
+        .routes(routes!(list))
+        .routes(routes!(put_domain, delete_domain))
+        .routes(routes!(post_samples, get_samples))
+        .routes(routes!(get_model))
+        .routes(routes!(curve))
 }
 
+/// List the source library.
+#[utoipa::path(get, path = "/v1/domains", tag = "domains", operation_id = "listDomains",
+    security(("bearer" = ["read"])),
+    responses((status = 200, description = "Every domain", body = Vec<DomainSummary>), Refusals))]
 async fn list(State(s): AppState) -> Result<Json<Vec<DomainSummary>>, ApiError> {
     Ok(Json(blocking(&s, |s| s.domains()).await?))
 }
 
-#[derive(Deserialize)]
+/// `PUT /v1/domains/{name}`: the domain's description and anchors.
+#[derive(Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 struct PutDomain {
+    /// Free text.
     #[serde(default)]
     description: String,
+    /// Artificial anchor samples (method.md §1), replacing any before.
     #[serde(default)]
+    #[schema(value_type = Anchors)]
     anchors: Vec<Sample>,
 }
 
+/// Create a source domain or replace its description and anchors (its
+/// samples are kept).
+#[utoipa::path(put, path = "/v1/domains/{name}", tag = "domains", operation_id = "putDomain",
+    security(("bearer" = ["admin"])),
+    params(("name" = DomainName, Path, description = "Domain name")),
+    request_body = PutDomain,
+    responses((status = 200, description = "The domain as stored", body = SourceDomain),
+        Refusals, BodyRefusals, Conflicts))]
 async fn put_domain(
     State(s): AppState,
-    Path(name): Path<String>,
+    ApiPath(name): ApiPath<String>,
     ApiJson(body): ApiJson<PutDomain>,
 ) -> Result<Json<SourceDomain>, ApiError> {
     let name = parse::domain_name(&name)?;
@@ -62,18 +76,36 @@ async fn put_domain(
     ))
 }
 
+/// Delete a source domain, its samples and reference fits; refused while a
+/// mission uses it.
+#[utoipa::path(delete, path = "/v1/domains/{name}", tag = "domains", operation_id = "deleteDomain",
+    security(("bearer" = ["admin"])),
+    params(("name" = DomainName, Path, description = "Domain name")),
+    responses((status = 204, description = "Deleted"), Refusals, Conflicts))]
 async fn delete_domain(
     State(s): AppState,
-    Path(name): Path<String>,
+    ApiPath(name): ApiPath<String>,
 ) -> Result<StatusCode, ApiError> {
     let name = parse::domain_name(&name)?;
     blocking(&s, move |s| s.delete_domain(&name)).await?;
     Ok(StatusCode::NO_CONTENT)
 }
 
+/// Append measured samples to a domain (all or nothing), as JSON or CSV;
+/// its reference GPRs refit in the background.
+#[utoipa::path(post, path = "/v1/domains/{name}/samples", tag = "domains",
+    operation_id = "appendDomainSamples", security(("bearer" = ["admin"])),
+    params(("name" = DomainName, Path, description = "Domain name"),
+        ("Idempotency-Key" = Option<crate::domain::BatchKey>, Header,
+            description = "The client's name for this batch: a retry under it is acknowledged again, not stored twice; another batch under a used key is 409")),
+    request_body(content(
+        (DomainBatch = "application/json"),
+        (String = "text/csv", example = "pitch_deg,slip,power_w\n3.2,0.08,41.5\n"))),
+    responses((status = 200, description = "Stored (or, for a retried key, stored before)", body = Ingested),
+        Refusals, BodyRefusals, Conflicts))]
 async fn post_samples(
     State(s): AppState,
-    Path(name): Path<String>,
+    ApiPath(name): ApiPath<String>,
     headers: HeaderMap,
     RawBody(body): RawBody,
 ) -> Result<axum::response::Response, ApiError> {
@@ -87,26 +119,49 @@ async fn post_samples(
     ))
 }
 
-async fn get_samples(
-    State(s): AppState,
-    Path(name): Path<String>,
-) -> Result<Json<Value>, ApiError> {
-    let name = parse::domain_name(&name)?;
-    let samples = blocking(&s, move |s| s.domain_samples(&name)).await?;
-    Ok(Json(json!({ "samples": samples })))
+/// A domain's measured samples.
+#[derive(Serialize, utoipa::ToSchema)]
+struct DomainSamples {
+    /// In arrival order.
+    samples: Vec<Sample>,
 }
 
-#[derive(Deserialize)]
+/// Every measured sample of a domain.
+#[utoipa::path(get, path = "/v1/domains/{name}/samples", tag = "domains",
+    operation_id = "listDomainSamples", security(("bearer" = ["read"])),
+    params(("name" = DomainName, Path, description = "Domain name")),
+    responses((status = 200, description = "The samples", body = DomainSamples), Refusals))]
+async fn get_samples(
+    State(s): AppState,
+    ApiPath(name): ApiPath<String>,
+) -> Result<Json<DomainSamples>, ApiError> {
+    let name = parse::domain_name(&name)?;
+    let samples = blocking(&s, move |s| s.domain_samples(&name)).await?;
+    Ok(Json(DomainSamples { samples }))
+}
+
+/// `?with_data=true` asks for the training set too.
+#[derive(Deserialize, utoipa::IntoParams)]
 #[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 pub(super) struct WithData {
+    /// Include the training data in the export.
     #[serde(default)]
+    #[param(value_type = Option<bool>, default = false)]
     pub with_data: bool,
 }
 
+/// A domain's reference GPR for one index.
+#[utoipa::path(get, path = "/v1/domains/{name}/models/{index}", tag = "domains",
+    operation_id = "getReferenceModel", security(("bearer" = ["read"])),
+    params(("name" = DomainName, Path, description = "Domain name"),
+        ("index" = Index, Path, description = "Index"), WithData),
+    responses((status = 200, description = "The reference model and its state", body = ReferenceView),
+        Refusals))]
 async fn get_model(
     State(s): AppState,
-    Path((name, index)): Path<(String, String)>,
-    Query(q): Query<WithData>,
+    ApiPath((name, index)): ApiPath<(String, String)>,
+    ApiQuery(q): ApiQuery<WithData>,
 ) -> Result<Json<ReferenceView>, ApiError> {
     let (name, index) = (parse::domain_name(&name)?, parse::index(&index)?);
     Ok(Json(
@@ -114,14 +169,22 @@ async fn get_model(
     ))
 }
 
+/// A reference GPR's predictive curve along pitch (no risk: that is for
+/// mission curves).
+#[utoipa::path(get, path = "/v1/domains/{name}/curve", tag = "domains",
+    operation_id = "referenceCurve", security(("bearer" = ["read"])),
+    params(("name" = DomainName, Path, description = "Domain name"), ReferenceCurveQuery),
+    responses((status = 200, description = "The curve", body = ReferenceCurve),
+        Refusals, Conflicts, (status = 413, description = "More curve points than a query takes",
+            body = super::error::Problem, content_type = "application/problem+json")))]
 async fn curve(
     State(s): AppState,
-    Path(name): Path<String>,
-    query: Result<Query<CurveQuery>, QueryRejection>,
+    ApiPath(name): ApiPath<String>,
+    ApiQuery(q): ApiQuery<ReferenceCurveQuery>,
 ) -> Result<Json<ReferenceCurve>, ApiError> {
-    let q = curve_query(query)?;
+    let ReferenceCurveQuery(q) = q;
     if q.y_threshold.is_some() {
-        return Err(ApiError(crate::service::ServiceError::Invalid(
+        return Err(ApiError(ServiceError::Invalid(
             "a reference curve has no risk: y_threshold is for mission curves".into(),
         )));
     }

@@ -7,7 +7,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use axum::Extension;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::response::sse::{Event, KeepAlive, Sse};
 use tokio::sync::watch;
 use tokio_stream::wrappers::errors::BroadcastStreamRecvError;
@@ -43,10 +43,16 @@ fn sse(event: Result<MissionEvent, BroadcastStreamRecvError>) -> Event {
 
 /// The stream: `ready` first, then the mission's changes until the client
 /// goes or the service stops.
+#[utoipa::path(get, path = "/v1/missions/{id}/events", tag = "missions",
+    operation_id = "missionEvents", security(("bearer" = ["read"])),
+    params(("id" = crate::domain::MissionId, Path, description = "Mission id")),
+    responses((status = 200, description = "Server-sent events of the mission's changes until the service stops; a comment every 15 s keeps the connection open",
+        content((super::openapi::MissionEventFrame = "text/event-stream"))),
+        super::openapi::Refusals))]
 pub async fn mission_events(
     State(s): State<Arc<Service>>,
     Extension(Shutdown(shutdown)): Extension<Shutdown>,
-    Path(id): Path<String>,
+    super::extract::ApiPath(id): super::extract::ApiPath<String>,
 ) -> Result<Sse<impl Stream<Item = Result<Event, Infallible>>>, ApiError> {
     // Subscribed before the mission is read: nothing between is missed.
     let models = BroadcastStream::new(s.subscribe_models());

@@ -4,119 +4,233 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use axum::Json;
-use axum::Router;
-use axum::extract::{Path, Query, State};
+use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use axum::routing::{get, post};
 use serde::Deserialize;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
 
 use super::body::{ApiJson, RawBody, batch_key, ingest_reply, parse_batch};
 use super::bounded::Bounded;
 use super::domains::WithData;
 use super::error::ApiError;
-use super::{CurveQuery, QueryRejection, blocking, curve_query};
+use super::extract::{ApiPath, ApiQuery};
+use super::openapi::{
+    BodyRefusals, Conflicts, MissionBatch, QueryPointsSchema, Refusals, SourceList,
+    SupportedFeatures,
+};
+use super::{CurveQuery, blocking};
 use crate::api::parse;
 use crate::domain::query::MAX_POINT_COORDINATES;
-use crate::domain::{Batch, IndexDraft, Mission, MissionDraft, MissionSpec, Owner, SourceDomain};
+use crate::domain::{
+    Batch, IndexDraft, LambdaThreshold, Mission, MissionDraft, MissionId, MissionName, MissionSpec,
+    Owner, SourceDomain,
+};
+use crate::engine::calibrated::LearningMethod;
+use crate::samples::Index;
 use crate::samples::csv::{CSV_HEADER, write_rows};
 use crate::service::MAX_QUERY_POINTS;
 use crate::service::{
-    Curve, MAX_SAMPLE_PAGE, ModelView, Prediction, Promotion, RiskAnswer, Service, ServiceError,
+    Curve, Ingested, MAX_SAMPLE_PAGE, ModelView, Prediction, Promotion, RiskAnswer, SamplePage,
+    Service, ServiceError,
 };
 
 type AppState = State<Arc<Service>>;
 
-pub fn routes() -> Router<Arc<Service>> {
-    Router::new()
-        .route("/v1/missions", post(create).get(list))
-        .route("/v1/missions/{id}", get(one))
-        .route(
-            "/v1/missions/{id}/samples",
-            post(post_samples).get(get_samples),
-        )
-        .route("/v1/missions/{id}/models/{index}", get(model))
-        .route("/v1/missions/{id}/predict", post(predict))
-        .route("/v1/missions/{id}/risk", post(risk))
-        .route("/v1/missions/{id}/curve", get(curve))
-        .route("/v1/missions/{id}/promote", post(promote))
-        .route(
-            "/v1/missions/{id}/telemetry",
-            post(super::telemetry::post_telemetry),
-        )
-        .route(
-            "/v1/missions/{id}/events",
-            get(super::events::mission_events),
-        )
+/// The missions' operations, documented by their `#[utoipa::path]`.
+pub fn routes() -> OpenApiRouter<Arc<Service>> {
+    OpenApiRouter::new()
+        .routes(routes!(create, list))
+        .routes(routes!(one))
+        .routes(routes!(post_samples, get_samples))
+        .routes(routes!(model))
+        .routes(routes!(predict))
+        .routes(routes!(risk))
+        .routes(routes!(curve))
+        .routes(routes!(promote))
+        .routes(routes!(super::telemetry::post_telemetry))
+        .routes(routes!(super::events::mission_events))
 }
 
-/// `POST /v1/missions` as JSON; unknown fields are refused.
-#[derive(Deserialize)]
+/// `POST /v1/missions`; unknown fields are refused, what is left out (or
+/// null) takes its default.
+#[derive(Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 struct MissionRequest {
+    /// Human name.
+    #[schema(value_type = MissionName)]
     name: String,
+    /// Source domains, each once (default: every domain at creation).
     #[serde(default)]
+    #[schema(value_type = Option<SourceList>)]
     sources: Option<Vec<String>>,
+    /// Indices to model and their settings (default: slip and power, each
+    /// with the default settings).
     #[serde(default)]
-    indices: Option<BTreeMap<String, IndexRequest>>,
+    #[schema(value_type = Option<IndexMap>)]
+    indices: Option<BTreeMap<String, serde_json::Map<String, serde_json::Value>>>,
+    /// Model inputs (default and, so far, only: `[pitch_deg]`).
     #[serde(default)]
+    #[schema(value_type = Option<SupportedFeatures>)]
     features: Option<Vec<String>>,
+    /// Seed of every search (default 0).
     #[serde(default)]
-    seed: Option<u64>,
+    #[schema(value_type = Option<u64>, maximum = 9007199254740991_u64)]
+    seed: Option<serde_json::Number>,
 }
 
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct IndexRequest {
-    #[serde(default)]
-    lambda_threshold: Option<f64>,
-    #[serde(default)]
-    learning: Option<String>,
-}
+/// `indices` of a new mission: at least one index, each with its settings.
+struct IndexMap;
 
-impl From<MissionRequest> for MissionDraft {
-    fn from(r: MissionRequest) -> Self {
-        Self {
-            name: r.name,
-            sources: r.sources,
-            indices: r.indices.map(|m| {
-                m.into_iter()
-                    .map(|(index, s)| IndexDraft {
-                        index,
-                        lambda_threshold: s.lambda_threshold,
-                        learning: s.learning,
-                    })
-                    .collect()
-            }),
-            features: r.features,
-            seed: r.seed,
-        }
+impl utoipa::PartialSchema for IndexMap {
+    fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+        use utoipa::ToSchema;
+        let names = match Index::schema() {
+            utoipa::openapi::RefOr::T(schema) => Some(schema),
+            utoipa::openapi::RefOr::Ref(_) => None,
+        };
+        utoipa::openapi::ObjectBuilder::new()
+            .property_names(names)
+            .additional_properties(Some(utoipa::openapi::Ref::from_schema_name(
+                IndexRequest::name(),
+            )))
+            .min_properties(Some(1))
+            .into()
     }
 }
 
+impl utoipa::ToSchema for IndexMap {
+    fn schemas(
+        schemas: &mut Vec<(
+            String,
+            utoipa::openapi::RefOr<utoipa::openapi::schema::Schema>,
+        )>,
+    ) {
+        use utoipa::PartialSchema;
+        schemas.push((IndexRequest::name().into(), IndexRequest::schema()));
+        <IndexRequest as utoipa::ToSchema>::schemas(schemas);
+    }
+}
+
+/// One index's settings; what is left out takes the default.
+#[derive(Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+struct IndexRequest {
+    /// lam_th (default 0.8).
+    #[serde(default)]
+    #[schema(value_type = Option<LambdaThreshold>)]
+    lambda_threshold: Option<f64>,
+    /// The learning method (default `marginal`).
+    #[serde(default)]
+    #[schema(value_type = Option<LearningMethod>)]
+    learning: Option<String>,
+}
+
+impl MissionRequest {
+    /// The draft: each index's settings decoded from an object (not the
+    /// array form serde would also take), the seed a whole number (JSON
+    /// Schema's integers include `7.0`).
+    fn draft(self) -> Result<MissionDraft, ServiceError> {
+        let indices =
+            self.indices
+                .map(|m| {
+                    m.into_iter()
+                        .map(|(index, settings)| {
+                            let s: IndexRequest =
+                                serde_json::from_value(serde_json::Value::Object(settings))
+                                    .map_err(|e| {
+                                        ServiceError::Field(crate::domain::FieldError::new(
+                                            format!("indices.{index}"),
+                                            e.to_string(),
+                                        ))
+                                    })?;
+                            Ok(IndexDraft {
+                                index,
+                                lambda_threshold: s.lambda_threshold,
+                                learning: s.learning,
+                            })
+                        })
+                        .collect::<Result<Vec<_>, ServiceError>>()
+                })
+                .transpose()?;
+        let seed = self
+            .seed
+            .map(|n| {
+                n.as_u64()
+                    .or_else(|| {
+                        n.as_f64()
+                            // 2^64 itself is past the range.
+                            .filter(|f| f.fract() == 0.0 && *f >= 0.0 && *f < u64::MAX as f64)
+                            .map(|f| f as u64)
+                    })
+                    .ok_or_else(|| {
+                        ServiceError::Field(crate::domain::FieldError::new(
+                            "seed",
+                            format!("must be a whole number from 0 to {}, got {n}", u64::MAX),
+                        ))
+                    })
+            })
+            .transpose()?;
+        Ok(MissionDraft {
+            name: self.name,
+            sources: self.sources,
+            indices,
+            features: self.features,
+            seed,
+        })
+    }
+}
+
+/// Create a mission: a target surface with its chosen sources. Its models
+/// train in the background once it has samples.
+#[utoipa::path(post, path = "/v1/missions", tag = "missions", operation_id = "createMission",
+    security(("bearer" = ["admin"])), request_body = MissionRequest,
+    responses((status = 201, description = "Created", body = Mission), Refusals, BodyRefusals, Conflicts))]
 async fn create(
     State(s): AppState,
     ApiJson(body): ApiJson<MissionRequest>,
 ) -> Result<(StatusCode, Json<Mission>), ApiError> {
-    let spec = MissionSpec::parse(body.into()).map_err(ServiceError::from)?;
+    let spec = MissionSpec::parse(body.draft()?).map_err(ServiceError::from)?;
     Ok((
         StatusCode::CREATED,
         Json(blocking(&s, move |s| s.create_mission(spec)).await?),
     ))
 }
 
+/// Every mission.
+#[utoipa::path(get, path = "/v1/missions", tag = "missions", operation_id = "listMissions",
+    security(("bearer" = ["read"])),
+    responses((status = 200, description = "The missions", body = Vec<Mission>), Refusals))]
 async fn list(State(s): AppState) -> Result<Json<Vec<Mission>>, ApiError> {
     Ok(Json(blocking(&s, |s| s.missions()).await?))
 }
 
-async fn one(State(s): AppState, Path(id): Path<String>) -> Result<Json<Mission>, ApiError> {
+/// One mission.
+#[utoipa::path(get, path = "/v1/missions/{id}", tag = "missions", operation_id = "getMission",
+    security(("bearer" = ["read"])),
+    params(("id" = MissionId, Path, description = "Mission id")),
+    responses((status = 200, description = "The mission", body = Mission), Refusals))]
+async fn one(State(s): AppState, ApiPath(id): ApiPath<String>) -> Result<Json<Mission>, ApiError> {
     let id = parse::mission_id(&id)?;
     Ok(Json(blocking(&s, move |s| s.mission(&id)).await?))
 }
 
+/// Append in-situ samples (all or nothing), as JSON or CSV; the models
+/// retrain in the background.
+#[utoipa::path(post, path = "/v1/missions/{id}/samples", tag = "missions",
+    operation_id = "appendMissionSamples", security(("bearer" = ["ingest:{id}", "admin"])),
+    params(("id" = MissionId, Path, description = "Mission id"),
+        ("Idempotency-Key" = Option<crate::domain::BatchKey>, Header,
+            description = "The client's name for this batch: a retry under it is acknowledged again, not stored twice; another batch under a used key is 409")),
+    request_body(content(
+        (MissionBatch = "application/json"),
+        (String = "text/csv", example = "domain,pitch_deg,slip,power_w,rover,time\nrough_sand,3.2,0.08,41.5,r1,2026-12-13T10:00:00Z\n"))),
+    responses((status = 200, description = "Stored (or, for a retried key, stored before)", body = Ingested),
+        Refusals, BodyRefusals, Conflicts))]
 async fn post_samples(
     State(s): AppState,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
     headers: HeaderMap,
     RawBody(body): RawBody,
 ) -> Result<Response, ApiError> {
@@ -131,33 +245,50 @@ async fn post_samples(
 }
 
 /// `?after=CURSOR&limit=N` of the sample listing.
-#[derive(Deserialize)]
+#[derive(Deserialize, utoipa::IntoParams)]
 #[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 struct PageQuery {
-    after: Option<u64>,
+    /// Cursor from an earlier page's `next` (a whole number; a cursor
+    /// past the last sample gives an empty page).
+    #[param(nullable = false, minimum = 0)]
+    after: Option<i64>,
+    /// Most samples in the page (default 1000).
+    #[param(nullable = false, minimum = 1, maximum = 10000)]
     limit: Option<usize>,
 }
 
 /// One page of samples as JSON, or with `Accept: text/csv` every sample
 /// from the cursor on as CSV, read and sent page by page so neither side
 /// holds the whole mission.
+#[utoipa::path(get, path = "/v1/missions/{id}/samples", tag = "missions",
+    operation_id = "listMissionSamples", security(("bearer" = ["read"])),
+    params(("id" = MissionId, Path, description = "Mission id"), PageQuery),
+    responses((status = 200, description = "A page of samples in arrival order; `next` is the cursor of the next page, absent on the last",
+        content((SamplePage = "application/json"), (String = "text/csv"))), Refusals))]
 async fn get_samples(
     State(s): AppState,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
     headers: HeaderMap,
-    query: Result<Query<PageQuery>, QueryRejection>,
+    ApiQuery(q): ApiQuery<PageQuery>,
 ) -> Result<Response, ApiError> {
     let id = parse::mission_id(&id)?;
-    let q = query.map(|q| q.0).map_err(|e| {
-        ApiError(ServiceError::Invalid(format!(
-            "samples take ?after=CURSOR&limit=N (whole numbers): {e}"
-        )))
-    })?;
     let wants_csv = headers
         .get(header::ACCEPT)
         .and_then(|v| v.to_str().ok())
         .is_some_and(|v| v.contains("text/csv"));
-    let (after, limit) = (q.after, q.limit);
+    let after = q
+        .after
+        .map(|a| {
+            u64::try_from(a).map_err(|_| {
+                ApiError(ServiceError::Field(crate::domain::FieldError::new(
+                    "after",
+                    "must be a cursor of 0 or more",
+                )))
+            })
+        })
+        .transpose()?;
+    let limit = q.limit;
     let first = blocking(&s, {
         let id = id.clone();
         let limit = if wants_csv {
@@ -200,10 +331,17 @@ async fn get_samples(
     Ok(([(header::CONTENT_TYPE, "text/csv")], body).into_response())
 }
 
+/// A mission's model of one index: its state, history and (with
+/// `with_data`) its export with the training data.
+#[utoipa::path(get, path = "/v1/missions/{id}/models/{index}", tag = "missions",
+    operation_id = "getMissionModel", security(("bearer" = ["read"])),
+    params(("id" = MissionId, Path, description = "Mission id"),
+        ("index" = Index, Path, description = "Index"), WithData),
+    responses((status = 200, description = "The model", body = ModelView), Refusals))]
 async fn model(
     State(s): AppState,
-    Path((id, index)): Path<(String, String)>,
-    Query(q): Query<WithData>,
+    ApiPath((id, index)): ApiPath<(String, String)>,
+    ApiQuery(q): ApiQuery<WithData>,
 ) -> Result<Json<ModelView>, ApiError> {
     let (id, index) = (parse::mission_id(&id)?, parse::index(&index)?);
     Ok(Json(
@@ -220,18 +358,31 @@ impl QueryPoints {
     }
 }
 
-#[derive(Deserialize)]
+/// `POST /v1/missions/{id}/predict`.
+#[derive(Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 struct PredictRequest {
+    /// The index to predict.
+    #[schema(value_type = Index)]
     index: String,
+    /// Query points.
+    #[schema(value_type = QueryPointsSchema)]
     x: QueryPoints,
+    /// Threshold of `p_risk` (default: the index's own, 0.6 for slip, none
+    /// for power).
     #[serde(default)]
     y_threshold: Option<f64>,
 }
 
+/// The predictive distribution (a mixture) at each query point.
+#[utoipa::path(post, path = "/v1/missions/{id}/predict", tag = "missions",
+    operation_id = "predict", security(("bearer" = ["read"])),
+    params(("id" = MissionId, Path, description = "Mission id")), request_body = PredictRequest,
+    responses((status = 200, description = "One prediction per point", body = Prediction),
+        Refusals, BodyRefusals, Conflicts))]
 async fn predict(
     State(s): AppState,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
     ApiJson(r): ApiJson<PredictRequest>,
 ) -> Result<Json<Prediction>, ApiError> {
     let (id, index) = (parse::mission_id(&id)?, parse::index(&r.index)?);
@@ -243,20 +394,37 @@ async fn predict(
     ))
 }
 
-#[derive(Deserialize)]
+/// `POST /v1/missions/{id}/risk`.
+#[derive(Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 struct RiskRequest {
+    /// The index whose risk is asked.
+    #[schema(value_type = Index)]
     index: String,
+    /// Query points.
+    #[schema(value_type = QueryPointsSchema)]
     x: QueryPoints,
+    /// The value that is a failure: risk is P(y >= y_threshold).
     y_threshold: f64,
+    /// A point is `high` when its risk is at least this.
+    #[schema(minimum = 0.0, maximum = 1.0)]
     p_threshold: f64,
+    /// CVaR level in (0, 1), when CVaR is wanted.
     #[serde(default)]
+    #[schema(exclusive_minimum = 0.0, exclusive_maximum = 1.0)]
     cvar_alpha: Option<f64>,
 }
 
+/// The risk P(y >= y_threshold) at each point, labelled at p_threshold
+/// (method.md §6), and CVaR when asked.
+#[utoipa::path(post, path = "/v1/missions/{id}/risk", tag = "missions",
+    operation_id = "risk", security(("bearer" = ["read"])),
+    params(("id" = MissionId, Path, description = "Mission id")), request_body = RiskRequest,
+    responses((status = 200, description = "One answer per point", body = RiskAnswer),
+        Refusals, BodyRefusals, Conflicts))]
 async fn risk(
     State(s): AppState,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
     ApiJson(r): ApiJson<RiskRequest>,
 ) -> Result<Json<RiskAnswer>, ApiError> {
     let (id, index) = (parse::mission_id(&id)?, parse::index(&r.index)?);
@@ -275,12 +443,18 @@ async fn risk(
     ))
 }
 
+/// The predictive curve along pitch, for dashboards.
+#[utoipa::path(get, path = "/v1/missions/{id}/curve", tag = "missions",
+    operation_id = "missionCurve", security(("bearer" = ["read"])),
+    params(("id" = MissionId, Path, description = "Mission id"), CurveQuery),
+    responses((status = 200, description = "The curve", body = Curve), Refusals, Conflicts,
+        (status = 413, description = "More curve points than a query takes",
+            body = super::error::Problem, content_type = "application/problem+json")))]
 async fn curve(
     State(s): AppState,
-    Path(id): Path<String>,
-    query: Result<Query<CurveQuery>, QueryRejection>,
+    ApiPath(id): ApiPath<String>,
+    ApiQuery(q): ApiQuery<CurveQuery>,
 ) -> Result<Json<Curve>, ApiError> {
-    let q = curve_query(query)?;
     let (id, index) = (parse::mission_id(&id)?, parse::index(&q.index)?);
     Ok(Json(
         blocking(&s, move |s| {
@@ -290,9 +464,15 @@ async fn curve(
     ))
 }
 
+/// Make the mission's samples a new source domain of the library.
+#[utoipa::path(post, path = "/v1/missions/{id}/promote", tag = "missions",
+    operation_id = "promoteMission", security(("bearer" = ["admin"])),
+    params(("id" = MissionId, Path, description = "Mission id")), request_body = Promotion,
+    responses((status = 201, description = "The new domain", body = SourceDomain),
+        Refusals, BodyRefusals, Conflicts))]
 async fn promote(
     State(s): AppState,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
     ApiJson(body): ApiJson<Promotion>,
 ) -> Result<(StatusCode, Json<SourceDomain>), ApiError> {
     let id = parse::mission_id(&id)?;

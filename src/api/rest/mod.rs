@@ -7,6 +7,7 @@ mod dashboard;
 mod domains;
 pub mod error;
 mod events;
+mod extract;
 mod missions;
 pub mod openapi;
 mod telemetry;
@@ -15,6 +16,7 @@ use std::sync::Arc;
 
 use axum::Router;
 use axum::routing::get;
+use utoipa_axum::router::OpenApiRouter;
 
 use crate::domain::query;
 use crate::service::{Service, ServiceError};
@@ -33,17 +35,30 @@ async fn blocking<T: Send + 'static>(
 
 /// `?index=slip&from=0&to=30&step=0.5[&y_threshold=0.6]` of the curve
 /// endpoints; what is left out takes the default (`crate::domain::query`).
-#[derive(serde::Deserialize)]
+#[derive(serde::Deserialize, utoipa::IntoParams)]
 #[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 struct CurveQuery {
+    /// The index the curve is of.
     #[serde(default = "CurveQuery::default_index")]
+    #[param(value_type = Option<crate::samples::Index>, default = "slip")]
     index: String,
+    /// First pitch, degrees.
     #[serde(default = "CurveQuery::default_from")]
+    #[param(value_type = Option<f64>, default = 0.0, minimum = -90.0, maximum = 90.0)]
     from: f64,
+    /// Last pitch, degrees (at least `from`).
     #[serde(default = "CurveQuery::default_to")]
+    #[param(value_type = Option<f64>, default = 30.0, minimum = -90.0, maximum = 90.0)]
     to: f64,
+    /// Pitch step, degrees: more than 0, and (to - from) / step + 1 points
+    /// at most the query limit.
     #[serde(default = "CurveQuery::default_step")]
+    #[param(value_type = Option<f64>, default = 0.5, exclusive_minimum = 0.0)]
     step: f64,
+    /// Risk threshold for `p_risk` (mission curves only; default: the
+    /// index's own, 0.6 for slip, none for power).
+    #[param(nullable = false)]
     y_threshold: Option<f64>,
 }
 
@@ -62,17 +77,20 @@ impl CurveQuery {
     }
 }
 
-type QueryRejection = axum::extract::rejection::QueryRejection;
+/// The curve query of a reference GPR: the same without `y_threshold`.
+#[derive(serde::Deserialize)]
+#[serde(transparent)]
+struct ReferenceCurveQuery(CurveQuery);
 
-/// The curve query, or a problem saying what it takes.
-fn curve_query(
-    query: Result<axum::extract::Query<CurveQuery>, QueryRejection>,
-) -> Result<CurveQuery, ApiError> {
-    query.map(|q| q.0).map_err(|e| {
-        ApiError(ServiceError::Invalid(format!(
-            "curve takes ?index=slip&from=0&to=30&step=0.5 (numbers): {e}"
-        )))
-    })
+impl utoipa::IntoParams for ReferenceCurveQuery {
+    fn into_params(
+        parameter_in: impl Fn() -> Option<utoipa::openapi::path::ParameterIn>,
+    ) -> Vec<utoipa::openapi::path::Parameter> {
+        CurveQuery::into_params(parameter_in)
+            .into_iter()
+            .filter(|p| p.name != "y_threshold")
+            .collect()
+    }
 }
 
 /// The operations router (its own port, never behind tokens): liveness,
@@ -96,6 +114,18 @@ async fn readiness(service: Arc<Service>) -> axum::Json<serde_json::Value> {
     }))
 }
 
+/// The API's operations with their documentation.
+fn documented_routes() -> OpenApiRouter<Arc<Service>> {
+    OpenApiRouter::new()
+        .merge(domains::routes())
+        .merge(missions::routes())
+}
+
+/// The OpenAPI document `/openapi.json` serves.
+pub fn openapi_document() -> utoipa::openapi::OpenApi {
+    openapi::finish(documented_routes().into_openapi())
+}
+
 /// The REST router, every request admitted by `load` (bounded in
 /// number and time) and every API request checked by `auth` (the dashboard's
 /// page and assets are open: they hold no data). `shutdown` turning true
@@ -106,13 +136,11 @@ pub fn router(
     shutdown: tokio::sync::watch::Receiver<bool>,
     load: Arc<crate::api::load::Load>,
 ) -> Router {
-    let api = Router::new()
-        .route("/openapi.json", get(openapi::document))
-        .merge(domains::routes())
-        .merge(missions::routes())
+    let (routes, document) = documented_routes().split_for_parts();
+    let api = routes
         .fallback(|| async {
             ApiError(ServiceError::NotFound(
-                "no such path; see /openapi.json for the API".into(),
+                "no such path; see /openapi.json (or the page /api) for the API".into(),
             ))
         })
         .layer(axum::middleware::from_fn_with_state(
@@ -120,6 +148,7 @@ pub fn router(
             crate::api::guard::rest_guard,
         ));
     dashboard::routes()
+        .merge(openapi::routes(openapi::finish(document)))
         .merge(api)
         .layer(axum::middleware::from_fn_with_state(auth, admission::admit))
         .layer(axum::Extension(events::Shutdown(shutdown)))

@@ -1,14 +1,398 @@
-//! `GET /openapi.json`: the OpenAPI 3.1 document of the REST API. It is
-//! written by hand next to the routes; the API tests check every documented
-//! path is served and validate real responses against its schemas.
+//! `GET /openapi.json`: the OpenAPI 3.1 document of the REST API, derived
+//! from the handlers' `#[utoipa::path]` attributes and the wire types'
+//! `ToSchema`, so it cannot drift from what the server decodes and sends.
+//! The few rules a derive cannot state (a sample needs slip or power, a
+//! batch sample is never an anchor, the limits declared as constants) are
+//! set here from the same constants the parsers use.
 
-use axum::http::header;
-use axum::response::IntoResponse;
+use std::collections::BTreeMap;
 
-/// The document, as served.
-pub const DOCUMENT: &str = include_str!("openapi.json");
+use utoipa::openapi::path::{Operation, PathItem};
+use utoipa::openapi::schema::{
+    AdditionalProperties, AllOf, AnyOf, ArrayBuilder, ObjectBuilder, Schema, SchemaType, Type,
+};
+use utoipa::openapi::security::{Http, HttpAuthScheme, SecurityScheme};
+use utoipa::openapi::{ContentBuilder, HeaderBuilder, OpenApi, Ref, RefOr, ResponseBuilder};
+use utoipa::{OpenApi as _, PartialSchema, ToSchema};
 
-/// Serves [`DOCUMENT`].
-pub async fn document() -> impl IntoResponse {
-    ([(header::CONTENT_TYPE, "application/json")], DOCUMENT)
+use super::error::Problem;
+use crate::domain::mission::SUPPORTED_FEATURES;
+use crate::domain::names::KEY_PATTERN;
+use crate::domain::query::MAX_POINT_COORDINATES;
+use crate::domain::{MAX_BATCH, MAX_ROVER_LEN};
+use crate::samples::{PITCH_RANGE, Sample};
+use crate::service::MAX_QUERY_POINTS;
+
+const PROBLEM_JSON: &str = "application/problem+json";
+
+fn problem_response(description: &str) -> RefOr<utoipa::openapi::Response> {
+    let mut response = ResponseBuilder::new().description(description).content(
+        PROBLEM_JSON,
+        ContentBuilder::new()
+            .schema(Some(Ref::from_schema_name("Problem")))
+            .build(),
+    );
+    let header = |what: &str| {
+        HeaderBuilder::new()
+            .schema(Some(String::schema()))
+            .description(Some(what))
+            .build()
+    };
+    if description.starts_with("No or unknown bearer token") {
+        response = response.header("WWW-Authenticate", header("`Bearer`"));
+    }
+    if description.starts_with("Overloaded") {
+        response = response.header("Retry-After", header("Seconds to wait"));
+    }
+    response.build().into()
 }
+
+/// A set of problem answers an operation can give, for `responses(...)`.
+macro_rules! problems {
+    ($(#[$doc:meta])* $name:ident { $($status:literal => $description:literal),+ $(,)? }) => {
+        $(#[$doc])*
+        pub struct $name;
+
+        impl utoipa::IntoResponses for $name {
+            fn responses() -> BTreeMap<String, RefOr<utoipa::openapi::Response>> {
+                [$(($status, $description)),+]
+                    .into_iter()
+                    .map(|(status, description)| (status.to_string(), problem_response(description)))
+                    .collect()
+            }
+        }
+    };
+}
+
+problems!(
+    /// What any API operation can answer: it is behind tokens and the
+    /// admission limits.
+    Refusals {
+        "400" => "Invalid input (a path segment, a query parameter or the body); nothing was stored",
+        "401" => "No or unknown bearer token",
+        "403" => "The token lacks the scope the operation needs",
+        "404" => "No such domain, mission, index or path",
+        "503" => "Overloaded (every request slot taken) or the request took longer than the call timeout",
+    }
+);
+problems!(
+    /// What an operation with a request body can answer besides.
+    BodyRefusals {
+        "413" => "The body, batch or query is over its limit",
+        "415" => "The body is not one of the media types the operation takes",
+    }
+);
+problems!(
+    /// A state that does not allow the request.
+    Conflicts {
+        "409" => "Conflict: the name is taken, the model is not ready, or the idempotency key names another batch",
+    }
+);
+
+/// Rules of a [`Sample`] the derive cannot state, per where it is sent.
+#[derive(Clone, Copy)]
+enum SampleUse {
+    /// In a mission's batch: a measurement, labelled or not.
+    Mission,
+    /// In a domain's batch: a measurement of the domain the path names.
+    Domain,
+    /// A domain's anchor: `domain` and `anchor` are set by the server.
+    Anchor,
+}
+
+fn sample_schema(kind: SampleUse) -> Schema {
+    let RefOr::T(Schema::Object(mut object)) = Sample::schema() else {
+        unreachable!("Sample derives an object schema");
+    };
+    let nullable = |t: Type| SchemaType::from_iter([t, Type::Null]);
+    let rover = ObjectBuilder::new()
+        .schema_type(nullable(Type::String))
+        .max_length(Some(MAX_ROVER_LEN))
+        .pattern(Some("^[^\\x00-\\x1f\\x7f-\\x9f]*$"))
+        .description(Some("Rover that drove it; no control characters"));
+    object.properties.insert("rover".into(), rover.into());
+    let pitch = ObjectBuilder::new()
+        .schema_type(Type::Number)
+        .minimum(Some(*PITCH_RANGE.start()))
+        .maximum(Some(*PITCH_RANGE.end()))
+        .description(Some("Terrain pitch, degrees"));
+    object.properties.insert("pitch_deg".into(), pitch.into());
+    let domain = match kind {
+        SampleUse::Mission => Some(
+            ObjectBuilder::new()
+                .schema_type(Type::String)
+                .pattern(Some(format!("^$|{KEY_PATTERN}")))
+                .description(Some(
+                    "Surface label (a domain name); left out or empty: the mission id",
+                )),
+        ),
+        // It would have to equal the path's name: the URL names it.
+        SampleUse::Domain => None,
+        SampleUse::Anchor => Some(ObjectBuilder::new().schema_type(Type::String).description(
+            Some("Ignored: an anchor belongs to the domain it is put on"),
+        )),
+    };
+    match domain {
+        Some(domain) => object.properties.insert("domain".into(), domain.into()),
+        None => object.properties.shift_remove("domain"),
+    };
+    if matches!(kind, SampleUse::Anchor) {
+        object.description = Some(
+            "An artificial anchor sample (method.md §1); at least one of slip and power_w.".into(),
+        );
+    } else {
+        let never = ObjectBuilder::new()
+            .schema_type(Type::Boolean)
+            .enum_values(Some([false]))
+            .description(Some("Always false here: anchors are put with the domain"));
+        object.properties.insert("anchor".into(), never.into());
+    }
+    // At least one measurement, not null (Sample::value_error).
+    let needs = |field: &str| {
+        ObjectBuilder::new()
+            .property(field, ObjectBuilder::new().schema_type(Type::Number))
+            .required(field)
+            .build()
+    };
+    let mut measured = AnyOf::new();
+    measured.items = vec![needs("slip").into(), needs("power_w").into()];
+    let mut all = AllOf::new();
+    all.items = vec![
+        Schema::Object(object).into(),
+        Schema::AnyOf(measured).into(),
+    ];
+    Schema::AllOf(all)
+}
+
+/// A mission's batch: `{"samples": [...]}`.
+pub struct MissionBatch;
+/// A domain's batch: `{"samples": [...]}` without per-sample labels.
+pub struct DomainBatch;
+/// A domain's anchors.
+pub struct Anchors;
+
+fn batch_schema(kind: SampleUse) -> RefOr<Schema> {
+    let samples = ArrayBuilder::new()
+        .items(RefOr::T(sample_schema(kind)))
+        .min_items(Some(1))
+        .max_items(Some(MAX_BATCH));
+    ObjectBuilder::new()
+        .property("samples", samples)
+        .required("samples")
+        .additional_properties(Some(AdditionalProperties::FreeForm(false)))
+        .description(Some(
+            "All or nothing: one bad sample refuses the batch, naming it (samples[i].field).",
+        ))
+        .into()
+}
+
+impl PartialSchema for MissionBatch {
+    fn schema() -> RefOr<Schema> {
+        batch_schema(SampleUse::Mission)
+    }
+}
+impl ToSchema for MissionBatch {}
+
+impl PartialSchema for DomainBatch {
+    fn schema() -> RefOr<Schema> {
+        batch_schema(SampleUse::Domain)
+    }
+}
+impl ToSchema for DomainBatch {}
+
+impl PartialSchema for Anchors {
+    fn schema() -> RefOr<Schema> {
+        ArrayBuilder::new()
+            .items(RefOr::T(sample_schema(SampleUse::Anchor)))
+            .into()
+    }
+}
+impl ToSchema for Anchors {}
+
+/// Query points: `[[pitch_deg], ...]`, one value per mission feature.
+pub struct QueryPointsSchema;
+
+impl PartialSchema for QueryPointsSchema {
+    fn schema() -> RefOr<Schema> {
+        let pitch = ObjectBuilder::new()
+            .schema_type(Type::Number)
+            .minimum(Some(*PITCH_RANGE.start()))
+            .maximum(Some(*PITCH_RANGE.end()));
+        let point = ArrayBuilder::new()
+            .items(pitch)
+            .min_items(Some(1))
+            .max_items(Some(SUPPORTED_FEATURES.len().min(MAX_POINT_COORDINATES)))
+            .description(Some("One value per mission feature: [pitch_deg]"));
+        ArrayBuilder::new()
+            .items(point)
+            .min_items(Some(1))
+            .max_items(Some(MAX_QUERY_POINTS))
+            .into()
+    }
+}
+impl ToSchema for QueryPointsSchema {}
+
+/// The parts no derive gives: the description, the bearer scheme.
+#[derive(utoipa::OpenApi)]
+#[openapi(
+    info(
+        title = "travd",
+        description = "Traversability prediction by multi-source transfer GPR. gRPC package travd.v1 mirrors these resources one to one. Liveness (/healthz), readiness (/readyz) and Prometheus metrics (/metrics) are served on the separate operations port, without tokens. When tokens are configured every path here needs `Authorization: Bearer <token>` with the scope its `security` names: `read` (every GET, predict, risk), `ingest:<mission>` (that mission's samples and telemetry; `admin` also may) or `admin` (everything). The dashboard (/ and /dashboard/*) and this page (/api) are open: they hold no data. Every answer carries `x-request-id` (the client's, 1-128 visible ASCII characters, or a generated one)."
+    ),
+    components(schemas(
+        Problem,
+        crate::domain::DomainName,
+        crate::domain::MissionId,
+        crate::domain::BatchKey,
+        crate::samples::Index
+    )),
+    modifiers(&BearerScheme)
+)]
+struct Base;
+
+struct BearerScheme;
+
+impl utoipa::Modify for BearerScheme {
+    fn modify(&self, api: &mut OpenApi) {
+        let components = api.components.get_or_insert_with(Default::default);
+        components.add_security_scheme(
+            "bearer",
+            SecurityScheme::Http(Http::new(HttpAuthScheme::Bearer)),
+        );
+    }
+}
+
+/// The request id every answer carries.
+fn with_request_id(operation: &mut Operation) {
+    for response in operation.responses.responses.values_mut() {
+        if let RefOr::T(response) = response {
+            response.headers.insert(
+                crate::api::request_id::HEADER.into(),
+                HeaderBuilder::new()
+                    .schema(Some(String::schema()))
+                    .description(Some("The request's id, as sent or generated"))
+                    .build()
+                    .into(),
+            );
+        }
+    }
+}
+
+/// The document: the base merged with the routers' paths, every answer
+/// carrying the request id header.
+pub fn finish(paths: OpenApi) -> OpenApi {
+    let mut api = Base::openapi();
+    api.merge(paths);
+    for item in api.paths.paths.values_mut() {
+        for_each_operation(item, with_request_id);
+    }
+    api
+}
+
+fn for_each_operation(item: &mut PathItem, f: impl Fn(&mut Operation)) {
+    for operation in [
+        &mut item.get,
+        &mut item.put,
+        &mut item.post,
+        &mut item.delete,
+        &mut item.patch,
+    ]
+    .into_iter()
+    .flatten()
+    {
+        f(operation);
+    }
+}
+
+/// `/openapi.json` and the browsable page `/api` (Swagger UI, its assets
+/// compiled in), both open: the contract holds no data, and the page sends
+/// the token its user enters with the calls it tries.
+pub fn routes<S: Clone + Send + Sync + 'static>(document: OpenApi) -> axum::Router<S> {
+    let json = match document.to_json() {
+        Ok(json) => json,
+        Err(e) => {
+            // The document is built from types, not input: this is a bug.
+            tracing::error!(error = %e, "the OpenAPI document does not serialise");
+            String::from("{}")
+        }
+    };
+    let json = axum::body::Bytes::from(json);
+    let page = utoipa_swagger_ui::SwaggerUi::new("/api")
+        .config(utoipa_swagger_ui::Config::from("/openapi.json"));
+    axum::Router::new()
+        .route(
+            "/openapi.json",
+            axum::routing::get(move || {
+                let json = json.clone();
+                async move {
+                    (
+                        [(axum::http::header::CONTENT_TYPE, "application/json")],
+                        json,
+                    )
+                }
+            }),
+        )
+        .merge(page)
+}
+
+/// `sources` of a new mission: domain names, each once.
+pub struct SourceList;
+
+impl PartialSchema for SourceList {
+    fn schema() -> RefOr<Schema> {
+        ArrayBuilder::new()
+            .items(Ref::from_schema_name("DomainName"))
+            .min_items(Some(1))
+            .unique_items(true)
+            .into()
+    }
+}
+impl ToSchema for SourceList {
+    fn schemas(schemas: &mut Vec<(String, RefOr<Schema>)>) {
+        schemas.push(("DomainName".into(), crate::domain::DomainName::schema()));
+    }
+}
+
+/// `features` of a new mission: so far exactly the supported ones.
+pub struct SupportedFeatures;
+
+impl PartialSchema for SupportedFeatures {
+    fn schema() -> RefOr<Schema> {
+        let names: Vec<&str> = SUPPORTED_FEATURES.iter().map(|f| f.name()).collect();
+        let name = ObjectBuilder::new()
+            .schema_type(Type::String)
+            .enum_values(Some(names));
+        ArrayBuilder::new()
+            .items(name)
+            .min_items(Some(SUPPORTED_FEATURES.len()))
+            .max_items(Some(SUPPORTED_FEATURES.len()))
+            .unique_items(true)
+            .into()
+    }
+}
+impl ToSchema for SupportedFeatures {}
+
+/// One server-sent event of a mission's stream, as its `event` and `data`
+/// fields: `ready` on connect (`{"mission"}`), `samples` (`{"kind",
+/// "mission", "total"}`) when a batch is stored, `model` (`{"kind",
+/// "mission", "index"}`) when a model is replaced, `resync` (`{}`) after
+/// the client fell behind (it refetches everything).
+pub struct MissionEventFrame;
+
+impl PartialSchema for MissionEventFrame {
+    fn schema() -> RefOr<Schema> {
+        let event = ObjectBuilder::new()
+            .schema_type(Type::String)
+            .enum_values(Some(["ready", "samples", "model", "resync"]));
+        let data = ObjectBuilder::new()
+            .schema_type(Type::String)
+            .description(Some("A JSON object: see the event's description"));
+        ObjectBuilder::new()
+            .property("event", event)
+            .property("data", data)
+            .required("event")
+            .required("data")
+            .into()
+    }
+}
+impl ToSchema for MissionEventFrame {}

@@ -10,7 +10,7 @@
 use std::sync::Arc;
 
 use axum::Json;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use serde::Deserialize;
 
 use super::blocking;
@@ -42,9 +42,17 @@ fn line_error(line: usize, e: impl std::fmt::Display) -> ApiError {
     )))
 }
 
+/// Raw rover records as JSON lines: a header line, then one record per
+/// line, windowed into samples and stored group by group.
+#[utoipa::path(post, path = "/v1/missions/{id}/telemetry", tag = "missions",
+    operation_id = "postTelemetry", security(("bearer" = ["ingest:{id}", "admin"])),
+    params(("id" = crate::domain::MissionId, Path, description = "Mission id")),
+    request_body(content((String = "application/x-ndjson"))),
+    responses((status = 200, description = "What was windowed and stored", body = TelemetryReport),
+        super::openapi::Refusals, super::openapi::BodyRefusals, super::openapi::Conflicts))]
 pub(super) async fn post_telemetry(
     State(s): State<Arc<Service>>,
-    Path(id): Path<String>,
+    super::extract::ApiPath(id): super::extract::ApiPath<String>,
     RawBody(body): RawBody,
 ) -> Result<Json<TelemetryReport>, ApiError> {
     let id = parse::mission_id(&id)?;
