@@ -53,7 +53,8 @@ async fn a_thousand_rounds_of_delete_append_and_create_leave_no_lost_append_and_
         );
         assert!(matches!(deleted, 204 | 409), "delete: {deleted}");
         assert_eq!(appended, 200, "an append to a domain is always taken");
-        assert!(matches!(created, 201 | 400), "create: {created}");
+        // A mission on a domain deleted first: its source is missing, 404.
+        assert!(matches!(created, 201 | 404), "create: {created}");
         outcomes[0] += usize::from(deleted == 204);
         outcomes[2] += usize::from(created == 201);
         let (exists, listed) = send(&client, Method::GET, format!("{domain}/samples"), None).await;
