@@ -16,3 +16,4 @@ pub mod report;
 pub mod samples;
 pub mod service;
 pub mod store;
+pub mod trace_export;

@@ -16,6 +16,7 @@ use crate::app::{Capacity, ServeConfig, serve_until, shutdown_signal};
 use crate::engine::sparse_fit::SparseOptions;
 use crate::service::ServiceSettings;
 use crate::store::sled_store::DEFAULT_CACHE_BYTES;
+use crate::trace_export::TraceExport;
 
 /// How logs are written (to standard error).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Deserialize)]
@@ -33,7 +34,7 @@ pub enum LogFormat {
 pub struct ServeArgs {
     /// TOML file with any of the settings below (keys as the flags, with
     /// underscores: data_dir, http, grpc, ops, demo, log_format,
-    /// training_jobs, store_warn_gib, tls_cert, tls_key, sparse_threshold,
+    /// otlp_endpoint, training_jobs, store_warn_gib, tls_cert, tls_key, sparse_threshold,
     /// inducing_points, max_target_samples, cache_mib) and the API tokens
     /// ([[tokens]] name, sha256, scopes).
     #[arg(long, env = "TRAVD_CONFIG")]
@@ -55,6 +56,10 @@ pub struct ServeArgs {
     /// Log format [default: pretty].
     #[arg(long, env = "TRAVD_LOG_FORMAT", value_enum)]
     pub log_format: Option<LogFormat>,
+    /// Also export spans to this OpenTelemetry collector's OTLP/HTTP traces
+    /// URL, e.g. http://127.0.0.1:4318/v1/traces [default: off].
+    #[arg(long, env = "TRAVD_OTLP_ENDPOINT")]
+    pub otlp_endpoint: Option<String>,
     /// Most training jobs at once [default: the number of cores].
     #[arg(long, env = "TRAVD_TRAINING_JOBS")]
     pub training_jobs: Option<usize>,
@@ -136,6 +141,8 @@ pub struct FileSettings {
     pub demo: Option<bool>,
     /// See [`ServeArgs::log_format`].
     pub log_format: Option<LogFormat>,
+    /// See [`ServeArgs::otlp_endpoint`].
+    pub otlp_endpoint: Option<String>,
     /// See [`ServeArgs::training_jobs`].
     pub training_jobs: Option<usize>,
     /// See [`ServeArgs::ops`].
@@ -173,7 +180,7 @@ impl FileSettings {
 }
 
 /// The effective settings: flag or environment, else file, else default.
-pub fn resolve(args: &ServeArgs) -> Result<(ServeConfig, LogFormat), CliError> {
+pub fn resolve(args: &ServeArgs) -> Result<(ServeConfig, Logging), CliError> {
     let file = match &args.config {
         Some(path) => FileSettings::read(path)?,
         None => FileSettings::default(),
@@ -226,11 +233,23 @@ pub fn resolve(args: &ServeArgs) -> Result<(ServeConfig, LogFormat), CliError> {
         capacity,
         limits,
     };
-    let format = args
-        .log_format
-        .or(file.log_format)
-        .unwrap_or(LogFormat::Pretty);
-    Ok((config, format))
+    let logging = Logging {
+        format: args
+            .log_format
+            .or(file.log_format)
+            .unwrap_or(LogFormat::Pretty),
+        otlp_endpoint: args.otlp_endpoint.clone().or(file.otlp_endpoint),
+    };
+    Ok((config, logging))
+}
+
+/// Where the log and the spans go.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Logging {
+    /// The log's format on stderr.
+    pub format: LogFormat,
+    /// The OTLP traces URL spans are exported to, if any.
+    pub otlp_endpoint: Option<String>,
 }
 
 /// The size settings: flag or environment, else file, else default.
@@ -337,24 +356,48 @@ fn limits(args: &ServeArgs, file: &FileSettings) -> Result<Limits, CliError> {
     })
 }
 
-fn init_logging(format: LogFormat) {
+/// The log on stderr and, when asked, the span export; the export runs
+/// while the returned value lives.
+fn init_logging(logging: &Logging) -> Result<Option<TraceExport>, CliError> {
+    use tracing_subscriber::Layer as _;
+    use tracing_subscriber::filter::Targets;
+    use tracing_subscriber::layer::SubscriberExt as _;
+    use tracing_subscriber::util::SubscriberInitExt as _;
     let filter =
         tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into());
-    let builder = tracing_subscriber::fmt()
-        .with_env_filter(filter)
+    // Built before the runtime: its HTTP client keeps a runtime of its own.
+    let export = logging
+        .otlp_endpoint
+        .as_deref()
+        .map(TraceExport::start)
+        .transpose()
+        .map_err(|e| CliError::Usage(e.to_string()))?;
+    // RUST_LOG filters the log; the export takes travd's spans at info and
+    // above whatever the log shows.
+    let spans = export.as_ref().map(|e| {
+        tracing_opentelemetry::layer()
+            .with_tracer(e.tracer())
+            .with_filter(Targets::new().with_target("travd", tracing::Level::INFO))
+    });
+    let registry = tracing_subscriber::registry().with(spans);
+    let log = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
         .with_ansi(std::io::stderr().is_terminal());
     // A second init (tests running the CLI in-process) is harmless: ignore it.
-    let _ = match format {
-        LogFormat::Json => builder.json().try_init(),
-        LogFormat::Pretty => builder.try_init(),
+    let _ = match logging.format {
+        LogFormat::Json => registry.with(log.json().with_filter(filter)).try_init(),
+        LogFormat::Pretty => registry.with(log.with_filter(filter)).try_init(),
     };
+    if let Some(endpoint) = &logging.otlp_endpoint {
+        tracing::info!(%endpoint, "exporting spans over OTLP");
+    }
+    Ok(export)
 }
 
 /// Serves until ctrl-c or SIGTERM.
 pub fn run(args: &ServeArgs) -> Result<String, CliError> {
-    let (config, format) = resolve(args)?;
-    init_logging(format);
+    let (config, logging) = resolve(args)?;
+    let _export = init_logging(&logging)?;
     crate::memory::tune_allocator();
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Serve(e.into()))?;
     runtime.block_on(serve_until(&config, shutdown_signal()))?;
@@ -393,12 +436,16 @@ mod tests {
             "127.0.0.1:7000",
         ])
         .serve;
-        let (config, format) = resolve(&args).unwrap();
+        let (config, logging) = resolve(&args).unwrap();
         assert_eq!(config.data_dir, PathBuf::from("/srv/travd"));
         assert_eq!(config.http, "127.0.0.1:7000".parse().unwrap(), "flag wins");
         assert_eq!(config.grpc, "127.0.0.1:50051".parse().unwrap(), "default");
         assert!(config.demo);
-        assert_eq!((format, config.training_jobs), (LogFormat::Json, 3));
+        assert_eq!((logging.format, config.training_jobs), (LogFormat::Json, 3));
+        assert_eq!(
+            logging.otlp_endpoint, None,
+            "the span export is off by default"
+        );
         let args =
             Wrapper::parse_from(["x", "--config", path.to_str().unwrap(), "--demo", "false"]).serve;
         assert!(!resolve(&args).unwrap().0.demo);

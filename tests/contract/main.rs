@@ -5,6 +5,7 @@
 mod server;
 
 mod document;
+mod otlp;
 mod request_ids;
 mod typed_model;
 
