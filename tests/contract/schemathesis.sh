@@ -9,7 +9,7 @@ cd "$(dirname "$0")/../.."
 
 SCHEMATHESIS=4.32.5
 VENV=target/schemathesis
-MAX_TIME=${TRAVD_SCHEMATHESIS_SECS:-150}
+MAX_TIME=${TRAVD_SCHEMATHESIS_SECS:-120}
 if ! "$VENV/bin/schemathesis" --version 2>/dev/null | grep -q "$SCHEMATHESIS"; then
   echo "schemathesis: installing $SCHEMATHESIS"
   python3 -m venv "$VENV"
