@@ -1,6 +1,9 @@
 //! Engine benchmarks (criterion): reference fits, MS-TGPR learning by the
 //! fast path of method.md §8 against the direct block-matrix path, and
-//! prediction of 10,000 points with the full distribution.
+//! prediction with the full distribution: 10,000 points of a paper model,
+//! and one point and 10,000 points of the default `marginal` model with 20
+//! components (four sources, five lambda values each: the service's query
+//! path, issue 17's targets).
 //!
 //! `cargo bench --bench engine`; the README's table was measured with it.
 
@@ -118,5 +121,46 @@ fn prediction(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, reference_fit, learning, prediction);
+/// The default method's model as a mission has it: four sources, lam_th
+/// 0.8, each source a mixture over five lambda values.
+fn marginal_prediction(c: &mut Criterion) {
+    let sources: Vec<SourceModel> = sources().into_iter().take(4).collect();
+    let target = slip_domain(30, 0.0, 5.0, 14.0, 7);
+    let options = LearningOptions {
+        method: travd::engine::calibrated::LearningMethod::Marginal,
+        ..Default::default()
+    };
+    let model = learn(&sources, &target, &options).expect("learns").model;
+    let one = Mat::from_fn(1, 1, |_, _| 18.0);
+    let components = model
+        .predict(one.as_ref())
+        .expect("predicts")
+        .components
+        .len();
+    eprintln!("marginal model: {components} components");
+    let many = Mat::from_fn(10_000, 1, |i, _| 30.0 * i as f64 / 9_999.0);
+    let mut group = c.benchmark_group(format!("predict_marginal_{components}_components"));
+    group.bench_function("one_point", |b| {
+        b.iter(|| {
+            let p = model.predict(black_box(one.as_ref())).expect("predicts");
+            summarize(&p, one.as_ref(), Some(0.6))
+        })
+    });
+    group.sample_size(10);
+    group.bench_function("10000_points", |b| {
+        b.iter(|| {
+            let p = model.predict(black_box(many.as_ref())).expect("predicts");
+            summarize(&p, many.as_ref(), Some(0.6))
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(
+    benches,
+    reference_fit,
+    learning,
+    prediction,
+    marginal_prediction
+);
 criterion_main!(benches);
