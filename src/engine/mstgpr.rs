@@ -45,6 +45,8 @@ pub fn softmax_weights(lambdas: &[f64], threshold: f64) -> Result<Vec<f64>> {
 
 /// Query points per unit of parallel prediction work.
 const PREDICT_BLOCK: usize = 1024;
+/// Queries of fewer points than this are predicted on the calling thread.
+const PARALLEL_PREDICT_POINTS: usize = 256;
 
 /// One source's place in the model.
 #[derive(Debug, Clone, PartialEq)]
@@ -162,7 +164,15 @@ impl MsTgpr {
         let work: Vec<(usize, (usize, usize))> = (0..self.active.len())
             .flat_map(|c| blocks.iter().map(move |&blk| (c, blk)))
             .collect();
-        let pieces = parallel_map(work, default_threads(), |(c, (start, len))| {
+        // A small query is cheaper than the threads it would start (tens of
+        // microseconds each), and on a server the requests are the
+        // parallelism: only a large batch fans out.
+        let threads = if m < PARALLEL_PREDICT_POINTS {
+            1
+        } else {
+            default_threads()
+        };
+        let pieces = parallel_map(work, threads, |(c, (start, len))| {
             self.active[c].1.predict(x.subrows(start, len))
         });
         let mut components: Vec<(SourceWeight, ComponentPrediction)> = self
