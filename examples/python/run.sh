@@ -17,42 +17,15 @@ if ! "$VENV/bin/python" -c "import grpc, grpc_tools, google.protobuf as p, sys; 
   "$VENV/bin/pip" install --quiet "grpcio==$GRPCIO" "grpcio-tools==$GRPCIO" "protobuf==$PROTOBUF"
 fi
 
-WORK=$(mktemp -d)
-SERVER_PID=
-cleanup() {
-  if [ -n "$SERVER_PID" ]; then kill "$SERVER_PID" 2>/dev/null || true; wait "$SERVER_PID" 2>/dev/null || true; fi
-  rm -rf "$WORK"
-}
-trap cleanup EXIT
+source tests/common/travd.sh
 
 mkdir -p "$WORK/stubs"
 "$VENV/bin/python" -m grpc_tools.protoc -I proto --python_out="$WORK/stubs" \
   --grpc_python_out="$WORK/stubs" proto/travd/v1/*.proto
 
-cargo build --locked --quiet --bin travd
-read -r HTTP GRPC OPS < <(python3 -c "
-import socket
-ports = []
-for _ in range(3):
-    s = socket.socket(); s.bind(('127.0.0.1', 0)); ports.append(s); 
-print(*[s.getsockname()[1] for s in ports])")
-RUST_LOG=warn target/debug/travd serve --demo --data-dir "$WORK/store" \
-  --http "127.0.0.1:$HTTP" --grpc "127.0.0.1:$GRPC" --ops "127.0.0.1:$OPS" >/dev/null 2>"$WORK/travd.log" &
-SERVER_PID=$!
-python3 - "$OPS" <<'PY'
-import sys, time, urllib.request
-deadline = time.time() + 60
-while True:
-    try:
-        urllib.request.urlopen(f"http://127.0.0.1:{sys.argv[1]}/healthz", timeout=1)
-        break
-    except OSError:
-        if time.time() > deadline:
-            sys.exit("travd did not come up")
-        time.sleep(0.1)
-PY
+start_travd
 
-awk -F, 'NR==1 || ($1=="rough_sand" && $7==0 && $2<5)' data/demo/surfaces.csv > "$WORK/gentle.csv"
+gentle_samples "$WORK/gentle.csv"
 PYTHONPATH="$WORK/stubs" "$VENV/bin/python" examples/python/mission_client.py \
   --server "127.0.0.1:$GRPC" --csv "$WORK/gentle.csv" \
   --sources compacted_sand,small_rocks,gravel,bedrock --pitch 5,12,18 > "$WORK/predictions.json"

@@ -16,48 +16,20 @@ if ! "$VENV/bin/schemathesis" --version 2>/dev/null | grep -q "$SCHEMATHESIS"; t
   "$VENV/bin/pip" install --quiet "schemathesis==$SCHEMATHESIS"
 fi
 
-WORK=$(mktemp -d)
-SERVER_PID=
-cleanup() {
-  if [ -n "$SERVER_PID" ]; then kill "$SERVER_PID" 2>/dev/null || true; wait "$SERVER_PID" 2>/dev/null || true; fi
-  rm -rf "$WORK"
-}
-trap cleanup EXIT
+source tests/common/travd.sh
 
-cargo build --locked --quiet --bin travd
 TOKEN=schemathesis-admin-token
 cat > "$WORK/travd.toml" <<TOML
 [[tokens]]
 name = "schemathesis"
-sha256 = "$(printf %s "$TOKEN" | target/debug/travd hash-token)"
+sha256 = "$(printf %s "$TOKEN" | cargo run --locked --quiet --bin travd -- hash-token)"
 scopes = ["admin"]
 TOML
-read -r HTTP GRPC OPS < <(python3 -c "
-import socket
-ports = []
-for _ in range(3):
-    s = socket.socket(); s.bind(('127.0.0.1', 0)); ports.append(s)
-print(*[s.getsockname()[1] for s in ports])")
-RUST_LOG=warn target/debug/travd serve --demo --config "$WORK/travd.toml" \
-  --data-dir "$WORK/store" --http "127.0.0.1:$HTTP" --grpc "127.0.0.1:$GRPC" \
-  --ops "127.0.0.1:$OPS" >/dev/null 2>"$WORK/travd.log" &
-SERVER_PID=$!
-python3 - "$OPS" <<'PY'
-import sys, time, urllib.request
-deadline = time.time() + 60
-while True:
-    try:
-        urllib.request.urlopen(f"http://127.0.0.1:{sys.argv[1]}/healthz", timeout=1)
-        break
-    except OSError:
-        if time.time() > deadline:
-            sys.exit("travd did not come up")
-        time.sleep(0.1)
-PY
+start_travd --config "$WORK/travd.toml"
 
 # Mission m1 (the document's example id) with the demo's gentle rough-sand
 # samples, so predict, risk, curve and promote reach a model.
-awk -F, 'NR==1 || ($1=="rough_sand" && $7==0 && $2<5)' data/demo/surfaces.csv > "$WORK/gentle.csv"
+gentle_samples "$WORK/gentle.csv"
 python3 - "$HTTP" "$TOKEN" "$WORK/gentle.csv" <<'PY'
 import json, sys, time, urllib.request
 base, token, csv = f"http://127.0.0.1:{sys.argv[1]}", sys.argv[2], sys.argv[3]

@@ -12,7 +12,9 @@ use utoipa_axum::routes;
 use super::body::{ApiJson, RawBody, batch_key, ingest_reply, parse_batch};
 use super::error::ApiError;
 use super::extract::{ApiPath, ApiQuery};
-use super::openapi::{Anchors, BodyRefusals, Conflicts, DomainBatch, Refusals};
+use super::openapi::{
+    Anchors, BodyRefusals, Conflicts, DomainBatch, GridRefusals, IdempotencyKeyHeader, Refusals,
+};
 use super::{ReferenceCurveQuery, blocking};
 use crate::api::parse;
 use crate::domain::{Batch, DomainName, Owner, SourceDomain};
@@ -96,8 +98,7 @@ async fn delete_domain(
 #[utoipa::path(post, path = "/v1/domains/{name}/samples", tag = "domains",
     operation_id = "appendDomainSamples", security(("bearer" = ["admin"])),
     params(("name" = DomainName, Path, description = "Domain name"),
-        ("Idempotency-Key" = Option<crate::domain::BatchKey>, Header,
-            description = "The client's name for this batch: a retry under it is acknowledged again, not stored twice; another batch under a used key is 409")),
+        IdempotencyKeyHeader),
     request_body(content(
         (DomainBatch = "application/json"),
         (String = "text/csv", example = "pitch_deg,slip,power_w\n3.2,0.08,41.5\n"))),
@@ -175,8 +176,7 @@ async fn get_model(
     operation_id = "referenceCurve", security(("bearer" = ["read"])),
     params(("name" = DomainName, Path, description = "Domain name"), ReferenceCurveQuery),
     responses((status = 200, description = "The curve", body = ReferenceCurve),
-        Refusals, Conflicts, (status = 413, description = "More curve points than a query takes",
-            body = super::error::Problem, content_type = "application/problem+json")))]
+        Refusals, Conflicts, GridRefusals))]
 async fn curve(
     State(s): AppState,
     ApiPath(name): ApiPath<String>,

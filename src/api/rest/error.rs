@@ -26,31 +26,24 @@ pub struct Problem {
     pub field: Option<String>,
 }
 
-impl Problem {
-    fn new(status: StatusCode, title: &str, detail: String) -> Self {
-        Self {
-            kind: "about:blank",
-            title: title.to_string(),
-            status: status.as_u16(),
-            detail,
-            field: None,
-        }
-    }
+/// The media type of every error answer.
+pub const PROBLEM_JSON: &str = "application/problem+json";
 
-    fn into_response(self) -> Response {
-        let status = StatusCode::from_u16(self.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
-        (
-            status,
-            [(header::CONTENT_TYPE, "application/problem+json")],
-            Json(self),
-        )
-            .into_response()
-    }
+/// The answer: `status` with its problem body.
+fn respond(status: StatusCode, title: &str, detail: String, field: Option<String>) -> Response {
+    let body = Problem {
+        kind: "about:blank",
+        title: title.to_string(),
+        status: status.as_u16(),
+        detail,
+        field,
+    };
+    (status, [(header::CONTENT_TYPE, PROBLEM_JSON)], Json(body)).into_response()
 }
 
 /// A problem+json answer made by the REST layer itself (media type, host).
 pub fn problem(status: StatusCode, title: &str, detail: &str) -> Response {
-    Problem::new(status, title, detail.to_string()).into_response()
+    respond(status, title, detail.to_string(), None)
 }
 
 /// A service error on its way to the client.
@@ -88,13 +81,13 @@ impl IntoResponse for ApiError {
         } else {
             self.0.to_string()
         };
-        let mut body = Problem::new(status, title, detail);
-        if let ServiceError::Field(f) = &self.0 {
-            // RFC 9457 extension member: which field, for clients that
-            // point at it in a form.
-            body.field = Some(f.field.clone());
-        }
-        let mut response = body.into_response();
+        // RFC 9457 extension member: which field, for clients that point
+        // at it in a form.
+        let field = match &self.0 {
+            ServiceError::Field(f) => Some(f.field.clone()),
+            _ => None,
+        };
+        let mut response = respond(status, title, detail, field);
         if status == StatusCode::UNAUTHORIZED {
             response.headers_mut().insert(
                 header::WWW_AUTHENTICATE,

@@ -17,8 +17,8 @@ use super::domains::WithData;
 use super::error::ApiError;
 use super::extract::{ApiPath, ApiQuery};
 use super::openapi::{
-    BodyRefusals, Conflicts, MissionBatch, QueryPointsSchema, Refusals, SourceList,
-    SupportedFeatures,
+    BodyRefusals, Conflicts, GridRefusals, IdempotencyKeyHeader, MissionBatch, QueryPointsSchema,
+    Refusals, SourceList, SupportedFeatures,
 };
 use super::{CurveQuery, blocking};
 use crate::api::parse;
@@ -221,8 +221,7 @@ async fn one(State(s): AppState, ApiPath(id): ApiPath<String>) -> Result<Json<Mi
 #[utoipa::path(post, path = "/v1/missions/{id}/samples", tag = "missions",
     operation_id = "appendMissionSamples", security(("bearer" = ["ingest:{id}", "admin"])),
     params(("id" = MissionId, Path, description = "Mission id"),
-        ("Idempotency-Key" = Option<crate::domain::BatchKey>, Header,
-            description = "The client's name for this batch: a retry under it is acknowledged again, not stored twice; another batch under a used key is 409")),
+        IdempotencyKeyHeader),
     request_body(content(
         (MissionBatch = "application/json"),
         (String = "text/csv", example = "domain,pitch_deg,slip,power_w,rover,time\nrough_sand,3.2,0.08,41.5,r1,2026-12-13T10:00:00Z\n"))),
@@ -447,9 +446,7 @@ async fn risk(
 #[utoipa::path(get, path = "/v1/missions/{id}/curve", tag = "missions",
     operation_id = "missionCurve", security(("bearer" = ["read"])),
     params(("id" = MissionId, Path, description = "Mission id"), CurveQuery),
-    responses((status = 200, description = "The curve", body = Curve), Refusals, Conflicts,
-        (status = 413, description = "More curve points than a query takes",
-            body = super::error::Problem, content_type = "application/problem+json")))]
+    responses((status = 200, description = "The curve", body = Curve), Refusals, Conflicts, GridRefusals))]
 async fn curve(
     State(s): AppState,
     ApiPath(id): ApiPath<String>,

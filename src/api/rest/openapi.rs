@@ -7,15 +7,18 @@
 
 use std::collections::BTreeMap;
 
-use utoipa::openapi::path::{Operation, PathItem};
+use utoipa::openapi::path::{Operation, Parameter, ParameterBuilder, ParameterIn, PathItem};
 use utoipa::openapi::schema::{
     AdditionalProperties, AllOf, AnyOf, ArrayBuilder, ObjectBuilder, Schema, SchemaType, Type,
 };
 use utoipa::openapi::security::{Http, HttpAuthScheme, SecurityScheme};
-use utoipa::openapi::{ContentBuilder, HeaderBuilder, OpenApi, Ref, RefOr, ResponseBuilder};
+use utoipa::openapi::{
+    ContentBuilder, HeaderBuilder, OpenApi, Ref, RefOr, Required, ResponseBuilder,
+};
 use utoipa::{OpenApi as _, PartialSchema, ToSchema};
 
-use super::error::Problem;
+use super::body::IDEMPOTENCY_KEY;
+use super::error::{PROBLEM_JSON, Problem};
 use crate::domain::mission::SUPPORTED_FEATURES;
 use crate::domain::names::KEY_PATTERN;
 use crate::domain::query::MAX_POINT_COORDINATES;
@@ -23,9 +26,9 @@ use crate::domain::{MAX_BATCH, MAX_ROVER_LEN};
 use crate::samples::{PITCH_RANGE, Sample};
 use crate::service::MAX_QUERY_POINTS;
 
-const PROBLEM_JSON: &str = "application/problem+json";
-
-fn problem_response(description: &str) -> RefOr<utoipa::openapi::Response> {
+/// A problem answer, with the headers the server adds to that status
+/// (`ApiError` on 401, load shedding on 503).
+fn problem_response(status: &str, description: &str) -> RefOr<utoipa::openapi::Response> {
     let mut response = ResponseBuilder::new().description(description).content(
         PROBLEM_JSON,
         ContentBuilder::new()
@@ -38,11 +41,12 @@ fn problem_response(description: &str) -> RefOr<utoipa::openapi::Response> {
             .description(Some(what))
             .build()
     };
-    if description.starts_with("No or unknown bearer token") {
-        response = response.header("WWW-Authenticate", header("`Bearer`"));
-    }
-    if description.starts_with("Overloaded") {
-        response = response.header("Retry-After", header("Seconds to wait"));
+    match status {
+        "401" => response = response.header("WWW-Authenticate", header("`Bearer`")),
+        "503" => {
+            response = response.header("Retry-After", header("Seconds to wait, when shed"));
+        }
+        _ => {}
     }
     response.build().into()
 }
@@ -57,7 +61,7 @@ macro_rules! problems {
             fn responses() -> BTreeMap<String, RefOr<utoipa::openapi::Response>> {
                 [$(($status, $description)),+]
                     .into_iter()
-                    .map(|(status, description)| (status.to_string(), problem_response(description)))
+                    .map(|(status, description)| (status.to_string(), problem_response(status, description)))
                     .collect()
             }
         }
@@ -83,11 +87,36 @@ problems!(
     }
 );
 problems!(
+    /// What a curve can answer besides: its grid is bounded.
+    GridRefusals {
+        "413" => "More curve points than a query takes",
+    }
+);
+problems!(
     /// A state that does not allow the request.
     Conflicts {
         "409" => "Conflict: the name is taken, the model is not ready, or the idempotency key names another batch",
     }
 );
+
+/// The `Idempotency-Key` header of the sample uploads.
+pub struct IdempotencyKeyHeader;
+
+impl utoipa::IntoParams for IdempotencyKeyHeader {
+    fn into_params(_: impl Fn() -> Option<ParameterIn>) -> Vec<Parameter> {
+        vec![
+            ParameterBuilder::new()
+                .name(IDEMPOTENCY_KEY)
+                .parameter_in(ParameterIn::Header)
+                .required(Required::False)
+                .description(Some(
+                    "The client's name for this batch: a retry under it is acknowledged again, not stored twice; another batch under a used key is 409",
+                ))
+                .schema(Some(Ref::from_schema_name("BatchKey")))
+                .build(),
+        ]
+    }
+}
 
 /// Rules of a [`Sample`] the derive cannot state, per where it is sent.
 #[derive(Clone, Copy)]
@@ -347,11 +376,8 @@ impl PartialSchema for SourceList {
             .into()
     }
 }
-impl ToSchema for SourceList {
-    fn schemas(schemas: &mut Vec<(String, RefOr<Schema>)>) {
-        schemas.push(("DomainName".into(), crate::domain::DomainName::schema()));
-    }
-}
+// DomainName, which it refers to, is among the base document's components.
+impl ToSchema for SourceList {}
 
 /// `features` of a new mission: so far exactly the supported ones.
 pub struct SupportedFeatures;
