@@ -360,7 +360,6 @@ fn limits(args: &ServeArgs, file: &FileSettings) -> Result<Limits, CliError> {
 /// while the returned value lives.
 fn init_logging(logging: &Logging) -> Result<Option<TraceExport>, CliError> {
     use tracing_subscriber::Layer as _;
-    use tracing_subscriber::filter::Targets;
     use tracing_subscriber::layer::SubscriberExt as _;
     use tracing_subscriber::util::SubscriberInitExt as _;
     let filter =
@@ -372,13 +371,8 @@ fn init_logging(logging: &Logging) -> Result<Option<TraceExport>, CliError> {
         .map(TraceExport::start)
         .transpose()
         .map_err(|e| CliError::Usage(e.to_string()))?;
-    // RUST_LOG filters the log; the export takes travd's spans at info and
-    // above whatever the log shows.
-    let spans = export.as_ref().map(|e| {
-        tracing_opentelemetry::layer()
-            .with_tracer(e.tracer())
-            .with_filter(Targets::new().with_target("travd", tracing::Level::INFO))
-    });
+    // RUST_LOG filters the log; the export has its own filter.
+    let spans = export.as_ref().map(TraceExport::layer);
     let registry = tracing_subscriber::registry().with(spans);
     let log = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)

@@ -235,6 +235,7 @@ async fn every_endpoint_checks_its_token_and_scope() {
 
 /// The contract and its browsable page hold no data: open with tokens
 /// configured, the page's assets compiled in and pointing at the document.
+#[cfg(feature = "api-page")]
 #[tokio::test]
 async fn the_api_document_and_its_page_are_open_and_served_from_the_binary() {
     let app = spawn_app_with(

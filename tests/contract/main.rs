@@ -5,6 +5,7 @@
 mod server;
 
 mod document;
+#[cfg(feature = "otlp")]
 mod otlp;
 mod request_ids;
 mod typed_model;

@@ -346,22 +346,24 @@ pub fn routes<S: Clone + Send + Sync + 'static>(document: OpenApi) -> axum::Rout
         }
     };
     let json = axum::body::Bytes::from(json);
-    let page = utoipa_swagger_ui::SwaggerUi::new("/api")
-        .config(utoipa_swagger_ui::Config::from("/openapi.json"));
-    axum::Router::new()
-        .route(
-            "/openapi.json",
-            axum::routing::get(move || {
-                let json = json.clone();
-                async move {
-                    (
-                        [(axum::http::header::CONTENT_TYPE, "application/json")],
-                        json,
-                    )
-                }
-            }),
-        )
-        .merge(page)
+    let router = axum::Router::new().route(
+        "/openapi.json",
+        axum::routing::get(move || {
+            let json = json.clone();
+            async move {
+                (
+                    [(axum::http::header::CONTENT_TYPE, "application/json")],
+                    json,
+                )
+            }
+        }),
+    );
+    #[cfg(feature = "api-page")]
+    let router = router.merge(
+        utoipa_swagger_ui::SwaggerUi::new("/api")
+            .config(utoipa_swagger_ui::Config::from("/openapi.json")),
+    );
+    router
 }
 
 /// `sources` of a new mission: domain names, each once.
