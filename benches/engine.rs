@@ -146,6 +146,10 @@ fn marginal_prediction(c: &mut Criterion) {
             summarize(&p, one.as_ref(), Some(0.6))
         })
     });
+    // The split of the above: the components' Gaussians alone.
+    group.bench_function("one_point_components_only", |b| {
+        b.iter(|| model.predict(black_box(one.as_ref())).expect("predicts"))
+    });
     group.sample_size(10);
     group.bench_function("10000_points", |b| {
         b.iter(|| {

@@ -337,6 +337,10 @@ impl ModelExport {
             });
         }
         let mut priors = Vec::with_capacity(self.components.len());
+        // A source's components (one per lam under `marginal`) share one
+        // model, so the query path computes its terms once (§8.1).
+        let mut models: std::collections::HashMap<&str, Arc<GpModel>> =
+            std::collections::HashMap::new();
         for c in &self.components {
             if c.hyperparameters.kind() != self.kernel {
                 return Err(EngineError::InvalidExport {
@@ -354,12 +358,24 @@ impl ModelExport {
                     .ok_or_else(|| EngineError::InvalidExport {
                         reason: format!("no training data for source {}", c.source),
                     })?;
-            let model = source_data.to_model(
-                c.hyperparameters.clone(),
-                c.noise_variance,
-                c.normalization,
-            )?;
-            priors.push(TransferPrior::new(Arc::new(model), target.x())?);
+            let same = |m: &GpModel| {
+                m.kernel() == &c.hyperparameters
+                    && m.noise_variance() == c.noise_variance
+                    && m.normalization() == c.normalization
+            };
+            let model = match models.get(c.source.as_str()) {
+                Some(model) if same(model) => model.clone(),
+                _ => {
+                    let model = Arc::new(source_data.to_model(
+                        c.hyperparameters.clone(),
+                        c.noise_variance,
+                        c.normalization,
+                    )?);
+                    models.insert(&c.source, model.clone());
+                    model
+                }
+            };
+            priors.push(TransferPrior::new(model, target.x())?);
         }
         let names: Vec<String> = self.components.iter().map(|c| c.source.clone()).collect();
         let lambdas: Vec<f64> = self.components.iter().map(|c| c.lambda).collect();

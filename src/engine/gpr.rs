@@ -2,7 +2,9 @@
 //! eqs. 5-6), in normalised output units internally and physical units at
 //! the boundary.
 
-use faer::{Mat, MatRef};
+use std::sync::OnceLock;
+
+use faer::{Mat, MatRef, Side};
 
 use super::data::{Dataset, Normalization, validate_queries};
 use super::error::{EngineError, Result};
@@ -32,7 +34,14 @@ pub struct GpModel {
     normalization: Normalization,
     dim: usize,
     posterior: Posterior,
+    /// The query path's factor `R` (method.md §8.1), made on first use.
+    query_factor: OnceLock<Mat<f64>>,
 }
+
+/// The truncation tolerance of the query factor (method.md §8.1): the
+/// dropped eigendirections change `Q(z, z')` by at most this times
+/// `sqrt(k(z, z) k(z', z'))`.
+pub const QUERY_TOLERANCE: f64 = 1e-13;
 
 /// What a [`GpModel`] is conditioned on.
 #[derive(Debug, Clone, Copy)]
@@ -85,6 +94,7 @@ impl GpModel {
             normalization,
             dim: data.dim(),
             posterior: Posterior::Exact { data, chol, alpha },
+            query_factor: OnceLock::new(),
         })
     }
 
@@ -106,6 +116,7 @@ impl GpModel {
             normalization,
             dim,
             posterior: Posterior::Sparse(posterior),
+            query_factor: OnceLock::new(),
         })
     }
 
@@ -198,6 +209,34 @@ impl GpModel {
         }
     }
 
+    /// `R` (r x basis size) with `Q(z, z') = (R psi(z))^T (R psi(z'))`, the
+    /// query path's form of [`Self::project`] (method.md §8.1). A sparse
+    /// GP's is its `T`, exactly. An exact GP's comes from the eigenvectors
+    /// of `K_SS`: `R = D^-1/2 U^T` over the directions kept, the ones whose
+    /// share `l_i / (l_i + s2)` of the data's explanation is not among the
+    /// smallest summing to [`QUERY_TOLERANCE`]; with a smooth kernel that
+    /// is far fewer than n_S rows, so a query costs O(r n_S), not
+    /// O(n_S^2). Made once per source and kept.
+    pub fn query_factor(&self) -> Result<&Mat<f64>> {
+        if let Some(r) = self.query_factor.get() {
+            return Ok(r);
+        }
+        let r = match &self.posterior {
+            Posterior::Exact { data, chol, .. } => {
+                truncated_inverse_root(&self.kernel, data.x(), self.noise_variance + chol.jitter())?
+            }
+            Posterior::Sparse(p) => {
+                // Row i of T carries e_i / (1 + e_i) of Q, and the rest of
+                // each row is bounded by the prior (|L^-1 psi(z)|^2 <= k(z, z)).
+                let shares: Vec<f64> = p.eigenvalues().iter().map(|e| e / (1.0 + e)).collect();
+                let kept = kept_directions(&shares);
+                let t = p.projection();
+                Mat::from_fn(kept.len(), t.ncols(), |r, j| t[(kept[r], j)])
+            }
+        };
+        Ok(self.query_factor.get_or_init(|| r))
+    }
+
     /// A sparse GP with more samples (physical outputs `y`): their summary
     /// is added to the old one at the same hyperparameters and
     /// normalisation (§9.4), in O(k m^2 + m^3). An exact GP refuses: its
@@ -221,8 +260,12 @@ impl GpModel {
             summary,
         )?;
         Ok(Self {
+            kernel: self.kernel.clone(),
+            noise_variance: self.noise_variance,
+            normalization: self.normalization,
+            dim: self.dim,
             posterior: Posterior::Sparse(posterior),
-            ..self.clone()
+            query_factor: OnceLock::new(),
         })
     }
 
@@ -273,6 +316,56 @@ impl GpModel {
                 .collect(),
         })
     }
+}
+
+/// `D^-1/2 U^T` over the kept eigendirections of `K(x, x)`, with
+/// `D = l + shift` (method.md §8.1): the rows of `A^-1/2`'s spectral form
+/// that `Q` needs to within [`QUERY_TOLERANCE`].
+fn truncated_inverse_root(kernel: &Kernel, x: MatRef<'_, f64>, shift: f64) -> Result<Mat<f64>> {
+    let k = kernel.gram(x);
+    let eig = k
+        .self_adjoint_eigen(Side::Lower)
+        .map_err(|_| EngineError::Eigen)?;
+    let n = k.nrows();
+    let values: Vec<f64> = (0..n).map(|i| eig.S()[i].max(0.0)).collect();
+    // Eigenvalues within n eps l_max of zero are the solver's rounding:
+    // dropping them perturbs K_SS by no more than the Cholesky factor of
+    // the exact path already does (backward error), so they count as 0.
+    let top = values.iter().copied().fold(0.0, f64::max);
+    let floor = n as f64 * f64::EPSILON * top;
+    // Above it, (u_i^T k(z))^2 <= l_i k(z, z) (the joint Gram of X and z
+    // is PSD), so dropping direction i moves Q(z, z') by at most
+    // l_i / (l_i + shift) times sqrt(k(z, z) k(z', z')).
+    let shares: Vec<f64> = values
+        .iter()
+        .map(|&l| if l <= floor { 0.0 } else { l / (l + shift) })
+        .collect();
+    let kept = kept_directions(&shares);
+    let u = eig.U();
+    Ok(Mat::from_fn(kept.len(), n, |r, j| {
+        let i = kept[r];
+        u[(j, i)] / (values[i] + shift).sqrt()
+    }))
+}
+
+/// The directions to keep, given each one's share of `Q`: all but the
+/// smallest shares whose sum stays within [`QUERY_TOLERANCE`], in their
+/// original order.
+fn kept_directions(shares: &[f64]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..shares.len()).collect();
+    order.sort_by(|&a, &b| shares[a].total_cmp(&shares[b]));
+    let mut dropped = 0.0;
+    let mut cut = 0;
+    for &i in &order {
+        if dropped + shares[i] > QUERY_TOLERANCE {
+            break;
+        }
+        dropped += shares[i];
+        cut += 1;
+    }
+    let mut kept = order.split_off(cut);
+    kept.sort_unstable();
+    kept
 }
 
 /// Cholesky of `K(X, X) + noise I`.

@@ -88,9 +88,7 @@ impl Mixture {
     /// bracket that always contains it. `p` is clamped into (0, 1).
     pub fn quantile(&self, p: f64) -> f64 {
         let p = p.clamp(1e-15, 1.0 - 1e-15);
-        // Every component puts less than Phi(-10) ~ 1e-23 of its mass outside
-        // [min m - 10 sd, max m + 10 sd], so the bracket holds the quantile.
-        let (mut lo, mut hi) = self.bracket();
+        let (mut lo, mut hi) = self.bracket(p);
         // Start from the moment-matched Gaussian: exact for one component.
         let mut x =
             (self.mean() + normal::quantile_approx(p) * self.variance().sqrt()).clamp(lo, hi);
@@ -149,14 +147,20 @@ impl Mixture {
         (partial / tail_mass).max(q)
     }
 
-    fn bracket(&self) -> (f64, f64) {
+    /// An interval holding the p-quantile: the mixture's CDF is a weighted
+    /// mean of its components', so it is at most p at the smallest
+    /// component p-quantile and at least p at the largest. The normal
+    /// quantile's approximation (relative error ~1e-9) is padded by 1e-6
+    /// sd on each side.
+    fn bracket(&self, p: f64) -> (f64, f64) {
+        let z = normal::quantile_approx(p);
         let lo = self
             .components()
-            .map(|(_, m, v)| m - 10.0 * v.sqrt())
+            .map(|(_, m, v)| m + (z - 1e-6) * v.sqrt())
             .fold(f64::INFINITY, f64::min);
         let hi = self
             .components()
-            .map(|(_, m, v)| m + 10.0 * v.sqrt())
+            .map(|(_, m, v)| m + (z + 1e-6) * v.sqrt())
             .fold(f64::NEG_INFINITY, f64::max);
         (lo, hi.max(lo + f64::EPSILON))
     }
@@ -201,6 +205,23 @@ mod tests {
         }
         let (lo, hi) = m.central_interval(0.95);
         assert!((m.cdf(hi) - m.cdf(lo) - 0.95).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_bracket_holds_the_quantile() {
+        let spread = Mixture {
+            weights: vec![0.2, 0.5, 0.3],
+            means: vec![-3.0, 0.0, 40.0],
+            variances: vec![1e-6, 4.0, 100.0],
+        };
+        for m in [bimodal(), spread, Mixture::gaussian(1.0, 1e-12)] {
+            for p in [1e-15, 1e-6, 0.025, 0.5, 0.975, 1.0 - 1e-12] {
+                let (lo, hi) = m.bracket(p);
+                assert!(m.cdf(lo) <= p && m.cdf(hi) >= p, "p {p}: [{lo}, {hi}]");
+                let q = m.quantile(p);
+                assert!(lo <= q && q <= hi);
+            }
+        }
     }
 
     #[test]

@@ -18,6 +18,7 @@ pub mod mixture;
 pub mod mstgpr;
 pub mod normal;
 pub mod optimize;
+pub mod query;
 pub mod reference;
 pub mod risk;
 pub mod rng;

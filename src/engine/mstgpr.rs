@@ -4,9 +4,11 @@
 
 use faer::MatRef;
 
+use super::data::validate_queries;
 use super::error::{EngineError, Result};
 use super::fit::{default_threads, parallel_map};
 use super::mixture::Mixture;
+use super::query::Predictor;
 use super::transfer::{
     ComponentPrediction, TransferGpr, TransferPrior, check_lambda, check_sigma_t,
 };
@@ -43,8 +45,9 @@ pub fn softmax_weights(lambdas: &[f64], threshold: f64) -> Result<Vec<f64>> {
         .collect())
 }
 
-/// Query points per unit of parallel prediction work.
-const PREDICT_BLOCK: usize = 1024;
+/// Query points per unit of parallel prediction work: big enough that the
+/// per-block matrix products run at speed, small enough to spread.
+const PREDICT_BLOCK: usize = 512;
 /// Queries of fewer points than this are predicted on the calling thread.
 const PARALLEL_PREDICT_POINTS: usize = 256;
 
@@ -65,6 +68,7 @@ pub struct MsTgpr {
     sigma_t: f64,
     sources: Vec<SourceWeight>,
     active: Vec<(usize, TransferGpr)>,
+    predictor: Predictor,
 }
 
 impl MsTgpr {
@@ -115,10 +119,12 @@ impl MsTgpr {
                 weight: weights[i],
             })
             .collect();
+        let predictor = Predictor::new(active.iter().map(|(_, t)| t))?;
         Ok(Self {
             sigma_t,
             sources,
             active,
+            predictor,
         })
     }
 
@@ -151,18 +157,18 @@ impl MsTgpr {
         self.active.iter().map(|(i, t)| (&self.sources[*i], t))
     }
 
-    /// Predictive mixture at each row of `x` (eq. 13).
+    /// Predictive mixture at each row of `x` (eq. 13), by the query path
+    /// of method.md §8.1.
     ///
-    /// Work is split into (component, block of points) pieces spread over
-    /// the cores: blocks keep each source's cross-covariance in cache, and
-    /// results do not depend on the split.
+    /// A large query is split into blocks of points spread over the cores;
+    /// the results do not depend on the split.
     pub fn predict(&self, x: MatRef<'_, f64>) -> Result<MixturePrediction> {
         let m = x.nrows();
+        if let Some((_, first)) = self.active.first() {
+            validate_queries(x, first.prior().source().dim())?;
+        }
         let blocks: Vec<(usize, usize)> = (0..m.div_ceil(PREDICT_BLOCK))
             .map(|b| (b * PREDICT_BLOCK, PREDICT_BLOCK.min(m - b * PREDICT_BLOCK)))
-            .collect();
-        let work: Vec<(usize, (usize, usize))> = (0..self.active.len())
-            .flat_map(|c| blocks.iter().map(move |&blk| (c, blk)))
             .collect();
         // A small query is cheaper than the threads it would start (tens of
         // microseconds each), and on a server the requests are the
@@ -172,8 +178,8 @@ impl MsTgpr {
         } else {
             default_threads()
         };
-        let pieces = parallel_map(work, threads, |(c, (start, len))| {
-            self.active[c].1.predict(x.subrows(start, len))
+        let pieces = parallel_map(blocks, threads, |(start, len)| {
+            self.predictor.predict(x.subrows(start, len))
         });
         let mut components: Vec<(SourceWeight, ComponentPrediction)> = self
             .active
@@ -187,13 +193,13 @@ impl MsTgpr {
                 (self.sources[*i].clone(), empty)
             })
             .collect();
-        // Pieces come back in work order: component-major, blocks ascending.
-        for (k, piece) in pieces.into_iter().enumerate() {
-            let piece = piece?;
-            let target = &mut components[k / blocks.len().max(1)].1;
-            target.mean.extend(piece.mean);
-            target.latent_variance.extend(piece.latent_variance);
-            target.variance.extend(piece.variance);
+        // Blocks come back in order, each with every component.
+        for piece in pieces {
+            for ((_, target), part) in components.iter_mut().zip(piece) {
+                target.mean.extend(part.mean);
+                target.latent_variance.extend(part.latent_variance);
+                target.variance.extend(part.variance);
+            }
         }
         Ok(MixturePrediction { components })
     }

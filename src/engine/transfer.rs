@@ -231,6 +231,21 @@ impl TransferGpr {
         self.chol_b.jitter()
     }
 
+    /// The target noise variance in the source's normalised units.
+    pub(super) fn normalised_noise(&self) -> f64 {
+        self.noise_t
+    }
+
+    /// The factor of `B` (§8).
+    pub(super) fn b_factor(&self) -> &Cholesky {
+        &self.chol_b
+    }
+
+    /// `beta = B^-1 (y~_T - lam mu0)` (§8).
+    pub(super) fn beta(&self) -> &[f64] {
+        &self.beta
+    }
+
     /// Latent mean and variance in the source's normalised units (§8):
     /// `m = lam K_*S alpha + c*^T B^-1 (y_T - lam mu0)`,
     /// `v = k** - lam^2 V_*^T V_* - c*^T B^-1 c*`, `c* = K_T* - lam^2 V_T^T V_*`.
