@@ -56,7 +56,7 @@ async fn main() {
         http: "127.0.0.1:0".parse().unwrap(),
         grpc: "127.0.0.1:0".parse().unwrap(),
         demo: true,
-        training_jobs: travd::service::trainer::default_limit(),
+        training: travd::service::training_pool::TrainingPolicy::default(),
         ops: "127.0.0.1:0".parse().unwrap(),
         tokens: vec![],
         store_warn_bytes: u64::MAX,

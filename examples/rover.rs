@@ -249,7 +249,10 @@ mod tests {
             http: "127.0.0.1:0".parse().unwrap(),
             grpc: "127.0.0.1:0".parse().unwrap(),
             demo: true,
-            training_jobs: 2,
+            training: travd::service::training_pool::TrainingPolicy {
+                jobs: 2,
+                ..Default::default()
+            },
             ops: "127.0.0.1:0".parse().unwrap(),
             tokens: vec![TokenConfig {
                 name: "ground".into(),

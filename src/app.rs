@@ -35,8 +35,9 @@ pub struct ServeConfig {
     pub grpc: SocketAddr,
     /// Load the demo library into an empty store.
     pub demo: bool,
-    /// Most training jobs at once.
-    pub training_jobs: usize,
+    /// How training shares the machine with queries: jobs at once, their
+    /// threads' priority.
+    pub training: crate::service::training_pool::TrainingPolicy,
     /// Operations listen address: /healthz, /readyz, /metrics, no tokens.
     pub ops: SocketAddr,
     /// API tokens; none means no access control, loopback only.
@@ -401,11 +402,13 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
     watch_store_size(&service, config.store_warn_bytes, shutdown_rx.clone());
     metrics_upkeep(shutdown_rx.clone());
     memory_upkeep(shutdown_rx.clone());
+    let pool = crate::service::training_pool::TrainingPool::start(config.training)?;
     let trainer = tokio::spawn(trainer::run(
         service.clone(),
         jobs,
         shutdown_rx.clone(),
-        config.training_jobs,
+        pool,
+        config.training,
     ));
     let auth = access_control(config)?;
     let ops_listener = crate::api::listen::bind(config.ops)?;

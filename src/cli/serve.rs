@@ -15,6 +15,7 @@ use crate::api::tls::TlsFiles;
 use crate::app::{Capacity, ServeConfig, serve_until, shutdown_signal};
 use crate::engine::sparse_fit::SparseOptions;
 use crate::service::ServiceSettings;
+use crate::service::training_pool;
 use crate::store::sled_store::DEFAULT_CACHE_BYTES;
 use crate::trace_export::TraceExport;
 
@@ -34,8 +35,8 @@ pub enum LogFormat {
 pub struct ServeArgs {
     /// TOML file with any of the settings below (keys as the flags, with
     /// underscores: data_dir, http, grpc, ops, demo, log_format,
-    /// otlp_endpoint, training_jobs, store_warn_gib, tls_cert, tls_key, sparse_threshold,
-    /// inducing_points, max_target_samples, cache_mib) and the API tokens
+    /// otlp_endpoint, training_jobs, training_nice, store_warn_gib, tls_cert,
+    /// tls_key, sparse_threshold, inducing_points, max_target_samples, cache_mib) and the API tokens
     /// ([[tokens]] name, sha256, scopes).
     #[arg(long, env = "TRAVD_CONFIG")]
     pub config: Option<PathBuf>,
@@ -63,6 +64,10 @@ pub struct ServeArgs {
     /// Most training jobs at once [default: the number of cores].
     #[arg(long, env = "TRAVD_TRAINING_JOBS")]
     pub training_jobs: Option<usize>,
+    /// Nice value of the training threads, 0 (as queries) to 19 (lowest)
+    /// [default: 10].
+    #[arg(long, env = "TRAVD_TRAINING_NICE")]
+    pub training_nice: Option<i32>,
     /// Operations address: /healthz, /readyz, /metrics, open to all
     /// [default: 127.0.0.1:9090].
     #[arg(long, env = "TRAVD_OPS")]
@@ -145,6 +150,8 @@ pub struct FileSettings {
     pub otlp_endpoint: Option<String>,
     /// See [`ServeArgs::training_jobs`].
     pub training_jobs: Option<usize>,
+    /// See [`ServeArgs::training_nice`].
+    pub training_nice: Option<i32>,
     /// See [`ServeArgs::ops`].
     pub ops: Option<SocketAddr>,
     /// See [`ServeArgs::store_warn_gib`].
@@ -190,9 +197,18 @@ pub fn resolve(args: &ServeArgs) -> Result<(ServeConfig, Logging), CliError> {
     let training_jobs = args
         .training_jobs
         .or(file.training_jobs)
-        .unwrap_or_else(crate::service::trainer::default_limit);
+        .unwrap_or_else(training_pool::default_jobs);
     if training_jobs == 0 {
         return Err(CliError::Usage("training_jobs must be at least 1".into()));
+    }
+    let training_nice = args
+        .training_nice
+        .or(file.training_nice)
+        .unwrap_or(training_pool::DEFAULT_TRAINING_NICE);
+    if !(0..=19).contains(&training_nice) {
+        return Err(CliError::Usage(format!(
+            "training_nice must be 0 to 19, got {training_nice}"
+        )));
     }
     let tls = match (
         args.tls_cert.clone().or(file.tls_cert),
@@ -221,7 +237,10 @@ pub fn resolve(args: &ServeArgs) -> Result<(ServeConfig, Logging), CliError> {
             .or(file.grpc)
             .unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 50051))),
         demo: args.demo.or(file.demo).unwrap_or(false),
-        training_jobs,
+        training: training_pool::TrainingPolicy {
+            jobs: training_jobs,
+            nice: training_nice,
+        },
         ops: args
             .ops
             .or(file.ops)
@@ -435,7 +454,7 @@ mod tests {
         assert_eq!(config.http, "127.0.0.1:7000".parse().unwrap(), "flag wins");
         assert_eq!(config.grpc, "127.0.0.1:50051".parse().unwrap(), "default");
         assert!(config.demo);
-        assert_eq!((logging.format, config.training_jobs), (LogFormat::Json, 3));
+        assert_eq!((logging.format, config.training.jobs), (LogFormat::Json, 3));
         assert_eq!(
             logging.otlp_endpoint, None,
             "the span export is off by default"
@@ -443,6 +462,20 @@ mod tests {
         let args =
             Wrapper::parse_from(["x", "--config", path.to_str().unwrap(), "--demo", "false"]).serve;
         assert!(!resolve(&args).unwrap().0.demo);
+    }
+
+    #[test]
+    fn training_nice_defaults_to_ten_and_is_refused_out_of_range() {
+        let path = config_file("nice", "training_nice = 19\n");
+        let args = Wrapper::parse_from(["x", "--config", path.to_str().unwrap()]).serve;
+        assert_eq!(resolve(&args).unwrap().0.training.nice, 19);
+        let args = Wrapper::parse_from(["x"]).serve;
+        assert_eq!(resolve(&args).unwrap().0.training.nice, 10);
+        let args = Wrapper::parse_from(["x", "--training-nice", "20"]).serve;
+        let Err(CliError::Usage(message)) = resolve(&args) else {
+            panic!("a nice value of 20 is refused");
+        };
+        assert!(message.contains("training_nice must be 0 to 19"), "{message}");
     }
 
     #[test]

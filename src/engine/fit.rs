@@ -152,9 +152,24 @@ pub fn fit_gpr(
     Ok((model, report))
 }
 
-/// Worker threads to use by default: the machine's cores, at most four.
+thread_local! {
+    /// This thread's share of the cores, when it has been given one.
+    static THREAD_BUDGET: std::cell::Cell<Option<usize>> = const { std::cell::Cell::new(None) };
+}
+
+/// Worker threads to use by default: this thread's budget if it has one
+/// ([`set_thread_budget`]), else the machine's cores, at most four.
 pub fn default_threads() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get().min(4))
+    THREAD_BUDGET
+        .with(|b| b.get())
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get().min(4)))
+}
+
+/// Bounds the threads this thread's engine calls use (at least one): a
+/// training thread gets its share of the training budget, so jobs running
+/// side by side never start more threads than the budget.
+pub fn set_thread_budget(threads: usize) {
+    THREAD_BUDGET.with(|b| b.set(Some(threads.max(1))));
 }
 
 /// Runs `f` over `items` on up to `threads` scoped threads, keeping order.
@@ -175,11 +190,14 @@ pub fn parallel_map<T: Send, R: Send>(
         }
     }
     let f = &f;
+    // Nested calls share this call's budget instead of multiplying it.
+    let child_budget = (default_threads() / threads).max(1);
     let mut out: Vec<(usize, R)> = std::thread::scope(|scope| {
         let handles: Vec<_> = buckets
             .into_iter()
             .map(|bucket| {
                 scope.spawn(move || {
+                    set_thread_budget(child_budget);
                     bucket
                         .into_iter()
                         .map(|(i, t)| (i, f(t)))

@@ -11,6 +11,7 @@ pub mod references;
 pub mod telemetry;
 pub mod trainer;
 pub mod training;
+pub mod training_pool;
 pub mod views;
 
 use std::sync::Arc;

@@ -1,9 +1,10 @@
 //! The background trainer. Jobs are keyed by what they rebuild (a domain's
 //! reference GPRs, one mission model); a key asked for again while queued is
 //! queued once, and asked for while running runs once more afterwards, so a
-//! burst of 1,000 samples is not 1,000 retrains. At most `limit` jobs run at
-//! once, each on a blocking thread; shutdown starts no new job and waits for
-//! the running ones, which are bounded by one fit each.
+//! burst of 1,000 samples is not 1,000 retrains. At most the pool's `jobs`
+//! run at once, each on a training thread of its own (`training_pool`),
+//! never on the threads queries use; shutdown starts no new job and waits
+//! for the running ones, which are bounded by one fit each.
 
 use std::collections::{BTreeSet, HashMap};
 use std::sync::Arc;
@@ -12,6 +13,7 @@ use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
 use tokio::task::JoinSet;
 
+use super::training_pool::{TrainingPolicy, TrainingPool};
 use super::{Service, ServiceError};
 use crate::domain::{DomainName, MissionId};
 use crate::samples::Index;
@@ -55,11 +57,6 @@ impl TrainerHandle {
     }
 }
 
-/// The default bound on concurrent jobs: the machine's cores.
-pub fn default_limit() -> usize {
-    std::thread::available_parallelism().map_or(2, |n| n.get())
-}
-
 fn execute(service: &Service, job: &Job) -> Result<(), ServiceError> {
     match job {
         Job::Reference(name) => service.refit_domain(name),
@@ -69,17 +66,22 @@ fn execute(service: &Service, job: &Job) -> Result<(), ServiceError> {
 
 type Outcome = (Duration, Result<(), ServiceError>);
 
-/// Runs jobs until `shutdown` turns true or every handle is dropped.
+/// A job's end as the trainer sees it: `None` if the pool stopped first.
+type Ended = Option<Result<Outcome, String>>;
+
+/// Runs jobs on `pool` (started with `policy`) until `shutdown` turns true
+/// or every handle is dropped.
 pub async fn run(
     service: Arc<Service>,
     mut rx: mpsc::UnboundedReceiver<Job>,
     mut shutdown: watch::Receiver<bool>,
-    limit: usize,
+    pool: Arc<TrainingPool>,
+    policy: TrainingPolicy,
 ) {
-    let limit = limit.max(1);
+    let limit = policy.jobs.max(1);
     let mut queued: BTreeSet<Job> = BTreeSet::new();
     let mut running: HashMap<tokio::task::Id, Job> = HashMap::new();
-    let mut tasks: JoinSet<Outcome> = JoinSet::new();
+    let mut tasks: JoinSet<Ended> = JoinSet::new();
     loop {
         while running.len() < limit {
             let Some(job) = queued
@@ -92,10 +94,14 @@ pub async fn run(
             queued.remove(&job);
             let svc = service.clone();
             let work = job.clone();
-            let handle = tasks.spawn_blocking(move || {
-                let started = Instant::now();
-                let result = execute(&svc, &work);
-                (started.elapsed(), result)
+            let pool = pool.clone();
+            let handle = tasks.spawn(async move {
+                pool.run(move || {
+                    let started = Instant::now();
+                    let result = execute(&svc, &work);
+                    (started.elapsed(), result)
+                })
+                .await
             });
             running.insert(handle.id(), job);
         }
@@ -126,17 +132,24 @@ pub async fn run(
 
 fn finish(
     running: &mut HashMap<tokio::task::Id, Job>,
-    done: Result<(tokio::task::Id, Outcome), tokio::task::JoinError>,
+    done: Result<(tokio::task::Id, Ended), tokio::task::JoinError>,
 ) {
     match done {
-        Ok((id, (took, result))) => {
-            if let Some(job) = running.remove(&id) {
-                report(&job, took, &result);
+        Ok((id, ended)) => {
+            let job = running.remove(&id);
+            match ended {
+                Some(Ok((took, result))) => {
+                    if let Some(job) = job {
+                        report(&job, took, &result);
+                    }
+                }
+                Some(Err(panic)) => tracing::error!(?job, %panic, "training job panicked"),
+                None => tracing::warn!(?job, "training pool stopped before the job ended"),
             }
         }
         Err(e) => {
             let job = running.remove(&e.id());
-            tracing::error!(?job, error = %e, "training job panicked");
+            tracing::error!(?job, error = %e, "training task failed");
         }
     }
 }

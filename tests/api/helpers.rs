@@ -62,7 +62,10 @@ pub async fn spawn_app_sized(
         http: "127.0.0.1:0".parse().unwrap(),
         grpc: "127.0.0.1:0".parse().unwrap(),
         demo,
-        training_jobs: 2,
+        training: travd::service::training_pool::TrainingPolicy {
+            jobs: 2,
+            ..Default::default()
+        },
         ops: "127.0.0.1:0".parse().unwrap(),
         tokens,
         store_warn_bytes: u64::MAX,

@@ -23,7 +23,10 @@ fn config(tag: &str, key: &str) -> ServeConfig {
         http: "127.0.0.1:0".parse().unwrap(),
         grpc: "127.0.0.1:0".parse().unwrap(),
         demo: true,
-        training_jobs: 1,
+        training: travd::service::training_pool::TrainingPolicy {
+            jobs: 1,
+            ..Default::default()
+        },
         ops: "127.0.0.1:0".parse().unwrap(),
         tokens: vec![],
         store_warn_bytes: u64::MAX,

@@ -112,7 +112,10 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
         http: "127.0.0.1:0".parse().unwrap(),
         grpc: "127.0.0.1:0".parse().unwrap(),
         demo: true,
-        training_jobs: 2,
+        training: travd::service::training_pool::TrainingPolicy {
+            jobs: 2,
+            ..Default::default()
+        },
         ops: "127.0.0.1:0".parse().unwrap(),
         tokens: vec![
             TokenConfig {
