@@ -1,7 +1,9 @@
 //! Load benchmark of the running service (not a test): streamed ingest
-//! rate over gRPC, and predict latency p50/p99 over REST and gRPC at 1, 16
-//! and 64 concurrent clients while other missions retrain in the
-//! background. Prints a Markdown table.
+//! rate over gRPC, sample-to-model latency (a batch's acknowledgement to
+//! the model version trained on it being served, four demo sources), and
+//! predict latency p50/p99 over REST and gRPC at 1, 16 and 64 concurrent
+//! clients, first with nothing else running, then while two missions
+//! retrain in the background. Prints Markdown tables.
 //!
 //! `cargo bench --bench load` (release build; about a minute of load).
 
@@ -94,20 +96,7 @@ async fn main() {
         .unwrap();
     travd::api::tls::install_default_provider();
     let http_client = reqwest::Client::new();
-    loop {
-        let m: serde_json::Value = http_client
-            .get(format!("{http}/v1/missions/{queried}/models/slip"))
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
-        if m["status"] == "ready" && m["trained_on"] == target_len {
-            break;
-        }
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
+    wait_trained(&http_client, &http, &queried, target_len).await;
 
     // Ingest: one stream of 20,000 samples in messages of 100, each stored
     // durably before the next is read.
@@ -136,6 +125,41 @@ async fn main() {
     let ingest_seconds = started.elapsed().as_secs_f64();
     assert_eq!(reply.total as usize, INGEST_SAMPLES, "no sample lost");
     let ingest_rate = INGEST_SAMPLES as f64 / ingest_seconds;
+    let stored = client
+        .list_samples(pb::ListSamplesRequest {
+            mission_id: ingest.clone(),
+            after: None,
+            limit: Some(1),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .total;
+    assert_eq!(
+        stored as usize, INGEST_SAMPLES,
+        "every acknowledged sample stored"
+    );
+
+    let to_model = sample_to_model(&mut client, &library).await;
+    // The idle rows run with no training at all.
+    wait_trained(&http_client, &http, &ingest, INGEST_SAMPLES as u64).await;
+
+    println!("| transport | clients | background | requests | p50 (ms) | p99 (ms) | errors |");
+    println!("|---|---|---|---|---|---|---|");
+    for transport in ["REST", "gRPC"] {
+        for clients in [1usize, 16, 64] {
+            query_row(
+                transport,
+                clients,
+                "idle",
+                &http,
+                &queried,
+                &http_client,
+                &channel,
+            )
+            .await;
+        }
+    }
 
     // Background retraining during the queries: two missions fed samples
     // in small batches, so their models retrain again and again.
@@ -169,59 +193,18 @@ async fn main() {
         }));
     }
 
-    println!("| transport | clients | requests | p50 (ms) | p99 (ms) | errors |");
-    println!("|---|---|---|---|---|---|");
     for transport in ["REST", "gRPC"] {
         for clients in [1usize, 16, 64] {
-            let mut tasks = Vec::new();
-            for k in 0..clients {
-                let (http, id, http_client) = (http.clone(), queried.clone(), http_client.clone());
-                let mut grpc = MissionsClient::new(channel.clone());
-                tasks.push(tokio::spawn(async move {
-                    let mut latencies = Vec::with_capacity(REQUESTS_PER_CLIENT);
-                    let mut errors = 0;
-                    for r in 0..REQUESTS_PER_CLIENT {
-                        let pitch = ((k * 31 + r * 7) % 300) as f64 / 10.0;
-                        let t = Instant::now();
-                        let ok = if transport == "REST" {
-                            http_client
-                                .post(format!("{http}/v1/missions/{id}/predict"))
-                                .json(&json!({"index": "slip", "x": [[pitch]]}))
-                                .send()
-                                .await
-                                .is_ok_and(|r| r.status().is_success())
-                        } else {
-                            grpc.predict(pb::PredictRequest {
-                                mission_id: id.clone(),
-                                index: "slip".into(),
-                                x: vec![pb::Point { x: vec![pitch] }],
-                                y_threshold: None,
-                            })
-                            .await
-                            .is_ok()
-                        };
-                        latencies.push(t.elapsed().as_secs_f64() * 1e3);
-                        if !ok {
-                            errors += 1;
-                        }
-                    }
-                    (latencies, errors)
-                }));
-            }
-            let mut all = Vec::new();
-            let mut errors = 0;
-            for t in tasks {
-                let (l, e) = t.await.unwrap();
-                all.extend(l);
-                errors += e;
-            }
-            all.sort_by(f64::total_cmp);
-            println!(
-                "| {transport} | {clients} | {} | {:.2} | {:.2} | {errors} |",
-                all.len(),
-                percentile(&all, 0.5),
-                percentile(&all, 0.99)
-            );
+            query_row(
+                transport,
+                clients,
+                "2 missions retraining",
+                &http,
+                &queried,
+                &http_client,
+                &channel,
+            )
+            .await;
         }
     }
     busy.store(false, Ordering::Relaxed);
@@ -236,6 +219,166 @@ async fn main() {
         "background: {} small batches ingested into 2 retraining missions during the queries",
         retrain_batches.load(Ordering::Relaxed)
     );
+    println!(
+        "sample-to-model ({} batches of one sample, rough_sand target, 4 paper sources): p50 {:.1} ms, p99 {:.1} ms",
+        to_model.len(),
+        percentile(&to_model, 0.5),
+        percentile(&to_model, 0.99)
+    );
     app.stop().await.unwrap();
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// One row of the query table: `clients` concurrent clients, each sending
+/// REQUESTS_PER_CLIENT one-point predicts over `transport`.
+async fn query_row(
+    transport: &'static str,
+    clients: usize,
+    background: &str,
+    http: &str,
+    queried: &str,
+    http_client: &reqwest::Client,
+    channel: &tonic::transport::Channel,
+) {
+    let mut tasks = Vec::new();
+    for k in 0..clients {
+        let (http, id, http_client) = (http.to_string(), queried.to_string(), http_client.clone());
+        let mut grpc = MissionsClient::new(channel.clone());
+        tasks.push(tokio::spawn(async move {
+            let mut latencies = Vec::with_capacity(REQUESTS_PER_CLIENT);
+            let mut errors = 0;
+            for r in 0..REQUESTS_PER_CLIENT {
+                let pitch = ((k * 31 + r * 7) % 300) as f64 / 10.0;
+                let t = Instant::now();
+                let ok = if transport == "REST" {
+                    http_client
+                        .post(format!("{http}/v1/missions/{id}/predict"))
+                        .json(&json!({"index": "slip", "x": [[pitch]]}))
+                        .send()
+                        .await
+                        .is_ok_and(|r| r.status().is_success())
+                } else {
+                    grpc.predict(pb::PredictRequest {
+                        mission_id: id.clone(),
+                        index: "slip".into(),
+                        x: vec![pb::Point { x: vec![pitch] }],
+                        y_threshold: None,
+                    })
+                    .await
+                    .is_ok()
+                };
+                latencies.push(t.elapsed().as_secs_f64() * 1e3);
+                if !ok {
+                    errors += 1;
+                }
+            }
+            (latencies, errors)
+        }));
+    }
+    let mut all = Vec::new();
+    let mut errors = 0;
+    for t in tasks {
+        let (l, e) = t.await.unwrap();
+        all.extend(l);
+        errors += e;
+    }
+    all.sort_by(f64::total_cmp);
+    println!(
+        "| {transport} | {clients} | {background} | {} | {:.2} | {:.2} | {errors} |",
+        all.len(),
+        percentile(&all, 0.5),
+        percentile(&all, 0.99)
+    );
+}
+
+/// Milliseconds from each one-sample batch's acknowledgement to the first
+/// model version trained on it, seen through WatchModel, for a mission on
+/// rough sand with the paper's four sources; sorted.
+async fn sample_to_model(
+    client: &mut MissionsClient<tonic::transport::Channel>,
+    library: &[Sample],
+) -> Vec<f64> {
+    let mission = client
+        .create_mission(pb::CreateMissionRequest {
+            name: "latency".into(),
+            sources: Some(pb::SourceList {
+                names: ["compacted_sand", "small_rocks", "gravel", "bedrock"]
+                    .map(String::from)
+                    .to_vec(),
+            }),
+            indices: vec![],
+            seed: 1,
+        })
+        .await
+        .expect("mission created")
+        .into_inner()
+        .id;
+    let rows: Vec<pb::Sample> = library
+        .iter()
+        .filter(|s| s.domain == "rough_sand" && !s.anchor && s.pitch_deg < 5.0)
+        .map(to_pb)
+        .collect();
+    let (first, rest) = rows.split_at(10);
+    let mut watch = client
+        .watch_model(pb::ModelRequest {
+            mission_id: mission.clone(),
+            index: "slip".into(),
+            with_data: false,
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let mut held = 0u64;
+    let mut latencies = Vec::new();
+    for (k, batch) in std::iter::once(first)
+        .chain(rest.chunks(1).take(40))
+        .enumerate()
+    {
+        let reply = client
+            .append_samples(pb::AppendSamplesRequest {
+                batch_id: String::new(),
+                mission_id: mission.clone(),
+                samples: batch.to_vec(),
+            })
+            .await
+            .unwrap()
+            .into_inner();
+        let acknowledged = Instant::now();
+        held = reply.total;
+        loop {
+            let model = watch
+                .message()
+                .await
+                .unwrap()
+                .expect("the watch stays open");
+            if model.status == "ready" && model.trained_on >= held {
+                break;
+            }
+        }
+        // The first batch trains the first model: a different job.
+        if k > 0 {
+            latencies.push(acknowledged.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    assert!(held > 10);
+    latencies.sort_by(f64::total_cmp);
+    latencies
+}
+
+/// Waits until `mission`'s slip model is ready and trained on `n` samples.
+async fn wait_trained(http_client: &reqwest::Client, http: &str, mission: &str, n: u64) {
+    loop {
+        let m: serde_json::Value = http_client
+            .get(format!("{http}/v1/missions/{mission}/models/slip"))
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        if m["status"] == "ready" && m["trained_on"] == n {
+            return;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
 }

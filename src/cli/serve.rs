@@ -475,7 +475,10 @@ mod tests {
         let Err(CliError::Usage(message)) = resolve(&args) else {
             panic!("a nice value of 20 is refused");
         };
-        assert!(message.contains("training_nice must be 0 to 19"), "{message}");
+        assert!(
+            message.contains("training_nice must be 0 to 19"),
+            "{message}"
+        );
     }
 
     #[test]

@@ -4,6 +4,7 @@
 //! and a switch to another embedded store must stay a local change.
 
 pub mod blocks;
+pub mod group_commit;
 pub mod migrations;
 mod records;
 pub mod sled_store;

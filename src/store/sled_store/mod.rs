@@ -54,6 +54,9 @@ fn replayed(receipt: &Receipt, kept: &[u8]) -> StoreResult<Appended> {
 pub struct SledStore {
     db: sled::Db,
     append_lock: std::sync::Mutex<()>,
+    /// Concurrent batches share one flush (each still durable before its
+    /// acknowledgement).
+    commit: crate::store::group_commit::GroupCommit,
     /// Records that did not decode, by tree and key: skipped by every
     /// listing, reported by `/readyz`, counted in a metric.
     quarantine: std::sync::Mutex<std::collections::BTreeMap<(&'static str, String), String>>,
@@ -113,6 +116,7 @@ impl SledStore {
         let store = Self {
             db,
             append_lock: std::sync::Mutex::new(()),
+            commit: Default::default(),
             quarantine: Default::default(),
         };
         store.migrate()?;

@@ -209,6 +209,7 @@ impl Store for SledStore {
     }
 
     fn flush(&self) -> StoreResult<()> {
-        self.db.flush().map(|_| ()).map_err(backend)
+        self.commit
+            .durable(|| self.db.flush().map(|_| ()).map_err(backend))
     }
 }
