@@ -20,9 +20,11 @@ pub struct TrainingPolicy {
     pub nice: i32,
 }
 
-/// The default nice value of the training threads: a CFS weight about a
-/// tenth of a query thread's.
-pub const DEFAULT_TRAINING_NICE: i32 = 10;
+/// The default nice value of the training threads, the lowest: a CFS
+/// weight of 15 against a query thread's 1024, so queries keep their p99
+/// while training runs (`cargo bench --bench load`: 10 gave 28 ms at 64
+/// REST clients, 19 gives 20 ms), and training takes what they leave.
+pub const DEFAULT_TRAINING_NICE: i32 = 19;
 
 /// The default number of concurrent jobs: the machine's cores.
 pub fn default_jobs() -> usize {
