@@ -6,7 +6,7 @@ use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
 use super::error::{EngineError, Result};
-use super::normal::{exp, exp_nonpositive_in_place};
+use super::normal::exp_nonpositive_in_place;
 
 /// Which family a kernel belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -190,19 +190,6 @@ impl CovarianceFunction for Kernel {
     }
 }
 
-impl SquaredExponential {
-    fn weighted_sq_dist(&self, a: MatRef<'_, f64>, i: usize, b: MatRef<'_, f64>, j: usize) -> f64 {
-        self.a2
-            .iter()
-            .enumerate()
-            .map(|(k, w)| {
-                let d = a[(i, k)] - b[(j, k)];
-                w * d * d
-            })
-            .sum()
-    }
-}
-
 impl CovarianceFunction for SquaredExponential {
     fn log_params(&self) -> Vec<f64> {
         let mut p = vec![self.a1.ln()];
@@ -241,17 +228,11 @@ impl CovarianceFunction for SquaredExponential {
     }
 
     fn gram(&self, x: MatRef<'_, f64>) -> Mat<f64> {
-        let n = x.nrows();
-        let mut k = Mat::<f64>::zeros(n, n);
-        for j in 0..n {
-            k[(j, j)] = self.a1;
-            for i in j + 1..n {
-                let v = self.a1 * exp(-self.weighted_sq_dist(x, i, x, j));
-                k[(i, j)] = v;
-                k[(j, i)] = v;
-            }
-        }
-        k
+        // Every entry through the vectorised path of `cross`: twice the
+        // exponentials of one triangle, each far cheaper than a scalar
+        // call, and exactly symmetric ((a - b)^2 = (b - a)^2 in floating
+        // point).
+        self.cross(x, x)
     }
 
     fn contract_gradient(
@@ -262,17 +243,31 @@ impl CovarianceFunction for SquaredExponential {
         q: MatRef<'_, f64>,
     ) -> Vec<f64> {
         let d = self.a2.len();
+        let n = a.nrows();
         let mut g = vec![0.0; 1 + d];
+        // Contiguous columns, so the inner loops vectorise.
+        let a_cols: Vec<Vec<f64>> = (0..d)
+            .map(|m| (0..n).map(|i| a[(i, m)]).collect())
+            .collect();
+        let mut qk = vec![0.0; n];
         for j in 0..b.nrows() {
-            for i in 0..a.nrows() {
-                let qk = q[(i, j)] * k[(i, j)];
-                // d k / d log a1 = k
-                g[0] += qk;
-                // d k / d log a2_m = -a2_m (x_m - x'_m)^2 k
-                for m in 0..d {
-                    let dm = a[(i, m)] - b[(j, m)];
-                    g[1 + m] -= qk * self.a2[m] * dm * dm;
-                }
+            for (i, v) in qk.iter_mut().enumerate() {
+                *v = q[(i, j)] * k[(i, j)];
+            }
+            // d k / d log a1 = k
+            g[0] += qk.iter().sum::<f64>();
+            // d k / d log a2_m = -a2_m (x_m - x'_m)^2 k
+            for (m, am) in a_cols.iter().enumerate() {
+                let bm = b[(j, m)];
+                let s: f64 = qk
+                    .iter()
+                    .zip(am)
+                    .map(|(w, x)| {
+                        let dm = x - bm;
+                        w * dm * dm
+                    })
+                    .sum();
+                g[1 + m] -= self.a2[m] * s;
             }
         }
         g
