@@ -65,7 +65,7 @@ pub struct ServeArgs {
     #[arg(long, env = "TRAVD_TRAINING_JOBS")]
     pub training_jobs: Option<usize>,
     /// Nice value of the training threads, 0 (as queries) to 19 (lowest)
-    /// [default: 19].
+    /// [default: 10].
     #[arg(long, env = "TRAVD_TRAINING_NICE")]
     pub training_nice: Option<i32>,
     /// Operations address: /healthz, /readyz, /metrics, open to all
@@ -465,12 +465,12 @@ mod tests {
     }
 
     #[test]
-    fn training_nice_defaults_to_the_lowest_and_is_refused_out_of_range() {
-        let path = config_file("nice", "training_nice = 10\n");
+    fn training_nice_defaults_to_ten_and_is_refused_out_of_range() {
+        let path = config_file("nice", "training_nice = 19\n");
         let args = Wrapper::parse_from(["x", "--config", path.to_str().unwrap()]).serve;
-        assert_eq!(resolve(&args).unwrap().0.training.nice, 10);
-        let args = Wrapper::parse_from(["x"]).serve;
         assert_eq!(resolve(&args).unwrap().0.training.nice, 19);
+        let args = Wrapper::parse_from(["x"]).serve;
+        assert_eq!(resolve(&args).unwrap().0.training.nice, 10);
         let args = Wrapper::parse_from(["x", "--training-nice", "20"]).serve;
         let Err(CliError::Usage(message)) = resolve(&args) else {
             panic!("a nice value of 20 is refused");

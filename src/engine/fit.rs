@@ -157,12 +157,20 @@ thread_local! {
     static THREAD_BUDGET: std::cell::Cell<Option<usize>> = const { std::cell::Cell::new(None) };
 }
 
+/// The cores this process may use, read once: the standard library reads
+/// the cgroup's quota from files on every call, which a query path cannot
+/// afford.
+pub fn cores() -> usize {
+    static CORES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *CORES.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
 /// Worker threads to use by default: this thread's budget if it has one
 /// ([`set_thread_budget`]), else the machine's cores, at most four.
 pub fn default_threads() -> usize {
     THREAD_BUDGET
         .with(|b| b.get())
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get().min(4)))
+        .unwrap_or_else(|| cores().min(4))
 }
 
 /// Bounds the threads this thread's engine calls use (at least one): a

@@ -20,11 +20,12 @@ pub struct TrainingPolicy {
     pub nice: i32,
 }
 
-/// The default nice value of the training threads, the lowest: a CFS
-/// weight of 15 against a query thread's 1024, so queries keep their p99
-/// while training runs (`cargo bench --bench load`: 10 gave 28 ms at 64
-/// REST clients, 19 gives 20 ms), and training takes what they leave.
-pub const DEFAULT_TRAINING_NICE: i32 = 19;
+/// The default nice value of the training threads: a CFS weight of 110
+/// against a query thread's 1024. Lower priority still (19, weight 15)
+/// gave a better query p99 in `cargo bench --bench load` (20 ms against
+/// 28 at 64 REST clients) but starved training under saturating load: in
+/// the soak test a model took more than its minute to train.
+pub const DEFAULT_TRAINING_NICE: i32 = 10;
 
 /// The default number of concurrent jobs: the machine's cores.
 pub fn default_jobs() -> usize {
@@ -32,7 +33,7 @@ pub fn default_jobs() -> usize {
 }
 
 fn cores() -> usize {
-    std::thread::available_parallelism().map_or(2, |n| n.get())
+    crate::engine::fit::cores()
 }
 
 impl Default for TrainingPolicy {
