@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
 use tokio::task::JoinSet;
 
-use super::training_pool::{TrainingPolicy, TrainingPool};
+use super::training_pool::{TrainingPolicy, TrainingPool, Urgency};
 use super::{Service, ServiceError};
 use crate::domain::{DomainName, MissionId};
 use crate::samples::Index;
@@ -57,6 +57,17 @@ impl TrainerHandle {
     }
 }
 
+impl Service {
+    /// Whether `job` makes a model that queries are waiting for: a mission
+    /// index with no model yet.
+    fn awaits_first_model(&self, job: &Job) -> bool {
+        match job {
+            Job::Reference(_) => false,
+            Job::Mission(id, index) => self.models.get(id.as_str(), *index).model.is_none(),
+        }
+    }
+}
+
 fn execute(service: &Service, job: &Job) -> Result<(), ServiceError> {
     match job {
         Job::Reference(name) => service.refit_domain(name),
@@ -95,8 +106,13 @@ pub async fn run(
             let svc = service.clone();
             let work = job.clone();
             let pool = pool.clone();
+            let urgency = if service.awaits_first_model(&job) {
+                Urgency::First
+            } else {
+                Urgency::Background
+            };
             let handle = tasks.spawn(async move {
-                pool.run(move || {
+                pool.run(urgency, move || {
                     let started = Instant::now();
                     let result = execute(&svc, &work);
                     (started.elapsed(), result)

@@ -3,7 +3,9 @@
 //! nice value), each given an equal share of the training core budget for
 //! the engine's inner parallelism. A query's thread (tokio's blocking pool)
 //! is never one of them, and when both want a core the kernel's scheduler
-//! favours the query; training still progresses on what is left.
+//! favours the query; training still progresses on what is left. A first
+//! model (nothing answers without it) runs on a thread of its own at the
+//! default priority instead, so saturating query load cannot starve it.
 
 use std::panic::AssertUnwindSafe;
 use std::sync::{Arc, Mutex, mpsc};
@@ -61,42 +63,82 @@ pub type Finished<R> = Result<R, String>;
 /// The training threads. Dropping the pool lets them finish what they run
 /// and exit.
 pub struct TrainingPool {
-    tx: Mutex<mpsc::Sender<Task>>,
+    background: Mutex<mpsc::Sender<Task>>,
+    first: Mutex<mpsc::Sender<Task>>,
+}
+
+/// Which threads a job runs on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Urgency {
+    /// A retrain while the previous version answers: the lowered threads.
+    Background,
+    /// A model nothing can answer without yet (a mission index's first):
+    /// one thread at the queries' priority, so saturating query load
+    /// cannot starve it.
+    First,
+}
+
+/// Starts `count` threads named `name-k` serving `rx`, each at `nice` (if
+/// given) with `budget` engine threads.
+fn spawn_workers(
+    name: &str,
+    count: usize,
+    nice: Option<i32>,
+    budget: usize,
+    rx: mpsc::Receiver<Task>,
+) -> std::io::Result<()> {
+    let rx = Arc::new(Mutex::new(rx));
+    for k in 0..count {
+        let rx = rx.clone();
+        std::thread::Builder::new()
+            .name(format!("{name}-{k}"))
+            .spawn(move || {
+                if let Some(nice) = nice {
+                    lower_priority(nice);
+                }
+                crate::engine::fit::set_thread_budget(budget);
+                loop {
+                    // The lock is held only while waiting for the next task.
+                    let next = match rx.lock() {
+                        Ok(rx) => rx.recv(),
+                        Err(_) => return,
+                    };
+                    match next {
+                        Ok(task) => task(),
+                        Err(_) => return,
+                    }
+                }
+            })?;
+    }
+    Ok(())
 }
 
 impl TrainingPool {
-    /// Starts `policy.jobs` threads at `policy.nice`.
+    /// Starts `policy.jobs` background threads at `policy.nice` and one
+    /// thread for first models at the default priority.
     pub fn start(policy: TrainingPolicy) -> std::io::Result<Arc<Self>> {
-        let (tx, rx) = mpsc::channel::<Task>();
-        let rx = Arc::new(Mutex::new(rx));
         let budget = policy.threads_per_job();
-        for k in 0..policy.jobs.max(1) {
-            let rx = rx.clone();
-            std::thread::Builder::new()
-                .name(format!("travd-train-{k}"))
-                .spawn(move || {
-                    lower_priority(policy.nice);
-                    crate::engine::fit::set_thread_budget(budget);
-                    loop {
-                        // The lock is held only while waiting for the next task.
-                        let next = match rx.lock() {
-                            Ok(rx) => rx.recv(),
-                            Err(_) => return,
-                        };
-                        match next {
-                            Ok(task) => task(),
-                            Err(_) => return,
-                        }
-                    }
-                })?;
-        }
-        Ok(Arc::new(Self { tx: Mutex::new(tx) }))
+        let (background, rx) = mpsc::channel::<Task>();
+        spawn_workers(
+            "travd-train",
+            policy.jobs.max(1),
+            Some(policy.nice),
+            budget,
+            rx,
+        )?;
+        let (first, rx) = mpsc::channel::<Task>();
+        spawn_workers("travd-train-first", 1, None, budget, rx)?;
+        Ok(Arc::new(Self {
+            background: Mutex::new(background),
+            first: Mutex::new(first),
+        }))
     }
 
-    /// Runs `f` on a training thread; a panic in it is returned, not
-    /// propagated. `None` when the pool has stopped.
+    /// Runs `f` on a training thread of its urgency; a panic in it is
+    /// returned, not propagated. `None` when the pool has stopped.
     pub async fn run<R: Send + 'static>(
         &self,
+        urgency: Urgency,
         f: impl FnOnce() -> R + Send + 'static,
     ) -> Option<Finished<R>> {
         let (done, result) = oneshot::channel();
@@ -109,7 +151,11 @@ impl TrainingPool {
             });
             let _ = done.send(outcome);
         });
-        self.tx.lock().ok()?.send(task).ok()?;
+        let queue = match urgency {
+            Urgency::Background => &self.background,
+            Urgency::First => &self.first,
+        };
+        queue.lock().ok()?.send(task).ok()?;
         result.await.ok()
     }
 }
@@ -148,7 +194,7 @@ mod tests {
     async fn jobs_run_on_lowered_threads_with_their_share_and_panics_come_back() {
         let pool = TrainingPool::start(TrainingPolicy { jobs: 2, nice: 7 }).expect("starts");
         let (name, budget) = pool
-            .run(|| {
+            .run(Urgency::Background, || {
                 (
                     std::thread::current().name().map(str::to_string),
                     crate::engine::fit::default_threads(),
@@ -157,16 +203,31 @@ mod tests {
             .await
             .expect("runs")
             .expect("no panic");
-        assert!(name.is_some_and(|n| n.starts_with("travd-train-")));
+        assert!(name.is_some_and(|n| n.starts_with("travd-train-") && !n.contains("first")));
         assert_eq!(budget, (cores() / 2).max(1));
         #[cfg(target_os = "linux")]
         {
-            let nice = pool.run(nice_of_this_thread).await.expect("runs");
+            let nice = pool
+                .run(Urgency::Background, nice_of_this_thread)
+                .await
+                .expect("runs");
             assert_eq!(nice, Ok(7));
+            let first = pool
+                .run(Urgency::First, nice_of_this_thread)
+                .await
+                .expect("runs");
+            assert_eq!(
+                first,
+                Ok(nice_of_this_thread()),
+                "a first model trains at the default priority"
+            );
         }
-        let panicked = pool.run(|| panic!("boom")).await.expect("runs");
+        let panicked = pool
+            .run(Urgency::Background, || panic!("boom"))
+            .await
+            .expect("runs");
         assert_eq!(panicked, Err::<(), _>("boom".to_string()));
         // The thread that panicked is still there for the next job.
-        assert_eq!(pool.run(|| 2 + 2).await, Some(Ok(4)));
+        assert_eq!(pool.run(Urgency::Background, || 2 + 2).await, Some(Ok(4)));
     }
 }
