@@ -7,6 +7,13 @@ use sha2::{Digest, Sha256};
 use super::batch::Batch;
 use super::field::FieldError;
 
+/// Receipts an owner (mission or domain) keeps: a retry is recognised while
+/// its batch is among the owner's most recent this many keyed batches
+/// (about 7 minutes at 10 batches a second); an older key is forgotten, and
+/// a batch under it is stored as new. Each kept receipt costs the store
+/// memory, so the number must be bounded.
+pub const RECEIPTS_KEPT: u64 = 4096;
+
 /// Longest batch key.
 pub const MAX_BATCH_KEY_LEN: usize = 128;
 

@@ -14,7 +14,7 @@ pub mod time;
 
 pub use batch::{Batch, BatchError, MAX_BATCH, MAX_ROVER_LEN, Owner, parse_anchors};
 pub use field::FieldError;
-pub use idempotency::{BatchKey, Receipt};
+pub use idempotency::{BatchKey, RECEIPTS_KEPT, Receipt};
 pub use library::{MissionModel, ReferenceFit, SourceDomain, VersionInfo};
 pub use mission::{
     IndexDraft, IndexSettings, LambdaThreshold, Mission, MissionDraft, MissionSpec, parse_learning,

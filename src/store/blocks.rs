@@ -11,7 +11,12 @@
 //! samples too, not one per batch.
 //!
 //! Beside its blocks an owner has its sample count (`owner, 1`) and, for a
-//! domain, the data version of its last batch (`owner, 2`).
+//! domain, the data version of its last batch (`owner, 2`); for its keyed
+//! batches the receipts (`owner, 3, key`), the order they were kept in
+//! (`owner, 4, n`) and how many were ever kept (`owner, 5`), so that only
+//! the most recent [`crate::domain::RECEIPTS_KEPT`] stay: sled's memory
+//! grows with its keys, and one receipt per batch kept for ever made a
+//! rover streaming keyed batches grow the service by about 1.5 kB a batch.
 
 use crate::samples::Sample;
 
@@ -68,6 +73,28 @@ pub fn receipt_key(owner: &str, key: &str) -> Vec<u8> {
 pub fn receipt_prefix(owner: &str) -> Vec<u8> {
     let mut k = owner.as_bytes().to_vec();
     k.push(3);
+    k
+}
+
+/// Where the batch key of an owner's `n`-th kept receipt (0-based) is
+/// named (`owner, 4, n`): the order in which receipts are forgotten.
+pub fn receipt_order_key(owner: &str, n: u64) -> Vec<u8> {
+    let mut k = receipt_order_prefix(owner);
+    k.extend_from_slice(&n.to_be_bytes());
+    k
+}
+
+/// The prefix of every receipt order key of an owner.
+pub fn receipt_order_prefix(owner: &str) -> Vec<u8> {
+    let mut k = owner.as_bytes().to_vec();
+    k.push(4);
+    k
+}
+
+/// Where an owner's count of receipts ever kept is (`owner, 5`).
+pub fn receipt_count_key(owner: &str) -> Vec<u8> {
+    let mut k = owner.as_bytes().to_vec();
+    k.push(5);
     k
 }
 

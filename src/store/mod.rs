@@ -95,8 +95,10 @@ pub trait Store: Send + Sync {
     fn delete_domain(&self, name: &str) -> StoreResult<bool>;
     /// Appends samples to a domain and sets its data version, in one
     /// all-or-nothing step (creating a bare record if there is none) that
-    /// also keeps `receipt`; a batch whose receipt is already kept is not
-    /// stored again ([`StoreError::KeyReused`] if its digest differs).
+    /// also keeps `receipt` (and forgets the one that falls out of the
+    /// owner's most recent [`crate::domain::RECEIPTS_KEPT`]); a batch whose
+    /// receipt is kept is not stored again ([`StoreError::KeyReused`] if its
+    /// digest differs).
     fn append_domain_samples(
         &self,
         name: &str,

@@ -109,9 +109,10 @@ impl utoipa::IntoParams for IdempotencyKeyHeader {
                 .name(IDEMPOTENCY_KEY)
                 .parameter_in(ParameterIn::Header)
                 .required(Required::False)
-                .description(Some(
-                    "The client's name for this batch: a retry under it is acknowledged again, not stored twice; another batch under a used key is 409",
-                ))
+                .description(Some(format!(
+                    "The client's name for this batch: a retry under it is acknowledged again, not stored twice, while the batch is among its owner's most recent {} keyed ones; another batch under a kept key is 409",
+                    crate::domain::RECEIPTS_KEPT
+                )))
                 .schema(Some(Ref::from_schema_name("BatchKey")))
                 .build(),
         ]

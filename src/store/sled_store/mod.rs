@@ -8,13 +8,13 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use super::blocks::{
-    BLOCK, block_first, block_key, blocks_of, count_key, is_block_key, read_u64, receipt_key,
-    version_key,
+    BLOCK, block_first, block_key, blocks_of, count_key, is_block_key, read_u64, receipt_count_key,
+    receipt_key, receipt_order_key, receipt_prefix, version_key,
 };
 use super::migrations::{current_version, steps};
 use super::records::Record;
 use super::{Appended, Quarantined, StoreError, StoreResult};
-use crate::domain::{Receipt, SourceDomain};
+use crate::domain::{RECEIPTS_KEPT, Receipt, SourceDomain};
 use crate::samples::{Index, Sample};
 
 /// sled's page cache by default: 64 MiB (sled's own default is 1 GiB, more
@@ -343,16 +343,43 @@ impl SledStore {
             batch.insert(version_key(owner), &v.to_be_bytes());
         }
         if let Some(receipt) = receipt {
-            // The digest, then the total the client was told.
-            let mut kept = receipt.digest.to_vec();
-            kept.extend_from_slice(&total.to_be_bytes());
-            batch.insert(receipt_key(owner, receipt.key.as_str()), kept);
+            self.keep_receipt(&stored, &mut batch, owner, receipt, total)?;
         }
         stored.apply_batch(batch).map_err(backend)?;
         Ok(Appended {
             total: total as usize,
             replayed: false,
         })
+    }
+
+    /// Adds `receipt` (its digest, then the total the client was told) to
+    /// `batch` with its place in the owner's order, and forgets the receipt
+    /// that falls out of the most recent [`RECEIPTS_KEPT`].
+    fn keep_receipt(
+        &self,
+        stored: &sled::Tree,
+        batch: &mut sled::Batch,
+        owner: &str,
+        receipt: &Receipt,
+        total: u64,
+    ) -> StoreResult<()> {
+        let mut kept = receipt.digest.to_vec();
+        kept.extend_from_slice(&total.to_be_bytes());
+        batch.insert(receipt_key(owner, receipt.key.as_str()), kept);
+        let count = receipt_count_key(owner);
+        let n = read_u64(stored.get(&count).map_err(backend)?.as_deref());
+        batch.insert(receipt_order_key(owner, n), receipt.key.as_str().as_bytes());
+        batch.insert(count, &(n + 1).to_be_bytes());
+        if let Some(oldest) = n.checked_sub(RECEIPTS_KEPT) {
+            let order = receipt_order_key(owner, oldest);
+            if let Some(key) = stored.get(&order).map_err(backend)? {
+                let mut forgotten = receipt_prefix(owner);
+                forgotten.extend_from_slice(&key);
+                batch.remove(forgotten);
+            }
+            batch.remove(order);
+        }
+        Ok(())
     }
 
     /// The owner's last block if it ends at `before` with room left: its

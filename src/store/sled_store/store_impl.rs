@@ -6,7 +6,10 @@ use super::super::{Appended, Quarantined, Store, StoreResult};
 use super::{DOMAIN_SAMPLES, META, MISSION_SAMPLES, SledStore, backend, model_key};
 use crate::domain::{Mission, MissionModel, Receipt, ReferenceFit, SourceDomain};
 use crate::samples::{Index, Sample};
-use crate::store::blocks::{count_key, owner_prefix, read_u64, receipt_prefix, version_key};
+use crate::store::blocks::{
+    count_key, owner_prefix, read_u64, receipt_count_key, receipt_order_prefix, receipt_prefix,
+    version_key,
+};
 
 /// The meta key holding the last mission number handed out.
 const MISSION_NUMBER: &[u8] = b"mission_number";
@@ -40,9 +43,12 @@ impl Store for SledStore {
         for kv in samples.scan_prefix(owner_prefix(name)) {
             batch.remove(kv.map_err(backend)?.0);
         }
-        for kv in samples.scan_prefix(receipt_prefix(name)) {
-            batch.remove(kv.map_err(backend)?.0);
+        for prefix in [receipt_prefix(name), receipt_order_prefix(name)] {
+            for kv in samples.scan_prefix(prefix) {
+                batch.remove(kv.map_err(backend)?.0);
+            }
         }
+        batch.remove(receipt_count_key(name));
         batch.remove(count_key(name));
         batch.remove(version_key(name));
         samples.apply_batch(batch).map_err(backend)?;

@@ -278,6 +278,54 @@ fn a_keyed_batch_is_stored_once_survives_reopen_and_its_key_dies_with_its_domain
 }
 
 #[test]
+fn only_the_most_recent_receipts_are_kept_so_keys_stop_growing_with_keyed_batches() {
+    use crate::domain::{Batch, BatchKey, Owner, RECEIPTS_KEPT, Receipt};
+    let dir = temp_dir("receipts-kept");
+    let store = SledStore::open(&dir).unwrap();
+    let keyed = |n: u64| {
+        let s = Sample {
+            slip: Some(0.1),
+            ..Sample::at("", n as f64 / 1000.0)
+        };
+        let batch = Batch::parse(Owner::Domain("d"), vec![s]).unwrap();
+        let key = BatchKey::parse("k", &format!("rover-1/{n}"))
+            .unwrap()
+            .unwrap();
+        (Receipt::of(key, &batch), batch)
+    };
+    let extra = 3;
+    for n in 0..RECEIPTS_KEPT + extra {
+        let (receipt, batch) = keyed(n);
+        let appended = store
+            .append_domain_samples("d", batch.samples(), n + 1, Some(&receipt))
+            .unwrap();
+        assert_eq!((appended.total as u64, appended.replayed), (n + 1, false));
+    }
+    let tree = store.tree(DOMAIN_SAMPLES).unwrap();
+    let count = |prefix: Vec<u8>| tree.scan_prefix(prefix).count() as u64;
+    use crate::store::blocks::{receipt_order_prefix, receipt_prefix};
+    assert_eq!(count(receipt_prefix("d")), RECEIPTS_KEPT);
+    assert_eq!(count(receipt_order_prefix("d")), RECEIPTS_KEPT);
+    let total = RECEIPTS_KEPT + extra;
+    // The oldest still kept is recognised with the answer it had.
+    let (receipt, batch) = keyed(extra);
+    let again = store
+        .append_domain_samples("d", batch.samples(), total + 1, Some(&receipt))
+        .unwrap();
+    assert_eq!((again.total as u64, again.replayed), (extra + 1, true));
+    // The last one forgotten is stored as new.
+    let (receipt, batch) = keyed(extra - 1);
+    let anew = store
+        .append_domain_samples("d", batch.samples(), total + 1, Some(&receipt))
+        .unwrap();
+    assert_eq!((anew.total as u64, anew.replayed), (total + 1, false));
+    assert_eq!(count(receipt_prefix("d")), RECEIPTS_KEPT);
+    // A deleted domain leaves none of its receipt keys behind.
+    assert!(store.delete_domain("d").unwrap());
+    assert_eq!(count(b"d".to_vec()), 0);
+}
+
+#[test]
 fn small_batches_fill_the_last_block_so_keys_grow_with_samples_not_batches() {
     let dir = temp_dir("coalesce");
     let store = SledStore::open(&dir).unwrap();
