@@ -338,8 +338,9 @@ impl ModelExport {
         }
         let mut priors = Vec::with_capacity(self.components.len());
         // A source's components (one per lam under `marginal`) share one
-        // model, so the query path computes its terms once (§8.1).
-        let mut models: std::collections::HashMap<&str, Arc<GpModel>> =
+        // model and its prior (V_T is O(n_S^2 n_T)), so the query path
+        // also computes its terms once (§8.1).
+        let mut shared: std::collections::HashMap<&str, TransferPrior> =
             std::collections::HashMap::new();
         for c in &self.components {
             if c.hyperparameters.kind() != self.kernel {
@@ -363,19 +364,20 @@ impl ModelExport {
                     && m.noise_variance() == c.noise_variance
                     && m.normalization() == c.normalization
             };
-            let model = match models.get(c.source.as_str()) {
-                Some(model) if same(model) => model.clone(),
+            let prior = match shared.get(c.source.as_str()) {
+                Some(prior) if same(prior.source()) => prior.clone(),
                 _ => {
                     let model = Arc::new(source_data.to_model(
                         c.hyperparameters.clone(),
                         c.noise_variance,
                         c.normalization,
                     )?);
-                    models.insert(&c.source, model.clone());
-                    model
+                    let prior = TransferPrior::new(model, target.x())?;
+                    shared.insert(&c.source, prior.clone());
+                    prior
                 }
             };
-            priors.push(TransferPrior::new(model, target.x())?);
+            priors.push(prior);
         }
         let names: Vec<String> = self.components.iter().map(|c| c.source.clone()).collect();
         let lambdas: Vec<f64> = self.components.iter().map(|c| c.lambda).collect();

@@ -30,6 +30,10 @@ impl Rows {
         Self { data, width }
     }
 
+    fn rows(&self) -> usize {
+        self.data.len() / self.width.max(1)
+    }
+
     /// `out_i = row_i . v`.
     fn times(&self, v: &[f64], out: &mut [f64]) {
         for (o, row) in out.iter_mut().zip(self.data.chunks_exact(self.width)) {
@@ -104,13 +108,14 @@ impl Predictor {
         let mut x_t = Mat::zeros(0, 0);
         for gpr in components {
             let prior = gpr.prior();
-            x_t = prior.x_t().to_owned();
             let position = sources
                 .iter()
                 .position(|s| Arc::ptr_eq(&s.source, prior.source()));
             let source = match position {
                 Some(i) => i,
                 None => {
+                    // Every component shares the target inputs.
+                    x_t = prior.x_t().to_owned();
                     let model = prior.source().clone();
                     let factor = model.query_factor()?;
                     let target = a_b(factor.as_ref(), model.basis_features(prior.x_t()).as_ref());
@@ -186,7 +191,7 @@ impl Predictor {
                 mean: 0.0,
                 reduction: 0.0,
                 cross: vec![0.0; n_t],
-                v: vec![0.0; s.factor.data.len() / s.factor.width.max(1)],
+                v: vec![0.0; s.factor.rows()],
             })
             .collect();
         let mut c = vec![0.0; n_t];

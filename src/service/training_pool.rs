@@ -12,6 +12,8 @@ use std::sync::{Arc, Mutex, mpsc};
 
 use tokio::sync::oneshot;
 
+use crate::engine::fit::cores;
+
 /// How training shares the machine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TrainingPolicy {
@@ -32,10 +34,6 @@ pub const DEFAULT_TRAINING_NICE: i32 = 10;
 /// The default number of concurrent jobs: the machine's cores.
 pub fn default_jobs() -> usize {
     cores()
-}
-
-fn cores() -> usize {
-    crate::engine::fit::cores()
 }
 
 impl Default for TrainingPolicy {
