@@ -2,10 +2,16 @@
 //! server for `TRAVD_SOAK_SECS` (default 60) after a warm-up at the same
 //! load: no call fails and resident memory stays flat over the last 40 s.
 //!
-//! Flat means no trend: the mean of the last 10 s within 10% of the mean of
-//! the window's first 10 s. Training holds tens of MB for a moment and the
-//! allocator hands them back within a second, so one-second readings swing
-//! around the level; the swing is printed too.
+//! Flat means no trend, judged at rest: the clients pause as the last 40 s
+//! begin and again at the end, and resident memory read once the server
+//! has settled ([`SETTLE`]) must not move by more than 10% between the two.
+//! Under load one-second readings swing around the level by +-10%
+//! (training holds tens of MB for a moment; the allocator hands them back
+//! within a second or a few), so comparing readings taken under load
+//! judged the swing, not a trend: over four runs of 120-240 s, every 40-s
+//! window from 40 s on, the means of 10-s ends moved -5.9% to +18.0% and
+//! of 20-s halves -5.6% to +9.0% with nothing leaking. Those under-load
+//! figures are printed beside the judged one.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -22,15 +28,22 @@ use crate::{fresh_dir, grpc_channel, send};
 const CLIENTS: usize = 64;
 const JUDGED: Duration = Duration::from_secs(40);
 /// Each end of the judged window whose mean is compared.
-const ENDS: usize = 10;
+const ENDS: usize = 20;
 /// Load before the soak's clock starts: the store's structures and the
 /// allocator's arenas reach their working size, the mission its 400
-/// samples of training window.
-const WARM_UP: Duration = Duration::from_secs(20);
+/// samples of training window. After 20 s the level was still rising by
+/// 6-9% in the next 40 s (sled's bookkeeping per write, README "Limits").
+const WARM_UP: Duration = Duration::from_secs(60);
+/// How long the server is left without calls before memory is read at
+/// rest: a retrain under load takes about a second, a trim runs each.
+const SETTLE: Duration = Duration::from_secs(4);
 /// Samples per ingest batch and the pause between a client's batches: 16
 /// ingest clients each stream like a rover logging at 50 Hz.
 const BATCH: usize = 5;
 const INGEST_PAUSE: Duration = Duration::from_millis(100);
+
+/// Failures described in full, beyond which only the count goes on.
+const DESCRIBED: usize = 5;
 
 #[derive(Default)]
 struct Tally {
@@ -39,19 +52,26 @@ struct Tally {
     curve: AtomicU64,
     watch: AtomicU64,
     errors: AtomicU64,
+    first_errors: std::sync::Mutex<Vec<String>>,
+    /// While set, clients make no calls (memory is read at rest).
+    paused: std::sync::atomic::AtomicBool,
 }
 
 impl Tally {
-    fn count(&self, kind: usize, ok: bool) {
-        let counter = match kind {
-            0 => &self.ingest,
-            1 => &self.predict,
-            2 => &self.curve,
-            _ => &self.watch,
+    fn count(&self, kind: usize, outcome: Result<(), String>) {
+        let (counter, name) = match kind {
+            0 => (&self.ingest, "ingest"),
+            1 => (&self.predict, "predict"),
+            2 => (&self.curve, "curve"),
+            _ => (&self.watch, "watch"),
         };
         counter.fetch_add(1, Ordering::Relaxed);
-        if !ok {
+        if let Err(why) = outcome {
             self.errors.fetch_add(1, Ordering::Relaxed);
+            let mut first = self.first_errors.lock().unwrap();
+            if first.len() < DESCRIBED {
+                first.push(format!("{name}: {why}"));
+            }
         }
     }
 }
@@ -64,7 +84,8 @@ fn soak_length() -> Duration {
     Duration::from_secs(secs.max(JUDGED.as_secs() + 10))
 }
 
-/// A demo mission on rough sand whose slip model is ready; its id.
+/// A demo mission on rough sand whose slip and power models are ready; its
+/// id.
 async fn ready_mission(server: &Server, client: &reqwest::Client) -> String {
     let (status, mission) = send(
         client,
@@ -88,21 +109,26 @@ async fn ready_mission(server: &Server, client: &reqwest::Client) -> String {
     )
     .await;
     assert_eq!(status, 200, "{reply}");
+    // The clients ask for slip (predict, watch) and power (curve): a call
+    // before an index's first model is a 409, rightly.
     let deadline = Instant::now() + Duration::from_secs(60);
-    loop {
-        let (_, model) = send(
-            client,
-            Method::GET,
-            format!("{}/v1/missions/{id}/models/slip", server.base),
-            None,
-        )
-        .await;
-        if model["status"] == "ready" {
-            return id;
+    for index in ["slip", "power"] {
+        loop {
+            let (_, model) = send(
+                client,
+                Method::GET,
+                format!("{}/v1/missions/{id}/models/{index}", server.base),
+                None,
+            )
+            .await;
+            if model["status"] == "ready" {
+                break;
+            }
+            assert!(Instant::now() < deadline, "no {index} model: {model}");
+            tokio::time::sleep(Duration::from_millis(100)).await;
         }
-        assert!(Instant::now() < deadline, "no model: {model}");
-        tokio::time::sleep(Duration::from_millis(100)).await;
     }
+    id
 }
 
 /// One client's loop until `end`: its kind is `slot % 4`.
@@ -118,8 +144,12 @@ async fn client_loop(
     let kind = slot % 4;
     let mut round = 0u64;
     while Instant::now() < end {
+        if tally.paused.load(Ordering::Relaxed) {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+            continue;
+        }
         round += 1;
-        let ok = match kind {
+        let outcome = match kind {
             0 => {
                 let samples: Vec<_> = (0..BATCH)
                     .map(|i| {
@@ -132,10 +162,17 @@ async fn client_loop(
                     .header("idempotency-key", format!("soak-{slot}-{round}"))
                     .json(&json!({"samples": samples}))
                     .send()
-                    .await
-                    .map(|r| r.status().as_u16());
+                    .await;
                 tokio::time::sleep(INGEST_PAUSE).await;
-                matches!(status, Ok(200))
+                match status {
+                    Ok(reply) if reply.status() == 200 => Ok(()),
+                    Ok(reply) => Err(format!(
+                        "{} {}",
+                        reply.status(),
+                        reply.text().await.unwrap_or_default()
+                    )),
+                    Err(e) => Err(e.to_string()),
+                }
             }
             1 => {
                 let body =
@@ -154,36 +191,48 @@ async fn client_loop(
             }
             _ => watch_once(&channel, &mission).await,
         };
-        tally.count(kind, ok);
+        tally.count(kind, outcome);
     }
 }
 
-/// Whether `request` was answered 200 with a whole body.
-async fn answered(request: reqwest::RequestBuilder) -> bool {
-    match request.send().await {
-        Ok(reply) => reply.status() == 200 && reply.bytes().await.is_ok(),
-        Err(_) => false,
+/// Whether `request` was answered 200 with a whole body; if not, how not.
+async fn answered(request: reqwest::RequestBuilder) -> Result<(), String> {
+    let reply = request.send().await.map_err(|e| e.to_string())?;
+    let status = reply.status();
+    let body = reply
+        .bytes()
+        .await
+        .map_err(|e| format!("{status}, body: {e}"))?;
+    if status == 200 {
+        Ok(())
+    } else {
+        Err(format!("{status} {}", String::from_utf8_lossy(&body)))
     }
 }
 
 /// Opens `WatchModel`, reads the current model, holds the stream a moment
 /// (new versions arrive while ingest goes on), then leaves.
-async fn watch_once(channel: &tonic::transport::Channel, mission: &str) -> bool {
+async fn watch_once(channel: &tonic::transport::Channel, mission: &str) -> Result<(), String> {
     let mut missions = MissionsClient::new(channel.clone());
     let request = pb::ModelRequest {
         mission_id: mission.to_string(),
         index: "slip".into(),
         with_data: false,
     };
-    let Ok(reply) = missions.watch_model(request).await else {
-        return false;
-    };
+    let reply = missions
+        .watch_model(request)
+        .await
+        .map_err(|s| format!("open: {s}"))?;
     let mut stream = reply.into_inner();
-    if !matches!(stream.message().await, Ok(Some(_))) {
-        return false;
+    match stream.message().await {
+        Ok(Some(_)) => {}
+        Ok(None) => return Err("ended before the current model".into()),
+        Err(s) => return Err(format!("first message: {s}")),
     }
-    let held = tokio::time::timeout(Duration::from_millis(500), stream.message()).await;
-    !matches!(held, Ok(Err(_)))
+    match tokio::time::timeout(Duration::from_millis(500), stream.message()).await {
+        Ok(Err(s)) => Err(format!("held: {s}")),
+        _ => Ok(()),
+    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
@@ -213,13 +262,22 @@ async fn sixty_four_mixed_clients_for_a_minute_no_errors_and_flat_memory() {
         .collect();
     tokio::time::sleep_until(start.into()).await;
     let mut resident = Vec::new();
+    let mut settled_first = None;
     while Instant::now() < end {
         tokio::time::sleep(Duration::from_secs(1)).await;
+        if settled_first.is_none() && Instant::now() + JUDGED >= end {
+            tally.paused.store(true, Ordering::Relaxed);
+            settled_first = Some(settled(&server).await);
+            tally.paused.store(false, Ordering::Relaxed);
+        }
         resident.push((start.elapsed(), server.memory_kb().0));
     }
     for task in clients {
         task.await.unwrap();
     }
+    let settled_first = settled_first.expect("the judged window began");
+    let settled_last = settled(&server).await;
+    let settled_trend = (settled_last as f64 / settled_first as f64 - 1.0) * 100.0;
     let judged: Vec<u64> = resident
         .iter()
         .filter(|(at, _)| *at + JUDGED >= length)
@@ -233,8 +291,9 @@ async fn sixty_four_mixed_clients_for_a_minute_no_errors_and_flat_memory() {
     let load = |c: &AtomicU64| c.load(Ordering::Relaxed);
     eprintln!(
         "soak {} s, {CLIENTS} clients: ingest {} predict {} curve {} watch {} calls, {} errors; \
-         resident over the last {} s: mean of its first {ENDS} s {first:.0} kB, of its last \
-         {last:.0} kB ({trend:+.1}%), readings {low}..{high} kB",
+         resident at rest before the last {} s {settled_first} kB, after {settled_last} kB \
+         ({settled_trend:+.1}%); under load: mean of the window's first {ENDS} s {first:.0} kB, \
+         of its last {last:.0} kB ({trend:+.1}%), readings {low}..{high} kB",
         length.as_secs(),
         load(&tally.ingest),
         load(&tally.predict),
@@ -247,10 +306,24 @@ async fn sixty_four_mixed_clients_for_a_minute_no_errors_and_flat_memory() {
         "resident kB per second: {:?}",
         resident.iter().map(|r| r.1).collect::<Vec<_>>()
     );
-    assert_eq!(load(&tally.errors), 0);
+    assert_eq!(
+        load(&tally.errors),
+        0,
+        "first failures: {:?}",
+        tally.first_errors.lock().unwrap()
+    );
     assert!(load(&tally.ingest) > 0 && load(&tally.watch) > 0);
     assert!(
-        trend.abs() <= 10.0,
-        "resident memory moved {first:.0} -> {last:.0} kB ({trend:+.1}%) over the last 40 s"
+        settled_trend.abs() <= 10.0,
+        "resident memory at rest moved {settled_first} -> {settled_last} kB ({settled_trend:+.1}%) \
+         over the last 40 s"
     );
+}
+
+/// Resident kB once the clients are idle and the server has settled: the
+/// calls in flight answered, the retrain the last batch asked for done and
+/// the heap trimmed (each second).
+async fn settled(server: &Server) -> u64 {
+    tokio::time::sleep(SETTLE).await;
+    server.memory_kb().0
 }
