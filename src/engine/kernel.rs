@@ -190,6 +190,20 @@ impl CovarianceFunction for Kernel {
     }
 }
 
+impl SquaredExponential {
+    /// Each feature column of `a` times sqrt(a2), contiguous.
+    fn scaled_columns(&self, a: MatRef<'_, f64>) -> Vec<Vec<f64>> {
+        self.a2
+            .iter()
+            .enumerate()
+            .map(|(k, w)| {
+                let scale = w.sqrt();
+                (0..a.nrows()).map(|i| a[(i, k)] * scale).collect()
+            })
+            .collect()
+    }
+}
+
 impl CovarianceFunction for SquaredExponential {
     fn log_params(&self) -> Vec<f64> {
         let mut p = vec![self.a1.ln()];
@@ -202,9 +216,7 @@ impl CovarianceFunction for SquaredExponential {
         // vectorises; features pre-scaled by sqrt(a2).
         let (n, m) = (a.nrows(), b.nrows());
         let scale: Vec<f64> = self.a2.iter().map(|w| w.sqrt()).collect();
-        let a_scaled: Vec<Vec<f64>> = (0..scale.len())
-            .map(|k| (0..n).map(|i| a[(i, k)] * scale[k]).collect())
-            .collect();
+        let a_scaled = self.scaled_columns(a);
         let mut out = Mat::<f64>::zeros(n, m);
         for j in 0..m {
             let col = out.col_as_slice_mut(j);
@@ -228,11 +240,32 @@ impl CovarianceFunction for SquaredExponential {
     }
 
     fn gram(&self, x: MatRef<'_, f64>) -> Mat<f64> {
-        // Every entry through the vectorised path of `cross`: twice the
-        // exponentials of one triangle, each far cheaper than a scalar
-        // call, and exactly symmetric ((a - b)^2 = (b - a)^2 in floating
-        // point).
-        self.cross(x, x)
+        // The lower triangle column by column over contiguous slices (the
+        // vectorised exponential, as in `cross`, entry for entry the same
+        // arithmetic), mirrored: half the exponentials of `cross(x, x)`.
+        let n = x.nrows();
+        let scaled = self.scaled_columns(x);
+        let mut out = Mat::<f64>::zeros(n, n);
+        for j in 0..n {
+            let col = &mut out.col_as_slice_mut(j)[j..];
+            for xk in &scaled {
+                let bj = xk[j];
+                for (c, &ai) in col.iter_mut().zip(&xk[j..]) {
+                    let d = ai - bj;
+                    *c -= d * d;
+                }
+            }
+            exp_nonpositive_in_place(col);
+            for c in col.iter_mut() {
+                *c *= self.a1;
+            }
+        }
+        for j in 0..n {
+            for i in j + 1..n {
+                out[(j, i)] = out[(i, j)];
+            }
+        }
+        out
     }
 
     fn contract_gradient(
@@ -314,6 +347,28 @@ impl CovarianceFunction for Linear {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn se_gram_is_cross_of_x_with_itself_to_the_bit_and_symmetric() {
+        let k = SquaredExponential {
+            a1: 1.7,
+            a2: vec![0.3, 2.5],
+        };
+        // 37 rows: column slices of every length mod the vector width.
+        let x = Mat::from_fn(37, 2, |i, j| ((i * 7 + j * 3) % 11) as f64 * 0.37 - 1.1);
+        let (gram, cross) = (k.gram(x.as_ref()), k.cross(x.as_ref(), x.as_ref()));
+        for i in 0..37 {
+            for j in 0..37 {
+                assert_eq!(
+                    gram[(i, j)].to_bits(),
+                    cross[(i, j)].to_bits(),
+                    "({i}, {j})"
+                );
+                assert_eq!(gram[(i, j)], gram[(j, i)]);
+            }
+            assert_eq!(gram[(i, i)], 1.7);
+        }
+    }
 
     #[test]
     fn se_values_match_equation_3() {
