@@ -202,6 +202,22 @@ impl SquaredExponential {
             })
             .collect()
     }
+
+    /// `col_i = a1 exp(-sum_k (a_k[i] - b_k)^2)` for a zeroed `col`, from
+    /// each feature's scaled column `a_k` and the other point's scaled
+    /// coordinate `b_k`: contiguous slices, so the exponential vectorises.
+    fn fill_column<'a>(&self, col: &mut [f64], features: impl Iterator<Item = (&'a [f64], f64)>) {
+        for (ak, bk) in features {
+            for (c, &ai) in col.iter_mut().zip(ak) {
+                let d = ai - bk;
+                *c -= d * d;
+            }
+        }
+        exp_nonpositive_in_place(col);
+        for c in col.iter_mut() {
+            *c *= self.a1;
+        }
+    }
 }
 
 impl CovarianceFunction for SquaredExponential {
@@ -219,18 +235,12 @@ impl CovarianceFunction for SquaredExponential {
         let a_scaled = self.scaled_columns(a);
         let mut out = Mat::<f64>::zeros(n, m);
         for j in 0..m {
-            let col = out.col_as_slice_mut(j);
-            for (k, ak) in a_scaled.iter().enumerate() {
-                let bj = b[(j, k)] * scale[k];
-                for (c, &ai) in col.iter_mut().zip(ak) {
-                    let d = ai - bj;
-                    *c -= d * d;
-                }
-            }
-            exp_nonpositive_in_place(col);
-            for c in col.iter_mut() {
-                *c *= self.a1;
-            }
+            let features = a_scaled
+                .iter()
+                .zip(&scale)
+                .enumerate()
+                .map(|(k, (ak, s))| (ak.as_slice(), b[(j, k)] * s));
+            self.fill_column(out.col_as_slice_mut(j), features);
         }
         out
     }
@@ -247,18 +257,8 @@ impl CovarianceFunction for SquaredExponential {
         let scaled = self.scaled_columns(x);
         let mut out = Mat::<f64>::zeros(n, n);
         for j in 0..n {
-            let col = &mut out.col_as_slice_mut(j)[j..];
-            for xk in &scaled {
-                let bj = xk[j];
-                for (c, &ai) in col.iter_mut().zip(&xk[j..]) {
-                    let d = ai - bj;
-                    *c -= d * d;
-                }
-            }
-            exp_nonpositive_in_place(col);
-            for c in col.iter_mut() {
-                *c *= self.a1;
-            }
+            let features = scaled.iter().map(|xk| (&xk[j..], xk[j]));
+            self.fill_column(&mut out.col_as_slice_mut(j)[j..], features);
         }
         for j in 0..n {
             for i in j + 1..n {

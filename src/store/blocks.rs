@@ -25,8 +25,13 @@ pub const BLOCK: usize = 512;
 
 /// The key prefix of an owner's blocks.
 pub fn owner_prefix(owner: &str) -> Vec<u8> {
+    tagged(owner, 0)
+}
+
+/// `owner, tag`: every key family of an owner starts so.
+fn tagged(owner: &str, tag: u8) -> Vec<u8> {
     let mut k = owner.as_bytes().to_vec();
-    k.push(0);
+    k.push(tag);
     k
 }
 
@@ -49,16 +54,12 @@ pub fn block_first(key: &[u8]) -> u64 {
 /// `owner, 0, index`, and names hold no control characters, so no other
 /// owner's keys fall between.
 pub fn count_key(owner: &str) -> Vec<u8> {
-    let mut k = owner.as_bytes().to_vec();
-    k.push(1);
-    k
+    tagged(owner, 1)
 }
 
 /// Where a domain's data version as of its last sample batch is kept.
 pub fn version_key(owner: &str) -> Vec<u8> {
-    let mut k = owner.as_bytes().to_vec();
-    k.push(2);
-    k
+    tagged(owner, 2)
 }
 
 /// Where the receipt of an owner's keyed batch is kept (`owner, 3, key`),
@@ -71,9 +72,7 @@ pub fn receipt_key(owner: &str, key: &str) -> Vec<u8> {
 
 /// The prefix of every receipt key of an owner.
 pub fn receipt_prefix(owner: &str) -> Vec<u8> {
-    let mut k = owner.as_bytes().to_vec();
-    k.push(3);
-    k
+    tagged(owner, 3)
 }
 
 /// Where the batch key of an owner's `n`-th kept receipt (0-based) is
@@ -86,16 +85,12 @@ pub fn receipt_order_key(owner: &str, n: u64) -> Vec<u8> {
 
 /// The prefix of every receipt order key of an owner.
 pub fn receipt_order_prefix(owner: &str) -> Vec<u8> {
-    let mut k = owner.as_bytes().to_vec();
-    k.push(4);
-    k
+    tagged(owner, 4)
 }
 
 /// Where an owner's count of receipts ever kept is (`owner, 5`).
 pub fn receipt_count_key(owner: &str) -> Vec<u8> {
-    let mut k = owner.as_bytes().to_vec();
-    k.push(5);
-    k
+    tagged(owner, 5)
 }
 
 /// A count or version value.

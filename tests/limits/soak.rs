@@ -27,7 +27,7 @@ use crate::{fresh_dir, grpc_channel, send};
 
 const CLIENTS: usize = 64;
 const JUDGED: Duration = Duration::from_secs(40);
-/// Each end of the judged window whose mean is compared.
+/// Each end of the judged window whose mean under load is printed.
 const ENDS: usize = 20;
 /// Load before the soak's clock starts: the store's structures and the
 /// allocator's arenas reach their working size, the mission its 400
