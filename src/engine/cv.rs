@@ -2,16 +2,15 @@
 //! (method.md §5), as a function of lambda.
 //!
 //! For a fold with training points R and held-out points H,
-//! `B_R(lam) = C_R - lam^2 G_RR` with `C_R = K_RR + s2_T I`. Writing
-//! `C_R = L L^T` and `L^-1 G_RR L^-T = U D U^T`,
-//! `B_R(lam)^-1 = W^T (I - lam^2 D)^-1 W` with `W = U^T L^-1`: one
-//! factorisation and one eigendecomposition per (source, sigma_T, fold) make
-//! every lambda candidate O(n_R n_H), exactly (not an approximation).
+//! `B_R(lam) = C_R - lam^2 G_RR` with `C_R = K_RR + s2_T I`, in the
+//! spectral form of [`LambdaFamily`]: one factorisation and one
+//! eigendecomposition per (source, sigma_T, fold) make every lambda
+//! candidate O(n_R n_H), exactly (not an approximation).
 
-use faer::{Mat, Side};
+use faer::Mat;
 
 use super::error::{EngineError, Result};
-use super::linalg::{Cholesky, a_b};
+use super::lambda_family::LambdaFamily;
 use super::normal;
 use super::transfer::TransferPrior;
 use super::transfer_direct::predict_direct;
@@ -86,29 +85,16 @@ impl ComponentCv {
             let c_r = Mat::from_fn(nr, nr, |a, b| {
                 k_tt[(train[a], train[b])] + if a == b { noise_t } else { 0.0 }
             });
-            let chol = Cholesky::factor(c_r.as_ref())?;
             let g_rr = Mat::from_fn(nr, nr, |a, b| g[(train[a], train[b])]);
-            // M = L^-1 G L^-T, symmetrised against rounding.
-            let x = chol.lower_solve(g_rr.as_ref());
-            let m = chol.lower_solve(x.transpose());
-            let m = Mat::from_fn(nr, nr, |a, b| 0.5 * (m[(a, b)] + m[(b, a)]));
-            let eig = m
-                .self_adjoint_eigen(Side::Lower)
-                .map_err(|_| EngineError::Eigen)?;
-            let u = eig.U();
-            let d: Vec<f64> = (0..nr).map(|i| eig.S()[i]).collect();
-            // W = U^T L^-1, so W X = U^T (L^-1 X).
-            let w_apply = |rhs: Mat<f64>| -> Mat<f64> {
-                let z = chol.lower_solve(rhs.as_ref());
-                a_b(u.transpose(), z.as_ref())
-            };
+            let family = LambdaFamily::new(c_r.as_ref(), g_rr.as_ref())?;
+            let w_apply = |rhs: Mat<f64>| family.whiten(rhs.as_ref());
             let col = |v: Vec<f64>| Mat::from_fn(v.len(), 1, |i, _| v[i]);
             let a = w_apply(col(train.iter().map(|&j| y[j]).collect()));
             let b = w_apply(col(train.iter().map(|&j| mu0[j]).collect()));
             let k_rh = Mat::from_fn(nr, held_out.len(), |r, h| k_tt[(train[r], held_out[h])]);
             let g_rh = Mat::from_fn(nr, held_out.len(), |r, h| g[(train[r], held_out[h])]);
             folds.push(FoldSystem {
-                d,
+                d: family.d().to_vec(),
                 a: a.col(0).iter().copied().collect(),
                 b: b.col(0).iter().copied().collect(),
                 p1: w_apply(k_rh),

@@ -281,7 +281,7 @@ impl ModelExport {
             .map(|w| {
                 let m = model_of(&w.source)?;
                 Ok(ComponentExport {
-                    source: w.source.clone(),
+                    source: w.source.to_string(),
                     lambda: w.lambda,
                     weight: w.weight,
                     normalization: m.normalization(),

@@ -11,6 +11,7 @@ use super::error::{EngineError, Result};
 use super::kernel::{CovarianceFunction, Kernel, KernelKind};
 use super::linalg::{Cholesky, a_b, column_sq_norms, dot, mat_t_vec};
 use super::normal::LN_2PI;
+use super::point_basis::PointBasis;
 use super::sparse::SparsePosterior;
 
 /// Predictive distribution at a batch of points, each a Gaussian.
@@ -188,6 +189,14 @@ impl GpModel {
         match &self.posterior {
             Posterior::Exact { data, .. } => self.kernel.cross(data.x(), z),
             Posterior::Sparse(p) => p.basis().features(&self.kernel, z),
+        }
+    }
+
+    /// [`Self::basis_features`] one point at a time (the query path's form).
+    pub fn point_basis(&self) -> PointBasis {
+        match &self.posterior {
+            Posterior::Exact { data, .. } => PointBasis::kernel_against(&self.kernel, data.x()),
+            Posterior::Sparse(p) => p.basis().point_basis(&self.kernel, self.dim),
         }
     }
 

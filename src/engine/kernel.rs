@@ -192,7 +192,7 @@ impl CovarianceFunction for Kernel {
 
 impl SquaredExponential {
     /// Each feature column of `a` times sqrt(a2), contiguous.
-    fn scaled_columns(&self, a: MatRef<'_, f64>) -> Vec<Vec<f64>> {
+    pub(super) fn scaled_columns(&self, a: MatRef<'_, f64>) -> Vec<Vec<f64>> {
         self.a2
             .iter()
             .enumerate()
@@ -206,7 +206,12 @@ impl SquaredExponential {
     /// `col_i = a1 exp(-sum_k (a_k[i] - b_k)^2)` for a zeroed `col`, from
     /// each feature's scaled column `a_k` and the other point's scaled
     /// coordinate `b_k`: contiguous slices, so the exponential vectorises.
-    fn fill_column<'a>(&self, col: &mut [f64], features: impl Iterator<Item = (&'a [f64], f64)>) {
+    #[inline(always)]
+    pub(super) fn fill_column<'a>(
+        &self,
+        col: &mut [f64],
+        features: impl Iterator<Item = (&'a [f64], f64)>,
+    ) {
         for (ak, bk) in features {
             for (c, &ai) in col.iter_mut().zip(ak) {
                 let d = ai - bk;

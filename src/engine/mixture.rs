@@ -84,47 +84,22 @@ impl Mixture {
             .clamp(0.0, 1.0)
     }
 
-    /// The p-quantile, by safeguarded Newton iteration on the CDF inside a
+    /// The p-quantile, by safeguarded Halley iteration on the CDF inside a
     /// bracket that always contains it. `p` is clamped into (0, 1).
     pub fn quantile(&self, p: f64) -> f64 {
-        let p = p.clamp(1e-15, 1.0 - 1e-15);
-        let (mut lo, mut hi) = self.bracket(p);
-        // Start from the moment-matched Gaussian: exact for one component.
-        let mut x =
-            (self.mean() + normal::quantile_approx(p) * self.variance().sqrt()).clamp(lo, hi);
-        for _ in 0..200 {
-            let f = self.cdf(x) - p;
-            if f.abs() <= 1e-15 {
-                return x;
-            }
-            if f > 0.0 {
-                hi = x;
-            } else {
-                lo = x;
-            }
-            let density = self.pdf(x);
-            let newton = if density > 0.0 {
-                x - f / density
-            } else {
-                f64::NAN
-            };
-            x = if newton > lo && newton < hi {
-                newton
-            } else {
-                0.5 * (lo + hi)
-            };
-            if hi - lo <= 1e-14 * (1.0 + x.abs()) {
-                break;
-            }
-        }
-        x
+        Standardised::of(self).quantile(p, self.mean(), self.variance().sqrt())
     }
 
     /// The central interval holding probability `level` (0.95 for the 95%
     /// interval): the (1-level)/2 and (1+level)/2 quantiles.
     pub fn central_interval(&self, level: f64) -> (f64, f64) {
         let tail = 0.5 * (1.0 - level);
-        (self.quantile(tail), self.quantile(1.0 - tail))
+        let parts = Standardised::of(self);
+        let (mean, sd) = (self.mean(), self.variance().sqrt());
+        (
+            parts.quantile(tail, mean, sd),
+            parts.quantile(1.0 - tail, mean, sd),
+        )
     }
 
     /// Conditional value at risk of the upper tail: `E[Y | Y >= q_alpha]`,
@@ -146,6 +121,84 @@ impl Mixture {
             .sum();
         (partial / tail_mass).max(q)
     }
+}
+
+/// A mixture's components as `(w, m, 1/s)`, made once for a root search
+/// that evaluates the CDF many times.
+struct Standardised(Vec<(f64, f64, f64)>);
+
+impl Standardised {
+    fn of(mixture: &Mixture) -> Self {
+        Self(
+            mixture
+                .components()
+                .map(|(w, m, v)| (w, m, 1.0 / v.sqrt()))
+                .collect(),
+        )
+    }
+
+    /// `(F(y), F'(y), F''(y))`: the CDF, the density and its slope.
+    fn cdf_with_derivatives(&self, y: f64) -> (f64, f64, f64) {
+        let (mut cdf, mut pdf, mut slope) = (0.0, 0.0, 0.0);
+        for &(w, m, inv_s) in &self.0 {
+            let z = (y - m) * inv_s;
+            let density = w * normal::pdf(z) * inv_s;
+            cdf += w * normal::cdf(z);
+            pdf += density;
+            slope -= density * z * inv_s;
+        }
+        (cdf.clamp(0.0, 1.0), pdf, slope)
+    }
+
+    /// The p-quantile of a mixture with this `mean` and standard deviation
+    /// `sd`. Halley's step `x - (f/f') / (1 - f f'' / (2 f'^2))` converges
+    /// cubically near the root, so once a step is below 1e-7 sd the error
+    /// left is far below rounding and the point is returned without
+    /// another evaluation; a step that leaves the bracket bisects instead.
+    fn quantile(&self, p: f64, mean: f64, sd: f64) -> f64 {
+        let p = p.clamp(1e-15, 1.0 - 1e-15);
+        let (mut lo, mut hi) = self.bracket(p);
+        // Start from the moment-matched Gaussian: exact for one component.
+        let mut x = (mean + normal::quantile_approx(p) * sd).clamp(lo, hi);
+        let settled = 1e-7 * sd;
+        for _ in 0..200 {
+            let (cdf, density, slope) = self.cdf_with_derivatives(x);
+            let f = cdf - p;
+            if f.abs() <= 1e-15 {
+                return x;
+            }
+            if f > 0.0 {
+                hi = x;
+            } else {
+                lo = x;
+            }
+            let step = if density > 0.0 {
+                let newton = f / density;
+                let correction = 1.0 - 0.5 * newton * slope / density;
+                // Far from the root the correction can mislead: Newton then.
+                if (0.5..=2.0).contains(&correction) {
+                    newton / correction
+                } else {
+                    newton
+                }
+            } else {
+                f64::NAN
+            };
+            let next = x - step;
+            if next > lo && next < hi {
+                x = next;
+                if step.abs() <= settled {
+                    return x;
+                }
+            } else {
+                x = 0.5 * (lo + hi);
+            }
+            if hi - lo <= 1e-14 * (1.0 + x.abs()) {
+                break;
+            }
+        }
+        x
+    }
 
     /// An interval holding the p-quantile: the mixture's CDF is a weighted
     /// mean of its components', so it is at most p at the smallest
@@ -154,14 +207,11 @@ impl Mixture {
     /// sd on each side.
     fn bracket(&self, p: f64) -> (f64, f64) {
         let z = normal::quantile_approx(p);
-        let lo = self
-            .components()
-            .map(|(_, m, v)| m + (z - 1e-6) * v.sqrt())
-            .fold(f64::INFINITY, f64::min);
-        let hi = self
-            .components()
-            .map(|(_, m, v)| m + (z + 1e-6) * v.sqrt())
-            .fold(f64::NEG_INFINITY, f64::max);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for &(_, m, inv_s) in &self.0 {
+            lo = lo.min(m + (z - 1e-6) / inv_s);
+            hi = hi.max(m + (z + 1e-6) / inv_s);
+        }
         (lo, hi.max(lo + f64::EPSILON))
     }
 }
@@ -216,7 +266,7 @@ mod tests {
         };
         for m in [bimodal(), spread, Mixture::gaussian(1.0, 1e-12)] {
             for p in [1e-15, 1e-6, 0.025, 0.5, 0.975, 1.0 - 1e-12] {
-                let (lo, hi) = m.bracket(p);
+                let (lo, hi) = Standardised::of(&m).bracket(p);
                 assert!(m.cdf(lo) <= p && m.cdf(hi) >= p, "p {p}: [{lo}, {hi}]");
                 let q = m.quantile(p);
                 assert!(lo <= q && q <= hi);

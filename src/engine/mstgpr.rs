@@ -2,6 +2,8 @@
 //! transfer GPR per source, weights softmax(lambda) over the sources whose
 //! lambda reaches the threshold.
 
+use std::sync::Arc;
+
 use faer::MatRef;
 
 use super::data::validate_queries;
@@ -54,8 +56,8 @@ const PARALLEL_PREDICT_POINTS: usize = 256;
 /// One source's place in the model.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SourceWeight {
-    /// Source domain name.
-    pub source: String,
+    /// Source domain name (shared: every prediction names it per component).
+    pub source: Arc<str>,
     /// Learned similarity.
     pub lambda: f64,
     /// Mixture weight (0 below the threshold).
@@ -114,7 +116,7 @@ impl MsTgpr {
         }
         let sources = (0..n)
             .map(|i| SourceWeight {
-                source: names[i].clone(),
+                source: Arc::from(names[i].as_str()),
                 lambda: lambdas[i],
                 weight: weights[i],
             })
@@ -167,7 +169,7 @@ impl MsTgpr {
         if let Some((_, first)) = self.active.first() {
             validate_queries(x, first.prior().source().dim())?;
         }
-        let blocks: Vec<(usize, usize)> = (0..m.div_ceil(PREDICT_BLOCK))
+        let blocks: Vec<(usize, usize)> = (0..m.div_ceil(PREDICT_BLOCK).max(1))
             .map(|b| (b * PREDICT_BLOCK, PREDICT_BLOCK.min(m - b * PREDICT_BLOCK)))
             .collect();
         // A small query is cheaper than the threads it would start (tens of
@@ -178,22 +180,18 @@ impl MsTgpr {
         } else {
             default_threads()
         };
-        let pieces = parallel_map(blocks, threads, |(start, len)| {
+        let mut pieces = parallel_map(blocks, threads, |(start, len)| {
             self.predictor.predict(x.subrows(start, len))
-        });
+        })
+        .into_iter();
+        let first = pieces.next().unwrap_or_default();
+        // Blocks come back in order, each with every component.
         let mut components: Vec<(SourceWeight, ComponentPrediction)> = self
             .active
             .iter()
-            .map(|(i, _)| {
-                let empty = ComponentPrediction {
-                    mean: Vec::with_capacity(m),
-                    latent_variance: Vec::with_capacity(m),
-                    variance: Vec::with_capacity(m),
-                };
-                (self.sources[*i].clone(), empty)
-            })
+            .zip(first)
+            .map(|((i, _), part)| (self.sources[*i].clone(), part))
             .collect();
-        // Blocks come back in order, each with every component.
         for piece in pieces {
             for ((_, target), part) in components.iter_mut().zip(piece) {
                 target.mean.extend(part.mean);

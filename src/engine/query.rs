@@ -2,7 +2,9 @@
 //! everything that does not depend on the query point is made once, when
 //! the model is built, and the work that depends only on a source (its
 //! basis at the point, its mean, its share of the variance) is done once
-//! per source, not once per lambda component.
+//! per source, not once per lambda component. The components' triangular
+//! solves run side by side, component k in lane k of every row, so they
+//! vectorise across components instead of waiting on each other.
 
 use std::sync::Arc;
 
@@ -10,9 +12,11 @@ use faer::{Mat, MatRef};
 
 use super::error::Result;
 use super::gpr::GpModel;
-use super::kernel::CovarianceFunction;
+use super::lambda_family::LambdaFamily;
 use super::linalg::a_b;
-use super::transfer::{ComponentPrediction, TransferGpr};
+use super::point_basis::PointBasis;
+use super::simd::vectorized;
+use super::transfer::{ComponentPrediction, TransferGpr, TransferPrior};
 
 /// A dense matrix stored by rows, for the dot products of the query path.
 #[derive(Debug, Clone)]
@@ -22,11 +26,18 @@ struct Rows {
 }
 
 impl Rows {
+    /// The rows of `m`.
     fn of(m: MatRef<'_, f64>) -> Self {
+        Self::stacked(m, None)
+    }
+
+    /// The rows of `m`, then `last` as one more row.
+    fn stacked(m: MatRef<'_, f64>, last: Option<&[f64]>) -> Self {
         let width = m.ncols();
-        let data = (0..m.nrows())
+        let mut data: Vec<f64> = (0..m.nrows())
             .flat_map(|i| (0..width).map(move |j| m[(i, j)]))
             .collect();
+        data.extend(last.into_iter().flatten());
         Self { data, width }
     }
 
@@ -34,113 +45,213 @@ impl Rows {
         self.data.len() / self.width.max(1)
     }
 
-    /// `out_i = row_i . v`.
+    /// `out_i = row_i . v`, four rows at a time so each entry of `v` is
+    /// loaded once for four rows; every row summed exactly as [`dot`] sums.
+    #[inline(always)]
     fn times(&self, v: &[f64], out: &mut [f64]) {
-        for (o, row) in out.iter_mut().zip(self.data.chunks_exact(self.width)) {
+        let w = self.width;
+        if w == 0 {
+            out.fill(0.0);
+            return;
+        }
+        let mut blocks = self.data.chunks_exact(4 * w);
+        let mut outs = out.chunks_exact_mut(4);
+        for (o, block) in (&mut outs).zip(&mut blocks) {
+            let (r0, rest) = block.split_at(w);
+            let (r1, rest) = rest.split_at(w);
+            let (r2, r3) = rest.split_at(w);
+            let sums = dot4([r0, r1, r2, r3], v);
+            o.copy_from_slice(&sums);
+        }
+        for (o, row) in outs
+            .into_remainder()
+            .iter_mut()
+            .zip(blocks.remainder().chunks_exact(w))
+        {
             *o = dot(row, v);
         }
     }
 }
 
-/// A dot product in four independent sums, which the compiler vectorises.
+/// Sums of eight lanes, then the tail, in a fixed order.
+#[inline(always)]
+fn reduce(acc: &[f64; 8], tail: f64) -> f64 {
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
+}
+
+/// A dot product in eight independent sums, which the compiler vectorises.
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let (a4, a_rest) = a.split_at(a.len() - a.len() % 4);
-    let (b4, b_rest) = b.split_at(a4.len());
-    for (x, y) in a4.chunks_exact(4).zip(b4.chunks_exact(4)) {
-        for k in 0..4 {
+    let mut acc = [0.0; 8];
+    for (x, y) in a.chunks_exact(8).zip(b.chunks_exact(8)) {
+        for k in 0..8 {
             acc[k] += x[k] * y[k];
         }
     }
-    let tail: f64 = a_rest.iter().zip(b_rest).map(|(x, y)| x * y).sum();
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+    let body = a.len() - a.len() % 8;
+    let tail: f64 = a[body..].iter().zip(&b[body..]).map(|(x, y)| x * y).sum();
+    reduce(&acc, tail)
+}
+
+/// [`dot`] of four rows with the same `v`, summed as `dot` sums each.
+#[inline(always)]
+fn dot4(rows: [&[f64]; 4], v: &[f64]) -> [f64; 4] {
+    let mut acc = [[0.0; 8]; 4];
+    let chunks = v
+        .chunks_exact(8)
+        .zip(rows[0].chunks_exact(8))
+        .zip(rows[1].chunks_exact(8))
+        .zip(rows[2].chunks_exact(8))
+        .zip(rows[3].chunks_exact(8));
+    for ((((x, a), b), c), d) in chunks {
+        for k in 0..8 {
+            acc[0][k] += a[k] * x[k];
+            acc[1][k] += b[k] * x[k];
+            acc[2][k] += c[k] * x[k];
+            acc[3][k] += d[k] * x[k];
+        }
+    }
+    let body = v.len() - v.len() % 8;
+    let mut out = [0.0; 4];
+    for ((o, acc), row) in out.iter_mut().zip(&acc).zip(rows) {
+        let tail: f64 = row[body..].iter().zip(&v[body..]).map(|(x, y)| x * y).sum();
+        *o = reduce(acc, tail);
+    }
+    out
 }
 
 /// One source's query data, shared by its components.
 #[derive(Debug, Clone)]
 struct SourceQuery {
     source: Arc<GpModel>,
-    /// `R` of [`GpModel::query_factor`] (r x basis size).
+    /// `psi(.)`, the source posterior's basis.
+    basis: PointBasis,
+    /// `K(X_T, .)` under the source's kernel.
+    target_kernel: PointBasis,
+    /// `R` of [`GpModel::query_factor`] (r x basis size), then the mean
+    /// weights as row r, so one pass over `psi(x)` gives `V_*` and
+    /// `mu_S(x)`.
     factor: Rows,
-    /// `(R psi(X_T))^T` (n_T x r): the target inputs' `V_T` in the
-    /// factor's directions.
+}
+
+/// The components of one source that share `C = K_TT + s2 I` (the same
+/// target noise), so one [`LambdaFamily`] holds all their `B(lam)`.
+#[derive(Debug, Clone)]
+struct GroupQuery {
+    source: usize,
+    /// `W` (n_T x n_T), rows padded with zeros to a multiple of [`LANES`].
+    whitening: Rows,
+    /// `W V_T^T` in the factor's directions: `W (R psi(X_T))^T`
+    /// (padded the same way, n_T x r).
     target: Rows,
 }
 
-/// One component's query data.
+/// One component's query data in its group's coordinates.
 #[derive(Debug, Clone)]
 struct ComponentQuery {
-    source: usize,
+    group: usize,
     lambda: f64,
+    lambda2: f64,
     noise_t: f64,
-    /// The lower factor of `B`, row i holding its first i + 1 entries.
-    factor_b: Vec<f64>,
-    beta: Vec<f64>,
+    /// `eta` with `W^T eta = beta` (padded with zeros).
+    eta: Vec<f64>,
+    /// `1 / (1 - lam^2 d_k)` (padded with zeros).
+    scale: Vec<f64>,
 }
+
+/// Vectors of n_T entries are padded to a multiple of this, so the
+/// per-component loops run in whole vector registers.
+const LANES: usize = 8;
 
 /// The point-independent part of every component's prediction.
 #[derive(Debug, Clone)]
 pub struct Predictor {
-    x_t: Mat<f64>,
     sources: Vec<SourceQuery>,
+    groups: Vec<GroupQuery>,
     components: Vec<ComponentQuery>,
 }
 
-/// What a source contributes at one point (§8, normalised units), and the
-/// buffers its components reuse.
+/// What a source contributes at one point (§8, normalised units).
 struct SourceTerms {
-    /// `mu_S(x)`.
-    mean: f64,
+    /// `psi(x)`.
+    psi: Vec<f64>,
+    /// `V_*`, then `mu_S(x)`.
+    v: Vec<f64>,
+    /// `K_T*`.
+    k_t: Vec<f64>,
     /// `V_*^T V_*`.
     reduction: f64,
-    /// `V_T^T V_*`.
-    cross: Vec<f64>,
-    /// `V_*`.
-    v: Vec<f64>,
+    /// `k(x, x)`.
+    prior: f64,
+}
+
+/// What a group contributes at one point: `c*` in its coordinates is
+/// `W c* = a - lam^2 b`.
+struct GroupTerms {
+    /// `W K_T*`.
+    a: Vec<f64>,
+    /// `W V_T^T V_*`.
+    b: Vec<f64>,
 }
 
 impl Predictor {
     /// The predictor of `components`, which share their target inputs.
-    /// Components whose priors share a source model share its terms.
+    /// Components whose priors share a source model share its terms, and
+    /// those that also share the target noise share one factorisation.
     pub fn new<'a>(components: impl IntoIterator<Item = &'a TransferGpr>) -> Result<Self> {
         let mut sources: Vec<SourceQuery> = Vec::new();
+        let mut groups: Vec<(GroupQuery, f64, LambdaFamily)> = Vec::new();
         let mut parts = Vec::new();
-        let mut x_t = Mat::zeros(0, 0);
         for gpr in components {
             let prior = gpr.prior();
-            let position = sources
-                .iter()
-                .position(|s| Arc::ptr_eq(&s.source, prior.source()));
-            let source = match position {
-                Some(i) => i,
+            let model = prior.source();
+            let source = match sources.iter().position(|s| Arc::ptr_eq(&s.source, model)) {
+                Some(at) => at,
                 None => {
-                    // Every component shares the target inputs.
-                    x_t = prior.x_t().to_owned();
-                    let model = prior.source().clone();
-                    let factor = model.query_factor()?;
-                    let target = a_b(factor.as_ref(), model.basis_features(prior.x_t()).as_ref());
                     sources.push(SourceQuery {
-                        factor: Rows::of(factor.as_ref()),
-                        target: Rows::of(target.transpose()),
-                        source: model,
+                        basis: model.point_basis(),
+                        target_kernel: PointBasis::kernel_against(model.kernel(), prior.x_t()),
+                        factor: Rows::stacked(
+                            model.query_factor()?.as_ref(),
+                            Some(model.mean_weights()),
+                        ),
+                        source: model.clone(),
                     });
                     sources.len() - 1
                 }
             };
-            let l = gpr.b_factor().l();
+            // B = K_TT - lam^2 G + (s2_T + jitter) I: the group's C holds
+            // the whole diagonal shift, so the family reproduces B exactly.
+            let shift = gpr.normalised_noise() + gpr.b_factor().jitter();
+            let group = match groups
+                .iter()
+                .position(|(g, s, _)| g.source == source && s.to_bits() == shift.to_bits())
+            {
+                Some(at) => at,
+                None => {
+                    groups.push(group_query(prior, source, shift)?);
+                    groups.len() - 1
+                }
+            };
+            let family = &groups[group].2;
+            let n_pad = groups[group].0.whitening.rows();
+            let l2 = gpr.lambda() * gpr.lambda();
+            let mut eta = family.coordinates(gpr.beta());
+            eta.resize(n_pad, 0.0);
+            let mut scale: Vec<f64> = family.d().iter().map(|d| 1.0 / (1.0 - l2 * d)).collect();
+            scale.resize(n_pad, 0.0);
             parts.push(ComponentQuery {
-                source,
+                group,
                 lambda: gpr.lambda(),
+                lambda2: l2,
                 noise_t: gpr.normalised_noise(),
-                factor_b: (0..l.nrows())
-                    .flat_map(|i| (0..=i).map(move |j| l[(i, j)]))
-                    .collect(),
-                beta: gpr.beta().to_vec(),
+                eta,
+                scale,
             });
         }
         Ok(Self {
-            x_t,
             sources,
+            groups: groups.into_iter().map(|(g, _, _)| g).collect(),
             components: parts,
         })
     }
@@ -159,87 +270,144 @@ impl Predictor {
     /// caller), physical units, in component order.
     pub fn predict(&self, x: MatRef<'_, f64>) -> Vec<ComponentPrediction> {
         let m = x.nrows();
-        let n_t = self.x_t.nrows();
-        let mut out: Vec<ComponentPrediction> = self
-            .components
-            .iter()
+        let mut out: Vec<ComponentPrediction> = (0..self.len())
             .map(|_| ComponentPrediction {
                 mean: Vec::with_capacity(m),
                 latent_variance: Vec::with_capacity(m),
                 variance: Vec::with_capacity(m),
             })
             .collect();
-        let features: Vec<Mat<f64>> = self
-            .sources
-            .iter()
-            .map(|s| s.source.basis_features(x))
-            .collect();
-        let k_t: Vec<Mat<f64>> = self
-            .sources
-            .iter()
-            .map(|s| s.source.kernel().cross(self.x_t.as_ref(), x))
-            .collect();
-        let prior: Vec<Vec<f64>> = self
-            .sources
-            .iter()
-            .map(|s| s.source.kernel().diag(x))
-            .collect();
-        let mut terms: Vec<SourceTerms> = self
+        let mut sources: Vec<SourceTerms> = self
             .sources
             .iter()
             .map(|s| SourceTerms {
-                mean: 0.0,
-                reduction: 0.0,
-                cross: vec![0.0; n_t],
+                psi: vec![0.0; s.basis.len()],
                 v: vec![0.0; s.factor.rows()],
+                k_t: vec![0.0; s.target_kernel.len()],
+                reduction: 0.0,
+                prior: 0.0,
             })
             .collect();
-        let mut c = vec![0.0; n_t];
-        // p indexes a column of every source's matrices at once.
-        #[allow(clippy::needless_range_loop)]
-        for p in 0..m {
-            for ((s, t), psi) in self.sources.iter().zip(&mut terms).zip(&features) {
-                let psi = psi.col_as_slice(p);
-                t.mean = dot(psi, s.source.mean_weights());
-                s.factor.times(psi, &mut t.v);
-                t.reduction = dot(&t.v, &t.v);
-                s.target.times(&t.v, &mut t.cross);
-            }
-            for (q, o) in self.components.iter().zip(&mut out) {
-                let t = &terms[q.source];
-                let norm = self.sources[q.source].source.normalization();
-                let (mean, var) =
-                    q.at(t, k_t[q.source].col_as_slice(p), prior[q.source][p], &mut c);
-                o.mean.push(norm.back(mean));
-                o.latent_variance.push(norm.back_variance(var));
-                o.variance.push(norm.back_variance(var + q.noise_t));
-            }
-        }
+        let mut groups: Vec<GroupTerms> = self
+            .groups
+            .iter()
+            .map(|g| GroupTerms {
+                a: vec![0.0; g.whitening.rows()],
+                b: vec![0.0; g.whitening.rows()],
+            })
+            .collect();
+        let mut point = vec![0.0; x.ncols()];
+        vectorized(
+            #[inline(always)]
+            || {
+                for p in 0..m {
+                    for (j, v) in point.iter_mut().enumerate() {
+                        *v = x[(p, j)];
+                    }
+                    for (s, t) in self.sources.iter().zip(&mut sources) {
+                        s.at(&point, t);
+                    }
+                    for (g, t) in self.groups.iter().zip(&mut groups) {
+                        g.at(&sources[g.source], t);
+                    }
+                    for (q, o) in self.components.iter().zip(&mut out) {
+                        let s = self.groups[q.group].source;
+                        let (mean, var) = q.at(&sources[s], &groups[q.group]);
+                        let norm = self.sources[s].source.normalization();
+                        o.mean.push(norm.back(mean));
+                        o.latent_variance.push(norm.back_variance(var));
+                        o.variance.push(norm.back_variance(var + q.noise_t));
+                    }
+                }
+            },
+        );
         out
     }
 }
 
+/// A group's query data and its family, for the source at `source` and
+/// the diagonal `shift` of its components' `B`.
+fn group_query(
+    prior: &TransferPrior,
+    source: usize,
+    shift: f64,
+) -> Result<(GroupQuery, f64, LambdaFamily)> {
+    let k_tt = prior.k_tt();
+    let n_t = k_tt.nrows();
+    let c = Mat::from_fn(n_t, n_t, |i, j| {
+        k_tt[(i, j)] + if i == j { shift } else { 0.0 }
+    });
+    let family = LambdaFamily::new(c.as_ref(), prior.g())?;
+    let model = prior.source();
+    let factor = model.query_factor()?;
+    let v_t = a_b(factor.as_ref(), model.basis_features(prior.x_t()).as_ref());
+    let w = family.whitening();
+    let target = a_b(w.as_ref(), v_t.transpose());
+    let n_pad = n_t.div_ceil(LANES) * LANES;
+    let padded = |m: Mat<f64>| {
+        Mat::from_fn(
+            n_pad,
+            m.ncols(),
+            |i, j| if i < n_t { m[(i, j)] } else { 0.0 },
+        )
+    };
+    let group = GroupQuery {
+        source,
+        whitening: Rows::of(padded(w).as_ref()),
+        target: Rows::of(padded(target).as_ref()),
+    };
+    Ok((group, shift, family))
+}
+
+impl SourceQuery {
+    /// The source's terms at `point`.
+    #[inline(always)]
+    fn at(&self, point: &[f64], t: &mut SourceTerms) {
+        self.basis.fill(point, &mut t.psi);
+        self.factor.times(&t.psi, &mut t.v);
+        let r = t.v.len() - 1;
+        t.reduction = dot(&t.v[..r], &t.v[..r]);
+        self.target_kernel.fill(point, &mut t.k_t);
+        t.prior = self.source.kernel().variance_at(point);
+    }
+}
+
+impl GroupQuery {
+    /// The group's terms from its source's.
+    #[inline(always)]
+    fn at(&self, source: &SourceTerms, t: &mut GroupTerms) {
+        self.whitening.times(&source.k_t, &mut t.a);
+        let r = source.v.len() - 1;
+        self.target.times(&source.v[..r], &mut t.b);
+    }
+}
+
 impl ComponentQuery {
-    /// §8 at one point from its source's terms: `c* = K_T* - lam^2 V_T^T
-    /// V_*`, `m = lam mu_S + c*^T beta`, `v = k** - lam^2 V_*^T V_* -
-    /// |L_B^-1 c*|^2` (normalised units). `c` is scratch of length n_T.
-    fn at(&self, t: &SourceTerms, k_t: &[f64], k_xx: f64, c: &mut [f64]) -> (f64, f64) {
-        let l2 = self.lambda * self.lambda;
-        for ((ci, k), v) in c.iter_mut().zip(k_t).zip(&t.cross) {
-            *ci = k - l2 * v;
+    /// §8 at one point in the group's coordinates: with `g = W c* = a -
+    /// lam^2 b`, `m = lam mu_S + g^T eta` and `c*^T B^-1 c* = sum_k g_k^2
+    /// / (1 - lam^2 d_k)`, so `v = k** - lam^2 V_*^T V_* - that`
+    /// (normalised units).
+    #[inline(always)]
+    fn at(&self, source: &SourceTerms, group: &GroupTerms) -> (f64, f64) {
+        let mut mean = [0.0; LANES];
+        let mut reduction = [0.0; LANES];
+        let chunks = group
+            .a
+            .chunks_exact(LANES)
+            .zip(group.b.chunks_exact(LANES))
+            .zip(self.eta.chunks_exact(LANES))
+            .zip(self.scale.chunks_exact(LANES));
+        for (((a, b), eta), scale) in chunks {
+            for k in 0..LANES {
+                let g = a[k] - self.lambda2 * b[k];
+                mean[k] += g * eta[k];
+                reduction[k] += g * g * scale[k];
+            }
         }
-        let mean = self.lambda * t.mean + dot(c, &self.beta);
-        // Forward substitution in place: c <- L_B^-1 c*.
-        let mut start = 0;
-        let mut target_reduction = 0.0;
-        for i in 0..c.len() {
-            let row = &self.factor_b[start..start + i + 1];
-            let zi = (c[i] - dot(&row[..i], &c[..i])) / row[i];
-            c[i] = zi;
-            target_reduction += zi * zi;
-            start += i + 1;
-        }
-        (mean, (k_xx - l2 * t.reduction - target_reduction).max(0.0))
+        let mu_s = source.v[source.v.len() - 1];
+        let mean = self.lambda * mu_s + reduce(&mean, 0.0);
+        let var = source.prior - self.lambda2 * source.reduction - reduce(&reduction, 0.0);
+        (mean, var.max(0.0))
     }
 }
 

@@ -24,6 +24,7 @@ use super::fit::parallel_map;
 use super::kernel::{CovarianceFunction, Kernel, KernelKind};
 use super::linalg::{Cholesky, a_b, column, dot, mat_t_vec};
 use super::normal::LN_2PI;
+use super::point_basis::PointBasis;
 
 /// Jitter added to `K_UU`'s diagonal, relative to its mean diagonal (the
 /// signal variance): inducing inputs closer than the length scale make
@@ -115,6 +116,18 @@ impl Basis {
             }
             // `validate` refuses this pairing before any use.
             (Self::LinearWeights, Kernel::SquaredExponential(_)) => Mat::zeros(0, z.nrows()),
+        }
+    }
+
+    /// [`Self::features`] one point at a time (the query path's form).
+    pub fn point_basis(&self, kernel: &Kernel, dim: usize) -> PointBasis {
+        match (self, kernel) {
+            (Self::Inducing(u), _) => PointBasis::kernel_against(kernel, u.as_ref()),
+            (Self::LinearWeights, Kernel::Linear(k)) => PointBasis::linear_weights(k, dim),
+            // `validate` refuses this pairing before any use.
+            (Self::LinearWeights, Kernel::SquaredExponential(_)) => {
+                PointBasis::kernel_against(kernel, Mat::zeros(0, dim).as_ref())
+            }
         }
     }
 

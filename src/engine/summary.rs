@@ -2,6 +2,7 @@
 //! and the service returns for each query point.
 
 use std::ops::Range;
+use std::sync::Arc;
 
 use faer::MatRef;
 use serde::{Deserialize, Serialize};
@@ -14,7 +15,8 @@ use super::risk::p_risk;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct ComponentSummary {
     /// Source domain.
-    pub source: String,
+    #[schema(value_type = String)]
+    pub source: Arc<str>,
     /// The component's similarity lambda (a method may give a source
     /// several, each with its own weight).
     pub lambda: f64,
@@ -67,12 +69,12 @@ pub struct SourceSummary {
 pub fn summarize_sources(prediction: &MixturePrediction) -> Vec<SourceSummary> {
     let mut out: Vec<(SourceSummary, f64)> = Vec::new();
     for (s, _) in &prediction.components {
-        let at = match out.iter().position(|(o, _)| o.source == s.source) {
+        let at = match out.iter().position(|(o, _)| *o.source == *s.source) {
             Some(at) => at,
             None => {
                 out.push((
                     SourceSummary {
-                        source: s.source.clone(),
+                        source: s.source.to_string(),
                         weight: 0.0,
                         lambda: 0.0,
                         components: 0,

@@ -123,7 +123,7 @@ pub fn run(
                     .model
                     .sources()
                     .iter()
-                    .map(|s| (s.source.clone(), s.weight))
+                    .map(|s| (s.source.to_string(), s.weight))
                     .collect(),
             });
         }

@@ -208,7 +208,7 @@ fn compare_target(
             .sources()
             .iter()
             .map(|s| Similarity {
-                source: s.source.clone(),
+                source: s.source.to_string(),
                 lambda: s.lambda,
                 weight: s.weight,
             })

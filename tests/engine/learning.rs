@@ -114,7 +114,7 @@ fn direct_objective(
         if w.weight <= 0.0 {
             continue;
         }
-        let s = sources.iter().find(|s| s.name == w.source).unwrap();
+        let s = sources.iter().find(|s| *s.name == *w.source).unwrap();
         let prior = TransferPrior::new(s.model.clone(), target.x()).unwrap();
         let ld = log_densities_direct(&prior, target.y(), result.sigma_t, result.folds, w.lambda)
             .unwrap();

@@ -201,7 +201,7 @@ pub fn point_to(p: &PointSummary) -> pb::PointPrediction {
             .components
             .iter()
             .map(|c| pb::Component {
-                source: c.source.clone(),
+                source: c.source.to_string(),
                 lambda: c.lambda,
                 weight: c.weight,
                 mean: c.mean,

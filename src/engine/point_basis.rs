@@ -1,0 +1,183 @@
+//! A fixed set of basis functions evaluated at one point at a time: the
+//! query path's form of `cross(A, x)` (method.md §8.1), with everything
+//! that depends on `A` alone prepared once, so a point costs its
+//! arithmetic and no allocation.
+
+use faer::MatRef;
+
+use super::kernel::{Kernel, Linear, SquaredExponential};
+
+/// `psi(x)` for a fixed basis: the kernel against fixed inputs, `k(a_i, x)`
+/// for each row `a_i` of `A` (an exact GP's training inputs, a sparse
+/// GP's inducing inputs, the target inputs), or the linear kernel's weight
+/// space `[sqrt(a3), sqrt(a4) x]` (§9).
+#[derive(Debug, Clone)]
+pub enum PointBasis {
+    /// eq. 3 against `A`: each feature column of `A` pre-scaled by
+    /// `sqrt(a2)`, as [`SquaredExponential`]'s `cross` scales it.
+    SquaredExponential {
+        /// The kernel.
+        kernel: SquaredExponential,
+        /// Column k of `A` times `sqrt(a2_k)`.
+        scaled: Vec<Vec<f64>>,
+        /// `sqrt(a2_k)`.
+        scale: Vec<f64>,
+    },
+    /// eq. 4 against `A`.
+    Linear {
+        /// The kernel.
+        kernel: Linear,
+        /// The feature columns of `A`, contiguous.
+        columns: Vec<Vec<f64>>,
+    },
+    /// The linear kernel's weight space on `dim` features.
+    LinearWeights {
+        /// `sqrt(a3)`.
+        offset: f64,
+        /// `sqrt(a4)`.
+        slope: f64,
+        /// Number of features.
+        dim: usize,
+    },
+}
+
+impl PointBasis {
+    /// `k(a_i, .)` for the rows of `a`.
+    pub fn kernel_against(kernel: &Kernel, a: MatRef<'_, f64>) -> Self {
+        match kernel {
+            Kernel::SquaredExponential(k) => Self::SquaredExponential {
+                scaled: k.scaled_columns(a),
+                scale: k.a2.iter().map(|w| w.sqrt()).collect(),
+                kernel: k.clone(),
+            },
+            Kernel::Linear(k) => Self::Linear {
+                kernel: k.clone(),
+                columns: (0..a.ncols())
+                    .map(|j| (0..a.nrows()).map(|i| a[(i, j)]).collect())
+                    .collect(),
+            },
+        }
+    }
+
+    /// The weight-space basis of `kernel` on `dim` features.
+    pub fn linear_weights(kernel: &Linear, dim: usize) -> Self {
+        Self::LinearWeights {
+            offset: kernel.a3.sqrt(),
+            slope: kernel.a4.sqrt(),
+            dim,
+        }
+    }
+
+    /// Number of basis functions.
+    pub fn len(&self) -> usize {
+        match self {
+            Self::SquaredExponential { scaled, .. } => scaled.first().map_or(0, Vec::len),
+            Self::Linear { columns, .. } => columns.first().map_or(0, Vec::len),
+            Self::LinearWeights { dim, .. } => dim + 1,
+        }
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// `out <- psi(x)` for the point `x` (one value per feature); `out`
+    /// has [`Self::len`] entries. The same arithmetic as the batch forms
+    /// (`CovarianceFunction::cross`, `Basis::features`), entry for entry.
+    #[inline(always)]
+    pub fn fill(&self, x: &[f64], out: &mut [f64]) {
+        match self {
+            Self::SquaredExponential {
+                kernel,
+                scaled,
+                scale,
+            } => {
+                out.fill(0.0);
+                let features = scaled
+                    .iter()
+                    .zip(scale)
+                    .zip(x)
+                    .map(|((ak, s), xk)| (ak.as_slice(), xk * s));
+                kernel.fill_column(out, features);
+            }
+            Self::Linear { kernel, columns } => {
+                out.fill(0.0);
+                for (ak, xk) in columns.iter().zip(x) {
+                    for (o, a) in out.iter_mut().zip(ak) {
+                        *o += a * xk;
+                    }
+                }
+                for o in out.iter_mut() {
+                    *o = kernel.a3 + kernel.a4 * *o;
+                }
+            }
+            Self::LinearWeights { offset, slope, .. } => {
+                out[0] = *offset;
+                for (o, xk) in out[1..].iter_mut().zip(x) {
+                    *o = slope * xk;
+                }
+            }
+        }
+    }
+}
+
+impl Kernel {
+    /// `k(x, x)` at one point (the batch form is `diag`).
+    pub fn variance_at(&self, x: &[f64]) -> f64 {
+        match self {
+            Self::SquaredExponential(k) => k.a1,
+            Self::Linear(k) => k.a3 + k.a4 * x.iter().map(|v| v.powi(2)).sum::<f64>(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use faer::Mat;
+
+    use super::*;
+    use crate::engine::kernel::CovarianceFunction;
+
+    /// One point at a time gives the batch kernel's columns to the bit, for
+    /// both families on two features, and the prior variance its diagonal.
+    #[test]
+    fn a_point_at_a_time_equals_the_batch_kernel_to_the_bit() {
+        let a = Mat::from_fn(7, 2, |i, j| 0.3 * i as f64 - 1.7 * j as f64 + 0.11);
+        let z = Mat::from_fn(5, 2, |i, j| 2.0 - 0.9 * i as f64 + 0.4 * j as f64);
+        let kernels = [
+            Kernel::SquaredExponential(SquaredExponential {
+                a1: 1.3,
+                a2: vec![0.7, 2.1],
+            }),
+            Kernel::Linear(Linear { a3: 0.2, a4: 1.9 }),
+        ];
+        for kernel in &kernels {
+            let batch = kernel.cross(a.as_ref(), z.as_ref());
+            let diag = kernel.diag(z.as_ref());
+            let basis = PointBasis::kernel_against(kernel, a.as_ref());
+            assert_eq!(basis.len(), 7);
+            let mut out = vec![f64::NAN; 7];
+            for j in 0..z.nrows() {
+                let x = [z[(j, 0)], z[(j, 1)]];
+                basis.fill(&x, &mut out);
+                for (i, o) in out.iter().enumerate() {
+                    assert_eq!(
+                        o.to_bits(),
+                        batch[(i, j)].to_bits(),
+                        "{kernel:?} ({i}, {j})"
+                    );
+                }
+                assert_eq!(kernel.variance_at(&x).to_bits(), diag[j].to_bits());
+            }
+        }
+    }
+
+    #[test]
+    fn the_weight_space_basis_is_offset_then_scaled_features() {
+        let basis = PointBasis::linear_weights(&Linear { a3: 4.0, a4: 9.0 }, 2);
+        let mut out = [0.0; 3];
+        basis.fill(&[0.5, -2.0], &mut out);
+        assert_eq!(out, [2.0, 1.5, -6.0]);
+    }
+}
