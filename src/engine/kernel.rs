@@ -6,7 +6,8 @@ use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
 use super::error::{EngineError, Result};
-use super::normal::exp_nonpositive_in_place;
+use super::normal::exp_nonpositive;
+use super::simd::{MulAdd, Unfused};
 
 /// Which family a kernel belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -207,7 +208,7 @@ impl SquaredExponential {
     /// each feature's scaled column `a_k` and the other point's scaled
     /// coordinate `b_k`: contiguous slices, so the exponential vectorises.
     #[inline(always)]
-    pub(super) fn fill_column<'a>(
+    pub(super) fn fill_column<'a, M: MulAdd>(
         &self,
         col: &mut [f64],
         features: impl Iterator<Item = (&'a [f64], f64)>,
@@ -215,10 +216,10 @@ impl SquaredExponential {
         for (ak, bk) in features {
             for (c, &ai) in col.iter_mut().zip(ak) {
                 let d = ai - bk;
-                *c -= d * d;
+                *c = M::mul_add(-d, d, *c);
             }
         }
-        exp_nonpositive_in_place(col);
+        exp_nonpositive::<M>(col);
         for c in col.iter_mut() {
             *c *= self.a1;
         }
@@ -245,7 +246,7 @@ impl CovarianceFunction for SquaredExponential {
                 .zip(&scale)
                 .enumerate()
                 .map(|(k, (ak, s))| (ak.as_slice(), b[(j, k)] * s));
-            self.fill_column(out.col_as_slice_mut(j), features);
+            self.fill_column::<Unfused>(out.col_as_slice_mut(j), features);
         }
         out
     }
@@ -263,7 +264,7 @@ impl CovarianceFunction for SquaredExponential {
         let mut out = Mat::<f64>::zeros(n, n);
         for j in 0..n {
             let features = scaled.iter().map(|xk| (&xk[j..], xk[j]));
-            self.fill_column(&mut out.col_as_slice_mut(j)[j..], features);
+            self.fill_column::<Unfused>(&mut out.col_as_slice_mut(j)[j..], features);
         }
         for j in 0..n {
             for i in j + 1..n {

@@ -152,15 +152,18 @@ impl Standardised {
 
     /// The p-quantile of a mixture with this `mean` and standard deviation
     /// `sd`. Halley's step `x - (f/f') / (1 - f f'' / (2 f'^2))` converges
-    /// cubically near the root, so once a step is below 1e-7 sd the error
-    /// left is far below rounding and the point is returned without
-    /// another evaluation; a step that leaves the bracket bisects instead.
+    /// cubically near the root: the error after a step of size `h` is of
+    /// order `h^3 / l^2`, with `l = min(sd, f' / |f''|)` the length over
+    /// which the density changes by its own size. Once a Halley step is
+    /// below `SETTLED l` the error left is below 1e-15 l and the point is
+    /// returned without another evaluation; a step that leaves the bracket
+    /// bisects instead.
     fn quantile(&self, p: f64, mean: f64, sd: f64) -> f64 {
+        const SETTLED: f64 = 1e-5;
         let p = p.clamp(1e-15, 1.0 - 1e-15);
         let (mut lo, mut hi) = self.bracket(p);
         // Start from the moment-matched Gaussian: exact for one component.
         let mut x = (mean + normal::quantile_approx(p) * sd).clamp(lo, hi);
-        let settled = 1e-7 * sd;
         for _ in 0..200 {
             let (cdf, density, slope) = self.cdf_with_derivatives(x);
             let f = cdf - p;
@@ -172,22 +175,23 @@ impl Standardised {
             } else {
                 lo = x;
             }
-            let step = if density > 0.0 {
+            let (step, halley) = if density > 0.0 {
                 let newton = f / density;
                 let correction = 1.0 - 0.5 * newton * slope / density;
                 // Far from the root the correction can mislead: Newton then.
                 if (0.5..=2.0).contains(&correction) {
-                    newton / correction
+                    (newton / correction, true)
                 } else {
-                    newton
+                    (newton, false)
                 }
             } else {
-                f64::NAN
+                (f64::NAN, false)
             };
             let next = x - step;
             if next > lo && next < hi {
                 x = next;
-                if step.abs() <= settled {
+                let scale = sd.min(density / slope.abs());
+                if halley && step.abs() <= SETTLED * scale {
                     return x;
                 }
             } else {
@@ -255,6 +259,40 @@ mod tests {
         }
         let (lo, hi) = m.central_interval(0.95);
         assert!((m.cdf(hi) - m.cdf(lo) - 0.95).abs() < 1e-12);
+    }
+
+    /// Many components, narrow and wide, near and far apart: every
+    /// quantile inverts the CDF to 2e-15, tails included.
+    #[test]
+    fn quantiles_of_a_twenty_component_mixture_invert_the_cdf() {
+        let n = 20;
+        let raw: Vec<f64> = (0..n).map(|i| 1.0 + ((i * 7) % 5) as f64).collect();
+        let total: f64 = raw.iter().sum();
+        let spread = Mixture {
+            weights: raw.iter().map(|w| w / total).collect(),
+            means: (0..n)
+                .map(|i| 0.1 * i as f64 + 0.5 * ((i % 3) as f64))
+                .collect(),
+            variances: (0..n).map(|i| 1e-4 * (1 + (i * 13) % 40) as f64).collect(),
+        };
+        for m in [spread, bimodal()] {
+            for p in [
+                1e-12,
+                1e-6,
+                0.001,
+                0.025,
+                0.2,
+                0.5,
+                0.8,
+                0.975,
+                0.999,
+                1.0 - 1e-9,
+            ] {
+                let q = m.quantile(p);
+                let err = (m.cdf(q) - p).abs();
+                assert!(err < 2e-15, "p {p}: cdf(q) - p = {err:e}");
+            }
+        }
     }
 
     #[test]

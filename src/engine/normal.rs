@@ -3,6 +3,8 @@
 
 use std::f64::consts::{PI, SQRT_2};
 
+use super::simd::{MulAdd, Unfused};
+
 /// ln(2 pi).
 pub const LN_2PI: f64 = 1.837_877_066_409_345_5;
 
@@ -19,6 +21,12 @@ pub fn exp(x: f64) -> f64 {
 /// below 2e-16 relative); arguments under -708 give 0 (the true value is
 /// below 1e-307, irrelevant next to any covariance).
 pub fn exp_nonpositive_in_place(values: &mut [f64]) {
+    exp_nonpositive::<Unfused>(values)
+}
+
+/// [`exp_nonpositive_in_place`] with its multiply-adds done by `M`.
+#[inline(always)]
+pub fn exp_nonpositive<M: MulAdd>(values: &mut [f64]) {
     const LN2_HI: f64 = 6.931_471_803_691_238e-1;
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     const INV_LN2: f64 = std::f64::consts::LOG2_E;
@@ -27,24 +35,24 @@ pub fn exp_nonpositive_in_place(values: &mut [f64]) {
     const SHIFTER: f64 = 6_755_399_441_055_744.0;
     for v in values.iter_mut() {
         let x = v.clamp(-708.0, 0.0);
-        let shifted = x * INV_LN2 + SHIFTER;
+        let shifted = M::mul_add(x, INV_LN2, SHIFTER);
         let k = shifted - SHIFTER;
         let k_int = shifted.to_bits() as i64 - SHIFTER.to_bits() as i64;
-        let r = (x - k * LN2_HI) - k * LN2_LO;
+        let r = M::mul_add(-k, LN2_LO, M::mul_add(-k, LN2_HI, x));
         // Horner on 1 + r + r^2/2! + ... + r^12/12!
         let mut p = 1.0 / 479_001_600.0;
-        p = p * r + 1.0 / 39_916_800.0;
-        p = p * r + 1.0 / 3_628_800.0;
-        p = p * r + 1.0 / 362_880.0;
-        p = p * r + 1.0 / 40_320.0;
-        p = p * r + 1.0 / 5_040.0;
-        p = p * r + 1.0 / 720.0;
-        p = p * r + 1.0 / 120.0;
-        p = p * r + 1.0 / 24.0;
-        p = p * r + 1.0 / 6.0;
-        p = p * r + 0.5;
-        p = p * r + 1.0;
-        p = p * r + 1.0;
+        p = M::mul_add(p, r, 1.0 / 39_916_800.0);
+        p = M::mul_add(p, r, 1.0 / 3_628_800.0);
+        p = M::mul_add(p, r, 1.0 / 362_880.0);
+        p = M::mul_add(p, r, 1.0 / 40_320.0);
+        p = M::mul_add(p, r, 1.0 / 5_040.0);
+        p = M::mul_add(p, r, 1.0 / 720.0);
+        p = M::mul_add(p, r, 1.0 / 120.0);
+        p = M::mul_add(p, r, 1.0 / 24.0);
+        p = M::mul_add(p, r, 1.0 / 6.0);
+        p = M::mul_add(p, r, 0.5);
+        p = M::mul_add(p, r, 1.0);
+        p = M::mul_add(p, r, 1.0);
         let scale = f64::from_bits(((k_int + 1023) as u64) << 52);
         *v = if *v < -708.0 { 0.0 } else { p * scale };
     }

@@ -6,6 +6,7 @@
 use faer::MatRef;
 
 use super::kernel::{Kernel, Linear, SquaredExponential};
+use super::simd::MulAdd;
 
 /// `psi(x)` for a fixed basis: the kernel against fixed inputs, `k(a_i, x)`
 /// for each row `a_i` of `A` (an exact GP's training inputs, a sparse
@@ -83,10 +84,11 @@ impl PointBasis {
     }
 
     /// `out <- psi(x)` for the point `x` (one value per feature); `out`
-    /// has [`Self::len`] entries. The same arithmetic as the batch forms
-    /// (`CovarianceFunction::cross`, `Basis::features`), entry for entry.
+    /// has [`Self::len`] entries. With [`Unfused`] multiply-adds, the same
+    /// arithmetic as the batch forms (`CovarianceFunction::cross`,
+    /// `Basis::features`), entry for entry.
     #[inline(always)]
-    pub fn fill(&self, x: &[f64], out: &mut [f64]) {
+    pub fn fill<M: MulAdd>(&self, x: &[f64], out: &mut [f64]) {
         match self {
             Self::SquaredExponential {
                 kernel,
@@ -99,17 +101,17 @@ impl PointBasis {
                     .zip(scale)
                     .zip(x)
                     .map(|((ak, s), xk)| (ak.as_slice(), xk * s));
-                kernel.fill_column(out, features);
+                kernel.fill_column::<M>(out, features);
             }
             Self::Linear { kernel, columns } => {
                 out.fill(0.0);
                 for (ak, xk) in columns.iter().zip(x) {
                     for (o, a) in out.iter_mut().zip(ak) {
-                        *o += a * xk;
+                        *o = M::mul_add(*a, *xk, *o);
                     }
                 }
                 for o in out.iter_mut() {
-                    *o = kernel.a3 + kernel.a4 * *o;
+                    *o = M::mul_add(kernel.a4, *o, kernel.a3);
                 }
             }
             Self::LinearWeights { offset, slope, .. } => {
@@ -138,6 +140,7 @@ mod tests {
 
     use super::*;
     use crate::engine::kernel::CovarianceFunction;
+    use crate::engine::simd::Unfused;
 
     /// One point at a time gives the batch kernel's columns to the bit, for
     /// both families on two features, and the prior variance its diagonal.
@@ -160,7 +163,7 @@ mod tests {
             let mut out = vec![f64::NAN; 7];
             for j in 0..z.nrows() {
                 let x = [z[(j, 0)], z[(j, 1)]];
-                basis.fill(&x, &mut out);
+                basis.fill::<Unfused>(&x, &mut out);
                 for (i, o) in out.iter().enumerate() {
                     assert_eq!(
                         o.to_bits(),
@@ -177,7 +180,7 @@ mod tests {
     fn the_weight_space_basis_is_offset_then_scaled_features() {
         let basis = PointBasis::linear_weights(&Linear { a3: 4.0, a4: 9.0 }, 2);
         let mut out = [0.0; 3];
-        basis.fill(&[0.5, -2.0], &mut out);
+        basis.fill::<Unfused>(&[0.5, -2.0], &mut out);
         assert_eq!(out, [2.0, 1.5, -6.0]);
     }
 }

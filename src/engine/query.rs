@@ -9,13 +9,14 @@
 use std::sync::Arc;
 
 use faer::{Mat, MatRef};
+use pulp::Simd;
 
 use super::error::Result;
 use super::gpr::GpModel;
 use super::lambda_family::LambdaFamily;
 use super::linalg::a_b;
 use super::point_basis::PointBasis;
-use super::simd::vectorized;
+use super::simd::{MulAdd, Vectorizable, dot, dot4, vectorized};
 use super::transfer::{ComponentPrediction, TransferGpr, TransferPrior};
 
 /// A dense matrix stored by rows, for the dot products of the query path.
@@ -48,7 +49,7 @@ impl Rows {
     /// `out_i = row_i . v`, four rows at a time so each entry of `v` is
     /// loaded once for four rows; every row summed exactly as [`dot`] sums.
     #[inline(always)]
-    fn times(&self, v: &[f64], out: &mut [f64]) {
+    fn times<M: MulAdd, S: Simd>(&self, simd: S, v: &[f64], out: &mut [f64]) {
         let w = self.width;
         if w == 0 {
             out.fill(0.0);
@@ -60,7 +61,7 @@ impl Rows {
             let (r0, rest) = block.split_at(w);
             let (r1, rest) = rest.split_at(w);
             let (r2, r3) = rest.split_at(w);
-            let sums = dot4([r0, r1, r2, r3], v);
+            let sums = dot4::<M, S>(simd, [r0, r1, r2, r3], v);
             o.copy_from_slice(&sums);
         }
         for (o, row) in outs
@@ -68,56 +69,9 @@ impl Rows {
             .iter_mut()
             .zip(blocks.remainder().chunks_exact(w))
         {
-            *o = dot(row, v);
+            *o = dot::<M, S>(simd, row, v);
         }
     }
-}
-
-/// Sums of eight lanes, then the tail, in a fixed order.
-#[inline(always)]
-fn reduce(acc: &[f64; 8], tail: f64) -> f64 {
-    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
-}
-
-/// A dot product in eight independent sums, which the compiler vectorises.
-#[inline(always)]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 8];
-    for (x, y) in a.chunks_exact(8).zip(b.chunks_exact(8)) {
-        for k in 0..8 {
-            acc[k] += x[k] * y[k];
-        }
-    }
-    let body = a.len() - a.len() % 8;
-    let tail: f64 = a[body..].iter().zip(&b[body..]).map(|(x, y)| x * y).sum();
-    reduce(&acc, tail)
-}
-
-/// [`dot`] of four rows with the same `v`, summed as `dot` sums each.
-#[inline(always)]
-fn dot4(rows: [&[f64]; 4], v: &[f64]) -> [f64; 4] {
-    let mut acc = [[0.0; 8]; 4];
-    let chunks = v
-        .chunks_exact(8)
-        .zip(rows[0].chunks_exact(8))
-        .zip(rows[1].chunks_exact(8))
-        .zip(rows[2].chunks_exact(8))
-        .zip(rows[3].chunks_exact(8));
-    for ((((x, a), b), c), d) in chunks {
-        for k in 0..8 {
-            acc[0][k] += a[k] * x[k];
-            acc[1][k] += b[k] * x[k];
-            acc[2][k] += c[k] * x[k];
-            acc[3][k] += d[k] * x[k];
-        }
-    }
-    let body = v.len() - v.len() % 8;
-    let mut out = [0.0; 4];
-    for ((o, acc), row) in out.iter_mut().zip(&acc).zip(rows) {
-        let tail: f64 = row[body..].iter().zip(&v[body..]).map(|(x, y)| x * y).sum();
-        *o = reduce(acc, tail);
-    }
-    out
 }
 
 /// One source's query data, shared by its components.
@@ -296,32 +250,59 @@ impl Predictor {
                 b: vec![0.0; g.whitening.rows()],
             })
             .collect();
-        let mut point = vec![0.0; x.ncols()];
-        vectorized(
-            #[inline(always)]
-            || {
-                for p in 0..m {
-                    for (j, v) in point.iter_mut().enumerate() {
-                        *v = x[(p, j)];
-                    }
-                    for (s, t) in self.sources.iter().zip(&mut sources) {
-                        s.at(&point, t);
-                    }
-                    for (g, t) in self.groups.iter().zip(&mut groups) {
-                        g.at(&sources[g.source], t);
-                    }
-                    for (q, o) in self.components.iter().zip(&mut out) {
-                        let s = self.groups[q.group].source;
-                        let (mean, var) = q.at(&sources[s], &groups[q.group]);
-                        let norm = self.sources[s].source.normalization();
-                        o.mean.push(norm.back(mean));
-                        o.latent_variance.push(norm.back_variance(var));
-                        o.variance.push(norm.back_variance(var + q.noise_t));
-                    }
-                }
-            },
-        );
+        vectorized(PredictBody {
+            predictor: self,
+            x,
+            sources: &mut sources,
+            groups: &mut groups,
+            out: &mut out,
+        });
         out
+    }
+}
+
+/// [`Predictor::predict`]'s loop over the points, compiled for the best
+/// instruction set (see [`vectorized`]).
+struct PredictBody<'a> {
+    predictor: &'a Predictor,
+    x: MatRef<'a, f64>,
+    sources: &'a mut [SourceTerms],
+    groups: &'a mut [GroupTerms],
+    out: &'a mut [ComponentPrediction],
+}
+
+impl Vectorizable for PredictBody<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<M: MulAdd, S: Simd>(self, simd: S) {
+        let Self {
+            predictor,
+            x,
+            sources,
+            groups,
+            out,
+        } = self;
+        let mut point = vec![0.0; x.ncols()];
+        for p in 0..x.nrows() {
+            for (j, v) in point.iter_mut().enumerate() {
+                *v = x[(p, j)];
+            }
+            for (s, t) in predictor.sources.iter().zip(sources.iter_mut()) {
+                s.at::<M, S>(simd, &point, t);
+            }
+            for (g, t) in predictor.groups.iter().zip(groups.iter_mut()) {
+                g.at::<M, S>(simd, &sources[g.source], t);
+            }
+            for (q, o) in predictor.components.iter().zip(out.iter_mut()) {
+                let s = predictor.groups[q.group].source;
+                let (mean, var) = q.at::<M, S>(simd, &sources[s], &groups[q.group]);
+                let norm = predictor.sources[s].source.normalization();
+                o.mean.push(norm.back(mean));
+                o.latent_variance.push(norm.back_variance(var));
+                o.variance.push(norm.back_variance(var + q.noise_t));
+            }
+        }
     }
 }
 
@@ -362,12 +343,12 @@ fn group_query(
 impl SourceQuery {
     /// The source's terms at `point`.
     #[inline(always)]
-    fn at(&self, point: &[f64], t: &mut SourceTerms) {
-        self.basis.fill(point, &mut t.psi);
-        self.factor.times(&t.psi, &mut t.v);
+    fn at<M: MulAdd, S: Simd>(&self, simd: S, point: &[f64], t: &mut SourceTerms) {
+        self.basis.fill::<M>(point, &mut t.psi);
+        self.factor.times::<M, S>(simd, &t.psi, &mut t.v);
         let r = t.v.len() - 1;
-        t.reduction = dot(&t.v[..r], &t.v[..r]);
-        self.target_kernel.fill(point, &mut t.k_t);
+        t.reduction = dot::<M, S>(simd, &t.v[..r], &t.v[..r]);
+        self.target_kernel.fill::<M>(point, &mut t.k_t);
         t.prior = self.source.kernel().variance_at(point);
     }
 }
@@ -375,10 +356,10 @@ impl SourceQuery {
 impl GroupQuery {
     /// The group's terms from its source's.
     #[inline(always)]
-    fn at(&self, source: &SourceTerms, t: &mut GroupTerms) {
-        self.whitening.times(&source.k_t, &mut t.a);
+    fn at<M: MulAdd, S: Simd>(&self, simd: S, source: &SourceTerms, t: &mut GroupTerms) {
+        self.whitening.times::<M, S>(simd, &source.k_t, &mut t.a);
         let r = source.v.len() - 1;
-        self.target.times(&source.v[..r], &mut t.b);
+        self.target.times::<M, S>(simd, &source.v[..r], &mut t.b);
     }
 }
 
@@ -388,25 +369,28 @@ impl ComponentQuery {
     /// / (1 - lam^2 d_k)`, so `v = k** - lam^2 V_*^T V_* - that`
     /// (normalised units).
     #[inline(always)]
-    fn at(&self, source: &SourceTerms, group: &GroupTerms) -> (f64, f64) {
-        let mut mean = [0.0; LANES];
-        let mut reduction = [0.0; LANES];
-        let chunks = group
-            .a
-            .chunks_exact(LANES)
-            .zip(group.b.chunks_exact(LANES))
-            .zip(self.eta.chunks_exact(LANES))
-            .zip(self.scale.chunks_exact(LANES));
-        for (((a, b), eta), scale) in chunks {
-            for k in 0..LANES {
-                let g = a[k] - self.lambda2 * b[k];
-                mean[k] += g * eta[k];
-                reduction[k] += g * g * scale[k];
-            }
+    fn at<M: MulAdd, S: Simd>(
+        &self,
+        simd: S,
+        source: &SourceTerms,
+        group: &GroupTerms,
+    ) -> (f64, f64) {
+        // Every vector is padded to a multiple of LANES, so no tails.
+        let (a, _) = S::as_simd_f64s(&group.a);
+        let (b, _) = S::as_simd_f64s(&group.b);
+        let (eta, _) = S::as_simd_f64s(&self.eta);
+        let (scale, _) = S::as_simd_f64s(&self.scale);
+        let minus_l2 = simd.splat_f64s(-self.lambda2);
+        let mut mean = simd.splat_f64s(0.0);
+        let mut reduction = mean;
+        for (((a, b), eta), scale) in a.iter().zip(b).zip(eta).zip(scale) {
+            let g = simd.mul_add_e_f64s(minus_l2, *b, *a);
+            mean = simd.mul_add_e_f64s(g, *eta, mean);
+            reduction = simd.mul_add_e_f64s(simd.mul_f64s(g, g), *scale, reduction);
         }
         let mu_s = source.v[source.v.len() - 1];
-        let mean = self.lambda * mu_s + reduce(&mean, 0.0);
-        let var = source.prior - self.lambda2 * source.reduction - reduce(&reduction, 0.0);
+        let mean = M::mul_add(self.lambda, mu_s, simd.reduce_sum_f64s(mean));
+        let var = source.prior - self.lambda2 * source.reduction - simd.reduce_sum_f64s(reduction);
         (mean, var.max(0.0))
     }
 }
