@@ -36,16 +36,12 @@ impl Mixture {
 
     /// Mixture mean `sum w_i m_i`.
     pub fn mean(&self) -> f64 {
-        self.components().map(|(w, m, _)| w * m).sum()
+        moments(&self.weights, &self.means, &self.variances).0
     }
 
     /// Mixture variance `sum w_i (v_i + m_i^2) - mean^2`.
     pub fn variance(&self) -> f64 {
-        let mean = self.mean();
-        // Centred form: same value as the formula above without cancellation.
-        self.components()
-            .map(|(w, m, v)| w * (v + (m - mean).powi(2)))
-            .sum()
+        moments(&self.weights, &self.means, &self.variances).1
     }
 
     /// Density at y.
@@ -121,6 +117,20 @@ impl Mixture {
             .sum();
         (partial / tail_mass).max(q)
     }
+}
+
+/// Mean and variance of `sum w_i N(m_i, v_i)`: the variance in the
+/// centred form `sum w_i (v_i + (m_i - mean)^2)`, the same value as `sum
+/// w_i (v_i + m_i^2) - mean^2` without its cancellation.
+pub fn moments(weights: &[f64], means: &[f64], variances: &[f64]) -> (f64, f64) {
+    let mean: f64 = weights.iter().zip(means).map(|(w, m)| w * m).sum();
+    let variance = weights
+        .iter()
+        .zip(means)
+        .zip(variances)
+        .map(|((w, m), v)| w * (v.max(f64::MIN_POSITIVE) + (m - mean).powi(2)))
+        .sum();
+    (mean, variance)
 }
 
 /// A mixture's components as `(w, m, 1/s)`, made once for a root search

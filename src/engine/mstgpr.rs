@@ -10,7 +10,7 @@ use super::data::validate_queries;
 use super::error::{EngineError, Result};
 use super::fit::{default_threads, parallel_map};
 use super::mixture::Mixture;
-use super::query::Predictor;
+use super::query::{ComponentTable, Predictor};
 use super::transfer::{
     ComponentPrediction, TransferGpr, TransferPrior, check_lambda, check_sigma_t,
 };
@@ -180,40 +180,75 @@ impl MsTgpr {
         } else {
             default_threads()
         };
-        let mut pieces = parallel_map(blocks, threads, |(start, len)| {
+        let pieces = parallel_map(blocks, threads, |(start, len)| {
             self.predictor.predict(x.subrows(start, len))
-        })
-        .into_iter();
-        let first = pieces.next().unwrap_or_default();
-        // Blocks come back in order, each with every component.
-        let mut components: Vec<(SourceWeight, ComponentPrediction)> = self
+        });
+        // Blocks come back in order; point-major tables concatenate.
+        let mut table = ComponentTable::empty(self.active.len(), m);
+        for piece in pieces {
+            table.append(piece);
+        }
+        let components: Vec<SourceWeight> = self
             .active
             .iter()
-            .zip(first)
-            .map(|((i, _), part)| (self.sources[*i].clone(), part))
+            .map(|(i, _)| self.sources[*i].clone())
             .collect();
-        for piece in pieces {
-            for ((_, target), part) in components.iter_mut().zip(piece) {
-                target.mean.extend(part.mean);
-                target.latent_variance.extend(part.latent_variance);
-                target.variance.extend(part.variance);
-            }
-        }
-        Ok(MixturePrediction { components })
+        Ok(MixturePrediction {
+            weights: components.iter().map(|s| s.weight).collect(),
+            components,
+            table,
+        })
     }
 }
 
-/// The mixture at a batch of points, one prediction per active component.
+/// The mixture at a batch of points: the active components, and each
+/// one's prediction at every point.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MixturePrediction {
-    /// Active components with their predictions.
-    pub components: Vec<(SourceWeight, ComponentPrediction)>,
+    /// The active components, in order.
+    pub components: Vec<SourceWeight>,
+    /// Their weights, contiguous.
+    weights: Vec<f64>,
+    table: ComponentTable,
+}
+
+/// The components' Gaussians at one point (physical units), in component
+/// order, with their weights.
+#[derive(Debug, Clone, Copy)]
+pub struct PointComponents<'a> {
+    /// Mixture weights.
+    pub weights: &'a [f64],
+    /// Means.
+    pub means: &'a [f64],
+    /// Observation variances.
+    pub variances: &'a [f64],
+    /// Latent variances.
+    pub latent_variances: &'a [f64],
 }
 
 impl MixturePrediction {
+    /// A prediction from each component's own prediction at the same
+    /// points.
+    pub fn from_components(parts: Vec<(SourceWeight, ComponentPrediction)>) -> Self {
+        let m = parts.first().map_or(0, |(_, p)| p.mean.len());
+        let k = parts.len();
+        let mut table = ComponentTable::empty(k, m);
+        for i in 0..m {
+            for (_, p) in &parts {
+                table.push(p.mean[i], p.latent_variance[i], p.variance[i]);
+            }
+        }
+        let components: Vec<SourceWeight> = parts.into_iter().map(|(s, _)| s).collect();
+        Self {
+            weights: components.iter().map(|s| s.weight).collect(),
+            components,
+            table,
+        }
+    }
+
     /// Number of query points.
     pub fn len(&self) -> usize {
-        self.components.first().map_or(0, |(_, p)| p.mean.len())
+        self.table.points()
     }
 
     /// Whether there are no points.
@@ -221,31 +256,35 @@ impl MixturePrediction {
         self.len() == 0
     }
 
-    fn mixture(&self, i: usize, observation: bool) -> Mixture {
-        Mixture {
-            weights: self.components.iter().map(|(s, _)| s.weight).collect(),
-            means: self.components.iter().map(|(_, p)| p.mean[i]).collect(),
-            variances: self
-                .components
-                .iter()
-                .map(|(_, p)| {
-                    if observation {
-                        p.variance[i]
-                    } else {
-                        p.latent_variance[i]
-                    }
-                })
-                .collect(),
+    /// The components at point i.
+    pub fn at(&self, i: usize) -> PointComponents<'_> {
+        let k = self.components.len();
+        let r = i * k..(i + 1) * k;
+        PointComponents {
+            weights: &self.weights,
+            means: &self.table.mean[r.clone()],
+            variances: &self.table.variance[r.clone()],
+            latent_variances: &self.table.latent_variance[r],
         }
     }
 
     /// Distribution of an observation y at point i.
     pub fn observation(&self, i: usize) -> Mixture {
-        self.mixture(i, true)
+        let p = self.at(i);
+        Mixture {
+            weights: p.weights.to_vec(),
+            means: p.means.to_vec(),
+            variances: p.variances.to_vec(),
+        }
     }
 
     /// Distribution of the latent f at point i.
     pub fn latent(&self, i: usize) -> Mixture {
-        self.mixture(i, false)
+        let p = self.at(i);
+        Mixture {
+            weights: p.weights.to_vec(),
+            means: p.means.to_vec(),
+            variances: p.latent_variances.to_vec(),
+        }
     }
 }

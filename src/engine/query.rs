@@ -17,7 +17,7 @@ use super::lambda_family::LambdaFamily;
 use super::linalg::a_b;
 use super::point_basis::PointBasis;
 use super::simd::{MulAdd, Vectorizable, dot, dot4, vectorized};
-use super::transfer::{ComponentPrediction, TransferGpr, TransferPrior};
+use super::transfer::{TransferGpr, TransferPrior};
 
 /// A dense matrix stored by rows, for the dot products of the query path.
 #[derive(Debug, Clone)]
@@ -71,6 +71,52 @@ impl Rows {
         {
             *o = dot::<M, S>(simd, row, v);
         }
+    }
+}
+
+/// Every component's Gaussian at a batch of points, point-major: entry
+/// `i * K + k` is component k of K at point i, so a point's mixture is
+/// contiguous and blocks of points concatenate.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ComponentTable {
+    components: usize,
+    /// Means.
+    pub mean: Vec<f64>,
+    /// Latent variances.
+    pub latent_variance: Vec<f64>,
+    /// Observation variances (latent + sigma_T^2).
+    pub variance: Vec<f64>,
+}
+
+impl ComponentTable {
+    /// An empty table for `components` components, with room for `points`.
+    pub fn empty(components: usize, points: usize) -> Self {
+        let n = components * points;
+        Self {
+            components,
+            mean: Vec::with_capacity(n),
+            latent_variance: Vec::with_capacity(n),
+            variance: Vec::with_capacity(n),
+        }
+    }
+
+    /// Number of points.
+    pub fn points(&self) -> usize {
+        self.mean.len() / self.components.max(1)
+    }
+
+    /// The next entry, in point-major order.
+    pub fn push(&mut self, mean: f64, latent_variance: f64, variance: f64) {
+        self.mean.push(mean);
+        self.latent_variance.push(latent_variance);
+        self.variance.push(variance);
+    }
+
+    /// `other`'s points after these.
+    pub fn append(&mut self, other: Self) {
+        self.mean.extend(other.mean);
+        self.latent_variance.extend(other.latent_variance);
+        self.variance.extend(other.variance);
     }
 }
 
@@ -220,17 +266,10 @@ impl Predictor {
         self.components.is_empty()
     }
 
-    /// Each component's prediction at the rows of `x` (validated by the
-    /// caller), physical units, in component order.
-    pub fn predict(&self, x: MatRef<'_, f64>) -> Vec<ComponentPrediction> {
-        let m = x.nrows();
-        let mut out: Vec<ComponentPrediction> = (0..self.len())
-            .map(|_| ComponentPrediction {
-                mean: Vec::with_capacity(m),
-                latent_variance: Vec::with_capacity(m),
-                variance: Vec::with_capacity(m),
-            })
-            .collect();
+    /// Every component's prediction at the rows of `x` (validated by the
+    /// caller), physical units.
+    pub fn predict(&self, x: MatRef<'_, f64>) -> ComponentTable {
+        let mut out = ComponentTable::empty(self.len(), x.nrows());
         let mut sources: Vec<SourceTerms> = self
             .sources
             .iter()
@@ -268,7 +307,7 @@ struct PredictBody<'a> {
     x: MatRef<'a, f64>,
     sources: &'a mut [SourceTerms],
     groups: &'a mut [GroupTerms],
-    out: &'a mut [ComponentPrediction],
+    out: &'a mut ComponentTable,
 }
 
 impl Vectorizable for PredictBody<'_> {
@@ -294,13 +333,15 @@ impl Vectorizable for PredictBody<'_> {
             for (g, t) in predictor.groups.iter().zip(groups.iter_mut()) {
                 g.at::<M, S>(simd, &sources[g.source], t);
             }
-            for (q, o) in predictor.components.iter().zip(out.iter_mut()) {
+            for q in &predictor.components {
                 let s = predictor.groups[q.group].source;
                 let (mean, var) = q.at::<M, S>(simd, &sources[s], &groups[q.group]);
                 let norm = predictor.sources[s].source.normalization();
-                o.mean.push(norm.back(mean));
-                o.latent_variance.push(norm.back_variance(var));
-                o.variance.push(norm.back_variance(var + q.noise_t));
+                out.push(
+                    norm.back(mean),
+                    norm.back_variance(var),
+                    norm.back_variance(var + q.noise_t),
+                );
             }
         }
     }
@@ -454,23 +495,31 @@ mod tests {
         let predictor = Predictor::new(&gprs).expect("builds");
         assert_eq!(predictor.len(), 9);
         assert_eq!(predictor.sources.len(), 3, "components share their source");
+        assert_eq!(
+            predictor.groups.len(),
+            3,
+            "and, with one target noise, its family"
+        );
         for &(n, r) in &rows[..2] {
             assert!(r < n / 3, "{r} directions kept of {n}");
         }
         let x = Mat::from_fn(61, 1, |i, _| -60.0 + 2.0 * i as f64);
         let fast = predictor.predict(x.as_ref());
-        for (gpr, got) in gprs.iter().zip(&fast) {
+        let k = gprs.len();
+        assert_eq!(fast.points(), x.nrows());
+        for (c, gpr) in gprs.iter().enumerate() {
             let want = gpr.predict(x.as_ref()).expect("predicts");
             for i in 0..x.nrows() {
+                let at = i * k + c;
                 let scale = want.latent_variance[i].max(1e-6);
-                assert!((got.mean[i] - want.mean[i]).abs() < 1e-9, "mean at {i}");
+                assert!((fast.mean[at] - want.mean[i]).abs() < 1e-9, "mean at {i}");
                 assert!(
-                    (got.latent_variance[i] - want.latent_variance[i]).abs() < 1e-9 * scale,
+                    (fast.latent_variance[at] - want.latent_variance[i]).abs() < 1e-9 * scale,
                     "latent variance at {i}: {} vs {}",
-                    got.latent_variance[i],
+                    fast.latent_variance[at],
                     want.latent_variance[i]
                 );
-                assert!((got.variance[i] - want.variance[i]).abs() < 1e-9 * scale);
+                assert!((fast.variance[at] - want.variance[i]).abs() < 1e-9 * scale);
             }
         }
         eprintln!("directions kept (n, r): {rows:?}");

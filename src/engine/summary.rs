@@ -8,6 +8,7 @@ use faer::MatRef;
 use serde::{Deserialize, Serialize};
 
 use super::fit::{default_threads, parallel_map};
+use super::mixture::moments;
 use super::mstgpr::MixturePrediction;
 use super::risk::p_risk;
 
@@ -68,7 +69,7 @@ pub struct SourceSummary {
 /// first appearance.
 pub fn summarize_sources(prediction: &MixturePrediction) -> Vec<SourceSummary> {
     let mut out: Vec<(SourceSummary, f64)> = Vec::new();
-    for (s, _) in &prediction.components {
+    for s in &prediction.components {
         let at = match out.iter().position(|(o, _)| *o.source == *s.source) {
             Some(at) => at,
             None => {
@@ -135,22 +136,24 @@ fn summarize_range(
         .map(|i| {
             let obs = prediction.observation(i);
             let (lo, hi) = obs.central_interval(0.95);
+            let at = prediction.at(i);
             PointSummary {
                 x: (0..x.ncols()).map(|j| x[(i, j)]).collect(),
                 mean: obs.mean(),
                 variance: obs.variance(),
-                latent_variance: prediction.latent(i).variance(),
+                latent_variance: moments(at.weights, at.means, at.latent_variances).1,
                 interval95: [lo, hi],
                 p_risk: y_threshold.map(|t| p_risk(&obs, t)),
                 components: prediction
                     .components
                     .iter()
-                    .map(|(s, p)| ComponentSummary {
+                    .zip(at.means.iter().zip(at.variances))
+                    .map(|(s, (&mean, &variance))| ComponentSummary {
                         source: s.source.clone(),
                         lambda: s.lambda,
                         weight: s.weight,
-                        mean: p.mean[i],
-                        variance: p.variance[i],
+                        mean,
+                        variance,
                     })
                     .collect(),
             }
@@ -180,15 +183,13 @@ mod tests {
 
     #[test]
     fn a_source_sums_its_weights_and_averages_its_lambdas_by_weight() {
-        let prediction = MixturePrediction {
-            components: vec![
-                component("gravel", 0.2, 0.1),
-                component("sand", 0.9, 0.5),
-                component("gravel", 0.6, 0.3),
-                component("rock", 0.1, 0.0),
-                component("rock", 0.3, 0.0),
-            ],
-        };
+        let prediction = MixturePrediction::from_components(vec![
+            component("gravel", 0.2, 0.1),
+            component("sand", 0.9, 0.5),
+            component("gravel", 0.6, 0.3),
+            component("rock", 0.1, 0.0),
+            component("rock", 0.3, 0.0),
+        ]);
         let sources = summarize_sources(&prediction);
         let names: Vec<&str> = sources.iter().map(|s| s.source.as_str()).collect();
         assert_eq!(names, ["gravel", "sand", "rock"]);

@@ -52,11 +52,12 @@ fn export_round_trips_for(method: LearningMethod) {
     let a = result.model.predict(x.as_ref()).unwrap();
     let b = rebuilt.predict(x.as_ref()).unwrap();
     assert_eq!(a.components.len(), b.components.len());
-    for ((sa, pa), (sb, pb)) in a.components.iter().zip(&b.components) {
-        assert_eq!(sa, sb);
-        for i in 0..61 {
-            assert!((pa.mean[i] - pb.mean[i]).abs() <= 1e-12);
-            assert!((pa.variance[i] - pb.variance[i]).abs() <= 1e-12);
+    assert_eq!(a.components, b.components);
+    for i in 0..61 {
+        let (pa, pb) = (a.at(i), b.at(i));
+        for k in 0..a.components.len() {
+            assert!((pa.means[k] - pb.means[k]).abs() <= 1e-12);
+            assert!((pa.variances[k] - pb.variances[k]).abs() <= 1e-12);
         }
     }
     // Without data the export says why it cannot be rebuilt.
