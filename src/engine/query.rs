@@ -1,10 +1,10 @@
 //! The query path of a conditioned MS-TGPR model (method.md §8.1):
 //! everything that does not depend on the query point is made once, when
-//! the model is built, and the work that depends only on a source (its
-//! basis at the point, its mean, its share of the variance) is done once
-//! per source, not once per lambda component. The components' triangular
-//! solves run side by side, component k in lane k of every row, so they
-//! vectorise across components instead of waiting on each other.
+//! the model is built. Per point, the work that depends only on a source
+//! (its basis, mean and share of the variance) is done once per source;
+//! the components of a source that share the target noise share one
+//! [`LambdaFamily`], so what depends on `B` is two matrix-vector products
+//! per group, and each component costs O(n_T).
 
 use std::sync::Arc;
 
