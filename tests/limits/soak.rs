@@ -3,8 +3,9 @@
 //! load: no call fails and resident memory stays flat over the last 40 s.
 //!
 //! Flat means no trend, judged at rest: the clients pause as the last 40 s
-//! begin and again at the end, and resident memory read once the server
-//! has settled ([`SETTLE`]) must not move by more than 10% between the two.
+//! begin and again at the end, and resident memory once the server has
+//! settled ([`SETTLE`], then the lowest of a few readings) must not move
+//! by more than 10% between the two.
 //! Under load one-second readings swing around the level by +-10%
 //! (training holds tens of MB for a moment; the allocator hands them back
 //! within a second or a few), so comparing readings taken under load
@@ -37,6 +38,8 @@ const WARM_UP: Duration = Duration::from_secs(60);
 /// How long the server is left without calls before memory is read at
 /// rest: a retrain under load takes about a second, a trim runs each.
 const SETTLE: Duration = Duration::from_secs(4);
+/// Readings at rest, a second apart, of which the lowest is the level.
+const AT_REST_READINGS: usize = 4;
 /// Samples per ingest batch and the pause between a client's batches: 16
 /// ingest clients each stream like a rover logging at 50 Hz.
 const BATCH: usize = 5;
@@ -322,8 +325,17 @@ async fn sixty_four_mixed_clients_for_a_minute_no_errors_and_flat_memory() {
 
 /// Resident kB once the clients are idle and the server has settled: the
 /// calls in flight answered, the retrain the last batch asked for done and
-/// the heap trimmed (each second).
+/// the heap trimmed (each second). The floor of [`AT_REST_READINGS`]
+/// readings a second apart: a retrain still finishing or a trim not yet
+/// run lifts one reading by several MB (one CI run read 89 MB at rest
+/// before the window and 98 MB after it, against under-load means that
+/// moved -1.9%), while anything retained for good lifts the floor too.
 async fn settled(server: &Server) -> u64 {
     tokio::time::sleep(SETTLE).await;
-    server.memory_kb().0
+    let mut floor = server.memory_kb().0;
+    for _ in 1..AT_REST_READINGS {
+        tokio::time::sleep(Duration::from_secs(1)).await;
+        floor = floor.min(server.memory_kb().0);
+    }
+    floor
 }
