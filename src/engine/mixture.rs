@@ -147,35 +147,50 @@ impl Standardised {
         )
     }
 
-    /// `(F(y), F'(y), F''(y))`: the CDF, the density and its slope.
-    fn cdf_with_derivatives(&self, y: f64) -> (f64, f64, f64) {
-        let (mut cdf, mut pdf, mut slope) = (0.0, 0.0, 0.0);
-        for &(w, m, inv_s) in &self.0 {
-            let z = (y - m) * inv_s;
-            let density = w * normal::pdf(z) * inv_s;
-            cdf += w * normal::cdf(z);
-            pdf += density;
-            slope -= density * z * inv_s;
+    /// `F(y)` and its first three derivatives: the CDF, the density
+    /// `sum w phi(z) / s`, its slope `-sum w phi(z) z / s^2` and curvature
+    /// `sum w phi(z) (z^2 - 1) / s^3`, from one pass.
+    fn cdf_with_derivatives(&self, y: f64) -> [f64; 4] {
+        const CHUNK: usize = 16;
+        let [mut cdf, mut pdf, mut slope, mut curvature] = [0.0; 4];
+        for parts in self.0.chunks(CHUNK) {
+            // The densities' exponentials a chunk at a time, vectorised.
+            let mut z = [0.0; CHUNK];
+            let mut density = [0.0; CHUNK];
+            for ((z, d), &(_, m, inv_s)) in z.iter_mut().zip(&mut density).zip(parts) {
+                *z = (y - m) * inv_s;
+                *d = -0.5 * *z * *z;
+            }
+            normal::exp_nonpositive_in_place(&mut density[..parts.len()]);
+            for ((&z, &e), &(w, _, inv_s)) in z.iter().zip(&density).zip(parts) {
+                let density = w * e * normal::INV_SQRT_2PI * inv_s;
+                cdf += w * normal::cdf(z);
+                pdf += density;
+                slope -= density * z * inv_s;
+                curvature += density * (z * z - 1.0) * inv_s * inv_s;
+            }
         }
-        (cdf.clamp(0.0, 1.0), pdf, slope)
+        [cdf.clamp(0.0, 1.0), pdf, slope, curvature]
     }
 
     /// The p-quantile of a mixture with this `mean` and standard deviation
-    /// `sd`. Halley's step `x - (f/f') / (1 - f f'' / (2 f'^2))` converges
-    /// cubically near the root: the error after a step of size `h` is of
-    /// order `h^3 / l^2`, with `l = min(sd, f' / |f''|)` the length over
-    /// which the density changes by its own size. Once a Halley step is
-    /// below `SETTLED l` the error left is below 1e-15 l and the point is
-    /// returned without another evaluation; a step that leaves the bracket
-    /// bisects instead.
+    /// `sd`, by Householder's method of order 3 on `f = F - p`: the step
+    /// `f (6 f1^2 - 3 f f2) / (6 f1^3 - 6 f f1 f2 + f^2 f3)` (`fk` the k-th
+    /// derivative) converges with order 4 near the root, so the error after
+    /// a step of size `h` is of order `h^4 / l^3`, with `l = min(sd, f1 /
+    /// |f2|)` the length over which the density changes by its own size.
+    /// Once such a step is below `SETTLED l` the error left is below 1e-16
+    /// l and the point is returned without another evaluation. A step more
+    /// than twice or less than half Newton's is replaced by Newton's, and
+    /// one that leaves the bracket bisects.
     fn quantile(&self, p: f64, mean: f64, sd: f64) -> f64 {
-        const SETTLED: f64 = 1e-5;
+        const SETTLED: f64 = 1e-4;
         let p = p.clamp(1e-15, 1.0 - 1e-15);
         let (mut lo, mut hi) = self.bracket(p);
         // Start from the moment-matched Gaussian: exact for one component.
         let mut x = (mean + normal::quantile_approx(p) * sd).clamp(lo, hi);
         for _ in 0..200 {
-            let (cdf, density, slope) = self.cdf_with_derivatives(x);
+            let [cdf, d1, d2, d3] = self.cdf_with_derivatives(x);
             let f = cdf - p;
             if f.abs() <= 1e-15 {
                 return x;
@@ -185,12 +200,13 @@ impl Standardised {
             } else {
                 lo = x;
             }
-            let (step, halley) = if density > 0.0 {
-                let newton = f / density;
-                let correction = 1.0 - 0.5 * newton * slope / density;
-                // Far from the root the correction can mislead: Newton then.
-                if (0.5..=2.0).contains(&correction) {
-                    (newton / correction, true)
+            let (step, high_order) = if d1 > 0.0 {
+                let newton = f / d1;
+                let step = f * (6.0 * d1 * d1 - 3.0 * f * d2)
+                    / (6.0 * d1 * d1 * d1 - 6.0 * f * d1 * d2 + f * f * d3);
+                // Far from the root the higher terms can mislead.
+                if (0.5..=2.0).contains(&(step / newton)) {
+                    (step, true)
                 } else {
                     (newton, false)
                 }
@@ -200,8 +216,8 @@ impl Standardised {
             let next = x - step;
             if next > lo && next < hi {
                 x = next;
-                let scale = sd.min(density / slope.abs());
-                if halley && step.abs() <= SETTLED * scale {
+                let scale = sd.min(d1 / d2.abs());
+                if high_order && step.abs() <= SETTLED * scale {
                     return x;
                 }
             } else {

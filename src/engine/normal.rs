@@ -1,12 +1,15 @@
 //! The standard normal distribution, accurate in the tails (erfc, not 1 - erf),
 //! because risk probabilities of 1e-6 matter as much as those of 0.5.
 
-use std::f64::consts::{PI, SQRT_2};
+use std::f64::consts::SQRT_2;
 
 use super::simd::{MulAdd, Unfused};
 
 /// ln(2 pi).
 pub const LN_2PI: f64 = 1.837_877_066_409_345_5;
+
+/// 1 / sqrt(2 pi), the standard normal density's constant.
+pub const INV_SQRT_2PI: f64 = 0.398_942_280_401_432_7;
 
 /// e^x. The libm crate's, not the platform's: glibc's exp measured 17x
 /// slower on this project's machines, and kernels evaluate millions.
@@ -76,7 +79,7 @@ pub fn sf(z: f64) -> f64 {
 
 /// Standard normal density phi(z).
 pub fn pdf(z: f64) -> f64 {
-    exp(-0.5 * z * z) / (2.0 * PI).sqrt()
+    exp(-0.5 * z * z) * INV_SQRT_2PI
 }
 
 /// Approximate standard normal quantile (Acklam's rational approximation,
@@ -146,6 +149,7 @@ mod tests {
         // 1 - Phi(6) = 9.865876450377e-10
         assert!((sf(6.0) / 9.865_876_450_376_98e-10 - 1.0).abs() < 1e-10);
         assert!((pdf(0.0) - 0.398_942_280_401_432_7).abs() < 1e-16);
+        assert!((INV_SQRT_2PI - 1.0 / (2.0 * std::f64::consts::PI).sqrt()).abs() < 1e-17);
         assert!((log_density(1.0, 1.0, 1.0) + 0.5 * LN_2PI).abs() < 1e-15);
         let mut xs: Vec<f64> = (0..2000).map(|i| -(i as f64) * 0.37).collect();
         xs.push(-1e-300);
