@@ -239,9 +239,12 @@ mod tests {
 
     #[tokio::test]
     async fn the_rover_streams_a_csv_and_sees_its_model() {
-        let dir = std::env::temp_dir().join(format!("travd-rover-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+        // Removed when dropped, at the test's end.
+        let scratch = tempfile::Builder::new()
+            .prefix("travd-rover-")
+            .tempdir()
+            .expect("creates a temporary directory");
+        let dir = scratch.path();
         // A deployed server: TLS on, a token required.
         let fixtures = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/tls");
         let app = start(&ServeConfig {

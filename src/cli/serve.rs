@@ -428,11 +428,15 @@ mod tests {
         serve: ServeArgs,
     }
 
-    fn config_file(tag: &str, text: &str) -> PathBuf {
-        let path =
-            std::env::temp_dir().join(format!("travd-config-{tag}-{}.toml", std::process::id()));
-        std::fs::write(&path, text).unwrap();
-        path
+    /// `text` in a temporary file, removed when dropped.
+    fn config_file(tag: &str, text: &str) -> tempfile::TempPath {
+        let file = tempfile::Builder::new()
+            .prefix(&format!("travd-config-{tag}-"))
+            .suffix(".toml")
+            .tempfile()
+            .expect("creates a temporary file");
+        std::fs::write(file.path(), text).expect("writes the temporary file");
+        file.into_temp_path()
     }
 
     #[test]

@@ -46,7 +46,7 @@ async fn every_endpoint_checks_its_token_and_scope() {
     open.stop().await;
     let (mine, theirs) = (ids[0].clone(), ids[1].clone());
     let mut app = spawn_app_with(
-        dir,
+        dir.clone(),
         false,
         vec![
             token("control", "admin-secret", &["admin"]),
@@ -238,8 +238,9 @@ async fn every_endpoint_checks_its_token_and_scope() {
 #[cfg(feature = "api-page")]
 #[tokio::test]
 async fn the_api_document_and_its_page_are_open_and_served_from_the_binary() {
+    let dir = fresh_dir("api-page");
     let app = spawn_app_with(
-        fresh_dir("api-page"),
+        dir.clone(),
         false,
         vec![token("control", "admin-secret", &["admin"])],
     )

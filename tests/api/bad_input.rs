@@ -40,7 +40,8 @@ async fn post_raw(
 #[tokio::test]
 async fn bad_input_is_refused_with_the_right_error_and_nothing_is_stored() {
     let doc = openapi();
-    let mut app = spawn_app(fresh_dir("bad-input"), true).await;
+    let dir = fresh_dir("bad-input");
+    let mut app = spawn_app(dir.clone(), true).await;
     let (status, m) = app
         .post(
             "/v1/missions",

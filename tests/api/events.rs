@@ -41,7 +41,8 @@ async fn next_event(stream: &mut reqwest::Response, buffer: &mut String, name: &
 
 #[tokio::test]
 async fn a_mission_stream_tells_of_samples_and_models_and_ends_at_stop() {
-    let mut app = spawn_app(fresh_dir("events"), true).await;
+    let dir = fresh_dir("events");
+    let mut app = spawn_app(dir.clone(), true).await;
     let (status, m) = app
         .post(
             "/v1/missions",

@@ -300,7 +300,7 @@ async fn a_full_mission_answers_as_the_engine_does_and_survives_a_restart() {
 
     // A restart answers with the same versions, at once and without retraining.
     app.stop().await;
-    let mut again = spawn_app(dir, false).await;
+    let mut again = spawn_app(dir.clone(), false).await;
     for (name, before) in [("slip", &slip), ("power", &power)] {
         let (_, now) = again
             .get(&format!("/v1/missions/{id}/models/{name}?with_data=true"))

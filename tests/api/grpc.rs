@@ -24,7 +24,8 @@ fn to_pb(v: &serde_json::Value) -> pb::Sample {
 
 #[tokio::test]
 async fn rover_streams_samples_and_watches_the_model_arrive() {
-    let mut app = spawn_app(fresh_dir("grpc"), true).await;
+    let dir = fresh_dir("grpc");
+    let mut app = spawn_app(dir.clone(), true).await;
     let grpc = app.app.as_ref().unwrap().grpc;
     let channel = tonic::transport::Endpoint::from_shared(format!("http://{grpc}"))
         .unwrap()

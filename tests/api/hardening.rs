@@ -13,7 +13,8 @@ async fn raw(app: &TestApp, request: String) -> u16 {
 
 #[tokio::test]
 async fn other_media_types_and_foreign_hosts_are_refused_before_any_handler() {
-    let mut app = spawn_app(fresh_dir("admission"), false).await;
+    let dir = fresh_dir("admission");
+    let mut app = spawn_app(dir.clone(), false).await;
     // What a web page may send cross-site without a preflight.
     let r = app
         .client
@@ -59,7 +60,8 @@ async fn other_media_types_and_foreign_hosts_are_refused_before_any_handler() {
 
 #[tokio::test]
 async fn a_tiny_curve_step_is_named_not_an_empty_curve() {
-    let mut app = spawn_app(fresh_dir("tiny-step"), false).await;
+    let dir = fresh_dir("tiny-step");
+    let mut app = spawn_app(dir.clone(), false).await;
     app.client
         .put(format!("{}/v1/domains/gravel", app.base))
         .json(&json!({}))

@@ -6,6 +6,8 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 use travd::app::{RunningApp, ServeConfig, start};
 
+use crate::scratch::ScratchDir;
+
 /// A running app with its store directory and a client.
 pub struct TestApp {
     pub app: Option<RunningApp>,
@@ -13,13 +15,9 @@ pub struct TestApp {
     pub client: reqwest::Client,
 }
 
-/// A fresh, unique store directory.
-pub fn fresh_dir(tag: &str) -> PathBuf {
-    static COUNTER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let dir = std::env::temp_dir().join(format!("travd-api-{tag}-{}-{n}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+/// A fresh, unique store directory, removed when dropped.
+pub fn fresh_dir(tag: &str) -> ScratchDir {
+    ScratchDir::new(&format!("api-{tag}"))
 }
 
 /// Whether a reply is an event stream, whose body never ends: its status

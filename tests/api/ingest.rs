@@ -6,7 +6,8 @@ use crate::helpers::{fresh_dir, spawn_app};
 
 #[tokio::test]
 async fn bad_batches_are_refused_whole_and_store_nothing() {
-    let mut app = spawn_app(fresh_dir("bad"), false).await;
+    let dir = fresh_dir("bad");
+    let mut app = spawn_app(dir.clone(), false).await;
     let good = json!({"pitch_deg": 3.0, "slip": 0.1, "power_w": 20.0});
     let (status, v) = app
         .post(
@@ -63,7 +64,7 @@ async fn acknowledged_samples_survive_a_restart() {
         .await;
     assert_eq!(status, 200);
     app.stop().await;
-    let mut again = spawn_app(dir, true).await;
+    let mut again = spawn_app(dir.clone(), true).await;
     let (_, v) = again.get("/v1/domains").await;
     // The store had data, so --demo did not load the library over it.
     assert_eq!(v.as_array().unwrap().len(), 1, "{v}");

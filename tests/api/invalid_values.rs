@@ -301,7 +301,7 @@ async fn both_transports_refuse_the_same_values_naming_the_same_field() {
     .await;
     assert_eq!(status.code(), tonic::Code::InvalidArgument);
     app.stop().await;
-    let mut again = spawn_app(dir, false).await;
+    let mut again = spawn_app(dir.clone(), false).await;
     let (status, listed) = again.get("/v1/missions").await;
     assert_eq!(
         (status, listed.as_array().map(Vec::len)),
@@ -313,7 +313,8 @@ async fn both_transports_refuse_the_same_values_naming_the_same_field() {
 
 #[tokio::test]
 async fn times_are_stored_in_one_normalised_form_whatever_the_transport() {
-    let mut app = spawn_app(fresh_dir("times"), false).await;
+    let dir = fresh_dir("times");
+    let mut app = spawn_app(dir.clone(), false).await;
     send_rest(&app, "PUT", "/v1/domains/gravel", &json!({})).await;
     let (_, mission) = app
         .post(

@@ -11,7 +11,8 @@ use crate::helpers::{
 #[tokio::test]
 async fn library_changes_refit_references_and_missions_promote_to_sources() {
     let doc = openapi();
-    let mut app = spawn_app(fresh_dir("library"), true).await;
+    let dir = fresh_dir("library");
+    let mut app = spawn_app(dir.clone(), true).await;
     let first = wait_reference(&app, "bedrock", "slip").await;
     let version = first["data_version"].as_u64().unwrap();
     // New samples move the data version; the refit follows in the background

@@ -2,6 +2,8 @@
 //! store, driven by a real HTTP client.
 
 mod helpers;
+#[path = "../common/scratch.rs"]
+mod scratch;
 
 mod access;
 mod bad_input;

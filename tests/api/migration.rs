@@ -90,7 +90,7 @@ async fn a_v1_store_opens_upgrades_and_serves() {
         assert_eq!(store.mission("m1").unwrap().unwrap().sources.len(), 2);
         assert!(store.mission_models().unwrap().is_empty());
     }
-    let mut app = spawn_app(dir, false).await;
+    let mut app = spawn_app(dir.clone(), false).await;
     let (_, domains) = app.get("/v1/domains").await;
     assert_eq!(domains.as_array().unwrap().len(), 2, "{domains}");
     let (_, samples) = app.get("/v1/missions/m1/samples").await;

@@ -139,7 +139,8 @@ async fn create_both(
 #[tokio::test]
 async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
     use reqwest::Method;
-    let app = spawn_app(fresh_dir("mirror"), false).await;
+    let dir = fresh_dir("mirror");
+    let app = spawn_app(dir.clone(), false).await;
     let channel = grpc_channel(&app).await;
     let mut domains = DomainsClient::new(channel.clone());
     let mut missions = MissionsClient::new(channel.clone());

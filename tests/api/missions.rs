@@ -99,7 +99,7 @@ async fn mission_learns_in_the_background_and_answers_queries() {
 
     // After a restart the mission, its samples and its model come back.
     app.stop().await;
-    let mut again = spawn_app(dir, false).await;
+    let mut again = spawn_app(dir.clone(), false).await;
     let back = again.wait_ready(&id, "slip", 1).await;
     assert_eq!(back["trained_on"], model["trained_on"]);
     let (_, p2) = again

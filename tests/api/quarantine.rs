@@ -50,7 +50,7 @@ async fn undecodable_records_are_quarantined_and_everything_else_is_served() {
             .unwrap();
     }
 
-    let mut app = spawn_app(dir, false).await;
+    let mut app = spawn_app(dir.clone(), false).await;
     let (status, listed) = app.get("/v1/missions").await;
     assert_eq!(status, 200, "{listed}");
     let listed: Vec<&str> = listed

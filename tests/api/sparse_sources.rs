@@ -81,7 +81,7 @@ async fn appends_update_a_sparse_reference_until_it_doubles_then_refit() {
         .post(&format!("/v1/missions/{id}/predict"), &query)
         .await;
     app.stop().await;
-    let mut app = spawn_app_sized(dir, false, vec![], sparse_everywhere()).await;
+    let mut app = spawn_app_sized(dir.clone(), false, vec![], sparse_everywhere()).await;
     let (status, after) = app
         .post(&format!("/v1/missions/{id}/predict"), &query)
         .await;

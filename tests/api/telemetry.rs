@@ -29,7 +29,8 @@ fn climb(pitch: f64, actual: f64, seed: u64, origin: [f64; 3]) -> Traverse {
 
 #[tokio::test]
 async fn streamed_telemetry_becomes_samples_and_a_model() {
-    let mut app = spawn_app(fresh_dir("telemetry"), true).await;
+    let dir = fresh_dir("telemetry");
+    let mut app = spawn_app(dir.clone(), true).await;
     let mut missions = MissionsClient::new(grpc_channel(&app).await);
     let mission = missions
         .create_mission(pb::CreateMissionRequest {

@@ -10,6 +10,7 @@ use travd::api::tls::TlsFiles;
 use travd::app::{AppError, ServeConfig, start};
 
 use crate::helpers::{fresh_dir, http_client};
+use crate::scratch::ScratchDir;
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -17,9 +18,9 @@ fn fixture(name: &str) -> PathBuf {
         .join(name)
 }
 
-fn config(tag: &str, key: &str) -> ServeConfig {
+fn config(dir: &ScratchDir, key: &str) -> ServeConfig {
     ServeConfig {
-        data_dir: fresh_dir(tag),
+        data_dir: dir.to_path_buf(),
         http: "127.0.0.1:0".parse().unwrap(),
         grpc: "127.0.0.1:0".parse().unwrap(),
         demo: true,
@@ -41,7 +42,8 @@ fn config(tag: &str, key: &str) -> ServeConfig {
 
 #[tokio::test]
 async fn rest_answers_https_to_a_client_that_trusts_the_ca_and_only_to_it() {
-    let app = start(&config("tls", "server.key")).await.unwrap();
+    let dir = fresh_dir("tls");
+    let app = start(&config(&dir, "server.key")).await.unwrap();
     travd::api::tls::install_default_provider();
     let ca = reqwest::Certificate::from_pem(&std::fs::read(fixture("ca.pem")).unwrap()).unwrap();
     let trusting = reqwest::Client::builder()
@@ -90,6 +92,7 @@ async fn rest_answers_https_to_a_client_that_trusts_the_ca_and_only_to_it() {
 
 #[tokio::test]
 async fn an_unusable_key_stops_the_start_and_names_the_file() {
+    let dir = fresh_dir("tls-bad");
     // The CA's certificate file given as the key: no private key in it.
     let bad = ServeConfig {
         tls: Some(TlsFiles {
@@ -98,7 +101,7 @@ async fn an_unusable_key_stops_the_start_and_names_the_file() {
         }),
         capacity: Default::default(),
         limits: Default::default(),
-        ..config("tls-bad", "server.key")
+        ..config(&dir, "server.key")
     };
     match start(&bad).await {
         Err(AppError::Tls(e)) => assert!(e.to_string().contains("ca.pem"), "{e}"),

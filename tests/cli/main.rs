@@ -4,14 +4,19 @@
 use std::path::PathBuf;
 use std::process::Command;
 
+#[path = "../common/scratch.rs"]
+mod scratch;
+
 use serde_json::Value;
 use travd::engine::data::points;
 use travd::engine::export::ModelExport;
 use travd::engine::rng::SeededRng;
 
-fn temp_file(name: &str, contents: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("travd-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
+use scratch::ScratchDir;
+
+/// `contents` written to `name` in `dir` (made if missing).
+fn temp_file(dir: &ScratchDir, name: &str, contents: &str) -> PathBuf {
+    std::fs::create_dir_all(dir).expect("temp dir");
     let path = dir.join(name);
     std::fs::write(&path, contents).expect("write temp file");
     path
@@ -68,7 +73,8 @@ fn run_eval(csv: &std::path::Path, which: &str, out_dir: &std::path::Path) {
 
 #[test]
 fn fit_prints_hyperparameters_and_marked_training_data() {
-    let csv = temp_file("fit.csv", &small_library());
+    let dir = ScratchDir::new("cli");
+    let csv = temp_file(&dir, "fit.csv", &small_library());
     let out = travd(&[
         "fit",
         "--csv",
@@ -119,7 +125,8 @@ fn fit_prints_hyperparameters_and_marked_training_data() {
 
 #[test]
 fn learn_prints_an_export_that_recomputes_its_predictions() {
-    let csv = temp_file("learn.csv", &small_library());
+    let dir = ScratchDir::new("cli");
+    let csv = temp_file(&dir, "learn.csv", &small_library());
     let out = travd(&[
         "learn",
         "--csv",
@@ -178,7 +185,9 @@ fn learn_prints_an_export_that_recomputes_its_predictions() {
 
 #[test]
 fn malformed_csv_is_an_error_naming_its_line() {
+    let dir = ScratchDir::new("cli");
     let csv = temp_file(
+        &dir,
         "bad.csv",
         "domain,pitch_deg,slip,power_w\nsand,1,0.1,20\nsand,2,zero,21\n",
     );
@@ -219,7 +228,7 @@ fn malformed_csv_is_an_error_naming_its_line() {
 
 #[test]
 fn demo_library_runs_evaluation_one_end_to_end() {
-    let dir = std::env::temp_dir().join(format!("travd-eval-{}", std::process::id()));
+    let dir = ScratchDir::new("eval");
     let csv = dir.join("surfaces.csv");
     let made = travd(&["demo-data", "--out", csv.to_str().unwrap()]);
     assert!(
@@ -276,8 +285,9 @@ fn tiny_library_runs_every_evaluation_end_to_end() {
     for s in &mut params.surfaces {
         s.traverses_per_tilt = 1;
     }
-    let csv = temp_file("tiny-library.csv", &write_samples(&generate(&params)));
-    let out_dir = std::env::temp_dir().join(format!("travd-eval-all-{}", std::process::id()));
+    let dir = ScratchDir::new("cli");
+    let csv = temp_file(&dir, "tiny-library.csv", &write_samples(&generate(&params)));
+    let out_dir = ScratchDir::new("eval-all");
     run_eval(&csv, "all", &out_dir);
     for stem in [
         "reference",

@@ -14,6 +14,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+#[path = "scratch.rs"]
+pub mod scratch;
+
+use scratch::ScratchDir;
+
 /// A port free at the time of asking.
 pub fn free_port() -> u16 {
     TcpListener::bind("127.0.0.1:0")
@@ -35,6 +40,8 @@ pub struct Server {
     pub grpc: String,
     /// How it was started, to start it again on other ports.
     launch: Launch,
+    /// The store directory it owns, removed after the process is stopped.
+    scratch: Option<ScratchDir>,
 }
 
 /// The store, flags, log filter and log file of a server.
@@ -77,6 +84,16 @@ fn spawn(launch: &Launch) -> (Child, String, String, String) {
 }
 
 impl Server {
+    /// [`Server::start`] on a new scratch directory named after `tag`,
+    /// which the server owns: dropping it stops the process, then removes
+    /// the store and its log.
+    pub fn start_fresh(tag: &str, extra: &[&str]) -> Self {
+        let scratch = ScratchDir::new(tag);
+        let mut server = Self::start(&scratch, extra);
+        server.scratch = Some(scratch);
+        server
+    }
+
     /// Starts `travd serve` on `dir` with free ports and `extra` flags,
     /// logging warnings and errors to `dir` + `.log`.
     pub fn start(dir: &Path, extra: &[&str]) -> Self {
@@ -100,6 +117,7 @@ impl Server {
             ops,
             grpc,
             launch,
+            scratch: None,
         }
     }
 

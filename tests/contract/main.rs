@@ -10,15 +10,12 @@ mod otlp;
 mod request_ids;
 mod typed_model;
 
-use std::path::PathBuf;
-
 use serde_json::Value;
+use server::scratch::ScratchDir;
 
-/// An empty directory for one test's files.
-fn fresh_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("travd-contract-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+/// A scratch directory for one test's files, removed when dropped.
+fn fresh_dir(tag: &str) -> ScratchDir {
+    ScratchDir::new(&format!("contract-{tag}"))
 }
 
 /// Sends `request` and reads the JSON reply, whatever its status.

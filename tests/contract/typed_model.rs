@@ -9,7 +9,7 @@ use travd::api::grpc_proto::v1::domains_client::DomainsClient;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 
 use crate::server::Server;
-use crate::{fresh_dir, grpc_channel, json_of};
+use crate::{grpc_channel, json_of};
 
 fn close(a: f64, b: &Value) -> bool {
     let b = b.as_f64().unwrap();
@@ -148,7 +148,7 @@ async fn predictions_name_lambdas_and_risk_only_with_a_threshold(
 #[tokio::test]
 async fn typed_model_fields_equal_the_json_export_for_both_indices() {
     travd::api::tls::install_default_provider();
-    let mut server = Server::start(&fresh_dir("model"), &["--demo"]);
+    let mut server = Server::start_fresh("contract-model", &["--demo"]);
     let http = reqwest::Client::new();
     server.wait_up(&http).await;
     let mission: Value = json_of(

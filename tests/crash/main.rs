@@ -13,6 +13,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use server::Server;
+use server::scratch::ScratchDir;
 
 use serde_json::{Value, json};
 
@@ -82,8 +83,7 @@ fn assert_each_once(stored: &BTreeMap<u64, usize>, acknowledged: &[u64], when: &
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn acknowledged_samples_survive_sigkill_exactly_once() {
-    let dir = std::env::temp_dir().join(format!("travd-crash-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = ScratchDir::new("crash");
     travd::api::tls::install_default_provider();
     let client = reqwest::Client::builder()
         .timeout(Duration::from_secs(10))
@@ -201,5 +201,4 @@ async fn acknowledged_samples_survive_sigkill_exactly_once() {
     }
     server.child.kill().unwrap();
     server.child.wait().unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
 }

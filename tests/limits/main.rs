@@ -13,23 +13,20 @@ mod races;
 mod soak;
 mod streams;
 
-use std::path::PathBuf;
-
 use serde_json::{Value, json};
 use server::Server;
+use server::scratch::ScratchDir;
 
-/// An empty directory for one test's store.
-fn fresh_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("travd-limits-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+/// A scratch directory for one test's store, removed when dropped.
+fn fresh_dir(tag: &str) -> ScratchDir {
+    ScratchDir::new(&format!("limits-{tag}"))
 }
 
 /// A started, answering server on a fresh store.
 async fn started(tag: &str, extra: &[&str]) -> (Server, reqwest::Client) {
     travd::api::tls::install_default_provider();
     let client = reqwest::Client::new();
-    let mut server = Server::start(&fresh_dir(tag), extra);
+    let mut server = Server::start_fresh(&format!("limits-{tag}"), extra);
     server.wait_up(&client).await;
     (server, client)
 }

@@ -12,16 +12,18 @@ fn sample(domain: &str, pitch: f64) -> Sample {
     }
 }
 
-fn temp_dir(tag: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("travd-store-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+/// An empty directory for one test's store, removed when dropped.
+fn temp_dir(tag: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("travd-store-{tag}-"))
+        .tempdir()
+        .expect("creates a temporary directory")
 }
 
 #[test]
 fn pages_recent_samples_and_positions_cross_block_boundaries() {
     let dir = temp_dir("blocks");
-    let store = SledStore::open(&dir).unwrap();
+    let store = SledStore::open(dir.path()).unwrap();
     let pitch = |i: usize| i as f64 / 100.0;
     // Three batches: 700 (two blocks), 5, 900 (two blocks).
     let mut all = 0;
@@ -108,7 +110,7 @@ fn reference(domain: &str) -> crate::domain::ReferenceFit {
 fn samples_keep_arrival_order_per_owner_and_survive_reopen() {
     let dir = temp_dir("order");
     {
-        let store = SledStore::open(&dir).unwrap();
+        let store = SledStore::open(dir.path()).unwrap();
         assert_eq!(store.schema_version().unwrap(), current_version());
         let a: Vec<Sample> = (0..5).map(|i| sample("a", i as f64)).collect();
         assert_eq!(
@@ -131,7 +133,7 @@ fn samples_keep_arrival_order_per_owner_and_survive_reopen() {
         );
         store.flush().unwrap();
     }
-    let store = SledStore::open(&dir).unwrap();
+    let store = SledStore::open(dir.path()).unwrap();
     let pitches: Vec<f64> = store
         .domain_samples("a")
         .unwrap()
@@ -177,27 +179,33 @@ fn samples_keep_arrival_order_per_owner_and_survive_reopen() {
 #[test]
 fn a_store_in_use_is_refused_with_a_clear_error() {
     let dir = temp_dir("locked");
-    let _held = SledStore::open(&dir).unwrap();
-    assert!(matches!(SledStore::open(&dir), Err(StoreError::Locked(_))));
+    let _held = SledStore::open(dir.path()).unwrap();
+    assert!(matches!(
+        SledStore::open(dir.path()),
+        Err(StoreError::Locked(_))
+    ));
 }
 
 #[test]
 fn newer_store_is_refused_and_v0_is_migrated() {
     let dir = temp_dir("version");
     {
-        let store = SledStore::open(&dir).unwrap();
+        let store = SledStore::open(dir.path()).unwrap();
         store.force_schema_version(current_version() + 1).unwrap();
     }
     assert!(
-        matches!(SledStore::open(&dir), Err(StoreError::TooNew { found, .. }) if found == current_version() + 1)
+        matches!(SledStore::open(dir.path()), Err(StoreError::TooNew { found, .. }) if found == current_version() + 1)
     );
     let dir0 = temp_dir("v0");
     {
-        let store = SledStore::open(&dir0).unwrap();
+        let store = SledStore::open(dir0.path()).unwrap();
         store.force_schema_version(0).unwrap();
     }
     assert_eq!(
-        SledStore::open(&dir0).unwrap().schema_version().unwrap(),
+        SledStore::open(dir0.path())
+            .unwrap()
+            .schema_version()
+            .unwrap(),
         current_version()
     );
 }
@@ -205,7 +213,7 @@ fn newer_store_is_refused_and_v0_is_migrated() {
 #[test]
 fn a_value_that_would_not_read_back_is_refused_and_nothing_written() {
     let dir = temp_dir("unwritable");
-    let store = SledStore::open(&dir).unwrap();
+    let store = SledStore::open(dir.path()).unwrap();
     // JSON has no NaN: serde writes null, which does not read back as f64.
     let bad = crate::domain::ReferenceFit {
         fitted_at: f64::NAN,
@@ -236,7 +244,7 @@ fn a_keyed_batch_is_stored_once_survives_reopen_and_its_key_dies_with_its_domain
     };
     let (receipt, batch) = keyed(5.0);
     {
-        let store = SledStore::open(&dir).unwrap();
+        let store = SledStore::open(dir.path()).unwrap();
         let first = store
             .append_mission_samples("m", batch.samples(), Some(&receipt))
             .unwrap();
@@ -246,7 +254,7 @@ fn a_keyed_batch_is_stored_once_survives_reopen_and_its_key_dies_with_its_domain
             .unwrap();
         store.flush().unwrap();
     }
-    let store = SledStore::open(&dir).unwrap();
+    let store = SledStore::open(dir.path()).unwrap();
     let again = store
         .append_mission_samples("m", batch.samples(), Some(&receipt))
         .unwrap();
@@ -281,7 +289,7 @@ fn a_keyed_batch_is_stored_once_survives_reopen_and_its_key_dies_with_its_domain
 fn only_the_most_recent_receipts_are_kept_so_keys_stop_growing_with_keyed_batches() {
     use crate::domain::{Batch, BatchKey, Owner, RECEIPTS_KEPT, Receipt};
     let dir = temp_dir("receipts-kept");
-    let store = SledStore::open(&dir).unwrap();
+    let store = SledStore::open(dir.path()).unwrap();
     let keyed = |n: u64| {
         let s = Sample {
             slip: Some(0.1),
@@ -328,7 +336,7 @@ fn only_the_most_recent_receipts_are_kept_so_keys_stop_growing_with_keyed_batche
 #[test]
 fn small_batches_fill_the_last_block_so_keys_grow_with_samples_not_batches() {
     let dir = temp_dir("coalesce");
-    let store = SledStore::open(&dir).unwrap();
+    let store = SledStore::open(dir.path()).unwrap();
     let pitch = |i: usize| i as f64 / 1000.0;
     // 300 batches of 5: 1,500 samples, which fit in three blocks of 512.
     for b in 0..300 {
@@ -374,7 +382,8 @@ fn small_batches_fill_the_last_block_so_keys_grow_with_samples_not_batches() {
 
 #[test]
 fn mission_numbers_count_from_one_and_go_on_past_older_missions() {
-    let fresh = SledStore::open(&temp_dir("numbers-fresh")).unwrap();
+    let fresh_dir = temp_dir("numbers-fresh");
+    let fresh = SledStore::open(fresh_dir.path()).unwrap();
     // Ids taken for other things do not move the mission count.
     fresh.next_id().unwrap();
     let numbers: Vec<u64> = (0..3)
@@ -384,7 +393,7 @@ fn mission_numbers_count_from_one_and_go_on_past_older_missions() {
 
     // A store whose missions took numbers from the shared id sequence.
     let dir = temp_dir("numbers-older");
-    let older = SledStore::open(&dir).unwrap();
+    let older = SledStore::open(dir.path()).unwrap();
     let mission = crate::domain::Mission {
         id: crate::domain::MissionId::from_sequence(1578),
         name: crate::domain::MissionName::parse("name", "old").unwrap(),
@@ -396,7 +405,7 @@ fn mission_numbers_count_from_one_and_go_on_past_older_missions() {
     older.put_mission(&mission).unwrap();
     assert_eq!(older.next_mission_number().unwrap(), 1579);
     drop(older);
-    let reopened = SledStore::open(&dir).unwrap();
+    let reopened = SledStore::open(dir.path()).unwrap();
     assert_eq!(
         reopened.next_mission_number().unwrap(),
         1580,
