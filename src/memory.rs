@@ -53,3 +53,20 @@ pub fn release_free_pages() {
         libc::malloc_trim(0);
     }
 }
+
+/// Bytes the program holds from the allocator: blocks in use in every
+/// arena plus blocks mapped on their own. Unlike resident memory this
+/// leaves out freed pages an arena keeps, so a leak shows as a level that
+/// only grows while resident memory also swings with fragmentation (the
+/// soak test judges this figure at rest). `None` off glibc.
+pub fn heap_in_use_bytes() -> Option<u64> {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        // SAFETY: mallinfo2 only reads the arenas' statistics, under their
+        // locks.
+        let info = unsafe { libc::mallinfo2() };
+        Some((info.uordblks + info.hblkhd) as u64)
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    None
+}

@@ -69,6 +69,9 @@ pub async fn render() -> String {
         .metrics()
         .num_alive_tasks();
     metrics::gauge!("travd_runtime_alive_tasks").set(tasks as f64);
+    if let Some(bytes) = crate::memory::heap_in_use_bytes() {
+        metrics::gauge!("travd_heap_in_use_bytes").set(bytes as f64);
+    }
     prometheus().map(|h| h.render()).unwrap_or_default()
 }
 

@@ -1,18 +1,19 @@
 //! Soak: 64 clients mixing ingest, predict, curve and watch against one
 //! server for `TRAVD_SOAK_SECS` (default 60) after a warm-up at the same
-//! load: no call fails and resident memory stays flat over the last 40 s.
+//! load: no call fails and memory stays flat over the last 40 s.
 //!
-//! Flat means no trend, judged at rest: the clients pause as the last 40 s
-//! begin and again at the end, and resident memory once the server has
-//! settled ([`SETTLE`], then the lowest of a few readings) must not move
-//! by more than 10% between the two.
-//! Under load one-second readings swing around the level by +-10%
-//! (training holds tens of MB for a moment; the allocator hands them back
-//! within a second or a few), so comparing readings taken under load
-//! judged the swing, not a trend: over four runs of 120-240 s, every 40-s
-//! window from 40 s on, the means of 10-s ends moved -5.9% to +18.0% and
-//! of 20-s halves -5.6% to +9.0% with nothing leaking. Those under-load
-//! figures are printed beside the judged one.
+//! Flat means no trend but the store's, judged at rest: the clients pause
+//! as the last 40 s begin and again at the end, and the heap in use once
+//! the server has settled ([`SETTLE`], then the lowest of a few readings
+//! of `travd_heap_in_use_bytes`) may grow between the two by what sled
+//! keeps in memory for the batches stored meanwhile
+//! ([`STORE_BYTES_PER_BATCH`]) plus [`SLACK`] of the level, no more.
+//! A leak of 100 bytes per query (well over 100,000 queries in the
+//! window) fails it. Resident memory is printed beside it, not judged:
+//! even at rest it holds the pages the allocator's arenas keep, and its
+//! settled level moved +0.1% to +17.5% and once -15.7% over the same
+//! window. Under load one-second readings swing by +-10% more (training
+//! holds tens of MB for a moment).
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -24,7 +25,7 @@ use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 
 use crate::server::Server;
-use crate::{fresh_dir, grpc_channel, send};
+use crate::{grpc_channel, send};
 
 const CLIENTS: usize = 64;
 const JUDGED: Duration = Duration::from_secs(40);
@@ -40,6 +41,17 @@ const WARM_UP: Duration = Duration::from_secs(60);
 const SETTLE: Duration = Duration::from_secs(4);
 /// Readings at rest, a second apart, of which the lowest is the level.
 const AT_REST_READINGS: usize = 4;
+/// The store's page cache in MiB: small, so that it is full by the end of
+/// the warm-up and what it holds cannot pass for a trend.
+const CACHE_MIB: &str = "4";
+/// What sled may keep in memory per batch stored: it holds a record of
+/// every page, paged out or not, and appends add pages. heaptrack over
+/// 60-s and 170-s soaks put the growth between them in sled's node copies
+/// and write buffers (+13.0 MB; travd's own +3.7 MB, mostly answers in
+/// flight), and runs without heaptrack grew 1.2-1.4 kB per batch.
+const STORE_BYTES_PER_BATCH: u64 = 2048;
+/// Growth allowed beyond the store's, as a fraction of the first level.
+const SLACK: f64 = 0.02;
 /// Samples per ingest batch and the pause between a client's batches: 16
 /// ingest clients each stream like a rover logging at 50 Hz.
 const BATCH: usize = 5;
@@ -242,7 +254,7 @@ async fn watch_once(channel: &tonic::transport::Channel, mission: &str) -> Resul
 async fn sixty_four_mixed_clients_for_a_minute_no_errors_and_flat_memory() {
     travd::api::tls::install_default_provider();
     let client = reqwest::Client::new();
-    let mut server = Server::start(&fresh_dir("soak"), &["--demo"]);
+    let mut server = Server::start_fresh("limits-soak", &["--demo", "--cache-mib", CACHE_MIB]);
     server.wait_up(&client).await;
     let mission = ready_mission(&server, &client).await;
     let server = Arc::new(server);
@@ -270,7 +282,7 @@ async fn sixty_four_mixed_clients_for_a_minute_no_errors_and_flat_memory() {
         tokio::time::sleep(Duration::from_secs(1)).await;
         if settled_first.is_none() && Instant::now() + JUDGED >= end {
             tally.paused.store(true, Ordering::Relaxed);
-            settled_first = Some(settled(&server).await);
+            settled_first = Some((settled(&server).await, tally.ingest.load(Ordering::Relaxed)));
             tally.paused.store(false, Ordering::Relaxed);
         }
         resident.push((start.elapsed(), server.memory_kb().0));
@@ -278,9 +290,15 @@ async fn sixty_four_mixed_clients_for_a_minute_no_errors_and_flat_memory() {
     for task in clients {
         task.await.unwrap();
     }
-    let settled_first = settled_first.expect("the judged window began");
+    let (settled_first, batches_before) = settled_first.expect("the judged window began");
     let settled_last = settled(&server).await;
-    let settled_trend = (settled_last as f64 / settled_first as f64 - 1.0) * 100.0;
+    let batches = tally.ingest.load(Ordering::Relaxed) - batches_before;
+    let heap_growth = settled_last.heap_bytes as f64 - settled_first.heap_bytes as f64;
+    let allowed =
+        (batches * STORE_BYTES_PER_BATCH) as f64 + SLACK * settled_first.heap_bytes as f64;
+    let change = |before: u64, after: u64| (after as f64 / before as f64 - 1.0) * 100.0;
+    let heap_trend = change(settled_first.heap_bytes, settled_last.heap_bytes);
+    let resident_trend = change(settled_first.resident_kb, settled_last.resident_kb);
     let judged: Vec<u64> = resident
         .iter()
         .filter(|(at, _)| *at + JUDGED >= length)
@@ -294,9 +312,11 @@ async fn sixty_four_mixed_clients_for_a_minute_no_errors_and_flat_memory() {
     let load = |c: &AtomicU64| c.load(Ordering::Relaxed);
     eprintln!(
         "soak {} s, {CLIENTS} clients: ingest {} predict {} curve {} watch {} calls, {} errors; \
-         resident at rest before the last {} s {settled_first} kB, after {settled_last} kB \
-         ({settled_trend:+.1}%); under load: mean of the window's first {ENDS} s {first:.0} kB, \
-         of its last {last:.0} kB ({trend:+.1}%), readings {low}..{high} kB",
+         at rest before the last {} s and after: heap in use {} -> {} kB ({heap_trend:+.1}%, \
+         {:+.0} bytes per batch over {batches} batches; allowed {:.0} kB), \
+         resident {} -> {} kB ({resident_trend:+.1}%); resident under load: mean of the \
+         window's first {ENDS} s {first:.0} kB, of its last {last:.0} kB ({trend:+.1}%), \
+         readings {low}..{high} kB",
         length.as_secs(),
         load(&tally.ingest),
         load(&tally.predict),
@@ -304,6 +324,12 @@ async fn sixty_four_mixed_clients_for_a_minute_no_errors_and_flat_memory() {
         load(&tally.watch),
         load(&tally.errors),
         JUDGED.as_secs(),
+        settled_first.heap_bytes / 1024,
+        settled_last.heap_bytes / 1024,
+        heap_growth / batches.max(1) as f64,
+        allowed / 1024.0,
+        settled_first.resident_kb,
+        settled_last.resident_kb,
     );
     eprintln!(
         "resident kB per second: {:?}",
@@ -317,25 +343,45 @@ async fn sixty_four_mixed_clients_for_a_minute_no_errors_and_flat_memory() {
     );
     assert!(load(&tally.ingest) > 0 && load(&tally.watch) > 0);
     assert!(
-        settled_trend.abs() <= 10.0,
-        "resident memory at rest moved {settled_first} -> {settled_last} kB ({settled_trend:+.1}%) \
-         over the last 40 s"
+        heap_growth <= allowed,
+        "the heap in use at rest grew {} -> {} bytes ({heap_trend:+.1}%) over the last 40 s, \
+         {batches} batches stored: more than {allowed:.0} bytes",
+        settled_first.heap_bytes,
+        settled_last.heap_bytes,
     );
 }
 
-/// Resident kB once the clients are idle and the server has settled: the
-/// calls in flight answered, the retrain the last batch asked for done and
-/// the heap trimmed (each second). The floor of [`AT_REST_READINGS`]
-/// readings a second apart: a retrain still finishing or a trim not yet
-/// run lifts one reading by several MB (one CI run read 89 MB at rest
-/// before the window and 98 MB after it, against under-load means that
-/// moved -1.9%), while anything retained for good lifts the floor too.
-async fn settled(server: &Server) -> u64 {
+/// Memory once the clients are idle and the server has settled.
+struct AtRest {
+    /// `travd_heap_in_use_bytes`.
+    heap_bytes: u64,
+    /// Resident memory.
+    resident_kb: u64,
+}
+
+/// Memory once the clients are idle and the server has settled: the calls
+/// in flight answered, the retrain the last batch asked for done and the
+/// heap trimmed (each second). Each figure is the floor of
+/// [`AT_REST_READINGS`] readings a second apart: a retrain still finishing
+/// lifts one reading by several MB, while anything retained for good lifts
+/// the floor too.
+async fn settled(server: &Server) -> AtRest {
+    let client = reqwest::Client::new();
     tokio::time::sleep(SETTLE).await;
-    let mut floor = server.memory_kb().0;
-    for _ in 1..AT_REST_READINGS {
-        tokio::time::sleep(Duration::from_secs(1)).await;
-        floor = floor.min(server.memory_kb().0);
+    let mut floor = AtRest {
+        heap_bytes: u64::MAX,
+        resident_kb: u64::MAX,
+    };
+    for reading in 0..AT_REST_READINGS {
+        if reading > 0 {
+            tokio::time::sleep(Duration::from_secs(1)).await;
+        }
+        let heap = server
+            .metric(&client, "travd_heap_in_use_bytes")
+            .await
+            .expect("the server exports travd_heap_in_use_bytes");
+        floor.heap_bytes = floor.heap_bytes.min(heap as u64);
+        floor.resident_kb = floor.resident_kb.min(server.memory_kb().0);
     }
     floor
 }
