@@ -4,6 +4,7 @@
 # missing, generates the stubs from proto/ (grpcio-tools carries its own
 # protoc), starts `travd serve --demo` on free ports, streams the demo's
 # gentle rough-sand samples and checks the printed predictions against REST.
+# `--install` installs the client and stops.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
@@ -16,6 +17,8 @@ if ! "$VENV/bin/python" -c "import grpc, grpc_tools, google.protobuf as p, sys; 
   python3 -m venv "$VENV"
   "$VENV/bin/pip" install --quiet "grpcio==$GRPCIO" "grpcio-tools==$GRPCIO" "protobuf==$PROTOBUF"
 fi
+# `--install`: only the above (.ci/run fetches it while it builds).
+if [ "${1:-}" = "--install" ]; then exit 0; fi
 
 source tests/common/travd.sh
 

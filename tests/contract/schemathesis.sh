@@ -3,7 +3,8 @@
 # pinned Schemathesis into a virtualenv under target/ when missing, starts
 # `travd serve --demo` with an admin token on free ports, and runs every
 # check against the document the server itself serves, bounded in time.
-# Any failure fails CI. Usage: tests/contract/schemathesis.sh [extra args]
+# Any failure fails CI. Usage: tests/contract/schemathesis.sh [extra args],
+# or `--install` to install Schemathesis and stop.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
@@ -15,6 +16,8 @@ if ! "$VENV/bin/schemathesis" --version 2>/dev/null | grep -q "$SCHEMATHESIS"; t
   python3 -m venv "$VENV"
   "$VENV/bin/pip" install --quiet "schemathesis==$SCHEMATHESIS"
 fi
+# `--install`: only the above (.ci/run fetches it while it builds).
+if [ "${1:-}" = "--install" ]; then exit 0; fi
 
 source tests/common/travd.sh
 
