@@ -11,8 +11,11 @@
 //!   the maximum of this concave problem.
 //! - `pseudo_bma`: the same lam_i; weights proportional to exp(CV elpd_i).
 //!
-//! The lam_th guard applies to all: a source whose lam_i is below it has
-//! weight 0.
+//! - `marginal` and `marginal_open`: lam marginalised over a quadrature
+//!   (method.md §10, §10.1).
+//!
+//! The lam_th guard applies to all but `marginal_open`: a source whose
+//! lam_i is below it has weight 0.
 
 use serde::{Deserialize, Serialize};
 
@@ -38,16 +41,23 @@ pub enum LearningMethod {
     /// on [lam_th, 1], weighted by its CV likelihood; sources by pseudo-BMA
     /// on their marginal CV likelihood.
     Marginal,
+    /// As `marginal`, with lam over [0, 1]: no source need be similar, and
+    /// a source's low-lam components (down to lam = 0, the target data
+    /// alone under the source's prior) carry the weight their CV
+    /// likelihood gives them; lam_th only splits the weight reported as
+    /// similar from the rest.
+    MarginalOpen,
 }
 
 impl LearningMethod {
     /// Every method, the paper's first.
-    pub const ALL: [Self; 5] = [
+    pub const ALL: [Self; 6] = [
         Self::Paper,
         Self::Refined,
         Self::Stacking,
         Self::PseudoBma,
         Self::Marginal,
+        Self::MarginalOpen,
     ];
 
     /// The name used in files, flags and APIs.
@@ -58,6 +68,7 @@ impl LearningMethod {
             Self::Stacking => "stacking",
             Self::PseudoBma => "pseudo_bma",
             Self::Marginal => "marginal",
+            Self::MarginalOpen => "marginal_open",
         }
     }
 
@@ -69,8 +80,10 @@ impl LearningMethod {
 
 /// The method `travd learn` and new missions use unless told otherwise,
 /// chosen by the leave-one-surface-out protocol (README, "Calibrated
-/// transfer"): `marginal` beat the paper's LOGLIK on 8 of 9 slip targets.
-pub const RECOMMENDED: LearningMethod = LearningMethod::Marginal;
+/// transfer"): `marginal_open` beat the paper's LOGLIK on 8 of 9 slip
+/// targets, as `marginal` did, and its slip intervals cover 95.7% of the
+/// test points against `marginal`'s 87.7% (bedrock's all, against 47%).
+pub const RECOMMENDED: LearningMethod = LearningMethod::MarginalOpen;
 
 /// Grid points of the bounded 1-D search before the golden-section step.
 const GRID: usize = 21;
@@ -217,7 +230,8 @@ pub fn calibrated_fit(
     method: LearningMethod,
 ) -> Option<CalibratedFit> {
     match method {
-        LearningMethod::Marginal => marginal_fit(systems, threshold),
+        LearningMethod::Marginal => marginal_fit(systems, &guarded_quadrature(threshold)),
+        LearningMethod::MarginalOpen => marginal_fit(systems, &open_quadrature(threshold)),
         _ => per_source_fit(systems, threshold, method),
     }
 }
@@ -275,34 +289,86 @@ fn per_source_fit(
 
 /// Points of the lam quadrature of `marginal`.
 pub const MARGINAL_POINTS: usize = 5;
+/// Prior probability of `marginal_open` that a source is not similar (its
+/// lam below lam_th), chosen by leave one surface out on the demo library
+/// (README, "How the default was chosen"): 0.10 left rough_sand's slip
+/// covered at 0.796, 0.20 lost a LOGLIK win over the paper.
+pub const DISSIMILAR_PRIOR: f64 = 0.15;
+/// The lam nodes below lam_th of `marginal_open`: lam = 0 alone, the target
+/// data under the source's prior. Adding 0.2, 0.4 and 0.6 (or 0.4) moved
+/// slip coverage by under 1% and cost a component each per source.
+pub const DISSIMILAR_LAMBDAS: [f64; 1] = [0.0];
+
+/// A lam quadrature: nodes and their prior probabilities (summing to 1).
+struct Quadrature {
+    lambdas: Vec<f64>,
+    log_prior: Vec<f64>,
+}
+
+/// `points` equally spaced values from `lo` to `hi`, both ends included.
+fn equally_spaced(lo: f64, hi: f64, points: usize) -> Vec<f64> {
+    if lo >= hi || points < 2 {
+        return vec![hi];
+    }
+    (0..points)
+        .map(|q| lo + (hi - lo) * q as f64 / (points - 1) as f64)
+        .collect()
+}
+
+/// `marginal`'s quadrature: a uniform prior on [max(lam_th, -1), 1].
+fn guarded_quadrature(threshold: f64) -> Quadrature {
+    let lambdas = equally_spaced(threshold.max(-1.0), 1.0, MARGINAL_POINTS);
+    let log_prior = vec![-(lambdas.len() as f64).ln(); lambdas.len()];
+    Quadrature { lambdas, log_prior }
+}
+
+/// `marginal_open`'s quadrature (method.md §10.1): `marginal`'s nodes on
+/// [lam_th, 1] hold 1 - [`DISSIMILAR_PRIOR`] of the prior, uniformly; the
+/// nodes of [`DISSIMILAR_LAMBDAS`] below lam_th hold the rest.
+fn open_quadrature(threshold: f64) -> Quadrature {
+    let similar = guarded_quadrature(threshold).lambdas;
+    let low: Vec<f64> = DISSIMILAR_LAMBDAS
+        .into_iter()
+        .filter(|&l| l < threshold)
+        .collect();
+    if low.is_empty() {
+        return guarded_quadrature(threshold);
+    }
+    let mut log_prior = vec![(DISSIMILAR_PRIOR / low.len() as f64).ln(); low.len()];
+    log_prior.extend(vec![
+        ((1.0 - DISSIMILAR_PRIOR) / similar.len() as f64).ln();
+        similar.len()
+    ]);
+    let mut lambdas = low;
+    lambdas.extend(similar);
+    Quadrature { lambdas, log_prior }
+}
+
 /// Components lighter than this are dropped (and the rest renormalised):
 /// they change no prediction and cost a solve each.
 const NEGLIGIBLE: f64 = 1e-9;
 
-/// lam marginalised per source over `MARGINAL_POINTS` values on
-/// [max(lam_th, -1), 1] (uniform prior, CV likelihood), sources weighted
-/// by pseudo-BMA on their marginal CV likelihood. `None` when no source
-/// has a finite likelihood.
-fn marginal_fit(systems: &[ComponentCv], threshold: f64) -> Option<CalibratedFit> {
-    let lo = threshold.max(-1.0);
-    let grid: Vec<f64> = if lo >= 1.0 {
-        vec![1.0]
-    } else {
-        (0..MARGINAL_POINTS)
-            .map(|q| lo + (1.0 - lo) * q as f64 / (MARGINAL_POINTS - 1) as f64)
-            .collect()
-    };
+/// lam marginalised per source over `quadrature` (its prior times the CV
+/// likelihood), sources weighted by pseudo-BMA on their marginal CV
+/// likelihood. `None` when no source has a finite likelihood.
+fn marginal_fit(systems: &[ComponentCv], quadrature: &Quadrature) -> Option<CalibratedFit> {
+    let grid = &quadrature.lambdas;
     let mut components = Vec::new();
     let mut densities = Vec::new();
     let mut evidence = Vec::new();
     for (i, system) in systems.iter().enumerate() {
         let per_lambda: Vec<Vec<f64>> = grid.iter().map(|&l| system.log_densities(l)).collect();
-        let likelihood: Vec<f64> = per_lambda.iter().map(|d| d.iter().sum()).collect();
+        // log prior + log CV likelihood per node.
+        let likelihood: Vec<f64> = per_lambda
+            .iter()
+            .zip(&quadrature.log_prior)
+            .map(|(d, p)| p + d.iter().sum::<f64>())
+            .collect();
         let total = log_sum_exp(&likelihood);
         if !total.is_finite() {
             continue;
         }
-        evidence.push(total - (grid.len() as f64).ln());
+        evidence.push(total);
         for (q, d) in per_lambda.into_iter().enumerate() {
             components.push((
                 evidence.len() - 1,
@@ -386,6 +452,24 @@ mod tests {
     fn pseudo_bma_weights_follow_the_elpd_differences() {
         let w = pseudo_bma_weights(&[-10.0, -10.0 - 2f64.ln()]);
         assert!((w[0] - 2.0 / 3.0).abs() < 1e-12 && (w[1] - 1.0 / 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_open_quadrature_gives_lam_0_the_dissimilar_prior() {
+        let q = open_quadrature(0.8);
+        let expected = [0.0, 0.8, 0.85, 0.9, 0.95, 1.0];
+        assert_eq!(q.lambdas.len(), expected.len());
+        for (got, want) in q.lambdas.iter().zip(expected) {
+            assert!((got - want).abs() < 1e-15, "{:?}", q.lambdas);
+        }
+        let prior: Vec<f64> = q.log_prior.iter().map(|p| p.exp()).collect();
+        assert!((prior.iter().sum::<f64>() - 1.0).abs() < 1e-15);
+        assert!((prior[0] - DISSIMILAR_PRIOR).abs() < 1e-15);
+        assert!(prior[1..].iter().all(|p| (p - 0.85 / 5.0).abs() < 1e-15));
+        // lam_th at or below 0: nothing is "dissimilar", the guarded grid.
+        let q = open_quadrature(0.0);
+        assert_eq!(q.lambdas, guarded_quadrature(0.0).lambdas);
+        assert_eq!(q.lambdas, [0.0, 0.25, 0.5, 0.75, 1.0]);
     }
 
     #[test]

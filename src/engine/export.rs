@@ -229,8 +229,15 @@ pub struct ModelExport {
     pub seed: u64,
     /// Search sizes.
     pub search: SearchExport,
-    /// One per source, weight 0 below the threshold.
+    /// One per (source, lambda); under every method but `marginal_open`
+    /// a component below the threshold has weight 0.
     pub components: Vec<ComponentExport>,
+    /// The weight of the components with lambda below `lambda_threshold`:
+    /// how much of the mixture says no source is similar (method.md
+    /// §10.1). 0 for the guarded methods; records written before it was
+    /// exported are guarded, so it reads as 0 there too.
+    #[serde(default)]
+    pub dissimilar_weight: f64,
     /// Number of target training samples.
     pub n_target: usize,
     /// The exact training sets, when requested.
@@ -312,6 +319,7 @@ impl ModelExport {
                 folds: result.folds,
             },
             components,
+            dissimilar_weight: result.model.weight_below(labels.lambda_threshold),
             n_target: target.len(),
             training_data,
         })

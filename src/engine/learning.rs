@@ -245,9 +245,10 @@ pub fn learn(
     };
     let (model, lambdas, sigma_t, objective) = match options.method {
         LearningMethod::Paper | LearningMethod::Refined => search.paper()?,
-        LearningMethod::Stacking | LearningMethod::PseudoBma | LearningMethod::Marginal => {
-            search.calibrated()?
-        }
+        LearningMethod::Stacking
+        | LearningMethod::PseudoBma
+        | LearningMethod::Marginal
+        | LearningMethod::MarginalOpen => search.calibrated()?,
     };
     Ok(LearningResult {
         model,

@@ -154,6 +154,15 @@ impl MsTgpr {
         &self.sources
     }
 
+    /// The weight of the components whose lambda is below `threshold`:
+    /// how much of the mixture says no source is similar (method.md §10.1).
+    pub fn weight_below(&self, threshold: f64) -> f64 {
+        self.sources
+            .iter()
+            .filter(|s| s.lambda < threshold)
+            .fold(0.0, |total, s| total + s.weight)
+    }
+
     /// The components with positive weight.
     pub fn active_components(&self) -> impl Iterator<Item = (&SourceWeight, &TransferGpr)> {
         self.active.iter().map(|(i, t)| (&self.sources[*i], t))

@@ -81,8 +81,11 @@ fn default_threshold() -> f64 {
     crate::domain::mission::DEFAULT_LAMBDA_THRESHOLD
 }
 
+/// What a record without a method was written under: `marginal`, the
+/// default until `marginal_open` replaced it (a record read back keeps its
+/// method, whatever today's default).
 fn default_learning() -> LearningMethod {
-    crate::engine::calibrated::RECOMMENDED
+    LearningMethod::Marginal
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -330,6 +330,19 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
             );
         }
         assert_eq!(lambdas.as_object().unwrap().len(), exported.len());
+        // The share no similar source carries, as exported.
+        let dissimilar = browser
+            .eval(&format!(
+                "Number(document.querySelector('#bars-{index} figure.weight-bars').dataset.dissimilar)"
+            ))
+            .await;
+        let api_dissimilar = model["model"]["dissimilar_weight"].as_f64().unwrap();
+        assert!(
+            dissimilar
+                .as_f64()
+                .is_some_and(|d| (d - api_dissimilar).abs() <= 1e-12),
+            "{index} weight below lam_th: page {dissimilar}, API {api_dissimilar}"
+        );
         let rows = browser
             .eval(&format!(
                 "document.querySelectorAll('#history-{index} tr[data-version]').length"

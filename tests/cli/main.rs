@@ -417,7 +417,14 @@ fn tiny_library_runs_every_evaluation_end_to_end() {
                 .collect();
             assert_eq!(
                 methods,
-                ["paper", "refined", "stacking", "pseudo_bma", "marginal"]
+                [
+                    "paper",
+                    "refined",
+                    "stacking",
+                    "pseudo_bma",
+                    "marginal",
+                    "marginal_open"
+                ]
             );
             for m in t["methods"].as_array().unwrap() {
                 assert!(m["covered"].as_u64().unwrap() <= n_test);

@@ -32,7 +32,18 @@ fn assert_detail_is_export(detail: &pb::ModelDetail, export: &Value) {
     assert_eq!(json!(detail.folds), export["search"]["folds"]);
     assert_eq!(json!(detail.sigma_grid), export["search"]["sigma_grid"]);
     assert_eq!(json!(detail.n_target), export["n_target"]);
+    assert!(close(
+        detail.dissimilar_weight,
+        &export["dissimilar_weight"]
+    ));
     let components = export["components"].as_array().unwrap();
+    // The weight below lam_th is the components' own, summed.
+    let below: f64 = components
+        .iter()
+        .filter(|c| c["lambda"].as_f64().unwrap() < detail.lambda_threshold)
+        .map(|c| c["weight"].as_f64().unwrap())
+        .sum();
+    assert!((below - detail.dissimilar_weight).abs() <= 1e-12, "{below}");
     assert_eq!(detail.components.len(), components.len());
     for (typed, json) in detail.components.iter().zip(components) {
         assert_eq!(typed.source, json["source"]);

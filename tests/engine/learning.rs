@@ -158,8 +158,18 @@ fn every_method_reports_the_objective_it_reached_and_refined_beats_the_search() 
         let w: Vec<f64> = r.model.sources().iter().map(|s| s.weight).collect();
         assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{w:?}");
         for s in r.model.sources() {
-            assert!(s.weight == 0.0 || s.lambda >= 0.3, "guard: {s:?}");
+            // marginal_open alone keeps weight below lam_th, at lam = 0.
+            let guarded = method != LearningMethod::MarginalOpen;
+            assert!(
+                s.weight == 0.0 || s.lambda >= 0.3 || (!guarded && s.lambda == 0.0),
+                "guard: {s:?}"
+            );
             assert!((-1.0..=1.0).contains(&s.lambda));
+        }
+        let below = r.model.weight_below(0.3);
+        match method {
+            LearningMethod::MarginalOpen => assert!(below > 0.0 && below < 1.0, "{below}"),
+            _ => assert_eq!(below, 0.0),
         }
         objectives.push(r.objective);
     }

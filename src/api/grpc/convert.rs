@@ -132,6 +132,7 @@ fn detail_to(m: &ModelExport) -> pb::ModelDetail {
         method: m.method.clone(),
         sigma_t: m.sigma_t,
         lambda_threshold: m.lambda_threshold,
+        dissimilar_weight: m.dissimilar_weight,
         objective: m.objective,
         seed: m.seed,
         lambda_candidates: m.search.lambda_candidates as u64,

@@ -121,7 +121,7 @@ struct IndexRequest {
     #[serde(default)]
     #[schema(value_type = Option<LambdaThreshold>)]
     lambda_threshold: Option<f64>,
-    /// The learning method (default `marginal`).
+    /// The learning method (default `marginal_open`).
     #[serde(default)]
     #[schema(value_type = Option<LearningMethod>)]
     learning: Option<String>,

@@ -242,6 +242,11 @@ export function perSource(components) {
   }));
 }
 
+/** A share in [0, 1] as a percentage with one decimal. */
+function percent(share) {
+  return `${(100 * share).toFixed(1)}%`;
+}
+
 function drawBars(holder, index, exported) {
   const sources = perSource(exported.components || []);
   const items = (kind) => sources.filter((s) => s[kind] !== null).map((s) => ({
@@ -251,13 +256,16 @@ function drawBars(holder, index, exported) {
     data: { index, source: s.source, value: s[kind], components: s.components },
   }));
   const spread = sources.some((s) => s.components > 1);
+  // The weight the mixture gives "no source is similar" (0 when guarded).
+  const dissimilar = exported.dissimilar_weight || 0;
   const what = spread ? "posterior mean lam per source" : "lam per source";
   holder.replaceChildren(
     figure(`${index}: ${what} (${exported.method}; dashed: lam_th)`,
       barChart({ max: 1, items: items("lambda"), marker: { value: exported.lambda_threshold, label: `lam_th ${exported.lambda_threshold}` } }),
       { class: "lambda-bars", "data-index": index }),
-    figure(`${index}: mixture weight per source`, barChart({ max: 1, items: items("weight") }),
-      { class: "weight-bars", "data-index": index }));
+    figure(`${index}: mixture weight per source; no similar source (lam < lam_th): ${percent(dissimilar)}`,
+      barChart({ max: 1, items: items("weight") }),
+      { class: "weight-bars", "data-index": index, "data-dissimilar": dissimilar }));
 }
 
 function drawHistory(holder, index, model) {
