@@ -43,8 +43,8 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Learning method of the MS-TGPR models of evaluations 1-5 (paper, the
-    /// default, as they reproduce the paper; or marginal, refined, stacking,
-    /// pseudo_bma). `loo` always runs every method.
+    /// default, as they reproduce the paper; or marginal_open, marginal,
+    /// refined, stacking, pseudo_bma). `loo` always runs every method.
     #[arg(long, default_value = "paper", value_parser = super::parse_learning)]
     pub learning: LearningMethod,
     /// When a source is fitted sparse.
@@ -130,6 +130,10 @@ fn run_one(ctx: &EvaluationContext<'_>, which: &str, out: &Path) -> Result<Strin
                 .collect::<Vec<_>>()
                 .join("\n");
             save(out, "loo", &md, &reports)?;
+            for report in &reports {
+                let name = format!("loo_pit_{}.svg", report.index.name());
+                save_figure(out, &name, figures::pit_histograms(report))?;
+            }
             md
         }
         "3" => {

@@ -1,8 +1,10 @@
 //! Leave one surface out (issue 5): every surface of the library in turn as
 //! the target, all the others as sources, target training below 5 degrees,
 //! test at and above; each learning method scored by RMSE, LOGLIK, KLD, the
-//! share of test points inside its 95% interval, and (slip) the recall of
-//! truly high slip at p_th = 0.1.
+//! share of test points inside its 95% interval and the interval's mean
+//! width (coverage is never bought with useless intervals), the PIT values
+//! of the test points, and (slip) the recall of truly high slip at
+//! p_th = 0.1.
 
 use serde::{Deserialize, Serialize};
 
@@ -36,6 +38,14 @@ pub struct MethodResult {
     pub scores: Scores,
     /// Test points inside the central 95% interval.
     pub covered: usize,
+    /// Mean width of the central 95% interval over the test points.
+    pub mean_width: f64,
+    /// The probability integral transform of each test point, F(y): a
+    /// calibrated method's are uniform on [0, 1].
+    pub pit: Vec<f64>,
+    /// Weight of the components with lam below lam_th: how much of the
+    /// mixture says no source is similar.
+    pub dissimilar_weight: f64,
     /// High-slip confusion at p_th (slip only).
     pub confusion: Option<ConfusionMatrix>,
     /// The weights it gave, per source.
@@ -93,14 +103,20 @@ pub fn run(
             let learned = learn(&sources, &split.train, &options)?;
             let prediction = learned.model.predict(split.test.x())?;
             let at_test = mixtures_of(&prediction);
-            let covered = at_test
+            let intervals: Vec<(f64, f64)> =
+                at_test.iter().map(|m| m.central_interval(LEVEL)).collect();
+            let covered = intervals
                 .iter()
                 .zip(split.test.y())
-                .filter(|(m, y)| {
-                    let (lo, hi) = m.central_interval(LEVEL);
-                    lo <= **y && **y <= hi
-                })
+                .filter(|((lo, hi), y)| lo <= *y && *y <= hi)
                 .count();
+            let mean_width = intervals.iter().map(|(lo, hi)| hi - lo).sum::<f64>()
+                / intervals.len().max(1) as f64;
+            let pit = at_test
+                .iter()
+                .zip(split.test.y())
+                .map(|(m, &y)| m.cdf(y))
+                .collect();
             let confusion = if index == Index::Slip {
                 let labels: Vec<_> = at_test
                     .iter()
@@ -118,6 +134,9 @@ pub fn run(
                 method,
                 scores: score(&at_test, &split.test, &truth.model)?,
                 covered,
+                mean_width,
+                pit,
+                dissimilar_weight: learned.model.weight_below(lambda_threshold),
                 confusion,
                 weights: learned
                     .model
@@ -153,6 +172,8 @@ pub struct MethodSummary {
     pub recall_losses: Vec<String>,
     /// Coverage of the 95% interval over all test points.
     pub coverage: f64,
+    /// Mean 95% interval width over all test points.
+    pub mean_width: f64,
     /// The target it covers worst, and the coverage over all the others'
     /// test points: how much one target outside the library weighs.
     pub coverage_without_worst: (String, f64),
@@ -168,7 +189,7 @@ pub fn summarize(report: &LooReport) -> Vec<MethodSummary> {
         .map(|(m, &method)| {
             let mut wins = 0;
             let mut losses = Vec::new();
-            let (mut covered, mut total, mut loglik) = (0, 0, 0.0);
+            let (mut covered, mut total, mut loglik, mut width) = (0, 0, 0.0, 0.0);
             for t in &report.targets {
                 let (paper, this) = (&t.methods[0], &t.methods[m]);
                 if this.scores.loglik > paper.scores.loglik {
@@ -182,6 +203,7 @@ pub fn summarize(report: &LooReport) -> Vec<MethodSummary> {
                 }
                 covered += this.covered;
                 total += t.n_test;
+                width += this.mean_width * t.n_test as f64;
                 loglik += this.scores.loglik;
             }
             let worst = report
@@ -199,6 +221,7 @@ pub fn summarize(report: &LooReport) -> Vec<MethodSummary> {
                 loglik_wins: wins,
                 recall_losses: losses,
                 coverage: covered as f64 / total.max(1) as f64,
+                mean_width: width / total.max(1) as f64,
                 coverage_without_worst: (
                     worst.0,
                     (covered - worst.1) as f64 / (total - worst.2).max(1) as f64,
@@ -235,11 +258,11 @@ pub fn markdown(report: &LooReport) -> String {
             String::new()
         }
     );
-    out.push_str("| target | n train/test | method | RMSE | LOGLIK | KLD | coverage | recall |\n|---|---|---|---|---|---|---|---|\n");
+    out.push_str("| target | n train/test | method | RMSE | LOGLIK | KLD | coverage | mean 95% width | weight below lam_th | recall |\n|---|---|---|---|---|---|---|---|---|---|\n");
     for t in &report.targets {
         for r in &t.methods {
             out.push_str(&format!(
-                "| {} | {}/{} | {} | {:.4} | {:.2} | {:.2} | {:.2} | {} |\n",
+                "| {} | {}/{} | {} | {:.4} | {:.2} | {:.2} | {:.2} | {:.4} | {:.2} | {} |\n",
                 t.target,
                 t.n_train,
                 t.n_test,
@@ -248,14 +271,16 @@ pub fn markdown(report: &LooReport) -> String {
                 r.scores.loglik,
                 r.scores.kld,
                 r.covered as f64 / t.n_test.max(1) as f64,
+                r.mean_width,
+                r.dissimilar_weight,
                 fmt_recall(&r.confusion)
             ));
         }
     }
-    out.push_str("\n| method | LOGLIK wins over paper | recall below paper on | 95% coverage, all test points | without the worst-covered target | total LOGLIK |\n|---|---|---|---|---|---|\n");
+    out.push_str("\n| method | LOGLIK wins over paper | recall below paper on | 95% coverage, all test points | without the worst-covered target | mean 95% width, all test points | total LOGLIK |\n|---|---|---|---|---|---|---|\n");
     for s in summarize(report) {
         out.push_str(&format!(
-            "| {} | {}/{} | {} | {:.3} | {:.3} ({}) | {:.1} |\n",
+            "| {} | {}/{} | {} | {:.3} | {:.3} ({}) | {:.4} | {:.1} |\n",
             s.method.name(),
             s.loglik_wins,
             report.targets.len(),
@@ -267,6 +292,7 @@ pub fn markdown(report: &LooReport) -> String {
             s.coverage,
             s.coverage_without_worst.1,
             s.coverage_without_worst.0,
+            s.mean_width,
             s.loglik_total
         ));
     }

@@ -4,6 +4,7 @@ use plotters::prelude::*;
 
 use super::chart::{PALETTE, Series, panel};
 use crate::evaluation::curves::Curve;
+use crate::evaluation::leave_one_out::LooReport;
 use crate::evaluation::reference_models::ReferenceReport;
 use crate::evaluation::risk_classification::RiskReport;
 use crate::evaluation::source_count::SourceCountReport;
@@ -329,6 +330,79 @@ pub fn risk(report: &RiskReport) -> Drawn {
             "p_th",
             Some((-0.05, 1.05)),
         )?;
+        Ok(())
+    })
+}
+
+/// Bins of the PIT histograms.
+const PIT_BINS: usize = 10;
+
+/// The PIT histogram of one method over every target's test points, as a
+/// density (1 everywhere when calibrated), drawn as steps.
+fn pit_steps(report: &LooReport, method: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut counts = [0usize; PIT_BINS];
+    for t in &report.targets {
+        for &u in &t.methods[method].pit {
+            counts[((u * PIT_BINS as f64) as usize).min(PIT_BINS - 1)] += 1;
+        }
+    }
+    let total = counts.iter().sum::<usize>().max(1) as f64;
+    let mut x = Vec::with_capacity(2 * PIT_BINS);
+    let mut y = Vec::with_capacity(2 * PIT_BINS);
+    for (b, &c) in counts.iter().enumerate() {
+        let density = c as f64 * PIT_BINS as f64 / total;
+        x.extend([b as f64 / PIT_BINS as f64, (b + 1) as f64 / PIT_BINS as f64]);
+        y.extend([density, density]);
+    }
+    (x, y)
+}
+
+/// Leave one surface out: each method's PIT histogram over all test
+/// points. Too many values near 0 and 1 (a U) is an overconfident method,
+/// a hump in the middle an underconfident one.
+pub fn pit_histograms(report: &LooReport) -> Drawn {
+    let methods: Vec<&str> = report
+        .targets
+        .first()
+        .map(|t| t.methods.iter().map(|m| m.method.name()).collect())
+        .unwrap_or_default();
+    let steps: Vec<(Vec<f64>, Vec<f64>)> =
+        (0..methods.len()).map(|m| pit_steps(report, m)).collect();
+    let cols = 3;
+    let rows = methods.len().div_ceil(cols).max(1);
+    let y_max = steps
+        .iter()
+        .flat_map(|(_, y)| y.iter().copied())
+        .fold(2.0, f64::max);
+    svg((1050, 280 * rows as u32), |root| {
+        for ((area, name), (x, y)) in root
+            .split_evenly((rows, cols))
+            .iter()
+            .zip(&methods)
+            .zip(&steps)
+        {
+            let series = [
+                Series::Line {
+                    x,
+                    y,
+                    color: PALETTE[0],
+                    label: String::new(),
+                },
+                Series::Level {
+                    y: 1.0,
+                    color: PALETTE[6],
+                    label: "calibrated".into(),
+                },
+            ];
+            panel(
+                area,
+                &format!("{name}: {} PIT", y_name(report.index)),
+                "F(y) at the test point",
+                "density",
+                Some((0.0, y_max * 1.05)),
+                &series,
+            )?;
+        }
         Ok(())
     })
 }
