@@ -16,7 +16,10 @@ cleanup() {
 trap cleanup EXIT
 
 start_travd() {
-  cargo build --locked --quiet --bin travd
+  # The binary `cargo test` builds, with the same features (dev-dependencies
+  # included): `cargo build` resolves features without them and rebuilt
+  # part of the tree, 70 s of a CI run.
+  cargo test --locked --no-run --quiet
   read -r HTTP GRPC OPS < <(python3 -c "
 import socket
 ports = []

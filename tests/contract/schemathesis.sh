@@ -21,11 +21,14 @@ if [ "${1:-}" = "--install" ]; then exit 0; fi
 
 source tests/common/travd.sh
 
+# The binary `cargo test` builds (tests/common/travd.sh says why not
+# `cargo run`).
+cargo test --locked --no-run --quiet
 TOKEN=schemathesis-admin-token
 cat > "$WORK/travd.toml" <<TOML
 [[tokens]]
 name = "schemathesis"
-sha256 = "$(printf %s "$TOKEN" | cargo run --locked --quiet --bin travd -- hash-token)"
+sha256 = "$(printf %s "$TOKEN" | target/debug/travd hash-token)"
 scopes = ["admin"]
 TOML
 start_travd --config "$WORK/travd.toml"
