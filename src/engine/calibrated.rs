@@ -326,14 +326,15 @@ fn guarded_quadrature(threshold: f64) -> Quadrature {
 /// [lam_th, 1] hold 1 - [`DISSIMILAR_PRIOR`] of the prior, uniformly; the
 /// nodes of [`DISSIMILAR_LAMBDAS`] below lam_th hold the rest.
 fn open_quadrature(threshold: f64) -> Quadrature {
-    let similar = guarded_quadrature(threshold).lambdas;
+    let guarded = guarded_quadrature(threshold);
     let low: Vec<f64> = DISSIMILAR_LAMBDAS
         .into_iter()
         .filter(|&l| l < threshold)
         .collect();
     if low.is_empty() {
-        return guarded_quadrature(threshold);
+        return guarded;
     }
+    let similar = guarded.lambdas;
     let mut log_prior = vec![(DISSIMILAR_PRIOR / low.len() as f64).ln(); low.len()];
     log_prior.extend(vec![
         ((1.0 - DISSIMILAR_PRIOR) / similar.len() as f64).ln();
