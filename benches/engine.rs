@@ -151,6 +151,13 @@ fn marginal_prediction(c: &mut Criterion) {
         b.iter(|| model.predict(black_box(one.as_ref())).expect("predicts"))
     });
     group.sample_size(10);
+    group.bench_function("10000_points_components_only", |b| {
+        b.iter(|| model.predict(black_box(many.as_ref())).expect("predicts"))
+    });
+    let pm = model.predict(many.as_ref()).expect("predicts");
+    group.bench_function("10000_points_summary_only", |b| {
+        b.iter(|| summarize(black_box(&pm), many.as_ref(), Some(0.6)))
+    });
     group.bench_function("10000_points", |b| {
         b.iter(|| {
             let p = model.predict(black_box(many.as_ref())).expect("predicts");

@@ -4,6 +4,7 @@
 //! Gaussian.
 
 use super::normal;
+use super::simd::{MulAdd, Vectorizable, vectorized};
 
 /// `sum_i w_i N(m_i, v_i)` with weights summing to one.
 #[derive(Debug, Clone, PartialEq)]
@@ -74,28 +75,24 @@ impl Mixture {
 
     /// P(Y >= y), accurate in the upper tail.
     pub fn sf(&self, y: f64) -> f64 {
-        self.components()
-            .map(|(w, m, v)| w * normal::sf((y - m) / v.sqrt()))
-            .sum::<f64>()
-            .clamp(0.0, 1.0)
+        survival(&self.weights, &self.means, &self.variances, y)
     }
 
     /// The p-quantile, by safeguarded Halley iteration on the CDF inside a
     /// bracket that always contains it. `p` is clamped into (0, 1).
     pub fn quantile(&self, p: f64) -> f64 {
-        Standardised::of(self).quantile(p, self.mean(), self.variance().sqrt())
+        let mut parts = Standardised::default();
+        parts.refill(&self.weights, &self.means, &self.variances);
+        let [q] = parts.quantiles([p], self.mean(), self.variance().sqrt());
+        q
     }
 
     /// The central interval holding probability `level` (0.95 for the 95%
     /// interval): the (1-level)/2 and (1+level)/2 quantiles.
     pub fn central_interval(&self, level: f64) -> (f64, f64) {
-        let tail = 0.5 * (1.0 - level);
-        let parts = Standardised::of(self);
-        let (mean, sd) = (self.mean(), self.variance().sqrt());
-        (
-            parts.quantile(tail, mean, sd),
-            parts.quantile(1.0 - tail, mean, sd),
-        )
+        IntervalSolver::default()
+            .solve(&self.weights, &self.means, &self.variances, level)
+            .interval
     }
 
     /// Conditional value at risk of the upper tail: `E[Y | Y >= q_alpha]`,
@@ -133,38 +130,153 @@ pub fn moments(weights: &[f64], means: &[f64], variances: &[f64]) -> (f64, f64) 
     (mean, variance)
 }
 
-/// A mixture's components as `(w, m, 1/s)`, made once for a root search
-/// that evaluates the CDF many times.
-struct Standardised(Vec<(f64, f64, f64)>);
+/// `P(Y >= y)` for `sum w_i N(m_i, v_i)` given as slices, accurate in the
+/// upper tail.
+pub fn survival(weights: &[f64], means: &[f64], variances: &[f64], y: f64) -> f64 {
+    weights
+        .iter()
+        .zip(means)
+        .zip(variances)
+        .map(|((w, m), v)| w * normal::sf((y - m) / v.max(f64::MIN_POSITIVE).sqrt()))
+        .sum::<f64>()
+        .clamp(0.0, 1.0)
+}
+
+/// A mixture's moments and central interval.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MixtureStatistics {
+    /// Mean.
+    pub mean: f64,
+    /// Variance.
+    pub variance: f64,
+    /// The central interval of the level asked for.
+    pub interval: (f64, f64),
+}
+
+/// Central intervals of one mixture after another, given as slices, with
+/// one buffer for all: a query's points summarised without an allocation
+/// per point.
+#[derive(Debug, Default)]
+pub struct IntervalSolver {
+    parts: Standardised,
+}
+
+impl IntervalSolver {
+    /// The moments and the central interval holding probability `level` of
+    /// `sum w_i N(m_i, v_i)`: its (1-level)/2 and (1+level)/2 quantiles.
+    pub fn solve(
+        &mut self,
+        weights: &[f64],
+        means: &[f64],
+        variances: &[f64],
+        level: f64,
+    ) -> MixtureStatistics {
+        let tail = 0.5 * (1.0 - level);
+        let (mean, variance) = moments(weights, means, variances);
+        let sd = variance.sqrt();
+        self.parts.refill(weights, means, variances);
+        MixtureStatistics {
+            mean,
+            variance,
+            interval: {
+                let [lo, hi] = self.parts.quantiles([tail, 1.0 - tail], mean, sd);
+                (lo, hi)
+            },
+        }
+    }
+}
+
+/// A mixture's components as weights, means and `1/s`, made once for a
+/// root search that evaluates the CDF many times; one array each, so the
+/// loops over them vectorise.
+#[derive(Debug, Default)]
+struct Standardised {
+    weight: Vec<f64>,
+    mean: Vec<f64>,
+    inv_sd: Vec<f64>,
+}
 
 impl Standardised {
-    fn of(mixture: &Mixture) -> Self {
-        Self(
-            mixture
-                .components()
-                .map(|(w, m, v)| (w, m, 1.0 / v.sqrt()))
-                .collect(),
-        )
+    fn refill(&mut self, weights: &[f64], means: &[f64], variances: &[f64]) {
+        self.weight.clear();
+        self.weight.extend_from_slice(weights);
+        self.mean.clear();
+        self.mean.extend_from_slice(means);
+        self.inv_sd.clear();
+        self.inv_sd.extend(
+            variances
+                .iter()
+                .map(|v| 1.0 / v.max(f64::MIN_POSITIVE).sqrt()),
+        );
+    }
+
+    /// The `ps`-quantiles (see [`Self::quantile`]), the root searches
+    /// compiled for the best instruction set at hand.
+    fn quantiles<const N: usize>(&self, ps: [f64; N], mean: f64, sd: f64) -> [f64; N] {
+        struct Search<'a, const N: usize> {
+            parts: &'a Standardised,
+            ps: [f64; N],
+            mean: f64,
+            sd: f64,
+        }
+        impl<const N: usize> Vectorizable for Search<'_, N> {
+            type Output = [f64; N];
+            #[inline(always)]
+            fn run<M: MulAdd, S: pulp::Simd>(self, _simd: S) -> [f64; N] {
+                // A loop, not a closure: a closure is compiled apart,
+                // without the instruction set this body is compiled for.
+                let mut out = [0.0; N];
+                for (q, p) in out.iter_mut().zip(self.ps) {
+                    *q = self.parts.quantile::<M>(p, self.mean, self.sd);
+                }
+                out
+            }
+        }
+        vectorized(Search {
+            parts: self,
+            ps,
+            mean,
+            sd,
+        })
     }
 
     /// `F(y)` and its first three derivatives: the CDF, the density
     /// `sum w phi(z) / s`, its slope `-sum w phi(z) z / s^2` and curvature
     /// `sum w phi(z) (z^2 - 1) / s^3`, from one pass.
-    fn cdf_with_derivatives(&self, y: f64) -> [f64; 4] {
+    #[inline(always)]
+    fn cdf_with_derivatives<M: MulAdd>(&self, y: f64) -> [f64; 4] {
         const CHUNK: usize = 16;
         let [mut cdf, mut pdf, mut slope, mut curvature] = [0.0; 4];
-        for parts in self.0.chunks(CHUNK) {
-            // The densities' exponentials a chunk at a time, vectorised.
+        let chunks = self
+            .weight
+            .chunks(CHUNK)
+            .zip(self.mean.chunks(CHUNK))
+            .zip(self.inv_sd.chunks(CHUNK));
+        for ((weight, mean), inv_sd) in chunks {
+            // A chunk at a time, the per-component work in loops without a
+            // running sum, which vectorise: the exponentials, then the CDFs.
+            let n = weight.len();
             let mut z = [0.0; CHUNK];
             let mut density = [0.0; CHUNK];
-            for ((z, d), &(_, m, inv_s)) in z.iter_mut().zip(&mut density).zip(parts) {
+            for ((z, d), (m, inv_s)) in z.iter_mut().zip(&mut density).zip(mean.iter().zip(inv_sd))
+            {
                 *z = (y - m) * inv_s;
                 *d = -0.5 * *z * *z;
             }
-            normal::exp_nonpositive_in_place(&mut density[..parts.len()]);
-            for ((&z, &e), &(w, _, inv_s)) in z.iter().zip(&density).zip(parts) {
+            normal::exp_nonpositive::<M>(&mut density[..n]);
+            let mut phi = [0.0; CHUNK];
+            for ((phi, &z), &e) in phi[..n].iter_mut().zip(&z).zip(&density) {
+                // The root search needs F to absolute accuracy only.
+                *phi = normal::cdf_from_density_exp(z, e);
+            }
+            for (((&z, &e), &phi), (&w, &inv_s)) in z
+                .iter()
+                .zip(&density)
+                .zip(&phi)
+                .zip(weight.iter().zip(inv_sd))
+            {
                 let density = w * e * normal::INV_SQRT_2PI * inv_s;
-                cdf += w * normal::cdf(z);
+                cdf += w * phi;
                 pdf += density;
                 slope -= density * z * inv_s;
                 curvature += density * (z * z - 1.0) * inv_s * inv_s;
@@ -183,14 +295,15 @@ impl Standardised {
     /// l and the point is returned without another evaluation. A step more
     /// than twice or less than half Newton's is replaced by Newton's, and
     /// one that leaves the bracket bisects.
-    fn quantile(&self, p: f64, mean: f64, sd: f64) -> f64 {
+    #[inline(always)]
+    fn quantile<M: MulAdd>(&self, p: f64, mean: f64, sd: f64) -> f64 {
         const SETTLED: f64 = 1e-4;
         let p = p.clamp(1e-15, 1.0 - 1e-15);
         let (mut lo, mut hi) = self.bracket(p);
         // Start from the moment-matched Gaussian: exact for one component.
         let mut x = (mean + normal::quantile_approx(p) * sd).clamp(lo, hi);
         for _ in 0..200 {
-            let [cdf, d1, d2, d3] = self.cdf_with_derivatives(x);
+            let [cdf, d1, d2, d3] = self.cdf_with_derivatives::<M>(x);
             let f = cdf - p;
             if f.abs() <= 1e-15 {
                 return x;
@@ -235,10 +348,11 @@ impl Standardised {
     /// component p-quantile and at least p at the largest. The normal
     /// quantile's approximation (relative error ~1e-9) is padded by 1e-6
     /// sd on each side.
+    #[inline(always)]
     fn bracket(&self, p: f64) -> (f64, f64) {
         let z = normal::quantile_approx(p);
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for &(_, m, inv_s) in &self.0 {
+        for (&m, &inv_s) in self.mean.iter().zip(&self.inv_sd) {
             lo = lo.min(m + (z - 1e-6) / inv_s);
             hi = hi.max(m + (z + 1e-6) / inv_s);
         }
@@ -330,7 +444,9 @@ mod tests {
         };
         for m in [bimodal(), spread, Mixture::gaussian(1.0, 1e-12)] {
             for p in [1e-15, 1e-6, 0.025, 0.5, 0.975, 1.0 - 1e-12] {
-                let (lo, hi) = Standardised::of(&m).bracket(p);
+                let mut parts = Standardised::default();
+                parts.refill(&m.weights, &m.means, &m.variances);
+                let (lo, hi) = parts.bracket(p);
                 assert!(m.cdf(lo) <= p && m.cdf(hi) >= p, "p {p}: [{lo}, {hi}]");
                 let q = m.quantile(p);
                 assert!(lo <= q && q <= hi);

@@ -77,6 +77,101 @@ pub fn sf(z: f64) -> f64 {
     0.5 * libm::erfc(z / SQRT_2)
 }
 
+/// `Phi(z)` given `e = exp(-z^2 / 2)`, branch-free so that a loop over it
+/// vectorises: the mixture's root search already has `e` for the density,
+/// and this is the CDF's share at the cost of a few multiply-adds.
+///
+/// W. J. Cody's rational approximations (Math. Comp. 23, 1969) for
+/// `erfc(x)`, `x = |z| / sqrt(2)`, each computed and the right one picked:
+/// `1 - x A(x^2) / B(x^2)` for `x <= 0.46875`, `e C(x) / D(x)` up to 4 and
+/// `e (1/sqrt(pi) - P(1/x^2) / (x^2 Q(1/x^2))) / x` beyond (relative error
+/// of each below 1e-16). Absolute error below 3e-16 everywhere; relative
+/// error in the lower tail grows like `z^2 eps` through `e`'s rounded
+/// exponent (1.3e-14 at z = -8), so [`cdf`] stays the choice where a tail
+/// probability itself is the answer.
+// Cody's coefficients as published, digit for digit.
+#[allow(clippy::excessive_precision)]
+#[inline(always)]
+pub fn cdf_from_density_exp(z: f64, e: f64) -> f64 {
+    const A: [f64; 5] = [
+        1.857_777_061_846_031_5e-1,
+        3.161_123_743_870_565_6,
+        1.138_641_541_510_501_6e2,
+        3.774_852_376_853_020_2e2,
+        3.209_377_589_138_469_5e3,
+    ];
+    const B: [f64; 4] = [
+        2.360_129_095_234_412e1,
+        2.440_246_379_344_441_7e2,
+        1.282_616_526_077_372_3e3,
+        2.844_236_833_439_170_6e3,
+    ];
+    const C: [f64; 9] = [
+        2.153_115_354_744_038_5e-8,
+        5.641_884_969_886_701e-1,
+        8.883_149_794_388_376,
+        6.611_919_063_714_163e1,
+        2.986_351_381_974_001_3e2,
+        8.819_522_212_417_691e2,
+        1.712_047_612_634_070_6e3,
+        2.051_078_377_826_071_5e3,
+        1.230_339_354_797_997_3e3,
+    ];
+    const D: [f64; 8] = [
+        1.574_492_611_070_983_5e1,
+        1.176_939_508_913_125e2,
+        5.371_811_018_620_099e2,
+        1.621_389_574_566_690_2e3,
+        3.290_799_235_733_459_6e3,
+        4.362_619_090_143_247e3,
+        3.439_367_674_143_721_6e3,
+        1.230_339_354_803_749_4e3,
+    ];
+    const P: [f64; 6] = [
+        1.631_538_713_730_209_8e-2,
+        3.053_266_349_612_323_4e-1,
+        3.603_448_999_498_044_4e-1,
+        1.257_817_261_112_292_5e-1,
+        1.608_378_514_874_227_7e-2,
+        6.587_491_615_298_378e-4,
+    ];
+    const Q: [f64; 5] = [
+        2.568_520_192_289_822,
+        1.872_952_849_923_467_3,
+        5.279_051_029_514_284e-1,
+        6.051_834_131_244_132e-2,
+        2.335_204_976_268_692e-3,
+    ];
+    const INV_SQRT_PI: f64 = 0.564_189_583_547_756_3;
+    let x = z.abs() * std::f64::consts::FRAC_1_SQRT_2;
+    let x2 = x * x;
+    let small = 1.0 - x * horner(&A[1..], x2, A[0]) / horner(&B, x2, 1.0);
+    let middle = e * horner(&C[1..], x, C[0]) / horner(&D, x, 1.0);
+    let inv_x2 = 1.0 / x2.max(16.0);
+    let far_ratio = inv_x2 * horner(&P[1..], inv_x2, P[0]) / horner(&Q, inv_x2, 1.0);
+    let far = e * (INV_SQRT_PI - far_ratio) / x.max(4.0);
+    let erfc = if x <= 0.468_75 {
+        small
+    } else if x <= 4.0 {
+        middle
+    } else {
+        far
+    };
+    let lower = 0.5 * erfc;
+    if z < 0.0 { lower } else { 1.0 - lower }
+}
+
+/// `lead t^n + c_0 t^(n-1) + ... + c_(n-1)` by Horner's rule (`lead` 1
+/// where Cody's polynomials have no leading coefficient).
+#[inline(always)]
+fn horner(c: &[f64], t: f64, lead: f64) -> f64 {
+    let mut acc = lead;
+    for &k in c {
+        acc = acc * t + k;
+    }
+    acc
+}
+
 /// Standard normal density phi(z).
 pub fn pdf(z: f64) -> f64 {
     exp(-0.5 * z * z) * INV_SQRT_2PI
@@ -166,5 +261,30 @@ mod tests {
             let z = quantile_approx(p);
             assert!((cdf(z) - p).abs() < 1e-8 * p.min(1.0 - p) + 1e-15, "p {p}");
         }
+    }
+
+    /// The branch-free CDF against libm's erfc on a dense grid over every
+    /// one of its three pieces and both signs: absolute error below 3e-16,
+    /// and relative error in the lower tail within the `z^2 eps` its
+    /// documentation allows.
+    #[test]
+    fn the_branch_free_cdf_matches_erfc() {
+        let mut worst_abs: f64 = 0.0;
+        for i in 0..=160_000 {
+            let z = -40.0 + i as f64 * 5e-4;
+            let mut e = [-0.5 * z * z];
+            exp_nonpositive_in_place(&mut e);
+            let got = cdf_from_density_exp(z, e[0]);
+            let want = cdf(z);
+            worst_abs = worst_abs.max((got - want).abs());
+            if z < 0.0 && want > 1e-300 {
+                let allowed = 1e-15 + 4e-16 * z * z;
+                assert!(
+                    ((got - want) / want).abs() <= allowed,
+                    "z {z}: {got} vs {want}"
+                );
+            }
+        }
+        assert!(worst_abs < 3e-16, "worst absolute error {worst_abs:e}");
     }
 }

@@ -8,9 +8,8 @@ use faer::MatRef;
 use serde::{Deserialize, Serialize};
 
 use super::fit::{default_threads, parallel_map};
-use super::mixture::moments;
+use super::mixture::{IntervalSolver, moments, survival};
 use super::mstgpr::MixturePrediction;
-use super::risk::p_risk;
 
 /// One component's part in a point's prediction.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
@@ -132,24 +131,34 @@ fn summarize_range(
     y_threshold: Option<f64>,
     range: Range<usize>,
 ) -> Vec<PointSummary> {
+    let mut solver = IntervalSolver::default();
+    // Names of this block's own: threads cloning one Arc would contend on
+    // its count, once per component and point.
+    let names: Vec<Arc<str>> = prediction
+        .components
+        .iter()
+        .map(|s| Arc::from(&*s.source))
+        .collect();
     range
         .map(|i| {
-            let obs = prediction.observation(i);
-            let (lo, hi) = obs.central_interval(0.95);
             let at = prediction.at(i);
+            let observation = solver.solve(at.weights, at.means, at.variances, 0.95);
+            let (lo, hi) = observation.interval;
             PointSummary {
                 x: (0..x.ncols()).map(|j| x[(i, j)]).collect(),
-                mean: obs.mean(),
-                variance: obs.variance(),
+                mean: observation.mean,
+                variance: observation.variance,
                 latent_variance: moments(at.weights, at.means, at.latent_variances).1,
                 interval95: [lo, hi],
-                p_risk: y_threshold.map(|t| p_risk(&obs, t)),
+                // eq. 17, as risk::p_risk has it, on the borrowed components.
+                p_risk: y_threshold.map(|t| survival(at.weights, at.means, at.variances, t)),
                 components: prediction
                     .components
                     .iter()
+                    .zip(&names)
                     .zip(at.means.iter().zip(at.variances))
-                    .map(|(s, (&mean, &variance))| ComponentSummary {
-                        source: s.source.clone(),
+                    .map(|((s, name), (&mean, &variance))| ComponentSummary {
+                        source: name.clone(),
                         lambda: s.lambda,
                         weight: s.weight,
                         mean,
