@@ -78,8 +78,8 @@ impl Mixture {
         survival(&self.weights, &self.means, &self.variances, y)
     }
 
-    /// The p-quantile, by safeguarded Halley iteration on the CDF inside a
-    /// bracket that always contains it. `p` is clamped into (0, 1).
+    /// The p-quantile, by safeguarded Householder iteration (order 3) on
+    /// the CDF inside a bracket that always contains it. `p` is clamped into (0, 1).
     pub fn quantile(&self, p: f64) -> f64 {
         let mut parts = Standardised::default();
         parts.refill(&self.weights, &self.means, &self.variances);

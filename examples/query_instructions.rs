@@ -1,0 +1,73 @@
+//! The query path's work in instructions, for `valgrind --tool=callgrind`:
+//! builds the engine bench's 19-component `marginal` model (four sources
+//! of 200, 30 target samples), then predicts 10,000 points `reps` times
+//! on one thread, with the per-point summaries (`summary`) or without
+//! (`components`). The difference of the two counts over `reps` is the
+//! summary's cost; wall time on a shared machine is not (see the README's
+//! Performance section).
+//!
+//! `cargo build --release --example query_instructions`, then
+//! `valgrind --tool=callgrind target/release/examples/query_instructions summary 4`.
+
+use std::sync::Arc;
+
+use faer::Mat;
+use travd::engine::Dataset;
+use travd::engine::calibrated::LearningMethod;
+use travd::engine::fit::{FitOptions, fit_gpr, set_thread_budget};
+use travd::engine::kernel::KernelKind;
+use travd::engine::learning::{LearningOptions, SourceModel, learn};
+use travd::engine::rng::SeededRng;
+use travd::engine::summary::summarize;
+
+/// The engine bench's synthetic sigmoid slip domain.
+fn slip_domain(n: usize, lo: f64, hi: f64, mid: f64, seed: u64) -> Dataset {
+    let mut rng = SeededRng::new(seed);
+    let rows: Vec<Vec<f64>> = (0..n).map(|_| vec![rng.uniform_in(lo, hi)]).collect();
+    let y: Vec<f64> = rows
+        .iter()
+        .map(|r| 1.0 / (1.0 + (-(r[0] - mid) / 3.0).exp()) + 0.05 * rng.normal())
+        .collect();
+    Dataset::new(&rows, &y).expect("valid")
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let with_summary = match args.next().as_deref() {
+        Some("summary") => true,
+        Some("components") => false,
+        _ => {
+            eprintln!("usage: query_instructions summary|components [reps]");
+            std::process::exit(2);
+        }
+    };
+    let reps: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(1);
+    set_thread_budget(1);
+    let sources: Vec<SourceModel> = (0..4)
+        .map(|i| {
+            let data = slip_domain(200, 0.0, 28.0, 8.0 + 2.5 * i as f64, 100 + i as u64);
+            let (model, _) = fit_gpr(data, KernelKind::SquaredExponential, &FitOptions::default())
+                .expect("fits");
+            SourceModel {
+                name: format!("s{i}"),
+                model: Arc::new(model),
+            }
+        })
+        .collect();
+    let target = slip_domain(30, 0.0, 5.0, 14.0, 7);
+    let options = LearningOptions {
+        method: LearningMethod::Marginal,
+        ..Default::default()
+    };
+    let model = learn(&sources, &target, &options).expect("learns").model;
+    let points = Mat::from_fn(10_000, 1, |i, _| 30.0 * i as f64 / 9_999.0);
+    let mut upper = 0.0;
+    for _ in 0..reps {
+        let prediction = model.predict(points.as_ref()).expect("predicts");
+        if with_summary {
+            upper += summarize(&prediction, points.as_ref(), Some(0.6))[5_000].interval95[1];
+        }
+    }
+    // Printed so the work cannot be optimised away.
+    println!("{reps} reps, sum of one point's upper bound {upper}");
+}
