@@ -8,8 +8,9 @@ use faer::{Mat, MatRef, Side};
 
 use super::data::{Dataset, Normalization, validate_queries};
 use super::error::{EngineError, Result};
+use super::joint::JointGaussian;
 use super::kernel::{CovarianceFunction, Kernel, KernelKind};
-use super::linalg::{Cholesky, a_b, column_sq_norms, dot, mat_t_vec};
+use super::linalg::{Cholesky, a_b, at_b, column_sq_norms, dot, mat_t_vec};
 use super::normal::LN_2PI;
 use super::point_basis::PointBasis;
 use super::sparse::SparsePosterior;
@@ -310,6 +311,28 @@ impl GpModel {
             .map(|(k, r)| (k - r).max(0.0))
             .collect();
         Ok((mean, var))
+    }
+
+    /// The latent mean and covariance at all rows of `x` jointly
+    /// (method.md §11.1), physical units: `k(a, b) - V_a^T V_b`.
+    pub fn predict_joint(&self, x: MatRef<'_, f64>) -> Result<JointGaussian> {
+        validate_queries(x, self.dim)?;
+        let features = self.basis_features(x);
+        let mean = mat_t_vec(features.as_ref(), self.mean_weights());
+        let v = self.project(features.as_ref());
+        let explained = at_b(v.as_ref(), v.as_ref());
+        let mut cov = self.kernel.cross(x, x);
+        let n = self.normalization;
+        for j in 0..cov.ncols() {
+            for i in 0..cov.nrows() {
+                cov[(i, j)] = n.back_variance(cov[(i, j)] - explained[(i, j)]);
+            }
+        }
+        Ok(JointGaussian::new(
+            mean.iter().map(|&m| n.back(m)).collect(),
+            cov,
+            n.back_variance(self.noise_variance),
+        ))
     }
 
     /// Predictive distribution in physical units.

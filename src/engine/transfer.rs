@@ -11,6 +11,7 @@ use faer::{Mat, MatRef};
 use super::data::validate_queries;
 use super::error::{EngineError, Result, ensure_finite};
 use super::gpr::GpModel;
+use super::joint::JointGaussian;
 use super::kernel::CovarianceFunction;
 use super::linalg::{Cholesky, at_b, column_sq_norms, mat_t_vec};
 
@@ -199,6 +200,15 @@ pub struct TransferGpr {
     beta: Vec<f64>,
 }
 
+/// [`TransferGpr::terms`]: the normalised mean, `V_*` (the source's share
+/// of the covariance) and `z = L_B^-1 c*` (the target's), one column per
+/// point.
+struct PointTerms {
+    mean: Vec<f64>,
+    v_q: Mat<f64>,
+    z: Mat<f64>,
+}
+
 /// Predictions of one component at a batch of points, physical units.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ComponentPrediction {
@@ -250,6 +260,48 @@ impl TransferGpr {
     /// `m = lam K_*S alpha + c*^T B^-1 (y_T - lam mu0)`,
     /// `v = k** - lam^2 V_*^T V_* - c*^T B^-1 c*`, `c* = K_T* - lam^2 V_T^T V_*`.
     pub fn predict_normalised(&self, x: MatRef<'_, f64>) -> Result<(Vec<f64>, Vec<f64>)> {
+        let terms = self.terms(x)?;
+        let source_reduction = column_sq_norms(terms.v_q.as_ref());
+        let target_reduction = column_sq_norms(terms.z.as_ref());
+        let var = self
+            .prior
+            .source
+            .kernel()
+            .diag(x)
+            .iter()
+            .zip(source_reduction.iter().zip(&target_reduction))
+            .map(|(k, (s, t))| (k - self.lambda * self.lambda * s - t).max(0.0))
+            .collect();
+        Ok((terms.mean, var))
+    }
+
+    /// The latent mean and covariance at all rows of `x` jointly
+    /// (method.md §11.1), physical units: the variance of
+    /// [`Self::predict_normalised`] with `k**` and the two reductions
+    /// taken between points, `k(a, b) - lam^2 V_a^T V_b - z_a^T z_b`,
+    /// `z = L_B^-1 c*`.
+    pub fn predict_joint(&self, x: MatRef<'_, f64>) -> Result<JointGaussian> {
+        let terms = self.terms(x)?;
+        let l2 = self.lambda * self.lambda;
+        let mut cov = self.prior.source.kernel().cross(x, x);
+        let source = at_b(terms.v_q.as_ref(), terms.v_q.as_ref());
+        let target = at_b(terms.z.as_ref(), terms.z.as_ref());
+        let norm = self.prior.source.normalization();
+        for j in 0..cov.ncols() {
+            for i in 0..cov.nrows() {
+                cov[(i, j)] =
+                    norm.back_variance(cov[(i, j)] - l2 * source[(i, j)] - target[(i, j)]);
+            }
+        }
+        Ok(JointGaussian::new(
+            terms.mean.iter().map(|&m| norm.back(m)).collect(),
+            cov,
+            norm.back_variance(self.noise_t),
+        ))
+    }
+
+    /// What the mean and the (co)variances at `x` are made of (§8).
+    fn terms(&self, x: MatRef<'_, f64>) -> Result<PointTerms> {
         let source = &self.prior.source;
         validate_queries(x, source.dim())?;
         let kernel = source.kernel();
@@ -266,21 +318,13 @@ impl TransferGpr {
             }
         }
         let transfer_mean = mat_t_vec(c.as_ref(), &self.beta);
-        let mean: Vec<f64> = source_mean
+        let mean = source_mean
             .iter()
             .zip(&transfer_mean)
             .map(|(s, t)| lam * s + t)
             .collect();
-        let source_reduction = column_sq_norms(v_q.as_ref());
         let z = self.chol_b.lower_solve(c.as_ref());
-        let target_reduction = column_sq_norms(z.as_ref());
-        let var = kernel
-            .diag(x)
-            .iter()
-            .zip(source_reduction.iter().zip(&target_reduction))
-            .map(|(k, (s, t))| (k - l2 * s - t).max(0.0))
-            .collect();
-        Ok((mean, var))
+        Ok(PointTerms { mean, v_q, z })
     }
 
     /// Predictive distribution in physical units.
