@@ -1,6 +1,6 @@
 //! Access control shared by both transports: API tokens with scopes, kept
 //! as SHA-256 hashes. `admin` may do anything; `read` may query (every GET,
-//! predict, risk, curve, and their gRPC twins); `ingest:<mission>` may add
+//! predict, risk, route, curve, and their gRPC twins); `ingest:<mission>` may add
 //! samples to that mission only. With no token configured, every request is
 //! allowed, and the service binds loopback only (see `app`).
 
@@ -204,7 +204,7 @@ pub fn rest_need(method: &axum::http::Method, path: &str) -> Need {
     let parts: Vec<&str> = path.trim_matches('/').split('/').collect();
     match (method.as_str(), parts.as_slice()) {
         ("GET", _) => Need::Read,
-        ("POST", ["v1", "missions", _, "predict" | "risk"]) => Need::Read,
+        ("POST", ["v1", "missions", _, "predict" | "risk" | "route"]) => Need::Read,
         ("POST", ["v1", "missions", id, "samples" | "telemetry"]) => {
             Need::Ingest((*id).to_string())
         }
@@ -221,7 +221,10 @@ pub fn grpc_need(path: &str) -> Option<Need> {
         m if m.starts_with("List")
             || m.starts_with("Get")
             || m.starts_with("Watch")
-            || matches!(m, "Predict" | "Risk" | "Curve" | "ReferenceCurve") =>
+            || matches!(
+                m,
+                "Predict" | "Risk" | "Curve" | "ReferenceCurve" | "EvaluateRoute"
+            ) =>
         {
             Some(Need::Read)
         }

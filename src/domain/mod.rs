@@ -10,6 +10,7 @@ pub mod library;
 pub mod mission;
 pub mod names;
 pub mod query;
+pub mod route;
 pub mod time;
 
 pub use batch::{Batch, BatchError, MAX_BATCH, MAX_ROVER_LEN, Owner, parse_anchors};

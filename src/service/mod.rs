@@ -8,6 +8,8 @@ mod missions;
 pub mod models;
 mod queries;
 pub mod references;
+pub mod route_views;
+mod routes;
 pub mod telemetry;
 pub mod trainer;
 pub mod training;
@@ -24,6 +26,7 @@ pub use error::ServiceError;
 pub use missions::{DEFAULT_SAMPLE_PAGE, MAX_SAMPLE_PAGE};
 pub use models::ModelStatus;
 pub use queries::MAX_QUERY_POINTS;
+pub use route_views::RouteAnswer;
 pub use telemetry::{TelemetryHeader, TelemetryReport, TelemetrySession};
 pub use views::{
     Curve, DomainSummary, ModelView, PointRisk, Prediction, Promotion, QuarantinedRecord,

@@ -18,6 +18,7 @@ mod migration;
 mod mirror;
 mod missions;
 mod quarantine;
+mod routes;
 mod sparse_sources;
 mod telemetry;
 mod tls;

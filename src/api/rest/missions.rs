@@ -47,6 +47,7 @@ pub fn routes() -> OpenApiRouter<Arc<Service>> {
         .routes(routes!(model))
         .routes(routes!(predict))
         .routes(routes!(risk))
+        .routes(routes!(super::route_queries::evaluate_route))
         .routes(routes!(curve))
         .routes(routes!(promote))
         .routes(routes!(super::telemetry::post_telemetry))

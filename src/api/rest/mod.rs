@@ -10,6 +10,7 @@ mod events;
 mod extract;
 mod missions;
 pub mod openapi;
+mod route_queries;
 mod telemetry;
 
 use std::sync::Arc;

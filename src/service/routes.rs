@@ -1,0 +1,159 @@
+//! Routes: the risk, time and energy of a whole route from the current
+//! model versions (method.md §11), never waiting for training.
+
+use faer::Mat;
+
+use crate::domain::MissionId;
+use crate::domain::route::{RouteQuery, TerrainRef};
+use crate::engine::joint::JointMixture;
+use crate::engine::route::{RouteSettings, Segment, Terrain, evaluate};
+use crate::samples::Index;
+
+use super::Service;
+use super::error::ServiceError;
+use super::route_views::{RouteAnswer, TerrainModels, TerrainShareView};
+
+/// One index of one terrain: its joint predictive and the version that
+/// gave it.
+struct Predictive {
+    joint: JointMixture,
+    version: u64,
+}
+
+impl Service {
+    /// Evaluates a route for mission `id`: segments on the mission's
+    /// surface unless they name other terrains.
+    #[tracing::instrument(skip_all, fields(mission = id.as_str(), segments = q.segments.len()))]
+    pub fn evaluate_route(
+        &self,
+        id: &MissionId,
+        q: &RouteQuery,
+    ) -> Result<RouteAnswer, ServiceError> {
+        let mission = self.mission(id)?;
+        let own = TerrainRef::Mission(id.clone());
+        let mut refs: Vec<TerrainRef> = Vec::new();
+        let mut index_of = |t: &TerrainRef| match refs.iter().position(|r| r == t) {
+            Some(at) => at,
+            None => {
+                refs.push(t.clone());
+                refs.len() - 1
+            }
+        };
+        let segments: Vec<Segment> = q
+            .segments
+            .iter()
+            .map(|s| Segment {
+                length_m: s.length_m,
+                descent: s.descent(),
+                terrain: if s.terrain.is_empty() {
+                    vec![(index_of(&own), 1.0)]
+                } else {
+                    s.terrain
+                        .iter()
+                        .map(|t| (index_of(&t.terrain), t.probability))
+                        .collect()
+                },
+            })
+            .collect();
+        // Slip at the segment's pitch; a descent's power is taken at level
+        // ground, its braking powered as rolling is (method.md §11.2).
+        let slip_x = Mat::from_fn(q.segments.len(), 1, |i, _| q.segments[i].pitch_deg);
+        let power_x = Mat::from_fn(q.segments.len(), 1, |i, _| q.segments[i].pitch_deg.max(0.0));
+        let mut terrains = Vec::new();
+        let mut models = Vec::new();
+        for r in &refs {
+            let slip = self
+                .terrain_predictive(r, &mission.features, Index::Slip, &slip_x)?
+                .ok_or_else(|| {
+                    ServiceError::Invalid(format!("{} has no slip model", describe(r)))
+                })?;
+            let power = self.terrain_predictive(r, &mission.features, Index::Power, &power_x)?;
+            models.push(TerrainModels {
+                terrain: TerrainShareView::of(r, 1.0),
+                slip_version: slip.version,
+                power_version: power.as_ref().map(|p| p.version),
+            });
+            terrains.push(Terrain {
+                slip: slip.joint,
+                power: power.map(|p| p.joint),
+            });
+        }
+        let settings = RouteSettings {
+            speed_m_s: q.speed_m_s,
+            y_threshold: q.y_threshold,
+            energy_budget_j: q.energy_budget_j,
+            cvar_alpha: q.cvar_alpha,
+            samples: q.samples,
+            seed: q.seed,
+            noise: q.noise,
+        };
+        let evaluation = evaluate(&segments, &terrains, &settings)?;
+        Ok(RouteAnswer::of(mission.id, models, q, evaluation))
+    }
+
+    /// A terrain's joint predictive of `index` at `x`: `None` when the
+    /// terrain does not model the index or (power only) has no fit yet.
+    fn terrain_predictive(
+        &self,
+        terrain: &TerrainRef,
+        features: &[crate::samples::Feature],
+        index: Index,
+        x: &Mat<f64>,
+    ) -> Result<Option<Predictive>, ServiceError> {
+        let not_ready = |why: String| match index {
+            Index::Slip => Err(ServiceError::NotReady(why)),
+            Index::Power => Ok(None),
+        };
+        match terrain {
+            TerrainRef::Mission(id) => {
+                let other = self.mission(id)?;
+                if other.features != features {
+                    return Err(ServiceError::Invalid(format!(
+                        "mission {id} models other features than the asking mission"
+                    )));
+                }
+                if !other.indices.contains_key(&index) {
+                    return Ok(None);
+                }
+                let state = self.models.get(id.as_str(), index);
+                let Some(model) = state.model.as_ref() else {
+                    return not_ready(format!(
+                        "{} model of mission {id}: {}",
+                        index.name(),
+                        state
+                            .error
+                            .as_deref()
+                            .unwrap_or("no model has been trained yet")
+                    ));
+                };
+                Ok(Some(Predictive {
+                    joint: model.predict_joint(x.as_ref())?,
+                    version: state.version,
+                }))
+            }
+            TerrainRef::Domain(name) => {
+                let domain = self.domain_record(name.as_str())?;
+                let Some(reference) = self
+                    .reference_state(name.as_str(), index, domain.data_version)?
+                    .and_then(|s| s.ready)
+                else {
+                    return not_ready(format!(
+                        "the {} reference of {name} is still being fitted",
+                        index.name()
+                    ));
+                };
+                Ok(Some(Predictive {
+                    joint: JointMixture::single(reference.model.predict_joint(x.as_ref())?),
+                    version: reference.data_version,
+                }))
+            }
+        }
+    }
+}
+
+fn describe(t: &TerrainRef) -> String {
+    match t {
+        TerrainRef::Mission(m) => format!("mission {m}"),
+        TerrainRef::Domain(d) => format!("domain {d}"),
+    }
+}
