@@ -204,7 +204,15 @@ pub fn rest_need(method: &axum::http::Method, path: &str) -> Need {
     let parts: Vec<&str> = path.trim_matches('/').split('/').collect();
     match (method.as_str(), parts.as_slice()) {
         ("GET", _) => Need::Read,
-        ("POST", ["v1", "missions", _, "predict" | "risk" | "route"]) => Need::Read,
+        (
+            "POST",
+            [
+                "v1",
+                "missions",
+                _,
+                "predict" | "risk" | "route" | "routes:compare",
+            ],
+        ) => Need::Read,
         ("POST", ["v1", "missions", id, "samples" | "telemetry"]) => {
             Need::Ingest((*id).to_string())
         }
@@ -223,7 +231,7 @@ pub fn grpc_need(path: &str) -> Option<Need> {
             || m.starts_with("Watch")
             || matches!(
                 m,
-                "Predict" | "Risk" | "Curve" | "ReferenceCurve" | "EvaluateRoute"
+                "Predict" | "Risk" | "Curve" | "ReferenceCurve" | "EvaluateRoute" | "CompareRoutes"
             ) =>
         {
             Some(Need::Read)

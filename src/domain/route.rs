@@ -223,6 +223,67 @@ impl RouteDraft {
     }
 }
 
+/// A route to compare, with the name the planner knows it by.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NamedRoute {
+    /// The planner's name (default: "route <i>").
+    pub name: String,
+    /// The route.
+    pub query: RouteQuery,
+}
+
+/// Longest route name, in characters.
+pub const MAX_ROUTE_NAME_CHARS: usize = 200;
+
+/// Parses routes to compare: 1 to [`MAX_COMPARED_ROUTES`], their segment
+/// draws together within [`MAX_ROUTE_WORK`].
+pub fn parse_comparison(
+    routes: Vec<(Option<String>, RouteDraft)>,
+) -> Result<Vec<NamedRoute>, FieldError> {
+    if routes.is_empty() || routes.len() > MAX_COMPARED_ROUTES {
+        return Err(FieldError::new(
+            "routes",
+            format!(
+                "compare 1 to {MAX_COMPARED_ROUTES} routes, got {}",
+                routes.len()
+            ),
+        ));
+    }
+    let mut work = 0u64;
+    let mut out = Vec::with_capacity(routes.len());
+    for (i, (name, draft)) in routes.into_iter().enumerate() {
+        let at = format!("routes[{i}]");
+        let name = match name {
+            Some(n)
+                if n.trim().is_empty()
+                    || n.chars().count() > MAX_ROUTE_NAME_CHARS
+                    || n.chars().any(char::is_control) =>
+            {
+                return Err(FieldError::new(
+                    format!("{at}.name"),
+                    format!(
+                        "1 to {MAX_ROUTE_NAME_CHARS} characters, not blank, no control characters"
+                    ),
+                ));
+            }
+            Some(n) => n,
+            None => format!("route {i}"),
+        };
+        let query = draft.parse().map_err(|e| e.within(&at))?;
+        work += query.samples as u64 * query.segments.len() as u64;
+        if work > MAX_ROUTE_WORK {
+            return Err(FieldError::new(
+                "routes",
+                format!(
+                    "the routes' segment draws add up to over {MAX_ROUTE_WORK}: ask for fewer samples or compare fewer routes"
+                ),
+            ));
+        }
+        out.push(NamedRoute { name, query });
+    }
+    Ok(out)
+}
+
 impl SegmentDraft {
     fn parse(self) -> Result<RouteSegment, FieldError> {
         let length_m = self.length_m;
@@ -404,6 +465,30 @@ mod tests {
         let mut d = draft();
         d.segments[0].terrain = two(Some(0.5));
         assert_eq!(d.parse().expect("parses").segments[0].terrain.len(), 2);
+        let many = vec![(None, draft()); MAX_COMPARED_ROUTES + 1];
+        assert_eq!(
+            parse_comparison(many).expect_err("too many").field,
+            "routes"
+        );
+        let mut heavy = draft();
+        heavy.samples = Some(MAX_ROUTE_SAMPLES as u64);
+        heavy.segments = vec![heavy.segments[0].clone(); 40];
+        let pair = vec![(None, heavy.clone()), (Some("b".into()), heavy)];
+        assert_eq!(
+            parse_comparison(pair).expect_err("too heavy").field,
+            "routes"
+        );
+        let named = parse_comparison(vec![(None, draft()), (Some("ridge".into()), draft())])
+            .expect("parses");
+        assert_eq!(
+            (named[0].name.as_str(), named[1].name.as_str()),
+            ("route 0", "ridge")
+        );
+        let blank = vec![(Some(" ".into()), draft())];
+        assert_eq!(
+            parse_comparison(blank).expect_err("blank").field,
+            "routes[0].name"
+        );
         let neither = vec![TerrainDraft::default()];
         assert_eq!(
             with(&|d| d.segments[0].terrain = neither.clone()),

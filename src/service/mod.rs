@@ -26,7 +26,7 @@ pub use error::ServiceError;
 pub use missions::{DEFAULT_SAMPLE_PAGE, MAX_SAMPLE_PAGE};
 pub use models::ModelStatus;
 pub use queries::MAX_QUERY_POINTS;
-pub use route_views::RouteAnswer;
+pub use route_views::{RouteAnswer, RouteComparison};
 pub use telemetry::{TelemetryHeader, TelemetryReport, TelemetrySession};
 pub use views::{
     Curve, DomainSummary, ModelView, PointRisk, Prediction, Promotion, QuarantinedRecord,

@@ -242,3 +242,58 @@ impl RouteAnswer {
         }
     }
 }
+
+/// One route's place in a comparison.
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
+pub struct RankedRoute {
+    /// Its name.
+    pub name: String,
+    /// Its position in the request.
+    pub route: usize,
+    /// P(some climb reaches y_threshold).
+    pub p_risk: f64,
+    /// Median total energy (J); `null`: no power model, or infinite.
+    pub energy_median_j: Option<f64>,
+    /// Median total time (s); `null`: infinite.
+    pub time_median_s: Option<f64>,
+}
+
+/// Routes ranked by risk, then energy, then time.
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
+pub struct RouteComparison {
+    /// Safest first.
+    pub ranking: Vec<RankedRoute>,
+    /// Every route's answer, in request order.
+    pub routes: Vec<RouteAnswer>,
+}
+
+impl RouteComparison {
+    /// Ranks `routes` (named, in request order). Each route's draws have
+    /// their own seed (the same by default, so the routes share random
+    /// numbers and their differences are less noisy than their risks).
+    pub fn of(routes: Vec<(String, RouteAnswer)>) -> Self {
+        let key = |v: Option<f64>| v.unwrap_or(f64::INFINITY);
+        let mut ranking: Vec<RankedRoute> = routes
+            .iter()
+            .enumerate()
+            .map(|(i, (name, a))| RankedRoute {
+                name: name.clone(),
+                route: i,
+                p_risk: a.p_risk,
+                energy_median_j: a.energy_j.and_then(|e| e.median),
+                time_median_s: a.time_s.median,
+            })
+            .collect();
+        ranking.sort_by(|a, b| {
+            a.p_risk
+                .total_cmp(&b.p_risk)
+                .then(key(a.energy_median_j).total_cmp(&key(b.energy_median_j)))
+                .then(key(a.time_median_s).total_cmp(&key(b.time_median_s)))
+                .then(a.route.cmp(&b.route))
+        });
+        Self {
+            ranking,
+            routes: routes.into_iter().map(|(_, a)| a).collect(),
+        }
+    }
+}

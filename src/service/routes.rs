@@ -4,14 +4,14 @@
 use faer::Mat;
 
 use crate::domain::MissionId;
-use crate::domain::route::{RouteQuery, TerrainRef};
+use crate::domain::route::{NamedRoute, RouteQuery, TerrainRef};
 use crate::engine::joint::JointMixture;
 use crate::engine::route::{RouteSettings, Segment, Terrain, evaluate};
 use crate::samples::Index;
 
 use super::Service;
 use super::error::ServiceError;
-use super::route_views::{RouteAnswer, TerrainModels, TerrainShareView};
+use super::route_views::{RouteAnswer, RouteComparison, TerrainModels, TerrainShareView};
 
 /// One index of one terrain: its joint predictive and the version that
 /// gave it.
@@ -89,6 +89,21 @@ impl Service {
         };
         let evaluation = evaluate(&segments, &terrains, &settings)?;
         Ok(RouteAnswer::of(mission.id, models, q, evaluation))
+    }
+
+    /// Evaluates each of `routes` for mission `id` and ranks them by risk,
+    /// then energy, then time.
+    #[tracing::instrument(skip_all, fields(mission = id.as_str(), routes = routes.len()))]
+    pub fn compare_routes(
+        &self,
+        id: &MissionId,
+        routes: &[NamedRoute],
+    ) -> Result<RouteComparison, ServiceError> {
+        let answers = routes
+            .iter()
+            .map(|r| Ok((r.name.clone(), self.evaluate_route(id, &r.query)?)))
+            .collect::<Result<_, ServiceError>>()?;
+        Ok(RouteComparison::of(answers))
     }
 
     /// A terrain's joint predictive of `index` at `x`: `None` when the

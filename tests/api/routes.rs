@@ -131,6 +131,38 @@ async fn a_route_is_evaluated_from_the_joint_predictive() {
     let (_, again) = app.post(&format!("/v1/missions/{id}/route"), &body).await;
     assert_eq!(again, r);
 
+    // Routes compared: ranked by risk, answers in request order, each the
+    // answer `/route` gives.
+    let steep = json!({"name": "steep", "speed_m_s": 0.05, "segments": [{"length_m": 30.0, "pitch_deg": 16.0}]});
+    let gentle = json!({"name": "gentle", "speed_m_s": 0.05, "segments": [{"length_m": 30.0, "pitch_deg": 6.0}, {"length_m": 40.0, "pitch_deg": 7.0}]});
+    let (status, c) = app
+        .post(
+            &format!("/v1/missions/{id}/routes:compare"),
+            &json!({"routes": [steep, gentle]}),
+        )
+        .await;
+    assert_eq!(status, 200, "{c}");
+    let ranking = c["ranking"].as_array().unwrap();
+    assert_eq!(
+        (ranking[0]["name"].as_str(), ranking[0]["route"].as_u64()),
+        (Some("gentle"), Some(1))
+    );
+    assert!(f(&ranking[0]["p_risk"]) < f(&ranking[1]["p_risk"]));
+    let (_, alone) = app
+        .post(
+            &format!("/v1/missions/{id}/route"),
+            &json!({"speed_m_s": 0.05, "segments": [{"length_m": 30.0, "pitch_deg": 16.0}]}),
+        )
+        .await;
+    assert_eq!(c["routes"][0], alone);
+    let (status, _) = app
+        .post(
+            &format!("/v1/missions/{id}/routes:compare"),
+            &json!({"routes": []}),
+        )
+        .await;
+    assert_eq!(status, 400);
+
     // Refusals name the field.
     for (body, status, field) in [
         (

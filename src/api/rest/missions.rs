@@ -48,6 +48,7 @@ pub fn routes() -> OpenApiRouter<Arc<Service>> {
         .routes(routes!(predict))
         .routes(routes!(risk))
         .routes(routes!(super::route_queries::evaluate_route))
+        .routes(routes!(super::route_queries::compare_routes))
         .routes(routes!(curve))
         .routes(routes!(promote))
         .routes(routes!(super::telemetry::post_telemetry))

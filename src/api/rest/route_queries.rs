@@ -16,10 +16,11 @@ use super::extract::ApiPath;
 use super::openapi::{BodyRefusals, Conflicts, Refusals};
 use crate::api::parse;
 use crate::domain::route::{
-    MAX_ROUTE_SAMPLES, MAX_ROUTE_SEGMENTS, MAX_ROUTE_WORK, MAX_SEGMENT_LENGTH_M, MAX_SPEED_M_S,
-    MAX_TERRAIN_CHOICES, RouteDraft, SegmentDraft, TerrainDraft,
+    MAX_COMPARED_ROUTES, MAX_ROUTE_NAME_CHARS, MAX_ROUTE_SAMPLES, MAX_ROUTE_SEGMENTS,
+    MAX_ROUTE_WORK, MAX_SEGMENT_LENGTH_M, MAX_SPEED_M_S, MAX_TERRAIN_CHOICES, RouteDraft,
+    SegmentDraft, TerrainDraft, parse_comparison,
 };
-use crate::service::{RouteAnswer, Service, ServiceError};
+use crate::service::{RouteAnswer, RouteComparison, Service, ServiceError};
 
 /// One terrain a segment may be on: name exactly one of `domain` and
 /// `mission`.
@@ -66,6 +67,11 @@ pub(super) struct SegmentEntry {
 #[derive(Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RouteRequest {
+    /// The route's name in a comparison (default "route <i>"; ignored by
+    /// `/route`).
+    #[serde(default)]
+    #[schema(min_length = 1, max_length = 200)]
+    name: Option<String>,
     /// The legs in driving order (1-500).
     #[schema(value_type = Vec<SegmentEntry>, min_items = 1, max_items = 500)]
     segments: Bounded<SegmentEntry, MAX_ROUTE_SEGMENTS>,
@@ -101,37 +107,44 @@ pub(super) struct RouteRequest {
 
 impl RouteRequest {
     fn draft(self) -> RouteDraft {
-        RouteDraft {
-            segments: self
-                .segments
-                .0
-                .into_iter()
-                .map(|s| SegmentDraft {
-                    length_m: s.length_m,
-                    pitch_deg: s.pitch_deg,
-                    roll_deg: s.roll_deg,
-                    roughness_m: s.roughness_m,
-                    terrain: s
-                        .terrain
-                        .map(|t| t.0)
-                        .unwrap_or_default()
-                        .into_iter()
-                        .map(|t| TerrainDraft {
-                            domain: t.domain,
-                            mission: t.mission,
-                            probability: t.probability,
-                        })
-                        .collect(),
-                })
-                .collect(),
-            speed_m_s: self.speed_m_s,
-            y_threshold: self.y_threshold,
-            energy_budget_j: self.energy_budget_j,
-            cvar_alpha: self.cvar_alpha,
-            samples: self.samples,
-            seed: self.seed,
-            noise: self.noise,
-        }
+        self.named().1
+    }
+
+    fn named(self) -> (Option<String>, RouteDraft) {
+        (
+            self.name,
+            RouteDraft {
+                segments: self
+                    .segments
+                    .0
+                    .into_iter()
+                    .map(|s| SegmentDraft {
+                        length_m: s.length_m,
+                        pitch_deg: s.pitch_deg,
+                        roll_deg: s.roll_deg,
+                        roughness_m: s.roughness_m,
+                        terrain: s
+                            .terrain
+                            .map(|t| t.0)
+                            .unwrap_or_default()
+                            .into_iter()
+                            .map(|t| TerrainDraft {
+                                domain: t.domain,
+                                mission: t.mission,
+                                probability: t.probability,
+                            })
+                            .collect(),
+                    })
+                    .collect(),
+                speed_m_s: self.speed_m_s,
+                y_threshold: self.y_threshold,
+                energy_budget_j: self.energy_budget_j,
+                cvar_alpha: self.cvar_alpha,
+                samples: self.samples,
+                seed: self.seed,
+                noise: self.noise,
+            },
+        )
     }
 }
 
@@ -143,6 +156,8 @@ const _: () = assert!(
         && MAX_SEGMENT_LENGTH_M == 100_000.0
         && MAX_SPEED_M_S == 50.0
         && MAX_ROUTE_WORK == 10_000_000
+        && MAX_COMPARED_ROUTES == 16
+        && MAX_ROUTE_NAME_CHARS == 200
 );
 
 /// The probability that no climb of the route reaches `y_threshold`, from
@@ -165,5 +180,36 @@ pub(super) async fn evaluate_route(
     let query = r.draft().parse().map_err(ServiceError::from)?;
     Ok(Json(
         blocking(&s, move |s| s.evaluate_route(&id, &query)).await?,
+    ))
+}
+
+/// `POST /v1/missions/{id}/routes:compare`.
+#[derive(Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub(super) struct CompareRequest {
+    /// The routes (1-16), each as `/route` takes it, with an optional name.
+    #[schema(value_type = Vec<RouteRequest>, min_items = 1, max_items = 16)]
+    routes: Bounded<RouteRequest, MAX_COMPARED_ROUTES>,
+}
+
+/// Several routes, each evaluated as `/route` evaluates it, ranked by risk
+/// (P(some climb reaches y_threshold)), then median energy, then median
+/// time. Their segment draws together are bounded as one route's.
+#[utoipa::path(post, path = "/v1/missions/{id}/routes:compare", tag = "missions",
+    operation_id = "compareRoutes", security(("bearer" = ["read"])),
+    params(("id" = crate::domain::MissionId, Path, description = "Mission id")),
+    request_body = CompareRequest,
+    responses((status = 200, description = "The ranking and every route's answer", body = RouteComparison),
+        Refusals, BodyRefusals, Conflicts))]
+pub(super) async fn compare_routes(
+    State(s): State<Arc<Service>>,
+    ApiPath(id): ApiPath<String>,
+    super::body::ApiJson(r): super::body::ApiJson<CompareRequest>,
+) -> Result<Json<RouteComparison>, ApiError> {
+    let id = parse::mission_id(&id)?;
+    let routes = parse_comparison(r.routes.0.into_iter().map(RouteRequest::named).collect())
+        .map_err(ServiceError::from)?;
+    Ok(Json(
+        blocking(&s, move |s| s.compare_routes(&id, &routes)).await?,
     ))
 }
