@@ -498,6 +498,132 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
     }
     done.insert(RISK);
 
+    const ROUTE: &str = "`POST /v1/missions/{id}/route`";
+    let route = json!({"speed_m_s": 0.05, "samples": 4000, "segments": [{"length_m": 10.0, "pitch_deg": 8.0}, {"length_m": 10.0, "pitch_deg": 15.0, "terrain": [{"domain": "gravel", "probability": 0.5}, {"mission": main, "probability": 0.5}]}, {"length_m": 5.0, "pitch_deg": -4.0}]});
+    let spec = pb::RouteSpec {
+        segments: vec![
+            pb::RouteSegment {
+                length_m: 10.0,
+                pitch_deg: 8.0,
+                ..Default::default()
+            },
+            pb::RouteSegment {
+                length_m: 10.0,
+                pitch_deg: 15.0,
+                terrain: vec![
+                    pb::TerrainShare {
+                        domain: "gravel".into(),
+                        probability: Some(0.5),
+                        ..Default::default()
+                    },
+                    pb::TerrainShare {
+                        mission: main.clone(),
+                        probability: Some(0.5),
+                        ..Default::default()
+                    },
+                ],
+                ..Default::default()
+            },
+            pb::RouteSegment {
+                length_m: 5.0,
+                pitch_deg: -4.0,
+                ..Default::default()
+            },
+        ],
+        speed_m_s: 0.05,
+        samples: Some(4000),
+        ..Default::default()
+    };
+    let (status, rest) = send(
+        &app,
+        Method::POST,
+        &format!("/v1/missions/{main}/route"),
+        Some(route.clone()),
+    )
+    .await;
+    assert_eq!(status, 200, "{rest}");
+    let grpc = missions
+        .evaluate_route(pb::RouteRequest {
+            mission_id: main.clone(),
+            route: Some(spec.clone()),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let same_route = |r: &Value, g: &pb::RouteReply| {
+        assert_eq!(r["p_safe"]["p"].as_f64(), g.p_safe.map(|e| e.p));
+        assert_eq!(
+            r["time_s"]["median"].as_f64(),
+            g.time_s.and_then(|t| t.median)
+        );
+        assert_eq!(
+            r["segments"].as_array().map(Vec::len),
+            Some(g.segments.len())
+        );
+        for (r, g) in r["segments"].as_array().unwrap().iter().zip(&g.segments) {
+            assert!(close(r["p_risk"].as_f64().unwrap(), g.p_risk));
+            assert_eq!(r["slip"].is_null(), g.slip.is_none());
+            assert_eq!(
+                r["time_s"]["upper"].as_f64(),
+                g.time_s.and_then(|t| t.upper)
+            );
+        }
+    };
+    same_route(&rest, &grpc);
+    assert_eq!(
+        grpc.segments[2].time_s.and_then(|t| t.median),
+        Some(100.0),
+        "5 m / 0.05 m/s"
+    );
+    done.insert(ROUTE);
+
+    const COMPARE: &str = "`POST /v1/missions/{id}/routes:compare`";
+    let (status, rest) = send(&app, Method::POST, &format!("/v1/missions/{main}/routes:compare"), Some(json!({"routes": [route, {"name": "flat", "speed_m_s": 0.05, "samples": 4000, "segments": [{"length_m": 25.0, "pitch_deg": 1.0}]}]}))).await;
+    assert_eq!(status, 200, "{rest}");
+    let flat = pb::RouteSpec {
+        segments: vec![pb::RouteSegment {
+            length_m: 25.0,
+            pitch_deg: 1.0,
+            ..Default::default()
+        }],
+        speed_m_s: 0.05,
+        samples: Some(4000),
+        ..Default::default()
+    };
+    let grpc = missions
+        .compare_routes(pb::CompareRoutesRequest {
+            mission_id: main.clone(),
+            routes: vec![
+                pb::NamedRoute {
+                    name: None,
+                    route: Some(spec),
+                },
+                pb::NamedRoute {
+                    name: Some("flat".into()),
+                    route: Some(flat),
+                },
+            ],
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    for (r, g) in rest["ranking"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(&grpc.ranking)
+    {
+        assert_eq!(
+            (r["name"].as_str(), r["route"].as_u64()),
+            (Some(g.name.as_str()), Some(g.route))
+        );
+    }
+    assert_eq!(grpc.ranking[0].name, "flat");
+    for (r, g) in rest["routes"].as_array().unwrap().iter().zip(&grpc.routes) {
+        same_route(r, g);
+    }
+    done.insert(COMPARE);
+
     const CURVE: &str = "`GET /v1/missions/{id}/curve?index=slip&from=0&to=30&step=0.5`";
     let (status, rest) = send(
         &app,

@@ -262,6 +262,20 @@ impl pb::missions_server::Missions for MissionsApi {
         }))
     }
 
+    async fn evaluate_route(
+        &self,
+        r: Request<pb::RouteRequest>,
+    ) -> Result<Response<pb::RouteReply>, Status> {
+        super::routes::evaluate(&self.service, r.into_inner()).await
+    }
+
+    async fn compare_routes(
+        &self,
+        r: Request<pb::CompareRoutesRequest>,
+    ) -> Result<Response<pb::CompareRoutesReply>, Status> {
+        super::routes::compare(&self.service, r.into_inner()).await
+    }
+
     async fn curve(
         &self,
         r: Request<pb::CurveRequest>,
