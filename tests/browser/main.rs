@@ -1,8 +1,8 @@
 //! The dashboard in a real browser: headless Chromium (Debian's package,
 //! installed by `tests/browser/run.sh`) loads `/` for a mission this test
-//! made, the curves and lam bars on the page carry exactly the values the
-//! REST API returns, and samples streamed over gRPC bring a new model
-//! version onto the page without a reload. The service runs with tokens, as
+//! made, the curves, risk, lam bars and route profile on the page carry
+//! exactly the values the REST API returns, and samples streamed over gRPC
+//! bring a new model version onto the page without a reload. The service runs with tokens, as
 //! deployed: the page asks for one and the operator gives a read token. A
 //! screenshot is saved.
 //!
@@ -285,6 +285,57 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
             );
         }
     }
+
+    // The route profile: each segment's risk and energy as the API gives
+    // them for the form's default route (same seed, same draws).
+    browser
+        .wait_for(
+            "document.querySelector('#route-energy path.mean') !== null",
+            Duration::from_secs(30),
+        )
+        .await;
+    let route = api
+        .client
+        .post(format!("{}/v1/missions/{mission}/route", api.base))
+        .bearer_auth(READ)
+        .json(&json!({"speed_m_s": 0.05, "y_threshold": 0.6, "segments": [
+            {"length_m": 40, "pitch_deg": 6}, {"length_m": 30, "pitch_deg": 12},
+            {"length_m": 20, "pitch_deg": 15}, {"length_m": 25, "pitch_deg": -8}]}))
+        .send()
+        .await
+        .unwrap()
+        .json::<Value>()
+        .await
+        .unwrap();
+    let segments = route["segments"].as_array().unwrap();
+    let drawn = browser
+        .eval(
+            "(() => ({ p: document.querySelector('#route-risk path.mean').dataset.p, \
+             energy: document.querySelector('#route-energy path.mean').dataset.median, \
+             route: document.getElementById('route-summary').dataset.pRisk }))()",
+        )
+        .await;
+    assert_same(
+        &numbers(&drawn["p"]),
+        &segments
+            .iter()
+            .map(|s| s["p_risk"].as_f64().unwrap())
+            .collect::<Vec<_>>(),
+        "route p_risk",
+    );
+    assert_same(
+        &numbers(&drawn["energy"]),
+        &segments
+            .iter()
+            .map(|s| s["energy_j"]["median"].as_f64().unwrap())
+            .collect::<Vec<_>>(),
+        "route energy",
+    );
+    assert_same(
+        &numbers(&drawn["route"]),
+        &[route["p_risk"].as_f64().unwrap()],
+        "route risk",
+    );
 
     // lam and weight bars: one per component, each the exported value.
     for index in ["slip", "power"] {

@@ -46,6 +46,21 @@ async function api(path) {
   return r.json();
 }
 
+/** POST a JSON body; errors as `api` reports them. */
+async function post(path, body) {
+  const r = await fetch(path, {
+    method: "POST",
+    headers: { ...headers(), "content-type": "application/json" },
+    body: JSON.stringify(body),
+  });
+  if (r.status === 409) throw new NotReady(path);
+  if (!r.ok) {
+    const problem = await r.json().catch(() => ({}));
+    throw new Error(problem.detail || `${path}: HTTP ${r.status}`);
+  }
+  return r.json();
+}
+
 const curveQuery = (index, extra = "") =>
   `index=${index}&from=${PITCH.from}&to=${PITCH.to}&step=${PITCH.step}${extra}`;
 
@@ -296,12 +311,105 @@ async function loadMission(id) {
     $("mission-history").append(slot(`history-${index}`, "history"));
   }
   await Promise.all(Object.keys(state.record.indices).map((index) => loadIndex(id, index)));
+  await loadRoute(id);
 }
 
 /** Coalesces bursts of events into one refresh per kind. */
 function soon(key, action) {
   clearTimeout(state.timers.get(key));
   state.timers.set(key, setTimeout(() => action().catch((e) => say(e.message)), 200));
+}
+
+// ---- a route ----------------------------------------------------------------
+
+/** "40@6, 30@12" as segments; a bad entry is named. */
+export function parseSegments(text) {
+  return text.split(",").map((part, i) => {
+    const [length, pitch] = part.split("@").map((v) => Number(v.trim()));
+    if (!(length > 0) || !Number.isFinite(pitch)) {
+      throw new Error(`route segment ${i + 1} ("${part.trim()}"): write length@pitch, e.g. 40@6`);
+    }
+    return { length_m: length, pitch_deg: pitch };
+  });
+}
+
+/** The route the form describes, at the page's slip threshold. */
+export function routeRequest() {
+  return {
+    speed_m_s: Number($("route-speed").value),
+    y_threshold: thresholds().y,
+    segments: parseSegments($("route-segments").value),
+  };
+}
+
+/** Each segment's value held over its length, for a step profile. */
+function steps(ends, values) {
+  const x = [];
+  const y = [];
+  values.forEach((v, j) => {
+    x.push(j ? ends[j - 1] : 0, ends[j]);
+    y.push(v, v);
+  });
+  return { x, y };
+}
+
+const show = (v, digits = 3) => (v === null || v === undefined ? "infinite" : Number(v.toPrecision(digits)));
+
+async function loadRoute(id) {
+  const holder = $("route-charts");
+  const summary = $("route-summary");
+  const slip = $("version-slip");
+  if (!slip || slip.dataset.version === undefined || slip.dataset.version === "0") {
+    holder.replaceChildren();
+    summary.textContent = "route: no slip model yet";
+    return;
+  }
+  let answer;
+  try {
+    answer = await post(`/v1/missions/${encodeURIComponent(id)}/route`, routeRequest());
+  } catch (e) {
+    holder.replaceChildren();
+    summary.textContent = e instanceof NotReady ? "route: no slip model yet" : `route: ${e.message}`;
+    return;
+  }
+  const segs = answer.segments;
+  const ends = [];
+  segs.reduce((d, s) => { ends.push(d + s.length_m); return d + s.length_m; }, 0);
+  const total = ends[ends.length - 1];
+  const t = thresholds();
+  const riskSvg = lineChart({
+    width: 440, height: 260, x: [0, total], y: [0, 1], xLabel: "distance along the route (m)",
+    yLabel: `P(slip >= ${answer.y_threshold})`, title: "route risk",
+    layers: [
+      { type: "hline", y: t.p, cls: "threshold", label: `p_th = ${t.p}` },
+      { type: "line", ...steps(ends, segs.map((s) => s.p_risk)), cls: "mean",
+        data: { index: "route-risk", p: segs.map((s) => s.p_risk).join(","), ends: ends.join(",") } },
+    ],
+  });
+  const charts = [figure(`risk per segment; the whole route: P(some climb reaches ${answer.y_threshold}) = ${show(answer.p_risk)}`, riskSvg, { id: "route-risk" })];
+  const energy = segs.map((s) => s.energy_j);
+  if (energy.every((e) => e && e.lower !== null && e.upper !== null && e.median !== null)) {
+    const lo = steps(ends, energy.map((e) => e.lower / 1000));
+    const hi = steps(ends, energy.map((e) => e.upper / 1000));
+    const energySvg = lineChart({
+      width: 440, height: 260, x: [0, total], xLabel: "distance along the route (m)", yLabel: "energy (kJ)",
+      title: "route energy",
+      layers: [
+        { type: "band", x: lo.x, lo: lo.y, hi: hi.y, cls: "band" },
+        { type: "line", ...steps(ends, energy.map((e) => e.median / 1000)), cls: "mean",
+          data: { index: "route-energy", median: energy.map((e) => e.median).join(",") } },
+      ],
+    });
+    charts.push(figure("energy per segment: median and 95% interval", energySvg, { id: "route-energy" }));
+  }
+  holder.replaceChildren(...charts);
+  const riskiest = answer.riskiest_segment;
+  summary.textContent = `${segs.length} segments, ${total} m: safe (no climb reaching slip ${answer.y_threshold}) with probability ` +
+    `${show(answer.p_safe.p)} ± ${show(answer.p_safe.standard_error, 2)} from the joint predictive; stuck ${show(answer.p_stuck.p)}; ` +
+    `time ${show(answer.time_s.median)} s [${show(answer.time_s.lower)}, ${show(answer.time_s.upper)}]` +
+    (answer.energy_j ? `; energy ${show(answer.energy_j.median / 1000)} kJ` : "") +
+    (riskiest !== null && riskiest !== undefined ? `; riskiest: segment ${riskiest + 1}` : "") + ".";
+  summary.dataset.pRisk = answer.p_risk;
 }
 
 // ---- live updates: server-sent events over fetch (so the token is sent) --
@@ -320,7 +428,11 @@ function onEvent(id, name, data) {
       await Promise.all(Object.keys(state.record.indices).map((index) => loadIndex(id, index)));
     });
   } else if (name === "model") {
-    soon(`model-${data.index}`, () => loadIndex(id, data.index));
+    // The route uses both indices' models: redrawn once this one is shown.
+    soon(`model-${data.index}`, async () => {
+      await loadIndex(id, data.index);
+      await loadRoute(id);
+    });
   } else if (name === "resync") {
     soon("all", () => loadMission(id));
   }
@@ -406,6 +518,10 @@ for (const input of ["y-threshold", "p-threshold"]) {
     if (state.mission) soon("model-slip", () => loadIndex(state.mission, "slip"));
   });
 }
+$("route-form").addEventListener("submit", (e) => {
+  e.preventDefault();
+  if (state.mission) loadRoute(state.mission).catch((err) => say(err.message));
+});
 $("token-form").addEventListener("submit", (e) => {
   e.preventDefault();
   sessionStorage.setItem(TOKEN_KEY, $("token").value);
