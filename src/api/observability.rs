@@ -17,7 +17,7 @@ pub const UNMATCHED: &str = "unmatched";
 
 /// Every gRPC method travd serves, by full path; a call to any other path
 /// is counted as [`UNMATCHED`]. A test checks the list against the protos.
-const GRPC_METHODS: [&str; 24] = [
+const GRPC_METHODS: [&str; 26] = [
     "/travd.v1.Domains/ListDomains",
     "/travd.v1.Domains/PutDomain",
     "/travd.v1.Domains/AppendDomainSamples",
@@ -36,6 +36,8 @@ const GRPC_METHODS: [&str; 24] = [
     "/travd.v1.Missions/Predict",
     "/travd.v1.Missions/Risk",
     "/travd.v1.Missions/Curve",
+    "/travd.v1.Missions/EvaluateRoute",
+    "/travd.v1.Missions/CompareRoutes",
     "/travd.v1.Missions/Promote",
     "/travd.v1.Missions/StreamTelemetry",
     "/grpc.health.v1.Health/Check",

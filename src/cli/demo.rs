@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::CliError;
-use crate::demo::{DemoParameters, generate};
+use crate::demo::{DemoParameters, TerrainEffects, generate};
 use crate::samples::csv::write_samples;
 
 /// Arguments of `travd demo-data`.
@@ -17,11 +17,19 @@ pub struct DemoArgs {
     /// Seed of the generator.
     #[arg(long, default_value_t = 2026)]
     pub seed: u64,
+    /// Traverses across the slope and over rough patches: each with its own
+    /// roll and roughness, which add slip and power (the README's "Roll and
+    /// roughness"; the bundled `data/demo/terrain.csv`).
+    #[arg(long)]
+    pub terrain_effects: bool,
 }
 
 /// Generates and writes.
 pub fn run(args: &DemoArgs) -> Result<String, CliError> {
-    let params = DemoParameters::paper_like(args.seed);
+    let mut params = DemoParameters::paper_like(args.seed);
+    if args.terrain_effects {
+        params.terrain = Some(TerrainEffects::demo());
+    }
     let samples = generate(&params);
     let write = |path: &PathBuf, text: String| {
         std::fs::write(path, text).map_err(|source| CliError::Write {

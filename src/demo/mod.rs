@@ -51,6 +51,58 @@ pub struct DemoParameters {
     pub pitch_noise_deg: f64,
     /// Surfaces.
     pub surfaces: Vec<SurfaceProfile>,
+    /// Roll and roughness effects; none in the bundled library, whose
+    /// traverses are straight up the tilted bed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub terrain: Option<TerrainEffects>,
+}
+
+/// How roll and roughness change slip and power, for a library whose
+/// traverses cross the slope and rough patches: each traverse has its own
+/// roll (uniform in `+-roll_range_deg`, plus the windows' 0.8 deg noise)
+/// and roughness (uniform in `[0, roughness_max_m]`). Both act on slip as
+/// extra slope, `pitch + roll_equivalent |roll| + roughness_equivalent
+/// roughness` in the logistic: a sidehill and a rough bed make the wheels
+/// sink and slip as a steeper climb does. Power rises by
+/// `power_per_roll_w |roll| + power_per_roughness_w roughness`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TerrainEffects {
+    /// Largest traverse roll (degrees).
+    pub roll_range_deg: f64,
+    /// Degrees of extra slope per degree of roll.
+    pub roll_equivalent: f64,
+    /// Largest traverse roughness (m, rms height).
+    pub roughness_max_m: f64,
+    /// Degrees of extra slope per metre of roughness.
+    pub roughness_equivalent_deg_per_m: f64,
+    /// Watts per degree of roll.
+    pub power_per_roll_w: f64,
+    /// Watts per metre of roughness.
+    pub power_per_roughness_w: f64,
+}
+
+impl TerrainEffects {
+    /// The effects of `travd demo-data --terrain-effects`.
+    pub fn demo() -> Self {
+        Self {
+            roll_range_deg: 12.0,
+            roll_equivalent: 0.5,
+            roughness_max_m: 0.06,
+            roughness_equivalent_deg_per_m: 80.0,
+            power_per_roll_w: 0.3,
+            power_per_roughness_w: 60.0,
+        }
+    }
+
+    /// The slope slip responds to, and the power added.
+    fn apply(&self, pitch: f64, roll: f64, roughness: f64) -> (f64, f64) {
+        (
+            pitch
+                + self.roll_equivalent * roll.abs()
+                + self.roughness_equivalent_deg_per_m * roughness,
+            self.power_per_roll_w * roll.abs() + self.power_per_roughness_w * roughness,
+        )
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -97,6 +149,7 @@ impl DemoParameters {
             windows_per_traverse: 15,
             pitch_noise_deg: 1.0,
             surfaces: [sand_surfaces(&t5, &t6), rock_surfaces(&t5, &t6, &t7)].concat(),
+            terrain: None,
         }
     }
 }
@@ -208,22 +261,41 @@ pub fn generate(params: &DemoParameters) -> Vec<Sample> {
     for (surface, s) in params.surfaces.iter().enumerate() {
         for (tilt_at, &tilt) in s.tilts_deg.iter().enumerate() {
             for traverse in 0..s.traverses_per_tilt {
+                // Drawn only with effects, so the bundled library's draws
+                // (and bytes) stay what they were.
+                let (traverse_roll, roughness) = match &params.terrain {
+                    Some(t) => (
+                        rng.uniform_in(-t.roll_range_deg, t.roll_range_deg),
+                        Some(round(rng.uniform_in(0.0, t.roughness_max_m), 4)),
+                    ),
+                    None => (0.0, None),
+                };
                 for w in 0..params.windows_per_traverse {
                     let pitch = tilt + params.pitch_noise_deg * rng.normal();
                     let sd = s.slip_noise + s.slip_noise_per_deg * pitch.max(0.0);
+                    // The roll is drawn here, as the bundled library always
+                    // drew it, and used below.
+                    let z_slip = rng.normal();
+                    let z_power = rng.normal();
+                    let roll = round(traverse_roll + 0.8 * rng.normal(), 3);
+                    let (effective, extra_power) = match &params.terrain {
+                        Some(t) => t.apply(pitch, roll, roughness.unwrap_or(0.0)),
+                        None => (pitch, 0.0),
+                    };
                     // Slip above 1 is downhill skid; below about -0.2 is not
                     // physical for a driven wheel on a climb.
-                    let slip = (mean_slip(s, pitch) + sd * rng.normal()).clamp(-0.2, 1.3);
-                    let severity = mean_slip(s, pitch);
+                    let severity = mean_slip(s, effective);
+                    let slip = (severity + sd * z_slip).clamp(-0.2, 1.3);
                     let power = s.power_intercept_w
                         + s.power_slope_w_per_deg * pitch
                         + 4.0 * severity
-                        + s.power_noise_w * rng.normal();
+                        + extra_power
+                        + s.power_noise_w * z_power;
                     out.push(Sample {
                         domain: s.name.clone(),
                         pitch_deg: round(pitch, 3),
-                        roll_deg: Some(round(0.8 * rng.normal(), 3)),
-                        roughness_m: None,
+                        roll_deg: Some(roll),
+                        roughness_m: roughness,
                         slip: Some(round(slip, 4)),
                         power_w: Some(round(power, 2)),
                         anchor: false,
@@ -307,5 +379,43 @@ mod tests {
         assert!(mean_slip(by("rough_sand"), 15.0) > mean_slip(by("loose_sand"), 15.0));
         assert!(mean_slip(by("gravel"), 20.0) > mean_slip(by("gravel_with_sand"), 20.0));
         assert!((0.8..1.05).contains(&mean_slip(by("small_rocks"), 20.0)));
+    }
+
+    /// With terrain effects, roll and roughness vary by traverse and add
+    /// slip as extra slope: over the whole library, windows with |roll|
+    /// above 6 degrees slip more above their surface's pitch-only curve
+    /// than windows with |roll| below 3.
+    #[test]
+    fn terrain_effects_add_roll_and_roughness_that_matter() {
+        let mut params = DemoParameters::paper_like(2026);
+        params.terrain = Some(TerrainEffects::demo());
+        let samples = generate(&params);
+        let measured: Vec<&Sample> = samples.iter().filter(|x| !x.anchor).collect();
+        assert!(
+            measured
+                .iter()
+                .all(|x| x.roughness_m.is_some_and(|h| (0.0..=0.06).contains(&h)))
+        );
+        let excess = |keep: &dyn Fn(f64) -> bool| {
+            let v: Vec<f64> = measured
+                .iter()
+                .filter(|x| keep(x.roll_deg.unwrap_or(0.0).abs()))
+                .map(|x| {
+                    let s = params
+                        .surfaces
+                        .iter()
+                        .find(|s| s.name == x.domain)
+                        .expect("surface");
+                    x.slip.unwrap_or(0.0) - mean_slip(s, x.pitch_deg)
+                })
+                .collect();
+            assert!(v.len() > 100, "{} windows", v.len());
+            v.iter().sum::<f64>() / v.len() as f64
+        };
+        let (sidehill, straight) = (excess(&|r| r > 6.0), excess(&|r| r < 3.0));
+        assert!(sidehill > straight + 0.03, "{sidehill} vs {straight}");
+        // The bundled library has neither: its rolls are the windows' noise.
+        let bundled = generate(&DemoParameters::paper_like(2026));
+        assert!(bundled.iter().all(|x| x.roughness_m.is_none()));
     }
 }
