@@ -14,8 +14,8 @@ use crate::engine::calibrated::LearningMethod;
 use crate::evaluation::context::EvaluationContext;
 use crate::evaluation::protocol::TargetComparisonDesign;
 use crate::evaluation::{
-    leave_one_out, reference_models, risk_classification, source_count, target_comparison,
-    training_range,
+    feature_comparison, leave_one_out, reference_models, risk_classification, source_count,
+    target_comparison, training_range,
 };
 use crate::report::figures;
 use crate::samples::Index;
@@ -33,8 +33,10 @@ pub struct EvalArgs {
     /// GPR-conventional), 2 (number of sources), 3 (training slope range and
     /// lam_th), 4 (risk classification), 5 (power), or all.
     /// `loo` (not part of `all`) is leave one surface out with every
-    /// learning method.
-    #[arg(long, value_parser = ["reference", "1", "2", "3", "4", "5", "all", "loo"])]
+    /// learning method; `features` (not part of `all`) compares pitch alone
+    /// with pitch + roll (+ roughness) by leave one surface out, on a library
+    /// whose samples carry them (`data/demo/terrain.csv`).
+    #[arg(long, value_parser = ["reference", "1", "2", "3", "4", "5", "all", "loo", "features"])]
     pub evaluation: String,
     /// Output directory.
     #[arg(long)]
@@ -117,6 +119,14 @@ fn run_one(ctx: &EvaluationContext<'_>, which: &str, out: &Path) -> Result<Strin
             let md = source_count::markdown(&r);
             save(out, &stem, &md, &r)?;
             save_figure(out, &format!("{stem}.svg"), figures::source_count(&r))?;
+            md
+        }
+        "features" => {
+            let r = feature_comparison::run(ctx.samples(), ctx.seed(), Index::Slip, &|step| {
+                ctx.progress(step)
+            })?;
+            let md = feature_comparison::markdown(&r);
+            save(out, "features", &md, &r)?;
             md
         }
         "loo" => {

@@ -314,7 +314,8 @@ pub fn generate(params: &DemoParameters) -> Vec<Sample> {
                 domain: s.name.clone(),
                 pitch_deg: pitch,
                 roll_deg: Some(0.0),
-                roughness_m: None,
+                // Anchors are of a straight climb on a smooth bed.
+                roughness_m: params.terrain.as_ref().map(|_| 0.0),
                 slip: Some(slip),
                 power_w: None,
                 anchor: true,

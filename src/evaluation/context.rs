@@ -27,6 +27,7 @@ pub struct EvaluationContext<'a> {
     references: Mutex<HashMap<(String, Index), Arc<ReferenceGpr>>>,
     progress: Option<ProgressHook<'a>>,
     learning: LearningMethod,
+    features: Vec<Feature>,
 }
 
 impl<'a> EvaluationContext<'a> {
@@ -42,7 +43,20 @@ impl<'a> EvaluationContext<'a> {
             references: Mutex::new(HashMap::new()),
             progress: None,
             learning: LearningMethod::Paper,
+            features: vec![Feature::PitchDeg],
         }
+    }
+
+    /// Models with `features` as inputs (pitch first) instead of pitch
+    /// alone; the references are fitted on them too.
+    pub fn with_features(mut self, features: Vec<Feature>) -> Self {
+        self.features = features;
+        self
+    }
+
+    /// The model inputs.
+    pub fn features(&self) -> &[Feature] {
+        &self.features
     }
 
     /// Fits reference GPRs sparse as `sparse` says (method.md §9).
@@ -110,7 +124,7 @@ impl<'a> EvaluationContext<'a> {
             self.samples,
             domain,
             index,
-            &[Feature::PitchDeg],
+            &self.features,
             Selection::all(),
         )?;
         let fitted = Arc::new(ReferenceGpr::fit(

@@ -17,7 +17,7 @@ use crate::samples::selection::domains;
 
 use super::EvaluationError;
 use super::context::EvaluationContext;
-use super::protocol::slope_split;
+use super::protocol::slope_split_on;
 use super::scoring::{Scores, mixtures_of, score};
 
 /// Target training below this slope (degrees).
@@ -61,7 +61,8 @@ pub struct TargetLoo {
     pub n_train: usize,
     /// Test points.
     pub n_test: usize,
-    /// One per method, in [`LearningMethod::ALL`] order.
+    /// One per method run, in the order run ([`LearningMethod::ALL`] for
+    /// the full protocol).
     pub methods: Vec<MethodResult>,
 }
 
@@ -84,16 +85,26 @@ pub fn run(
     index: Index,
     lambda_threshold: f64,
 ) -> Result<LooReport, EvaluationError> {
+    run_methods(ctx, index, lambda_threshold, &LearningMethod::ALL)
+}
+
+/// Runs the protocol for `index` with `methods`, on the context's features.
+pub fn run_methods(
+    ctx: &EvaluationContext<'_>,
+    index: Index,
+    lambda_threshold: f64,
+    methods_run: &[LearningMethod],
+) -> Result<LooReport, EvaluationError> {
     let all = domains(ctx.samples());
     let mut targets = Vec::new();
     for target in &all {
         ctx.progress(&format!("leave-one-out: {} {target}", index.name()));
         let names: Vec<&String> = all.iter().filter(|d| *d != target).collect();
         let sources = ctx.sources(&names, index)?;
-        let split = slope_split(ctx.samples(), target, index, MAX_TRAIN_DEG)?;
+        let split = slope_split_on(ctx.samples(), target, index, MAX_TRAIN_DEG, ctx.features())?;
         let truth = ctx.reference(target, index)?;
         let mut methods = Vec::new();
-        for method in LearningMethod::ALL {
+        for &method in methods_run {
             let options = LearningOptions {
                 lambda_threshold,
                 seed: ctx.seed(),

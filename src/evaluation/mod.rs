@@ -4,6 +4,7 @@
 
 pub mod context;
 pub mod curves;
+pub mod feature_comparison;
 pub mod leave_one_out;
 pub mod protocol;
 pub mod reference_models;

@@ -17,15 +17,26 @@ pub struct SlopeSplit {
     pub test: Dataset,
 }
 
-/// Splits `domain`'s measured `index` samples at `max_train_deg`.
+/// Splits `domain`'s measured `index` samples at `max_train_deg`, pitch
+/// the only feature (the paper's evaluations).
 pub fn slope_split(
     samples: &[Sample],
     domain: &str,
     index: Index,
     max_train_deg: f64,
 ) -> Result<SlopeSplit, EvaluationError> {
+    slope_split_on(samples, domain, index, max_train_deg, &[Feature::PitchDeg])
+}
+
+/// [`slope_split`] with `features` as the inputs (pitch first).
+pub fn slope_split_on(
+    samples: &[Sample],
+    domain: &str,
+    index: Index,
+    max_train_deg: f64,
+    features: &[Feature],
+) -> Result<SlopeSplit, EvaluationError> {
     require_domain(samples, domain)?;
-    let features = [Feature::PitchDeg];
     let below = Selection {
         max_pitch_exclusive: Some(max_train_deg),
         min_pitch_inclusive: None,
@@ -35,8 +46,8 @@ pub fn slope_split(
         min_pitch_inclusive: Some(max_train_deg),
     };
     Ok(SlopeSplit {
-        train: domain_data(samples, domain, index, &features, below)?.measured,
-        test: domain_data(samples, domain, index, &features, above)?.measured,
+        train: domain_data(samples, domain, index, features, below)?.measured,
+        test: domain_data(samples, domain, index, features, above)?.measured,
     })
 }
 

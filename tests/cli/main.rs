@@ -455,3 +455,62 @@ fn tiny_library_runs_every_evaluation_end_to_end() {
         }
     }
 }
+
+/// `travd eval --evaluation features`: on a library with roll and
+/// roughness, one leave-one-out report per feature set; on one without,
+/// refused at once, naming the missing feature and the generator flag.
+#[test]
+fn the_feature_comparison_runs_on_a_terrain_library_and_refuses_others() {
+    let dir = ScratchDir::new("features");
+    let terrain = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/demo/terrain.csv"
+    ))
+    .unwrap();
+    let keep = ["domain,", "gravel,", "bedrock,", "loose_sand,"];
+    let subset: String = terrain
+        .lines()
+        .filter(|l| keep.iter().any(|k| l.starts_with(k)))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let csv = dir.join("terrain.csv");
+    std::fs::create_dir_all(csv.parent().unwrap()).unwrap();
+    std::fs::write(&csv, subset).unwrap();
+    let out_dir = dir.join("results");
+    run_eval(&csv, "features", &out_dir);
+    let report = read_json(&out_dir.join("features.json"));
+    let sets = report["sets"].as_array().unwrap();
+    let features: Vec<usize> = sets
+        .iter()
+        .map(|s| s["features"].as_array().unwrap().len())
+        .collect();
+    assert_eq!(features, [1, 2, 3]);
+    for s in sets {
+        let targets = s["report"]["targets"].as_array().unwrap();
+        assert_eq!(targets.len(), 3);
+        for t in targets {
+            let m = &t["methods"][0];
+            assert_eq!(m["method"], "marginal_open");
+            assert!(m["scores"]["loglik"].as_f64().unwrap().is_finite());
+        }
+    }
+    let md = std::fs::read_to_string(out_dir.join("features.md")).unwrap();
+    assert!(md.contains("pitch_deg + roll_deg + roughness_m") && md.contains("| **all** |"));
+
+    let bundled = concat!(env!("CARGO_MANIFEST_DIR"), "/data/demo/surfaces.csv");
+    let refused = travd(&[
+        "eval",
+        "--csv",
+        bundled,
+        "--evaluation",
+        "features",
+        "--out",
+        dir.join("none").to_str().unwrap(),
+    ]);
+    assert!(!refused.status.success());
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        err.contains("lacks roughness_m") && err.contains("--terrain-effects"),
+        "{err}"
+    );
+}
