@@ -121,31 +121,8 @@ fn run_one(ctx: &EvaluationContext<'_>, which: &str, out: &Path) -> Result<Strin
             save_figure(out, &format!("{stem}.svg"), figures::source_count(&r))?;
             md
         }
-        "features" => {
-            let r = feature_comparison::run(ctx.samples(), ctx.seed(), Index::Slip, &|step| {
-                ctx.progress(step)
-            })?;
-            let md = feature_comparison::markdown(&r);
-            save(out, "features", &md, &r)?;
-            md
-        }
-        "loo" => {
-            let reports = [Index::Slip, Index::Power]
-                .into_iter()
-                .map(|index| leave_one_out::run(ctx, index, 0.8))
-                .collect::<Result<Vec<_>, _>>()?;
-            let md: String = reports
-                .iter()
-                .map(leave_one_out::markdown)
-                .collect::<Vec<_>>()
-                .join("\n");
-            save(out, "loo", &md, &reports)?;
-            for report in &reports {
-                let name = format!("loo_pit_{}.svg", report.index.name());
-                save_figure(out, &name, figures::pit_histograms(report))?;
-            }
-            md
-        }
+        "features" => features(ctx, out)?,
+        "loo" => leave_one_out_all(ctx, out)?,
         "3" => {
             let r = training_range::run(ctx, &design)?;
             let md = training_range::markdown(&r);
@@ -163,6 +140,35 @@ fn run_one(ctx: &EvaluationContext<'_>, which: &str, out: &Path) -> Result<Strin
         }
     };
     Ok(markdown)
+}
+
+/// `features`: what roll and roughness add, by leave one surface out.
+fn features(ctx: &EvaluationContext<'_>, out: &Path) -> Result<String, CliError> {
+    let r = feature_comparison::run(ctx.samples(), ctx.seed(), Index::Slip, &|step| {
+        ctx.progress(step)
+    })?;
+    let md = feature_comparison::markdown(&r);
+    save(out, "features", &md, &r)?;
+    Ok(md)
+}
+
+/// `loo`: leave one surface out with every method, both indices.
+fn leave_one_out_all(ctx: &EvaluationContext<'_>, out: &Path) -> Result<String, CliError> {
+    let reports = [Index::Slip, Index::Power]
+        .into_iter()
+        .map(|index| leave_one_out::run(ctx, index, 0.8))
+        .collect::<Result<Vec<_>, _>>()?;
+    let md: String = reports
+        .iter()
+        .map(leave_one_out::markdown)
+        .collect::<Vec<_>>()
+        .join("\n");
+    save(out, "loo", &md, &reports)?;
+    for report in &reports {
+        let name = format!("loo_pit_{}.svg", report.index.name());
+        save_figure(out, &name, figures::pit_histograms(report))?;
+    }
+    Ok(md)
 }
 
 /// Runs and writes.

@@ -97,7 +97,10 @@ async fn every_endpoint_checks_its_token_and_scope() {
             let is_ingest = method == "post"
                 && (path.ends_with("/samples") || path.ends_with("/telemetry"))
                 && path.contains("missions");
-            let is_read = method == "get" || path.ends_with("/predict") || path.ends_with("/risk");
+            let is_read = method == "get"
+                || ["/predict", "/risk", "/route", "/routes:compare"]
+                    .iter()
+                    .any(|end| path.ends_with(end));
             // The rover's token covers its mission's samples only; the read
             // token covers reading only.
             let (status, _, body) = send(method, &concrete, Some("rover-secret")).await;
