@@ -145,6 +145,14 @@ fn the_document_states_the_limits_declared_in_code() {
         schemas["MissionRequest"]["properties"]["seed"]["maximum"],
         travd::domain::mission::MAX_SEED
     );
+    use travd::domain::route::{MAX_COMPARED_ROUTES, MAX_ROUTE_SAMPLES, MAX_ROUTE_SEGMENTS};
+    let route = &schemas["RouteRequest"]["properties"];
+    assert_eq!(route["segments"]["maxItems"], MAX_ROUTE_SEGMENTS);
+    assert_eq!(route["samples"]["maximum"], MAX_ROUTE_SAMPLES);
+    assert_eq!(
+        schemas["CompareRequest"]["properties"]["routes"]["maxItems"],
+        MAX_COMPARED_ROUTES
+    );
 }
 
 #[test]
@@ -174,7 +182,7 @@ fn every_operation_names_its_scope_problems_and_request_id() {
             assert!(op["operationId"].is_string(), "{at}: no operationId");
         }
     }
-    // 15 paths, 19 operations: the REST API of the README.
-    assert_eq!(doc["paths"].as_object().unwrap().len(), 15);
-    assert_eq!(operations, 19);
+    // 17 paths, 21 operations: the REST API of the README.
+    assert_eq!(doc["paths"].as_object().unwrap().len(), 17);
+    assert_eq!(operations, 21);
 }
