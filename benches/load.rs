@@ -42,6 +42,7 @@ async fn create(client: &mut MissionsClient<tonic::transport::Channel>, name: &s
             sources: None,
             indices: vec![],
             seed: 1,
+            features: Vec::new(),
         })
         .await
         .expect("mission created")
@@ -308,6 +309,7 @@ async fn sample_to_model(
             }),
             indices: vec![],
             seed: 1,
+            features: Vec::new(),
         })
         .await
         .expect("mission created")

@@ -109,6 +109,7 @@ async fn run(args: &Args) -> Result<Outcome, Box<dyn std::error::Error>> {
                     }),
                     indices: vec![],
                     seed: 0,
+                    features: Vec::new(),
                 })
                 .await?
                 .into_inner();

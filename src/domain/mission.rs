@@ -16,8 +16,10 @@ use super::names::{DomainName, MissionId, MissionName};
 pub const DEFAULT_LAMBDA_THRESHOLD: f64 = 0.8;
 /// The features a mission models when none are asked for.
 pub const DEFAULT_FEATURES: [Feature; 1] = [Feature::PitchDeg];
-/// The features the engine supports today.
-pub const SUPPORTED_FEATURES: [Feature; 1] = [Feature::PitchDeg];
+/// The features a mission may model, in the order its inputs take them:
+/// pitch always, then roll and roughness if asked for.
+pub const SUPPORTED_FEATURES: [Feature; 3] =
+    [Feature::PitchDeg, Feature::RollDeg, Feature::RoughnessM];
 /// The largest seed: 2^53 - 1, the largest whole number every JSON client
 /// (JavaScript's among them) reads exactly.
 pub const MAX_SEED: u64 = (1 << 53) - 1;
@@ -264,11 +266,21 @@ fn parse_features(names: &[String]) -> Result<Vec<Feature>, FieldError> {
         }
         out.push(feature);
     }
-    if out != SUPPORTED_FEATURES {
+    // Pitch is what every source and every query has; the inputs keep
+    // one order so a query point's coordinates mean the same everywhere.
+    let ordered: Vec<Feature> = SUPPORTED_FEATURES
+        .iter()
+        .copied()
+        .filter(|f| out.contains(f))
+        .collect();
+    if out.first() != Some(&Feature::PitchDeg) || out != ordered {
         let names: Vec<&str> = SUPPORTED_FEATURES.iter().map(|f| f.name()).collect();
         return Err(FieldError::new(
             "features",
-            format!("only [{}] is supported so far", names.join(", ")),
+            format!(
+                "pitch_deg first, then any of the others in the order [{}]",
+                names.join(", ")
+            ),
         ));
     }
     Ok(out)
@@ -351,6 +363,27 @@ mod tests {
             ..draft()
         };
         assert_eq!(field_of(tilt), "features[1]");
+        let with = |names: &[&str]| MissionDraft {
+            features: Some(names.iter().map(|n| n.to_string()).collect()),
+            ..draft()
+        };
+        assert_eq!(field_of(with(&["roll_deg"])), "features");
+        assert_eq!(
+            field_of(with(&["pitch_deg", "roughness_m", "roll_deg"])),
+            "features"
+        );
+        assert_eq!(field_of(with(&["pitch_deg", "pitch_deg"])), "features[1]");
+        for ok in [
+            vec!["pitch_deg", "roll_deg"],
+            vec!["pitch_deg", "roughness_m"],
+            vec!["pitch_deg", "roll_deg", "roughness_m"],
+        ] {
+            let spec = MissionSpec::parse(with(&ok)).expect("parses");
+            assert_eq!(
+                spec.features.iter().map(|f| f.name()).collect::<Vec<_>>(),
+                ok
+            );
+        }
         let lowest = MissionSpec::parse(with_indices(vec![index("slip", Some(-1.0))])).unwrap();
         assert_eq!(lowest.indices[&Index::Slip].lambda_threshold.get(), -1.0);
     }

@@ -60,6 +60,10 @@ pub struct RouteSegment {
     pub length_m: f64,
     /// Pitch (degrees): negative is a descent.
     pub pitch_deg: f64,
+    /// Roll (degrees), if the planner gave it.
+    pub roll_deg: Option<f64>,
+    /// Roughness (m), if the planner gave it.
+    pub roughness_m: Option<f64>,
     /// The terrains it may be on; empty: the asking mission's surface.
     pub terrain: Vec<TerrainShare>,
 }
@@ -299,17 +303,13 @@ impl SegmentDraft {
                 format!("must be in [-90, 90] degrees, got {}", self.pitch_deg),
             ));
         }
-        // The features a mission models are pitch only so far: a planner's
-        // roll or roughness would be silently ignored, so it is refused.
-        for (field, given) in [
-            ("roll_deg", self.roll_deg.is_some()),
-            ("roughness_m", self.roughness_m.is_some()),
+        // Whether the mission models them is the service's to check.
+        for (field, v) in [
+            ("roll_deg", self.roll_deg),
+            ("roughness_m", self.roughness_m),
         ] {
-            if given {
-                return Err(FieldError::new(
-                    field,
-                    "missions model pitch_deg only so far; leave it out",
-                ));
+            if let Some(v) = v.filter(|v| !v.is_finite()) {
+                return Err(FieldError::new(field, format!("must be finite, got {v}")));
             }
         }
         if self.terrain.len() > MAX_TERRAIN_CHOICES {
@@ -349,6 +349,8 @@ impl SegmentDraft {
         Ok(RouteSegment {
             length_m,
             pitch_deg: self.pitch_deg,
+            roll_deg: self.roll_deg,
+            roughness_m: self.roughness_m,
             terrain,
         })
     }
@@ -430,7 +432,7 @@ mod tests {
             "segments[0].pitch_deg"
         );
         assert_eq!(
-            with(&|d| d.segments[0].roll_deg = Some(2.0)),
+            with(&|d| d.segments[0].roll_deg = Some(f64::NAN)),
             "segments[0].roll_deg"
         );
         assert_eq!(with(&|d| d.cvar_alpha = Some(1.0)), "cvar_alpha");

@@ -3,9 +3,10 @@
 
 use std::sync::PoisonError;
 
+use crate::domain::mission::DEFAULT_FEATURES;
 use crate::domain::{Batch, DomainName, MissionId, ReferenceFit, SourceDomain, parse_anchors};
 use crate::engine::export::{DataExport, GpDataExport, GpExport};
-use crate::samples::{Index, Sample};
+use crate::samples::{Feature, Index, Sample};
 use crate::store::StoreError;
 
 use super::Ingested;
@@ -13,7 +14,7 @@ use super::error::ServiceError;
 use super::models::ModelStatus;
 use super::references::{Reference, ReferenceState};
 use super::trainer::Job;
-use super::training::{fit_reference, update_reference};
+use super::training::{fit_reference, fit_reference_on, update_reference};
 use super::views::{DomainSummary, Promotion, ReferenceModelView, ReferenceView};
 use super::{Service, now_unix};
 
@@ -261,6 +262,41 @@ impl Service {
                 Err(e)
             }
         }
+    }
+
+    /// The reference GPR of a domain on `features`: pitch alone is the
+    /// shared, persisted [`Self::reference`]; other inputs (a mission that
+    /// models roll or roughness) are fitted on first use and kept in memory
+    /// for the domain's data version.
+    pub fn reference_on(
+        &self,
+        name: &str,
+        index: Index,
+        features: &[Feature],
+    ) -> Result<Reference, ServiceError> {
+        if features == DEFAULT_FEATURES {
+            return self.reference(name, index);
+        }
+        let domain = self.domain_record(name)?;
+        let version = domain.data_version;
+        if let Some(r) = self.references.current_on(name, index, features, version) {
+            return Ok(r);
+        }
+        let lock = self.references.fit_lock(name, index);
+        let _fitting = lock.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Some(r) = self.references.current_on(name, index, features, version) {
+            return Ok(r);
+        }
+        let samples = self.store.domain_samples(name)?;
+        let model = fit_reference_on(&domain, &samples, index, features, 0, self.settings.sparse)?;
+        let reference = Reference {
+            model: std::sync::Arc::new(model),
+            data_version: version,
+            fitted_at: now_unix(),
+        };
+        self.references
+            .set_on(name, index, features, reference.clone());
+        Ok(reference)
     }
 
     /// Writes a finished fit back and makes it current, if the domain still

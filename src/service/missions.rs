@@ -5,9 +5,9 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use crate::domain::{Batch, Mission, MissionId, MissionModel, MissionSpec};
+use crate::domain::{Batch, DomainName, FieldError, Mission, MissionId, MissionModel, MissionSpec};
 use crate::engine::gpr::GpModel;
-use crate::samples::Index;
+use crate::samples::{Feature, Index};
 
 use super::error::ServiceError;
 use super::models::{ModelState, ModelStatus};
@@ -41,6 +41,7 @@ impl Service {
                 missing.as_str()
             )));
         }
+        self.check_source_features(&sources, &spec.features)?;
         let mission = Mission {
             id: MissionId::from_sequence(self.store.next_mission_number()?),
             name: spec.name,
@@ -52,6 +53,32 @@ impl Service {
         self.store.put_mission(&mission)?;
         self.store.flush()?;
         Ok(mission)
+    }
+
+    /// Refuses sources whose samples lack a feature the mission models,
+    /// naming them: their references could not be fitted on it.
+    fn check_source_features(
+        &self,
+        sources: &[DomainName],
+        features: &[Feature],
+    ) -> Result<(), ServiceError> {
+        for &feature in features.iter().filter(|f| **f != Feature::PitchDeg) {
+            let mut lacking = Vec::new();
+            for s in sources {
+                let samples = self.store.domain_samples(s.as_str())?;
+                if samples.iter().any(|x| x.feature(feature).is_none()) {
+                    lacking.push(s.as_str().to_string());
+                }
+            }
+            if !lacking.is_empty() {
+                return Err(ServiceError::Invalid(format!(
+                    "features: sources without {} on every sample: {} (leave them out or the feature)",
+                    feature.name(),
+                    lacking.join(", ")
+                )));
+            }
+        }
+        Ok(())
     }
 
     /// Every mission (quarantined records left out: see `/readyz`).
@@ -75,6 +102,20 @@ impl Service {
         batch: Batch,
     ) -> Result<Ingested, ServiceError> {
         let mission = self.mission(id)?;
+        // A sample without a feature the mission models could not train
+        // it: refused with the batch, nothing stored.
+        for (i, sample) in batch.samples().iter().enumerate() {
+            if let Some(f) = mission
+                .features
+                .iter()
+                .find(|f| sample.feature(**f).is_none())
+            {
+                return Err(ServiceError::Field(FieldError::new(
+                    format!("samples[{i}].{}", f.name()),
+                    format!("mission {id} models it; every sample needs it"),
+                )));
+            }
+        }
         let appended = self.store.append_mission_samples(
             id.as_str(),
             batch.samples(),
@@ -201,7 +242,7 @@ impl Service {
             .sources
             .iter()
             .map(|s| {
-                let r = self.reference(s.as_str(), index)?;
+                let r = self.reference_on(s.as_str(), index, &mission.features)?;
                 versions.insert(s.to_string(), r.data_version);
                 Ok((s.to_string(), r.model))
             })

@@ -25,7 +25,7 @@ use crate::store::Store;
 pub use error::ServiceError;
 pub use missions::{DEFAULT_SAMPLE_PAGE, MAX_SAMPLE_PAGE};
 pub use models::ModelStatus;
-pub use queries::MAX_QUERY_POINTS;
+pub use queries::{CurveInputs, MAX_QUERY_POINTS};
 pub use route_views::{RouteAnswer, RouteComparison};
 pub use telemetry::{TelemetryHeader, TelemetryReport, TelemetrySession};
 pub use views::{

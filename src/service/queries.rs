@@ -9,7 +9,7 @@ use crate::engine::data::points;
 use crate::engine::mstgpr::MixturePrediction;
 use crate::engine::risk::{check_probability, cvar, label, p_risk};
 use crate::engine::summary::{summarize, summarize_sources};
-use crate::samples::{Index, PITCH_RANGE};
+use crate::samples::{Feature, Index, PITCH_RANGE};
 
 use super::Service;
 use super::error::ServiceError;
@@ -35,7 +35,7 @@ impl Service {
         }
         let mission = self.mission(id)?;
         let index = self.model_index(&mission, index)?;
-        let q = query(x)?;
+        let q = query(x, &mission.features)?;
         let state = self.models.get(id.as_str(), index);
         if state.model.is_none() {
             let why = state
@@ -105,7 +105,10 @@ impl Service {
         })
     }
 
-    /// The predictive curve on `from..=to` every `step` degrees of pitch.
+    /// The predictive curve on `from..=to` every `step` degrees of pitch,
+    /// at the given roll and roughness for a mission that models them (0,
+    /// a straight climb on a smooth bed, when left out).
+    #[allow(clippy::too_many_arguments)]
     #[tracing::instrument(skip_all, fields(mission = id.as_str(), index = index.name()))]
     pub fn curve(
         &self,
@@ -115,8 +118,10 @@ impl Service {
         to: f64,
         step: f64,
         y_threshold: Option<f64>,
+        along: &CurveInputs,
     ) -> Result<Curve, ServiceError> {
-        let x = pitch_grid(from, to, step)?;
+        let mission = self.mission(id)?;
+        let x = along.points(pitch_grid(from, to, step)?, &mission.features)?;
         let y_threshold = y_threshold.or_else(|| default_y_threshold(index));
         let prediction = self.predict(id, index, &x, y_threshold)?;
         Ok(Curve {
@@ -151,7 +156,9 @@ impl Service {
             })?;
         // The GP's own predictive distribution (method.md, eq. 1-2): mean
         // and the sd of an observation, noise included.
-        let prediction = reference.model.predict(query(&x)?.as_ref())?;
+        let prediction = reference
+            .model
+            .predict(query(&x, &crate::domain::mission::DEFAULT_FEATURES)?.as_ref())?;
         let points = x
             .iter()
             .zip(prediction.mean.iter().zip(&prediction.variance))
@@ -191,7 +198,67 @@ fn pitch_grid(from: f64, to: f64, step: f64) -> Result<Vec<Vec<f64>>, ServiceErr
     Ok((0..n).map(|i| vec![from + step * i as f64]).collect())
 }
 
-fn query(x: &[Vec<f64>]) -> Result<faer::Mat<f64>, ServiceError> {
+/// The features of a curve other than pitch, held fixed along it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CurveInputs {
+    /// Roll (degrees), for a mission that models it.
+    pub roll_deg: Option<f64>,
+    /// Roughness (m), for a mission that models it.
+    pub roughness_m: Option<f64>,
+}
+
+impl CurveInputs {
+    /// `pitch` points extended by the mission's other features; one given
+    /// that the mission does not model is refused.
+    fn points(
+        &self,
+        pitch: Vec<Vec<f64>>,
+        features: &[Feature],
+    ) -> Result<Vec<Vec<f64>>, ServiceError> {
+        let given = [
+            (Feature::RollDeg, self.roll_deg),
+            (Feature::RoughnessM, self.roughness_m),
+        ];
+        if let Some((f, _)) = given
+            .iter()
+            .find(|(f, v)| v.is_some() && !features.contains(f))
+        {
+            return Err(ServiceError::Invalid(format!(
+                "{}: the mission does not model it (its features: {})",
+                f.name(),
+                names(features)
+            )));
+        }
+        let extra: Vec<f64> = features
+            .iter()
+            .filter(|f| **f != Feature::PitchDeg)
+            .map(|f| {
+                given
+                    .iter()
+                    .find(|(g, _)| g == f)
+                    .and_then(|(_, v)| *v)
+                    .unwrap_or(0.0)
+            })
+            .collect();
+        Ok(pitch
+            .into_iter()
+            .map(|mut p| {
+                p.extend(&extra);
+                p
+            })
+            .collect())
+    }
+}
+
+fn names(features: &[Feature]) -> String {
+    features
+        .iter()
+        .map(|f| f.name())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn query(x: &[Vec<f64>], features: &[Feature]) -> Result<faer::Mat<f64>, ServiceError> {
     if x.len() > MAX_QUERY_POINTS {
         return Err(ServiceError::TooLarge(format!(
             "{} query points; at most {MAX_QUERY_POINTS}: split the query",
@@ -201,10 +268,16 @@ fn query(x: &[Vec<f64>]) -> Result<faer::Mat<f64>, ServiceError> {
     if x.is_empty() {
         return Err(ServiceError::Invalid("no query points".into()));
     }
-    if let Some(i) = x.iter().position(|r| r.len() != 1) {
+    if let Some(i) = x.iter().position(|r| r.len() != features.len()) {
         return Err(ServiceError::Invalid(format!(
-            "query point {i} has {} values; each point is [pitch_deg]",
-            x[i].len()
+            "query point {i} has {} values; each point is [{}]",
+            x[i].len(),
+            names(features)
+        )));
+    }
+    if let Some(i) = x.iter().position(|r| r.iter().any(|v| !v.is_finite())) {
+        return Err(ServiceError::Invalid(format!(
+            "query point {i} has a value that is not finite"
         )));
     }
     if let Some(i) = x.iter().position(|r| !PITCH_RANGE.contains(&r[0])) {

@@ -7,7 +7,7 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
 use crate::engine::gpr::GpModel;
-use crate::samples::Index;
+use crate::samples::{Feature, Index};
 
 use super::models::ModelStatus;
 
@@ -35,11 +35,18 @@ pub struct ReferenceState {
 
 type Key = (String, Index);
 
+/// A reference on other inputs than pitch alone: (domain, index, inputs).
+type FeatureKey = (String, Index, Vec<Feature>);
+
 /// The cache.
 #[derive(Default)]
 pub struct ReferenceCache {
     states: Mutex<HashMap<Key, ReferenceState>>,
     fit_locks: Mutex<HashMap<Key, Arc<Mutex<()>>>>,
+    /// References of missions that model roll or roughness: fitted when a
+    /// mission first trains on them, kept in memory only (a restart refits
+    /// them), the newest data version per key.
+    on_features: Mutex<HashMap<FeatureKey, Reference>>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -114,6 +121,37 @@ impl ReferenceCache {
     pub fn forget(&self, domain: &str) {
         lock(&self.states).retain(|(d, _), _| d != domain);
         lock(&self.fit_locks).retain(|(d, _), _| d != domain);
+        lock(&self.on_features).retain(|(d, _, _), _| d != domain);
+    }
+
+    /// The reference on `features` fitted on `data_version`, if any.
+    pub fn current_on(
+        &self,
+        domain: &str,
+        index: Index,
+        features: &[Feature],
+        data_version: u64,
+    ) -> Option<Reference> {
+        lock(&self.on_features)
+            .get(&(domain.to_string(), index, features.to_vec()))
+            .filter(|r| r.data_version == data_version)
+            .cloned()
+    }
+
+    /// Keeps a reference on `features`, unless a newer one is kept.
+    pub fn set_on(&self, domain: &str, index: Index, features: &[Feature], reference: Reference) {
+        let mut map = lock(&self.on_features);
+        let entry = map.entry((domain.to_string(), index, features.to_vec()));
+        match entry {
+            std::collections::hash_map::Entry::Occupied(mut e) => {
+                if e.get().data_version <= reference.data_version {
+                    e.insert(reference);
+                }
+            }
+            std::collections::hash_map::Entry::Vacant(e) => {
+                e.insert(reference);
+            }
+        }
     }
 }
 

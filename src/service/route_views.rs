@@ -118,6 +118,9 @@ pub struct SegmentAnswer {
     pub power: Option<IndexSpreadView>,
     /// Time (s): length / (speed (1 - slip)).
     pub time_s: SpreadView,
+    /// Time at the mean slip (s), length / (speed (1 - mean)); `null`:
+    /// the mean slip is 1 or more.
+    pub time_at_mean_slip_s: Option<f64>,
     /// Energy (J): power x time.
     pub energy_j: Option<SpreadView>,
 }
@@ -138,6 +141,7 @@ impl SegmentAnswer {
             p_stuck: e.p_stuck,
             power: e.power.map(Into::into),
             time_s: e.time_s.into(),
+            time_at_mean_slip_s: finite(e.time_at_mean_slip_s),
             energy_j: e.energy_j.map(Into::into),
         }
     }

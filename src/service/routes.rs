@@ -3,11 +3,11 @@
 
 use faer::Mat;
 
-use crate::domain::MissionId;
 use crate::domain::route::{NamedRoute, RouteQuery, TerrainRef};
+use crate::domain::{FieldError, MissionId};
 use crate::engine::joint::JointMixture;
 use crate::engine::route::{RouteSettings, Segment, Terrain, evaluate};
-use crate::samples::Index;
+use crate::samples::{Feature, Index};
 
 use super::Service;
 use super::error::ServiceError;
@@ -55,10 +55,18 @@ impl Service {
                 },
             })
             .collect();
-        // Slip at the segment's pitch; a descent's power is taken at level
+        let points = segment_points(q, &mission.features)?;
+        let d = mission.features.len();
+        // Slip at the segment's inputs; a descent's power is taken at level
         // ground, its braking powered as rolling is (method.md §11.2).
-        let slip_x = Mat::from_fn(q.segments.len(), 1, |i, _| q.segments[i].pitch_deg);
-        let power_x = Mat::from_fn(q.segments.len(), 1, |i, _| q.segments[i].pitch_deg.max(0.0));
+        let slip_x = Mat::from_fn(points.len(), d, |i, j| points[i][j]);
+        let power_x = Mat::from_fn(points.len(), d, |i, j| {
+            if j == 0 {
+                points[i][0].max(0.0)
+            } else {
+                points[i][j]
+            }
+        });
         let mut terrains = Vec::new();
         let mut models = Vec::new();
         for r in &refs {
@@ -148,10 +156,18 @@ impl Service {
             }
             TerrainRef::Domain(name) => {
                 let domain = self.domain_record(name.as_str())?;
-                let Some(reference) = self
-                    .reference_state(name.as_str(), index, domain.data_version)?
-                    .and_then(|s| s.ready)
-                else {
+                let reference = if features == crate::domain::mission::DEFAULT_FEATURES {
+                    self.reference_state(name.as_str(), index, domain.data_version)?
+                        .and_then(|s| s.ready)
+                } else {
+                    // On other inputs a reference is fitted on first use.
+                    match self.reference_on(name.as_str(), index, features) {
+                        Ok(r) => Some(r),
+                        Err(ServiceError::NotReady(_)) => None,
+                        Err(e) => return Err(e),
+                    }
+                };
+                let Some(reference) = reference else {
                     return not_ready(format!(
                         "the {} reference of {name} is still being fitted",
                         index.name()
@@ -171,4 +187,39 @@ fn describe(t: &TerrainRef) -> String {
         TerrainRef::Mission(m) => format!("mission {m}"),
         TerrainRef::Domain(d) => format!("domain {d}"),
     }
+}
+
+/// Each segment's model inputs in the mission's feature order: a feature
+/// the mission models must be given, one it does not is refused (it would
+/// be silently ignored).
+fn segment_points(q: &RouteQuery, features: &[Feature]) -> Result<Vec<Vec<f64>>, ServiceError> {
+    q.segments
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let given = [
+                (Feature::RollDeg, s.roll_deg),
+                (Feature::RoughnessM, s.roughness_m),
+            ];
+            let mut point = vec![s.pitch_deg];
+            for (feature, value) in given {
+                let field = format!("segments[{i}].{}", feature.name());
+                match (features.contains(&feature), value) {
+                    (true, Some(v)) => point.push(v),
+                    (true, None) => {
+                        return Err(FieldError::new(field, "the mission models it: give it").into());
+                    }
+                    (false, Some(_)) => {
+                        return Err(FieldError::new(
+                            field,
+                            "the mission does not model it; leave it out",
+                        )
+                        .into());
+                    }
+                    (false, None) => {}
+                }
+            }
+            Ok(point)
+        })
+        .collect()
 }

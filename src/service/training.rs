@@ -4,6 +4,7 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
+use crate::domain::mission::DEFAULT_FEATURES;
 use crate::domain::{IndexSettings, Mission, SourceDomain, VersionInfo};
 use crate::engine::export::{ExportLabels, ModelExport};
 use crate::engine::fit::{FitOptions, default_threads};
@@ -12,17 +13,31 @@ use crate::engine::learning::{LearningOptions, SourceModel, learn};
 use crate::engine::reference::ReferenceGpr;
 use crate::engine::sparse_fit::SparseOptions;
 use crate::engine::{Dataset, EngineError};
-use crate::samples::{Index, Sample};
+use crate::samples::{Feature, Index, Sample};
 
 use super::error::ServiceError;
 use super::models::{ModelState, ModelStatus};
 use super::now_unix;
 
-/// Fits a domain's reference GPR for `index` from its samples and anchors.
+/// Fits a domain's reference GPR for `index` from its samples and anchors,
+/// on pitch alone.
 pub fn fit_reference(
     domain: &SourceDomain,
     samples: &[Sample],
     index: Index,
+    seed: u64,
+    sparse: SparseOptions,
+) -> Result<GpModel, ServiceError> {
+    fit_reference_on(domain, samples, index, &DEFAULT_FEATURES, seed, sparse)
+}
+
+/// [`fit_reference`] with `features` as the inputs. Anchors are of a
+/// straight climb on a smooth bed: roll and roughness 0.
+pub fn fit_reference_on(
+    domain: &SourceDomain,
+    samples: &[Sample],
+    index: Index,
+    features: &[Feature],
     seed: u64,
     sparse: SparseOptions,
 ) -> Result<GpModel, ServiceError> {
@@ -37,14 +52,23 @@ pub fn fit_reference(
             index.name()
         )));
     }
-    let (x, y) = distinct_rows(&rows, index, domain.name.as_str());
+    let (x, y) = distinct_rows(&rows, index, domain.name.as_str(), features)?;
     let measured = Dataset::new(&x, &y)?;
     let anchors: Vec<_> = domain
         .anchors
         .iter()
         .filter_map(|a| {
             a.value(index).map(|v| crate::engine::reference::Anchor {
-                x: vec![a.pitch_deg],
+                x: features
+                    .iter()
+                    .map(|f| {
+                        if *f == Feature::PitchDeg {
+                            a.pitch_deg
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect(),
                 y: v,
             })
         })
@@ -81,7 +105,7 @@ pub fn update_reference(
     if rows.is_empty() {
         return Ok(previous.clone());
     }
-    let (x, y) = distinct_rows(&rows, index, owner);
+    let (x, y) = distinct_rows(&rows, index, owner, &DEFAULT_FEATURES)?;
     let x = crate::engine::data::points(&x)?;
     Ok(previous.with_appended(x.as_ref(), &y, default_threads())?)
 }
@@ -89,13 +113,33 @@ pub fn update_reference(
 /// Inputs and outputs of `rows` with exact repetitions dropped: a batch
 /// sent twice (a rover retrying after a lost reply) must not double its
 /// weight, nor stop the model (the engine refuses repeated samples).
-fn distinct_rows(rows: &[&Sample], index: Index, owner: &str) -> (Vec<Vec<f64>>, Vec<f64>) {
+/// Every sample must carry every feature: one without is named.
+fn distinct_rows(
+    rows: &[&Sample],
+    index: Index,
+    owner: &str,
+    features: &[Feature],
+) -> Result<(Vec<Vec<f64>>, Vec<f64>), ServiceError> {
     let mut seen = std::collections::HashSet::new();
     let (mut x, mut y) = (Vec::new(), Vec::new());
     for s in rows {
         let Some(v) = s.value(index) else { continue };
-        if seen.insert((s.pitch_deg.to_bits(), v.to_bits())) {
-            x.push(vec![s.pitch_deg]);
+        let point = features
+            .iter()
+            .map(|&f| {
+                s.feature(f).ok_or_else(|| {
+                    ServiceError::Invalid(format!(
+                        "a sample of {owner} at pitch {} has no {}, which the model takes",
+                        s.pitch_deg,
+                        f.name()
+                    ))
+                })
+            })
+            .collect::<Result<Vec<f64>, _>>()?;
+        let mut key: Vec<u64> = point.iter().map(|p| p.to_bits()).collect();
+        key.push(v.to_bits());
+        if seen.insert(key) {
+            x.push(point);
             y.push(v);
         }
     }
@@ -107,7 +151,7 @@ fn distinct_rows(rows: &[&Sample], index: Index, owner: &str) -> (Vec<Vec<f64>>,
             "exactly repeated samples are used once"
         );
     }
-    (x, y)
+    Ok((x, y))
 }
 
 /// Most target samples a mission model is conditioned on by default: the
@@ -158,7 +202,10 @@ pub fn train(
             ),
         );
     }
-    let (x, y) = distinct_rows(&rows, index, mission.id.as_str());
+    let (x, y) = match distinct_rows(&rows, index, mission.id.as_str(), &mission.features) {
+        Ok(rows) => rows,
+        Err(e) => return keep_previous(ModelStatus::Failed, e.to_string()),
+    };
     if target.stored > target.recent.len() {
         tracing::info!(
             mission = %mission.id,
@@ -169,8 +216,16 @@ pub fn train(
         );
     }
     let settings = mission.indices.get(&index).copied().unwrap_or_default();
-    let result = Dataset::new(&x, &y)
-        .and_then(|data| learn_model(sources, &data, index, settings, mission.seed));
+    let result = Dataset::new(&x, &y).and_then(|data| {
+        learn_model(
+            sources,
+            &data,
+            index,
+            settings,
+            mission.seed,
+            &mission.features,
+        )
+    });
     match result {
         Ok((model, export)) => {
             next_version(previous, model, export, target.stored, source_versions)
@@ -190,6 +245,7 @@ fn learn_model(
     index: Index,
     settings: IndexSettings,
     seed: u64,
+    features: &[Feature],
 ) -> Result<(crate::engine::mstgpr::MsTgpr, ModelExport), EngineError> {
     let models: Vec<SourceModel> = sources
         .iter()
@@ -207,7 +263,7 @@ fn learn_model(
     let learned = learn(&models, data, &options)?;
     let labels = ExportLabels {
         index: index.name().into(),
-        features: vec!["pitch_deg".into()],
+        features: features.iter().map(|f| f.name().to_string()).collect(),
         lambda_threshold: settings.lambda_threshold.get(),
     };
     let export = ModelExport::from_learning(&learned, sources, data, &labels, true)?;

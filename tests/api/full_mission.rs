@@ -190,6 +190,7 @@ async fn a_full_mission_answers_as_the_engine_does_and_survives_a_restart() {
                 },
             ],
             seed: SEED,
+            features: Vec::new(),
         })
         .await
         .unwrap()

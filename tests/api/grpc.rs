@@ -97,6 +97,7 @@ async fn rover_streams_samples_and_watches_the_model_arrive() {
                 learning: None,
             }],
             seed: 1,
+            features: Vec::new(),
         })
         .await
         .unwrap()
@@ -109,6 +110,7 @@ async fn rover_streams_samples_and_watches_the_model_arrive() {
             }),
             indices: vec![],
             seed: 0,
+            features: Vec::new(),
         })
         .await
         .unwrap_err();

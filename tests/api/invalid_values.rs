@@ -42,6 +42,7 @@ fn create(indices: Vec<pb::IndexSettings>, sources: Option<Vec<&str>>) -> GrpcCa
             names: names.into_iter().map(String::from).collect(),
         }),
         seed: 0,
+        features: Vec::new(),
     })
 }
 

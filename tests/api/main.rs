@@ -8,6 +8,7 @@ mod scratch;
 mod access;
 mod bad_input;
 mod events;
+mod features;
 mod full_mission;
 mod grpc;
 mod hardening;

@@ -120,6 +120,7 @@ async fn create_both(
                 learning: None,
             }],
             seed: 0,
+            features: Vec::new(),
         })
         .await
         .unwrap()
@@ -641,6 +642,8 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
             to: Some(20.0),
             step: Some(5.0),
             y_threshold: None,
+            roll_deg: None,
+            roughness_m: None,
         })
         .await
         .unwrap()

@@ -1,5 +1,6 @@
 //! Raw telemetry streamed to a running server over gRPC: windowed on the
-//! fly, stored as the mission's samples, and a model trained on them.
+//! fly, stored as the mission's samples (with the roll and roughness the
+//! point clouds give), and a pitch + roll model trained on them.
 
 use travd::api::grpc::record_to;
 use travd::api::grpc_proto::v1 as pb;
@@ -44,6 +45,7 @@ async fn streamed_telemetry_becomes_samples_and_a_model() {
                 learning: None,
             }],
             seed: 0,
+            features: vec!["pitch_deg".into(), "roll_deg".into()],
         })
         .await
         .unwrap()
@@ -86,9 +88,24 @@ async fn streamed_telemetry_becomes_samples_and_a_model() {
             (pitch - 2.0).abs() < 1.0 || (pitch - 4.5).abs() < 1.0,
             "{pitch}"
         );
+        // The traverses' roll is 1 degree; the plane fit recovers it.
+        let roll = s["roll_deg"].as_f64().unwrap();
+        assert!((roll - 1.0).abs() < 1.0, "{roll}");
+        assert!(s["roughness_m"].as_f64().unwrap() >= 0.0);
     }
     let model = app.wait_trained_on(&mission.id, "slip", 16).await;
     assert!(model["version"].as_u64().unwrap() >= 1);
+    assert_eq!(
+        model["model"]["features"],
+        serde_json::json!(["pitch_deg", "roll_deg"])
+    );
+    let (status, p) = app
+        .post(
+            &format!("/v1/missions/{}/predict", mission.id),
+            &serde_json::json!({"index": "slip", "x": [[3.0, 1.0]]}),
+        )
+        .await;
+    assert_eq!(status, 200, "{p}");
 
     // A stream must start with its mission and a valid profile.
     let bad = missions

@@ -88,7 +88,7 @@ pub fn mission_draft(r: pb::CreateMissionRequest) -> MissionDraft {
                 })
                 .collect()
         }),
-        features: None,
+        features: (!r.features.is_empty()).then_some(r.features),
         seed: Some(r.seed),
     }
 }

@@ -17,7 +17,7 @@ use crate::domain::query::{
     DEFAULT_CURVE_FROM, DEFAULT_CURVE_INDEX, DEFAULT_CURVE_STEP, DEFAULT_CURVE_TO,
 };
 use crate::domain::{Batch, BatchKey, MissionSpec, Owner};
-use crate::service::{Promotion, Service, ServiceError};
+use crate::service::{CurveInputs, Promotion, Service, ServiceError};
 
 /// The Missions service.
 pub struct MissionsApi {
@@ -295,6 +295,10 @@ impl pb::missions_server::Missions for MissionsApi {
                 r.to.unwrap_or(DEFAULT_CURVE_TO),
                 r.step.unwrap_or(DEFAULT_CURVE_STEP),
                 r.y_threshold,
+                &CurveInputs {
+                    roll_deg: r.roll_deg,
+                    roughness_m: r.roughness_m,
+                },
             )
         })
         .await?;

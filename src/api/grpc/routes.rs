@@ -109,6 +109,7 @@ fn segment(s: &SegmentAnswer) -> pb::SegmentAnswer {
         power: s.power.map(index_spread),
         time_s: Some(spread(s.time_s)),
         energy_j: s.energy_j.map(spread),
+        time_at_mean_slip_s: s.time_at_mean_slip_s,
     }
 }
 

@@ -188,6 +188,11 @@ async fn curve(
             "a reference curve has no risk: y_threshold is for mission curves".into(),
         )));
     }
+    if q.roll_deg.is_some() || q.roughness_m.is_some() {
+        return Err(ApiError(ServiceError::Invalid(
+            "a reference curve is along pitch alone: roll_deg and roughness_m are for mission curves".into(),
+        )));
+    }
     let (name, index) = (parse::domain_name(&name)?, parse::index(&q.index)?);
     Ok(Json(
         blocking(&s, move |s| {

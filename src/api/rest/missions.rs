@@ -30,11 +30,11 @@ use crate::domain::{
 use crate::engine::calibrated::LearningMethod;
 use crate::samples::Index;
 use crate::samples::csv::{CSV_HEADER, write_rows};
-use crate::service::MAX_QUERY_POINTS;
 use crate::service::{
     Curve, Ingested, MAX_SAMPLE_PAGE, ModelView, Prediction, Promotion, RiskAnswer, SamplePage,
     Service, ServiceError,
 };
+use crate::service::{CurveInputs, MAX_QUERY_POINTS};
 
 type AppState = State<Arc<Service>>;
 
@@ -457,7 +457,11 @@ async fn curve(
     let (id, index) = (parse::mission_id(&id)?, parse::index(&q.index)?);
     Ok(Json(
         blocking(&s, move |s| {
-            s.curve(&id, index, q.from, q.to, q.step, q.y_threshold)
+            let along = CurveInputs {
+                roll_deg: q.roll_deg,
+                roughness_m: q.roughness_m,
+            };
+            s.curve(&id, index, q.from, q.to, q.step, q.y_threshold, &along)
         })
         .await?,
     ))

@@ -61,6 +61,14 @@ struct CurveQuery {
     /// index's own, 0.6 for slip, none for power).
     #[param(nullable = false)]
     y_threshold: Option<f64>,
+    /// Roll held along the curve, degrees (mission curves of a mission
+    /// that models roll; default 0).
+    #[param(nullable = false)]
+    roll_deg: Option<f64>,
+    /// Roughness held along the curve, m (mission curves of a mission that
+    /// models roughness; default 0).
+    #[param(nullable = false)]
+    roughness_m: Option<f64>,
 }
 
 impl CurveQuery {
@@ -78,7 +86,8 @@ impl CurveQuery {
     }
 }
 
-/// The curve query of a reference GPR: the same without `y_threshold`.
+/// The curve query of a reference GPR: the same without `y_threshold`,
+/// `roll_deg` and `roughness_m` (a reference is along pitch alone).
 #[derive(serde::Deserialize)]
 #[serde(transparent)]
 struct ReferenceCurveQuery(CurveQuery);
@@ -89,7 +98,7 @@ impl utoipa::IntoParams for ReferenceCurveQuery {
     ) -> Vec<utoipa::openapi::path::Parameter> {
         CurveQuery::into_params(parameter_in)
             .into_iter()
-            .filter(|p| p.name != "y_threshold")
+            .filter(|p| !["y_threshold", "roll_deg", "roughness_m"].contains(&p.name.as_str()))
             .collect()
     }
 }

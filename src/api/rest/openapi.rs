@@ -252,7 +252,9 @@ impl PartialSchema for QueryPointsSchema {
             .items(pitch)
             .min_items(Some(1))
             .max_items(Some(SUPPORTED_FEATURES.len().min(MAX_POINT_COORDINATES)))
-            .description(Some("One value per mission feature: [pitch_deg]"));
+            .description(Some(
+                "One value per mission feature, in its order: [pitch_deg, roll_deg?, roughness_m?]",
+            ));
         ArrayBuilder::new()
             .items(point)
             .min_items(Some(1))
@@ -382,7 +384,8 @@ impl PartialSchema for SourceList {
 // DomainName, which it refers to, is among the base document's components.
 impl ToSchema for SourceList {}
 
-/// `features` of a new mission: so far exactly the supported ones.
+/// `features` of a new mission: pitch first, then any of the others in
+/// their order.
 pub struct SupportedFeatures;
 
 impl PartialSchema for SupportedFeatures {
@@ -393,9 +396,12 @@ impl PartialSchema for SupportedFeatures {
             .enum_values(Some(names));
         ArrayBuilder::new()
             .items(name)
-            .min_items(Some(SUPPORTED_FEATURES.len()))
+            .min_items(Some(1))
             .max_items(Some(SUPPORTED_FEATURES.len()))
             .unique_items(true)
+            .description(Some(
+                "pitch_deg first, then any of roll_deg and roughness_m in that order",
+            ))
             .into()
     }
 }

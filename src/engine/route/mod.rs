@@ -119,6 +119,9 @@ pub struct SegmentEvaluation {
     pub power: Option<IndexSpread>,
     /// Time (s): exact, the slip quantiles mapped through the time model.
     pub time_s: Spread,
+    /// `length / (speed (1 - E[slip]))`: the time at the mean slip (Endo
+    /// et al.'s plug-in cost; the mean time itself is infinite, §11.2).
+    pub time_at_mean_slip_s: f64,
     /// Energy (J), by Monte Carlo of the segment's slip and power.
     pub energy_j: Option<Spread>,
 }
@@ -322,6 +325,10 @@ fn segment(
     let power = marginal(j, s, terrains, |t| t.power.as_ref(), observed);
     let speed = settings.speed_m_s;
     let time = |q: f64| segment_time(s.length_m, speed, s.descent, q);
+    let time_at_mean_slip_s = match (&slip, s.descent) {
+        (Some(m), false) => time(m.mean()),
+        _ => time(0.0),
+    };
     let (slip_spread, p_risk, p_stuck, time_s) = match (&slip, s.descent) {
         (Some(m), false) => {
             let (lo, hi) = m.central_interval(INTERVAL_LEVEL);
@@ -362,6 +369,7 @@ fn segment(
         p_stuck,
         power: power.as_ref().map(index_spread),
         time_s,
+        time_at_mean_slip_s,
         energy_j,
     }
 }

@@ -256,6 +256,7 @@ fn energy_is_power_times_time_for_a_deterministic_model() {
     let close = |a: f64, b: f64| (a - b).abs() < 1e-9 * b.abs().max(1.0);
     let climb = &route.segments[0];
     assert!(close(climb.time_s.median, 125.0) && close(climb.time_s.upper, 125.0));
+    assert!(close(climb.time_at_mean_slip_s, 125.0));
     let e = climb.energy_j.expect("energy");
     assert!(close(e.lower, 3_750.0) && close(e.median, 3_750.0) && close(e.upper, 3_750.0));
     let descent = &route.segments[1];

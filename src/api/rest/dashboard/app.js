@@ -149,7 +149,8 @@ async function loadSummary(id) {
     h("span", { id: `version-${index}`, class: "version", dataset: { index } }, `${index}: …`));
   $("mission-summary").replaceChildren(
     h("p", {},
-      h("strong", {}, record.name), ` (${record.id}), on `, record.sources.join(", "), ". ",
+      h("strong", {}, record.name), ` (${record.id}), on `, record.sources.join(", "), "; inputs ",
+      h("span", { id: "mission-features" }, record.features.join(", ")), ". ",
       h("span", { id: "sample-count", dataset: { count: samples.total } }, samples.total),
       " in-situ samples. Models: ", ...versions.flatMap((v, i) => (i ? [", ", v] : [v]))));
 }
