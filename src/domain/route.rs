@@ -8,6 +8,7 @@ use crate::engine::route::{DEFAULT_SAMPLES, Noise};
 use crate::samples::PITCH_RANGE;
 
 use super::field::FieldError;
+use super::mission::MAX_SEED;
 use super::names::{DomainName, MissionId};
 use super::query::DEFAULT_SLIP_THRESHOLD;
 
@@ -204,16 +205,8 @@ impl RouteDraft {
                 ),
             ));
         }
-        let noise = match self.noise.as_deref() {
-            None | Some("observed") => Noise::Observed,
-            Some("latent") => Noise::Latent,
-            Some(other) => {
-                return Err(FieldError::new(
-                    "noise",
-                    format!("{other:?} is neither \"observed\" nor \"latent\""),
-                ));
-            }
-        };
+        let noise = parse_noise(self.noise.as_deref())?;
+        let seed = parse_seed(self.seed)?;
         Ok(RouteQuery {
             segments,
             speed_m_s,
@@ -221,10 +214,32 @@ impl RouteDraft {
             energy_budget_j: self.energy_budget_j,
             cvar_alpha,
             samples: samples as usize,
-            seed: self.seed.unwrap_or(0),
+            seed,
             noise,
         })
     }
+}
+
+fn parse_noise(noise: Option<&str>) -> Result<Noise, FieldError> {
+    match noise {
+        None | Some("observed") => Ok(Noise::Observed),
+        Some("latent") => Ok(Noise::Latent),
+        Some(other) => Err(FieldError::new(
+            "noise",
+            format!("{other:?} is neither \"observed\" nor \"latent\""),
+        )),
+    }
+}
+
+fn parse_seed(seed: Option<u64>) -> Result<u64, FieldError> {
+    let seed = seed.unwrap_or(0);
+    if seed > MAX_SEED {
+        return Err(FieldError::new(
+            "seed",
+            format!("must be at most {MAX_SEED} (2^53 - 1), got {seed}"),
+        ));
+    }
+    Ok(seed)
 }
 
 /// A route to compare, with the name the planner knows it by.
@@ -438,10 +453,20 @@ mod tests {
         assert_eq!(with(&|d| d.cvar_alpha = Some(1.0)), "cvar_alpha");
         assert_eq!(with(&|d| d.samples = Some(0)), "samples");
         assert_eq!(with(&|d| d.noise = Some("loud".into())), "noise");
+        assert_eq!(with(&|d| d.seed = Some(1 << 53)), "seed");
         assert_eq!(
             with(&|d| d.energy_budget_j = Some(f64::NAN)),
             "energy_budget_j"
         );
+    }
+
+    #[test]
+    fn terrains_and_comparisons_are_checked() {
+        let with = |f: &dyn Fn(&mut RouteDraft)| {
+            let mut d = draft();
+            f(&mut d);
+            d.parse().expect_err("refused").field
+        };
         let two = |p: Option<f64>| {
             vec![
                 TerrainDraft {

@@ -71,7 +71,9 @@ impl Service {
                 }
             }
             if !lacking.is_empty() {
-                return Err(ServiceError::Invalid(format!(
+                // The request is well formed; the library's data do not
+                // allow it (the same body succeeds once they do): 409.
+                return Err(ServiceError::Conflict(format!(
                     "features: sources without {} on every sample: {} (leave them out or the feature)",
                     feature.name(),
                     lacking.join(", ")

@@ -23,7 +23,7 @@ async fn a_pitch_and_roll_mission_trains_and_answers_in_two_dimensions() {
             &json!({"name": "rough", "sources": sources, "features": ["pitch_deg", "roughness_m"]}),
         )
         .await;
-    assert_eq!(status, 400, "{refused}");
+    assert_eq!(status, 409, "{refused}");
     let detail = refused["detail"].as_str().unwrap();
     assert!(
         detail.contains("roughness_m") && detail.contains("bedrock"),

@@ -390,15 +390,26 @@ pub struct SupportedFeatures;
 
 impl PartialSchema for SupportedFeatures {
     fn schema() -> RefOr<Schema> {
-        let names: Vec<&str> = SUPPORTED_FEATURES.iter().map(|f| f.name()).collect();
-        let name = ObjectBuilder::new()
-            .schema_type(Type::String)
-            .enum_values(Some(names));
-        ArrayBuilder::new()
-            .items(name)
-            .min_items(Some(1))
-            .max_items(Some(SUPPORTED_FEATURES.len()))
-            .unique_items(true)
+        // Exactly the lists the parser takes: pitch_deg, then any subset of
+        // the others in their order.
+        let (pitch, others) = SUPPORTED_FEATURES.split_first().expect("pitch is first");
+        let lists: Vec<serde_json::Value> = (0..1usize << others.len())
+            .map(|mask| {
+                let mut list = vec![pitch.name()];
+                list.extend(
+                    others
+                        .iter()
+                        .enumerate()
+                        .filter(|(i, _)| mask & (1 << i) != 0)
+                        .map(|(_, f)| f.name()),
+                );
+                serde_json::json!(list)
+            })
+            .collect();
+        // utoipa's array schema has no enum: the lists are the enum.
+        ObjectBuilder::new()
+            .schema_type(Type::Array)
+            .enum_values(Some(lists))
             .description(Some(
                 "pitch_deg first, then any of roll_deg and roughness_m in that order",
             ))

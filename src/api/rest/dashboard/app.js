@@ -205,7 +205,9 @@ function drawCurve(holder, index, curve) {
       { type: "points", x: measured.map((s) => s.pitch_deg), y: measured.map((s) => s[field]), cls: "samples", data: { index, count: measured.length } },
     ],
   });
-  holder.replaceChildren(figure(`${index}: mixture mean and 95% interval, v${curve.model_version}; dots: in-situ samples`, svg));
+  const held = ((state.record && state.record.features) || []).filter((f) => f !== "pitch_deg");
+  const at = held.length ? ` at ${held.map((f) => `${f} = 0`).join(", ")}` : "";
+  holder.replaceChildren(figure(`${index}: mixture mean and 95% interval${at}, v${curve.model_version}; dots: in-situ samples`, svg));
 }
 
 function drawRisk(holder, curve, t) {
@@ -334,12 +336,18 @@ export function parseSegments(text) {
   });
 }
 
-/** The route the form describes, at the page's slip threshold. */
+/**
+ * The route the form describes, at the page's slip threshold; a mission
+ * that models roll or roughness gets them at 0 (a straight climb on a
+ * smooth bed), as its curves are drawn.
+ */
 export function routeRequest() {
+  const features = (state.record && state.record.features) || ["pitch_deg"];
+  const level = Object.fromEntries(features.filter((f) => f !== "pitch_deg").map((f) => [f, 0]));
   return {
     speed_m_s: Number($("route-speed").value),
     y_threshold: thresholds().y,
-    segments: parseSegments($("route-segments").value),
+    segments: parseSegments($("route-segments").value).map((s) => ({ ...s, ...level })),
   };
 }
 
