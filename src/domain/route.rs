@@ -4,7 +4,7 @@
 
 use serde::Serialize;
 
-use crate::engine::route::{DEFAULT_SAMPLES, Noise};
+use crate::engine::route::{DEFAULT_SAMPLES, Noise, RouteSettings};
 use crate::samples::PITCH_RANGE;
 
 use super::field::FieldError;
@@ -76,25 +76,13 @@ impl RouteSegment {
     }
 }
 
-/// A parsed route query.
+/// A parsed route query: the legs and what the engine is asked.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RouteQuery {
     /// The legs, in driving order.
     pub segments: Vec<RouteSegment>,
-    /// Commanded speed (m/s).
-    pub speed_m_s: f64,
-    /// Slip no climb may reach.
-    pub y_threshold: f64,
-    /// Energy limit (J), if any.
-    pub energy_budget_j: Option<f64>,
-    /// CVaR level of the route's time.
-    pub cvar_alpha: f64,
-    /// Monte Carlo draws.
-    pub samples: usize,
-    /// Seed of the draws.
-    pub seed: u64,
-    /// Observed or latent slip and power.
-    pub noise: Noise,
+    /// Speed, threshold, budget, CVaR level, draws, seed and noise.
+    pub settings: RouteSettings,
 }
 
 /// One terrain entry as a transport received it.
@@ -209,13 +197,15 @@ impl RouteDraft {
         let seed = parse_seed(self.seed)?;
         Ok(RouteQuery {
             segments,
-            speed_m_s,
-            y_threshold,
-            energy_budget_j: self.energy_budget_j,
-            cvar_alpha,
-            samples: samples as usize,
-            seed,
-            noise,
+            settings: RouteSettings {
+                speed_m_s,
+                y_threshold,
+                energy_budget_j: self.energy_budget_j,
+                cvar_alpha,
+                samples: samples as usize,
+                seed,
+                noise,
+            },
         })
     }
 }
@@ -289,7 +279,7 @@ pub fn parse_comparison(
             None => format!("route {i}"),
         };
         let query = draft.parse().map_err(|e| e.within(&at))?;
-        work += query.samples as u64 * query.segments.len() as u64;
+        work += query.settings.samples as u64 * query.segments.len() as u64;
         if work > MAX_ROUTE_WORK {
             return Err(FieldError::new(
                 "routes",
@@ -422,10 +412,11 @@ mod tests {
     #[test]
     fn defaults_fill_what_is_left_out() {
         let q = draft().parse().expect("parses");
-        assert_eq!(q.y_threshold, DEFAULT_SLIP_THRESHOLD);
-        assert_eq!(q.cvar_alpha, DEFAULT_ROUTE_CVAR_ALPHA);
-        assert_eq!(q.samples, DEFAULT_SAMPLES);
-        assert_eq!((q.seed, q.noise), (0, Noise::Observed));
+        let s = q.settings;
+        assert_eq!(s.y_threshold, DEFAULT_SLIP_THRESHOLD);
+        assert_eq!(s.cvar_alpha, DEFAULT_ROUTE_CVAR_ALPHA);
+        assert_eq!(s.samples, DEFAULT_SAMPLES);
+        assert_eq!((s.seed, s.noise), (0, Noise::Observed));
         assert!(q.segments[0].terrain.is_empty() && !q.segments[0].descent());
     }
 

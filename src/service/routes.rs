@@ -6,7 +6,7 @@ use faer::Mat;
 use crate::domain::route::{NamedRoute, RouteQuery, TerrainRef};
 use crate::domain::{FieldError, MissionId};
 use crate::engine::joint::JointMixture;
-use crate::engine::route::{RouteSettings, Segment, Terrain, evaluate};
+use crate::engine::route::{Segment, Terrain, evaluate};
 use crate::samples::{Feature, Index};
 
 use super::Service;
@@ -86,16 +86,7 @@ impl Service {
                 power: power.map(|p| p.joint),
             });
         }
-        let settings = RouteSettings {
-            speed_m_s: q.speed_m_s,
-            y_threshold: q.y_threshold,
-            energy_budget_j: q.energy_budget_j,
-            cvar_alpha: q.cvar_alpha,
-            samples: q.samples,
-            seed: q.seed,
-            noise: q.noise,
-        };
-        let evaluation = evaluate(&segments, &terrains, &settings)?;
+        let evaluation = evaluate(&segments, &terrains, &q.settings)?;
         Ok(RouteAnswer::of(mission.id, models, q, evaluation))
     }
 

@@ -5,11 +5,7 @@
 
 use serde_json::{Value, json};
 
-use crate::helpers::{demo_rows, fresh_dir, spawn_app};
-
-fn f(v: &Value) -> f64 {
-    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
-}
+use crate::helpers::{demo_rows, fresh_dir, number as f, spawn_app};
 
 #[tokio::test]
 async fn a_pitch_and_roll_mission_trains_and_answers_in_two_dimensions() {

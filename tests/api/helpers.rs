@@ -297,3 +297,8 @@ pub async fn wait_reference(app: &TestApp, domain: &str, index: &str) -> Value {
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
 }
+
+/// A JSON number, or a panic naming what was there instead.
+pub fn number(v: &Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}

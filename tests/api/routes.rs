@@ -2,13 +2,9 @@
 //! agrees with the point queries, reports every segment, names the models
 //! that answered, and refuses bad routes with the field named.
 
-use serde_json::{Value, json};
+use serde_json::json;
 
-use crate::helpers::{demo_rows, fresh_dir, spawn_app};
-
-fn f(v: &Value) -> f64 {
-    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
-}
+use crate::helpers::{demo_rows, fresh_dir, number as f, spawn_app};
 
 #[tokio::test]
 async fn a_route_is_evaluated_from_the_joint_predictive() {
