@@ -55,7 +55,7 @@ async fn main() {
     let dir = std::env::temp_dir().join(format!("travd-load-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let app = start(&ServeConfig {
-        data_dir: dir.clone(),
+        store: travd::store::location::StoreLocation::Embedded(dir.clone()),
         http: "127.0.0.1:0".parse().unwrap(),
         grpc: "127.0.0.1:0".parse().unwrap(),
         demo: true,

@@ -249,7 +249,7 @@ mod tests {
         // A deployed server: TLS on, a token required.
         let fixtures = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/tls");
         let app = start(&ServeConfig {
-            data_dir: dir.join("store"),
+            store: travd::store::location::StoreLocation::Embedded(dir.join("store")),
             http: "127.0.0.1:0".parse().unwrap(),
             grpc: "127.0.0.1:0".parse().unwrap(),
             demo: true,

@@ -3,7 +3,6 @@
 
 use std::future::Future;
 use std::net::SocketAddr;
-use std::path::PathBuf;
 use std::sync::Arc;
 
 use thiserror::Error;
@@ -18,7 +17,7 @@ use crate::samples::csv::parse_samples;
 use crate::samples::selection::domains;
 use crate::service::trainer::{self, TrainerHandle};
 use crate::service::{Service, ServiceError};
-use crate::store::sled_store::SledStore;
+use crate::store::location::StoreLocation;
 use crate::store::{Store, StoreError};
 
 /// The bundled synthetic demo library (see the README).
@@ -27,8 +26,8 @@ pub const DEMO_LIBRARY: &str = include_str!("../data/demo/surfaces.csv");
 /// How to run the service.
 #[derive(Debug, Clone)]
 pub struct ServeConfig {
-    /// Directory of the embedded store.
-    pub data_dir: PathBuf,
+    /// Where the store is: sled in a directory, or PostgreSQL.
+    pub store: StoreLocation,
     /// REST listen address.
     pub http: SocketAddr,
     /// gRPC listen address.
@@ -210,7 +209,10 @@ async fn open_service(
         0 => crate::store::sled_store::DEFAULT_CACHE_BYTES,
         bytes => bytes,
     };
-    let store: Arc<dyn Store> = Arc::new(SledStore::open_with_cache(&config.data_dir, cache)?);
+    let location = config.store.clone();
+    let store = tokio::task::spawn_blocking(move || location.open(cache))
+        .await
+        .map_err(std::io::Error::other)??;
     // Installed before anything records a metric.
     let _ = crate::api::observability::prometheus();
     let (handle, rx) = TrainerHandle::channel();
@@ -426,7 +428,7 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
     } else {
         "plaintext"
     };
-    tracing::info!(%http, %grpc, %ops, transport, data_dir = %config.data_dir.display(), "travd serving REST, gRPC and operations");
+    tracing::info!(%http, %grpc, %ops, transport, store = %config.store, "travd serving REST, gRPC and operations");
     Ok(RunningApp {
         http,
         grpc,

@@ -39,7 +39,8 @@ pub enum Command {
     /// Run the paper's evaluations on a sample library.
     Eval(eval::EvalArgs),
     /// Run the service: embedded store, background retraining, REST API.
-    Serve(serve::ServeArgs),
+    /// Boxed: its settings are many times the other commands' size.
+    Serve(Box<serve::ServeArgs>),
     /// Turn a raw rover log (JSON lines) into samples (CSV).
     Process(process::ProcessArgs),
     /// Print the SHA-256 of an API token, for the config file's `sha256`.

@@ -16,6 +16,7 @@ use crate::app::{Capacity, ServeConfig, serve_until, shutdown_signal};
 use crate::engine::sparse_fit::SparseOptions;
 use crate::service::ServiceSettings;
 use crate::service::training_pool;
+use crate::store::location::StoreLocation;
 use crate::store::sled_store::DEFAULT_CACHE_BYTES;
 use crate::trace_export::TraceExport;
 
@@ -34,7 +35,7 @@ pub enum LogFormat {
 #[derive(Debug, Args)]
 pub struct ServeArgs {
     /// TOML file with any of the settings below (keys as the flags, with
-    /// underscores: data_dir, http, grpc, ops, demo, log_format,
+    /// underscores: data_dir, store, http, grpc, ops, demo, log_format,
     /// otlp_endpoint, training_jobs, training_nice, store_warn_gib, tls_cert,
     /// tls_key, sparse_threshold, inducing_points, max_target_samples, cache_mib) and the API tokens
     /// ([[tokens]] name, sha256, scopes).
@@ -43,6 +44,11 @@ pub struct ServeArgs {
     /// Directory of the embedded store [default: travd-data].
     #[arg(long, env = "TRAVD_DATA_DIR")]
     pub data_dir: Option<PathBuf>,
+    /// A PostgreSQL database instead of the embedded store, shared by every
+    /// replica given the same URL: postgres://user:password@host:port/db
+    /// [default: unset, the embedded store in data_dir].
+    #[arg(long, env = "TRAVD_STORE")]
+    pub store: Option<String>,
     /// REST listen address [default: 127.0.0.1:8080].
     #[arg(long, env = "TRAVD_HTTP")]
     pub http: Option<SocketAddr>,
@@ -138,6 +144,8 @@ pub struct LimitSettings {
 pub struct FileSettings {
     /// See [`ServeArgs::data_dir`].
     pub data_dir: Option<PathBuf>,
+    /// See [`ServeArgs::store`].
+    pub store: Option<String>,
     /// See [`ServeArgs::http`].
     pub http: Option<SocketAddr>,
     /// See [`ServeArgs::grpc`].
@@ -222,12 +230,16 @@ pub fn resolve(args: &ServeArgs) -> Result<(ServeConfig, Logging), CliError> {
             ));
         }
     };
-    let config = ServeConfig {
-        data_dir: args
-            .data_dir
+    let store = StoreLocation::parse(
+        args.store.as_deref().or(file.store.as_deref()),
+        args.data_dir
             .clone()
             .or(file.data_dir)
             .unwrap_or_else(|| PathBuf::from("travd-data")),
+    )
+    .map_err(CliError::Usage)?;
+    let config = ServeConfig {
+        store,
         http: args
             .http
             .or(file.http)
@@ -454,7 +466,10 @@ mod tests {
         ])
         .serve;
         let (config, logging) = resolve(&args).unwrap();
-        assert_eq!(config.data_dir, PathBuf::from("/srv/travd"));
+        assert_eq!(
+            config.store,
+            StoreLocation::Embedded(PathBuf::from("/srv/travd"))
+        );
         assert_eq!(config.http, "127.0.0.1:7000".parse().unwrap(), "flag wins");
         assert_eq!(config.grpc, "127.0.0.1:50051".parse().unwrap(), "default");
         assert!(config.demo);

@@ -1,11 +1,18 @@
 //! Persistence behind a small interface: source domains, missions and their
-//! samples. The service knows only [`Store`]; sled is one implementation
-//! ([`sled_store::SledStore`]), kept behind the trait because sled is beta
-//! and a switch to another embedded store must stay a local change.
+//! samples. The service knows only [`Store`]: sled is the embedded default
+//! ([`sled_store::SledStore`], one process), PostgreSQL the store several
+//! replicas share ([`postgres_store::PostgresStore`]); both pass one
+//! conformance suite (`conformance`).
 
 pub mod blocks;
+mod codec;
+#[cfg(test)]
+pub(crate) mod conformance;
 pub mod group_commit;
+pub mod location;
 pub mod migrations;
+pub mod postgres_store;
+pub mod quarantine;
 mod records;
 pub mod sled_store;
 

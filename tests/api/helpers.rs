@@ -56,7 +56,7 @@ pub async fn spawn_app_sized(
     capacity: travd::app::Capacity,
 ) -> TestApp {
     let config = ServeConfig {
-        data_dir,
+        store: travd::store::location::StoreLocation::Embedded(data_dir),
         http: "127.0.0.1:0".parse().unwrap(),
         grpc: "127.0.0.1:0".parse().unwrap(),
         demo,

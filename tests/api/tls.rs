@@ -20,7 +20,7 @@ fn fixture(name: &str) -> PathBuf {
 
 fn config(dir: &ScratchDir, key: &str) -> ServeConfig {
     ServeConfig {
-        data_dir: dir.to_path_buf(),
+        store: travd::store::location::StoreLocation::Embedded(dir.to_path_buf()),
         http: "127.0.0.1:0".parse().unwrap(),
         grpc: "127.0.0.1:0".parse().unwrap(),
         demo: true,

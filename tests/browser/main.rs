@@ -108,7 +108,7 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
     let _ = std::fs::remove_dir_all(&out);
     std::fs::create_dir_all(&out).unwrap();
     let app = start(&ServeConfig {
-        data_dir: out.join("store"),
+        store: travd::store::location::StoreLocation::Embedded(out.join("store")),
         http: "127.0.0.1:0".parse().unwrap(),
         grpc: "127.0.0.1:0".parse().unwrap(),
         demo: true,

@@ -4,18 +4,17 @@
 
 use std::path::Path;
 
-use serde::Serialize;
-use serde::de::DeserializeOwned;
-
 use super::blocks::{
     BLOCK, block_first, block_key, blocks_of, count_key, is_block_key, read_u64, receipt_count_key,
     receipt_key, receipt_order_key, receipt_prefix, version_key,
 };
+use super::codec::{self, decode, encode};
 use super::migrations::{current_version, steps};
+use super::quarantine::Quarantine;
 use super::records::Record;
 use super::{Appended, Quarantined, StoreError, StoreResult};
 use crate::domain::{RECEIPTS_KEPT, Receipt, SourceDomain};
-use crate::samples::{Index, Sample};
+use crate::samples::Sample;
 
 /// sled's page cache by default: 64 MiB (sled's own default is 1 GiB, more
 /// than a rover-side deployment has to spare; see the README's memory table).
@@ -26,19 +25,15 @@ const DOMAIN_SAMPLES: &str = "domain_samples";
 const MISSION_SAMPLES: &str = "mission_samples";
 const SCHEMA_KEY: &[u8] = b"schema_version";
 
-/// The answer to a retried batch whose receipt is `kept`: its first
-/// acknowledgement again, or a refusal if the key named other samples.
+/// The answer to a retried batch whose receipt is `kept` (its digest,
+/// then the total the client was told).
 fn replayed(receipt: &Receipt, kept: &[u8]) -> StoreResult<Appended> {
     let total = kept
         .get(32..40)
         .and_then(|t| <[u8; 8]>::try_from(t).ok())
         .map(u64::from_be_bytes);
     match total {
-        Some(total) if kept[..32] == receipt.digest => Ok(Appended {
-            total: total as usize,
-            replayed: true,
-        }),
-        Some(_) => Err(StoreError::KeyReused(receipt.key.as_str().to_string())),
+        Some(total) => codec::replayed(receipt, &kept[..32], total),
         None => Err(StoreError::Corrupt {
             tree: "receipts",
             reason: format!(
@@ -57,28 +52,12 @@ pub struct SledStore {
     /// Concurrent batches share one flush (each still durable before its
     /// acknowledgement).
     commit: crate::store::group_commit::GroupCommit,
-    /// Records that did not decode, by tree and key: skipped by every
-    /// listing, reported by `/readyz`, counted in a metric.
-    quarantine: std::sync::Mutex<std::collections::BTreeMap<(&'static str, String), String>>,
+    /// Records that did not decode.
+    quarantine: Quarantine,
 }
 
 fn backend(e: sled::Error) -> StoreError {
     StoreError::Backend(e.to_string())
-}
-
-fn model_key(owner: &str, index: Index) -> String {
-    format!("{owner}\0{}", index.name())
-}
-
-fn encode<T: Serialize>(value: &T) -> StoreResult<Vec<u8>> {
-    serde_json::to_vec(value).map_err(|e| StoreError::Backend(e.to_string()))
-}
-
-fn decode<T: DeserializeOwned>(tree: &'static str, bytes: &[u8]) -> StoreResult<T> {
-    serde_json::from_slice(bytes).map_err(|e| StoreError::Corrupt {
-        tree,
-        reason: e.to_string(),
-    })
 }
 
 impl SledStore {
@@ -174,25 +153,14 @@ impl SledStore {
         self.db.open_tree(name).map_err(backend)
     }
 
-    /// Writes a domain value as its record, after checking that the bytes
-    /// read back into the same kind of value: what would not decode is
-    /// refused here, never found corrupt at the next start.
+    /// Writes a domain value as its record (refused if it would not read
+    /// back).
     fn put<R: Record>(&self, tree: &'static str, key: &str, value: &R::Domain) -> StoreResult<()> {
-        let bytes = encode(&R::of(value))?;
-        decode::<R>(tree, &bytes)
-            .and_then(|r| {
-                r.parse()
-                    .map_err(|reason| StoreError::Corrupt { tree, reason })
-            })
-            .map_err(|e| StoreError::Unwritable {
-                tree,
-                key: key.to_string(),
-                reason: e.to_string(),
-            })?;
+        let bytes = codec::record_bytes::<R>(tree, key, value)?;
         self.tree(tree)?
             .insert(key.as_bytes(), bytes)
             .map_err(backend)?;
-        self.release(tree, key);
+        self.quarantine.release(tree, key);
         Ok(())
     }
 
@@ -202,81 +170,25 @@ impl SledStore {
         let Some(bytes) = self.tree(tree)?.get(key.as_bytes()).map_err(backend)? else {
             return Ok(None);
         };
-        self.parse::<R>(tree, key, &bytes).map(Some)
+        codec::parse_record::<R>(&self.quarantine, tree, key, &bytes).map(Some)
     }
 
     /// Every record of a tree that decodes; the others are quarantined.
     fn all<R: Record>(&self, tree: &'static str) -> StoreResult<Vec<R::Domain>> {
-        let mut out = Vec::new();
-        for kv in self.tree(tree)?.iter() {
-            let (key, bytes) = kv.map_err(backend)?;
-            let key = String::from_utf8_lossy(&key).into_owned();
-            match self.parse::<R>(tree, &key, &bytes) {
-                Ok(value) => out.push(value),
-                Err(StoreError::Corrupt { .. }) => {}
-                Err(e) => return Err(e),
-            }
-        }
-        Ok(out)
-    }
-
-    fn parse<R: Record>(
-        &self,
-        tree: &'static str,
-        key: &str,
-        bytes: &[u8],
-    ) -> StoreResult<R::Domain> {
-        let parsed = decode::<R>(tree, bytes).and_then(|r| {
-            r.parse()
-                .map_err(|reason| StoreError::Corrupt { tree, reason })
-        });
-        if let Err(StoreError::Corrupt { reason, .. }) = &parsed {
-            self.hold(tree, key, reason);
-        }
-        parsed
-    }
-
-    fn hold(&self, tree: &'static str, key: &str, reason: &str) {
-        let mut q = self
-            .quarantine
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        if q.insert((tree, key.to_string()), reason.to_string())
-            .is_none()
-        {
-            tracing::error!(
-                tree,
-                key,
-                reason,
-                "a stored record does not decode; it is quarantined and everything else is served"
-            );
-        }
-        metrics::gauge!("travd_store_quarantined_records").set(q.len() as f64);
-    }
-
-    /// A record rewritten whole is no longer in quarantine.
-    fn release(&self, tree: &'static str, key: &str) {
-        let mut q = self
-            .quarantine
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        if q.remove(&(tree, key.to_string())).is_some() {
-            metrics::gauge!("travd_store_quarantined_records").set(q.len() as f64);
-        }
+        let rows = self
+            .tree(tree)?
+            .iter()
+            .map(|kv| {
+                let (key, bytes) = kv.map_err(backend)?;
+                Ok((String::from_utf8_lossy(&key).into_owned(), bytes.to_vec()))
+            })
+            .collect::<StoreResult<Vec<_>>>()?;
+        codec::parse_all::<R>(&self.quarantine, tree, rows)
     }
 
     /// Every quarantined record.
-    fn quarantined_records(&self) -> Vec<Quarantined> {
-        self.quarantine
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner)
-            .iter()
-            .map(|((tree, key), reason)| Quarantined {
-                tree,
-                key: key.clone(),
-                reason: reason.clone(),
-            })
-            .collect()
+    pub fn quarantined_records(&self) -> Vec<Quarantined> {
+        self.quarantine.records()
     }
 
     /// Writes raw bytes under a record key, bypassing every check: the

@@ -1,9 +1,10 @@
 //! [`Store`] on [`SledStore`]: each record kind in its tree, decoded into
 //! its domain type (undecodable records quarantined), samples in blocks.
 
+use super::super::codec::model_key;
 use super::super::records::{DomainRecord, MissionModelRecord, MissionRecord, ReferenceRecord};
 use super::super::{Appended, Quarantined, Store, StoreResult};
-use super::{DOMAIN_SAMPLES, META, MISSION_SAMPLES, SledStore, backend, model_key};
+use super::{DOMAIN_SAMPLES, META, MISSION_SAMPLES, SledStore, backend};
 use crate::domain::{Mission, MissionModel, Receipt, ReferenceFit, SourceDomain};
 use crate::samples::{Index, Sample};
 use crate::store::blocks::{

@@ -1,0 +1,305 @@
+//! The [`Store`](super::Store) on PostgreSQL, for more than one machine:
+//! several travd replicas on one database. The rows hold the same records
+//! as the sled trees (`migrations/postgres/`); every write is one committed
+//! transaction, so a batch is durable before its acknowledgement and all or
+//! nothing, and one owner's appends are serialised by a row lock whichever
+//! replica makes them.
+//!
+//! The client is the synchronous `postgres` crate behind an `r2d2` pool:
+//! the store's interface is synchronous and called from blocking threads
+//! (the transports' blocking pool, the training threads), where a blocking
+//! client needs no runtime handle and no `block_on` per call.
+
+mod off_runtime;
+mod schema;
+mod store_impl;
+
+use r2d2_postgres::PostgresConnectionManager;
+use r2d2_postgres::postgres::{self, NoTls};
+
+use super::quarantine::Quarantine;
+use super::{Appended, Quarantined, Store, StoreError, StoreResult};
+use crate::domain::{Mission, MissionModel, Receipt, ReferenceFit, SourceDomain};
+use crate::samples::{Index, Sample};
+
+/// Connections a store keeps at most: the training jobs, the queries'
+/// blocking threads and the readiness checks share them.
+pub const DEFAULT_POOL_SIZE: u32 = 16;
+
+/// How long opening waits for the database before it says it cannot reach
+/// it.
+const CONNECT_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Whether `store` names a PostgreSQL database (`postgres://` or
+/// `postgresql://`).
+pub fn is_postgres_url(store: &str) -> bool {
+    store.starts_with("postgres://") || store.starts_with("postgresql://")
+}
+
+/// The database a URL names, without its password: what logs and errors
+/// may show.
+pub fn describe(config: &postgres::Config) -> String {
+    let hosts: Vec<String> = config
+        .get_hosts()
+        .iter()
+        .map(|h| match h {
+            postgres::config::Host::Tcp(name) => name.clone(),
+            postgres::config::Host::Unix(path) => path.display().to_string(),
+        })
+        .collect();
+    let port = config.get_ports().first().copied().unwrap_or(5432);
+    format!(
+        "postgres://{}@{}:{port}/{}",
+        config.get_user().unwrap_or(""),
+        hosts.join(","),
+        config.get_dbname().unwrap_or("")
+    )
+}
+
+/// The server's own message where it sent one (the client's `Display`
+/// says only "db error").
+pub(super) fn backend(e: postgres::Error) -> StoreError {
+    match e.as_db_error() {
+        Some(db) => StoreError::Backend(format!("PostgreSQL: {db}")),
+        None => StoreError::Backend(format!("PostgreSQL: {e}")),
+    }
+}
+
+type Pool = r2d2_postgres::r2d2::Pool<PostgresConnectionManager<NoTls>>;
+type Connection = r2d2_postgres::r2d2::PooledConnection<PostgresConnectionManager<NoTls>>;
+
+/// PostgreSQL-backed store. Its calls may come from anywhere, an async
+/// task included: each runs where the blocking client may block
+/// ([`off_runtime`]).
+pub struct PostgresStore {
+    db: Database,
+}
+
+/// The database behind a [`PostgresStore`]: its calls block.
+struct Database {
+    pool: Pool,
+    /// Where it is, without the password.
+    name: String,
+    /// Records that did not decode.
+    quarantine: Quarantine,
+}
+
+impl PostgresStore {
+    /// Connects to the database at `url` with a pool of at most
+    /// `pool_size` connections and brings its schema to this binary's
+    /// version under an advisory lock (replicas starting together migrate
+    /// once); refuses a schema from a newer travd.
+    fn open_blocking(url: &str, pool_size: u32) -> StoreResult<Self> {
+        let config: postgres::Config = url
+            .parse()
+            .map_err(|e| StoreError::Backend(format!("the store URL does not parse: {e}")))?;
+        let name = describe(&config);
+        // One direct connection first: a database that cannot be reached
+        // is reported at once with the reason, not after the pool's wait.
+        config
+            .connect(NoTls)
+            .map_err(|e| StoreError::Backend(format!("could not connect to {name}: {e}")))?;
+        let manager = PostgresConnectionManager::new(config, NoTls);
+        let pool = r2d2_postgres::r2d2::Pool::builder()
+            .max_size(pool_size.max(1))
+            .min_idle(Some(1))
+            .connection_timeout(CONNECT_TIMEOUT)
+            .error_handler(Box::new(r2d2_postgres::r2d2::NopErrorHandler))
+            .build(manager)
+            .map_err(|e| StoreError::Backend(format!("could not connect to {name}: {e}")))?;
+        let db = Database {
+            pool,
+            name,
+            quarantine: Quarantine::default(),
+        };
+        schema::migrate(&mut *db.connection()?)?;
+        Ok(Self { db })
+    }
+
+    /// [`PostgresStore::open_blocking`] from anywhere.
+    pub fn open(url: &str, pool_size: u32) -> StoreResult<Self> {
+        off_runtime::run(|| Self::open_blocking(url, pool_size))
+    }
+
+    /// The database, without its password.
+    pub fn name(&self) -> &str {
+        &self.db.name
+    }
+
+    /// The schema version in the database (0 before the first migration).
+    pub fn schema_version(&self) -> StoreResult<u32> {
+        off_runtime::run(|| schema::version(&mut *self.db.connection()?))
+    }
+
+    /// Writes a raw schema version: for tests that make stores of other
+    /// versions.
+    #[doc(hidden)]
+    pub fn force_schema_version(&self, version: u32) -> StoreResult<()> {
+        off_runtime::run(|| schema::force_version(&mut *self.db.connection()?, version))
+    }
+
+    /// Every quarantined record.
+    pub fn quarantined_records(&self) -> Vec<Quarantined> {
+        self.db.quarantine.records()
+    }
+
+    /// Writes raw bytes as a record, bypassing every check: the test hook
+    /// that makes an undecodable record.
+    #[doc(hidden)]
+    pub fn put_raw_for_tests(
+        &self,
+        tree: &'static str,
+        key: &str,
+        bytes: &[u8],
+    ) -> StoreResult<()> {
+        let (table, key_column) = match tree {
+            "domains" => ("domains", "name"),
+            "missions" => ("missions", "id"),
+            other => return Err(StoreError::Backend(format!("no raw writes to {other}"))),
+        };
+        let sql = format!(
+            "INSERT INTO {table} ({key_column}, record) VALUES ($1, $2) \
+             ON CONFLICT ({key_column}) DO UPDATE SET record = EXCLUDED.record"
+        );
+        off_runtime::run(|| {
+            self.db
+                .connection()?
+                .execute(sql.as_str(), &[&key, &bytes])
+                .map_err(backend)?;
+            Ok(())
+        })
+    }
+}
+
+/// Every call where the blocking client may block.
+impl Store for PostgresStore {
+    fn put_domain(&self, domain: &SourceDomain) -> StoreResult<()> {
+        off_runtime::run(|| self.db.put_domain(domain))
+    }
+
+    fn domain(&self, name: &str) -> StoreResult<Option<SourceDomain>> {
+        off_runtime::run(|| self.db.domain(name))
+    }
+
+    fn domains(&self) -> StoreResult<Vec<SourceDomain>> {
+        off_runtime::run(|| self.db.domains())
+    }
+
+    fn delete_domain(&self, name: &str) -> StoreResult<bool> {
+        off_runtime::run(|| self.db.delete_domain(name))
+    }
+
+    fn append_domain_samples(
+        &self,
+        name: &str,
+        samples: &[Sample],
+        data_version: u64,
+        receipt: Option<&Receipt>,
+    ) -> StoreResult<Appended> {
+        off_runtime::run(|| {
+            self.db
+                .append_domain_samples(name, samples, data_version, receipt)
+        })
+    }
+
+    fn domain_samples(&self, name: &str) -> StoreResult<Vec<Sample>> {
+        off_runtime::run(|| self.db.domain_samples(name))
+    }
+
+    fn domain_samples_from(&self, name: &str, start: usize) -> StoreResult<Vec<Sample>> {
+        off_runtime::run(|| self.db.domain_samples_from(name, start))
+    }
+
+    fn domain_sample_count(&self, name: &str) -> StoreResult<usize> {
+        off_runtime::run(|| self.db.domain_sample_count(name))
+    }
+
+    fn put_mission(&self, mission: &Mission) -> StoreResult<()> {
+        off_runtime::run(|| self.db.put_mission(mission))
+    }
+
+    fn mission(&self, id: &str) -> StoreResult<Option<Mission>> {
+        off_runtime::run(|| self.db.mission(id))
+    }
+
+    fn missions(&self) -> StoreResult<Vec<Mission>> {
+        off_runtime::run(|| self.db.missions())
+    }
+
+    fn append_mission_samples(
+        &self,
+        id: &str,
+        samples: &[Sample],
+        receipt: Option<&Receipt>,
+    ) -> StoreResult<Appended> {
+        off_runtime::run(|| self.db.append_mission_samples(id, samples, receipt))
+    }
+
+    fn mission_samples(&self, id: &str) -> StoreResult<Vec<Sample>> {
+        off_runtime::run(|| self.db.mission_samples(id))
+    }
+
+    fn mission_sample_count(&self, id: &str) -> StoreResult<usize> {
+        off_runtime::run(|| self.db.mission_sample_count(id))
+    }
+
+    fn recent_mission_samples(&self, id: &str, n: usize) -> StoreResult<Vec<Sample>> {
+        off_runtime::run(|| self.db.recent_mission_samples(id, n))
+    }
+
+    fn mission_samples_page(
+        &self,
+        id: &str,
+        cursor: Option<u64>,
+        limit: usize,
+    ) -> StoreResult<Vec<(u64, Sample)>> {
+        off_runtime::run(|| self.db.mission_samples_page(id, cursor, limit))
+    }
+
+    fn put_reference(&self, reference: &ReferenceFit) -> StoreResult<()> {
+        off_runtime::run(|| self.db.put_reference(reference))
+    }
+
+    fn reference(&self, domain: &str, index: Index) -> StoreResult<Option<ReferenceFit>> {
+        off_runtime::run(|| self.db.reference(domain, index))
+    }
+
+    fn put_mission_model(&self, model: &MissionModel) -> StoreResult<()> {
+        off_runtime::run(|| self.db.put_mission_model(model))
+    }
+
+    fn mission_models(&self) -> StoreResult<Vec<MissionModel>> {
+        off_runtime::run(|| self.db.mission_models())
+    }
+
+    fn next_id(&self) -> StoreResult<u64> {
+        off_runtime::run(|| self.db.next_id())
+    }
+
+    fn next_mission_number(&self) -> StoreResult<u64> {
+        off_runtime::run(|| self.db.next_mission_number())
+    }
+
+    fn size_on_disk(&self) -> StoreResult<u64> {
+        off_runtime::run(|| self.db.size_on_disk())
+    }
+
+    fn quarantined(&self) -> Vec<Quarantined> {
+        self.db.quarantined()
+    }
+
+    fn flush(&self) -> StoreResult<()> {
+        off_runtime::run(|| self.db.flush())
+    }
+}
+
+impl Database {
+    fn connection(&self) -> StoreResult<Connection> {
+        self.pool
+            .get()
+            .map_err(|e| StoreError::Backend(format!("no connection to {}: {e}", self.name)))
+    }
+}
+
+#[cfg(test)]
+mod tests;

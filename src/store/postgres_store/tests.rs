@@ -1,0 +1,150 @@
+//! The PostgreSQL store's tests: the conformance suite every backend
+//! passes, then what several replicas on one database rely on. They need a
+//! server: `tests/postgres/run.sh` starts a throw-away cluster and runs
+//! them with `TRAVD_TEST_POSTGRES` naming it.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use super::*;
+use crate::store::Store;
+use crate::store::conformance::{Backend, conformance_tests, sample};
+
+/// The variable naming the test server (a database a test may create
+/// schemas in).
+const SERVER: &str = "TRAVD_TEST_POSTGRES";
+
+/// A PostgreSQL store's place: a schema of its own on the test server.
+struct PostgresPlace {
+    url: String,
+}
+
+/// A schema name unique to this test in this process and across processes.
+fn schema_name(tag: &str) -> String {
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    let tag: String = tag
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    format!(
+        "t_{tag}_{}_{}",
+        std::process::id(),
+        NEXT.fetch_add(1, Ordering::Relaxed)
+    )
+}
+
+impl Backend for PostgresPlace {
+    type Store = PostgresStore;
+    fn fresh(tag: &str) -> Self {
+        let server = std::env::var(SERVER)
+            .unwrap_or_else(|_| panic!("{SERVER} names no server: tests/postgres/run.sh sets it"));
+        let schema = schema_name(tag);
+        let mut admin =
+            postgres::Client::connect(&server, NoTls).expect("connects to the test server");
+        admin
+            .batch_execute(&format!("CREATE SCHEMA {schema}"))
+            .expect("creates the test's schema");
+        let sep = if server.contains('?') { '&' } else { '?' };
+        Self {
+            url: format!("{server}{sep}options=-csearch_path%3D{schema}"),
+        }
+    }
+    fn open(&self) -> StoreResult<PostgresStore> {
+        PostgresStore::open(&self.url, 4)
+    }
+    fn schema_version(store: &PostgresStore) -> u32 {
+        store.schema_version().unwrap()
+    }
+    fn current_version() -> u32 {
+        schema::current_version()
+    }
+    fn force_schema_version(store: &PostgresStore, version: u32) {
+        store.force_schema_version(version).unwrap();
+    }
+    fn put_raw(store: &PostgresStore, tree: &'static str, key: &str, bytes: &[u8]) {
+        store.put_raw_for_tests(tree, key, bytes).unwrap();
+    }
+    fn receipts_held(store: &PostgresStore, owner: &str) -> u64 {
+        let row = store
+            .db
+            .connection()
+            .unwrap()
+            .query_one(
+                "SELECT count(*) FROM receipts WHERE kind = 'domain' AND owner = $1",
+                &[&owner],
+            )
+            .unwrap();
+        row.get::<_, i64>(0) as u64
+    }
+}
+
+conformance_tests!(PostgresPlace, #[ignore = "needs PostgreSQL: tests/postgres/run.sh"]);
+
+/// Two stores on one database (two replicas): each sees the other's
+/// writes at once, and their concurrent appends to one owner interleave
+/// whole, with distinct totals.
+#[test]
+#[ignore = "needs PostgreSQL: tests/postgres/run.sh"]
+fn two_replicas_share_one_database() {
+    let place = PostgresPlace::fresh("replicas");
+    let a = Arc::new(place.open().unwrap());
+    let b = Arc::new(place.open().unwrap());
+    a.append_domain_samples("d", &[sample("d", 1.0)], 1, None)
+        .unwrap();
+    assert_eq!(b.domain_sample_count("d").unwrap(), 1);
+    assert_eq!(b.domain("d").unwrap().map(|d| d.data_version), Some(1));
+    let appenders: Vec<_> = [a.clone(), b.clone()]
+        .into_iter()
+        .enumerate()
+        .map(|(r, store)| {
+            std::thread::spawn(move || {
+                (0..40)
+                    .map(|i| {
+                        let batch = vec![sample("m", (r * 100 + i) as f64); 2];
+                        store
+                            .append_mission_samples("m", &batch, None)
+                            .unwrap()
+                            .total
+                    })
+                    .collect::<Vec<_>>()
+            })
+        })
+        .collect();
+    let mut totals: Vec<usize> = appenders
+        .into_iter()
+        .flat_map(|h| h.join().unwrap())
+        .collect();
+    totals.sort_unstable();
+    assert_eq!(totals, (1..=80).map(|i| i * 2).collect::<Vec<_>>());
+    let stored = a.mission_samples("m").unwrap();
+    assert!(
+        stored
+            .chunks(2)
+            .all(|pair| pair[0].pitch_deg == pair[1].pitch_deg),
+        "each batch lies whole"
+    );
+    let numbers: Vec<u64> = (0..6)
+        .map(|i| {
+            if i % 2 == 0 { &a } else { &b }
+                .next_mission_number()
+                .unwrap()
+        })
+        .collect();
+    assert_eq!(numbers, [1, 2, 3, 4, 5, 6]);
+}
+
+/// A database that cannot be reached is named in the error, without the
+/// password.
+#[test]
+fn an_unreachable_database_is_named_without_its_password() {
+    // Port 1 on loopback refuses at once.
+    let e = PostgresStore::open("postgres://rover:secret@127.0.0.1:1/library", 1)
+        .err()
+        .expect("nothing listens on port 1");
+    let message = e.to_string();
+    assert!(
+        message.contains("postgres://rover@127.0.0.1:1/library"),
+        "{message}"
+    );
+    assert!(!message.contains("secret"), "{message}");
+}
