@@ -5,7 +5,9 @@
 //! clients, first with nothing else running, then while two missions
 //! retrain in the background. Prints Markdown tables.
 //!
-//! `cargo bench --bench load` (release build; about a minute of load).
+//! `cargo bench --bench load` (release build; about a minute of load), on
+//! a temporary sled store; with `TRAVD_BENCH_STORE=postgres://...` the same
+//! scenario on that (empty) PostgreSQL database.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -54,8 +56,15 @@ async fn create(client: &mut MissionsClient<tonic::transport::Channel>, name: &s
 async fn main() {
     let dir = std::env::temp_dir().join(format!("travd-load-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
+    let store = travd::store::location::StoreLocation::parse(
+        std::env::var("TRAVD_BENCH_STORE").ok().as_deref(),
+        dir.clone(),
+    )
+    .expect("TRAVD_BENCH_STORE is a postgres:// URL");
+    println!("store: {store}");
+    println!();
     let app = start(&ServeConfig {
-        store: travd::store::location::StoreLocation::Embedded(dir.clone()),
+        store,
         http: "127.0.0.1:0".parse().unwrap(),
         grpc: "127.0.0.1:0".parse().unwrap(),
         demo: true,

@@ -41,7 +41,21 @@ assert sts["replicas"] == 1, "the embedded store is single-writer"
 assert "grpc" in c["readinessProbe"] and "grpc" in c["livenessProbe"], "native gRPC probes"
 assert sts["volumeClaimTemplates"][0]["metadata"]["name"] == "store"
 assert any(m["mountPath"] == "/var/lib/travd" for m in c["volumeMounts"])
-print("deploy: compose and Kubernetes YAML checked")
+replicas = yaml.safe_load(open("deploy/docker-compose.replicas.yml"))["services"]
+for name in ("postgres", "travd-a", "travd-b", "front"):
+    assert name in replicas, f"replicas compose: no {name}"
+for name in ("travd-a", "travd-b"):
+    env = replicas[name]["environment"]
+    assert env["TRAVD_STORE"].startswith("postgres://"), f"{name}: not on PostgreSQL"
+    assert replicas[name]["depends_on"]["postgres"]["condition"] == "service_healthy"
+stateless = {d["kind"]: d for d in yaml.safe_load_all(open("deploy/k8s/travd-replicas.yaml")) if d}
+dep = stateless["Deployment"]["spec"]
+assert dep["replicas"] >= 2, "the stateless mode runs several replicas"
+c = dep["template"]["spec"]["containers"][0]
+store = [e for e in c["env"] if e["name"] == "TRAVD_STORE"]
+assert store and store[0]["valueFrom"]["secretKeyRef"]["name"] == "travd-store", "the URL from the Secret"
+assert "volumeClaimTemplates" not in dep and not c.get("volumeMounts", [])[1:], "stateless: no store volume"
+print("deploy: compose and Kubernetes YAML checked (one replica on sled, two on PostgreSQL)")
 PY
 else
   echo "deploy: YAML: skipped (python3 yaml not installed)"

@@ -293,6 +293,30 @@ fn memory_upkeep(stop: watch::Receiver<bool>) {
     });
 }
 
+/// How often a replica on a shared store looks for jobs no live replica
+/// holds (a lost replica's is there once its lease runs out).
+const ORPHAN_SWEEP: std::time::Duration = std::time::Duration::from_secs(1);
+
+/// On a store other replicas share: takes in their models and samples, and
+/// picks up the jobs none holds. Nothing to do on the embedded store.
+fn join_replicas(service: &Arc<Service>, stop: watch::Receiver<bool>) -> Result<(), AppError> {
+    if !service.store().shared() {
+        return Ok(());
+    }
+    service.follow_store().map_err(AppError::Service)?;
+    let svc = service.clone();
+    every(ORPHAN_SWEEP, stop, move || {
+        let svc = svc.clone();
+        async move {
+            let swept = tokio::task::spawn_blocking(move || svc.adopt_orphaned_jobs()).await;
+            if let Ok(Err(e)) = swept {
+                tracing::warn!(error = %e, "could not look for orphaned jobs");
+            }
+        }
+    });
+    Ok(())
+}
+
 /// The configured tokens, and a log line saying whether access control is on.
 fn access_control(config: &ServeConfig) -> Result<Arc<Auth>, AppError> {
     let auth = Arc::new(Auth::new(&config.tokens).map_err(AppError::Auth)?);
@@ -404,6 +428,7 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
     watch_store_size(&service, config.store_warn_bytes, shutdown_rx.clone());
     metrics_upkeep(shutdown_rx.clone());
     memory_upkeep(shutdown_rx.clone());
+    join_replicas(&service, shutdown_rx.clone())?;
     let pool = crate::service::training_pool::TrainingPool::start(config.training)?;
     let trainer = tokio::spawn(trainer::run(
         service.clone(),

@@ -497,7 +497,7 @@ impl Service {
             self.references
                 .set_status(name.as_str(), index, ModelStatus::Training, None);
         }
-        self.trainer.submit(Job::Reference(name.clone()));
+        self.submit(Job::Reference(name.clone()));
         match self.store.missions() {
             Ok(missions) => {
                 for m in missions.iter().filter(|m| m.uses(name.as_str())) {

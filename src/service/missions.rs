@@ -218,7 +218,7 @@ impl Service {
     pub(super) fn schedule_mission(&self, mission: &Mission) {
         for &index in mission.indices.keys() {
             self.models.mark_training(mission.id.as_str(), index);
-            self.trainer.submit(Job::Mission(mission.id.clone(), index));
+            self.submit(Job::Mission(mission.id.clone(), index));
         }
     }
 
@@ -228,6 +228,11 @@ impl Service {
     pub fn retrain(&self, id: &MissionId, index: Index) -> Result<(), ServiceError> {
         let mission = self.mission(id)?;
         let id = id.as_str();
+        if self.store.shared() {
+            // Another replica may have trained since this one last heard:
+            // go on from the newest version written.
+            self.refresh_model(id, index)?;
+        }
         let previous = self.models.get(id, index);
         let have = self.store.mission_sample_count(id)?;
         if previous.model.is_some()
@@ -270,7 +275,7 @@ impl Service {
         {
             // Persist before anyone can read it: a restart answers with the
             // same version.
-            self.store.put_mission_model(&MissionModel {
+            let written = self.store.put_mission_model(&MissionModel {
                 mission: mission.id.clone(),
                 index,
                 version: next.version,
@@ -278,7 +283,19 @@ impl Service {
                 source_versions: next.source_versions.clone(),
                 export: export.as_ref().clone(),
                 history: next.history.clone(),
-            })?;
+            });
+            if let Err(crate::store::StoreError::VersionTaken { .. }) = written {
+                // Another replica wrote this version first: serve its.
+                tracing::info!(
+                    mission = id,
+                    index = index.name(),
+                    version = next.version,
+                    "another replica wrote this version first"
+                );
+                self.refresh_model(id, index)?;
+                return Ok(());
+            }
+            written?;
             self.store.flush()?;
             metrics::gauge!("travd_model_version", "mission" => id.to_string(), "index" => index.name())
                 .set(next.version as f64);
@@ -311,7 +328,7 @@ impl Service {
             }
             domains.insert(domain.name.to_string(), domain.data_version);
             if !fitted {
-                self.trainer.submit(Job::Reference(domain.name));
+                self.submit(Job::Reference(domain.name));
             }
         }
         let mut stale = 0;
@@ -327,27 +344,11 @@ impl Service {
     fn load_persisted_models(&self) -> Result<usize, ServiceError> {
         let mut restored = 0;
         for record in self.store.mission_models()? {
-            let model = match record.export.to_model() {
-                Ok(m) => m,
-                Err(e) => {
-                    tracing::warn!(mission = %record.mission, index = record.index.name(), error = %e, "a persisted model does not rebuild; it will be retrained");
-                    continue;
-                }
-            };
-            let state = ModelState {
-                version: record.version,
-                status: ModelStatus::Ready,
-                trained_on: record.trained_on,
-                error: None,
-                model: Some(Arc::new(model)),
-                export: Some(Arc::new(record.export)),
-                trained_at: record.history.last().map(|h| h.trained_at),
-                source_versions: record.source_versions,
-                history: record.history,
-            };
-            self.models
-                .set(record.mission.as_str(), record.index, state);
-            restored += 1;
+            let (mission, index) = (record.mission.to_string(), record.index);
+            if let Some(state) = super::replicas::state_of(record) {
+                self.models.set(&mission, index, state);
+                restored += 1;
+            }
         }
         Ok(restored)
     }
@@ -374,7 +375,7 @@ impl Service {
                 && state.source_versions == sources;
             if !current && (have > 0 || state.model.is_some()) {
                 self.models.mark_training(id, index);
-                self.trainer.submit(Job::Mission(mission.id.clone(), index));
+                self.submit(Job::Mission(mission.id.clone(), index));
                 queued += 1;
             }
         }

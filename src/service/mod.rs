@@ -8,6 +8,7 @@ mod missions;
 pub mod models;
 mod queries;
 pub mod references;
+mod replicas;
 pub mod route_views;
 mod routes;
 pub mod telemetry;

@@ -35,6 +35,28 @@ impl Job {
             Self::Mission(..) => "mission",
         }
     }
+
+    /// The job as a shared store names it: `reference/<domain>` or
+    /// `mission/<id>/<index>` (names hold no `/`).
+    pub fn key(&self) -> String {
+        match self {
+            Self::Reference(name) => format!("reference/{name}"),
+            Self::Mission(id, index) => format!("mission/{id}/{}", index.name()),
+        }
+    }
+
+    /// The job a key names.
+    pub fn from_key(key: &str) -> Option<Self> {
+        let parts: Vec<&str> = key.split('/').collect();
+        match parts.as_slice() {
+            ["reference", name] => DomainName::parse("job", name).ok().map(Self::Reference),
+            ["mission", id, index] => Some(Self::Mission(
+                MissionId::parse("job", id).ok()?,
+                Index::parse(index).ok()?,
+            )),
+            _ => None,
+        }
+    }
 }
 
 /// Where jobs go.
@@ -73,6 +95,21 @@ fn execute(service: &Service, job: &Job) -> Result<(), ServiceError> {
         Job::Reference(name) => service.refit_domain(name),
         Job::Mission(id, index) => service.retrain(id, *index),
     }
+}
+
+/// Runs `job` if this process can claim it in the store (always, on a
+/// store of one process): a job another live replica holds is left to it.
+fn execute_claimed(service: &Service, job: &Job) -> Result<(), ServiceError> {
+    let key = job.key();
+    if !service.store().claim_job(&key)? {
+        tracing::debug!(?job, "another replica holds this job");
+        return Ok(());
+    }
+    let result = execute(service, job);
+    if let Err(e) = service.store().release_job(&key) {
+        tracing::warn!(?job, error = %e, "could not release the job; its lease will run out");
+    }
+    result
 }
 
 type Outcome = (Duration, Result<(), ServiceError>);
@@ -114,7 +151,7 @@ pub async fn run(
             let handle = tasks.spawn(async move {
                 pool.run(urgency, move || {
                     let started = Instant::now();
-                    let result = execute(&svc, &work);
+                    let result = execute_claimed(&svc, &work);
                     (started.elapsed(), result)
                 })
                 .await
@@ -177,6 +214,32 @@ fn report(job: &Job, took: Duration, result: &Result<(), ServiceError>) {
         Err(e) => {
             metrics::counter!("travd_training_failures_total", "kind" => job.kind()).increment(1);
             tracing::warn!(?job, error = %e, "job failed");
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_job_key_names_the_job_and_nothing_else_parses() {
+        let jobs = [
+            Job::Reference(DomainName::parse("d", "rough_sand").unwrap()),
+            Job::Mission(MissionId::from_sequence(12), Index::Power),
+        ];
+        assert_eq!(jobs[1].key(), "mission/m12/power");
+        for job in jobs {
+            assert_eq!(Job::from_key(&job.key()), Some(job));
+        }
+        for bad in [
+            "",
+            "reference",
+            "mission/m1",
+            "mission/m1/torque",
+            "other/x",
+        ] {
+            assert_eq!(Job::from_key(bad), None, "{bad}");
         }
     }
 }

@@ -66,6 +66,17 @@ pub enum StoreError {
         /// Why.
         reason: String,
     },
+    /// Another replica already wrote this version of a mission model:
+    /// versions are written once.
+    #[error("version {version} of mission {mission}'s {index} model was already written")]
+    VersionTaken {
+        /// Mission id.
+        mission: String,
+        /// Index name.
+        index: &'static str,
+        /// The version.
+        version: u64,
+    },
     /// A record on disk does not decode.
     #[error("corrupt record in {tree}: {reason}")]
     Corrupt {
@@ -87,6 +98,33 @@ pub struct Appended {
 
 /// Result of store operations.
 pub type StoreResult<T> = Result<T, StoreError>;
+
+/// A change another replica made to a shared store, for this one's live
+/// views and served models.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum StoreEvent {
+    /// Samples were appended to a mission; `total` is its count now.
+    Samples {
+        /// Mission id.
+        mission: String,
+        /// The mission's samples after the batch.
+        total: usize,
+    },
+    /// A version of a mission model was written.
+    Model {
+        /// Mission id.
+        mission: String,
+        /// Its index.
+        index: Index,
+    },
+    /// Events may have been missed (the listener reconnected): whatever
+    /// was loaded from the store may be behind it.
+    Resync,
+}
+
+/// Where a shared store delivers [`StoreEvent`]s (on a thread of its own,
+/// which may block).
+pub type EventSink = std::sync::Arc<dyn Fn(StoreEvent) + Send + Sync>;
 
 /// What the service needs from persistence. Writes are atomic per call;
 /// [`Store::flush`] makes everything written so far durable.
@@ -156,6 +194,8 @@ pub trait Store: Send + Sync {
     fn put_mission_model(&self, model: &MissionModel) -> StoreResult<()>;
     /// Every persisted mission model.
     fn mission_models(&self) -> StoreResult<Vec<MissionModel>>;
+    /// The persisted current model of a mission's index.
+    fn mission_model(&self, mission: &str, index: Index) -> StoreResult<Option<MissionModel>>;
     /// A fresh unique id (monotonic).
     fn next_id(&self) -> StoreResult<u64>;
     /// The next mission's number: 1 in a fresh store, then one more each
@@ -167,4 +207,40 @@ pub trait Store: Send + Sync {
     fn quarantined(&self) -> Vec<Quarantined>;
     /// Makes every write so far durable; call before acknowledging data.
     fn flush(&self) -> StoreResult<()>;
+
+    // Several processes on one store. The embedded store has one process:
+    // nothing else claims a job or writes behind its back, so these keep
+    // their single-process defaults there.
+
+    /// Whether other processes may write to this store.
+    fn shared(&self) -> bool {
+        false
+    }
+    /// Whether the store answers now (a database server may be down; an
+    /// embedded store is always there once open).
+    fn reachable(&self) -> StoreResult<()> {
+        Ok(())
+    }
+    /// Records that training job `job` is wanted (once more).
+    fn request_job(&self, _job: &str) -> StoreResult<()> {
+        Ok(())
+    }
+    /// Claims `job` for this process for a lease kept alive while the
+    /// process lives; false if a live process holds it.
+    fn claim_job(&self, _job: &str) -> StoreResult<bool> {
+        Ok(true)
+    }
+    /// Releases a claimed job: the requests made before its claim are done.
+    fn release_job(&self, _job: &str) -> StoreResult<()> {
+        Ok(())
+    }
+    /// Jobs wanted that no live process holds: a released job asked for
+    /// again, or the job of a process whose lease ran out.
+    fn orphaned_jobs(&self) -> StoreResult<Vec<String>> {
+        Ok(Vec::new())
+    }
+    /// Delivers what other processes change to `sink` from now on.
+    fn listen(&self, _sink: EventSink) -> StoreResult<()> {
+        Ok(())
+    }
 }

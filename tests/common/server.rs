@@ -19,6 +19,12 @@ pub mod scratch;
 
 use scratch::ScratchDir;
 
+/// The JSON answer to a request (panics on a transport or decoding error:
+/// for tests).
+pub async fn json_of(request: reqwest::RequestBuilder) -> serde_json::Value {
+    request.send().await.unwrap().json().await.unwrap()
+}
+
 /// A port free at the time of asking.
 pub fn free_port() -> u16 {
     TcpListener::bind("127.0.0.1:0")

@@ -3,7 +3,8 @@
 //! after a source domain changed (so reference refits and retraining are
 //! running). After every restart the store opens, every acknowledged batch
 //! is present exactly once, no batch is half stored, and the model comes
-//! back.
+//! back. With `TRAVD_CRASH_STORE` naming a PostgreSQL database (as
+//! tests/postgres/run.sh does) the same kill loop runs on that store.
 
 #[path = "../common/server.rs"]
 mod server;
@@ -12,8 +13,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use server::Server;
 use server::scratch::ScratchDir;
+use server::{Server, json_of};
 
 use serde_json::{Value, json};
 
@@ -21,7 +22,11 @@ const KILLS: usize = 20;
 const BATCH: usize = 5;
 
 fn start(dir: &Path, demo: bool) -> Server {
+    let store = std::env::var("TRAVD_CRASH_STORE").ok();
     let mut extra = vec!["--training-jobs", "2"];
+    if let Some(url) = &store {
+        extra.extend(["--store", url.as_str()]);
+    }
     if demo {
         extra.push("--demo");
     }
@@ -185,14 +190,8 @@ async fn acknowledged_samples_survive_sigkill_exactly_once() {
     );
     let deadline = Instant::now() + Duration::from_secs(120);
     loop {
-        let v: Value = client
-            .get(format!("{}/v1/missions/{mission}/models/slip", server.base))
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+        let v =
+            json_of(client.get(format!("{}/v1/missions/{mission}/models/slip", server.base))).await;
         if v["status"] == "ready" && v["trained_on"].as_u64() == Some(total as u64) {
             break;
         }

@@ -3,7 +3,9 @@
 # Debian's postgresql when no server is installed, starts a throw-away
 # cluster (own directory, free port, stopped at exit) and runs against it
 # the store's conformance suite, the one every backend passes (the sled
-# instance runs in `cargo test`). `--install` installs PostgreSQL and stops.
+# instance runs in `cargo test`), then two replicas on one database
+# (tests/replicas/), and the crash test's kill loop on PostgreSQL.
+# `--install` installs PostgreSQL and stops.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 source tests/postgres/cluster.sh
@@ -22,3 +24,8 @@ trap stop_cluster EXIT
 start_cluster
 export TRAVD_TEST_POSTGRES="$PG_URL"
 cargo test --locked --lib store:: -- --ignored
+# The crash test's kill loop, on a database of its own.
+"$PG_BIN/psql" -q -d "$PG_URL" -c "CREATE DATABASE crash"
+TRAVD_CRASH_STORE="${PG_URL%/*}/crash" cargo test --locked --test crash -- --nocapture
+# Two `travd serve` replicas on one database, one killed mid-retrain.
+cargo test --locked --test replicas -- --ignored --nocapture

@@ -116,12 +116,30 @@ pub fn ops_router(service: Arc<Service>) -> Router {
 /// [...]}`, listing each stored record that did not decode (the service
 /// answers for everything else, so it stays in rotation; an operator
 /// repairs or deletes the record).
-async fn readiness(service: Arc<Service>) -> axum::Json<serde_json::Value> {
+/// Ready (200) unless the store does not answer (503: a database server
+/// down; traffic should go to another replica); degraded while records
+/// are quarantined.
+async fn readiness(service: Arc<Service>) -> axum::response::Response {
+    use axum::response::IntoResponse;
+    let svc = service.clone();
+    let reachable = tokio::task::spawn_blocking(move || svc.store().reachable())
+        .await
+        .map_err(|e| e.to_string())
+        .and_then(|r| r.map_err(|e| e.to_string()));
+    if let Err(reason) = reachable {
+        let body = serde_json::json!({"status": "unavailable", "reason": reason});
+        return (
+            axum::http::StatusCode::SERVICE_UNAVAILABLE,
+            axum::Json(body),
+        )
+            .into_response();
+    }
     let quarantined = service.quarantined();
     axum::Json(serde_json::json!({
         "status": if quarantined.is_empty() { "ready" } else { "degraded" },
         "quarantined": quarantined,
     }))
+    .into_response()
 }
 
 /// The API's operations with their documentation.

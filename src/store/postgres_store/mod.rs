@@ -11,14 +11,18 @@
 //! client needs no runtime handle and no `block_on` per call.
 
 mod off_runtime;
+mod replicas;
 mod schema;
 mod store_impl;
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use r2d2_postgres::PostgresConnectionManager;
 use r2d2_postgres::postgres::{self, NoTls};
 
 use super::quarantine::Quarantine;
-use super::{Appended, Quarantined, Store, StoreError, StoreResult};
+use super::{Appended, EventSink, Quarantined, Store, StoreError, StoreResult};
 use crate::domain::{Mission, MissionModel, Receipt, ReferenceFit, SourceDomain};
 use crate::samples::{Index, Sample};
 
@@ -72,7 +76,7 @@ type Connection = r2d2_postgres::r2d2::PooledConnection<PostgresConnectionManage
 /// task included: each runs where the blocking client may block
 /// ([`off_runtime`]).
 pub struct PostgresStore {
-    db: Database,
+    db: Arc<Database>,
 }
 
 /// The database behind a [`PostgresStore`]: its calls block.
@@ -82,6 +86,31 @@ struct Database {
     name: String,
     /// Records that did not decode.
     quarantine: Quarantine,
+    /// The connection settings, for the event listener's own connection.
+    config: postgres::Config,
+    /// This process among the replicas: the holder of its job claims and
+    /// the sender of its events.
+    replica: String,
+    /// Set when the store closes: the lease keeper and the listener stop.
+    stop: Arc<AtomicBool>,
+}
+
+impl Drop for Database {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
+}
+
+/// A name for this process among the replicas: host, process id and start
+/// time, so a restarted replica is a new holder.
+fn replica_name() -> String {
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|h| h.trim().to_string())
+        .unwrap_or_else(|_| "host".into());
+    let started = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros());
+    format!("{host}/{}/{started}", std::process::id())
 }
 
 impl PostgresStore {
@@ -99,7 +128,7 @@ impl PostgresStore {
         config
             .connect(NoTls)
             .map_err(|e| StoreError::Backend(format!("could not connect to {name}: {e}")))?;
-        let manager = PostgresConnectionManager::new(config, NoTls);
+        let manager = PostgresConnectionManager::new(config.clone(), NoTls);
         let pool = r2d2_postgres::r2d2::Pool::builder()
             .max_size(pool_size.max(1))
             .min_idle(Some(1))
@@ -107,12 +136,17 @@ impl PostgresStore {
             .error_handler(Box::new(r2d2_postgres::r2d2::NopErrorHandler))
             .build(manager)
             .map_err(|e| StoreError::Backend(format!("could not connect to {name}: {e}")))?;
-        let db = Database {
+        let db = Arc::new(Database {
             pool,
             name,
             quarantine: Quarantine::default(),
-        };
+            config,
+            replica: replica_name(),
+            stop: Arc::new(AtomicBool::new(false)),
+        });
         schema::migrate(&mut *db.connection()?)?;
+        db.keep_leases()
+            .map_err(|e| StoreError::Backend(e.to_string()))?;
         Ok(Self { db })
     }
 
@@ -272,6 +306,10 @@ impl Store for PostgresStore {
         off_runtime::run(|| self.db.mission_models())
     }
 
+    fn mission_model(&self, mission: &str, index: Index) -> StoreResult<Option<MissionModel>> {
+        off_runtime::run(|| self.db.mission_model(mission, index))
+    }
+
     fn next_id(&self) -> StoreResult<u64> {
         off_runtime::run(|| self.db.next_id())
     }
@@ -286,6 +324,42 @@ impl Store for PostgresStore {
 
     fn quarantined(&self) -> Vec<Quarantined> {
         self.db.quarantined()
+    }
+
+    fn shared(&self) -> bool {
+        true
+    }
+
+    fn reachable(&self) -> StoreResult<()> {
+        off_runtime::run(|| {
+            self.db
+                .connection()?
+                .simple_query("SELECT 1")
+                .map(|_| ())
+                .map_err(backend)
+        })
+    }
+
+    fn request_job(&self, job: &str) -> StoreResult<()> {
+        off_runtime::run(|| self.db.request(job))
+    }
+
+    fn claim_job(&self, job: &str) -> StoreResult<bool> {
+        off_runtime::run(|| self.db.claim(job))
+    }
+
+    fn release_job(&self, job: &str) -> StoreResult<()> {
+        off_runtime::run(|| self.db.release(job))
+    }
+
+    fn orphaned_jobs(&self) -> StoreResult<Vec<String>> {
+        off_runtime::run(|| self.db.orphaned())
+    }
+
+    fn listen(&self, sink: EventSink) -> StoreResult<()> {
+        self.db
+            .listen_on(sink)
+            .map_err(|e| StoreError::Backend(e.to_string()))
     }
 
     fn flush(&self) -> StoreResult<()> {

@@ -10,7 +10,7 @@ use super::super::codec::{self, decode, encode, model_key};
 use super::super::records::{
     DomainRecord, MissionModelRecord, MissionRecord, Record, ReferenceRecord,
 };
-use super::super::{Appended, Quarantined, Store, StoreError, StoreResult};
+use super::super::{Appended, Quarantined, Store, StoreError, StoreEvent, StoreResult};
 use super::{Database, backend};
 use crate::domain::{Mission, MissionModel, RECEIPTS_KEPT, Receipt, ReferenceFit, SourceDomain};
 use crate::samples::{Index, Sample};
@@ -94,26 +94,7 @@ impl Database {
             return codec::replayed(receipt, &digest, total as u64);
         }
         let total = before + samples.len() as i64;
-        let insert = tx
-            .prepare(
-                "INSERT INTO sample_blocks (kind, owner, first, n, samples) \
-                 VALUES ($1, $2, $3, $4, $5)",
-            )
-            .map_err(backend)?;
-        for (first, block) in blocks_of(before as u64, samples) {
-            let bytes = encode(&block)?;
-            tx.execute(
-                &insert,
-                &[
-                    &kind,
-                    &owner,
-                    &(first as i64),
-                    &(block.len() as i32),
-                    &bytes,
-                ],
-            )
-            .map_err(backend)?;
-        }
+        insert_blocks(&mut tx, kind, owner, before, samples)?;
         let ever_after = ever + i64::from(receipt.is_some());
         tx.execute(
             "UPDATE sample_owners SET total = $3, receipts_ever = $4, \
@@ -129,6 +110,13 @@ impl Database {
         .map_err(backend)?;
         if let Some(receipt) = receipt {
             keep_receipt(&mut tx, kind, owner, receipt, total, ever)?;
+        }
+        if kind == MISSION {
+            let stored = StoreEvent::Samples {
+                mission: owner.to_string(),
+                total: total as usize,
+            };
+            self.notify(&mut tx, &stored)?;
         }
         tx.commit().map_err(backend)?;
         Ok(Appended {
@@ -211,6 +199,28 @@ fn tree_of(kind: &str) -> &'static str {
     } else {
         "mission_samples"
     }
+}
+
+/// Writes `samples` as blocks of an owner that held `before`.
+fn insert_blocks(
+    tx: &mut Transaction<'_>,
+    kind: &str,
+    owner: &str,
+    before: i64,
+    samples: &[Sample],
+) -> StoreResult<()> {
+    let insert = tx
+        .prepare(
+            "INSERT INTO sample_blocks (kind, owner, first, n, samples) VALUES ($1, $2, $3, $4, $5)",
+        )
+        .map_err(backend)?;
+    for (first, block) in blocks_of(before as u64, samples) {
+        let bytes = encode(&block)?;
+        let n = block.len() as i32;
+        tx.execute(&insert, &[&kind, &owner, &(first as i64), &n, &bytes])
+            .map_err(backend)?;
+    }
+    Ok(())
 }
 
 /// Keeps `receipt` as the owner's receipt number `n` (0-based), and forgets
@@ -432,15 +442,46 @@ impl Store for Database {
     }
 
     fn put_mission_model(&self, model: &MissionModel) -> StoreResult<()> {
-        let key = model_key(model.mission.as_str(), model.index);
+        let mission = model.mission.as_str();
+        let key = model_key(mission, model.index);
         let bytes = codec::record_bytes::<MissionModelRecord>("mission_models", &key, model)?;
-        self.upsert(
+        let mut client = self.connection()?;
+        let mut tx = client.transaction().map_err(backend)?;
+        // The version, the model and the event commit together: a version
+        // is written once, and every replica hears of it once it is there.
+        if !self.claim_version(&mut tx, mission, model.index, model.version)? {
+            return Err(StoreError::VersionTaken {
+                mission: mission.to_string(),
+                index: model.index.name(),
+                version: model.version,
+            });
+        }
+        tx.execute(
             "INSERT INTO mission_models (mission, index, record) VALUES ($1, $2, $3) \
              ON CONFLICT (mission, index) DO UPDATE SET record = EXCLUDED.record",
-            &[&model.mission.as_str(), &model.index.name(), &bytes],
-        )?;
+            &[&mission, &model.index.name(), &bytes],
+        )
+        .map_err(backend)?;
+        let written = StoreEvent::Model {
+            mission: mission.to_string(),
+            index: model.index,
+        };
+        self.notify(&mut tx, &written)?;
+        tx.commit().map_err(backend)?;
         self.quarantine.release("mission_models", &key);
         Ok(())
+    }
+
+    fn mission_model(&self, mission: &str, index: Index) -> StoreResult<Option<MissionModel>> {
+        self.record(
+            "SELECT record FROM mission_models WHERE mission = $1 AND index = $2",
+            &[&mission, &index.name()],
+        )?
+        .map(|bytes| {
+            let key = model_key(mission, index);
+            self.parse::<MissionModelRecord>("mission_models", &key, &bytes)
+        })
+        .transpose()
     }
 
     fn mission_models(&self) -> StoreResult<Vec<MissionModel>> {

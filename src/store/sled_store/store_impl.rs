@@ -178,6 +178,10 @@ impl Store for SledStore {
         self.all::<MissionModelRecord>("mission_models")
     }
 
+    fn mission_model(&self, mission: &str, index: Index) -> StoreResult<Option<MissionModel>> {
+        self.get::<MissionModelRecord>("mission_models", &model_key(mission, index))
+    }
+
     fn next_id(&self) -> StoreResult<u64> {
         self.db.generate_id().map_err(backend)
     }

@@ -1,0 +1,287 @@
+//! Two replicas on one PostgreSQL database (run by tests/postgres/run.sh,
+//! which names a throw-away server in `TRAVD_TEST_POSTGRES`): a rover
+//! streams to replica A while a watcher on replica B sees every new model
+//! version; A is killed with SIGKILL while it holds the retrain, and B
+//! takes the job over and completes it. No acknowledged sample is lost and
+//! no version is written twice.
+
+#[path = "../common/server.rs"]
+mod server;
+
+use std::time::{Duration, Instant};
+
+use r2d2_postgres::postgres::{Client, NoTls};
+use serde_json::{Value, json};
+use server::scratch::ScratchDir;
+use server::{Server, json_of};
+use tokio_stream::StreamExt;
+use travd::api::grpc_proto::v1 as pb;
+use travd::api::grpc_proto::v1::missions_client::MissionsClient;
+
+const BATCH: usize = 5;
+
+/// A fresh database on the test server, and its URL.
+async fn fresh_database(tag: &str) -> String {
+    let server = std::env::var("TRAVD_TEST_POSTGRES")
+        .expect("TRAVD_TEST_POSTGRES names a server: tests/postgres/run.sh sets it");
+    let name = format!("{tag}_{}", std::process::id());
+    let admin = server.clone();
+    let db = name.clone();
+    tokio::task::spawn_blocking(move || {
+        let mut client = Client::connect(&admin, NoTls).expect("connects to the test server");
+        client
+            .batch_execute(&format!("CREATE DATABASE {db}"))
+            .expect("creates the test database");
+    })
+    .await
+    .unwrap();
+    let (base, _) = server.rsplit_once('/').expect("the URL names a database");
+    format!("{base}/{name}")
+}
+
+/// Runs a query on the test database on a blocking thread.
+async fn query<T: Send + 'static>(
+    url: &str,
+    f: impl FnOnce(&mut Client) -> T + Send + 'static,
+) -> T {
+    let url = url.to_string();
+    tokio::task::spawn_blocking(move || f(&mut Client::connect(&url, NoTls).unwrap()))
+        .await
+        .unwrap()
+}
+
+/// Batch `b` of a rover on gentle slopes: slip grows with pitch.
+fn batch(b: usize) -> Value {
+    let rows: Vec<Value> = (0..BATCH)
+        .map(|j| {
+            let pitch = ((b * 7 + j) % 50) as f64 / 10.0;
+            json!({"pitch_deg": pitch, "slip": 0.03 + pitch * 0.025 + (b % 13) as f64 * 1e-4,
+                   "rover": format!("{b}-{j}")})
+        })
+        .collect();
+    json!({"samples": rows})
+}
+
+async fn post_batch(client: &reqwest::Client, base: &str, mission: &str, b: usize) -> usize {
+    let r: Value = client
+        .post(format!("{base}/v1/missions/{mission}/samples"))
+        .header("Idempotency-Key", format!("rover-1/{b}"))
+        .json(&batch(b))
+        .send()
+        .await
+        .unwrap()
+        .error_for_status()
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    r["total"].as_u64().unwrap() as usize
+}
+
+/// The versions and sample counts B's watcher reports, as they arrive.
+fn watch_on(grpc: String, mission: String) -> tokio::sync::mpsc::UnboundedReceiver<(u64, u64)> {
+    let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
+    tokio::spawn(async move {
+        let channel = tonic::transport::Endpoint::from_shared(grpc)
+            .unwrap()
+            .connect()
+            .await
+            .unwrap();
+        let mut watch = MissionsClient::new(channel)
+            .watch_model(pb::ModelRequest {
+                mission_id: mission,
+                index: "slip".into(),
+                with_data: false,
+            })
+            .await
+            .unwrap()
+            .into_inner();
+        while let Some(Ok(model)) = watch.next().await {
+            if tx.send((model.version, model.trained_on)).is_err() {
+                return;
+            }
+        }
+    });
+    rx
+}
+
+/// Waits until the watcher reports a model trained on `total` samples;
+/// every version seen on the way goes to `seen`.
+async fn until_trained_on(
+    watch: &mut tokio::sync::mpsc::UnboundedReceiver<(u64, u64)>,
+    total: usize,
+    seen: &mut Vec<u64>,
+    limit: Duration,
+) {
+    let ok = tokio::time::timeout(limit, async {
+        while let Some((version, trained_on)) = watch.recv().await {
+            if seen.last() != Some(&version) {
+                seen.push(version);
+            }
+            if trained_on as usize == total {
+                return;
+            }
+        }
+        panic!("the watch on replica B ended");
+    })
+    .await;
+    assert!(
+        ok.is_ok(),
+        "replica B never served a model on {total} samples (saw {seen:?})"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "needs PostgreSQL: tests/postgres/run.sh"]
+async fn a_watcher_on_b_sees_every_version_and_b_finishes_the_job_of_a_killed_a() {
+    travd::api::tls::install_default_provider();
+    let url = fresh_database("replicas").await;
+    let (dir_a, dir_b) = (ScratchDir::new("replica-a"), ScratchDir::new("replica-b"));
+    let client = reqwest::Client::builder()
+        .timeout(Duration::from_secs(20))
+        .build()
+        .unwrap();
+    let mut a = Server::start(&dir_a, &["--store", &url, "--demo", "--training-jobs", "1"]);
+    a.wait_up(&client).await;
+    let mut b = Server::start(&dir_b, &["--store", &url, "--training-jobs", "1"]);
+    b.wait_up(&client).await;
+
+    let m = json_of(client.post(format!("{}/v1/missions", a.base)).json(&json!({
+        "name": "two replicas", "indices": {"slip": {}},
+        "sources": ["compacted_sand", "small_rocks", "gravel", "bedrock"]})))
+    .await;
+    let mission = m["id"].as_str().unwrap().to_string();
+    // B serves the mission A made: both read one library.
+    let on_b = client
+        .get(format!("{}/v1/missions/{mission}", b.base))
+        .send()
+        .await
+        .unwrap();
+    assert!(on_b.status().is_success(), "{}", on_b.status());
+
+    let mut watch = watch_on(b.grpc.clone(), mission.clone());
+    let mut seen: Vec<u64> = Vec::new();
+    let mut total = 0;
+    let mut next = 0;
+    // Each batch to A: its new version reaches the watcher on B.
+    for _ in 0..3 {
+        total = post_batch(&client, &a.base, &mission, next).await;
+        next += 1;
+        until_trained_on(&mut watch, total, &mut seen, Duration::from_secs(60)).await;
+    }
+    assert!(seen.len() >= 3, "versions seen on B: {seen:?}");
+
+    // A batch, then SIGKILL to A as soon as it holds the retrain.
+    let job = format!("mission/{mission}/slip");
+    // A replica holds a job under host/pid/start.
+    let a_holds = format!("%/{}/%", a.child.id());
+    let mut killed = false;
+    for _attempt in 0..10 {
+        total = post_batch(&client, &a.base, &mission, next).await;
+        next += 1;
+        let started = Instant::now();
+        while started.elapsed() < Duration::from_secs(5) {
+            let (job, a_holds) = (job.clone(), a_holds.clone());
+            let held = query(&url, move |c| {
+                c.query_opt(
+                    "SELECT holder FROM training_jobs WHERE job = $1 AND holder LIKE $2",
+                    &[&job, &a_holds],
+                )
+                .unwrap()
+                .is_some()
+            })
+            .await;
+            if held {
+                a.child.kill().expect("SIGKILL");
+                a.child.wait().unwrap();
+                killed = true;
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(2)).await;
+        }
+        if killed {
+            break;
+        }
+        // Trained before it could be caught: try again with the next batch.
+        until_trained_on(&mut watch, total, &mut seen, Duration::from_secs(60)).await;
+    }
+    assert!(killed, "replica A was never caught holding the retrain");
+
+    // B takes the job over once A's lease runs out, and completes it.
+    until_trained_on(&mut watch, total, &mut seen, Duration::from_secs(90)).await;
+    let count =
+        json_of(client.get(format!("{}/v1/missions/{mission}/samples?limit=1", b.base))).await;
+    assert_eq!(
+        count["total"].as_u64(),
+        Some(total as u64),
+        "acknowledged samples lost"
+    );
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let job = job.clone();
+        let (requested, done, holder): (i64, i64, Option<String>) = query(&url, move |c| {
+            let r = c
+                .query_one(
+                    "SELECT requested, done, holder FROM training_jobs WHERE job = $1",
+                    &[&job],
+                )
+                .unwrap();
+            (r.get(0), r.get(1), r.get(2))
+        })
+        .await;
+        if done == requested && holder.is_none() {
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the job is not done: {requested} asked, {done} done, held by {holder:?}"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    assert!(
+        seen.windows(2).all(|w| w[0] < w[1]),
+        "versions go up: {seen:?}"
+    );
+    let m = mission.clone();
+    let (written, highest): (i64, i64) = query(&url, move |c| {
+        let r = c
+            .query_one(
+                "SELECT count(*), max(version) FROM model_versions WHERE mission = $1 AND index = 'slip'",
+                &[&m],
+            )
+            .unwrap();
+        (r.get(0), r.get(1))
+    })
+    .await;
+    assert_eq!(written, highest, "every version from 1 up written once");
+    assert_eq!(
+        Some(&(highest as u64)),
+        seen.last(),
+        "B serves the newest version"
+    );
+    eprintln!(
+        "replicas: {next} batches ({total} samples) acknowledged by A, A killed holding the retrain, \
+         B served versions {seen:?}; {written} versions written, each once"
+    );
+    // The database gone (dropped under the replica's connections): B says
+    // it is not ready, so a balancer sends traffic elsewhere.
+    let (admin, db) = (
+        std::env::var("TRAVD_TEST_POSTGRES").unwrap(),
+        url.rsplit_once('/').unwrap().1.to_string(),
+    );
+    query(&admin, move |c| {
+        c.batch_execute(&format!("DROP DATABASE {db} WITH (FORCE)"))
+            .unwrap()
+    })
+    .await;
+    let ready = client
+        .get(format!("{}/readyz", b.ops))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(ready.status(), reqwest::StatusCode::SERVICE_UNAVAILABLE);
+    let body: Value = ready.json().await.unwrap();
+    assert_eq!(body["status"], "unavailable", "{body}");
+    b.child.kill().unwrap();
+    b.child.wait().unwrap();
+}
