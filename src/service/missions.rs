@@ -90,9 +90,24 @@ impl Service {
 
     /// One mission.
     pub fn mission(&self, id: &MissionId) -> Result<Mission, ServiceError> {
-        self.store
+        let kept = self
+            .missions
+            .read()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .get(id.as_str())
+            .cloned();
+        if let Some(mission) = kept {
+            return Ok(mission);
+        }
+        let mission = self
+            .store
             .mission(id.as_str())?
-            .ok_or_else(|| ServiceError::NotFound(format!("mission {:?}", id.as_str())))
+            .ok_or_else(|| ServiceError::NotFound(format!("mission {:?}", id.as_str())))?;
+        self.missions
+            .write()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .insert(id.to_string(), mission.clone());
+        Ok(mission)
     }
 
     /// Appends in-situ samples to a mission, all or nothing, durable before

@@ -78,6 +78,10 @@ pub struct Service {
     /// sources), for reading by a fit's write-back: each such change is
     /// atomic with respect to the others, whatever the store's writes.
     library: std::sync::RwLock<()>,
+    /// Mission records by id, read once: a mission is written once, at
+    /// creation, and never changed, so a kept copy is never stale (on a
+    /// shared store too), and a query does not wait on the store.
+    missions: std::sync::RwLock<std::collections::HashMap<String, crate::domain::Mission>>,
 }
 
 /// How large sources and missions are handled.
@@ -120,6 +124,7 @@ impl Service {
             trainer,
             settings,
             library: std::sync::RwLock::new(()),
+            missions: Default::default(),
         }
     }
 

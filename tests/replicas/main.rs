@@ -282,6 +282,12 @@ async fn a_watcher_on_b_sees_every_version_and_b_finishes_the_job_of_a_killed_a(
     assert_eq!(ready.status(), reqwest::StatusCode::SERVICE_UNAVAILABLE);
     let body: Value = ready.json().await.unwrap();
     assert_eq!(body["status"], "unavailable", "{body}");
-    b.child.kill().unwrap();
-    b.child.wait().unwrap();
+    // SIGTERM still stops it cleanly (its connections close off the
+    // async runtime).
+    assert!(
+        b.terminate(Duration::from_secs(30)).is_some(),
+        "B did not stop on SIGTERM"
+    );
+    let status = b.child.wait().unwrap();
+    assert!(status.success(), "B stopped with {status}");
 }

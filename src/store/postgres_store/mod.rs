@@ -81,7 +81,9 @@ pub struct PostgresStore {
 
 /// The database behind a [`PostgresStore`]: its calls block.
 struct Database {
-    pool: Pool,
+    /// Taken when the store closes: its clients must close off the async
+    /// runtime (a client's drop blocks on its connection).
+    pool: Option<Pool>,
     /// Where it is, without the password.
     name: String,
     /// Records that did not decode.
@@ -98,6 +100,9 @@ struct Database {
 impl Drop for Database {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
+        if let Some(pool) = self.pool.take() {
+            off_runtime::run(move || drop(pool));
+        }
     }
 }
 
@@ -137,7 +142,7 @@ impl PostgresStore {
             .build(manager)
             .map_err(|e| StoreError::Backend(format!("could not connect to {name}: {e}")))?;
         let db = Arc::new(Database {
-            pool,
+            pool: Some(pool),
             name,
             quarantine: Quarantine::default(),
             config,
@@ -369,8 +374,11 @@ impl Store for PostgresStore {
 
 impl Database {
     fn connection(&self) -> StoreResult<Connection> {
-        self.pool
-            .get()
+        let pool = self
+            .pool
+            .as_ref()
+            .ok_or_else(|| StoreError::Backend(format!("the store on {} is closed", self.name)))?;
+        pool.get()
             .map_err(|e| StoreError::Backend(format!("no connection to {}: {e}", self.name)))
     }
 }
