@@ -7,37 +7,7 @@ use std::time::Duration;
 use serde_json::{Value, json};
 
 use crate::helpers::{fresh_dir, spawn_app};
-
-/// Reads the stream until an event named `name` arrives; its data.
-async fn next_event(stream: &mut reqwest::Response, buffer: &mut String, name: &str) -> Value {
-    tokio::time::timeout(Duration::from_secs(120), async {
-        loop {
-            while let Some(end) = buffer.find("\n\n") {
-                let block: String = buffer.drain(..end + 2).collect();
-                let mut event = "message";
-                let mut data = String::new();
-                for line in block.lines() {
-                    if let Some(v) = line.strip_prefix("event:") {
-                        event = v.trim();
-                    } else if let Some(v) = line.strip_prefix("data:") {
-                        data.push_str(v.trim());
-                    }
-                }
-                if event == name {
-                    return serde_json::from_str(&data).unwrap();
-                }
-            }
-            let chunk = stream
-                .chunk()
-                .await
-                .unwrap()
-                .expect("the stream stays open");
-            buffer.push_str(std::str::from_utf8(&chunk).unwrap());
-        }
-    })
-    .await
-    .unwrap_or_else(|_| panic!("no {name} event within 120 s"))
-}
+use crate::sse::next_event;
 
 #[tokio::test]
 async fn a_mission_stream_tells_of_samples_and_models_and_ends_at_stop() {

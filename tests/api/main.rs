@@ -4,6 +4,8 @@
 mod helpers;
 #[path = "../common/scratch.rs"]
 mod scratch;
+#[path = "../common/sse.rs"]
+mod sse;
 
 mod access;
 mod bad_input;

@@ -18,7 +18,16 @@ use server::{Server, json_of};
 
 use serde_json::{Value, json};
 
+/// Kills on sled; `TRAVD_CRASH_KILLS` may set another count (the
+/// PostgreSQL run takes fewer: the database, not the loop, is what it adds).
 const KILLS: usize = 20;
+
+fn kills() -> usize {
+    std::env::var("TRAVD_CRASH_KILLS")
+        .ok()
+        .and_then(|k| k.parse().ok())
+        .unwrap_or(KILLS)
+}
 const BATCH: usize = 5;
 
 fn start(dir: &Path, demo: bool) -> Server {
@@ -109,7 +118,8 @@ async fn acknowledged_samples_survive_sigkill_exactly_once() {
     let mut acknowledged: Vec<u64> = Vec::new();
     let mut next_batch = 0u64;
     let mut rng = 0x9E37_79B9_7F4A_7C15u64;
-    for kill in 0..KILLS {
+    let kills = kills();
+    for kill in 0..kills {
         if kill > 0 {
             server = start(&dir, false);
             server.wait_up(&client).await;
@@ -178,13 +188,13 @@ async fn acknowledged_samples_survive_sigkill_exactly_once() {
     let stored = stored_batches(&client, &server.base, &mission).await;
     assert_each_once(&stored, &acknowledged, "at the end");
     assert!(
-        acknowledged.len() >= KILLS,
+        acknowledged.len() >= kills,
         "only {} batches acknowledged",
         acknowledged.len()
     );
     let total: usize = stored.values().sum();
     eprintln!(
-        "crash: {KILLS} SIGKILLs, {} batches acknowledged, {} stored ({total} samples), none lost, none twice",
+        "crash: {kills} SIGKILLs, {} batches acknowledged, {} stored ({total} samples), none lost, none twice",
         acknowledged.len(),
         stored.len()
     );

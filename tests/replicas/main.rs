@@ -7,6 +7,8 @@
 
 #[path = "../common/server.rs"]
 mod server;
+#[path = "../common/sse.rs"]
+mod sse;
 
 use std::time::{Duration, Instant};
 
@@ -160,15 +162,28 @@ async fn a_watcher_on_b_sees_every_version_and_b_finishes_the_job_of_a_killed_a(
     assert!(on_b.status().is_success(), "{}", on_b.status());
 
     let mut watch = watch_on(b.grpc.clone(), mission.clone());
+    // The dashboard's event stream on B, for samples A stores.
+    let mut events = client
+        .get(format!("{}/v1/missions/{mission}/events", b.base))
+        .timeout(Duration::from_secs(600))
+        .send()
+        .await
+        .unwrap();
+    let mut buffer = String::new();
+    sse::next_event(&mut events, &mut buffer, "ready").await;
     let mut seen: Vec<u64> = Vec::new();
     let mut total = 0;
     let mut next = 0;
-    // Each batch to A: its new version reaches the watcher on B.
+    // Each batch to A: B's live view hears of it, and its new version
+    // reaches the watcher on B.
     for _ in 0..3 {
         total = post_batch(&client, &a.base, &mission, next).await;
         next += 1;
+        let stored = sse::next_event(&mut events, &mut buffer, "samples").await;
+        assert_eq!(stored["total"].as_u64(), Some(total as u64), "{stored}");
         until_trained_on(&mut watch, total, &mut seen, Duration::from_secs(60)).await;
     }
+    drop(events);
     assert!(seen.len() >= 3, "versions seen on B: {seen:?}");
 
     // A batch, then SIGKILL to A as soon as it holds the retrain.
