@@ -59,7 +59,7 @@ impl Service {
                 self.sample_events.stored(&mission, total);
                 Ok(())
             }
-            StoreEvent::Model { mission, index } => self.refresh_model(&mission, index).map(|_| ()),
+            StoreEvent::Model { mission, index } => self.refresh_model(&mission, index),
             StoreEvent::Resync => self
                 .store
                 .mission_models()
@@ -76,34 +76,36 @@ impl Service {
     }
 
     /// Serves the stored model of (mission, index) if it is newer than
-    /// the one served; true if it was.
-    pub(super) fn refresh_model(&self, mission: &str, index: Index) -> Result<bool, ServiceError> {
-        Ok(match self.store.mission_model(mission, index)? {
-            Some(model) => self.adopt_model(model),
-            None => false,
-        })
+    /// the one served; its version is asked for first, so a model is read
+    /// and rebuilt only when there is a newer one.
+    pub(super) fn refresh_model(&self, mission: &str, index: Index) -> Result<(), ServiceError> {
+        let served = self.models.get(mission, index).version;
+        let newer = self
+            .store
+            .newest_model_version(mission, index)?
+            .is_some_and(|v| v > served);
+        if newer && let Some(model) = self.store.mission_model(mission, index)? {
+            self.adopt_model(model);
+        }
+        Ok(())
     }
 
     /// Serves `record` if it is newer than what is served (watchers are
-    /// told); true if it was.
-    pub(super) fn adopt_model(&self, record: MissionModel) -> bool {
+    /// told).
+    pub(super) fn adopt_model(&self, record: MissionModel) {
         let current = self.models.get(record.mission.as_str(), record.index);
         if record.version <= current.version {
-            return false;
+            return;
         }
         let (mission, index) = (record.mission.to_string(), record.index);
-        match state_of(record) {
-            Some(state) => {
-                tracing::info!(
-                    mission,
-                    index = index.name(),
-                    version = state.version,
-                    "model version from the store served"
-                );
-                self.models.set(&mission, index, state);
-                true
-            }
-            None => false,
+        if let Some(state) = state_of(record) {
+            tracing::info!(
+                mission,
+                index = index.name(),
+                version = state.version,
+                "model version from the store served"
+            );
+            self.models.set(&mission, index, state);
         }
     }
 }

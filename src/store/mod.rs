@@ -239,6 +239,12 @@ pub trait Store: Send + Sync {
     fn orphaned_jobs(&self) -> StoreResult<Vec<String>> {
         Ok(Vec::new())
     }
+    /// The newest version of (mission, index) written, without reading
+    /// the model: what a process compares with the version it serves
+    /// before it loads another's.
+    fn newest_model_version(&self, mission: &str, index: Index) -> StoreResult<Option<u64>> {
+        Ok(self.mission_model(mission, index)?.map(|m| m.version))
+    }
     /// Delivers what other processes change to `sink` from now on.
     fn listen(&self, _sink: EventSink) -> StoreResult<()> {
         Ok(())

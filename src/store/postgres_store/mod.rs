@@ -160,11 +160,6 @@ impl PostgresStore {
         off_runtime::run(|| Self::open_blocking(url, pool_size))
     }
 
-    /// The database, without its password.
-    pub fn name(&self) -> &str {
-        &self.db.name
-    }
-
     /// The schema version in the database (0 before the first migration).
     pub fn schema_version(&self) -> StoreResult<u32> {
         off_runtime::run(|| schema::version(&mut *self.db.connection()?))
@@ -359,6 +354,14 @@ impl Store for PostgresStore {
 
     fn orphaned_jobs(&self) -> StoreResult<Vec<String>> {
         off_runtime::run(|| self.db.orphaned())
+    }
+
+    fn newest_model_version(&self, mission: &str, index: Index) -> StoreResult<Option<u64>> {
+        off_runtime::run(|| match self.db.newest_version(mission, index)? {
+            Some(version) => Ok(Some(version)),
+            // A model written before schema 2 kept no version row.
+            None => Ok(self.db.mission_model(mission, index)?.map(|m| m.version)),
+        })
     }
 
     fn listen(&self, sink: EventSink) -> StoreResult<()> {

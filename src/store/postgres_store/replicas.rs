@@ -121,6 +121,18 @@ impl Database {
         Ok(inserted == 1)
     }
 
+    /// The newest version of (mission, index) in `model_versions`.
+    pub(super) fn newest_version(&self, mission: &str, index: Index) -> StoreResult<Option<u64>> {
+        let row = self
+            .connection()?
+            .query_one(
+                "SELECT max(version) FROM model_versions WHERE mission = $1 AND index = $2",
+                &[&mission, &index.name()],
+            )
+            .map_err(backend)?;
+        Ok(row.get::<_, Option<i64>>(0).map(|v| v as u64))
+    }
+
     /// Tells every replica, when `tx` commits, of `event`.
     pub(super) fn notify(&self, tx: &mut Transaction<'_>, event: &StoreEvent) -> StoreResult<()> {
         let payload = encode_event(&self.replica, event);
