@@ -45,6 +45,46 @@ pub fn tune_allocator() {
     }
 }
 
+/// Blocks from this size up are mapped on their own in a command that
+/// runs once (glibc's largest threshold on 64 bits).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+const BATCH_MAP_FROM_BYTES: libc::c_int = 32 * 1024 * 1024;
+
+/// Free memory at the top of the heap kept for reuse in a command that
+/// runs once.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+const BATCH_KEEP_BYTES: libc::c_int = 128 * 1024 * 1024;
+
+/// For a command that runs once and exits (`learn`, `eval`, `fit`): keeps
+/// freed blocks for the next allocation instead of handing them back. A
+/// reference fit allocates and frees a few matrices of n x n per
+/// evaluation; under glibc's defaults each one of 128 KiB or more is
+/// mapped, or trimmed from the heap's top when freed, and the page faults
+/// of zeroing it again took a sixth of `travd learn`'s time. The process's
+/// exit returns the memory. Each setting unless the environment set it.
+pub fn tune_allocator_for_batch() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    for (variable, option, value) in [
+        (
+            "MALLOC_MMAP_THRESHOLD_",
+            libc::M_MMAP_THRESHOLD,
+            BATCH_MAP_FROM_BYTES,
+        ),
+        (
+            "MALLOC_TRIM_THRESHOLD_",
+            libc::M_TRIM_THRESHOLD,
+            BATCH_KEEP_BYTES,
+        ),
+    ] {
+        if std::env::var_os(variable).is_none() {
+            // SAFETY: mallopt only sets a tunable; no thread allocates yet.
+            unsafe {
+                libc::mallopt(option, value);
+            }
+        }
+    }
+}
+
 /// Returns the free pages inside the heap's arenas to the kernel.
 pub fn release_free_pages() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]

@@ -10,6 +10,7 @@ use serde::Serialize;
 use super::{CliError, DataArgs, read_samples, to_json};
 use crate::engine::data::points;
 use crate::engine::export::{ExportLabels, ModelExport};
+use crate::engine::fit::{FitOptions, default_threads, parallel_map};
 use crate::engine::learning::{LearningOptions, SigmaGrid, SourceModel, learn};
 use crate::engine::reference::ReferenceGpr;
 use crate::engine::summary::{PointSummary, summarize};
@@ -149,7 +150,8 @@ pub fn run(args: &LearnArgs) -> Result<String, CliError> {
     Ok(render(args, &out))
 }
 
-/// The reference GPR of each source (method.md §2).
+/// The reference GPR of each source (method.md §2), the sources fitted
+/// side by side (each fit's restarts within its share of the cores).
 fn fit_sources(
     args: &LearnArgs,
     samples: &[crate::samples::Sample],
@@ -157,22 +159,19 @@ fn fit_sources(
     features: &[crate::samples::Feature],
     kind: crate::engine::KernelKind,
 ) -> Result<Vec<SourceModel>, CliError> {
-    let mut sources = Vec::new();
-    for name in &args.sources {
+    let fitted = parallel_map(args.sources.iter().collect(), default_threads(), |name| {
         let data = domain_data(samples, name, index, features, Selection::all())?;
-        let reference = ReferenceGpr::fit(
-            name,
-            &data.measured,
-            &data.anchors,
-            kind,
-            &args.data.fit_options(),
-        )?;
-        sources.push(SourceModel {
+        let options = FitOptions {
+            threads: default_threads(),
+            ..args.data.fit_options()
+        };
+        let reference = ReferenceGpr::fit(name, &data.measured, &data.anchors, kind, &options)?;
+        Ok::<_, CliError>(SourceModel {
             name: name.clone(),
             model: Arc::new(reference.model),
-        });
-    }
-    Ok(sources)
+        })
+    });
+    fitted.into_iter().collect()
 }
 
 /// The learned model and its predictions as text for a terminal.

@@ -170,6 +170,9 @@ pub enum CliError {
 
 /// Runs a parsed command line, returning what to print on stdout.
 pub fn run(cli: Cli) -> Result<String, CliError> {
+    if !matches!(cli.command, Command::Serve(_)) {
+        crate::memory::tune_allocator_for_batch();
+    }
     match cli.command {
         Command::Fit(args) => fit::run(&args),
         Command::Learn(args) => learn::run(&args),

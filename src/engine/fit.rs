@@ -181,35 +181,39 @@ pub fn set_thread_budget(threads: usize) {
 }
 
 /// Runs `f` over `items` on up to `threads` scoped threads, keeping order.
+/// Each thread takes the next item when it is free, so items of unequal
+/// cost (sources of different sizes, restarts that converge at different
+/// speeds) keep every thread busy until the queue is empty.
 pub fn parallel_map<T: Send, R: Send>(
     items: Vec<T>,
     threads: usize,
     f: impl Fn(T) -> R + Sync,
 ) -> Vec<R> {
     let n = items.len();
-    if threads <= 1 || n <= 1 {
+    let threads = threads.min(n);
+    if threads <= 1 {
         return items.into_iter().map(f).collect();
     }
-    let mut slots: Vec<Option<(usize, T)>> = items.into_iter().enumerate().map(Some).collect();
-    let mut buckets: Vec<Vec<(usize, T)>> = (0..threads).map(|_| Vec::new()).collect();
-    for (k, slot) in slots.iter_mut().enumerate() {
-        if let Some(item) = slot.take() {
-            buckets[k % threads].push(item);
-        }
-    }
-    let f = &f;
+    let queue = std::sync::Mutex::new(items.into_iter().enumerate());
+    let next = || {
+        queue
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .next()
+    };
+    let (f, next) = (&f, &next);
     // Nested calls share this call's budget instead of multiplying it.
     let child_budget = (default_threads() / threads).max(1);
     let mut out: Vec<(usize, R)> = std::thread::scope(|scope| {
-        let handles: Vec<_> = buckets
-            .into_iter()
-            .map(|bucket| {
+        let handles: Vec<_> = (0..threads)
+            .map(|_| {
                 scope.spawn(move || {
                     set_thread_budget(child_budget);
-                    bucket
-                        .into_iter()
-                        .map(|(i, t)| (i, f(t)))
-                        .collect::<Vec<_>>()
+                    let mut done = Vec::new();
+                    while let Some((i, t)) = next() {
+                        done.push((i, f(t)));
+                    }
+                    done
                 })
             })
             .collect();

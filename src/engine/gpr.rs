@@ -423,19 +423,21 @@ pub fn lml_with_gradient(
     let np = kind.n_params(d);
     let kernel = Kernel::from_log_params(kind, d, &log_params[..np]);
     let noise = log_params[np].exp();
-    let k = kernel.gram(x);
-    let mut gram = k.clone();
-    for i in 0..gram.nrows() {
-        gram[(i, i)] += noise;
-    }
-    let chol = Cholesky::factor(gram.as_ref())?;
+    // Every matrix here is symmetric: only lower triangles are made.
+    let k = kernel.gram_lower(x);
+    let chol = Cholesky::factor_shifted(k.as_ref(), noise)?;
     let alpha = chol.solve_vec(y);
     let n = y.len();
     let lml = -0.5 * dot(y, &alpha) - 0.5 * chol.log_det() - 0.5 * n as f64 * LN_2PI;
-    let k_inv = chol.inverse_entries();
-    let q = Mat::from_fn(n, n, |i, j| alpha[i] * alpha[j] - k_inv[(i, j)]);
+    // Q = alpha alpha^T - K^-1, made where K^-1's entries were.
+    let mut q = chol.inverse_lower();
+    for j in 0..n {
+        for i in j..n {
+            q[(i, j)] = alpha[i] * alpha[j] - q[(i, j)];
+        }
+    }
     let mut grad: Vec<f64> = kernel
-        .contract_gradient(x, x, k.as_ref(), q.as_ref())
+        .contract_gradient_gram(x, k.as_ref(), q.as_ref())
         .into_iter()
         .map(|g| 0.5 * g)
         .collect();

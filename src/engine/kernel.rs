@@ -67,6 +67,28 @@ pub trait CovarianceFunction {
         }
         k
     }
+    /// K(X, X) with only its lower triangle (the diagonal included)
+    /// filled: all a Cholesky factor and [`Self::contract_gradient_gram`]
+    /// read.
+    fn gram_lower(&self, x: MatRef<'_, f64>) -> Mat<f64> {
+        self.gram(x)
+    }
+    /// [`Self::contract_gradient`] for A = B = X, with `k` = K(X, X) and a
+    /// symmetric `q` of which only the lower triangles are read: each
+    /// off-diagonal pair is visited once and counted twice.
+    fn contract_gradient_gram(
+        &self,
+        x: MatRef<'_, f64>,
+        k: MatRef<'_, f64>,
+        q: MatRef<'_, f64>,
+    ) -> Vec<f64> {
+        let full = |m: MatRef<'_, f64>| {
+            Mat::from_fn(m.nrows(), m.ncols(), |i, j| {
+                if i >= j { m[(i, j)] } else { m[(j, i)] }
+            })
+        };
+        self.contract_gradient(x, x, full(k).as_ref(), full(q).as_ref())
+    }
     /// For each log hyperparameter theta_j, sum_ab q_ab dK(A,B)_ab/dtheta_j:
     /// the contraction the log marginal likelihood gradient (and the sparse
     /// bound's, with A the inducing inputs) needs, without building one
@@ -180,6 +202,17 @@ impl CovarianceFunction for Kernel {
     fn gram(&self, x: MatRef<'_, f64>) -> Mat<f64> {
         self.inner().gram(x)
     }
+    fn gram_lower(&self, x: MatRef<'_, f64>) -> Mat<f64> {
+        self.inner().gram_lower(x)
+    }
+    fn contract_gradient_gram(
+        &self,
+        x: MatRef<'_, f64>,
+        k: MatRef<'_, f64>,
+        q: MatRef<'_, f64>,
+    ) -> Vec<f64> {
+        self.inner().contract_gradient_gram(x, k, q)
+    }
     fn contract_gradient(
         &self,
         a: MatRef<'_, f64>,
@@ -256,9 +289,20 @@ impl CovarianceFunction for SquaredExponential {
     }
 
     fn gram(&self, x: MatRef<'_, f64>) -> Mat<f64> {
-        // The lower triangle column by column over contiguous slices (the
-        // vectorised exponential, as in `cross`, entry for entry the same
-        // arithmetic), mirrored: half the exponentials of `cross(x, x)`.
+        // The lower triangle, mirrored: half the exponentials of
+        // `cross(x, x)`.
+        let mut out = self.gram_lower(x);
+        for j in 0..out.ncols() {
+            for i in j + 1..out.nrows() {
+                out[(j, i)] = out[(i, j)];
+            }
+        }
+        out
+    }
+
+    fn gram_lower(&self, x: MatRef<'_, f64>) -> Mat<f64> {
+        // Column by column over contiguous slices (the vectorised
+        // exponential, as in `cross`, entry for entry the same arithmetic).
         let n = x.nrows();
         let scaled = self.scaled_columns(x);
         let mut out = Mat::<f64>::zeros(n, n);
@@ -266,12 +310,46 @@ impl CovarianceFunction for SquaredExponential {
             let features = scaled.iter().map(|xk| (&xk[j..], xk[j]));
             self.fill_column::<Unfused>(&mut out.col_as_slice_mut(j)[j..], features);
         }
+        out
+    }
+
+    fn contract_gradient_gram(
+        &self,
+        x: MatRef<'_, f64>,
+        k: MatRef<'_, f64>,
+        q: MatRef<'_, f64>,
+    ) -> Vec<f64> {
+        let d = self.a2.len();
+        let n = x.nrows();
+        let mut g = vec![0.0; 1 + d];
+        let x_cols: Vec<Vec<f64>> = (0..d)
+            .map(|m| (0..n).map(|i| x[(i, m)]).collect())
+            .collect();
+        let mut qk = vec![0.0; n];
         for j in 0..n {
-            for i in j + 1..n {
-                out[(j, i)] = out[(i, j)];
+            let below = &mut qk[..n - j - 1];
+            for (r, v) in below.iter_mut().enumerate() {
+                let i = j + 1 + r;
+                *v = q[(i, j)] * k[(i, j)];
+            }
+            // d k / d log a1 = k: the pairs below the diagonal twice, then
+            // the diagonal once.
+            g[0] += 2.0 * below.iter().sum::<f64>() + q[(j, j)] * k[(j, j)];
+            // d k / d log a2_m = -a2_m (x_m - x'_m)^2 k, zero on the diagonal
+            for (m, xm) in x_cols.iter().enumerate() {
+                let xj = xm[j];
+                let s: f64 = below
+                    .iter()
+                    .zip(&xm[j + 1..])
+                    .map(|(w, xi)| {
+                        let dm = xi - xj;
+                        w * dm * dm
+                    })
+                    .sum();
+                g[1 + m] -= 2.0 * self.a2[m] * s;
             }
         }
-        out
+        g
     }
 
     fn contract_gradient(
@@ -373,6 +451,33 @@ mod tests {
                 assert_eq!(gram[(i, j)], gram[(j, i)]);
             }
             assert_eq!(gram[(i, i)], 1.7);
+        }
+    }
+
+    /// The contraction over one triangle equals the full one, for both
+    /// families (the SE kernel's own loop, the linear kernel's default).
+    #[test]
+    fn gram_contraction_over_one_triangle_equals_the_full_one() {
+        let x = Mat::from_fn(23, 2, |i, j| ((i * 5 + j * 7) % 13) as f64 * 0.41 - 2.0);
+        let q = Mat::from_fn(23, 23, |i, j| {
+            ((i + j) % 7) as f64 * 0.3 - 0.8 + (i * j) as f64 * 1e-3
+        });
+        let kernels = [
+            Kernel::SquaredExponential(SquaredExponential {
+                a1: 1.3,
+                a2: vec![0.4, 1.9],
+            }),
+            Kernel::Linear(Linear { a3: 0.7, a4: 0.2 }),
+        ];
+        for kernel in kernels {
+            let k = kernel.gram(x.as_ref());
+            let full = kernel.contract_gradient(x.as_ref(), x.as_ref(), k.as_ref(), q.as_ref());
+            let lower = kernel.gram_lower(x.as_ref());
+            let half = kernel.contract_gradient_gram(x.as_ref(), lower.as_ref(), q.as_ref());
+            assert_eq!(full.len(), half.len());
+            for (f, h) in full.iter().zip(&half) {
+                assert!((f - h).abs() <= 1e-12 * f.abs().max(1.0), "{f} vs {h}");
+            }
         }
     }
 

@@ -7,7 +7,7 @@ use faer::linalg::matmul::matmul;
 use faer::linalg::triangular_solve::{
     solve_lower_triangular_in_place, solve_upper_triangular_in_place,
 };
-use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
 
 use super::error::{EngineError, Result};
 
@@ -27,24 +27,51 @@ impl Cholesky {
     /// Factors `a` (only its lower triangle is read), adding diagonal jitter
     /// only if the plain factorisation fails.
     pub fn factor(a: MatRef<'_, f64>) -> Result<Self> {
+        Self::factor_shifted(a, 0.0)
+    }
+
+    /// Factors `a + shift I` (only the lower triangle of `a` is read), adding
+    /// diagonal jitter beyond the shift only if that fails: a kernel matrix
+    /// and its noise without a copy of the sum. The factor is made in place
+    /// in its one allocation.
+    pub fn factor_shifted(a: MatRef<'_, f64>, shift: f64) -> Result<Self> {
+        use faer::dyn_stack::{MemBuffer, MemStack};
+        use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
         let n = a.nrows();
-        let mean_diag = (0..n).map(|i| a[(i, i)]).sum::<f64>() / n.max(1) as f64;
+        let mean_diag = (0..n).map(|i| a[(i, i)] + shift).sum::<f64>() / n.max(1) as f64;
         let scale = if mean_diag.is_finite() && mean_diag > 0.0 {
             mean_diag
         } else {
             1.0
         };
+        let mut l = Mat::<f64>::zeros(n, n);
+        let mut mem = MemBuffer::new(cholesky_in_place_scratch::<f64>(
+            n,
+            Par::Seq,
+            Default::default(),
+        ));
         for step in JITTER_STEPS {
             let jitter = step * scale;
-            let mut m = a.to_owned();
-            for i in 0..n {
-                m[(i, i)] += jitter;
+            for j in 0..n {
+                l.col_mut(j)
+                    .subrows_mut(j, n - j)
+                    .copy_from(a.col(j).subrows(j, n - j));
+                l[(j, j)] += shift + jitter;
             }
-            if let Ok(llt) = m.llt(Side::Lower) {
-                let l = llt.L().to_owned();
-                if (0..n).all(|i| l[(i, i)].is_finite() && l[(i, i)] > 0.0) {
-                    return Ok(Self { l, jitter });
+            let factored = cholesky_in_place(
+                l.as_mut(),
+                Default::default(),
+                Par::Seq,
+                MemStack::new(&mut mem),
+                Default::default(),
+            );
+            if factored.is_ok() && (0..n).all(|i| l[(i, i)].is_finite() && l[(i, i)] > 0.0) {
+                // The blocked factorisation uses the upper triangle as
+                // scratch.
+                for j in 1..n {
+                    l.col_mut(j).subrows_mut(0, j).fill(0.0);
                 }
+                return Ok(Self { l, jitter });
             }
         }
         Err(EngineError::NotPositiveDefinite {
@@ -103,10 +130,11 @@ impl Cholesky {
         m
     }
 
-    /// The entries of A^-1, from the factor by solving against the identity.
-    /// Only the log marginal likelihood gradient uses this: its trace terms
-    /// tr(A^-1 dA) need every entry, not a product with a vector.
-    pub fn inverse_entries(&self) -> Mat<f64> {
+    /// The lower triangle of A^-1 (the diagonal included; above it,
+    /// zeros). Only the log marginal likelihood gradient uses this: its
+    /// trace terms tr(A^-1 dA) need every entry, not a product with a
+    /// vector, and A^-1 is symmetric.
+    pub fn inverse_lower(&self) -> Mat<f64> {
         use faer::dyn_stack::{MemBuffer, MemStack};
         use faer::linalg::cholesky::llt::inverse;
         let n = self.dim();
@@ -118,12 +146,6 @@ impl Cholesky {
             Par::Seq,
             MemStack::new(&mut mem),
         );
-        // Only the lower triangle is written: mirror it.
-        for j in 0..n {
-            for i in 0..j {
-                out[(i, j)] = out[(j, i)];
-            }
-        }
         out
     }
 }
@@ -204,12 +226,38 @@ mod tests {
         for (u, v) in back.iter().zip(&b) {
             assert!((u - v).abs() < 1e-12);
         }
-        let inv = chol.inverse_entries();
+        let lower = chol.inverse_lower();
+        let inv = Mat::from_fn(6, 6, |i, j| lower[(i.max(j), i.min(j))]);
+        for j in 1..6 {
+            assert!(
+                (0..j).all(|i| lower[(i, j)] == 0.0),
+                "only the lower triangle"
+            );
+        }
         let eye = a_b(a.as_ref(), inv.as_ref());
         for i in 0..6 {
             for j in 0..6 {
                 let want = if i == j { 1.0 } else { 0.0 };
                 assert!((eye[(i, j)] - want).abs() < 1e-10);
+            }
+        }
+    }
+
+    /// A shifted factor is the factor of the sum, and leaves the upper
+    /// triangle of L zero.
+    #[test]
+    fn shifted_factor_is_the_factor_of_the_sum() {
+        let a = spd(9);
+        let shifted = Cholesky::factor_shifted(a.as_ref(), 0.7).unwrap();
+        let sum = Mat::from_fn(9, 9, |i, j| a[(i, j)] + if i == j { 0.7 } else { 0.0 });
+        let plain = Cholesky::factor(sum.as_ref()).unwrap();
+        assert_eq!(shifted.jitter(), 0.0);
+        for j in 0..9 {
+            for i in 0..9 {
+                assert!((shifted.l()[(i, j)] - plain.l()[(i, j)]).abs() < 1e-14);
+                if i < j {
+                    assert_eq!(shifted.l()[(i, j)], 0.0);
+                }
             }
         }
     }
