@@ -28,16 +28,24 @@ const MAP_FROM_BYTES: libc::c_int = 64 * 1024;
 /// the operator set it in the environment. Call before any thread starts.
 pub fn tune_allocator() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    for (variable, option, value) in [
+    set_unless_in_environment(&[
         ("MALLOC_ARENA_MAX", libc::M_ARENA_MAX, ARENAS),
         (
             "MALLOC_MMAP_THRESHOLD_",
             libc::M_MMAP_THRESHOLD,
             MAP_FROM_BYTES,
         ),
-    ] {
+    ]);
+}
+
+/// Sets each (environment variable, mallopt option, value) unless the
+/// variable is set: the operator's setting wins.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn set_unless_in_environment(settings: &[(&str, libc::c_int, libc::c_int)]) {
+    for &(variable, option, value) in settings {
         if std::env::var_os(variable).is_none() {
-            // SAFETY: mallopt only sets a tunable; no thread allocates yet.
+            // SAFETY: mallopt only sets a tunable; callers run before any
+            // other thread allocates.
             unsafe {
                 libc::mallopt(option, value);
             }
@@ -64,7 +72,7 @@ const BATCH_KEEP_BYTES: libc::c_int = 128 * 1024 * 1024;
 /// exit returns the memory. Each setting unless the environment set it.
 pub fn tune_allocator_for_batch() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    for (variable, option, value) in [
+    set_unless_in_environment(&[
         (
             "MALLOC_MMAP_THRESHOLD_",
             libc::M_MMAP_THRESHOLD,
@@ -75,14 +83,7 @@ pub fn tune_allocator_for_batch() {
             libc::M_TRIM_THRESHOLD,
             BATCH_KEEP_BYTES,
         ),
-    ] {
-        if std::env::var_os(variable).is_none() {
-            // SAFETY: mallopt only sets a tunable; no thread allocates yet.
-            unsafe {
-                libc::mallopt(option, value);
-            }
-        }
-    }
+    ]);
 }
 
 /// Returns the free pages inside the heap's arenas to the kernel.

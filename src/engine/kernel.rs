@@ -225,6 +225,35 @@ impl CovarianceFunction for Kernel {
 }
 
 impl SquaredExponential {
+    /// One column's share of a gradient contraction, counted `times`:
+    /// `w_i = q_ij k_ij` for the rows i of `a_cols` from `from` on,
+    /// against the other point, whose feature m is `b(m)`.
+    fn add_column(
+        &self,
+        g: &mut [f64],
+        w: &[f64],
+        a_cols: &[Vec<f64>],
+        from: usize,
+        b: impl Fn(usize) -> f64,
+        times: f64,
+    ) {
+        // d k / d log a1 = k
+        g[0] += times * w.iter().sum::<f64>();
+        // d k / d log a2_m = -a2_m (x_m - x'_m)^2 k
+        for (m, am) in a_cols.iter().enumerate() {
+            let bm = b(m);
+            let s: f64 = w
+                .iter()
+                .zip(&am[from..])
+                .map(|(w, x)| {
+                    let dm = x - bm;
+                    w * dm * dm
+                })
+                .sum();
+            g[1 + m] -= times * self.a2[m] * s;
+        }
+    }
+
     /// Each feature column of `a` times sqrt(a2), contiguous.
     pub(super) fn scaled_columns(&self, a: MatRef<'_, f64>) -> Vec<Vec<f64>> {
         self.a2
@@ -332,22 +361,10 @@ impl CovarianceFunction for SquaredExponential {
                 let i = j + 1 + r;
                 *v = q[(i, j)] * k[(i, j)];
             }
-            // d k / d log a1 = k: the pairs below the diagonal twice, then
-            // the diagonal once.
-            g[0] += 2.0 * below.iter().sum::<f64>() + q[(j, j)] * k[(j, j)];
-            // d k / d log a2_m = -a2_m (x_m - x'_m)^2 k, zero on the diagonal
-            for (m, xm) in x_cols.iter().enumerate() {
-                let xj = xm[j];
-                let s: f64 = below
-                    .iter()
-                    .zip(&xm[j + 1..])
-                    .map(|(w, xi)| {
-                        let dm = xi - xj;
-                        w * dm * dm
-                    })
-                    .sum();
-                g[1 + m] -= 2.0 * self.a2[m] * s;
-            }
+            // The pairs below the diagonal twice, the diagonal (where only
+            // d k / d log a1 = k is not zero) once.
+            self.add_column(&mut g, below, &x_cols, j + 1, |m| x_cols[m][j], 2.0);
+            g[0] += q[(j, j)] * k[(j, j)];
         }
         g
     }
@@ -371,21 +388,7 @@ impl CovarianceFunction for SquaredExponential {
             for (i, v) in qk.iter_mut().enumerate() {
                 *v = q[(i, j)] * k[(i, j)];
             }
-            // d k / d log a1 = k
-            g[0] += qk.iter().sum::<f64>();
-            // d k / d log a2_m = -a2_m (x_m - x'_m)^2 k
-            for (m, am) in a_cols.iter().enumerate() {
-                let bm = b[(j, m)];
-                let s: f64 = qk
-                    .iter()
-                    .zip(am)
-                    .map(|(w, x)| {
-                        let dm = x - bm;
-                        w * dm * dm
-                    })
-                    .sum();
-                g[1 + m] -= self.a2[m] * s;
-            }
+            self.add_column(&mut g, &qk, &a_cols, 0, |m| b[(j, m)], 1.0);
         }
         g
     }
