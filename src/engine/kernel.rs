@@ -348,12 +348,9 @@ impl CovarianceFunction for SquaredExponential {
         k: MatRef<'_, f64>,
         q: MatRef<'_, f64>,
     ) -> Vec<f64> {
-        let d = self.a2.len();
         let n = x.nrows();
-        let mut g = vec![0.0; 1 + d];
-        let x_cols: Vec<Vec<f64>> = (0..d)
-            .map(|m| (0..n).map(|i| x[(i, m)]).collect())
-            .collect();
+        let mut g = vec![0.0; 1 + self.a2.len()];
+        let x_cols = feature_columns(x);
         let mut qk = vec![0.0; n];
         for j in 0..n {
             let below = &mut qk[..n - j - 1];
@@ -376,13 +373,9 @@ impl CovarianceFunction for SquaredExponential {
         k: MatRef<'_, f64>,
         q: MatRef<'_, f64>,
     ) -> Vec<f64> {
-        let d = self.a2.len();
         let n = a.nrows();
-        let mut g = vec![0.0; 1 + d];
-        // Contiguous columns, so the inner loops vectorise.
-        let a_cols: Vec<Vec<f64>> = (0..d)
-            .map(|m| (0..n).map(|i| a[(i, m)]).collect())
-            .collect();
+        let mut g = vec![0.0; 1 + self.a2.len()];
+        let a_cols = feature_columns(a);
         let mut qk = vec![0.0; n];
         for j in 0..b.nrows() {
             for (i, v) in qk.iter_mut().enumerate() {
@@ -392,6 +385,14 @@ impl CovarianceFunction for SquaredExponential {
         }
         g
     }
+}
+
+/// The feature columns of `a`, contiguous, so the inner loops over them
+/// vectorise.
+fn feature_columns(a: MatRef<'_, f64>) -> Vec<Vec<f64>> {
+    (0..a.ncols())
+        .map(|m| (0..a.nrows()).map(|i| a[(i, m)]).collect())
+        .collect()
 }
 
 impl CovarianceFunction for Linear {
