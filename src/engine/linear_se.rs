@@ -241,43 +241,6 @@ mod tests {
         assert!(s >= l - 1e-3, "straight: sum {s} against line {l}");
     }
 
-    /// A source above the sparse threshold is refused with the reason,
-    /// not fitted on a basis that holds the line badly.
-    #[test]
-    fn a_large_source_is_refused_until_the_sum_has_a_sparse_form() {
-        use crate::engine::data::Dataset;
-        use crate::engine::error::EngineError;
-        use crate::engine::fit::{FitOptions, fit_gpr};
-        use crate::engine::kernel::KernelKind;
-        use crate::engine::sparse_fit::SparseOptions;
-        let rows: Vec<Vec<f64>> = (0..40).map(|i| vec![i as f64]).collect();
-        let y: Vec<f64> = (0..40)
-            .map(|i| 20.0 + 1.5 * i as f64 + (i % 3) as f64)
-            .collect();
-        let options = FitOptions {
-            sparse: SparseOptions {
-                threshold: 30,
-                ..Default::default()
-            },
-            ..Default::default()
-        };
-        let data = Dataset::new(&rows, &y).expect("valid");
-        match fit_gpr(data.clone(), KernelKind::LinearSe, &options) {
-            Err(EngineError::InvalidParameter { name, reason }) => {
-                assert_eq!(name, "kernel");
-                assert!(
-                    reason.contains("40 samples") && reason.contains("30"),
-                    "{reason}"
-                );
-            }
-            other => panic!("expected a refusal, got {:?}", other.map(|(_, r)| r)),
-        }
-        assert!(
-            fit_gpr(data, KernelKind::Linear, &options).is_ok(),
-            "the line is sparse already"
-        );
-    }
-
     /// The export's flat form reads back as the sum, and the one-family
     /// forms still read back as their families.
     #[test]

@@ -363,21 +363,6 @@ pub fn fit_sparse(
     kind: KernelKind,
     options: &FitOptions,
 ) -> Result<(GpModel, FitReport)> {
-    if kind == KernelKind::LinearSe {
-        // Inducing inputs hold the line badly: K_UU is the line's rank two
-        // plus a departure that may be small, its jitter scales with the
-        // line's variance, and the bound was seen to run away. The right
-        // basis is the line's weights beside inducing inputs for the
-        // departure; until then a large source is refused, not fitted wrong.
-        return Err(EngineError::InvalidParameter {
-            name: "kernel",
-            reason: format!(
-                "linear_se has no sparse form yet: {} samples is above the sparse threshold of {} (raise it, or use linear)",
-                data.len(),
-                options.sparse.threshold
-            ),
-        });
-    }
     let sparse = options.sparse;
     let normalization = Normalization::of(data.y(), "training outputs")?;
     let y: Vec<f64> = data.y().iter().map(|&v| normalization.forward(v)).collect();
