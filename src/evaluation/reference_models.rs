@@ -76,7 +76,7 @@ pub fn run(ctx: &EvaluationContext<'_>) -> Result<ReferenceReport, EvaluationErr
                 &domain,
                 &train,
                 &all.anchors,
-                ctx.kernel(index),
+                index.default_kernel(),
                 ctx.fit_options(),
             )?;
             let p = reference.model.predict(test.x())?;
