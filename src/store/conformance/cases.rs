@@ -312,15 +312,22 @@ pub(crate) fn mission_numbers_count_from_one_and_go_on_past_older_missions<B: Ba
         "kept across a reopen"
     );
 
-    let shared = Arc::new(fresh);
-    let handles: Vec<_> = (0..4)
+    let all = sorted_from_threads(Arc::new(fresh), 4, 50, |s| s.next_mission_number().unwrap());
+    assert_eq!(all, (4..204).collect::<Vec<u64>>());
+}
+
+/// What `threads` threads get from `calls` calls each of `call` on one
+/// store at once, sorted.
+fn sorted_from_threads<S: Send + Sync + 'static>(
+    store: Arc<S>,
+    threads: usize,
+    calls: usize,
+    call: fn(&S) -> u64,
+) -> Vec<u64> {
+    let handles: Vec<_> = (0..threads)
         .map(|_| {
-            let store = shared.clone();
-            std::thread::spawn(move || {
-                (0..50)
-                    .map(|_| store.next_mission_number().unwrap())
-                    .collect::<Vec<_>>()
-            })
+            let store = store.clone();
+            std::thread::spawn(move || (0..calls).map(|_| call(&store)).collect::<Vec<_>>())
         })
         .collect();
     let mut all: Vec<u64> = handles
@@ -328,7 +335,7 @@ pub(crate) fn mission_numbers_count_from_one_and_go_on_past_older_missions<B: Ba
         .flat_map(|h| h.join().unwrap())
         .collect();
     all.sort_unstable();
-    assert_eq!(all, (4..204).collect::<Vec<u64>>());
+    all
 }
 
 /// Ids increase call by call, and concurrent callers never share one.
@@ -337,21 +344,7 @@ pub(crate) fn ids_are_unique_and_increasing<B: Backend>() {
     let store = Arc::new(place.open().unwrap());
     let first: Vec<u64> = (0..5).map(|_| store.next_id().unwrap()).collect();
     assert!(first.windows(2).all(|w| w[0] < w[1]), "{first:?}");
-    let handles: Vec<_> = (0..3)
-        .map(|_| {
-            let store = store.clone();
-            std::thread::spawn(move || {
-                (0..40)
-                    .map(|_| store.next_id().unwrap())
-                    .collect::<Vec<_>>()
-            })
-        })
-        .collect();
-    let mut all: Vec<u64> = handles
-        .into_iter()
-        .flat_map(|h| h.join().unwrap())
-        .collect();
-    all.sort_unstable();
+    let mut all = sorted_from_threads(store, 3, 40, |s| s.next_id().unwrap());
     all.dedup();
     assert_eq!(all.len(), 120);
     assert!(all[0] > first[4], "later ids follow earlier ones");
