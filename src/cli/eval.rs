@@ -49,9 +49,19 @@ pub struct EvalArgs {
     /// refined, stacking, pseudo_bma). `loo` always runs every method.
     #[arg(long, default_value = "paper", value_parser = super::parse_learning)]
     pub learning: LearningMethod,
+    /// Kernel of the power models: linear (the paper's, the default) or
+    /// linear_se (a line and a smooth departure from it, method.md §2.1).
+    #[arg(long, default_value = "linear", value_parser = parse_power_kernel)]
+    pub power_kernel: crate::engine::KernelKind,
     /// When a source is fitted sparse.
     #[command(flatten)]
     pub sparse: super::SparseArgs,
+}
+
+/// Parses a power kernel for clap.
+fn parse_power_kernel(s: &str) -> Result<crate::engine::KernelKind, String> {
+    crate::engine::KernelKind::parse(s)
+        .ok_or_else(|| format!("unknown kernel {s:?} (known: linear, linear_se, se)"))
 }
 
 fn write(path: &Path, text: &str) -> Result<(), CliError> {
@@ -99,7 +109,12 @@ fn run_one(ctx: &EvaluationContext<'_>, which: &str, out: &Path) -> Result<Strin
             let (index, title) = if which == "5" {
                 (
                     Index::Power,
-                    "Evaluation 5: power models with the linear kernel",
+                    match ctx.kernel(Index::Power) {
+                        crate::engine::KernelKind::Linear => {
+                            "Evaluation 5: power models with the linear kernel"
+                        }
+                        _ => "Evaluation 5: power models (linear + SE kernel)",
+                    },
                 )
             } else {
                 (
@@ -192,6 +207,7 @@ pub fn run(args: &EvalArgs) -> Result<String, CliError> {
     };
     let ctx = EvaluationContext::new(&samples, args.seed)
         .with_learning(args.learning)
+        .with_power_kernel(args.power_kernel)
         .with_sparse(args.sparse.options())
         .with_progress(|step| bar.set_message(step.to_string()));
     let which: Vec<&str> = if args.evaluation == "all" {

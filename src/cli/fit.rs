@@ -96,6 +96,13 @@ fn render(out: &FitOutput) -> String {
         Kernel::Linear(k) => {
             let _ = writeln!(s, "a3 = {:.6}  a4 = {:.6e}", k.a3, k.a4);
         }
+        Kernel::LinearSe(k) => {
+            let _ = writeln!(
+                s,
+                "a3 = {:.6}  a4 = {:.6e}  a1 = {:.6}  a2 = {:?}",
+                k.a3, k.a4, k.a1, k.a2
+            );
+        }
     }
     let _ = writeln!(
         s,

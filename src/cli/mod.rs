@@ -68,7 +68,8 @@ pub struct DataArgs {
     /// Traversability index: slip or power.
     #[arg(long)]
     pub index: String,
-    /// Kernel: se or linear (default: se for slip, linear for power).
+    /// Kernel: se, linear or linear_se (a line and a smooth departure from
+    /// it; default: se for slip, linear for power).
     #[arg(long)]
     pub kernel: Option<String>,
     /// Input features, comma separated.
@@ -237,7 +238,9 @@ impl DataArgs {
         match &self.kernel {
             None => Ok(self.index()?.default_kernel()),
             Some(k) => crate::engine::KernelKind::parse(k).ok_or_else(|| {
-                CliError::Usage(format!("unknown kernel {k:?} (known: se, linear)"))
+                CliError::Usage(format!(
+                    "unknown kernel {k:?} (known: se, linear, linear_se)"
+                ))
             }),
         }
     }

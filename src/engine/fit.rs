@@ -231,22 +231,23 @@ pub fn parallel_map<T: Send, R: Send>(
 /// for lack of room.
 pub(crate) fn log_bounds(kind: KernelKind, data: &Dataset) -> Bounds {
     let noise = (1e-6f64.ln(), 1e5f64.ln());
-    let (mut lo, mut hi) = match kind {
-        KernelKind::SquaredExponential => {
-            // a2 = 1 / (2 l^2) with l in [1e-5, 1e5]
-            let mut lo = vec![1e-5f64.ln()];
-            let mut hi = vec![1e5f64.ln()];
-            for _ in 0..data.dim() {
-                lo.push((0.5 / 1e10f64).ln());
-                hi.push((0.5 / 1e-10f64).ln());
-            }
-            (lo, hi)
+    // a2 = 1 / (2 l^2) with l in [1e-5, 1e5]
+    let se = |lo: &mut Vec<f64>, hi: &mut Vec<f64>| {
+        lo.push(1e-5f64.ln());
+        hi.push(1e5f64.ln());
+        for _ in 0..data.dim() {
+            lo.push((0.5 / 1e10f64).ln());
+            hi.push((0.5 / 1e-10f64).ln());
         }
-        KernelKind::Linear => (
-            vec![1e-8f64.ln(), 1e-10f64.ln()],
-            vec![1e5f64.ln(), 1e5f64.ln()],
-        ),
     };
+    let (mut lo, mut hi) = (Vec::new(), Vec::new());
+    if matches!(kind, KernelKind::Linear | KernelKind::LinearSe) {
+        lo.extend([1e-8f64.ln(), 1e-10f64.ln()]);
+        hi.extend([1e5f64.ln(), 1e5f64.ln()]);
+    }
+    if matches!(kind, KernelKind::SquaredExponential | KernelKind::LinearSe) {
+        se(&mut lo, &mut hi);
+    }
     lo.push(noise.0);
     hi.push(noise.1);
     Bounds { lo, hi }
@@ -280,6 +281,19 @@ pub(crate) fn starting_points(
     for s in 0..=options.restarts {
         let first = s == 0;
         let mut p = Vec::new();
+        if matches!(kind, KernelKind::Linear | KernelKind::LinearSe) {
+            let a4 = 1.0 / mean_sq;
+            p.push(if first {
+                0.0
+            } else {
+                rng.uniform_in(0.01f64.ln(), 100f64.ln())
+            });
+            p.push(if first {
+                a4.ln()
+            } else {
+                a4.ln() + rng.uniform_in(-4.6, 4.6)
+            });
+        }
         match kind {
             KernelKind::SquaredExponential => {
                 p.push(if first {
@@ -296,19 +310,24 @@ pub(crate) fn starting_points(
                     p.push((0.5 / (l * l)).ln());
                 }
             }
-            KernelKind::Linear => {
-                let a4 = 1.0 / mean_sq;
+            // The departure from the line: smaller than the line's share of
+            // the variance, and on shorter scales than the data's range.
+            KernelKind::LinearSe => {
                 p.push(if first {
-                    0.0
+                    0.1f64.ln()
                 } else {
-                    rng.uniform_in(0.01f64.ln(), 100f64.ln())
+                    rng.uniform_in(0.01f64.ln(), 0.0)
                 });
-                p.push(if first {
-                    a4.ln()
-                } else {
-                    a4.ln() + rng.uniform_in(-4.6, 4.6)
-                });
+                for r in &ranges {
+                    let l = if first {
+                        0.25 * r
+                    } else {
+                        (rng.uniform_in((r / 30.0).ln(), r.ln())).exp()
+                    };
+                    p.push((0.5 / (l * l)).ln());
+                }
             }
+            KernelKind::Linear => {}
         }
         p.push(if first {
             0.1f64.ln()

@@ -473,6 +473,7 @@ mod tests {
         for (kind, p) in [
             (KernelKind::SquaredExponential, vec![0.3, -3.0, -2.0]),
             (KernelKind::Linear, vec![-1.0, -4.0, -1.5]),
+            (KernelKind::LinearSe, vec![-1.0, -4.0, -0.7, -2.5, -1.5]),
         ] {
             let (_, g) = lml_with_gradient(kind, data.x(), &y, &p).unwrap();
             for j in 0..p.len() {

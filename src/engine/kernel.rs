@@ -1,11 +1,12 @@
-//! Covariance functions (method.md §2): squared-exponential ARD (eq. 3) and
-//! linear (eq. 4), behind one interface, with hyperparameters exchanged in
+//! Covariance functions (method.md §2): squared-exponential ARD (eq. 3),
+//! linear (eq. 4) and their sum (§2.1, [`LinearSe`]), behind one interface, with hyperparameters exchanged in
 //! log space so optimisation is unconstrained in sign.
 
 use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
 use super::error::{EngineError, Result};
+pub use super::linear_se::LinearSe;
 use super::normal::exp_nonpositive;
 use super::simd::{MulAdd, Unfused};
 
@@ -15,16 +16,19 @@ use super::simd::{MulAdd, Unfused};
 pub enum KernelKind {
     /// eq. 3, used for slip.
     SquaredExponential,
-    /// eq. 4, used for power.
+    /// eq. 4, the paper's kernel for power.
     Linear,
+    /// eq. 4 plus eq. 3 (§2.1): a line and a smooth departure from it.
+    LinearSe,
 }
 
 impl KernelKind {
-    /// Parses `se`, `squared_exponential`, `linear`.
+    /// Parses `se`, `squared_exponential`, `linear`, `linear_se`.
     pub fn parse(s: &str) -> Option<Self> {
         match s {
             "se" | "squared_exponential" | "rbf" => Some(Self::SquaredExponential),
             "linear" => Some(Self::Linear),
+            "linear_se" | "linear+se" => Some(Self::LinearSe),
             _ => None,
         }
     }
@@ -34,6 +38,7 @@ impl KernelKind {
         match self {
             Self::SquaredExponential => "squared_exponential",
             Self::Linear => "linear",
+            Self::LinearSe => "linear_se",
         }
     }
 
@@ -42,6 +47,7 @@ impl KernelKind {
         match self {
             Self::SquaredExponential => 1 + d,
             Self::Linear => 2,
+            Self::LinearSe => 3 + d,
         }
     }
 }
@@ -121,11 +127,15 @@ pub struct Linear {
     pub a4: f64,
 }
 
-/// A kernel of either family; serialises as its bare hyperparameters
-/// (`{a1, a2}` or `{a3, a4}`), the model export's format.
+/// A kernel of one family; serialises as its bare hyperparameters
+/// (`{a1, a2}`, `{a3, a4}` or `{a3, a4, a1, a2}`), the model export's
+/// format.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(untagged)]
 pub enum Kernel {
+    /// eq. 4 + eq. 3. First: an untagged form is read as the first family
+    /// whose fields it has, and the sum has the others' fields.
+    LinearSe(LinearSe),
     /// eq. 3.
     SquaredExponential(SquaredExponential),
     /// eq. 4.
@@ -138,6 +148,7 @@ impl Kernel {
         match self {
             Self::SquaredExponential(_) => KernelKind::SquaredExponential,
             Self::Linear(_) => KernelKind::Linear,
+            Self::LinearSe(_) => KernelKind::LinearSe,
         }
     }
 
@@ -152,25 +163,38 @@ impl Kernel {
                 a3: p[0].exp(),
                 a4: p[1].exp(),
             }),
+            KernelKind::LinearSe => Self::LinearSe(LinearSe::from_log_params(&p[..3 + d])),
         }
     }
 
     /// Checks the hyperparameters are positive and finite and fit `d` features.
     pub fn validate(&self, d: usize) -> Result<()> {
+        let a2 = match self {
+            Self::SquaredExponential(k) => Some(&k.a2),
+            Self::LinearSe(k) => Some(&k.a2),
+            Self::Linear(_) => None,
+        };
+        if let Some(a2) = a2
+            && a2.len() != d
+        {
+            return Err(EngineError::DimensionMismatch {
+                what: "kernel a2 (one per feature)",
+                expected: d,
+                got: a2.len(),
+            });
+        }
         let values = match self {
             Self::SquaredExponential(k) => {
-                if k.a2.len() != d {
-                    return Err(EngineError::DimensionMismatch {
-                        what: "kernel a2 (one per feature)",
-                        expected: d,
-                        got: k.a2.len(),
-                    });
-                }
                 let mut v = vec![k.a1];
                 v.extend(&k.a2);
                 v
             }
             Self::Linear(k) => vec![k.a3, k.a4],
+            Self::LinearSe(k) => {
+                let mut v = vec![k.a3, k.a4, k.a1];
+                v.extend(&k.a2);
+                v
+            }
         };
         if values.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
             return Err(EngineError::InvalidParameter {
@@ -185,6 +209,7 @@ impl Kernel {
         match self {
             Self::SquaredExponential(k) => k,
             Self::Linear(k) => k,
+            Self::LinearSe(k) => k,
         }
     }
 }

@@ -15,6 +15,7 @@ pub mod kernel;
 pub mod lambda_family;
 pub mod learning;
 pub mod linalg;
+pub mod linear_se;
 pub mod metrics;
 pub mod mixture;
 pub mod mstgpr;

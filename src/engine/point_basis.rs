@@ -31,6 +31,16 @@ pub enum PointBasis {
         /// The feature columns of `A`, contiguous.
         columns: Vec<Vec<f64>>,
     },
+    /// eq. 4 + eq. 3 against `A`: the SE part as
+    /// [`Self::SquaredExponential`], then the line added entry by entry.
+    LinearSe {
+        /// The SE part's basis.
+        se: Box<PointBasis>,
+        /// The linear part.
+        linear: Linear,
+        /// The feature columns of `A`, contiguous.
+        columns: Vec<Vec<f64>>,
+    },
     /// The linear kernel's weight space on `dim` features.
     LinearWeights {
         /// `sqrt(a3)`.
@@ -53,9 +63,12 @@ impl PointBasis {
             },
             Kernel::Linear(k) => Self::Linear {
                 kernel: k.clone(),
-                columns: (0..a.ncols())
-                    .map(|j| (0..a.nrows()).map(|i| a[(i, j)]).collect())
-                    .collect(),
+                columns: columns_of(a),
+            },
+            Kernel::LinearSe(k) => Self::LinearSe {
+                se: Box::new(Self::kernel_against(&Kernel::SquaredExponential(k.se()), a)),
+                linear: k.linear(),
+                columns: columns_of(a),
             },
         }
     }
@@ -74,6 +87,7 @@ impl PointBasis {
         match self {
             Self::SquaredExponential { scaled, .. } => scaled.first().map_or(0, Vec::len),
             Self::Linear { columns, .. } => columns.first().map_or(0, Vec::len),
+            Self::LinearSe { se, .. } => se.len(),
             Self::LinearWeights { dim, .. } => dim + 1,
         }
     }
@@ -114,6 +128,20 @@ impl PointBasis {
                     *o = M::mul_add(kernel.a4, *o, kernel.a3);
                 }
             }
+            Self::LinearSe {
+                se,
+                linear,
+                columns,
+            } => {
+                se.fill::<M>(x, out);
+                for (i, o) in out.iter_mut().enumerate() {
+                    let mut dot = 0.0;
+                    for (ak, xk) in columns.iter().zip(x) {
+                        dot = M::mul_add(ak[i], *xk, dot);
+                    }
+                    *o += M::mul_add(linear.a4, dot, linear.a3);
+                }
+            }
             Self::LinearWeights { offset, slope, .. } => {
                 out[0] = *offset;
                 for (o, xk) in out[1..].iter_mut().zip(x) {
@@ -130,8 +158,16 @@ impl Kernel {
         match self {
             Self::SquaredExponential(k) => k.a1,
             Self::Linear(k) => k.a3 + k.a4 * x.iter().map(|v| v.powi(2)).sum::<f64>(),
+            Self::LinearSe(k) => k.a1 + k.a3 + k.a4 * x.iter().map(|v| v.powi(2)).sum::<f64>(),
         }
     }
+}
+
+/// The columns of `a`, contiguous.
+fn columns_of(a: MatRef<'_, f64>) -> Vec<Vec<f64>> {
+    (0..a.ncols())
+        .map(|j| (0..a.nrows()).map(|i| a[(i, j)]).collect())
+        .collect()
 }
 
 #[cfg(test)]
@@ -139,7 +175,7 @@ mod tests {
     use faer::Mat;
 
     use super::*;
-    use crate::engine::kernel::CovarianceFunction;
+    use crate::engine::kernel::{CovarianceFunction, LinearSe};
     use crate::engine::simd::Unfused;
 
     /// One point at a time gives the batch kernel's columns to the bit, for
@@ -154,6 +190,12 @@ mod tests {
                 a2: vec![0.7, 2.1],
             }),
             Kernel::Linear(Linear { a3: 0.2, a4: 1.9 }),
+            Kernel::LinearSe(LinearSe {
+                a3: 0.2,
+                a4: 1.9,
+                a1: 1.3,
+                a2: vec![0.7, 2.1],
+            }),
         ];
         for kernel in &kernels {
             let batch = kernel.cross(a.as_ref(), z.as_ref());

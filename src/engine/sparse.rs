@@ -51,7 +51,7 @@ impl Basis {
     /// kernels that need them.
     pub fn for_kernel(kind: KernelKind, inducing: impl FnOnce() -> Mat<f64>) -> Self {
         match kind {
-            KernelKind::SquaredExponential => Self::Inducing(inducing()),
+            KernelKind::SquaredExponential | KernelKind::LinearSe => Self::Inducing(inducing()),
             KernelKind::Linear => Self::LinearWeights,
         }
     }
@@ -95,12 +95,10 @@ impl Basis {
                 ensure_finite("inducing inputs", &flat)
             }
             (Self::LinearWeights, Kernel::Linear(_)) => Ok(()),
-            (Self::LinearWeights, Kernel::SquaredExponential(_)) => {
-                Err(EngineError::InvalidParameter {
-                    name: "sparse basis",
-                    reason: "the weight-space basis is exact only for the linear kernel".into(),
-                })
-            }
+            (Self::LinearWeights, _) => Err(EngineError::InvalidParameter {
+                name: "sparse basis",
+                reason: "the weight-space basis is exact only for the linear kernel".into(),
+            }),
         }
     }
 
@@ -115,7 +113,7 @@ impl Basis {
                 })
             }
             // `validate` refuses this pairing before any use.
-            (Self::LinearWeights, Kernel::SquaredExponential(_)) => Mat::zeros(0, z.nrows()),
+            (Self::LinearWeights, _) => Mat::zeros(0, z.nrows()),
         }
     }
 
@@ -125,7 +123,7 @@ impl Basis {
             (Self::Inducing(u), _) => PointBasis::kernel_against(kernel, u.as_ref()),
             (Self::LinearWeights, Kernel::Linear(k)) => PointBasis::linear_weights(k, dim),
             // `validate` refuses this pairing before any use.
-            (Self::LinearWeights, Kernel::SquaredExponential(_)) => {
+            (Self::LinearWeights, _) => {
                 PointBasis::kernel_against(kernel, Mat::zeros(0, dim).as_ref())
             }
         }

@@ -211,6 +211,14 @@ fn trace_gradient(kernel: &Kernel, n: f64, trace_kff: f64) -> Vec<f64> {
             g
         }
         Kernel::Linear(k) => vec![n * k.a3, trace_kff - n * k.a3],
+        // tr K_ff = n a3 + a4 sum |x|^2 + n a1
+        Kernel::LinearSe(k) => {
+            let mut g = vec![0.0; 3 + k.a2.len()];
+            g[0] = n * k.a3;
+            g[1] = trace_kff - n * k.a3 - n * k.a1;
+            g[2] = n * k.a1;
+            g
+        }
     }
 }
 

@@ -5,6 +5,7 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, PoisonError};
 
+use crate::engine::KernelKind;
 use crate::engine::calibrated::LearningMethod;
 use crate::engine::fit::FitOptions;
 use crate::engine::learning::SourceModel;
@@ -28,6 +29,7 @@ pub struct EvaluationContext<'a> {
     progress: Option<ProgressHook<'a>>,
     learning: LearningMethod,
     features: Vec<Feature>,
+    power_kernel: KernelKind,
 }
 
 impl<'a> EvaluationContext<'a> {
@@ -44,6 +46,22 @@ impl<'a> EvaluationContext<'a> {
             progress: None,
             learning: LearningMethod::Paper,
             features: vec![Feature::PitchDeg],
+            power_kernel: Index::Power.default_kernel(),
+        }
+    }
+
+    /// Fits power's reference GPRs with `kind` instead of the paper's
+    /// linear kernel.
+    pub fn with_power_kernel(mut self, kind: KernelKind) -> Self {
+        self.power_kernel = kind;
+        self
+    }
+
+    /// The kernel of `index`'s reference GPRs.
+    pub fn kernel(&self, index: Index) -> KernelKind {
+        match index {
+            Index::Power => self.power_kernel,
+            Index::Slip => index.default_kernel(),
         }
     }
 
@@ -131,7 +149,7 @@ impl<'a> EvaluationContext<'a> {
             domain,
             &data.measured,
             &data.anchors,
-            index.default_kernel(),
+            self.kernel(index),
             &self.fit,
         )?);
         self.references

@@ -76,7 +76,7 @@ pub fn run(ctx: &EvaluationContext<'_>) -> Result<ReferenceReport, EvaluationErr
                 &domain,
                 &train,
                 &all.anchors,
-                index.default_kernel(),
+                ctx.kernel(index),
                 ctx.fit_options(),
             )?;
             let p = reference.model.predict(test.x())?;

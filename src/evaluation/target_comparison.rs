@@ -146,7 +146,7 @@ fn compare_target(
 ) -> Result<TargetResult, EvaluationError> {
     let samples = ctx.samples();
     let fit = ctx.fit_options();
-    let kind = index.default_kernel();
+    let kind = ctx.kernel(index);
     let grid = slope_grid();
     let split = slope_split(samples, target, index, design.max_train_deg)?;
     let truth = ctx.reference(target, index)?;

@@ -74,6 +74,12 @@ fn assert_detail_is_export(detail: &pb::ModelDetail, export: &Value) {
                 assert_eq!(detail.kernel, "linear");
                 assert!(close(k.a3, &h["a3"]) && close(k.a4, &h["a4"]));
             }
+            pb::hyperparameters::Kernel::LinearSe(k) => {
+                assert_eq!(detail.kernel, "linear_se");
+                assert!(close(k.a3, &h["a3"]) && close(k.a4, &h["a4"]));
+                assert!(close(k.a1, &h["a1"]));
+                assert_eq!(json!(k.a2), h["a2"]);
+            }
         }
     }
 }
@@ -277,6 +283,10 @@ async fn typed_model_fields_equal_the_json_export_for_both_indices() {
             }
             pb::hyperparameters::Kernel::Linear(k) => {
                 assert!(close(k.a3, &h["a3"]) && close(k.a4, &h["a4"]), "{h}");
+            }
+            pb::hyperparameters::Kernel::LinearSe(k) => {
+                assert!(close(k.a3, &h["a3"]) && close(k.a4, &h["a4"]), "{h}");
+                assert!(close(k.a1, &h["a1"]) && json!(k.a2) == h["a2"], "{h}");
             }
         }
         assert!(close(

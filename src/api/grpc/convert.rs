@@ -164,6 +164,12 @@ fn hyperparameters_to(k: &Kernel) -> pb::Hyperparameters {
                 a2: k.a2.clone(),
             }),
             Kernel::Linear(k) => Pb::Linear(pb::Linear { a3: k.a3, a4: k.a4 }),
+            Kernel::LinearSe(k) => Pb::LinearSe(pb::LinearSe {
+                a3: k.a3,
+                a4: k.a4,
+                a1: k.a1,
+                a2: k.a2.clone(),
+            }),
         }),
     }
 }
