@@ -49,10 +49,12 @@ pub struct EvalArgs {
     /// refined, stacking, pseudo_bma). `loo` always runs every method.
     #[arg(long, default_value = "paper", value_parser = super::parse_learning)]
     pub learning: LearningMethod,
-    /// Kernel of the power models: linear (the paper's, the default) or
-    /// linear_se (a line and a smooth departure from it, method.md §2.1).
-    #[arg(long, default_value = "linear", value_parser = parse_power_kernel)]
-    pub power_kernel: crate::engine::KernelKind,
+    /// Kernel of the power models: linear (the paper's) or linear_se (a
+    /// line and a smooth departure from it, method.md §2.1). By default
+    /// the paper's for the evaluations that reproduce it (reference, 1-5)
+    /// and travd's (linear_se) for `loo`, which chose it.
+    #[arg(long, value_parser = parse_power_kernel)]
+    pub power_kernel: Option<crate::engine::KernelKind>,
     /// When a source is fitted sparse.
     #[command(flatten)]
     pub sparse: super::SparseArgs,
@@ -207,7 +209,13 @@ pub fn run(args: &EvalArgs) -> Result<String, CliError> {
     };
     let ctx = EvaluationContext::new(&samples, args.seed)
         .with_learning(args.learning)
-        .with_power_kernel(args.power_kernel)
+        .with_power_kernel(args.power_kernel.unwrap_or_else(|| {
+            if args.evaluation == "loo" {
+                Index::Power.default_kernel()
+            } else {
+                Index::Power.paper_kernel()
+            }
+        }))
         .with_sparse(args.sparse.options())
         .with_progress(|step| bar.set_message(step.to_string()));
     let which: Vec<&str> = if args.evaluation == "all" {

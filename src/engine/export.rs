@@ -136,7 +136,10 @@ impl SparseExport {
         } else {
             let u = points(&self.inducing)?;
             let d = u.ncols();
-            (Basis::Inducing(u), d)
+            match kernel {
+                Kernel::LinearSe(_) => (Basis::LineAndInducing(u), d),
+                _ => (Basis::Inducing(u), d),
+            }
         };
         let summary = SparseSummary {
             n: self.n,

@@ -50,6 +50,9 @@ pub enum PointBasis {
         /// Number of features.
         dim: usize,
     },
+    /// One basis's functions, then another's (`linear_se`'s sparse basis:
+    /// the line's weights, then the departure against inducing inputs).
+    Concatenated(Box<PointBasis>, Box<PointBasis>),
 }
 
 impl PointBasis {
@@ -89,6 +92,7 @@ impl PointBasis {
             Self::Linear { columns, .. } => columns.first().map_or(0, Vec::len),
             Self::LinearSe { se, .. } => se.len(),
             Self::LinearWeights { dim, .. } => dim + 1,
+            Self::Concatenated(first, second) => first.len() + second.len(),
         }
     }
 
@@ -147,6 +151,11 @@ impl PointBasis {
                 for (o, xk) in out[1..].iter_mut().zip(x) {
                     *o = slope * xk;
                 }
+            }
+            Self::Concatenated(first, second) => {
+                let (head, tail) = out.split_at_mut(first.len());
+                first.fill::<M>(x, head);
+                second.fill::<M>(x, tail);
             }
         }
     }

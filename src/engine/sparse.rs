@@ -6,7 +6,10 @@
 //! is a set of inducing inputs U (Titsias 2009, the VFE posterior): features
 //! `psi(z) = K(U, z)`, prior `K_UU`. For the linear kernel the weight-space
 //! view is exact and needs no inducing inputs: `psi(z) = [sqrt(a3),
-//! sqrt(a4) z]`, prior I, and `psi(x)^T psi(x') = k(x, x')`.
+//! sqrt(a4) z]`, prior I, and `psi(x)^T psi(x') = k(x, x')`. For their sum
+//! (`linear_se`, §2.1) the basis is the line's weights beside inducing
+//! inputs for the departure: the line stays exact and only the departure
+//! is approximated.
 //!
 //! With `Phi = sum_i psi(x_i) psi(x_i)^T`, `b = sum_i psi(x_i) y_i`,
 //! `K_UU = L L^T` and `L^-1 Phi L^-T / s2 = P diag(e) P^T` (§9.2):
@@ -21,7 +24,7 @@ use faer::{Mat, MatRef, Side};
 
 use super::error::{EngineError, Result, ensure_finite};
 use super::fit::parallel_map;
-use super::kernel::{CovarianceFunction, Kernel, KernelKind};
+use super::kernel::{CovarianceFunction, Kernel, KernelKind, Linear};
 use super::linalg::{Cholesky, a_b, column, dot, mat_t_vec};
 use super::normal::LN_2PI;
 use super::point_basis::PointBasis;
@@ -44,6 +47,12 @@ pub enum Basis {
     /// The linear kernel's weight space (exact): `psi(z) = [sqrt(a3),
     /// sqrt(a4) z]`, prior I.
     LinearWeights,
+    /// `linear_se`'s basis (§9.1): the line's weights, then the departure's
+    /// inducing inputs, `psi(z) = [sqrt(a3), sqrt(a4) z, K_se(U, z)]`, prior
+    /// `diag(I, K_se(U, U))`. Inducing inputs alone under the whole sum ran
+    /// away (their prior is the line's rank two plus a departure that may
+    /// be small).
+    LineAndInducing(Mat<f64>),
 }
 
 impl Basis {
@@ -51,8 +60,9 @@ impl Basis {
     /// kernels that need them.
     pub fn for_kernel(kind: KernelKind, inducing: impl FnOnce() -> Mat<f64>) -> Self {
         match kind {
-            KernelKind::SquaredExponential | KernelKind::LinearSe => Self::Inducing(inducing()),
+            KernelKind::SquaredExponential => Self::Inducing(inducing()),
             KernelKind::Linear => Self::LinearWeights,
+            KernelKind::LinearSe => Self::LineAndInducing(inducing()),
         }
     }
 
@@ -61,13 +71,14 @@ impl Basis {
         match self {
             Self::Inducing(u) => u.nrows(),
             Self::LinearWeights => d + 1,
+            Self::LineAndInducing(u) => d + 1 + u.nrows(),
         }
     }
 
     /// The inducing inputs, if the basis has them.
     pub fn inducing(&self) -> Option<MatRef<'_, f64>> {
         match self {
-            Self::Inducing(u) => Some(u.as_ref()),
+            Self::Inducing(u) | Self::LineAndInducing(u) => Some(u.as_ref()),
             Self::LinearWeights => None,
         }
     }
@@ -75,7 +86,11 @@ impl Basis {
     /// Checks the basis can be used with `kernel` on `d` features.
     pub fn validate(&self, kernel: &Kernel, d: usize) -> Result<()> {
         match (self, kernel) {
-            (Self::Inducing(u), _) => {
+            (Self::Inducing(_), Kernel::LinearSe(_)) => Err(EngineError::InvalidParameter {
+                name: "sparse basis",
+                reason: "linear_se needs the line's weights beside its inducing inputs".into(),
+            }),
+            (Self::Inducing(u), _) | (Self::LineAndInducing(u), Kernel::LinearSe(_)) => {
                 if u.nrows() == 0 {
                     return Err(EngineError::Empty {
                         what: "inducing inputs",
@@ -99,6 +114,10 @@ impl Basis {
                 name: "sparse basis",
                 reason: "the weight-space basis is exact only for the linear kernel".into(),
             }),
+            (Self::LineAndInducing(_), _) => Err(EngineError::InvalidParameter {
+                name: "sparse basis",
+                reason: "the line-and-inducing basis is linear_se's".into(),
+            }),
         }
     }
 
@@ -106,14 +125,21 @@ impl Basis {
     pub fn features(&self, kernel: &Kernel, z: MatRef<'_, f64>) -> Mat<f64> {
         match (self, kernel) {
             (Self::Inducing(u), _) => kernel.cross(u.as_ref(), z),
-            (Self::LinearWeights, Kernel::Linear(k)) => {
-                let (s3, s4) = (k.a3.sqrt(), k.a4.sqrt());
-                Mat::from_fn(z.ncols() + 1, z.nrows(), |r, i| {
-                    if r == 0 { s3 } else { s4 * z[(i, r - 1)] }
+            (Self::LinearWeights, Kernel::Linear(k)) => line_features(k, z),
+            (Self::LineAndInducing(u), Kernel::LinearSe(k)) => {
+                let line = line_features(&k.linear(), z);
+                let se = k.se().cross(u.as_ref(), z);
+                let d1 = line.nrows();
+                Mat::from_fn(d1 + se.nrows(), z.nrows(), |r, i| {
+                    if r < d1 {
+                        line[(r, i)]
+                    } else {
+                        se[(r - d1, i)]
+                    }
                 })
             }
-            // `validate` refuses this pairing before any use.
-            (Self::LinearWeights, _) => Mat::zeros(0, z.nrows()),
+            // `validate` refuses these pairings before any use.
+            (Self::LinearWeights | Self::LineAndInducing(_), _) => Mat::zeros(0, z.nrows()),
         }
     }
 
@@ -122,26 +148,53 @@ impl Basis {
         match (self, kernel) {
             (Self::Inducing(u), _) => PointBasis::kernel_against(kernel, u.as_ref()),
             (Self::LinearWeights, Kernel::Linear(k)) => PointBasis::linear_weights(k, dim),
-            // `validate` refuses this pairing before any use.
-            (Self::LinearWeights, _) => {
+            (Self::LineAndInducing(u), Kernel::LinearSe(k)) => PointBasis::Concatenated(
+                Box::new(PointBasis::linear_weights(&k.linear(), dim)),
+                Box::new(PointBasis::kernel_against(
+                    &Kernel::SquaredExponential(k.se()),
+                    u.as_ref(),
+                )),
+            ),
+            // `validate` refuses these pairings before any use.
+            (Self::LinearWeights | Self::LineAndInducing(_), _) => {
                 PointBasis::kernel_against(kernel, Mat::zeros(0, dim).as_ref())
             }
         }
     }
 
-    /// The prior covariance of the m basis weights: `K_UU + jitter I`, or I.
+    /// The prior covariance of the m basis weights: `K_UU + jitter I`, I,
+    /// or `diag(I, K_se(U, U) + jitter I)`.
     pub fn prior(&self, kernel: &Kernel, jitter: f64, m: usize) -> Mat<f64> {
-        match self {
-            Self::Inducing(u) => {
-                let mut k = kernel.gram(u.as_ref());
-                for i in 0..k.nrows() {
-                    k[(i, i)] += jitter;
-                }
-                k
+        match (self, kernel) {
+            (Self::Inducing(u), _) => with_jitter(kernel.gram(u.as_ref()), jitter),
+            (Self::LineAndInducing(u), Kernel::LinearSe(k)) => {
+                let se = with_jitter(k.se().gram(u.as_ref()), jitter);
+                let d1 = m - se.nrows();
+                Mat::from_fn(m, m, |i, j| match (i.checked_sub(d1), j.checked_sub(d1)) {
+                    (Some(a), Some(b)) => se[(a, b)],
+                    _ => f64::from(u8::from(i == j)),
+                })
             }
-            Self::LinearWeights => Mat::from_fn(m, m, |i, j| if i == j { 1.0 } else { 0.0 }),
+            _ => Mat::from_fn(m, m, |i, j| f64::from(u8::from(i == j))),
         }
     }
+}
+
+/// `k + jitter I`.
+pub(crate) fn with_jitter(mut k: Mat<f64>, jitter: f64) -> Mat<f64> {
+    for i in 0..k.nrows() {
+        k[(i, i)] += jitter;
+    }
+    k
+}
+
+/// The linear kernel's weight-space features `[sqrt(a3), sqrt(a4) z]` of
+/// each row of `z` ((d + 1) x n_z).
+fn line_features(k: &Linear, z: MatRef<'_, f64>) -> Mat<f64> {
+    let (s3, s4) = (k.a3.sqrt(), k.a4.sqrt());
+    Mat::from_fn(z.ncols() + 1, z.nrows(), |r, i| {
+        if r == 0 { s3 } else { s4 * z[(i, r - 1)] }
+    })
 }
 
 /// What a sparse source keeps of its data, in normalised output units and

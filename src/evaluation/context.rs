@@ -46,7 +46,7 @@ impl<'a> EvaluationContext<'a> {
             progress: None,
             learning: LearningMethod::Paper,
             features: vec![Feature::PitchDeg],
-            power_kernel: Index::Power.default_kernel(),
+            power_kernel: Index::Power.paper_kernel(),
         }
     }
 
@@ -61,7 +61,7 @@ impl<'a> EvaluationContext<'a> {
     pub fn kernel(&self, index: Index) -> KernelKind {
         match index {
             Index::Power => self.power_kernel,
-            Index::Slip => index.default_kernel(),
+            Index::Slip => index.paper_kernel(),
         }
     }
 

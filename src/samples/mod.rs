@@ -51,8 +51,20 @@ impl Index {
         }
     }
 
-    /// The paper's kernel for this index: SE for slip, linear for power.
+    /// The kernel travd fits for this index: SE for slip; for power a line
+    /// and a smooth departure from it (`linear_se`, method.md §2.1), which
+    /// held leave-one-surface-out power coverage at 0.967 where the
+    /// paper's line gave 0.924 (README, "Leave one surface out").
     pub fn default_kernel(self) -> crate::engine::KernelKind {
+        match self {
+            Self::Slip => crate::engine::KernelKind::SquaredExponential,
+            Self::Power => crate::engine::KernelKind::LinearSe,
+        }
+    }
+
+    /// The paper's kernel for this index: SE for slip, linear for power
+    /// (what evaluations 1-5 reproduce).
+    pub fn paper_kernel(self) -> crate::engine::KernelKind {
         match self {
             Self::Slip => crate::engine::KernelKind::SquaredExponential,
             Self::Power => crate::engine::KernelKind::Linear,

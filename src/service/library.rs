@@ -228,8 +228,11 @@ impl Service {
         if let Some(r) = self.references.current(name, index, version) {
             return Ok(r);
         }
+        // A reference fitted under another kernel (an older default) is
+        // fitted again rather than served.
         if let Some(stored) = self.stored_reference(name, index)?
             && stored.data_version == version
+            && stored.model.hyperparameters.kind() == index.default_kernel()
         {
             let reference = Reference {
                 model: std::sync::Arc::new(stored.model.to_model()?),
@@ -381,6 +384,7 @@ impl Service {
         let total = self.store.domain_sample_count(name)?;
         if let Some(stored) = self.stored_reference(name, index)?
             && matches!(stored.model.data, GpDataExport::Sparse(_))
+            && stored.model.hyperparameters.kind() == index.default_kernel()
             && stored.anchors == domain.anchors
             && stored.samples_seen <= total
             && (total as f64) <= REFIT_GROWTH * stored.fitted_on as f64

@@ -39,10 +39,8 @@ fn engine_model(target: &[Sample], index: Index) -> travd::engine::mstgpr::MsTgp
         .iter()
         .map(|name| {
             let d = domain_data(&all, name, index, &[Feature::PitchDeg], Selection::all()).unwrap();
-            let kind = match index {
-                Index::Slip => KernelKind::SquaredExponential,
-                Index::Power => KernelKind::Linear,
-            };
+            // What the service fits: travd's kernel for each index.
+            let kind = index.default_kernel();
             let fit = FitOptions {
                 seed: 0,
                 ..FitOptions::default()

@@ -118,8 +118,11 @@ fn fit_prints_hyperparameters_and_marked_training_data() {
         "--json",
     ]);
     let v: Value = serde_json::from_slice(&power.stdout).unwrap();
-    assert_eq!(v["kernel"], "linear");
+    // Power's default is a line and a departure from it: both parts'
+    // hyperparameters are printed.
+    assert_eq!(v["kernel"], "linear_se");
     assert!(v["hyperparameters"]["a4"].as_f64().unwrap() > 0.0);
+    assert!(v["hyperparameters"]["a1"].as_f64().unwrap() > 0.0);
     assert_eq!(v["n_anchors"], 0);
 }
 

@@ -9,7 +9,9 @@ use travd::engine::data::{Dataset, Normalization};
 use travd::engine::export::GpExport;
 use travd::engine::fit::{FitOptions, fit_gpr};
 use travd::engine::gpr::{GpModel, lml_with_gradient};
-use travd::engine::kernel::{CovarianceFunction, Kernel, KernelKind, Linear, SquaredExponential};
+use travd::engine::kernel::{
+    CovarianceFunction, Kernel, KernelKind, Linear, LinearSe, SquaredExponential,
+};
 use travd::engine::sparse::{Basis, SparsePosterior, SparseSummary};
 use travd::engine::sparse_fit::{SparseOptions, choose_inducing, vfe_with_gradient};
 use travd::engine::transfer::TransferPrior;
@@ -39,7 +41,10 @@ fn normalised(data: &Dataset, norm: Normalization) -> Vec<f64> {
 }
 
 fn sparse_at_data(data: &Dataset, kernel: &Kernel, noise: f64, norm: Normalization) -> GpModel {
-    let basis = Basis::Inducing(data.x().to_owned());
+    let basis = match kernel {
+        Kernel::LinearSe(_) => Basis::LineAndInducing(data.x().to_owned()),
+        _ => Basis::Inducing(data.x().to_owned()),
+    };
     let y = normalised(data, norm);
     let summary = SparseSummary::of(kernel, &basis, data.x(), &y, 1).unwrap();
     let posterior = SparsePosterior::new(kernel, noise, basis, 0.0, summary).unwrap();
@@ -53,6 +58,24 @@ fn query() -> Mat<f64> {
 #[test]
 fn inducing_inputs_at_the_data_give_the_exact_path() {
     let (data, kernel, noise, norm) = spread_source();
+    sparse_at_data_equals_exact(data, kernel, noise, norm);
+}
+
+/// `linear_se`'s basis, the line's weights beside inducing inputs at the
+/// data, is the exact GP too: `Q_ff = K_line + K_se (K_se)^-1 K_se`.
+#[test]
+fn the_line_beside_inducing_inputs_at_the_data_gives_the_exact_path() {
+    let (data, _, noise, norm) = spread_source();
+    let kernel = Kernel::LinearSe(LinearSe {
+        a3: 0.4,
+        a4: 0.003,
+        a1: 1.3,
+        a2: vec![0.2],
+    });
+    sparse_at_data_equals_exact(data, kernel, noise, norm);
+}
+
+fn sparse_at_data_equals_exact(data: Dataset, kernel: Kernel, noise: f64, norm: Normalization) {
     let exact = Arc::new(GpModel::new(data.clone(), kernel.clone(), noise, norm).unwrap());
     let sparse = Arc::new(sparse_at_data(&data, &kernel, noise, norm));
     // The bound's trace term vanishes: it is the exact log marginal likelihood.
@@ -135,13 +158,18 @@ fn the_bound_is_below_the_exact_likelihood_and_its_gradient_is_analytic() {
     let cases = [
         (
             KernelKind::SquaredExponential,
-            Basis::Inducing(u),
+            Basis::Inducing(u.clone()),
             vec![0.2, -4.0, -2.5],
         ),
         (
             KernelKind::Linear,
             Basis::LinearWeights,
             vec![-0.5, -5.0, -1.0],
+        ),
+        (
+            KernelKind::LinearSe,
+            Basis::LineAndInducing(u.clone()),
+            vec![-0.5, -5.0, -0.8, -4.0, -2.5],
         ),
     ];
     for (kind, basis, p) in cases {

@@ -176,8 +176,8 @@ async fn a_large_library_and_a_long_mission_stay_fast_and_small() {
     assert_eq!(slip["model"]["sparse_basis"], 128);
     let power = reference_ready(&client, &base, "big", "power").await;
     assert_eq!(
-        power["model"]["sparse_basis"], 2,
-        "power: the linear kernel's weights"
+        power["model"]["sparse_basis"], 34,
+        "power (linear_se): the line's two weights beside 32 inducing inputs"
     );
 
     let short = create_mission(&client, &base, "short").await;
