@@ -111,6 +111,7 @@ pub trait CovarianceFunction {
 
 /// eq. 3: `k(x,x') = a1 exp(-(x-x')^T diag(a2) (x-x'))`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
 pub struct SquaredExponential {
     /// Signal variance a1.
     pub a1: f64,
@@ -120,6 +121,7 @@ pub struct SquaredExponential {
 
 /// eq. 4: `k(x,x') = a3 + a4 x^T x'`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
 pub struct Linear {
     /// Offset variance a3.
     pub a3: f64,
@@ -129,12 +131,13 @@ pub struct Linear {
 
 /// A kernel of one family; serialises as its bare hyperparameters
 /// (`{a1, a2}`, `{a3, a4}` or `{a3, a4, a1, a2}`), the model export's
-/// format.
+/// format. Each family refuses the others' fields, so exactly one reads a
+/// given form (and the OpenAPI `oneOf` holds: the sum's fields would
+/// otherwise satisfy the parts' schemas too).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(untagged)]
 pub enum Kernel {
-    /// eq. 4 + eq. 3. First: an untagged form is read as the first family
-    /// whose fields it has, and the sum has the others' fields.
+    /// eq. 4 + eq. 3.
     LinearSe(LinearSe),
     /// eq. 3.
     SquaredExponential(SquaredExponential),

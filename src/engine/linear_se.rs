@@ -12,6 +12,7 @@ use super::kernel::{CovarianceFunction, Linear, SquaredExponential};
 /// `k(x,x') = a3 + a4 x^T x' + a1 exp(-(x-x')^T diag(a2) (x-x'))`.
 /// Serialises flat, as its four hyperparameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
 pub struct LinearSe {
     /// Offset variance a3 (the linear part).
     pub a3: f64,

@@ -112,6 +112,15 @@ async fn a_full_mission_answers_as_the_engine_does_and_survives_a_restart() {
     let all = library();
     let gravel = wait_reference(&app, "gravel", "slip").await;
     assert_schema(&doc, "ReferenceView", &gravel);
+    // Power's kernel is the sum: its fields hold the parts' too, and the
+    // document's oneOf must still name one family.
+    let gravel_power = wait_reference(&app, "gravel", "power").await;
+    let sum = &gravel_power["model"]["hyperparameters"];
+    assert!(
+        sum["a1"].is_number() && sum["a3"].is_number(),
+        "{gravel_power}"
+    );
+    assert_schema(&doc, "ReferenceView", &gravel_power);
     let d = domain_data(
         &all,
         "gravel",

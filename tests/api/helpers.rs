@@ -184,13 +184,29 @@ pub fn openapi() -> Value {
 pub fn assert_schema(doc: &Value, name: &str, value: &Value) {
     let schema = doc["components"]["schemas"][name].clone();
     assert!(schema.is_object(), "no schema {name}");
-    check(doc, &schema, value, name);
+    if let Err(why) = check(doc, &schema, value, name) {
+        panic!("{why}");
+    }
 }
 
-fn check(doc: &Value, schema: &Value, value: &Value, at: &str) {
+/// Whether `value` satisfies `schema` (the subset of JSON Schema the
+/// document uses: `$ref`, types, enums, bounds, required and additional
+/// properties, items, `oneOf` with exactly one match); why not if not.
+fn check(doc: &Value, schema: &Value, value: &Value, at: &str) -> Result<(), String> {
     if let Some(r) = schema["$ref"].as_str() {
         let name = r.rsplit('/').next().unwrap();
         return check(doc, &doc["components"]["schemas"][name], value, at);
+    }
+    if let Some(options) = schema["oneOf"].as_array() {
+        let matched = options
+            .iter()
+            .filter(|s| check(doc, s, value, at).is_ok())
+            .count();
+        if matched != 1 {
+            return Err(format!(
+                "{at}: {value} matches {matched} of oneOf's schemas, not one"
+            ));
+        }
     }
     let types: Vec<&str> = match &schema["type"] {
         Value::String(t) => vec![t.as_str()],
@@ -208,41 +224,55 @@ fn check(doc: &Value, schema: &Value, value: &Value, at: &str) {
             "null" => value.is_null(),
             _ => false,
         });
-    assert!(type_ok, "{at}: {value} is not {types:?}");
-    if let Some(options) = schema["enum"].as_array() {
-        assert!(options.contains(value), "{at}: {value} not in {options:?}");
+    if !type_ok {
+        return Err(format!("{at}: {value} is not {types:?}"));
+    }
+    if let Some(options) = schema["enum"].as_array()
+        && !options.contains(value)
+    {
+        return Err(format!("{at}: {value} not in {options:?}"));
     }
     if let Some(v) = value.as_f64() {
-        if let Some(min) = schema["minimum"].as_f64() {
-            assert!(v >= min, "{at}: {v} < {min}");
+        if let Some(min) = schema["minimum"].as_f64()
+            && v < min
+        {
+            return Err(format!("{at}: {v} < {min}"));
         }
-        if let Some(max) = schema["maximum"].as_f64() {
-            assert!(v <= max, "{at}: {v} > {max}");
+        if let Some(max) = schema["maximum"].as_f64()
+            && v > max
+        {
+            return Err(format!("{at}: {v} > {max}"));
         }
     }
     if let Some(object) = value.as_object() {
         for key in schema["required"].as_array().into_iter().flatten() {
             let key = key.as_str().unwrap();
-            assert!(object.contains_key(key), "{at}: lacks {key}: {value}");
-        }
-        if let Some(props) = schema["properties"].as_object() {
-            for (key, v) in object {
-                if let Some(s) = props.get(key) {
-                    check(doc, s, v, &format!("{at}.{key}"));
-                }
+            if !object.contains_key(key) {
+                return Err(format!("{at}: lacks {key}: {value}"));
             }
         }
-        if let Some(extra) = schema.get("additionalProperties").filter(|s| s.is_object()) {
-            for (key, v) in object {
-                check(doc, extra, v, &format!("{at}.{key}"));
+        let props = schema["properties"].as_object();
+        for (key, v) in object {
+            match props.and_then(|p| p.get(key)) {
+                Some(s) => check(doc, s, v, &format!("{at}.{key}"))?,
+                None => match schema.get("additionalProperties") {
+                    Some(Value::Bool(false)) => {
+                        return Err(format!("{at}: {key} is not allowed"));
+                    }
+                    Some(extra) if extra.is_object() => {
+                        check(doc, extra, v, &format!("{at}.{key}"))?
+                    }
+                    _ => {}
+                },
             }
         }
     }
     if let (Some(items), Some(list)) = (schema.get("items"), value.as_array()) {
         for (i, v) in list.iter().enumerate() {
-            check(doc, items, v, &format!("{at}[{i}]"));
+            check(doc, items, v, &format!("{at}[{i}]"))?;
         }
     }
+    Ok(())
 }
 
 /// Sends `request` as written over a bare socket to the REST port (HTTP
