@@ -68,8 +68,9 @@ pub struct DataArgs {
     /// Traversability index: slip or power.
     #[arg(long)]
     pub index: String,
-    /// Kernel: se, linear or linear_se (a line and a smooth departure from
-    /// it; default: se for slip, linear for power).
+    /// Kernel: se, linear (the paper's for power) or linear_se (a line and
+    /// a smooth departure from it; default: se for slip, linear_se for
+    /// power).
     #[arg(long)]
     pub kernel: Option<String>,
     /// Input features, comma separated.
