@@ -53,17 +53,11 @@ pub struct EvalArgs {
     /// line and a smooth departure from it, method.md §2.1). By default
     /// the paper's for the evaluations that reproduce it (reference, 1-5)
     /// and travd's (linear_se) for `loo`, which chose it.
-    #[arg(long, value_parser = parse_power_kernel)]
+    #[arg(long, value_parser = super::parse_kernel)]
     pub power_kernel: Option<crate::engine::KernelKind>,
     /// When a source is fitted sparse.
     #[command(flatten)]
     pub sparse: super::SparseArgs,
-}
-
-/// Parses a power kernel for clap.
-fn parse_power_kernel(s: &str) -> Result<crate::engine::KernelKind, String> {
-    crate::engine::KernelKind::parse(s)
-        .ok_or_else(|| format!("unknown kernel {s:?} (known: linear, linear_se, se)"))
 }
 
 fn write(path: &Path, text: &str) -> Result<(), CliError> {

@@ -59,6 +59,12 @@ pub fn parse_learning(s: &str) -> Result<LearningMethod, String> {
     })
 }
 
+/// Parses a kernel name for clap and for `--kernel`.
+pub fn parse_kernel(s: &str) -> Result<crate::engine::KernelKind, String> {
+    crate::engine::KernelKind::parse(s)
+        .ok_or_else(|| format!("unknown kernel {s:?} (known: se, linear, linear_se)"))
+}
+
 /// Options shared by the commands that read a sample CSV.
 #[derive(Debug, Args)]
 pub struct DataArgs {
@@ -238,11 +244,7 @@ impl DataArgs {
     fn kernel(&self) -> Result<crate::engine::KernelKind, CliError> {
         match &self.kernel {
             None => Ok(self.index()?.default_kernel()),
-            Some(k) => crate::engine::KernelKind::parse(k).ok_or_else(|| {
-                CliError::Usage(format!(
-                    "unknown kernel {k:?} (known: se, linear, linear_se)"
-                ))
-            }),
+            Some(k) => parse_kernel(k).map_err(CliError::Usage),
         }
     }
 
