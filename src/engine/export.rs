@@ -13,6 +13,7 @@ use super::gpr::{Conditioning, GpModel};
 use super::kernel::{Kernel, KernelKind};
 use super::learning::LearningResult;
 use super::mstgpr::MsTgpr;
+use super::noise_growth::NoiseGrowth;
 use super::sparse::{Basis, SparsePosterior, SparseSummary};
 use super::transfer::TransferPrior;
 
@@ -31,6 +32,10 @@ pub struct ComponentExport {
     pub hyperparameters: Kernel,
     /// Source noise variance (normalised units).
     pub noise_variance: f64,
+    /// How the target noise grows with the inputs under this source
+    /// (method.md §10.2), per feature; absent: not at all.
+    #[serde(default, skip_serializing_if = "NoiseGrowth::is_none")]
+    pub noise_growth: NoiseGrowth,
 }
 
 /// A training set in the export; `anchor` marks artificial samples.
@@ -297,6 +302,7 @@ impl ModelExport {
                     normalization: m.normalization(),
                     hyperparameters: m.kernel().clone(),
                     noise_variance: m.noise_variance(),
+                    noise_growth: m.noise_growth().clone(),
                 })
             })
             .collect::<Result<Vec<_>>>()?;
@@ -374,15 +380,16 @@ impl ModelExport {
                 m.kernel() == &c.hyperparameters
                     && m.noise_variance() == c.noise_variance
                     && m.normalization() == c.normalization
+                    && m.noise_growth() == &c.noise_growth
             };
             let prior = match shared.get(c.source.as_str()) {
                 Some(prior) if same(prior.source()) => prior.clone(),
                 _ => {
-                    let model = Arc::new(source_data.to_model(
-                        c.hyperparameters.clone(),
-                        c.noise_variance,
-                        c.normalization,
-                    )?);
+                    let model = Arc::new(
+                        source_data
+                            .to_model(c.hyperparameters.clone(), c.noise_variance, c.normalization)?
+                            .with_noise_growth(c.noise_growth.clone()),
+                    );
                     let prior = TransferPrior::new(model, target.x())?;
                     shared.insert(&c.source, prior.clone());
                     prior
@@ -418,6 +425,10 @@ pub struct GpExport {
     /// Log marginal likelihood at these hyperparameters (normalised units);
     /// the VFE bound of a sparse GP.
     pub log_marginal_likelihood: f64,
+    /// How its noise grows with the inputs (method.md §10.2); absent in a
+    /// fit from before travd estimated it, which is then fitted again.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_growth: Option<NoiseGrowth>,
     /// The training set (anchors marked), or a sparse GP's summary.
     #[serde(flatten)]
     pub data: GpDataExport,
@@ -445,6 +456,7 @@ impl GpExport {
             noise_variance: model.noise_variance(),
             normalization: model.normalization(),
             log_marginal_likelihood: model.log_marginal_likelihood(),
+            noise_growth: Some(model.noise_growth().clone()),
             data,
         }
     }
@@ -457,9 +469,10 @@ impl GpExport {
             self.noise_variance,
             self.normalization,
         );
-        match &self.data {
+        let model = match &self.data {
             GpDataExport::Data(d) => GpModel::new(d.to_dataset()?, kernel, noise, norm),
             GpDataExport::Sparse(s) => s.to_model(kernel, noise, norm),
-        }
+        }?;
+        Ok(model.with_noise_growth(self.noise_growth.clone().unwrap_or_default()))
     }
 }

@@ -9,6 +9,7 @@ use super::data::{Dataset, Normalization};
 use super::error::{EngineError, Result};
 use super::gpr::{GpModel, lml_with_gradient};
 use super::kernel::{Kernel, KernelKind};
+use super::noise_growth::NoiseGrowth;
 use super::optimize::{Bounds, MinimizerState, Tolerances};
 use super::rng::SeededRng;
 use super::sparse_fit::{SparseOptions, fit_sparse};
@@ -72,9 +73,24 @@ pub fn fit_gpr(
     kind: KernelKind,
     options: &FitOptions,
 ) -> Result<(GpModel, FitReport)> {
-    if data.len() > options.sparse.threshold {
-        return fit_sparse(&data, kind, options);
-    }
+    let (x, y) = (data.x().to_owned(), data.y().to_vec());
+    let (model, report) = if data.len() > options.sparse.threshold {
+        fit_sparse(&data, kind, options)?
+    } else {
+        fit_exact(data, kind, options)?
+    };
+    // How its noise grows with the inputs (method.md §10.2), for the
+    // targets it is a source to.
+    let growth = NoiseGrowth::of_model(&model, x.as_ref(), &y);
+    Ok((model.with_noise_growth(growth), report))
+}
+
+/// [`fit_gpr`] on the exact path.
+fn fit_exact(
+    data: Dataset,
+    kind: KernelKind,
+    options: &FitOptions,
+) -> Result<(GpModel, FitReport)> {
     let normalization = Normalization::of(data.y(), "training outputs")?;
     let y: Vec<f64> = data.y().iter().map(|&v| normalization.forward(v)).collect();
     let x = data.x();

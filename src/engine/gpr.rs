@@ -11,6 +11,7 @@ use super::error::{EngineError, Result};
 use super::joint::JointGaussian;
 use super::kernel::{CovarianceFunction, Kernel, KernelKind};
 use super::linalg::{Cholesky, a_b, at_b, column_sq_norms, dot, mat_t_vec};
+use super::noise_growth::NoiseGrowth;
 use super::normal::LN_2PI;
 use super::point_basis::PointBasis;
 use super::sparse::SparsePosterior;
@@ -36,6 +37,9 @@ pub struct GpModel {
     normalization: Normalization,
     dim: usize,
     posterior: Posterior,
+    /// How the noise grows with the inputs (§10.2): read by the targets
+    /// this GP is a source to; its own predictions keep `noise_variance`.
+    noise_growth: NoiseGrowth,
     /// The query path's factor `R` (method.md §8.1), made on first use.
     query_factor: OnceLock<Mat<f64>>,
 }
@@ -96,6 +100,7 @@ impl GpModel {
             normalization,
             dim: data.dim(),
             posterior: Posterior::Exact { data, chol, alpha },
+            noise_growth: NoiseGrowth::none(),
             query_factor: OnceLock::new(),
         })
     }
@@ -118,8 +123,20 @@ impl GpModel {
             normalization,
             dim,
             posterior: Posterior::Sparse(posterior),
+            noise_growth: NoiseGrowth::none(),
             query_factor: OnceLock::new(),
         })
+    }
+
+    /// The same GP with its noise growing as `growth` says (§10.2).
+    pub fn with_noise_growth(mut self, growth: NoiseGrowth) -> Self {
+        self.noise_growth = growth;
+        self
+    }
+
+    /// How the noise grows with the inputs (§10.2).
+    pub fn noise_growth(&self) -> &NoiseGrowth {
+        &self.noise_growth
     }
 
     /// Kernel hyperparameters (normalised units).
@@ -275,6 +292,7 @@ impl GpModel {
             normalization: self.normalization,
             dim: self.dim,
             posterior: Posterior::Sparse(posterior),
+            noise_growth: self.noise_growth.clone(),
             query_factor: OnceLock::new(),
         })
     }
@@ -331,7 +349,7 @@ impl GpModel {
         Ok(JointGaussian::new(
             mean.iter().map(|&m| n.back(m)).collect(),
             cov,
-            n.back_variance(self.noise_variance),
+            vec![n.back_variance(self.noise_variance); x.nrows()],
         ))
     }
 

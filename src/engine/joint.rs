@@ -19,14 +19,14 @@ pub struct JointGaussian {
     pub mean: Vec<f64>,
     /// Latent covariance (n x n, symmetric positive semi-definite).
     pub latent_covariance: Mat<f64>,
-    /// Variance an observation adds, independently at each point.
-    pub noise_variance: f64,
+    /// Variance an observation adds, independently, at each point.
+    pub noise_variance: Vec<f64>,
 }
 
 impl JointGaussian {
     /// A joint Gaussian; the covariance is symmetrised (the two triangles
     /// of a computed covariance differ by rounding).
-    pub fn new(mean: Vec<f64>, mut latent_covariance: Mat<f64>, noise_variance: f64) -> Self {
+    pub fn new(mean: Vec<f64>, mut latent_covariance: Mat<f64>, noise_variance: Vec<f64>) -> Self {
         let n = latent_covariance.nrows();
         for j in 0..n {
             for i in 0..j {
@@ -56,7 +56,7 @@ impl JointGaussian {
     pub fn variance(&self, i: usize, observed: bool) -> f64 {
         let latent = self.latent_covariance[(i, i)].max(0.0);
         if observed {
-            latent + self.noise_variance
+            latent + self.noise_variance[i]
         } else {
             latent
         }
@@ -162,7 +162,7 @@ pub struct JointSampler {
     loadings: Vec<f64>,
     rank: usize,
     residual_sd: Vec<f64>,
-    noise_sd: f64,
+    noise_sd: Vec<f64>,
 }
 
 /// Residual variance, relative to the largest marginal variance, below
@@ -228,7 +228,7 @@ impl JointSampler {
             loadings,
             rank,
             residual_sd: residual.iter().map(|r| r.sqrt()).collect(),
-            noise_sd: g.noise_variance.max(0.0).sqrt(),
+            noise_sd: g.noise_variance.iter().map(|v| v.max(0.0).sqrt()).collect(),
         }
     }
 
@@ -249,8 +249,8 @@ impl JointSampler {
             if self.residual_sd[i] > 0.0 {
                 v += self.residual_sd[i] * rng.normal();
             }
-            if observed && self.noise_sd > 0.0 {
-                v += self.noise_sd * rng.normal();
+            if observed && self.noise_sd[i] > 0.0 {
+                v += self.noise_sd[i] * rng.normal();
             }
             *o = v;
         }
@@ -312,7 +312,7 @@ mod tests {
     fn draws_have_the_joint_covariance() {
         let x: Vec<f64> = (0..30).map(|i| i as f64 * 0.7).collect();
         let cov = se_covariance(&x, 2.0, 3.0);
-        let g = JointGaussian::new(vec![1.0; 30], cov.clone(), 0.0);
+        let g = JointGaussian::new(vec![1.0; 30], cov.clone(), vec![0.0; 30]);
         let sampler = JointSampler::new(&g);
         assert!(sampler.rank() <= 22, "rank {}", sampler.rank());
         let n = 40_000;
@@ -348,7 +348,7 @@ mod tests {
     #[test]
     fn identical_points_draw_identically_and_marginals_are_exact() {
         let cov = se_covariance(&[5.0, 5.0, 5.0], 0.3, 2.0);
-        let g = JointGaussian::new(vec![0.2; 3], cov, 0.01);
+        let g = JointGaussian::new(vec![0.2; 3], cov, vec![0.01; 3]);
         let sampler = JointSampler::new(&g);
         assert_eq!(sampler.rank(), 1);
         let mut rng = SeededRng::new(1);
@@ -366,7 +366,7 @@ mod tests {
 
     #[test]
     fn a_mixture_needs_weights_summing_to_one() {
-        let g = JointGaussian::new(vec![0.0], Mat::from_fn(1, 1, |_, _| 1.0), 0.0);
+        let g = JointGaussian::new(vec![0.0], Mat::from_fn(1, 1, |_, _| 1.0), vec![0.0]);
         assert!(JointMixture::new(vec![0.5], vec![g.clone()]).is_err());
         assert!(JointMixture::new(vec![1.0], vec![g]).is_ok());
     }

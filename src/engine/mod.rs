@@ -19,6 +19,7 @@ pub mod linear_se;
 pub mod metrics;
 pub mod mixture;
 pub mod mstgpr;
+pub mod noise_growth;
 pub mod normal;
 pub mod optimize;
 pub mod point_basis;

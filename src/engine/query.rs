@@ -15,6 +15,7 @@ use super::error::Result;
 use super::gpr::GpModel;
 use super::lambda_family::LambdaFamily;
 use super::linalg::a_b;
+use super::noise_growth::NoiseGrowth;
 use super::point_basis::PointBasis;
 use super::simd::{MulAdd, Vectorizable, dot, dot4, vectorized};
 use super::transfer::{TransferGpr, TransferPrior};
@@ -128,6 +129,9 @@ struct SourceQuery {
     basis: PointBasis,
     /// `K(X_T, .)` under the source's kernel.
     target_kernel: PointBasis,
+    /// The source's noise growth and the target inputs' box (§10.2).
+    noise_growth: NoiseGrowth,
+    noise_box: (Vec<f64>, Vec<f64>),
     /// `R` of [`GpModel::query_factor`] (r x basis size), then the mean
     /// weights as row r, so one pass over `psi(x)` gives `V_*` and
     /// `mu_S(x)`.
@@ -183,6 +187,8 @@ struct SourceTerms {
     reduction: f64,
     /// `k(x, x)`.
     prior: f64,
+    /// The target noise over its fitted level (§10.2).
+    noise_scale: f64,
 }
 
 /// What a group contributes at one point: `c*` in its coordinates is
@@ -211,6 +217,8 @@ impl Predictor {
                     sources.push(SourceQuery {
                         basis: model.point_basis(),
                         target_kernel: PointBasis::kernel_against(model.kernel(), prior.x_t()),
+                        noise_growth: model.noise_growth().clone(),
+                        noise_box: prior.noise_box(),
                         factor: Rows::stacked(
                             model.query_factor()?.as_ref(),
                             Some(model.mean_weights()),
@@ -279,6 +287,7 @@ impl Predictor {
                 k_t: vec![0.0; s.target_kernel.len()],
                 reduction: 0.0,
                 prior: 0.0,
+                noise_scale: 1.0,
             })
             .collect();
         let mut groups: Vec<GroupTerms> = self
@@ -340,7 +349,7 @@ impl Vectorizable for PredictBody<'_> {
                 out.push(
                     norm.back(mean),
                     norm.back_variance(var),
-                    norm.back_variance(var + q.noise_t),
+                    norm.back_variance(var + q.noise_t * sources[s].noise_scale),
                 );
             }
         }
@@ -391,6 +400,9 @@ impl SourceQuery {
         t.reduction = dot::<M, S>(simd, &t.v[..r], &t.v[..r]);
         self.target_kernel.fill::<M>(point, &mut t.k_t);
         t.prior = self.source.kernel().variance_at(point);
+        t.noise_scale = self
+            .noise_growth
+            .factor(point, &self.noise_box.0, &self.noise_box.1);
     }
 }
 

@@ -97,6 +97,41 @@ impl TransferPrior {
         (sigma_t / self.source.normalization().std).powi(2)
     }
 
+    /// Where the target noise is at its fitted level: the box of the
+    /// target inputs, per feature its lowest and highest value (§10.2).
+    pub fn noise_box(&self) -> (Vec<f64>, Vec<f64>) {
+        let d = self.x_t.ncols();
+        let column = |j: usize| self.x_t.col(j).iter().copied();
+        (
+            (0..d)
+                .map(|j| column(j).fold(f64::INFINITY, f64::min))
+                .collect(),
+            (0..d)
+                .map(|j| column(j).fold(f64::NEG_INFINITY, f64::max))
+                .collect(),
+        )
+    }
+
+    /// The target noise variance at each row of `x` over its fitted level,
+    /// 1 inside the target inputs' box, growing outside it as the source's
+    /// noise does (§10.2).
+    pub fn noise_factors(&self, x: MatRef<'_, f64>) -> Vec<f64> {
+        let growth = self.source.noise_growth();
+        if growth.is_none() {
+            return vec![1.0; x.nrows()];
+        }
+        let (lo, hi) = self.noise_box();
+        let mut row = vec![0.0; x.ncols()];
+        (0..x.nrows())
+            .map(|i| {
+                for (j, v) in row.iter_mut().enumerate() {
+                    *v = x[(i, j)];
+                }
+                growth.factor(&row, &lo, &hi)
+            })
+            .collect()
+    }
+
     /// `B = K_TT - lam^2 G + s2_T I` (§8).
     pub fn b_matrix(&self, lambda: f64, noise_t: f64) -> Mat<f64> {
         let n = self.k_tt.nrows();
@@ -216,7 +251,7 @@ pub struct ComponentPrediction {
     pub mean: Vec<f64>,
     /// Variance of the latent function.
     pub latent_variance: Vec<f64>,
-    /// Variance of an observation (latent + sigma_T^2).
+    /// Variance of an observation (latent + sigma_T^2, grown as §10.2 says).
     pub variance: Vec<f64>,
 }
 
@@ -293,10 +328,16 @@ impl TransferGpr {
                     norm.back_variance(cov[(i, j)] - l2 * source[(i, j)] - target[(i, j)]);
             }
         }
+        let noise = self
+            .prior
+            .noise_factors(x)
+            .into_iter()
+            .map(|f| norm.back_variance(self.noise_t * f))
+            .collect();
         Ok(JointGaussian::new(
             terms.mean.iter().map(|&m| norm.back(m)).collect(),
             cov,
-            norm.back_variance(self.noise_t),
+            noise,
         ))
     }
 
@@ -336,7 +377,8 @@ impl TransferGpr {
             latent_variance: var.iter().map(|&v| norm.back_variance(v)).collect(),
             variance: var
                 .iter()
-                .map(|&v| norm.back_variance(v + self.noise_t))
+                .zip(self.prior.noise_factors(x))
+                .map(|(&v, f)| norm.back_variance(v + self.noise_t * f))
                 .collect(),
         })
     }

@@ -233,6 +233,7 @@ impl Service {
         if let Some(stored) = self.stored_reference(name, index)?
             && stored.data_version == version
             && stored.model.hyperparameters.kind() == index.default_kernel()
+            && stored.model.noise_growth.is_some()
         {
             let reference = Reference {
                 model: std::sync::Arc::new(stored.model.to_model()?),
@@ -385,6 +386,7 @@ impl Service {
         if let Some(stored) = self.stored_reference(name, index)?
             && matches!(stored.model.data, GpDataExport::Sparse(_))
             && stored.model.hyperparameters.kind() == index.default_kernel()
+            && stored.model.noise_growth.is_some()
             && stored.anchors == domain.anchors
             && stored.samples_seen <= total
             && (total as f64) <= REFIT_GROWTH * stored.fitted_on as f64

@@ -190,7 +190,7 @@ fn two_points(d: f64) -> Terrain {
     let x = [0.0, d];
     let cov = Mat::from_fn(2, 2, |i, j| k(x[i], x[j]));
     Terrain {
-        slip: JointMixture::single(JointGaussian::new(vec![0.55, 0.58], cov, 0.0)),
+        slip: JointMixture::single(JointGaussian::new(vec![0.55, 0.58], cov, vec![0.0; 2])),
         power: None,
     }
 }
@@ -216,7 +216,7 @@ fn far_apart_segments_multiply() {
 /// error below 0.005, and the reported error is the binomial one.
 #[test]
 fn the_default_draws_give_a_standard_error_below_half_a_percent() {
-    let g = JointGaussian::new(vec![0.6], Mat::from_fn(1, 1, |_, _| 0.04), 0.0);
+    let g = JointGaussian::new(vec![0.6], Mat::from_fn(1, 1, |_, _| 0.04), vec![0.0]);
     let terrain = Terrain {
         slip: JointMixture::single(g),
         power: None,
@@ -231,7 +231,11 @@ fn the_default_draws_give_a_standard_error_below_half_a_percent() {
 
 fn fixed(values: &[f64]) -> JointMixture {
     let n = values.len();
-    JointMixture::single(JointGaussian::new(values.to_vec(), Mat::zeros(n, n), 0.0))
+    JointMixture::single(JointGaussian::new(
+        values.to_vec(),
+        Mat::zeros(n, n),
+        vec![0.0; n],
+    ))
 }
 
 /// With a deterministic model, energy is power x time: a 10 m climb at

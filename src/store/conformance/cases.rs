@@ -77,6 +77,9 @@ pub(crate) fn reference(domain: &str) -> ReferenceFit {
                 std: 1.0,
             },
             log_marginal_likelihood: -1.0,
+            noise_growth: Some(crate::engine::noise_growth::NoiseGrowth::from_rates(vec![
+                0.05,
+            ])),
             data: GpDataExport::Data(DataExport {
                 x: vec![vec![1.0]],
                 y: vec![0.5],
