@@ -21,6 +21,7 @@ use serde::{Deserialize, Serialize};
 
 use super::cv::ComponentCv;
 use super::mixture::log_sum_exp;
+use super::noise_growth::GrownNoiseWeight;
 
 /// Which learning method made a model.
 #[derive(
@@ -75,6 +76,16 @@ impl LearningMethod {
     /// Parses a name.
     pub fn parse(s: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|m| m.name() == s)
+    }
+
+    /// The weight its models put on target noise that grows beyond the
+    /// target's samples (method.md §10.2): `marginal_open`'s even odds;
+    /// the others keep the paper's homoscedastic target.
+    pub fn grown_noise_weight(self) -> GrownNoiseWeight {
+        match self {
+            Self::MarginalOpen => GrownNoiseWeight::EVEN,
+            _ => GrownNoiseWeight::NONE,
+        }
     }
 }
 

@@ -13,7 +13,7 @@ use super::gpr::{Conditioning, GpModel};
 use super::kernel::{Kernel, KernelKind};
 use super::learning::LearningResult;
 use super::mstgpr::MsTgpr;
-use super::noise_growth::NoiseGrowth;
+use super::noise_growth::{GrownNoiseWeight, NoiseGrowth};
 use super::sparse::{Basis, SparsePosterior, SparseSummary};
 use super::transfer::TransferPrior;
 
@@ -246,6 +246,13 @@ pub struct ModelExport {
     /// exported are guarded, so it reads as 0 there too.
     #[serde(default)]
     pub dissimilar_weight: f64,
+    /// The weight on target noise that grows beyond the target's samples as
+    /// each component's source's does (method.md §10.2): every component
+    /// is predicted with the noise at its fitted level and grown, its
+    /// weight split this way. Absent in records from before it, which are
+    /// rebuilt as they were learned: 0.
+    #[serde(default)]
+    pub grown_noise_weight: f64,
     /// Number of target training samples.
     pub n_target: usize,
     /// The exact training sets, when requested.
@@ -329,6 +336,7 @@ impl ModelExport {
             },
             components,
             dissimilar_weight: result.model.weight_below(labels.lambda_threshold),
+            grown_noise_weight: result.model.grown_noise().get(),
             n_target: target.len(),
             training_data,
         })
@@ -407,7 +415,8 @@ impl ModelExport {
             &weights,
             self.sigma_t,
             target.y(),
-        )
+        )?
+        .with_grown_noise(GrownNoiseWeight::new(self.grown_noise_weight)?)
     }
 }
 

@@ -136,13 +136,27 @@ impl JointMixture {
 
 impl MsTgpr {
     /// The joint predictive at the rows of `x`: each active component's
-    /// latent Gaussian over all of them (method.md §11.1).
+    /// latent Gaussian over all of them (method.md §11.1), once per noise
+    /// hypothesis (§10.2).
     pub fn predict_joint(&self, x: MatRef<'_, f64>) -> Result<JointMixture> {
         let mut weights = Vec::new();
         let mut components = Vec::new();
+        let grown_noise = self.grown_noise();
         for (source, gpr) in self.active_components() {
-            weights.push(source.weight);
-            components.push(gpr.predict_joint(x)?);
+            let joint = gpr.predict_joint(x)?;
+            if grown_noise.is_none() {
+                weights.push(source.weight);
+                components.push(joint);
+                continue;
+            }
+            // §10.2: the same latent Gaussian under both noise hypotheses.
+            let [fitted, grown] = grown_noise.split(source.weight);
+            let twin = JointGaussian {
+                noise_variance: gpr.grown_noise_variance(x),
+                ..joint.clone()
+            };
+            weights.extend([fitted, grown]);
+            components.extend([joint, twin]);
         }
         JointMixture::new(weights, components)
     }

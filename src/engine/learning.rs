@@ -384,7 +384,8 @@ impl Search<'_> {
             &weights,
             sigma_t,
             self.y_t,
-        )?;
+        )?
+        .with_grown_noise(options.method.grown_noise_weight())?;
         Ok((model, lambdas, sigma_t, fit.objective))
     }
 }

@@ -10,6 +10,7 @@ use super::data::validate_queries;
 use super::error::{EngineError, Result};
 use super::fit::{default_threads, parallel_map};
 use super::mixture::Mixture;
+use super::noise_growth::GrownNoiseWeight;
 use super::query::{ComponentTable, Predictor};
 use super::transfer::{
     ComponentPrediction, TransferGpr, TransferPrior, check_lambda, check_sigma_t,
@@ -62,6 +63,10 @@ pub struct SourceWeight {
     pub lambda: f64,
     /// Mixture weight (0 below the threshold).
     pub weight: f64,
+    /// In a prediction, whether this entry is its component under the
+    /// hypothesis that the target noise grows beyond the target's samples
+    /// (§10.2); the model's own list has none.
+    pub grown_noise: bool,
 }
 
 /// A conditioned MS-TGPR model.
@@ -70,6 +75,7 @@ pub struct MsTgpr {
     sigma_t: f64,
     sources: Vec<SourceWeight>,
     active: Vec<(usize, TransferGpr)>,
+    grown_noise: GrownNoiseWeight,
     predictor: Predictor,
 }
 
@@ -119,15 +125,32 @@ impl MsTgpr {
                 source: Arc::from(names[i].as_str()),
                 lambda: lambdas[i],
                 weight: weights[i],
+                grown_noise: false,
             })
             .collect();
-        let predictor = Predictor::new(active.iter().map(|(_, t)| t))?;
+        let predictor = Predictor::new(active.iter().map(|(_, t)| t), false)?;
         Ok(Self {
             sigma_t,
             sources,
             active,
+            grown_noise: GrownNoiseWeight::NONE,
             predictor,
         })
+    }
+
+    /// The same model with `weight` on the hypothesis that the target noise
+    /// grows beyond the target's samples as each component's source says
+    /// (§10.2): every component's weight is split between its prediction
+    /// with the noise at its fitted level and with the noise grown.
+    pub fn with_grown_noise(mut self, weight: GrownNoiseWeight) -> Result<Self> {
+        self.predictor = Predictor::new(self.active.iter().map(|(_, t)| t), !weight.is_none())?;
+        self.grown_noise = weight;
+        Ok(self)
+    }
+
+    /// The weight on the grown-noise hypothesis (§10.2).
+    pub fn grown_noise(&self) -> GrownNoiseWeight {
+        self.grown_noise
     }
 
     /// Builds the model with the paper's weights, softmax(lambda) over the
@@ -193,15 +216,30 @@ impl MsTgpr {
             self.predictor.predict(x.subrows(start, len))
         });
         // Blocks come back in order; point-major tables concatenate.
-        let mut table = ComponentTable::empty(self.active.len(), m);
+        let mut table = ComponentTable::empty(self.predictor.len(), m);
         for piece in pieces {
             table.append(piece);
         }
-        let components: Vec<SourceWeight> = self
-            .active
-            .iter()
-            .map(|(i, _)| self.sources[*i].clone())
-            .collect();
+        // In the predictor's order: each component, then (§10.2) its
+        // grown-noise twin.
+        let mut components: Vec<SourceWeight> = Vec::with_capacity(self.predictor.len());
+        for (i, _) in &self.active {
+            let source = &self.sources[*i];
+            if self.grown_noise.is_none() {
+                components.push(source.clone());
+                continue;
+            }
+            let [fitted, grown] = self.grown_noise.split(source.weight);
+            components.push(SourceWeight {
+                weight: fitted,
+                ..source.clone()
+            });
+            components.push(SourceWeight {
+                weight: grown,
+                grown_noise: true,
+                ..source.clone()
+            });
+        }
         Ok(MixturePrediction {
             weights: components.iter().map(|s| s.weight).collect(),
             components,

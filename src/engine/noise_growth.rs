@@ -6,6 +6,7 @@
 use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
+use super::error::{EngineError, Result};
 use super::gpr::GpModel;
 use super::linalg::{Cholesky, mat_t_vec};
 
@@ -120,6 +121,50 @@ impl NoiseGrowth {
             );
         }
         Self::of_residuals(x, &residuals)
+    }
+}
+
+/// The share of a mixture's weight on the hypothesis that the target's
+/// noise grows beyond its samples as each component's source says, the
+/// rest on noise at its fitted level everywhere (§10.2). The target's
+/// samples lie where the two agree, so their likelihood leaves it at its
+/// prior; 0 keeps the paper's homoscedastic target.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct GrownNoiseWeight(f64);
+
+impl GrownNoiseWeight {
+    /// Noise at its fitted level everywhere (the paper's model).
+    pub const NONE: Self = Self(0.0);
+
+    /// Even odds: with nothing in the target's samples to tell the two
+    /// hypotheses apart, neither is favoured (`marginal_open`'s, §10.2).
+    pub const EVEN: Self = Self(0.5);
+
+    /// A weight in [0, 1].
+    pub fn new(weight: f64) -> Result<Self> {
+        if !(0.0..=1.0).contains(&weight) {
+            return Err(EngineError::InvalidParameter {
+                name: "grown_noise_weight",
+                reason: format!("must be in [0, 1], got {weight}"),
+            });
+        }
+        Ok(Self(weight))
+    }
+
+    /// The weight.
+    pub fn get(self) -> f64 {
+        self.0
+    }
+
+    /// Whether the grown hypothesis carries any weight.
+    pub fn is_none(self) -> bool {
+        self.0 == 0.0
+    }
+
+    /// A component of weight `w` as its two hypotheses' weights: noise at
+    /// its fitted level, then grown.
+    pub fn split(self, w: f64) -> [f64; 2] {
+        [w * (1.0 - self.0), w * self.0]
     }
 }
 

@@ -76,8 +76,9 @@ impl Rows {
 }
 
 /// Every component's Gaussian at a batch of points, point-major: entry
-/// `i * K + k` is component k of K at point i, so a point's mixture is
-/// contiguous and blocks of points concatenate.
+/// `i * K + k` is entry k of K at point i (a component, or one of its two
+/// noise hypotheses), so a point's mixture is contiguous and blocks of
+/// points concatenate.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ComponentTable {
     components: usize,
@@ -173,6 +174,9 @@ pub struct Predictor {
     sources: Vec<SourceQuery>,
     groups: Vec<GroupQuery>,
     components: Vec<ComponentQuery>,
+    /// Whether each component is given twice, with the target noise at its
+    /// fitted level and then grown (§10.2).
+    grown_noise: bool,
 }
 
 /// What a source contributes at one point (§8, normalised units).
@@ -204,7 +208,13 @@ impl Predictor {
     /// The predictor of `components`, which share their target inputs.
     /// Components whose priors share a source model share its terms, and
     /// those that also share the target noise share one factorisation.
-    pub fn new<'a>(components: impl IntoIterator<Item = &'a TransferGpr>) -> Result<Self> {
+    /// With `grown_noise` every component is given twice: its observation
+    /// variance with the target noise at its fitted level, then grown as
+    /// its source's (§10.2).
+    pub fn new<'a>(
+        components: impl IntoIterator<Item = &'a TransferGpr>,
+        grown_noise: bool,
+    ) -> Result<Self> {
         let mut sources: Vec<SourceQuery> = Vec::new();
         let mut groups: Vec<(GroupQuery, f64, LambdaFamily)> = Vec::new();
         let mut parts = Vec::new();
@@ -261,12 +271,14 @@ impl Predictor {
             sources,
             groups: groups.into_iter().map(|(g, _, _)| g).collect(),
             components: parts,
+            grown_noise,
         })
     }
 
-    /// Number of components.
+    /// Number of entries per point: the components, twice with
+    /// `grown_noise`.
     pub fn len(&self) -> usize {
-        self.components.len()
+        self.components.len() * if self.grown_noise { 2 } else { 1 }
     }
 
     /// Whether there are no components.
@@ -346,11 +358,12 @@ impl Vectorizable for PredictBody<'_> {
                 let s = predictor.groups[q.group].source;
                 let (mean, var) = q.at::<M, S>(simd, &sources[s], &groups[q.group]);
                 let norm = predictor.sources[s].source.normalization();
-                out.push(
-                    norm.back(mean),
-                    norm.back_variance(var),
-                    norm.back_variance(var + q.noise_t * sources[s].noise_scale),
-                );
+                let (mean, latent) = (norm.back(mean), norm.back_variance(var));
+                out.push(mean, latent, norm.back_variance(var + q.noise_t));
+                if predictor.grown_noise {
+                    let grown = q.noise_t * sources[s].noise_scale;
+                    out.push(mean, latent, norm.back_variance(var + grown));
+                }
             }
         }
     }
@@ -504,8 +517,8 @@ mod tests {
                 );
             }
         }
-        let predictor = Predictor::new(&gprs).expect("builds");
-        assert_eq!(predictor.len(), 9);
+        let predictor = Predictor::new(&gprs, true).expect("builds");
+        assert_eq!(predictor.len(), 18, "each component under both noises");
         assert_eq!(predictor.sources.len(), 3, "components share their source");
         assert_eq!(
             predictor.groups.len(),
@@ -517,12 +530,14 @@ mod tests {
         }
         let x = Mat::from_fn(61, 1, |i, _| -60.0 + 2.0 * i as f64);
         let fast = predictor.predict(x.as_ref());
-        let k = gprs.len();
+        let k = predictor.len();
         assert_eq!(fast.points(), x.nrows());
+        let mut grew = 0;
         for (c, gpr) in gprs.iter().enumerate() {
             let want = gpr.predict(x.as_ref()).expect("predicts");
-            for i in 0..x.nrows() {
-                let at = i * k + c;
+            let grown = gpr.grown_noise_variance(x.as_ref());
+            for (i, &grown) in grown.iter().enumerate() {
+                let at = i * k + 2 * c;
                 let scale = want.latent_variance[i].max(1e-6);
                 assert!((fast.mean[at] - want.mean[i]).abs() < 1e-9, "mean at {i}");
                 assert!(
@@ -532,8 +547,19 @@ mod tests {
                     want.latent_variance[i]
                 );
                 assert!((fast.variance[at] - want.variance[i]).abs() < 1e-9 * scale);
+                // The twin: the same latent Gaussian, the noise grown.
+                assert_eq!(fast.mean[at + 1], fast.mean[at]);
+                assert_eq!(fast.latent_variance[at + 1], fast.latent_variance[at]);
+                let twin = want.latent_variance[i] + grown;
+                assert!((fast.variance[at + 1] - twin).abs() < 1e-9 * twin);
+                let fitted = want.variance[i] - want.latent_variance[i];
+                grew += usize::from((grown - fitted).abs() > 0.01 * fitted);
             }
         }
+        assert!(
+            grew > 0,
+            "the grown noise differs outside the target's inputs"
+        );
         eprintln!("directions kept (n, r): {rows:?}");
     }
 }

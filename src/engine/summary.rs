@@ -26,6 +26,12 @@ pub struct ComponentSummary {
     pub mean: f64,
     /// Component observation variance.
     pub variance: f64,
+    /// Whether this is the component under the hypothesis that the target
+    /// noise grows beyond the target's samples (method.md §10.2); such a
+    /// method lists each component twice, with the noise at its fitted
+    /// level and grown, splitting its weight.
+    #[serde(default)]
+    pub grown_noise: bool,
 }
 
 /// The predictive distribution at one point.
@@ -87,8 +93,11 @@ pub fn summarize_sources(prediction: &MixturePrediction) -> Vec<SourceSummary> {
         let (o, plain) = &mut out[at];
         o.weight += s.weight;
         o.lambda += s.weight * s.lambda;
-        o.components += 1;
-        *plain += s.lambda;
+        // A grown-noise twin (§10.2) is the same component.
+        if !s.grown_noise {
+            o.components += 1;
+            *plain += s.lambda;
+        }
     }
     out.into_iter()
         .map(|(mut o, plain)| {
@@ -163,6 +172,7 @@ fn summarize_range(
                         weight: s.weight,
                         mean,
                         variance,
+                        grown_noise: s.grown_noise,
                     })
                     .collect(),
             }
@@ -186,6 +196,7 @@ mod tests {
             source: source.into(),
             lambda,
             weight,
+            grown_noise: false,
         };
         (weight, point)
     }

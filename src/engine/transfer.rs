@@ -251,7 +251,7 @@ pub struct ComponentPrediction {
     pub mean: Vec<f64>,
     /// Variance of the latent function.
     pub latent_variance: Vec<f64>,
-    /// Variance of an observation (latent + sigma_T^2, grown as §10.2 says).
+    /// Variance of an observation (latent + sigma_T^2).
     pub variance: Vec<f64>,
 }
 
@@ -328,17 +328,23 @@ impl TransferGpr {
                     norm.back_variance(cov[(i, j)] - l2 * source[(i, j)] - target[(i, j)]);
             }
         }
-        let noise = self
-            .prior
-            .noise_factors(x)
-            .into_iter()
-            .map(|f| norm.back_variance(self.noise_t * f))
-            .collect();
         Ok(JointGaussian::new(
             terms.mean.iter().map(|&m| norm.back(m)).collect(),
             cov,
-            noise,
+            vec![norm.back_variance(self.noise_t); x.nrows()],
         ))
+    }
+
+    /// The observation noise variance at each row of `x` (physical) if the
+    /// target's grows as the source's does (§10.2): sigma_T^2 inside the
+    /// target inputs' box, growing outside it.
+    pub fn grown_noise_variance(&self, x: MatRef<'_, f64>) -> Vec<f64> {
+        let norm = self.prior.source.normalization();
+        self.prior
+            .noise_factors(x)
+            .into_iter()
+            .map(|f| norm.back_variance(self.noise_t * f))
+            .collect()
     }
 
     /// What the mean and the (co)variances at `x` are made of (§8).
@@ -377,8 +383,7 @@ impl TransferGpr {
             latent_variance: var.iter().map(|&v| norm.back_variance(v)).collect(),
             variance: var
                 .iter()
-                .zip(self.prior.noise_factors(x))
-                .map(|(&v, f)| norm.back_variance(v + self.noise_t * f))
+                .map(|&v| norm.back_variance(v + self.noise_t))
                 .collect(),
         })
     }

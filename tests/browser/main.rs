@@ -394,6 +394,18 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
                 .is_some_and(|d| (d - api_dissimilar).abs() <= 1e-12),
             "{index} weight below lam_th: page {dissimilar}, API {api_dissimilar}"
         );
+        // And the weight on noise grown beyond the mission's samples.
+        let grown = browser
+            .eval(&format!(
+                "Number(document.querySelector('#bars-{index} figure.weight-bars').dataset.grownNoise)"
+            ))
+            .await;
+        let api_grown = model["model"]["grown_noise_weight"].as_f64().unwrap();
+        assert_eq!(
+            grown.as_f64(),
+            Some(api_grown),
+            "{index} grown-noise weight"
+        );
         let rows = browser
             .eval(&format!(
                 "document.querySelectorAll('#history-{index} tr[data-version]').length"

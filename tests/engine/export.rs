@@ -48,6 +48,23 @@ fn export_round_trips_for(method: LearningMethod) {
     assert_eq!(back, export);
     assert_eq!(back.method, method.name());
     let rebuilt = back.to_model().unwrap();
+    // The noise hypotheses (method.md §10.2) come back as learned.
+    assert_eq!(rebuilt.grown_noise(), method.grown_noise_weight());
+    if !method.grown_noise_weight().is_none() {
+        // A record from before the field was exported is rebuilt as it was
+        // learned then: the noise at its fitted level only.
+        let mut old = serde_json::to_value(&export).unwrap();
+        old.as_object_mut().unwrap().remove("grown_noise_weight");
+        let old: ModelExport = serde_json::from_value(old).unwrap();
+        let model = old.to_model().unwrap();
+        assert!(model.grown_noise().is_none());
+        let x = Mat::from_fn(1, 1, |_, _| 20.0);
+        let (new, old) = (
+            rebuilt.predict(x.as_ref()).unwrap(),
+            model.predict(x.as_ref()).unwrap(),
+        );
+        assert_eq!(new.components.len(), 2 * old.components.len());
+    }
     let x = Mat::from_fn(61, 1, |i, _| 0.5 * i as f64);
     let a = result.model.predict(x.as_ref()).unwrap();
     let b = rebuilt.predict(x.as_ref()).unwrap();
@@ -74,6 +91,7 @@ fn export_round_trips_for(method: LearningMethod) {
         "seed",
         "components",
         "n_target",
+        "grown_noise_weight",
     ] {
         assert!(value.get(key).is_some(), "export lacks {key}");
     }

@@ -133,6 +133,7 @@ fn detail_to(m: &ModelExport) -> pb::ModelDetail {
         sigma_t: m.sigma_t,
         lambda_threshold: m.lambda_threshold,
         dissimilar_weight: m.dissimilar_weight,
+        grown_noise_weight: m.grown_noise_weight,
         objective: m.objective,
         seed: m.seed,
         lambda_candidates: m.search.lambda_candidates as u64,
@@ -149,6 +150,7 @@ fn detail_to(m: &ModelExport) -> pb::ModelDetail {
                 normalization_std: c.normalization.std,
                 hyperparameters: Some(hyperparameters_to(&c.hyperparameters)),
                 noise_variance: c.noise_variance,
+                noise_growth: c.noise_growth.rates().to_vec(),
             })
             .collect(),
         n_target: m.n_target as u64,
@@ -213,6 +215,7 @@ pub fn point_to(p: &PointSummary) -> pb::PointPrediction {
                 weight: c.weight,
                 mean: c.mean,
                 variance: c.variance,
+                grown_noise: c.grown_noise,
             })
             .collect(),
     }

@@ -10,6 +10,7 @@ use crate::engine::fit::{FitOptions, fit_gpr};
 use crate::engine::joint::JointGaussian;
 use crate::engine::kernel::KernelKind;
 use crate::engine::mstgpr::MsTgpr;
+use crate::engine::noise_growth::GrownNoiseWeight;
 use crate::engine::risk::p_risk;
 use crate::engine::rng::SeededRng;
 use crate::engine::transfer::TransferPrior;
@@ -78,15 +79,33 @@ fn terrain_at(model: &MsTgpr, pitch: &[f64]) -> Terrain {
 }
 
 /// The joint predictive's marginals are the point query's, component by
-/// component: its diagonal is the §8 variance and its mean the §8 mean.
+/// component: its diagonal is the §8 variance and its mean the §8 mean,
+/// under one noise hypothesis or both (§10.2).
 #[test]
 fn the_joint_predictives_marginals_are_the_point_prediction() {
-    let model = mission_model();
+    let plain = mission_model();
+    let grown = mission_model()
+        .with_grown_noise(GrownNoiseWeight::EVEN)
+        .expect("grown");
     let pitch: Vec<f64> = (0..12).map(|i| -2.0 + 2.5 * i as f64).collect();
     let x = Mat::from_fn(pitch.len(), 1, |i, _| pitch[i]);
-    let joint = model.predict_joint(x.as_ref()).expect("joint");
-    let point = model.predict(x.as_ref()).expect("point");
-    for i in 0..pitch.len() {
+    for model in [&grown, &plain] {
+        joint_marginals_are_point_predictions(model, x.as_ref());
+    }
+    let joint = plain.predict_joint(x.as_ref()).expect("joint");
+    // Neighbouring slopes move together; the covariance is a covariance.
+    let c = &joint.components[0].latent_covariance;
+    let rho = c[(5, 6)] / (c[(5, 5)] * c[(6, 6)]).sqrt();
+    assert!(
+        rho > 0.5 && rho <= 1.0 + 1e-12,
+        "correlation 2.5 deg apart: {rho}"
+    );
+}
+
+fn joint_marginals_are_point_predictions(model: &MsTgpr, x: faer::MatRef<'_, f64>) {
+    let joint = model.predict_joint(x).expect("joint");
+    let point = model.predict(x).expect("point");
+    for i in 0..x.nrows() {
         let want = point.observation(i);
         let latent = point.latent(i);
         let got = joint.marginal(i, true);
@@ -101,13 +120,49 @@ fn the_joint_predictives_marginals_are_the_point_prediction() {
             assert!((lv - latent.variances[c]).abs() < 1e-9);
         }
     }
-    // Neighbouring slopes move together; the covariance is a covariance.
-    let c = &joint.components[0].latent_covariance;
-    let rho = c[(5, 6)] / (c[(5, 5)] * c[(6, 6)]).sqrt();
-    assert!(
-        rho > 0.5 && rho <= 1.0 + 1e-12,
-        "correlation 2.5 deg apart: {rho}"
+}
+
+/// Even odds on grown noise (§10.2) give each component twice at half its
+/// weight, the same mean and latent variance, the fitted noise then the
+/// grown one: equal inside the target's inputs, apart beyond them.
+#[test]
+fn grown_noise_splits_each_component_into_its_two_noises() {
+    let plain = mission_model();
+    let grown = mission_model()
+        .with_grown_noise(GrownNoiseWeight::EVEN)
+        .expect("grown");
+    let x = Mat::from_fn(2, 1, |i, _| [3.0, 25.0][i]);
+    let (p, g) = (
+        plain.predict(x.as_ref()).expect("plain"),
+        grown.predict(x.as_ref()).expect("grown"),
     );
+    let k = p.at(0).weights.len();
+    assert_eq!(g.components.len(), 2 * k);
+    let target_noise = 0.05f64.powi(2);
+    for i in 0..2 {
+        let (a, b) = (p.at(i), g.at(i));
+        for c in 0..k {
+            assert_eq!(b.weights[2 * c], 0.5 * a.weights[c]);
+            assert_eq!(b.weights[2 * c + 1], 0.5 * a.weights[c]);
+            assert!(!g.components[2 * c].grown_noise && g.components[2 * c + 1].grown_noise);
+            for twin in [2 * c, 2 * c + 1] {
+                assert_eq!(b.means[twin], a.means[c]);
+                assert_eq!(b.latent_variances[twin], a.latent_variances[c]);
+            }
+            assert_eq!(b.variances[2 * c], a.variances[c]);
+            let (fitted, grown) = (
+                a.variances[c] - a.latent_variances[c],
+                b.variances[2 * c + 1] - b.latent_variances[2 * c + 1],
+            );
+            assert!((fitted - target_noise).abs() < 1e-12, "sigma_T^2: {fitted}");
+            if i == 0 {
+                // 3 degrees lies among the target's samples (0 to 6).
+                assert!((grown - fitted).abs() < 1e-15, "{grown} vs {fitted}");
+            } else {
+                assert!((grown - fitted).abs() > 0.01 * fitted, "{grown} vs {fitted}");
+            }
+        }
+    }
 }
 
 /// A one-segment route's risk is the point risk: exactly for the

@@ -276,14 +276,17 @@ function drawBars(holder, index, exported) {
   const spread = sources.some((s) => s.components > 1);
   // The weight the mixture gives "no source is similar" (0 when guarded).
   const dissimilar = exported.dissimilar_weight || 0;
+  // The weight on target noise grown beyond the mission's samples (0: none).
+  const grown = exported.grown_noise_weight || 0;
+  const grownText = grown > 0 ? `; noise grown beyond the samples: ${percent(grown)}` : "";
   const what = spread ? "posterior mean lam per source" : "lam per source";
   holder.replaceChildren(
     figure(`${index}: ${what} (${exported.method}; dashed: lam_th)`,
       barChart({ max: 1, items: items("lambda"), marker: { value: exported.lambda_threshold, label: `lam_th ${exported.lambda_threshold}` } }),
       { class: "lambda-bars", "data-index": index }),
-    figure(`${index}: mixture weight per source; no similar source (lam < lam_th): ${percent(dissimilar)}`,
+    figure(`${index}: mixture weight per source; no similar source (lam < lam_th): ${percent(dissimilar)}${grownText}`,
       barChart({ max: 1, items: items("weight") }),
-      { class: "weight-bars", "data-index": index, "data-dissimilar": dissimilar }));
+      { class: "weight-bars", "data-index": index, "data-dissimilar": dissimilar, "data-grown-noise": grown }));
 }
 
 function drawHistory(holder, index, model) {
