@@ -92,8 +92,9 @@ impl LearningMethod {
 /// The method `travd learn` and new missions use unless told otherwise,
 /// chosen by the leave-one-surface-out protocol (README, "Calibrated
 /// transfer"): `marginal_open` beat the paper's LOGLIK on 8 of 9 slip
-/// targets, as `marginal` did, and its slip intervals cover 95.7% of the
-/// test points against `marginal`'s 87.7% (bedrock's all, against 47%).
+/// targets, as `marginal` did, its slip intervals cover 96.4% of the
+/// test points against `marginal`'s 87.7% (bedrock's all, against 47%),
+/// and its high-slip recall is nowhere below the paper's.
 pub const RECOMMENDED: LearningMethod = LearningMethod::MarginalOpen;
 
 /// Grid points of the bounded 1-D search before the golden-section step.

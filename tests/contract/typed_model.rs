@@ -36,6 +36,10 @@ fn assert_detail_is_export(detail: &pb::ModelDetail, export: &Value) {
         detail.dissimilar_weight,
         &export["dissimilar_weight"]
     ));
+    assert!(close(
+        detail.grown_noise_weight,
+        &export["grown_noise_weight"]
+    ));
     let components = export["components"].as_array().unwrap();
     // The weight below lam_th is the components' own, summed.
     let below: f64 = components
@@ -58,6 +62,9 @@ fn assert_detail_is_export(detail: &pb::ModelDetail, export: &Value) {
             &json["normalization"]["std"]
         ));
         assert!(close(typed.noise_variance, &json["noise_variance"]));
+        // The noise growth (§10.2), absent from the JSON when there is none.
+        let growth = json.get("noise_growth").cloned().unwrap_or(json!([]));
+        assert_eq!(json!(typed.noise_growth), growth);
         let h = &json["hyperparameters"];
         match typed
             .hyperparameters
@@ -106,10 +113,19 @@ async fn predictions_name_lambdas_and_risk_only_with_a_threshold(
     let rest: Value = json_of(predict(None)).await;
     let point = &rest["points"][0];
     let components = point["components"].as_array().unwrap();
-    assert_eq!(components.len(), detail.components.len());
-    for (c, typed) in components.iter().zip(&detail.components) {
-        assert_eq!(c["source"], typed.source.as_str());
-        assert!(close(typed.lambda, &c["lambda"]) && close(typed.weight, &c["weight"]));
+    // The default method gives each component twice (method.md §10.2):
+    // the noise at its fitted level, then grown, its weight split.
+    let grown = detail.grown_noise_weight;
+    assert_eq!(detail.method, "marginal_open");
+    assert_eq!(grown, 0.5);
+    assert_eq!(components.len(), 2 * detail.components.len());
+    for (pair, typed) in components.chunks(2).zip(&detail.components) {
+        for (c, (is_grown, share)) in pair.iter().zip([(false, 1.0 - grown), (true, grown)]) {
+            assert_eq!(c["source"], typed.source.as_str());
+            assert_eq!(c["grown_noise"], is_grown);
+            assert!(close(typed.lambda, &c["lambda"]) && close(share * typed.weight, &c["weight"]));
+        }
+        assert_eq!(pair[0]["mean"], pair[1]["mean"]);
     }
     let sources = rest["sources"].as_array().unwrap();
     let total: f64 = sources.iter().map(|s| s["weight"].as_f64().unwrap()).sum();

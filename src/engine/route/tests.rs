@@ -159,7 +159,10 @@ fn grown_noise_splits_each_component_into_its_two_noises() {
                 // 3 degrees lies among the target's samples (0 to 6).
                 assert!((grown - fitted).abs() < 1e-15, "{grown} vs {fitted}");
             } else {
-                assert!((grown - fitted).abs() > 0.01 * fitted, "{grown} vs {fitted}");
+                assert!(
+                    (grown - fitted).abs() > 0.01 * fitted,
+                    "{grown} vs {fitted}"
+                );
             }
         }
     }
