@@ -55,6 +55,15 @@ fn assert_same(page: &[f64], api: &[f64], what: &str) {
     }
 }
 
+/// A number the page keeps on an index's weight chart (`data-<key>`).
+async fn weight_bars_number(browser: &mut Browser, index: &str, key: &str) -> Value {
+    browser
+        .eval(&format!(
+            "Number(document.querySelector('#bars-{index} figure.weight-bars').dataset.{key})"
+        ))
+        .await
+}
+
 const ADMIN: &str = "browser-test-admin";
 const READ: &str = "browser-test-read";
 
@@ -382,11 +391,7 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
         }
         assert_eq!(lambdas.as_object().unwrap().len(), exported.len());
         // The share no similar source carries, as exported.
-        let dissimilar = browser
-            .eval(&format!(
-                "Number(document.querySelector('#bars-{index} figure.weight-bars').dataset.dissimilar)"
-            ))
-            .await;
+        let dissimilar = weight_bars_number(&mut browser, index, "dissimilar").await;
         let api_dissimilar = model["model"]["dissimilar_weight"].as_f64().unwrap();
         assert!(
             dissimilar
@@ -395,11 +400,7 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
             "{index} weight below lam_th: page {dissimilar}, API {api_dissimilar}"
         );
         // And the weight on noise grown beyond the mission's samples.
-        let grown = browser
-            .eval(&format!(
-                "Number(document.querySelector('#bars-{index} figure.weight-bars').dataset.grownNoise)"
-            ))
-            .await;
+        let grown = weight_bars_number(&mut browser, index, "grownNoise").await;
         let api_grown = model["model"]["grown_noise_weight"].as_f64().unwrap();
         assert_eq!(
             grown.as_f64(),

@@ -78,15 +78,21 @@ fn terrain_at(model: &MsTgpr, pitch: &[f64]) -> Terrain {
     }
 }
 
+/// The mission model with sigma_T alone, and with even odds on grown
+/// noise (§10.2).
+fn plain_and_grown() -> (MsTgpr, MsTgpr) {
+    let grown = mission_model()
+        .with_grown_noise(GrownNoiseWeight::EVEN)
+        .expect("grown");
+    (mission_model(), grown)
+}
+
 /// The joint predictive's marginals are the point query's, component by
 /// component: its diagonal is the §8 variance and its mean the §8 mean,
 /// under one noise hypothesis or both (§10.2).
 #[test]
 fn the_joint_predictives_marginals_are_the_point_prediction() {
-    let plain = mission_model();
-    let grown = mission_model()
-        .with_grown_noise(GrownNoiseWeight::EVEN)
-        .expect("grown");
+    let (plain, grown) = plain_and_grown();
     let pitch: Vec<f64> = (0..12).map(|i| -2.0 + 2.5 * i as f64).collect();
     let x = Mat::from_fn(pitch.len(), 1, |i, _| pitch[i]);
     for model in [&grown, &plain] {
@@ -127,10 +133,7 @@ fn joint_marginals_are_point_predictions(model: &MsTgpr, x: faer::MatRef<'_, f64
 /// grown one: equal inside the target's inputs, apart beyond them.
 #[test]
 fn grown_noise_splits_each_component_into_its_two_noises() {
-    let plain = mission_model();
-    let grown = mission_model()
-        .with_grown_noise(GrownNoiseWeight::EVEN)
-        .expect("grown");
+    let (plain, grown) = plain_and_grown();
     let x = Mat::from_fn(2, 1, |i, _| [3.0, 25.0][i]);
     let (p, g) = (
         plain.predict(x.as_ref()).expect("plain"),
