@@ -1,9 +1,10 @@
 //! Engine benchmarks (criterion): reference fits, MS-TGPR learning by the
 //! fast path of method.md §8 against the direct block-matrix path, and
 //! prediction with the full distribution: 10,000 points of a paper model,
-//! and one point and 10,000 points of the default `marginal` model with 20
-//! components (four sources, five lambda values each: the service's query
-//! path, issue 17's targets).
+//! and one point and 10,000 points of a `marginal` model (four sources,
+//! five lambda values each: issue 17's targets) and of the default
+//! `marginal_open` one, whose every component comes twice (fitted and
+//! grown target noise, method.md §10.2): the service's query path.
 //!
 //! `cargo bench --bench engine`; the README's table was measured with it.
 
@@ -14,6 +15,7 @@ use std::time::Duration;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use faer::Mat;
 use travd::engine::Dataset;
+use travd::engine::calibrated::{LearningMethod, RECOMMENDED};
 use travd::engine::fit::{FitOptions, fit_gpr};
 use travd::engine::kernel::KernelKind;
 use travd::engine::learning::{CvPath, LearningOptions, SourceModel, learn};
@@ -121,13 +123,20 @@ fn prediction(c: &mut Criterion) {
     group.finish();
 }
 
-/// The default method's model as a mission has it: four sources, lam_th
-/// 0.8, each source a mixture over five lambda values.
+/// Models as a mission has them: four sources, lam_th 0.8, each source a
+/// mixture over five lambda values; `marginal` (issue 17's targets) and the
+/// default.
 fn marginal_prediction(c: &mut Criterion) {
+    for method in [LearningMethod::Marginal, RECOMMENDED] {
+        method_prediction(c, method);
+    }
+}
+
+fn method_prediction(c: &mut Criterion, method: LearningMethod) {
     let sources: Vec<SourceModel> = sources().into_iter().take(4).collect();
     let target = slip_domain(30, 0.0, 5.0, 14.0, 7);
     let options = LearningOptions {
-        method: travd::engine::calibrated::LearningMethod::Marginal,
+        method,
         ..Default::default()
     };
     let model = learn(&sources, &target, &options).expect("learns").model;
@@ -137,9 +146,10 @@ fn marginal_prediction(c: &mut Criterion) {
         .expect("predicts")
         .components
         .len();
-    eprintln!("marginal model: {components} components");
+    let name = method.name();
+    eprintln!("{name} model: {components} components");
     let many = Mat::from_fn(10_000, 1, |i, _| 30.0 * i as f64 / 9_999.0);
-    let mut group = c.benchmark_group(format!("predict_marginal_{components}_components"));
+    let mut group = c.benchmark_group(format!("predict_{name}_{components}_components"));
     group.bench_function("one_point", |b| {
         b.iter(|| {
             let p = model.predict(black_box(one.as_ref())).expect("predicts");

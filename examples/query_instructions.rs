@@ -1,13 +1,14 @@
 //! The query path's work in instructions, for `valgrind --tool=callgrind`:
-//! builds the engine bench's 19-component `marginal` model (four sources
-//! of 200, 30 target samples), then predicts 10,000 points `reps` times
-//! on one thread, with the per-point summaries (`summary`) or without
-//! (`components`). The difference of the two counts over `reps` is the
+//! builds the engine bench's model (four sources of 200, 30 target
+//! samples; `marginal`'s 19 components unless another method is named),
+//! then predicts 10,000 points `reps` times on one thread, with the
+//! per-point summaries (`summary`) or without (`components`). The difference of the two counts over `reps` is the
 //! summary's cost; wall time on a shared machine is not (see the README's
 //! Performance section).
 //!
 //! `cargo build --release --example query_instructions`, then
-//! `valgrind --tool=callgrind target/release/examples/query_instructions summary 4`.
+//! `valgrind --tool=callgrind target/release/examples/query_instructions summary 4`
+//! (or `... summary 4 marginal_open`, the default method).
 
 use std::sync::Arc;
 
@@ -37,11 +38,18 @@ fn main() {
         Some("summary") => true,
         Some("components") => false,
         _ => {
-            eprintln!("usage: query_instructions summary|components [reps]");
+            eprintln!("usage: query_instructions summary|components [reps [method]]");
             std::process::exit(2);
         }
     };
     let reps: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(1);
+    let method = match args.next() {
+        None => LearningMethod::Marginal,
+        Some(name) => LearningMethod::parse(&name).unwrap_or_else(|| {
+            eprintln!("unknown method {name:?}");
+            std::process::exit(2);
+        }),
+    };
     set_thread_budget(1);
     let sources: Vec<SourceModel> = (0..4)
         .map(|i| {
@@ -56,7 +64,7 @@ fn main() {
         .collect();
     let target = slip_domain(30, 0.0, 5.0, 14.0, 7);
     let options = LearningOptions {
-        method: LearningMethod::Marginal,
+        method,
         ..Default::default()
     };
     let model = learn(&sources, &target, &options).expect("learns").model;
@@ -69,5 +77,10 @@ fn main() {
         }
     }
     // Printed so the work cannot be optimised away.
-    println!("{reps} reps, sum of one point's upper bound {upper}");
+    let components = model
+        .predict(points.as_ref())
+        .expect("predicts")
+        .components
+        .len();
+    println!("{reps} reps of {components} components, sum of one point's upper bound {upper}");
 }

@@ -12,18 +12,15 @@ use super::simd::MulAdd;
 /// for each row `a_i` of `A` (an exact GP's training inputs, a sparse
 /// GP's inducing inputs, the target inputs), or the linear kernel's weight
 /// space `[sqrt(a3), sqrt(a4) x]` (§9).
+///
+/// No variant holds another `PointBasis`: [`Self::fill`] must not be
+/// recursive, or it could not be inlined into the AVX2 copy of the query
+/// loop (`simd::vectorized`) and its fused multiply-adds would run as
+/// libm's software `fma`, several times the whole query's work.
 #[derive(Debug, Clone)]
 pub enum PointBasis {
-    /// eq. 3 against `A`: each feature column of `A` pre-scaled by
-    /// `sqrt(a2)`, as [`SquaredExponential`]'s `cross` scales it.
-    SquaredExponential {
-        /// The kernel.
-        kernel: SquaredExponential,
-        /// Column k of `A` times `sqrt(a2_k)`.
-        scaled: Vec<Vec<f64>>,
-        /// `sqrt(a2_k)`.
-        scale: Vec<f64>,
-    },
+    /// eq. 3 against `A`.
+    SquaredExponential(SeBasis),
     /// eq. 4 against `A`.
     Linear {
         /// The kernel.
@@ -31,45 +28,111 @@ pub enum PointBasis {
         /// The feature columns of `A`, contiguous.
         columns: Vec<Vec<f64>>,
     },
-    /// eq. 4 + eq. 3 against `A`: the SE part as
-    /// [`Self::SquaredExponential`], then the line added entry by entry.
+    /// eq. 4 + eq. 3 against `A`: the SE part, then the line added entry
+    /// by entry.
     LinearSe {
-        /// The SE part's basis.
-        se: Box<PointBasis>,
+        /// The SE part.
+        se: SeBasis,
         /// The linear part.
         linear: Linear,
         /// The feature columns of `A`, contiguous.
         columns: Vec<Vec<f64>>,
     },
-    /// The linear kernel's weight space on `dim` features.
-    LinearWeights {
-        /// `sqrt(a3)`.
-        offset: f64,
-        /// `sqrt(a4)`.
-        slope: f64,
-        /// Number of features.
-        dim: usize,
+    /// The linear kernel's weight space.
+    LinearWeights(LineWeights),
+    /// `linear_se`'s sparse basis: the line's weights, then the departure
+    /// (eq. 3) against inducing inputs.
+    LineAndInducing {
+        /// The line's weight space.
+        line: LineWeights,
+        /// The departure against the inducing inputs.
+        departure: SeBasis,
     },
-    /// One basis's functions, then another's (`linear_se`'s sparse basis:
-    /// the line's weights, then the departure against inducing inputs).
-    Concatenated(Box<PointBasis>, Box<PointBasis>),
+}
+
+/// eq. 3 against `A`: each feature column of `A` pre-scaled by
+/// `sqrt(a2)`, as [`SquaredExponential`]'s `cross` scales it.
+#[derive(Debug, Clone)]
+pub struct SeBasis {
+    /// The kernel.
+    kernel: SquaredExponential,
+    /// Column k of `A` times `sqrt(a2_k)`.
+    scaled: Vec<Vec<f64>>,
+    /// `sqrt(a2_k)`.
+    scale: Vec<f64>,
+}
+
+impl SeBasis {
+    fn new(kernel: &SquaredExponential, a: MatRef<'_, f64>) -> Self {
+        Self {
+            scaled: kernel.scaled_columns(a),
+            scale: kernel.a2.iter().map(|w| w.sqrt()).collect(),
+            kernel: kernel.clone(),
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.scaled.first().map_or(0, Vec::len)
+    }
+
+    #[inline(always)]
+    fn fill<M: MulAdd>(&self, x: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+        let features = self
+            .scaled
+            .iter()
+            .zip(&self.scale)
+            .zip(x)
+            .map(|((ak, s), xk)| (ak.as_slice(), xk * s));
+        self.kernel.fill_column::<M>(out, features);
+    }
+}
+
+/// The linear kernel's weight space on `dim` features:
+/// `[sqrt(a3), sqrt(a4) x]`.
+#[derive(Debug, Clone)]
+pub struct LineWeights {
+    /// `sqrt(a3)`.
+    offset: f64,
+    /// `sqrt(a4)`.
+    slope: f64,
+    /// Number of features.
+    dim: usize,
+}
+
+impl LineWeights {
+    fn new(kernel: &Linear, dim: usize) -> Self {
+        Self {
+            offset: kernel.a3.sqrt(),
+            slope: kernel.a4.sqrt(),
+            dim,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.dim + 1
+    }
+
+    #[inline(always)]
+    fn fill(&self, x: &[f64], out: &mut [f64]) {
+        out[0] = self.offset;
+        for (o, xk) in out[1..].iter_mut().zip(x) {
+            *o = self.slope * xk;
+        }
+    }
 }
 
 impl PointBasis {
     /// `k(a_i, .)` for the rows of `a`.
     pub fn kernel_against(kernel: &Kernel, a: MatRef<'_, f64>) -> Self {
         match kernel {
-            Kernel::SquaredExponential(k) => Self::SquaredExponential {
-                scaled: k.scaled_columns(a),
-                scale: k.a2.iter().map(|w| w.sqrt()).collect(),
-                kernel: k.clone(),
-            },
+            Kernel::SquaredExponential(k) => Self::SquaredExponential(SeBasis::new(k, a)),
             Kernel::Linear(k) => Self::Linear {
                 kernel: k.clone(),
                 columns: columns_of(a),
             },
             Kernel::LinearSe(k) => Self::LinearSe {
-                se: Box::new(Self::kernel_against(&Kernel::SquaredExponential(k.se()), a)),
+                se: SeBasis::new(&k.se(), a),
                 linear: k.linear(),
                 columns: columns_of(a),
             },
@@ -78,21 +141,29 @@ impl PointBasis {
 
     /// The weight-space basis of `kernel` on `dim` features.
     pub fn linear_weights(kernel: &Linear, dim: usize) -> Self {
-        Self::LinearWeights {
-            offset: kernel.a3.sqrt(),
-            slope: kernel.a4.sqrt(),
-            dim,
+        Self::LinearWeights(LineWeights::new(kernel, dim))
+    }
+
+    /// `linear_se`'s sparse basis on `dim` features: the line's weights,
+    /// then the departure `se` against the rows of `inducing`.
+    pub fn line_and_inducing(
+        line: &Linear,
+        se: &SquaredExponential,
+        inducing: MatRef<'_, f64>,
+    ) -> Self {
+        Self::LineAndInducing {
+            line: LineWeights::new(line, inducing.ncols()),
+            departure: SeBasis::new(se, inducing),
         }
     }
 
     /// Number of basis functions.
     pub fn len(&self) -> usize {
         match self {
-            Self::SquaredExponential { scaled, .. } => scaled.first().map_or(0, Vec::len),
+            Self::SquaredExponential(se) | Self::LinearSe { se, .. } => se.len(),
             Self::Linear { columns, .. } => columns.first().map_or(0, Vec::len),
-            Self::LinearSe { se, .. } => se.len(),
-            Self::LinearWeights { dim, .. } => dim + 1,
-            Self::Concatenated(first, second) => first.len() + second.len(),
+            Self::LinearWeights(line) => line.len(),
+            Self::LineAndInducing { line, departure } => line.len() + departure.len(),
         }
     }
 
@@ -105,22 +176,12 @@ impl PointBasis {
     /// has [`Self::len`] entries. With [`Unfused`] multiply-adds, the same
     /// arithmetic as the batch forms (`CovarianceFunction::cross`,
     /// `Basis::features`), entry for entry.
+    ///
+    /// [`Unfused`]: super::simd::Unfused
     #[inline(always)]
     pub fn fill<M: MulAdd>(&self, x: &[f64], out: &mut [f64]) {
         match self {
-            Self::SquaredExponential {
-                kernel,
-                scaled,
-                scale,
-            } => {
-                out.fill(0.0);
-                let features = scaled
-                    .iter()
-                    .zip(scale)
-                    .zip(x)
-                    .map(|((ak, s), xk)| (ak.as_slice(), xk * s));
-                kernel.fill_column::<M>(out, features);
-            }
+            Self::SquaredExponential(se) => se.fill::<M>(x, out),
             Self::Linear { kernel, columns } => {
                 out.fill(0.0);
                 for (ak, xk) in columns.iter().zip(x) {
@@ -146,16 +207,11 @@ impl PointBasis {
                     *o += M::mul_add(linear.a4, dot, linear.a3);
                 }
             }
-            Self::LinearWeights { offset, slope, .. } => {
-                out[0] = *offset;
-                for (o, xk) in out[1..].iter_mut().zip(x) {
-                    *o = slope * xk;
-                }
-            }
-            Self::Concatenated(first, second) => {
-                let (head, tail) = out.split_at_mut(first.len());
-                first.fill::<M>(x, head);
-                second.fill::<M>(x, tail);
+            Self::LinearWeights(line) => line.fill(x, out),
+            Self::LineAndInducing { line, departure } => {
+                let (head, tail) = out.split_at_mut(line.len());
+                line.fill(x, head);
+                departure.fill::<M>(x, tail);
             }
         }
     }
@@ -223,6 +279,33 @@ mod tests {
                     );
                 }
                 assert_eq!(kernel.variance_at(&x).to_bits(), diag[j].to_bits());
+            }
+        }
+    }
+
+    /// `linear_se`'s sparse basis one point at a time is the sparse GP's
+    /// batch features to the bit: the line's weights, then the departure.
+    #[test]
+    fn the_line_and_inducing_basis_equals_the_sparse_features_to_the_bit() {
+        use crate::engine::sparse::Basis;
+        let inducing = Mat::from_fn(4, 2, |i, j| 0.5 * i as f64 - 0.8 * j as f64 + 0.3);
+        let z = Mat::from_fn(5, 2, |i, j| 1.5 - 0.7 * i as f64 + 0.2 * j as f64);
+        let kernel = Kernel::LinearSe(LinearSe {
+            a3: 0.4,
+            a4: 1.1,
+            a1: 0.9,
+            a2: vec![1.6, 0.3],
+        });
+        let sparse = Basis::LineAndInducing(inducing);
+        let batch = sparse.features(&kernel, z.as_ref());
+        let basis = sparse.point_basis(&kernel, 2);
+        assert_eq!(basis.len(), 3 + 4);
+        assert_eq!(batch.nrows(), basis.len());
+        let mut out = vec![f64::NAN; basis.len()];
+        for j in 0..z.nrows() {
+            basis.fill::<Unfused>(&[z[(j, 0)], z[(j, 1)]], &mut out);
+            for (i, o) in out.iter().enumerate() {
+                assert_eq!(o.to_bits(), batch[(i, j)].to_bits(), "({i}, {j})");
             }
         }
     }

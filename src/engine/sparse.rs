@@ -148,13 +148,9 @@ impl Basis {
         match (self, kernel) {
             (Self::Inducing(u), _) => PointBasis::kernel_against(kernel, u.as_ref()),
             (Self::LinearWeights, Kernel::Linear(k)) => PointBasis::linear_weights(k, dim),
-            (Self::LineAndInducing(u), Kernel::LinearSe(k)) => PointBasis::Concatenated(
-                Box::new(PointBasis::linear_weights(&k.linear(), dim)),
-                Box::new(PointBasis::kernel_against(
-                    &Kernel::SquaredExponential(k.se()),
-                    u.as_ref(),
-                )),
-            ),
+            (Self::LineAndInducing(u), Kernel::LinearSe(k)) => {
+                PointBasis::line_and_inducing(&k.linear(), &k.se(), u.as_ref())
+            }
             // `validate` refuses these pairings before any use.
             (Self::LinearWeights | Self::LineAndInducing(_), _) => {
                 PointBasis::kernel_against(kernel, Mat::zeros(0, dim).as_ref())
