@@ -5,7 +5,10 @@
 //! (`wait4`'s `ru_maxrss`): reference fits at n = 1e3 .. 1e5, exact and
 //! sparse. Part two (criterion) times learning for a mission with one
 //! 1e5-sample source and three small ones, and a 10,000-point prediction of
-//! that model.
+//! that model. Part three runs the release `travd serve` on a fresh store,
+//! posts a 1e5-sample source domain as one CSV batch over REST and times
+//! the batch's acknowledgement and each index's reference becoming ready
+//! on it (the service's end of what `tests/scale` checks without a clock).
 //!
 //! `cargo bench --bench scale`; the README's "Large sources" table was
 //! measured with it.
@@ -17,8 +20,12 @@ use std::process::{Command, Stdio};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+#[path = "../tests/common/server.rs"]
+mod server;
+
 use criterion::Criterion;
 use faer::Mat;
+use serde_json::Value;
 use travd::engine::Dataset;
 use travd::engine::calibrated::RECOMMENDED;
 use travd::engine::fit::{FitOptions, fit_gpr};
@@ -114,6 +121,73 @@ fn process_table(dir: &Path) {
     }
 }
 
+/// `n` rows of a source domain with slip and power, as a CSV batch.
+fn domain_csv(domain: &str, n: usize, seed: u64) -> String {
+    let (rows, slip) = slip_rows(n, 15.0, seed);
+    let mut rng = SeededRng::new(seed + 1);
+    let mut s = String::from("domain,pitch_deg,slip,power_w\n");
+    for (r, v) in rows.iter().zip(&slip) {
+        let power = 20.0 + 1.5 * r[0] + 2.0 * rng.normal();
+        s.push_str(&format!("{domain},{},{v},{power}\n", r[0]));
+    }
+    s
+}
+
+/// Seconds from `since` until `domain`'s `index` reference is ready on the
+/// domain's current data.
+async fn reference_ready(
+    client: &reqwest::Client,
+    base: &str,
+    domain: &str,
+    index: &str,
+    since: Instant,
+) -> f64 {
+    loop {
+        let v: Value =
+            server::json_of(client.get(format!("{base}/v1/domains/{domain}/models/{index}"))).await;
+        if v["status"] == "ready" && v["version"] == v["data_version"] {
+            return since.elapsed().as_secs_f64();
+        }
+        assert_ne!(v["status"], "failed", "{v}");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+fn service_table() {
+    const N: usize = 100_000;
+    let runtime = tokio::runtime::Runtime::new().expect("a runtime");
+    runtime.block_on(async {
+        travd::api::tls::install_default_provider();
+        let client = reqwest::Client::builder()
+            .timeout(Duration::from_secs(600))
+            .build()
+            .expect("a client");
+        let mut server = server::Server::start_fresh("scale-bench", &[]);
+        server.wait_up(&client).await;
+        let base = server.base.clone();
+        let body = domain_csv("big", N, 11);
+        let posted = Instant::now();
+        let answer = client
+            .post(format!("{base}/v1/domains/big/samples"))
+            .header("content-type", "text/csv")
+            .body(body)
+            .send()
+            .await
+            .expect("POST answers");
+        assert!(answer.status().is_success(), "POST: {}", answer.status());
+        let acknowledged = posted.elapsed().as_secs_f64();
+        let slip = reference_ready(&client, &base, "big", "slip", posted).await;
+        let power = reference_ready(&client, &base, "big", "power", posted).await;
+        println!();
+        println!("| `travd serve`, one {N}-sample source posted as one CSV batch | seconds after the POST |");
+        println!("|---|---|");
+        println!("| batch acknowledged (stored) | {acknowledged:.2} s |");
+        println!("| slip reference ready (sparse, SE kernel) | {slip:.2} s |");
+        println!("| power reference ready (sparse, `linear_se`) | {power:.2} s |");
+        println!();
+    });
+}
+
 fn small_source(name: &str, mid: f64, seed: u64) -> SourceModel {
     let (rows, y) = slip_rows(200, mid, seed);
     let data = Dataset::new(&rows, &y).expect("valid");
@@ -177,6 +251,7 @@ fn main() {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("scale");
     std::fs::create_dir_all(&dir).expect("creates the data directory");
     process_table(&dir);
+    service_table();
     let mut c = Criterion::default().configure_from_args();
     mission_benchmarks(&mut c);
     c.final_summary();
