@@ -438,16 +438,18 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
         config.training,
     ));
     let auth = access_control(config)?;
+    let (http, grpc, (server, grpc_server)) =
+        serve_api(config, &service, auth, shutdown_rx.clone()).await?;
+    // Bound last: a probe that finds /healthz answering may use REST and
+    // gRPC at once (they were refused in the gap when this came first).
     let ops_listener = crate::api::listen::bind(config.ops)?;
     let ops = ops_listener.local_addr()?;
     let ops_server = tokio::spawn(serve_rest(
         ops_listener,
         crate::api::rest::ops_router(service.clone()),
         config.limits,
-        shutdown_rx.clone(),
+        shutdown_rx,
     ));
-    let (http, grpc, (server, grpc_server)) =
-        serve_api(config, &service, auth, shutdown_rx).await?;
     let transport = if config.tls.is_some() {
         "TLS"
     } else {
