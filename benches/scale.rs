@@ -25,7 +25,6 @@ mod server;
 
 use criterion::Criterion;
 use faer::Mat;
-use serde_json::Value;
 use travd::engine::Dataset;
 use travd::engine::calibrated::RECOMMENDED;
 use travd::engine::fit::{FitOptions, fit_gpr};
@@ -133,26 +132,6 @@ fn domain_csv(domain: &str, n: usize, seed: u64) -> String {
     s
 }
 
-/// Seconds from `since` until `domain`'s `index` reference is ready on the
-/// domain's current data.
-async fn reference_ready(
-    client: &reqwest::Client,
-    base: &str,
-    domain: &str,
-    index: &str,
-    since: Instant,
-) -> f64 {
-    loop {
-        let v: Value =
-            server::json_of(client.get(format!("{base}/v1/domains/{domain}/models/{index}"))).await;
-        if v["status"] == "ready" && v["version"] == v["data_version"] {
-            return since.elapsed().as_secs_f64();
-        }
-        assert_ne!(v["status"], "failed", "{v}");
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-}
-
 fn service_table() {
     const N: usize = 100_000;
     let runtime = tokio::runtime::Runtime::new().expect("a runtime");
@@ -176,8 +155,11 @@ fn service_table() {
             .expect("POST answers");
         assert!(answer.status().is_success(), "POST: {}", answer.status());
         let acknowledged = posted.elapsed().as_secs_f64();
-        let slip = reference_ready(&client, &base, "big", "slip", posted).await;
-        let power = reference_ready(&client, &base, "big", "power", posted).await;
+        let limit = Duration::from_secs(600);
+        server::reference_ready(&client, &base, "big", "slip", limit).await;
+        let slip = posted.elapsed().as_secs_f64();
+        server::reference_ready(&client, &base, "big", "power", limit).await;
+        let power = posted.elapsed().as_secs_f64();
         println!();
         println!("| `travd serve`, one {N}-sample source posted as one CSV batch | seconds after the POST |");
         println!("|---|---|");

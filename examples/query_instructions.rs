@@ -70,17 +70,14 @@ fn main() {
     let model = learn(&sources, &target, &options).expect("learns").model;
     let points = Mat::from_fn(10_000, 1, |i, _| 30.0 * i as f64 / 9_999.0);
     let mut upper = 0.0;
+    let mut components = 0;
     for _ in 0..reps {
         let prediction = model.predict(points.as_ref()).expect("predicts");
+        components = prediction.components.len();
         if with_summary {
             upper += summarize(&prediction, points.as_ref(), Some(0.6))[5_000].interval95[1];
         }
     }
     // Printed so the work cannot be optimised away.
-    let components = model
-        .predict(points.as_ref())
-        .expect("predicts")
-        .components
-        .len();
     println!("{reps} reps of {components} components, sum of one point's upper bound {upper}");
 }

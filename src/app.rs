@@ -440,8 +440,8 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
     let auth = access_control(config)?;
     let (http, grpc, (server, grpc_server)) =
         serve_api(config, &service, auth, shutdown_rx.clone()).await?;
-    // Bound last: a probe that finds /healthz answering may use REST and
-    // gRPC at once (they were refused in the gap when this came first).
+    // Bound last: once /healthz answers, REST and gRPC are bound, and a
+    // start that cannot bind them has exited before answering it.
     let ops_listener = crate::api::listen::bind(config.ops)?;
     let ops = ops_listener.local_addr()?;
     let ops_server = tokio::spawn(serve_rest(

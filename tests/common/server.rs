@@ -6,7 +6,7 @@
 //! was taken meanwhile (by another process's outgoing connection, say) is
 //! started again on others.
 
-// Each test binary uses a part of this helper.
+// Each test binary (and the scale benchmark) uses a part of this helper.
 #![allow(dead_code)]
 
 use std::net::TcpListener;
@@ -23,6 +23,30 @@ use scratch::ScratchDir;
 /// for tests).
 pub async fn json_of(request: reqwest::RequestBuilder) -> serde_json::Value {
     request.send().await.unwrap().json().await.unwrap()
+}
+
+/// Waits until `domain`'s `index` reference is ready on the domain's
+/// current data (polled every 50 ms, at most `limit`); its view.
+pub async fn reference_ready(
+    client: &reqwest::Client,
+    base: &str,
+    domain: &str,
+    index: &str,
+    limit: Duration,
+) -> serde_json::Value {
+    let url = format!("{base}/v1/domains/{domain}/models/{index}");
+    let deadline = Instant::now() + limit;
+    loop {
+        let r = client.get(&url).send().await.expect("GET answers");
+        assert!(r.status().is_success(), "GET {url}: {}", r.status());
+        let v: serde_json::Value = r.json().await.expect("JSON");
+        if v["status"] == "ready" && v["version"] == v["data_version"] {
+            return v;
+        }
+        assert_ne!(v["status"], "failed", "{v}");
+        assert!(Instant::now() < deadline, "reference never ready: {v}");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
 }
 
 /// A port free at the time of asking.

@@ -14,7 +14,10 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use server::Server;
+use server::{Server, reference_ready};
+
+/// How long a reference may take before the test calls it stuck.
+const REFERENCE_LIMIT: Duration = Duration::from_secs(120);
 
 use serde_json::{Value, json};
 
@@ -91,20 +94,6 @@ async fn post_csv(client: &reqwest::Client, url: String, body: String) -> Value 
     v
 }
 
-/// Waits until a reference of `domain` is ready on its current data.
-async fn reference_ready(client: &reqwest::Client, base: &str, domain: &str, index: &str) -> Value {
-    let deadline = Instant::now() + Duration::from_secs(120);
-    loop {
-        let v = get(client, format!("{base}/v1/domains/{domain}/models/{index}")).await;
-        if v["status"] == "ready" && v["version"] == v["data_version"] {
-            return v;
-        }
-        assert_ne!(v["status"], "failed", "{v}");
-        assert!(Instant::now() < deadline, "reference never ready: {v}");
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
-}
-
 /// Waits until the mission's slip model was trained on `samples` stored
 /// samples; returns the model view.
 async fn model_on(client: &reqwest::Client, base: &str, id: &str, samples: usize) -> Value {
@@ -171,11 +160,11 @@ async fn a_large_library_and_a_long_mission_stay_fast_and_small() {
     )
     .await;
     assert_eq!(v["total"], SOURCE_SAMPLES);
-    let slip = reference_ready(&client, &base, "big", "slip").await;
+    let slip = reference_ready(&client, &base, "big", "slip", REFERENCE_LIMIT).await;
     let seconds = posted.elapsed().as_secs_f64();
     assert_eq!(slip["model"]["n_training"], SOURCE_SAMPLES);
     assert_eq!(slip["model"]["sparse_basis"], 128);
-    let power = reference_ready(&client, &base, "big", "power").await;
+    let power = reference_ready(&client, &base, "big", "power", REFERENCE_LIMIT).await;
     assert_eq!(
         power["model"]["sparse_basis"], 34,
         "power (linear_se): the line's two weights beside 32 inducing inputs"
