@@ -1,4 +1,4 @@
-//! Learning methods beyond the paper's random search (issue 5), on the same
+//! Learning methods beyond the paper's random search, on the same
 //! CV densities of method.md §5/§8:
 //!
 //! - `refined`: the paper's objective (eq. 15 with softmax(lam) weights),

@@ -1,4 +1,4 @@
-//! Leave one surface out (issue 5): every surface of the library in turn as
+//! Leave one surface out: every surface of the library in turn as
 //! the target, all the others as sources, target training below 5 degrees,
 //! test at and above; each learning method scored by RMSE, LOGLIK, KLD, the
 //! share of test points inside its 95% interval and the interval's mean
