@@ -4,7 +4,7 @@
 use reqwest::Method;
 use serde_json::{Value, json};
 
-use crate::{send, started};
+use super::{send, started};
 
 const ROUNDS: usize = 1000;
 

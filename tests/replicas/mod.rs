@@ -5,10 +5,8 @@
 //! takes the job over and completes it. No acknowledged sample is lost and
 //! no version is written twice.
 
-#[path = "../common/server.rs"]
-mod server;
-#[path = "../common/sse.rs"]
-mod sse;
+use crate::common::server;
+use crate::common::sse;
 
 use std::time::{Duration, Instant};
 

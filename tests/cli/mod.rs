@@ -4,8 +4,7 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-#[path = "../common/scratch.rs"]
-mod scratch;
+use crate::common::scratch;
 
 use serde_json::Value;
 use travd::engine::data::points;

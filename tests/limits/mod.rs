@@ -3,8 +3,7 @@
 //! tasks, a shutdown) stays bounded, and retried or racing writes neither
 //! double nor lose data.
 
-#[path = "../common/server.rs"]
-mod server;
+use crate::common::server;
 
 mod bodies;
 mod connections;

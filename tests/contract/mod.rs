@@ -1,8 +1,7 @@
 //! The API contract from outside (issue 16): what a client generated from
 //! `/openapi.json` or the protos can rely on, against the real binary.
 
-#[path = "../common/server.rs"]
-mod server;
+use crate::common::server;
 
 mod document;
 #[cfg(feature = "otlp")]

@@ -6,8 +6,7 @@
 //! back. With `TRAVD_CRASH_STORE` naming a PostgreSQL database (as
 //! tests/postgres/run.sh does) the same kill loop runs on that store.
 
-#[path = "../common/server.rs"]
-mod server;
+use crate::common::server;
 
 use std::collections::BTreeMap;
 use std::path::Path;
