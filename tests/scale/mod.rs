@@ -15,8 +15,10 @@ use std::time::{Duration, Instant};
 
 use server::{Server, reference_ready};
 
-/// How long a reference may take before the test calls it stuck.
-const REFERENCE_LIMIT: Duration = Duration::from_secs(120);
+/// How long a reference may take before the test calls it stuck: its
+/// debug build's fit takes 40-70 s alone on this machine, and the other
+/// suites' tests share the cores with it (speed is the scale benchmark's).
+const REFERENCE_LIMIT: Duration = Duration::from_secs(300);
 
 use serde_json::{Value, json};
 
