@@ -6,7 +6,7 @@
 //! - `browser`: the dashboard in headless Chromium (ignored: run by
 //!   `tests/browser/run.sh`, which installs Chromium).
 //! - `cli`, `contract`, `crash`, `limits`, `scale`: the real binary from
-//!   outside.
+//!   outside (the soak, which must run alone, is `tests/soak/`).
 //! - `engine`, `processing`: the library's public API.
 //! - `replicas`: two servers on one PostgreSQL database (ignored: run by
 //!   `tests/postgres/run.sh`).
