@@ -7,7 +7,7 @@ use travd::api::auth::{TokenConfig, hash_token};
 use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 
-use super::helpers::{
+use crate::helpers::{
     fresh_dir, grpc_channel, is_event_stream, openapi, spawn_app, spawn_app_with,
 };
 

@@ -5,7 +5,7 @@ use serde_json::{Value, json};
 use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 
-use super::helpers::{TestApp, assert_schema, fresh_dir, grpc_channel, openapi, spawn_app};
+use crate::helpers::{TestApp, assert_schema, fresh_dir, grpc_channel, openapi, spawn_app};
 
 async fn count(app: &TestApp, path: &str) -> usize {
     let (status, v) = app.get(path).await;

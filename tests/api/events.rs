@@ -6,8 +6,8 @@ use std::time::Duration;
 
 use serde_json::{Value, json};
 
-use super::helpers::{fresh_dir, spawn_app};
-use crate::common::sse::next_event;
+use crate::helpers::{fresh_dir, spawn_app};
+use crate::sse::next_event;
 
 #[tokio::test]
 async fn a_mission_stream_tells_of_samples_and_models_and_ends_at_stop() {

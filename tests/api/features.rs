@@ -5,7 +5,7 @@
 
 use serde_json::{Value, json};
 
-use super::helpers::{demo_rows, fresh_dir, number as f, spawn_app};
+use crate::helpers::{demo_rows, fresh_dir, number as f, spawn_app};
 
 #[tokio::test]
 async fn a_pitch_and_roll_mission_trains_and_answers_in_two_dimensions() {

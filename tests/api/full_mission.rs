@@ -19,7 +19,7 @@ use travd::samples::csv::{parse_samples, write_samples};
 use travd::samples::selection::{Selection, domain_data};
 use travd::samples::{Feature, Index, Sample};
 
-use super::helpers::{
+use crate::helpers::{
     TestApp, assert_schema, fresh_dir, grpc_channel, openapi, sample_pb, spawn_app, wait_reference,
 };
 

@@ -7,7 +7,7 @@ use tokio_stream::StreamExt;
 use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 
-use super::helpers::{demo_rows, fresh_dir, spawn_app};
+use crate::helpers::{demo_rows, fresh_dir, spawn_app};
 
 fn to_pb(v: &serde_json::Value) -> pb::Sample {
     pb::Sample {

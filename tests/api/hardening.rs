@@ -4,7 +4,7 @@
 
 use serde_json::json;
 
-use super::helpers::{TestApp, fresh_dir, raw_http, spawn_app};
+use crate::helpers::{TestApp, fresh_dir, raw_http, spawn_app};
 
 /// A raw HTTP/1.1 request; returns the status code.
 async fn raw(app: &TestApp, request: String) -> u16 {

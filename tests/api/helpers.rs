@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 use travd::app::{RunningApp, ServeConfig, start};
 
-use crate::common::scratch::ScratchDir;
+use crate::scratch::ScratchDir;
 
 /// A running app with its store directory and a client.
 pub struct TestApp {

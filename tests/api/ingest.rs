@@ -2,7 +2,7 @@
 
 use serde_json::json;
 
-use super::helpers::{fresh_dir, spawn_app};
+use crate::helpers::{fresh_dir, spawn_app};
 
 #[tokio::test]
 async fn bad_batches_are_refused_whole_and_store_nothing() {

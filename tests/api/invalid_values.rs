@@ -7,7 +7,7 @@ use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::domains_client::DomainsClient;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 
-use super::helpers::{TestApp, fresh_dir, grpc_channel, raw_http, spawn_app};
+use crate::helpers::{TestApp, fresh_dir, grpc_channel, raw_http, spawn_app};
 
 /// One invalid request, as each transport can carry it.
 struct Row {

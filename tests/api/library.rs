@@ -4,7 +4,7 @@
 
 use serde_json::json;
 
-use super::helpers::{
+use crate::helpers::{
     assert_schema, demo_rows, fresh_dir, is_event_stream, openapi, spawn_app, wait_reference,
 };
 

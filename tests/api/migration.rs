@@ -8,7 +8,7 @@ use travd::store::Store;
 use travd::store::migrations::current_version;
 use travd::store::sled_store::SledStore;
 
-use super::helpers::{fresh_dir, spawn_app};
+use crate::helpers::{fresh_dir, spawn_app};
 
 fn fixture() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/store-v1")

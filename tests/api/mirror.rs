@@ -13,7 +13,7 @@ use travd::processing::VehicleProfile;
 use travd::processing::synthetic::Traverse;
 use travd::samples::Sample;
 
-use super::helpers::{TestApp, demo_rows, fresh_dir, grpc_channel, spawn_app, wait_reference};
+use crate::helpers::{TestApp, demo_rows, fresh_dir, grpc_channel, spawn_app, wait_reference};
 
 type Channel = tonic::transport::Channel;
 
@@ -441,7 +441,7 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
         .send()
         .await
         .unwrap();
-    assert!(super::helpers::is_event_stream(&r));
+    assert!(crate::helpers::is_event_stream(&r));
     let mut watch = missions.watch_model(slip_model).await.unwrap().into_inner();
     let current = watch.message().await.unwrap().unwrap();
     assert_eq!(current.version, grpc.version);

@@ -5,7 +5,7 @@ use serde_json::json;
 use travd::engine::data::points;
 use travd::engine::export::ModelExport;
 
-use super::helpers::{demo_rows, fresh_dir, spawn_app};
+use crate::helpers::{demo_rows, fresh_dir, spawn_app};
 
 #[tokio::test]
 async fn mission_learns_in_the_background_and_answers_queries() {

@@ -5,7 +5,7 @@
 use serde_json::{Value, json};
 use travd::store::sled_store::SledStore;
 
-use super::helpers::{fresh_dir, spawn_app};
+use crate::helpers::{fresh_dir, spawn_app};
 
 #[tokio::test]
 async fn undecodable_records_are_quarantined_and_everything_else_is_served() {

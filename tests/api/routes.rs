@@ -4,7 +4,7 @@
 
 use serde_json::json;
 
-use super::helpers::{demo_rows, fresh_dir, number as f, spawn_app};
+use crate::helpers::{demo_rows, fresh_dir, number as f, spawn_app};
 
 #[tokio::test]
 async fn a_route_is_evaluated_from_the_joint_predictive() {

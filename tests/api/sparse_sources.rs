@@ -8,7 +8,7 @@ use travd::app::Capacity;
 use travd::engine::sparse_fit::SparseOptions;
 use travd::service::ServiceSettings;
 
-use super::helpers::{fresh_dir, spawn_app_sized, wait_reference};
+use crate::helpers::{fresh_dir, spawn_app_sized, wait_reference};
 
 fn sparse_everywhere() -> Capacity {
     Capacity {

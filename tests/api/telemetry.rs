@@ -8,7 +8,7 @@ use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 use travd::processing::VehicleProfile;
 use travd::processing::synthetic::Traverse;
 
-use super::helpers::{fresh_dir, grpc_channel, spawn_app};
+use crate::helpers::{fresh_dir, grpc_channel, spawn_app};
 
 const PROFILE: &str = include_str!("../../data/example/rover.toml");
 

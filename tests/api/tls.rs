@@ -9,8 +9,8 @@ use serde_json::Value;
 use travd::api::tls::TlsFiles;
 use travd::app::{AppError, ServeConfig, start};
 
-use super::helpers::{fresh_dir, http_client};
-use crate::common::scratch::ScratchDir;
+use crate::helpers::{fresh_dir, http_client};
+use crate::scratch::ScratchDir;
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The dashboard's browser test (tests/browser/mod.rs): installs Debian's
+# The dashboard's browser test (tests/browser/main.rs): installs Debian's
 # Chromium when it is missing, then runs the test, which saves a screenshot
 # under target/tmp/browser/. `.ci/run` calls this after `cargo test`;
 # `--install` installs Chromium and stops.
@@ -17,4 +17,4 @@ fi
 # `--install`: only the above (.ci/run fetches it while it builds).
 if [ "${1:-}" = "--install" ]; then exit 0; fi
 export TRAVD_CHROMIUM="${TRAVD_CHROMIUM:-$(command -v chromium)}"
-cargo test --locked --test integration browser:: -- --ignored --nocapture
+cargo test --locked --test browser -- --ignored --nocapture

@@ -1,12 +1,12 @@
-//! The real `travd` binary as a child process, shared by the suites that
-//! drive it from outside (crash, limits, scale, ...) and by the scale
-//! benchmark: free ports, start with extra flags, wait until it answers,
-//! kill on drop so a failing assertion never leaves a server holding the
-//! store. Its log goes to a file: a server that exits at start is reported
-//! with the log's end, and one whose free port was taken meanwhile (by
-//! another process's outgoing connection, say) is started again on others.
+//! The real `travd` binary as a child process, shared by the test binaries
+//! that drive it from outside (crash, scale): free ports, start with extra
+//! flags, wait until it answers, kill on drop so a failing assertion never
+//! leaves a server holding the store. Its log goes to a file: a server that
+//! exits at start is reported with the log's end, and one whose free port
+//! was taken meanwhile (by another process's outgoing connection, say) is
+//! started again on others.
 
-// The scale benchmark includes this file alone and uses a part of it.
+// Each test binary (and the scale benchmark) uses a part of this helper.
 #![allow(dead_code)]
 
 use std::net::TcpListener;

@@ -11,8 +11,8 @@ use tokio::io::{AsyncBufReadExt, AsyncReadExt, AsyncWriteExt, BufReader};
 use tokio::net::TcpListener;
 use tokio::sync::mpsc;
 
-use super::fresh_dir;
-use crate::common::server::Server;
+use crate::fresh_dir;
+use crate::server::Server;
 
 const ID: &str = "otlp-abc123";
 

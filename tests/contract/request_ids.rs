@@ -8,8 +8,8 @@ use serde_json::{Value, json};
 use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 
-use super::{fresh_dir, grpc_channel, json_of};
-use crate::common::server::Server;
+use crate::server::Server;
+use crate::{fresh_dir, grpc_channel, json_of};
 
 const ID: &str = "abc123";
 

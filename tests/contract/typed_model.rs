@@ -8,8 +8,8 @@ use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::domains_client::DomainsClient;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 
-use super::{grpc_channel, json_of};
-use crate::common::server::Server;
+use crate::server::Server;
+use crate::{grpc_channel, json_of};
 
 fn close(a: f64, b: &Value) -> bool {
     let b = b.as_f64().unwrap();

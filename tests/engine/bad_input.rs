@@ -8,7 +8,7 @@ use travd::engine::mstgpr::softmax_weights;
 use travd::engine::transfer::TransferPrior;
 use travd::engine::{Dataset, KernelKind};
 
-use super::helpers::{fitted_source, fixed_source, slip_domain};
+use crate::helpers::{fitted_source, fixed_source, slip_domain};
 
 #[test]
 fn lambda_outside_unit_interval_is_refused() {

@@ -7,7 +7,7 @@ use travd::engine::calibrated::LearningMethod;
 use travd::engine::export::{ExportLabels, GpExport, ModelExport};
 use travd::engine::learning::{LearningOptions, learn};
 
-use super::helpers::{fitted_source, slip_domain};
+use crate::helpers::{fitted_source, slip_domain};
 
 #[test]
 fn export_round_trips_through_json_to_identical_predictions() {

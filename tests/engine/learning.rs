@@ -5,7 +5,7 @@
 use travd::engine::learning::{CvPath, LearningOptions, SigmaGrid, learn};
 use travd::engine::mstgpr::softmax_weights;
 
-use super::helpers::{fitted_source, slip_domain};
+use crate::helpers::{fitted_source, slip_domain};
 
 fn small_options(path: CvPath) -> LearningOptions {
     LearningOptions {

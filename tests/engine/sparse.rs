@@ -16,7 +16,7 @@ use travd::engine::sparse::{Basis, SparsePosterior, SparseSummary};
 use travd::engine::sparse_fit::{SparseOptions, choose_inducing, vfe_with_gradient};
 use travd::engine::transfer::TransferPrior;
 
-use super::helpers::{assert_close, slip_domain};
+use crate::helpers::{assert_close, slip_domain};
 
 /// Inputs spread far enough apart (relative to the length scale) that
 /// `K_UU` with U = X is well conditioned: the identity then holds to

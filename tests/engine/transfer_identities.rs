@@ -7,7 +7,7 @@ use travd::engine::kernel::CovarianceFunction;
 use travd::engine::transfer::TransferPrior;
 use travd::engine::transfer_direct::{block_covariance, predict_direct};
 
-use super::helpers::{assert_close, fixed_source, slip_domain};
+use crate::helpers::{assert_close, fixed_source, slip_domain};
 
 fn query() -> Mat<f64> {
     Mat::from_fn(41, 1, |i, _| -2.0 + 0.8 * i as f64)

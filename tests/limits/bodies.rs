@@ -1,7 +1,7 @@
 //! Bodies: limits hold while decoding, so a body of tiny rows costs memory
 //! bounded by the limits, not by its row count.
 
-use super::{mission_on, started};
+use crate::{mission_on, started};
 
 /// A body of `size` bytes: `head`, then `row` repeated, then `tail`.
 fn body_of(size: usize, head: &str, row: &str, tail: &str) -> String {

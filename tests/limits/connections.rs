@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
 
-use super::{grpc_channel, started};
+use crate::{grpc_channel, started};
 
 /// A raw HTTP/1.1 exchange on a new connection; the status code.
 async fn raw_status(addr: std::net::SocketAddr, request: &str) -> u16 {

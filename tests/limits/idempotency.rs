@@ -6,8 +6,8 @@ use serde_json::{Value, json};
 use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 
-use super::{fresh_dir, grpc_channel, mission_on, send};
-use crate::common::server::Server;
+use crate::server::Server;
+use crate::{fresh_dir, grpc_channel, mission_on, send};
 
 async fn post_keyed(server: &Server, mission: &str, key: &str, body: &Value) -> (u16, bool, Value) {
     let r = reqwest::Client::new()

@@ -4,7 +4,7 @@
 use reqwest::Method;
 use serde_json::{Value, json};
 
-use super::{send, started};
+use crate::{send, started};
 
 const ROUNDS: usize = 1000;
 

@@ -6,7 +6,7 @@ use std::time::Duration;
 use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 
-use super::{grpc_channel, mission_on, started};
+use crate::{grpc_channel, mission_on, started};
 
 const TASKS: &str = "travd_runtime_alive_tasks";
 

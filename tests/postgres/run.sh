@@ -26,6 +26,6 @@ export TRAVD_TEST_POSTGRES="$PG_URL"
 cargo test --locked --lib store:: -- --ignored
 # The crash test's kill loop, on a database of its own.
 "$PG_BIN/psql" -q -d "$PG_URL" -c "CREATE DATABASE crash"
-TRAVD_CRASH_KILLS=10 TRAVD_CRASH_STORE="${PG_URL%/*}/crash" cargo test --locked --test integration crash:: -- --nocapture
+TRAVD_CRASH_KILLS=10 TRAVD_CRASH_STORE="${PG_URL%/*}/crash" cargo test --locked --test crash -- --nocapture
 # Two `travd serve` replicas on one database, one killed mid-retrain.
-cargo test --locked --test integration replicas:: -- --ignored --nocapture
+cargo test --locked --test replicas -- --ignored --nocapture

@@ -3,16 +3,17 @@
 //! tasks, a shutdown) stays bounded, and retried or racing writes neither
 //! double nor lose data.
 
-use crate::common::client::{grpc_channel, send};
-use crate::common::server;
+#[path = "../common/server.rs"]
+mod server;
 
 mod bodies;
 mod connections;
 mod idempotency;
 mod races;
+mod soak;
 mod streams;
 
-use serde_json::json;
+use serde_json::{Value, json};
 use server::Server;
 use server::scratch::ScratchDir;
 
@@ -28,6 +29,23 @@ async fn started(tag: &str, extra: &[&str]) -> (Server, reqwest::Client) {
     let mut server = Server::start_fresh(&format!("limits-{tag}"), extra);
     server.wait_up(&client).await;
     (server, client)
+}
+
+/// Sends one JSON request; the status and the JSON body (null if none).
+async fn send(
+    client: &reqwest::Client,
+    method: reqwest::Method,
+    url: String,
+    body: Option<&Value>,
+) -> (u16, Value) {
+    let mut request = client.request(method, url);
+    if let Some(body) = body {
+        request = request.json(body);
+    }
+    let response = request.send().await.unwrap();
+    let status = response.status().as_u16();
+    let text = response.text().await.unwrap();
+    (status, serde_json::from_str(&text).unwrap_or(Value::Null))
 }
 
 /// A source domain `name` (no samples) and a mission on it; the mission id.
@@ -49,4 +67,13 @@ async fn mission_on(server: &Server, client: &reqwest::Client, name: &str) -> St
     .await;
     assert_eq!(status, 201, "{mission}");
     mission["id"].as_str().unwrap().to_string()
+}
+
+/// A gRPC channel to `server`.
+async fn grpc_channel(server: &Server) -> tonic::transport::Channel {
+    tonic::transport::Endpoint::from_shared(server.grpc.clone())
+        .unwrap()
+        .connect()
+        .await
+        .unwrap()
 }

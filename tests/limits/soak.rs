@@ -24,8 +24,8 @@ use serde_json::json;
 use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
 
-use super::{grpc_channel, send};
-use crate::common::server::Server;
+use crate::server::Server;
+use crate::{grpc_channel, send};
 
 const CLIENTS: usize = 64;
 const JUDGED: Duration = Duration::from_secs(40);

@@ -2,6 +2,10 @@
 //! store, driven by a real HTTP client.
 
 mod helpers;
+#[path = "../common/scratch.rs"]
+mod scratch;
+#[path = "../common/sse.rs"]
+mod sse;
 
 mod access;
 mod bad_input;

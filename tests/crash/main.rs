@@ -6,7 +6,8 @@
 //! back. With `TRAVD_CRASH_STORE` naming a PostgreSQL database (as
 //! tests/postgres/run.sh does) the same kill loop runs on that store.
 
-use crate::common::server;
+#[path = "../common/server.rs"]
+mod server;
 
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -5,8 +5,10 @@
 //! takes the job over and completes it. No acknowledged sample is lost and
 //! no version is written twice.
 
-use crate::common::server;
-use crate::common::sse;
+#[path = "../common/server.rs"]
+mod server;
+#[path = "../common/sse.rs"]
+mod sse;
 
 use std::time::{Duration, Instant};
 

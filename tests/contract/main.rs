@@ -1,8 +1,8 @@
 //! The API contract from outside (issue 16): what a client generated from
 //! `/openapi.json` or the protos can rely on, against the real binary.
 
-use crate::common::client::grpc_channel;
-use crate::common::server;
+#[path = "../common/server.rs"]
+mod server;
 
 mod document;
 #[cfg(feature = "otlp")]
@@ -21,4 +21,13 @@ fn fresh_dir(tag: &str) -> ScratchDir {
 /// Sends `request` and reads the JSON reply, whatever its status.
 async fn json_of(request: reqwest::RequestBuilder) -> Value {
     request.send().await.unwrap().json().await.unwrap()
+}
+
+/// A gRPC channel to `server`.
+async fn grpc_channel(server: &server::Server) -> tonic::transport::Channel {
+    tonic::transport::Endpoint::from_shared(server.grpc.clone())
+        .unwrap()
+        .connect()
+        .await
+        .unwrap()
 }

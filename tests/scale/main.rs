@@ -7,7 +7,8 @@
 //! retrains as fast as one holding 1,000, and the server's peak resident
 //! memory stays under 1 GiB throughout.
 
-use crate::common::server;
+#[path = "../common/server.rs"]
+mod server;
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -15,10 +16,8 @@ use std::time::{Duration, Instant};
 
 use server::{Server, reference_ready};
 
-/// How long a reference may take before the test calls it stuck: its
-/// debug build's fit takes 40-70 s alone on this machine, and the other
-/// suites' tests share the cores with it (speed is the scale benchmark's).
-const REFERENCE_LIMIT: Duration = Duration::from_secs(300);
+/// How long a reference may take before the test calls it stuck.
+const REFERENCE_LIMIT: Duration = Duration::from_secs(120);
 
 use serde_json::{Value, json};
 

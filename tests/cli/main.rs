@@ -4,7 +4,8 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-use crate::common::scratch;
+#[path = "../common/scratch.rs"]
+mod scratch;
 
 use serde_json::Value;
 use travd::engine::data::points;
