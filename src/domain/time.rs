@@ -77,6 +77,15 @@ impl SampleTime {
         &self.0
     }
 
+    /// Seconds since the Unix epoch, with the fraction written.
+    pub fn unix_seconds(&self) -> f64 {
+        // The canonical text is RFC 3339 in UTC, which parse wrote itself.
+        rfc3339(&self.0).map_or(0.0, |(whole, fraction)| {
+            let fraction = format!("0.{fraction}").parse::<f64>().unwrap_or(0.0);
+            whole as f64 + fraction
+        })
+    }
+
     /// The time `seconds` after the Unix epoch, to the millisecond (the
     /// service's own clock readings; 0 for anything before the epoch).
     pub fn from_unix(seconds: f64) -> Self {
@@ -237,6 +246,16 @@ mod tests {
             SampleTime::from_unix(f64::NAN).as_str(),
             "1970-01-01T00:00:00Z"
         );
+    }
+
+    #[test]
+    fn a_time_reads_back_as_the_unix_seconds_it_names() {
+        let seconds = |s: &str| SampleTime::parse("time", s).unwrap().unix_seconds();
+        // 1797814800 s = 2026-12-21T01:00:00Z (date -u -d @1797814800).
+        assert_eq!(seconds("2026-12-21T01:00:00Z"), 1_797_814_800.0);
+        assert_eq!(seconds("2026-12-21T03:00:00.25+02:00"), 1_797_814_800.25);
+        assert_eq!(seconds("1797814800.5"), 1_797_814_800.5);
+        assert_eq!(seconds("2000-01-01T00:00:00Z"), 946_684_800.0);
     }
 
     #[test]

@@ -7,8 +7,10 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{EngineError, Result, ensure_finite};
 
-/// A validated regression data set: finite, non-empty, consistent sizes, no
-/// sample repeated exactly.
+/// A validated regression data set: finite, non-empty, consistent sizes.
+/// A sample repeated exactly is two observations, as the noise model
+/// (method.md §2) has it; retried batches are kept out by idempotency keys
+/// before they reach a data set.
 #[derive(Debug, Clone)]
 pub struct Dataset {
     x: Mat<f64>,
@@ -66,25 +68,7 @@ impl Dataset {
             y: y.to_vec(),
             artificial: artificial.to_vec(),
         };
-        data.ensure_no_duplicates()?;
         Ok(data)
-    }
-
-    fn ensure_no_duplicates(&self) -> Result<()> {
-        let mut order: Vec<usize> = (0..self.len()).collect();
-        let key = |i: usize| {
-            let mut k: Vec<u64> = self.row(i).iter().map(|v| v.to_bits()).collect();
-            k.push(self.y[i].to_bits());
-            k
-        };
-        order.sort_by_key(|&i| key(i));
-        for pair in order.windows(2) {
-            if key(pair[0]) == key(pair[1]) {
-                let (first, second) = (pair[0].min(pair[1]), pair[0].max(pair[1]));
-                return Err(EngineError::DuplicateSample { first, second });
-            }
-        }
-        Ok(())
     }
 
     /// Number of samples.
@@ -278,13 +262,9 @@ mod tests {
                 index: 1
             })
         ));
-        assert_eq!(
-            Dataset::new(&[vec![1.0], vec![2.0], vec![1.0]], &[0.5, 0.2, 0.5]).unwrap_err(),
-            EngineError::DuplicateSample {
-                first: 0,
-                second: 2
-            }
-        );
+        // The same sample twice: two observations, both kept.
+        let twice = Dataset::new(&[vec![1.0], vec![2.0], vec![1.0]], &[0.5, 0.2, 0.5]).unwrap();
+        assert_eq!(twice.len(), 3);
         // Same input, different output: two honest noisy measurements.
         assert!(Dataset::new(&[vec![1.0], vec![1.0]], &[0.5, 0.6]).is_ok());
     }

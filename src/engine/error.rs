@@ -30,15 +30,6 @@ pub enum EngineError {
         /// The size given.
         got: usize,
     },
-    /// The same sample (inputs and output) appears twice: almost always a
-    /// double ingest, and it would silently double that sample's weight.
-    #[error("sample {second} repeats sample {first} exactly (same inputs and output)")]
-    DuplicateSample {
-        /// Index of the first occurrence.
-        first: usize,
-        /// Index of the repetition.
-        second: usize,
-    },
     /// All outputs are equal, so they cannot be normalised.
     #[error("the outputs of {what} have zero variance; a GP cannot be normalised on them")]
     ZeroVariance {

@@ -74,6 +74,18 @@ impl Record {
         }
     }
 
+    /// The record `by` seconds later (a log's own clock moved onto Unix
+    /// time).
+    pub fn shifted(mut self, by: f64) -> Self {
+        match &mut self {
+            Self::Encoder { t, .. }
+            | Self::Motor { t, .. }
+            | Self::Pose { t, .. }
+            | Self::Cloud { t, .. } => *t += by,
+        }
+        self
+    }
+
     /// Checks the numbers are finite, the time within [`MAX_TIME_S`] of
     /// zero and the quaternion of unit norm.
     pub fn validate(&self) -> Result<(), String> {

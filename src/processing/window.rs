@@ -12,6 +12,7 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use super::ProcessingError;
 use super::records::Record;
 use super::vehicle::VehicleProfile;
+use crate::domain::SampleTime;
 use crate::samples::Sample;
 
 /// Clouds older than this before a window still count for its terrain
@@ -383,7 +384,10 @@ impl Processor {
             roll_deg: Some(roll),
             roughness_m: Some(roughness),
             rover: Some(self.profile.name.clone()),
-            time: Some(format!("{start:.3}")),
+            // The window's start read as Unix seconds: a log on its own
+            // clock (seconds from its start) is shifted first (`travd
+            // process --start-time`).
+            time: Some(SampleTime::from_unix(start).as_str().to_string()),
             ..Sample::at(&self.domain, pitch)
         })
     }

@@ -1,13 +1,60 @@
 //! The sample CSV format: header `pitch_deg` with `slip` and/or `power_w`,
 //! plus optional `domain`, `roll_deg`, `roughness_m`, `anchor`, `rover`,
-//! `time`, in any order. Unknown columns are ignored; an empty slip or
-//! power cell means "not measured"; an empty or missing domain is the
-//! owner's (the domain or mission the file is posted to). A malformed row
-//! is an error naming its line.
+//! `time`, in any order. A column the format does not know is refused,
+//! naming the known column it is nearest to (a misspelt `powr_w` would
+//! otherwise pass as "power not measured"); an empty slip or power cell
+//! means "not measured"; an empty or missing domain is the owner's (the
+//! domain or mission the file is posted to). A malformed row is an error
+//! naming its line.
 
 use super::{Sample, SampleError};
 
 const REQUIRED: [&str; 1] = ["pitch_deg"];
+
+/// Every column of the format, in the order [`write_samples`] writes them.
+pub const COLUMNS: [&str; 9] = [
+    "domain",
+    "pitch_deg",
+    "roll_deg",
+    "roughness_m",
+    "slip",
+    "power_w",
+    "anchor",
+    "rover",
+    "time",
+];
+
+/// Why a header column is not one of [`COLUMNS`], with the known column
+/// it most likely meant: the nearest by edit distance, if it is within a
+/// third of the longer name's length.
+fn unknown_column(name: &str) -> String {
+    let (nearest, distance) = COLUMNS
+        .iter()
+        .map(|known| (*known, edit_distance(name, known)))
+        .min_by_key(|(_, d)| *d)
+        .unwrap_or(("", usize::MAX));
+    if distance.saturating_mul(3) <= name.len().max(nearest.len()) {
+        format!("unknown column `{name}`; did you mean `{nearest}`?")
+    } else {
+        format!("unknown column `{name}` (known: {})", COLUMNS.join(", "))
+    }
+}
+
+/// Levenshtein distance between two names, counted in characters.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut previous: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut current = Vec::with_capacity(b.len() + 1);
+        current.push(i + 1);
+        for (j, cb) in b.iter().enumerate() {
+            let substitute = previous[j] + usize::from(ca != *cb);
+            current.push(substitute.min(previous[j + 1] + 1).min(current[j] + 1));
+        }
+        previous = current;
+    }
+    previous[b.len()]
+}
 
 /// Splits one CSV record, honouring double quotes (`""` inside quotes is a quote).
 fn split_record(line: &str) -> Result<Vec<String>, String> {
@@ -58,6 +105,21 @@ impl Columns {
             .into_iter()
             .map(|n| n.trim().to_string())
             .collect();
+        if let Some(unknown) = names.iter().find(|n| !COLUMNS.contains(&n.as_str())) {
+            return Err(err(unknown_column(unknown)));
+        }
+        if let Some((i, repeated)) = names
+            .iter()
+            .enumerate()
+            .find(|&(i, n)| names[..i].contains(n))
+        {
+            let first = names.iter().position(|n| n == repeated).unwrap_or(0);
+            return Err(err(format!(
+                "column `{repeated}` appears twice (columns {} and {})",
+                first + 1,
+                i + 1
+            )));
+        }
         let col = |name: &str| names.iter().position(|n| n == name);
         if let Some(required) = REQUIRED.iter().find(|r| col(r).is_none()) {
             return Err(err(format!(
@@ -203,10 +265,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn parses_required_optional_and_unknown_columns() {
-        let text = "time,domain,pitch_deg,slip,power_w,colour,rover\n\
-                    t1,loose_sand,5.5,0.12,30.5,red,r1\n\
-                    t2,\"sand, wet\",0,0,,blue,\n";
+    fn parses_required_and_optional_columns_in_any_order() {
+        let text = "time,domain,pitch_deg,slip,power_w,rover\n\
+                    t1,loose_sand,5.5,0.12,30.5,r1\n\
+                    t2,\"sand, wet\",0,0,,\n";
         let s = parse_samples(text).unwrap();
         assert_eq!(s.len(), 2);
         assert_eq!(s[0].domain, "loose_sand");
@@ -215,6 +277,46 @@ mod tests {
         assert_eq!(s[1].domain, "sand, wet");
         assert_eq!(s[1].power_w, None);
         assert_eq!(s[1].time.as_deref(), Some("t2"));
+    }
+
+    #[test]
+    fn unknown_and_repeated_columns_are_refused_naming_the_nearest() {
+        let refused = |header: &str| match parse_samples(&format!("{header}\n3,0.1,20\n")) {
+            Err(SampleError::Csv { line: 1, reason }) => reason,
+            other => panic!("{header}: {other:?}"),
+        };
+        assert_eq!(
+            refused("pitch_deg,slip,powr_w"),
+            "unknown column `powr_w`; did you mean `power_w`?"
+        );
+        assert_eq!(
+            refused("pitch_deg,slip,power"),
+            "unknown column `power`; did you mean `power_w`?"
+        );
+        assert_eq!(
+            refused("pitch_deg,slip,tme"),
+            "unknown column `tme`; did you mean `time`?"
+        );
+        assert_eq!(
+            refused("pitch_deg,slip,colour"),
+            "unknown column `colour` (known: domain, pitch_deg, roll_deg, roughness_m, \
+             slip, power_w, anchor, rover, time)"
+        );
+        assert_eq!(
+            refused("pitch_deg,slip,slip"),
+            "column `slip` appears twice (columns 2 and 3)"
+        );
+        assert_eq!(CSV_HEADER.trim_end(), COLUMNS.join(","));
+    }
+
+    #[test]
+    fn edit_distance_counts_insertions_deletions_and_substitutions() {
+        assert_eq!(edit_distance("", ""), 0);
+        assert_eq!(edit_distance("slip", "slip"), 0);
+        assert_eq!(edit_distance("tme", "time"), 1);
+        assert_eq!(edit_distance("power", "power_w"), 2);
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
+        assert_eq!(edit_distance("", "roll_deg"), 8);
     }
 
     #[test]

@@ -5,11 +5,35 @@
 pub mod csv;
 pub mod selection;
 
+use std::ops::RangeInclusive;
+
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 /// Pitch a sample may have, degrees.
-pub const PITCH_RANGE: std::ops::RangeInclusive<f64> = -90.0..=90.0;
+pub const PITCH_RANGE: RangeInclusive<f64> = -90.0..=90.0;
+/// Roll a sample may have, degrees.
+pub const ROLL_RANGE: RangeInclusive<f64> = -90.0..=90.0;
+/// Roughness (a plane fit's residual) a sample may have, metres: never
+/// negative, and a metre is beyond any window a wheeled rover drives.
+pub const ROUGHNESS_RANGE: RangeInclusive<f64> = 0.0..=1.0;
+/// Slip ratio a sample may have: 1 is a wheel spinning in place, below 0
+/// a wheel skidding downhill; past these is a unit or sign error.
+pub const SLIP_RANGE: RangeInclusive<f64> = -1.0..=1.5;
+/// Electric power a sample may have, W: negative is regeneration, and a
+/// megawatt is beyond the largest forestry or mining machine (power
+/// logged in mW would pass it).
+pub const POWER_RANGE: RangeInclusive<f64> = -100_000.0..=1_000_000.0;
+
+/// Each numeric field's physically plausible range, declared once: what
+/// intake checks and what the README and the API document list.
+pub const FIELD_RANGES: [(&str, RangeInclusive<f64>); 5] = [
+    ("pitch_deg", PITCH_RANGE),
+    ("roll_deg", ROLL_RANGE),
+    ("roughness_m", ROUGHNESS_RANGE),
+    ("slip", SLIP_RANGE),
+    ("power_w", POWER_RANGE),
+];
 
 /// A traversability index: each is a separate model.
 #[derive(
@@ -181,7 +205,8 @@ impl Sample {
         self.validate_values()
     }
 
-    /// Checks the numbers alone (finite, pitch in range, a measurement):
+    /// Checks the numbers alone (finite, within [`FIELD_RANGES`], a
+    /// measurement):
     /// what a file can be checked for before its owner labels it.
     pub fn validate_values(&self) -> Result<(), SampleError> {
         match self.value_error() {
@@ -207,9 +232,16 @@ impl Sample {
         {
             return Some((name, format!("is not finite ({v})")));
         }
-        if !PITCH_RANGE.contains(&self.pitch_deg) {
-            let reason = format!("{} is outside [-90, 90]", self.pitch_deg);
-            return Some(("pitch_deg", reason));
+        if let Some((name, v, range)) =
+            numbers
+                .into_iter()
+                .zip(FIELD_RANGES)
+                .find_map(|((name, v), (_, range))| {
+                    v.filter(|v| !range.contains(v)).map(|v| (name, v, range))
+                })
+        {
+            let reason = format!("{v} is outside [{}, {}]", range.start(), range.end());
+            return Some((name, reason));
         }
         if self.slip.is_none() && self.power_w.is_none() {
             return Some(("slip", "neither slip nor power_w is given".into()));

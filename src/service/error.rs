@@ -13,6 +13,10 @@ pub enum ServiceError {
     /// No such domain, mission or model.
     #[error("{0} not found")]
     NotFound(String),
+    /// A field of the request names a domain, mission or index that does
+    /// not exist (an unknown source, say).
+    #[error("not found: {0}")]
+    FieldNotFound(FieldError),
     /// The request is malformed or inconsistent; nothing was stored.
     #[error("invalid request: {0}")]
     Invalid(String),

@@ -83,7 +83,8 @@ impl Service {
             .ok_or_else(|| ServiceError::NotFound(format!("domain {name:?}")))
     }
 
-    /// Appends measured samples to a domain (created on first use), all or
+    /// Appends measured samples to an existing domain (a misspelt name
+    /// is not found, never a new domain: `put_domain` creates one), all or
     /// nothing, durable before it returns. Returns the domain's total.
     #[tracing::instrument(skip_all, fields(domain = name.as_str(), samples = batch.samples().len()))]
     pub fn ingest_domain_samples(
@@ -92,6 +93,7 @@ impl Service {
         batch: Batch,
     ) -> Result<Ingested, ServiceError> {
         let _change = self.library_change();
+        self.domain_record(name.as_str())?;
         let version = self.store.next_id()?;
         let appended = self.store.append_domain_samples(
             name.as_str(),

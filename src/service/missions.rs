@@ -36,9 +36,9 @@ impl Service {
         }
         if let Some((i, missing)) = sources.iter().enumerate().find(|(_, s)| !all.contains(s)) {
             // 404 like any other missing resource the request names.
-            return Err(ServiceError::NotFound(format!(
-                "sources[{i}]: source domain {:?} does not exist",
-                missing.as_str()
+            return Err(ServiceError::FieldNotFound(FieldError::new(
+                format!("sources[{i}]"),
+                format!("source domain {:?} does not exist", missing.as_str()),
             )));
         }
         self.check_source_features(&sources, &spec.features)?;

@@ -4,7 +4,7 @@
 use std::sync::Arc;
 
 use crate::domain::query::default_y_threshold;
-use crate::domain::{DomainName, MissionId};
+use crate::domain::{DomainName, FieldError, MissionId};
 use crate::engine::data::points;
 use crate::engine::mstgpr::MixturePrediction;
 use crate::engine::risk::{check_probability, cvar, label, p_risk};
@@ -31,7 +31,7 @@ impl Service {
         y_threshold: Option<f64>,
     ) -> Result<(Arc<ModelState>, faer::Mat<f64>, MixturePrediction), ServiceError> {
         if y_threshold.is_some_and(|t| !t.is_finite()) {
-            return Err(ServiceError::Invalid("y_threshold must be finite".into()));
+            return Err(FieldError::new("y_threshold", "must be finite").into());
         }
         let mission = self.mission(id)?;
         let index = self.model_index(&mission, index)?;
@@ -266,25 +266,37 @@ fn query(x: &[Vec<f64>], features: &[Feature]) -> Result<faer::Mat<f64>, Service
         )));
     }
     if x.is_empty() {
-        return Err(ServiceError::Invalid("no query points".into()));
+        return Err(FieldError::new("x", "no query points").into());
     }
     if let Some(i) = x.iter().position(|r| r.len() != features.len()) {
-        return Err(ServiceError::Invalid(format!(
-            "query point {i} has {} values; each point is [{}]",
-            x[i].len(),
-            names(features)
-        )));
+        return Err(FieldError::new(
+            format!("x[{i}]"),
+            format!(
+                "query point {i} has {} values; each point is [{}]",
+                x[i].len(),
+                names(features)
+            ),
+        )
+        .into());
     }
     if let Some(i) = x.iter().position(|r| r.iter().any(|v| !v.is_finite())) {
-        return Err(ServiceError::Invalid(format!(
-            "query point {i} has a value that is not finite"
-        )));
+        return Err(FieldError::new(
+            format!("x[{i}]"),
+            format!("query point {i} has a value that is not finite"),
+        )
+        .into());
     }
     if let Some(i) = x.iter().position(|r| !PITCH_RANGE.contains(&r[0])) {
-        return Err(ServiceError::Invalid(format!(
-            "query point {i} has pitch {} outside [-90, 90] degrees",
-            x[i][0]
-        )));
+        return Err(FieldError::new(
+            format!("x[{i}][0]"),
+            format!(
+                "query point {i} has pitch {} outside [{}, {}] degrees",
+                x[i][0],
+                PITCH_RANGE.start(),
+                PITCH_RANGE.end()
+            ),
+        )
+        .into());
     }
     Ok(points(x)?)
 }

@@ -52,7 +52,7 @@ pub fn fit_reference_on(
             index.name()
         )));
     }
-    let (x, y) = distinct_rows(&rows, index, domain.name.as_str(), features)?;
+    let (x, y) = model_rows(&rows, index, domain.name.as_str(), features)?;
     let measured = Dataset::new(&x, &y)?;
     let anchors: Vec<_> = domain
         .anchors
@@ -105,22 +105,21 @@ pub fn update_reference(
     if rows.is_empty() {
         return Ok(previous.clone());
     }
-    let (x, y) = distinct_rows(&rows, index, owner, &DEFAULT_FEATURES)?;
+    let (x, y) = model_rows(&rows, index, owner, &DEFAULT_FEATURES)?;
     let x = crate::engine::data::points(&x)?;
     Ok(previous.with_appended(x.as_ref(), &y, default_threads())?)
 }
 
-/// Inputs and outputs of `rows` with exact repetitions dropped: a batch
-/// sent twice (a rover retrying after a lost reply) must not double its
-/// weight, nor stop the model (the engine refuses repeated samples).
-/// Every sample must carry every feature: one without is named.
-fn distinct_rows(
+/// Inputs and outputs of the `rows` that carry `index`; a sample repeated
+/// exactly is two observations (a retried batch is kept out by its
+/// idempotency key before it is stored). Every sample must carry every
+/// feature: one without is named.
+fn model_rows(
     rows: &[&Sample],
     index: Index,
     owner: &str,
     features: &[Feature],
 ) -> Result<(Vec<Vec<f64>>, Vec<f64>), ServiceError> {
-    let mut seen = std::collections::HashSet::new();
     let (mut x, mut y) = (Vec::new(), Vec::new());
     for s in rows {
         let Some(v) = s.value(index) else { continue };
@@ -136,20 +135,8 @@ fn distinct_rows(
                 })
             })
             .collect::<Result<Vec<f64>, _>>()?;
-        let mut key: Vec<u64> = point.iter().map(|p| p.to_bits()).collect();
-        key.push(v.to_bits());
-        if seen.insert(key) {
-            x.push(point);
-            y.push(v);
-        }
-    }
-    if x.len() < rows.len() {
-        tracing::warn!(
-            owner,
-            index = index.name(),
-            repeated = rows.len() - x.len(),
-            "exactly repeated samples are used once"
-        );
+        x.push(point);
+        y.push(v);
     }
     Ok((x, y))
 }
@@ -202,7 +189,7 @@ pub fn train(
             ),
         );
     }
-    let (x, y) = match distinct_rows(&rows, index, mission.id.as_str(), &mission.features) {
+    let (x, y) = match model_rows(&rows, index, mission.id.as_str(), &mission.features) {
         Ok(rows) => rows,
         Err(e) => return keep_previous(ModelStatus::Failed, e.to_string()),
     };

@@ -104,6 +104,18 @@ impl TestApp {
         (status, r.json().await.unwrap_or(Value::Null))
     }
 
+    /// Creates an empty source domain (`PUT`), as posting samples needs.
+    pub async fn create_domain(&self, name: &str) {
+        let r = self
+            .client
+            .put(format!("{}/v1/domains/{name}", self.base))
+            .json(&serde_json::json!({}))
+            .send()
+            .await
+            .expect("request");
+        assert_eq!(r.status().as_u16(), 200, "PUT domain {name}");
+    }
+
     pub async fn post_csv(&self, path: &str, csv: &str) -> (u16, Value) {
         let r = self
             .client

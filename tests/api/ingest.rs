@@ -8,6 +8,7 @@ use crate::helpers::{fresh_dir, spawn_app};
 async fn bad_batches_are_refused_whole_and_store_nothing() {
     let dir = fresh_dir("bad");
     let mut app = spawn_app(dir.clone(), false).await;
+    app.create_domain("gravel").await;
     let good = json!({"pitch_deg": 3.0, "slip": 0.1, "power_w": 20.0});
     let (status, v) = app
         .post(
@@ -59,6 +60,7 @@ async fn acknowledged_samples_survive_a_restart() {
             |i| json!({"pitch_deg": i as f64, "slip": i as f64 / 30.0, "power_w": 20.0 + i as f64}),
         )
         .collect();
+    app.create_domain("loose_sand").await;
     let (status, _) = app
         .post("/v1/domains/loose_sand/samples", &json!({"samples": rows}))
         .await;

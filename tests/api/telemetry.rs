@@ -50,6 +50,8 @@ async fn streamed_telemetry_becomes_samples_and_a_model() {
         .await
         .unwrap()
         .into_inner();
+    // What a query point carries, in its order.
+    assert_eq!(mission.features, ["pitch_deg", "roll_deg"]);
     let profile = VehicleProfile::from_toml(PROFILE).unwrap();
     // Two climbs 10 s apart on two slopes: the windows between them have
     // no data.

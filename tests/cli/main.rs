@@ -517,3 +517,63 @@ fn the_feature_comparison_runs_on_a_terrain_library_and_refuses_others() {
         "{err}"
     );
 }
+
+#[test]
+fn process_dates_samples_from_the_start_time_and_refuses_a_log_on_its_own_clock() {
+    let dir = ScratchDir::new("cli-process");
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let log = format!("{root}/data/example/traverse.jsonl");
+    let vehicle = format!("{root}/data/example/rover.toml");
+    let out_csv = dir.join("example.csv");
+    let process = |extra: &[&str]| {
+        let mut args = vec![
+            "process",
+            "--log",
+            &log,
+            "--vehicle",
+            &vehicle,
+            "--domain",
+            "example_slope",
+            "--out",
+            out_csv.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        travd(&args)
+    };
+
+    // The example log counts seconds from its own start.
+    let refused = process(&[]);
+    assert!(!refused.status.success());
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(stderr.contains("--start-time"), "{stderr}");
+    assert!(!out_csv.exists(), "nothing written from a refused log");
+
+    let done = process(&["--start-time", "2026-12-21T09:30:00Z"]);
+    assert!(
+        done.status.success(),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+    let samples = travd::samples::csv::parse_samples(&std::fs::read_to_string(&out_csv).unwrap())
+        .expect("the written CSV parses");
+    assert_eq!(samples.len(), 11);
+    let times: Vec<f64> = samples
+        .iter()
+        .map(|s| {
+            travd::domain::SampleTime::parse("time", s.time.as_deref().unwrap())
+                .unwrap()
+                .unix_seconds()
+        })
+        .collect();
+    // 1797845400 s = 2026-12-21T09:30:00Z; windows of 1 s from there.
+    let start = 1_797_845_400.0;
+    assert!(
+        times.iter().all(|t| (start..start + 15.0).contains(t)),
+        "{times:?}"
+    );
+    assert!(
+        times.windows(2).all(|w| w[1] - w[0] >= 1.0 - 1e-9),
+        "{times:?}"
+    );
+}

@@ -141,6 +141,13 @@ fn the_document_states_the_limits_declared_in_code() {
         .unwrap();
     assert_eq!(page["schema"]["maximum"], MAX_SAMPLE_PAGE);
     assert_eq!(schemas["DomainName"]["pattern"], KEY_PATTERN);
+    for batch in ["MissionBatch", "DomainBatch"] {
+        let sample = &schemas[batch]["properties"]["samples"]["items"]["allOf"][0]["properties"];
+        for (name, range) in travd::samples::FIELD_RANGES {
+            assert_eq!(sample[name]["minimum"], *range.start(), "{batch} {name}");
+            assert_eq!(sample[name]["maximum"], *range.end(), "{batch} {name}");
+        }
+    }
     assert_eq!(
         schemas["MissionRequest"]["properties"]["seed"]["maximum"],
         travd::domain::mission::MAX_SEED
@@ -185,4 +192,19 @@ fn every_operation_names_its_scope_problems_and_request_id() {
     // 17 paths, 21 operations: the REST API of the README.
     assert_eq!(doc["paths"].as_object().unwrap().len(), 17);
     assert_eq!(operations, 21);
+}
+
+#[test]
+fn the_readme_lists_the_ranges_intake_checks() {
+    let readme = include_str!("../../README.md");
+    for (name, range) in travd::samples::FIELD_RANGES {
+        let row = readme
+            .lines()
+            .find(|l| l.starts_with(&format!("| `{name}` |")))
+            .unwrap_or_else(|| panic!("README has no range row for {name}"));
+        assert!(
+            row.ends_with(&format!("| {} | {} |", range.start(), range.end())),
+            "README's {name} row {row:?} is not {range:?}"
+        );
+    }
 }

@@ -5,6 +5,7 @@
 mod server;
 
 mod document;
+mod intake;
 #[cfg(feature = "otlp")]
 mod otlp;
 mod request_ids;

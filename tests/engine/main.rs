@@ -7,6 +7,7 @@ mod bad_input;
 mod export;
 mod learning;
 mod properties;
+mod repeated;
 mod sklearn_reference;
 mod sparse;
 mod transfer_identities;

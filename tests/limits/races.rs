@@ -52,7 +52,8 @@ async fn a_thousand_rounds_of_delete_append_and_create_leave_no_lost_append_and_
             ),
         );
         assert!(matches!(deleted, 204 | 409), "delete: {deleted}");
-        assert_eq!(appended, 200, "an append to a domain is always taken");
+        // An append is taken whole, or refused because the delete came first.
+        assert!(matches!(appended, 200 | 404), "append: {appended}");
         // A mission on a domain deleted first: its source is missing, 404.
         assert!(matches!(created, 201 | 404), "create: {created}");
         outcomes[0] += usize::from(deleted == 204);
@@ -69,6 +70,11 @@ async fn a_thousand_rounds_of_delete_append_and_create_leave_no_lost_append_and_
                 .filter(|s| s["rover"] == rover)
                 .count();
             assert_eq!(ours, 2, "round {round}: {listed}");
+            assert_eq!(
+                appended, 200,
+                "round {round}: refused by a domain that stays"
+            );
+            assert_eq!(deleted, 409, "round {round}: deleted yet still listed");
             outcomes[1] += 1;
         } else {
             assert_eq!(exists, 404);

@@ -32,18 +32,24 @@ const JUDGED: Duration = Duration::from_secs(40);
 /// Each end of the judged window whose mean under load is printed.
 const ENDS: usize = 20;
 /// Load before the soak's clock starts: the store's structures and the
-/// allocator's arenas reach their working size, the mission its 400
+/// allocator's arenas reach their working size, the mission its [`WINDOW`]
 /// samples of training window. After 20 s the level was still rising by
 /// 6-9% in the next 40 s (sled's bookkeeping per write, README "Limits").
 const WARM_UP: Duration = Duration::from_secs(60);
-/// How long the server is left without calls before memory is read at
-/// rest: a retrain under load takes about a second, a trim runs each.
+/// How long the server is left without calls, once its retrain has ended,
+/// before memory is read at rest: a trim runs each second.
 const SETTLE: Duration = Duration::from_secs(4);
 /// Readings at rest, a second apart, of which the lowest is the level.
 const AT_REST_READINGS: usize = 4;
 /// The store's page cache in MiB: small, so that it is full by the end of
 /// the warm-up and what it holds cannot pass for a trend.
 const CACHE_MIB: &str = "4";
+/// The mission's training window: 60 samples, so that retrains under load
+/// stay short and many versions are published in the window (each a
+/// chance to leak). At the default 400 a debug build's retrain takes tens
+/// of seconds and its models hold some 100 MB each, a level that is the
+/// model's size rather than a trend.
+const WINDOW: &str = "60";
 /// What sled may keep in memory per batch stored: it holds a record of
 /// every page, paged out or not, and appends add pages. heaptrack over
 /// 60-s and 170-s soaks put the growth between them in sled's node copies
@@ -70,6 +76,8 @@ struct Tally {
     first_errors: std::sync::Mutex<Vec<String>>,
     /// While set, clients make no calls (memory is read at rest).
     paused: std::sync::atomic::AtomicBool,
+    /// Once set, clients end their loops.
+    stopped: std::sync::atomic::AtomicBool,
 }
 
 impl Tally {
@@ -146,19 +154,18 @@ async fn ready_mission(server: &Server, client: &reqwest::Client) -> String {
     id
 }
 
-/// One client's loop until `end`: its kind is `slot % 4`.
+/// One client's loop until the soak stops: its kind is `slot % 4`.
 async fn client_loop(
     slot: usize,
     server: Arc<Server>,
     mission: String,
     channel: tonic::transport::Channel,
     tally: Arc<Tally>,
-    end: Instant,
 ) {
     let http = reqwest::Client::new();
     let kind = slot % 4;
     let mut round = 0u64;
-    while Instant::now() < end {
+    while !tally.stopped.load(Ordering::Relaxed) {
         if tally.paused.load(Ordering::Relaxed) {
             tokio::time::sleep(Duration::from_millis(20)).await;
             continue;
@@ -254,15 +261,22 @@ async fn watch_once(channel: &tonic::transport::Channel, mission: &str) -> Resul
 async fn sixty_four_mixed_clients_for_a_minute_no_errors_and_flat_memory() {
     travd::api::tls::install_default_provider();
     let client = reqwest::Client::new();
-    let mut server = Server::start_fresh("limits-soak", &["--demo", "--cache-mib", CACHE_MIB]);
+    let mut server = Server::start_fresh(
+        "limits-soak",
+        &[
+            "--demo",
+            "--cache-mib",
+            CACHE_MIB,
+            "--max-target-samples",
+            WINDOW,
+        ],
+    );
     server.wait_up(&client).await;
     let mission = ready_mission(&server, &client).await;
     let server = Arc::new(server);
     let channel = grpc_channel(&server).await;
     let tally = Arc::new(Tally::default());
     let length = soak_length();
-    let start = Instant::now() + WARM_UP;
-    let end = start + length;
     let clients: Vec<_> = (0..CLIENTS)
         .map(|slot| {
             tokio::spawn(client_loop(
@@ -271,27 +285,27 @@ async fn sixty_four_mixed_clients_for_a_minute_no_errors_and_flat_memory() {
                 mission.clone(),
                 channel.clone(),
                 tally.clone(),
-                end,
             ))
         })
         .collect();
-    tokio::time::sleep_until(start.into()).await;
-    let mut resident = Vec::new();
-    let mut settled_first = None;
-    while Instant::now() < end {
+    // The judged window's readings, one a second; it begins once the
+    // server has settled, however long its retrain took.
+    tokio::time::sleep(WARM_UP + length - JUDGED).await;
+    tally.paused.store(true, Ordering::Relaxed);
+    let settled_first = settled(&server, &mission).await;
+    let batches_before = tally.ingest.load(Ordering::Relaxed);
+    tally.paused.store(false, Ordering::Relaxed);
+    let window = Instant::now();
+    let mut judged = Vec::new();
+    while window.elapsed() < JUDGED {
         tokio::time::sleep(Duration::from_secs(1)).await;
-        if settled_first.is_none() && Instant::now() + JUDGED >= end {
-            tally.paused.store(true, Ordering::Relaxed);
-            settled_first = Some((settled(&server).await, tally.ingest.load(Ordering::Relaxed)));
-            tally.paused.store(false, Ordering::Relaxed);
-        }
-        resident.push((start.elapsed(), server.memory_kb().0));
+        judged.push(server.memory_kb().0);
     }
+    tally.stopped.store(true, Ordering::Relaxed);
     for task in clients {
         task.await.unwrap();
     }
-    let (settled_first, batches_before) = settled_first.expect("the judged window began");
-    let settled_last = settled(&server).await;
+    let settled_last = settled(&server, &mission).await;
     let batches = tally.ingest.load(Ordering::Relaxed) - batches_before;
     let heap_growth = settled_last.heap_bytes as f64 - settled_first.heap_bytes as f64;
     let allowed =
@@ -299,11 +313,6 @@ async fn sixty_four_mixed_clients_for_a_minute_no_errors_and_flat_memory() {
     let change = |before: u64, after: u64| (after as f64 / before as f64 - 1.0) * 100.0;
     let heap_trend = change(settled_first.heap_bytes, settled_last.heap_bytes);
     let resident_trend = change(settled_first.resident_kb, settled_last.resident_kb);
-    let judged: Vec<u64> = resident
-        .iter()
-        .filter(|(at, _)| *at + JUDGED >= length)
-        .map(|(_, kb)| *kb)
-        .collect();
     let (low, high) = (*judged.iter().min().unwrap(), *judged.iter().max().unwrap());
     let mean = |kb: &[u64]| kb.iter().sum::<u64>() as f64 / kb.len() as f64;
     let first = mean(&judged[..ENDS]);
@@ -331,10 +340,7 @@ async fn sixty_four_mixed_clients_for_a_minute_no_errors_and_flat_memory() {
         settled_first.resident_kb,
         settled_last.resident_kb,
     );
-    eprintln!(
-        "resident kB per second: {:?}",
-        resident.iter().map(|r| r.1).collect::<Vec<_>>()
-    );
+    eprintln!("resident kB per second of the judged window: {judged:?}");
     assert_eq!(
         load(&tally.errors),
         0,
@@ -360,13 +366,31 @@ struct AtRest {
 }
 
 /// Memory once the clients are idle and the server has settled: the calls
-/// in flight answered, the retrain the last batch asked for done and the
-/// heap trimmed (each second). Each figure is the floor of
+/// in flight answered, the retrain the last batch asked for done (neither
+/// model reports `training`: a retrain under the debug build outlasts any
+/// fixed pause) and the heap trimmed (each
+/// second). Each figure is the floor of
 /// [`AT_REST_READINGS`] readings a second apart: a retrain still finishing
 /// lifts one reading by several MB, while anything retained for good lifts
 /// the floor too.
-async fn settled(server: &Server) -> AtRest {
+async fn settled(server: &Server, mission: &str) -> AtRest {
     let client = reqwest::Client::new();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    for index in ["slip", "power"] {
+        let url = format!("{}/v1/missions/{mission}/models/{index}", server.base);
+        loop {
+            let (status, model) = send(&client, Method::GET, url.clone(), None).await;
+            assert_eq!(status, 200, "{model}");
+            if model["status"] != "training" {
+                break;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "the retrain never ended: {model}"
+            );
+            tokio::time::sleep(Duration::from_millis(200)).await;
+        }
+    }
     tokio::time::sleep(SETTLE).await;
     let mut floor = AtRest {
         heap_bytes: u64::MAX,

@@ -151,6 +151,13 @@ async fn a_large_library_and_a_long_mission_stay_fast_and_small() {
     server.wait_up(&client).await;
     let base = server.base.clone();
     let mut rng = Rng(7);
+    let r = client
+        .put(format!("{base}/v1/domains/big"))
+        .json(&json!({}))
+        .send()
+        .await
+        .expect("PUT answers");
+    assert_eq!(r.status(), 200, "PUT domain big");
 
     let posted = Instant::now();
     let v = post_csv(

@@ -69,6 +69,7 @@ pub fn mission_to(m: &Mission) -> pb::Mission {
             })
             .collect(),
         seed: m.seed,
+        features: m.features.iter().map(|f| f.name().into()).collect(),
     }
 }
 

@@ -7,7 +7,9 @@ use crate::service::ServiceError;
 impl From<ServiceError> for Status {
     fn from(e: ServiceError) -> Self {
         match &e {
-            ServiceError::NotFound(_) => Status::not_found(e.to_string()),
+            ServiceError::NotFound(_) | ServiceError::FieldNotFound(_) => {
+                Status::not_found(e.to_string())
+            }
             ServiceError::Invalid(_)
             | ServiceError::Field(_)
             | ServiceError::Samples(_)

@@ -93,8 +93,9 @@ async fn delete_domain(
     Ok(StatusCode::NO_CONTENT)
 }
 
-/// Append measured samples to a domain (all or nothing), as JSON or CSV;
-/// its reference GPRs refit in the background.
+/// Append measured samples to an existing domain (all or nothing), as
+/// JSON or CSV; its reference GPRs refit in the background. A domain that
+/// does not exist is 404: `PUT /v1/domains/{name}` creates one.
 #[utoipa::path(post, path = "/v1/domains/{name}/samples", tag = "domains",
     operation_id = "appendDomainSamples", security(("bearer" = ["admin"])),
     params(("name" = DomainName, Path, description = "Domain name"),

@@ -58,7 +58,9 @@ impl From<ServiceError> for ApiError {
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let (status, title) = match &self.0 {
-            ServiceError::NotFound(_) => (StatusCode::NOT_FOUND, "not found"),
+            ServiceError::NotFound(_) | ServiceError::FieldNotFound(_) => {
+                (StatusCode::NOT_FOUND, "not found")
+            }
             ServiceError::Invalid(_)
             | ServiceError::Field(_)
             | ServiceError::Samples(_)
@@ -84,7 +86,7 @@ impl IntoResponse for ApiError {
         // RFC 9457 extension member: which field, for clients that point
         // at it in a form.
         let field = match &self.0 {
-            ServiceError::Field(f) => Some(f.field.clone()),
+            ServiceError::Field(f) | ServiceError::FieldNotFound(f) => Some(f.field.clone()),
             _ => None,
         };
         let mut response = respond(status, title, detail, field);

@@ -23,7 +23,7 @@ use crate::domain::mission::SUPPORTED_FEATURES;
 use crate::domain::names::KEY_PATTERN;
 use crate::domain::query::MAX_POINT_COORDINATES;
 use crate::domain::{MAX_BATCH, MAX_ROVER_LEN};
-use crate::samples::{PITCH_RANGE, Sample};
+use crate::samples::{FIELD_RANGES, PITCH_RANGE, Sample};
 use crate::service::MAX_QUERY_POINTS;
 
 /// A problem answer, with the headers the server adds to that status
@@ -143,10 +143,15 @@ fn sample_schema(kind: SampleUse) -> Schema {
     object.properties.insert("rover".into(), rover.into());
     let pitch = ObjectBuilder::new()
         .schema_type(Type::Number)
-        .minimum(Some(*PITCH_RANGE.start()))
-        .maximum(Some(*PITCH_RANGE.end()))
         .description(Some("Terrain pitch, degrees"));
     object.properties.insert("pitch_deg".into(), pitch.into());
+    // Every number's plausible range, as intake checks it.
+    for (name, range) in FIELD_RANGES {
+        if let Some(RefOr::T(Schema::Object(field))) = object.properties.get_mut(name) {
+            field.minimum = Some((*range.start()).into());
+            field.maximum = Some((*range.end()).into());
+        }
+    }
     let domain = match kind {
         SampleUse::Mission => Some(
             ObjectBuilder::new()

@@ -1,35 +1,47 @@
 //! The Monte Carlo half of a route's evaluation (method.md §11.3): draws
 //! of the whole route from the joint predictives, draws of one segment
-//! from its marginals, and the statistics of sorted draws.
+//! from its terrains' marginals, and the statistics of sorted draws.
 
 use super::{INTERVAL_LEVEL, RouteSettings, STUCK_SLIP, Segment, Spread, Terrain, segment_time};
 use crate::engine::joint::MixtureSampler;
 use crate::engine::mixture::Mixture;
 use crate::engine::rng::SeededRng;
 
-/// Energy = power x time over draws of the segment's own slip and power
-/// mixtures (the two indices' models are independent, §11.2).
+/// Energy = power x time over draws of the segment alone (method.md
+/// §11.3): per draw one terrain from the segment's probabilities, then
+/// that terrain's slip and power, so that their coupling through the
+/// terrain (sand: high slip and high power) is kept as in the route's
+/// totals; given the terrain the two indices' models are independent
+/// (§11.2). `None` when a terrain has no power model.
 pub(super) fn segment_energy(
     j: usize,
     s: &Segment,
-    slip: &Mixture,
-    power: &Mixture,
+    terrains: &[Terrain],
     settings: &RouteSettings,
-) -> Spread {
+) -> Option<Spread> {
+    let observed = settings.noise.observed();
+    let on_terrain: Vec<(Mixture, Mixture)> = s
+        .terrain
+        .iter()
+        .map(|&(t, _)| {
+            let power = terrains[t].power.as_ref()?.marginal(j, observed);
+            Some((terrains[t].slip.marginal(j, observed), power))
+        })
+        .collect::<Option<_>>()?;
     let mut rng = SeededRng::fork(settings.seed, 1 + j as u64);
     let mut energy: Vec<f64> = (0..settings.samples)
         .map(|_| {
-            let t = segment_time(
-                s.length_m,
-                settings.speed_m_s,
-                s.descent,
-                draw(slip, &mut rng),
-            );
+            let (slip, power) = &on_terrain[pick_position(&s.terrain, &mut rng)];
+            let slip = draw(slip, &mut rng);
+            if !s.descent && slip >= STUCK_SLIP {
+                return f64::INFINITY;
+            }
+            let t = segment_time(s.length_m, settings.speed_m_s, s.descent, slip);
             draw(power, &mut rng) * t
         })
         .collect();
     energy.sort_by(f64::total_cmp);
-    spread(&energy)
+    Some(spread(&energy))
 }
 
 fn draw(m: &Mixture, rng: &mut SeededRng) -> f64 {
@@ -124,17 +136,23 @@ pub(super) fn draw_route(
 }
 
 fn pick_terrain(terrain: &[(usize, f64)], rng: &mut SeededRng) -> usize {
-    if let [(t, _)] = terrain {
-        return *t;
+    terrain[pick_position(terrain, rng)].0
+}
+
+/// Where in `terrain` a draw from its probabilities lands (no draw for a
+/// single terrain).
+fn pick_position(terrain: &[(usize, f64)], rng: &mut SeededRng) -> usize {
+    if terrain.len() == 1 {
+        return 0;
     }
     let mut u = rng.uniform();
-    for &(t, p) in terrain {
+    for (i, &(_, p)) in terrain.iter().enumerate() {
         u -= p;
         if u < 0.0 {
-            return t;
+            return i;
         }
     }
-    terrain[terrain.len() - 1].0
+    terrain.len() - 1
 }
 
 /// The q-quantile of sorted draws, linearly interpolated (infinite when

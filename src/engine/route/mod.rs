@@ -122,7 +122,8 @@ pub struct SegmentEvaluation {
     /// `length / (speed (1 - E[slip]))`: the time at the mean slip (Endo
     /// et al.'s plug-in cost; the mean time itself is infinite, §11.2).
     pub time_at_mean_slip_s: f64,
-    /// Energy (J), by Monte Carlo of the segment's slip and power.
+    /// Energy (J), by Monte Carlo of the segment's terrain, then that
+    /// terrain's slip and power.
     pub energy_j: Option<Spread>,
 }
 
@@ -359,9 +360,10 @@ fn segment(
             )
         }
     };
-    let energy_j = match (with_energy, &slip, &power) {
-        (true, Some(slip), Some(power)) => Some(segment_energy(j, s, slip, power, settings)),
-        _ => None,
+    let energy_j = if with_energy {
+        segment_energy(j, s, terrains, settings)
+    } else {
+        None
     };
     SegmentEvaluation {
         slip: slip_spread,

@@ -378,6 +378,73 @@ fn a_terrain_classifiers_probabilities_mix_the_terrains() {
     );
 }
 
+/// A segment that is sand (slip 0.5, 60 W) with probability 0.3 and
+/// gravel (slip 0, 20 W) otherwise, 10 m at 0.1 m/s: 12,000 J on sand
+/// (200 s), 2,000 J on gravel (100 s), nothing in between. Drawing slip
+/// and power each from its own mixture would put 42% of the draws on
+/// 4,000 and 6,000 J and the median at 4,000.
+#[test]
+fn a_segments_energy_keeps_slip_and_power_on_one_terrain() {
+    let terrains = [
+        Terrain {
+            slip: fixed(&[0.5]),
+            power: Some(fixed(&[60.0])),
+        },
+        Terrain {
+            slip: fixed(&[0.0]),
+            power: Some(fixed(&[20.0])),
+        },
+    ];
+    let mixed = Segment {
+        length_m: 10.0,
+        descent: false,
+        terrain: vec![(0, 0.3), (1, 0.7)],
+    };
+    let route = evaluate(&[mixed], &terrains, &settings(Noise::Latent)).expect("route");
+    let segment = route.segments[0].energy_j.expect("energy");
+    let whole = route.energy_j.expect("energy");
+    for e in [segment, whole] {
+        assert_eq!((e.lower, e.median, e.upper), (2_000.0, 2_000.0, 12_000.0));
+    }
+}
+
+/// The same with spread on each terrain: the segment's energy interval is
+/// the one-segment route's, to Monte Carlo error (different draws).
+#[test]
+fn a_segments_energy_interval_is_the_one_segment_routes() {
+    let spread = |slip: (f64, f64), power: (f64, f64)| Terrain {
+        slip: JointMixture::single(JointGaussian::new(
+            vec![slip.0],
+            Mat::from_fn(1, 1, |_, _| slip.1 * slip.1),
+            vec![0.0],
+        )),
+        power: Some(JointMixture::single(JointGaussian::new(
+            vec![power.0],
+            Mat::from_fn(1, 1, |_, _| power.1 * power.1),
+            vec![0.0],
+        ))),
+    };
+    let terrains = [
+        spread((0.45, 0.05), (60.0, 5.0)),
+        spread((0.05, 0.02), (20.0, 2.0)),
+    ];
+    let mixed = Segment {
+        length_m: 10.0,
+        descent: false,
+        terrain: vec![(0, 0.4), (1, 0.6)],
+    };
+    let route = evaluate(&[mixed], &terrains, &settings(Noise::Latent)).expect("route");
+    let segment = route.segments[0].energy_j.expect("energy");
+    let whole = route.energy_j.expect("energy");
+    let near = |a: f64, b: f64| (a - b).abs() <= 0.03 * b;
+    assert!(near(segment.lower, whole.lower), "{segment:?} vs {whole:?}");
+    assert!(
+        near(segment.median, whole.median),
+        "{segment:?} vs {whole:?}"
+    );
+    assert!(near(segment.upper, whole.upper), "{segment:?} vs {whole:?}");
+}
+
 #[test]
 fn bad_settings_are_refused() {
     let t = || Terrain {
