@@ -99,6 +99,11 @@ pub struct Mission {
     pub name: MissionName,
     /// Source domains, each once.
     pub sources: Vec<DomainName>,
+    /// Whether `sources` is the library's default (every domain at
+    /// creation) rather than a list the client named: then, per index, a
+    /// source without samples of that index is left out of its model
+    /// instead of stopping it.
+    pub default_sources: bool,
     /// Modelled indices and their settings (at least one).
     pub indices: BTreeMap<Index, IndexSettings>,
     /// Model inputs.

@@ -40,9 +40,21 @@ pub enum ServiceError {
     /// Valid credentials without the needed scope.
     #[error("forbidden: {0}")]
     Forbidden(String),
+    /// A field of the request names something whose state does not allow
+    /// it (a source domain without samples of a modelled index).
+    #[error("conflict: {0}")]
+    FieldConflict(FieldError),
     /// The model is not ready to answer.
     #[error("model not ready: {0}")]
     NotReady(String),
+    /// A source domain holds no samples of an index a model needs.
+    #[error("model not ready: domain {domain} has no {index} samples")]
+    NoSamples {
+        /// The domain.
+        domain: String,
+        /// The index's name.
+        index: &'static str,
+    },
     /// Samples were refused; nothing was stored.
     #[error(transparent)]
     Samples(SampleError),

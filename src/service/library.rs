@@ -260,7 +260,9 @@ impl Service {
             }
             Err(e) => {
                 let status = match e {
-                    ServiceError::NotReady(_) => ModelStatus::InsufficientData,
+                    ServiceError::NotReady(_) | ServiceError::NoSamples { .. } => {
+                        ModelStatus::InsufficientData
+                    }
                     _ => ModelStatus::Failed,
                 };
                 self.references
@@ -416,7 +418,7 @@ impl Service {
     pub fn refit_domain(&self, name: &DomainName) -> Result<(), ServiceError> {
         for index in INDICES {
             match self.reference(name.as_str(), index) {
-                Ok(_) | Err(ServiceError::NotReady(_)) => {}
+                Ok(_) | Err(ServiceError::NotReady(_) | ServiceError::NoSamples { .. }) => {}
                 // Deleted meanwhile: nothing to fit.
                 Err(ServiceError::NotFound(_)) => return Ok(()),
                 Err(e) => return Err(e),

@@ -16,6 +16,13 @@ use super::training::{TargetSamples, train};
 use super::views::{ModelView, SamplePage};
 use super::{Ingested, Service};
 
+/// What a retrain conditions on: the references it uses, and the data
+/// version of every source of the mission (used or left out).
+struct ModelSources {
+    used: Vec<(String, Arc<GpModel>)>,
+    versions: BTreeMap<String, u64>,
+}
+
 /// Samples a page holds when no limit is asked for.
 pub const DEFAULT_SAMPLE_PAGE: usize = 1_000;
 /// Most samples one page may hold.
@@ -28,6 +35,7 @@ impl Service {
     pub fn create_mission(&self, spec: MissionSpec) -> Result<Mission, ServiceError> {
         let _change = self.library_change();
         let all: Vec<_> = self.store.domains()?.into_iter().map(|d| d.name).collect();
+        let default_sources = spec.sources.is_none();
         let sources = spec.sources.unwrap_or_else(|| all.clone());
         if sources.is_empty() {
             return Err(ServiceError::Conflict(
@@ -42,10 +50,14 @@ impl Service {
             )));
         }
         self.check_source_features(&sources, &spec.features)?;
+        if !default_sources {
+            self.check_named_sources(&sources, &spec.indices)?;
+        }
         let mission = Mission {
             id: MissionId::from_sequence(self.store.next_mission_number()?),
             name: spec.name,
             sources,
+            default_sources,
             indices: spec.indices,
             features: spec.features,
             seed: spec.seed,
@@ -77,6 +89,33 @@ impl Service {
                     "features: sources without {} on every sample: {} (leave them out or the feature)",
                     feature.name(),
                     lacking.join(", ")
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// Refuses a named source without samples of a modelled index, naming
+    /// it: its index's model could not be trained (a default source is
+    /// left out instead).
+    fn check_named_sources(
+        &self,
+        sources: &[DomainName],
+        indices: &BTreeMap<Index, crate::domain::IndexSettings>,
+    ) -> Result<(), ServiceError> {
+        for (i, s) in sources.iter().enumerate() {
+            let samples = self.store.domain_samples(s.as_str())?;
+            if let Some(index) = indices
+                .keys()
+                .find(|&&index| !samples.iter().any(|x| x.value(index).is_some()))
+            {
+                return Err(ServiceError::FieldConflict(FieldError::new(
+                    format!("sources[{i}]"),
+                    format!(
+                        "source domain {:?} has no {} samples: add some, or leave it out",
+                        s.as_str(),
+                        index.name()
+                    ),
                 )));
             }
         }
@@ -217,6 +256,15 @@ impl Service {
             }),
             None => None,
         };
+        let left_out = match &state.export {
+            Some(e) => mission
+                .sources
+                .iter()
+                .filter(|s| !e.components.iter().any(|c| c.source == s.as_str()))
+                .map(ToString::to_string)
+                .collect(),
+            None => Vec::new(),
+        };
         Ok(ModelView {
             version: state.version,
             status: state.status,
@@ -224,6 +272,7 @@ impl Service {
             error: state.error.clone(),
             trained_at: state.trained_at,
             history: state.history.clone(),
+            left_out,
             model,
         })
     }
@@ -259,25 +308,21 @@ impl Service {
             self.models.settle(id, index);
             return Ok(());
         }
-        let mut versions = BTreeMap::new();
-        let sources: Result<Vec<(String, Arc<GpModel>)>, ServiceError> = mission
-            .sources
-            .iter()
-            .map(|s| {
-                let r = self.reference_on(s.as_str(), index, &mission.features)?;
-                versions.insert(s.to_string(), r.data_version);
-                Ok((s.to_string(), r.model))
-            })
-            .collect();
+        let sources = self.model_sources(&mission, index);
         let next = match sources {
-            Ok(sources) => {
+            Ok(sources) if sources.used.is_empty() => ModelState {
+                status: ModelStatus::InsufficientData,
+                error: Some(format!("no source domain has {} samples yet", index.name())),
+                ..(*previous).clone()
+            },
+            Ok(ModelSources { used, versions }) => {
                 let target = TargetSamples {
                     recent: self
                         .store
                         .recent_mission_samples(id, self.settings.max_target_samples)?,
                     stored: have,
                 };
-                train(&mission, index, &sources, versions, &target, &previous)
+                train(&mission, index, &used, versions, &target, &previous)
             }
             Err(e) => ModelState {
                 status: ModelStatus::Failed,
@@ -318,6 +363,28 @@ impl Service {
         tracing::info!(mission = id, index = index.name(), version = next.version, status = ?next.status, "model trained");
         self.models.set(id, index, next);
         Ok(())
+    }
+
+    /// The references a retrain of `index` conditions on, and the data
+    /// version of every source of the mission: a default source without
+    /// samples of `index` is left out, its version kept so that its first
+    /// samples bring it in.
+    fn model_sources(&self, mission: &Mission, index: Index) -> Result<ModelSources, ServiceError> {
+        let mut used = Vec::new();
+        let mut versions = BTreeMap::new();
+        for s in &mission.sources {
+            match self.reference_on(s.as_str(), index, &mission.features) {
+                Ok(r) => {
+                    versions.insert(s.to_string(), r.data_version);
+                    used.push((s.to_string(), r.model));
+                }
+                Err(ServiceError::NoSamples { .. }) if mission.default_sources => {
+                    versions.insert(s.to_string(), self.domain_record(s.as_str())?.data_version);
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(ModelSources { used, versions })
     }
 
     /// The current data version of each of the mission's sources.

@@ -46,11 +46,10 @@ pub fn fit_reference_on(
         .filter(|s| s.value(index).is_some())
         .collect();
     if rows.is_empty() {
-        return Err(ServiceError::NotReady(format!(
-            "domain {} has no {} samples",
-            domain.name,
-            index.name()
-        )));
+        return Err(ServiceError::NoSamples {
+            domain: domain.name.to_string(),
+            index: index.name(),
+        });
     }
     let (x, y) = model_rows(&rows, index, domain.name.as_str(), features)?;
     let measured = Dataset::new(&x, &y)?;

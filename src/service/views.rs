@@ -51,6 +51,9 @@ pub struct ModelView {
     pub trained_at: Option<f64>,
     /// Every version so far, oldest first.
     pub history: Vec<VersionInfo>,
+    /// The mission's default sources the current version does not use:
+    /// they held no samples of this index when it was trained.
+    pub left_out: Vec<String>,
     /// The model export, without or with training data.
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(value_type = Option<Object>)]

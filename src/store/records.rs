@@ -93,6 +93,9 @@ pub(super) struct MissionRecord {
     pub id: String,
     name: String,
     sources: Vec<String>,
+    /// Records written before it: their sources were used as named.
+    #[serde(default)]
+    default_sources: bool,
     indices: BTreeMap<Index, IndexSettingsRecord>,
     features: Vec<Feature>,
     seed: u64,
@@ -105,6 +108,7 @@ impl Record for MissionRecord {
             id: m.id.to_string(),
             name: m.name.to_string(),
             sources: m.sources.iter().map(ToString::to_string).collect(),
+            default_sources: m.default_sources,
             indices: m
                 .indices
                 .iter()
@@ -147,6 +151,7 @@ impl Record for MissionRecord {
             id: MissionId::parse("id", &self.id).map_err(reason)?,
             name: MissionName::parse("name", &self.name).map_err(reason)?,
             sources,
+            default_sources: self.default_sources,
             indices,
             features: self.features,
             seed: self.seed,

@@ -68,9 +68,7 @@ async fn a_tiny_curve_step_is_named_not_an_empty_curve() {
         .send()
         .await
         .unwrap();
-    let (_, m) = app
-        .post("/v1/missions", &json!({"name": "m", "sources": ["gravel"]}))
-        .await;
+    let (_, m) = app.post("/v1/missions", &json!({"name": "m"})).await;
     let id = m["id"].as_str().unwrap();
     let (status, problem) = app
         .get(&format!("/v1/missions/{id}/curve?step=1e-300"))

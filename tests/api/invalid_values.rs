@@ -230,12 +230,7 @@ async fn both_transports_refuse_the_same_values_naming_the_same_field() {
     let mut app = spawn_app(dir.clone(), false).await;
     let (status, v) = send_rest(&app, "PUT", "/v1/domains/gravel", &json!({})).await;
     assert_eq!(status, 200, "{v}");
-    let (status, mission) = app
-        .post(
-            "/v1/missions",
-            &json!({"name": "target", "sources": ["gravel"]}),
-        )
-        .await;
+    let (status, mission) = app.post("/v1/missions", &json!({"name": "target"})).await;
     assert_eq!(status, 201, "{mission}");
     let id = mission["id"].as_str().unwrap().to_string();
     let channel = grpc_channel(&app).await;
@@ -320,7 +315,7 @@ async fn times_are_stored_in_one_normalised_form_whatever_the_transport() {
     let (_, mission) = app
         .post(
             "/v1/missions",
-            &json!({"name": "t", "sources": ["gravel"], "indices": {"slip": {}}}),
+            &json!({"name": "t", "indices": {"slip": {}}}),
         )
         .await;
     let id = mission["id"].as_str().unwrap().to_string();

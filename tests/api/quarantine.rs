@@ -22,12 +22,7 @@ async fn undecodable_records_are_quarantined_and_everything_else_is_served() {
     assert_eq!(status, 200, "{:?}", v.text().await);
     let mut ids = Vec::new();
     for name in ["first", "second"] {
-        let (status, m) = app
-            .post(
-                "/v1/missions",
-                &json!({"name": name, "sources": ["gravel"]}),
-            )
-            .await;
+        let (status, m) = app.post("/v1/missions", &json!({"name": name})).await;
         assert_eq!(status, 201, "{m}");
         ids.push(m["id"].as_str().unwrap().to_string());
     }

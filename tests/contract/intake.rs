@@ -229,3 +229,95 @@ async fn bad_batches_are_refused_naming_the_field_and_store_nothing() {
         refused.message()
     );
 }
+
+#[tokio::test]
+async fn a_default_source_without_samples_is_left_out_and_a_named_one_refused() {
+    travd::api::tls::install_default_provider();
+    let http = reqwest::Client::new();
+    let mut server = Server::start_fresh("contract-intake-empty", &["--demo"]);
+    server.wait_up(&http).await;
+    let base = server.base.clone();
+    let put = http
+        .put(format!("{base}/v1/domains/basalt3"))
+        .json(&json!({}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(put.status(), 200);
+
+    // Named, the empty domain is refused by its place in the list.
+    let reply = http
+        .post(format!("{base}/v1/missions"))
+        .json(&json!({"name": "named", "sources": ["gravel", "basalt3"]}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(reply.status(), 409);
+    let problem: Value = reply.json().await.unwrap();
+    assert_eq!(problem["field"], "sources[1]", "{problem}");
+    let refused = MissionsClient::new(grpc_channel(&server).await)
+        .create_mission(pb::CreateMissionRequest {
+            name: "named".into(),
+            sources: Some(pb::SourceList {
+                names: vec!["gravel".into(), "basalt3".into()],
+            }),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(refused.code(), tonic::Code::FailedPrecondition);
+    assert!(
+        refused.message().contains("sources[1]"),
+        "{}",
+        refused.message()
+    );
+    let missions = json_of(http.get(format!("{base}/v1/missions"))).await;
+    assert_eq!(missions.as_array().map(Vec::len), Some(0), "{missions}");
+
+    // By default every domain is a source; the empty one is left out.
+    let mission = json_of(
+        http.post(format!("{base}/v1/missions"))
+            .json(&json!({"name": "default", "indices": {"slip": {}}, "seed": 1})),
+    )
+    .await;
+    assert_eq!(mission["default_sources"], true, "{mission}");
+    assert!(
+        mission["sources"]
+            .as_array()
+            .unwrap()
+            .contains(&json!("basalt3")),
+        "{mission}"
+    );
+    let id = mission["id"].as_str().unwrap();
+    let samples: Vec<Value> = (0..10)
+        .map(|i| json!({"pitch_deg": f64::from(i) * 0.5, "slip": 0.05 + 0.01 * f64::from(i)}))
+        .collect();
+    let posted = http
+        .post(format!("{base}/v1/missions/{id}/samples"))
+        .json(&json!({"samples": samples}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(posted.status(), 200);
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(240);
+    let model = loop {
+        let model = json_of(http.get(format!("{base}/v1/missions/{id}/models/slip"))).await;
+        if model["status"] == "ready" {
+            break model;
+        }
+        assert!(model["status"] != "failed", "{model}");
+        assert!(
+            std::time::Instant::now() < deadline,
+            "never trained: {model}"
+        );
+        tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+    };
+    assert_eq!(model["left_out"], json!(["basalt3"]), "{model}");
+    let used: Vec<&str> = model["model"]["components"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["source"].as_str().unwrap())
+        .collect();
+    assert!(!used.is_empty() && !used.contains(&"basalt3"), "{used:?}");
+}

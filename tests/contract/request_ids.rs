@@ -54,7 +54,7 @@ async fn a_request_id_comes_back_and_names_every_log_line_the_request_caused() {
     assert_eq!(put.status(), 200);
     let created: Value = json_of(
         http.post(format!("{}/v1/missions", server.base))
-            .json(&json!({"name": "traced", "sources": ["gravel"]})),
+            .json(&json!({"name": "traced"})),
     )
     .await;
     let mission = created["id"].as_str().unwrap().to_string();

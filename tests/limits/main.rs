@@ -48,7 +48,9 @@ async fn send(
     (status, serde_json::from_str(&text).unwrap_or(Value::Null))
 }
 
-/// A source domain `name` (no samples) and a mission on it; the mission id.
+/// A source domain `name` (no samples) and a mission on the library's
+/// default sources, so on it alone (named, a source without samples is
+/// refused); the mission id.
 async fn mission_on(server: &Server, client: &reqwest::Client, name: &str) -> String {
     let (status, _) = send(
         client,
@@ -62,7 +64,7 @@ async fn mission_on(server: &Server, client: &reqwest::Client, name: &str) -> St
         client,
         reqwest::Method::POST,
         format!("{}/v1/missions", server.base),
-        Some(&json!({"name": "m", "sources": [name]})),
+        Some(&json!({"name": "m"})),
     )
     .await;
     assert_eq!(status, 201, "{mission}");

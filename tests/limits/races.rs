@@ -30,7 +30,7 @@ async fn a_thousand_rounds_of_delete_append_and_create_leave_no_lost_append_and_
             &client,
             Method::POST,
             format!("{domain}/samples"),
-            Some(&json!({"samples": [{"pitch_deg": 2.0, "slip": 0.05}]})),
+            Some(&json!({"samples": [{"pitch_deg": 2.0, "slip": 0.05, "power_w": 20.0}]})),
         )
         .await;
         assert_eq!(status, 200);

@@ -59,6 +59,7 @@ pub fn mission_to(m: &Mission) -> pb::Mission {
         id: m.id.to_string(),
         name: m.name.to_string(),
         sources: m.sources.iter().map(ToString::to_string).collect(),
+        default_sources: m.default_sources,
         indices: m
             .indices
             .iter()
@@ -121,6 +122,7 @@ pub fn model_to(v: &ModelView) -> Result<pb::Model, ServiceError> {
             .collect(),
         detail: v.model.as_ref().map(detail_to),
         export_json,
+        left_out: v.left_out.clone(),
     })
 }
 

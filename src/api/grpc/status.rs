@@ -14,8 +14,10 @@ impl From<ServiceError> for Status {
             | ServiceError::Field(_)
             | ServiceError::Samples(_)
             | ServiceError::Engine(_) => Status::invalid_argument(e.to_string()),
-            ServiceError::NotReady(_) => Status::failed_precondition(e.to_string()),
-            ServiceError::Conflict(_) => Status::failed_precondition(e.to_string()),
+            ServiceError::NotReady(_)
+            | ServiceError::NoSamples { .. }
+            | ServiceError::Conflict(_)
+            | ServiceError::FieldConflict(_) => Status::failed_precondition(e.to_string()),
             ServiceError::Exists(_) => Status::already_exists(e.to_string()),
             ServiceError::Unauthenticated(_) => Status::unauthenticated(e.to_string()),
             ServiceError::Forbidden(_) => Status::permission_denied(e.to_string()),

@@ -65,8 +65,12 @@ impl IntoResponse for ApiError {
             | ServiceError::Field(_)
             | ServiceError::Samples(_)
             | ServiceError::Engine(_) => (StatusCode::BAD_REQUEST, "invalid request"),
-            ServiceError::NotReady(_) => (StatusCode::CONFLICT, "model not ready"),
-            ServiceError::Conflict(_) => (StatusCode::CONFLICT, "conflict"),
+            ServiceError::NotReady(_) | ServiceError::NoSamples { .. } => {
+                (StatusCode::CONFLICT, "model not ready")
+            }
+            ServiceError::Conflict(_) | ServiceError::FieldConflict(_) => {
+                (StatusCode::CONFLICT, "conflict")
+            }
             ServiceError::Exists(_) => (StatusCode::CONFLICT, "already exists"),
             ServiceError::Unauthenticated(_) => (StatusCode::UNAUTHORIZED, "unauthenticated"),
             ServiceError::Forbidden(_) => (StatusCode::FORBIDDEN, "forbidden"),
@@ -86,7 +90,9 @@ impl IntoResponse for ApiError {
         // RFC 9457 extension member: which field, for clients that point
         // at it in a form.
         let field = match &self.0 {
-            ServiceError::Field(f) | ServiceError::FieldNotFound(f) => Some(f.field.clone()),
+            ServiceError::Field(f)
+            | ServiceError::FieldNotFound(f)
+            | ServiceError::FieldConflict(f) => Some(f.field.clone()),
             _ => None,
         };
         let mut response = respond(status, title, detail, field);

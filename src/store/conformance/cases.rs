@@ -208,6 +208,7 @@ fn mission(id: u64, name: &str) -> Mission {
         id: MissionId::from_sequence(id),
         name: MissionName::parse("name", name).unwrap(),
         sources: vec![],
+        default_sources: false,
         indices: [(Index::Slip, Default::default())].into(),
         features: vec![Feature::PitchDeg],
         seed: 0,
