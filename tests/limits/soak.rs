@@ -8,8 +8,8 @@
 //! of `travd_heap_in_use_bytes`) may grow between the two by what sled
 //! keeps in memory for the batches stored meanwhile
 //! ([`STORE_BYTES_PER_BATCH`]) plus [`SLACK`] of the level, no more.
-//! A leak of 100 bytes per query (well over 100,000 queries in the
-//! window) fails it. Resident memory is printed beside it, not judged:
+//! It prints the smallest leak per query that would have failed it (the
+//! margin left divided by the queries answered in the window). Resident memory is printed beside it, not judged:
 //! even at rest it holds the pages the allocator's arenas keep, and its
 //! settled level moved +0.1% to +17.5% and once -15.7% over the same
 //! window. Under load one-second readings swing by +-10% more (training
@@ -54,8 +54,9 @@ const WINDOW: &str = "60";
 /// every page, paged out or not, and appends add pages. heaptrack over
 /// 60-s and 170-s soaks put the growth between them in sled's node copies
 /// and write buffers (+13.0 MB; travd's own +3.7 MB, mostly answers in
-/// flight), and runs without heaptrack grew 1.2-1.4 kB per batch.
-const STORE_BYTES_PER_BATCH: u64 = 2048;
+/// flight). Alone, runs grew -1.4 to +1.8 kB per batch; within the CI run
+/// (the other suites and a niced build beside it) 2.5, 2.9 and 3.6 kB.
+const STORE_BYTES_PER_BATCH: u64 = 4096;
 /// Growth allowed beyond the store's, as a fraction of the first level.
 const SLACK: f64 = 0.02;
 /// Samples per ingest batch and the pause between a client's batches: 16
@@ -294,6 +295,8 @@ async fn sixty_four_mixed_clients_for_a_minute_no_errors_and_flat_memory() {
     tally.paused.store(true, Ordering::Relaxed);
     let settled_first = settled(&server, &mission).await;
     let batches_before = tally.ingest.load(Ordering::Relaxed);
+    let queries = |t: &Tally| t.predict.load(Ordering::Relaxed) + t.curve.load(Ordering::Relaxed);
+    let queries_before = queries(&tally);
     tally.paused.store(false, Ordering::Relaxed);
     let window = Instant::now();
     let mut judged = Vec::new();
@@ -307,6 +310,7 @@ async fn sixty_four_mixed_clients_for_a_minute_no_errors_and_flat_memory() {
     }
     let settled_last = settled(&server, &mission).await;
     let batches = tally.ingest.load(Ordering::Relaxed) - batches_before;
+    let window_queries = queries(&tally) - queries_before;
     let heap_growth = settled_last.heap_bytes as f64 - settled_first.heap_bytes as f64;
     let allowed =
         (batches * STORE_BYTES_PER_BATCH) as f64 + SLACK * settled_first.heap_bytes as f64;
@@ -339,6 +343,10 @@ async fn sixty_four_mixed_clients_for_a_minute_no_errors_and_flat_memory() {
         allowed / 1024.0,
         settled_first.resident_kb,
         settled_last.resident_kb,
+    );
+    eprintln!(
+        "the window answered {window_queries} queries: a further leak of {:.0} bytes per query would have failed it",
+        (allowed - heap_growth).max(0.0) / window_queries.max(1) as f64
     );
     eprintln!("resident kB per second of the judged window: {judged:?}");
     assert_eq!(

@@ -25,6 +25,11 @@ const SOURCE_SAMPLES: usize = 100_000;
 const LONG_MISSION: usize = 1_000_000;
 const SHORT_MISSION: usize = 1_000;
 const BATCH: usize = 100_000;
+/// The missions' training window: what is judged is that a retrain reads
+/// the window and not what is stored beyond it, at any window size. At
+/// the default 400 each retrain of the debug build takes about 10 s on
+/// this source (six of them here); at 100, about one.
+const WINDOW: &str = "100";
 
 /// Peak resident memory of the server so far, from /proc (VmHWM), bytes.
 fn peak_rss(server: &Server) -> u64 {
@@ -147,7 +152,7 @@ async fn a_large_library_and_a_long_mission_stay_fast_and_small() {
         .timeout(Duration::from_secs(300))
         .build()
         .unwrap();
-    let mut server = Server::start(&dir, &[]);
+    let mut server = Server::start(&dir, &["--max-target-samples", WINDOW]);
     server.wait_up(&client).await;
     let base = server.base.clone();
     let mut rng = Rng(7);
@@ -177,6 +182,10 @@ async fn a_large_library_and_a_long_mission_stay_fast_and_small() {
         "power (linear_se): the line's two weights beside 32 inducing inputs"
     );
 
+    eprintln!(
+        "scale: the source's references ready after {:.1} s",
+        posted.elapsed().as_secs_f64()
+    );
     let short = create_mission(&client, &base, "short").await;
     post_csv(
         &client,
@@ -186,10 +195,15 @@ async fn a_large_library_and_a_long_mission_stay_fast_and_small() {
     .await;
     let model = model_on(&client, &base, &short, SHORT_MISSION).await;
     assert_eq!(
-        model["model"]["n_target"], 400,
-        "the most recent 400 samples"
+        model["model"]["n_target"].to_string(),
+        WINDOW,
+        "the most recent {WINDOW} samples"
     );
 
+    eprintln!(
+        "scale: the short mission trained after {:.1} s",
+        posted.elapsed().as_secs_f64()
+    );
     let long = create_mission(&client, &base, "long").await;
     for _ in 0..LONG_MISSION / BATCH {
         post_csv(
@@ -199,7 +213,15 @@ async fn a_large_library_and_a_long_mission_stay_fast_and_small() {
         )
         .await;
     }
+    eprintln!(
+        "scale: the long mission stored after {:.1} s",
+        posted.elapsed().as_secs_f64()
+    );
     model_on(&client, &base, &long, LONG_MISSION).await;
+    eprintln!(
+        "scale: the long mission trained after {:.1} s",
+        posted.elapsed().as_secs_f64()
+    );
     let page = get(
         &client,
         format!("{base}/v1/missions/{long}/samples?limit=3"),
@@ -231,7 +253,7 @@ async fn a_large_library_and_a_long_mission_stay_fast_and_small() {
 
     // A restart loads the reference; it does not refit it.
     stop(server);
-    let mut server = Server::start(&dir, &[]);
+    let mut server = Server::start(&dir, &["--max-target-samples", WINDOW]);
     server.wait_up(&client).await;
     let again = get(
         &client,
