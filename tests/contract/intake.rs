@@ -212,22 +212,35 @@ async fn bad_batches_are_refused_naming_the_field_and_store_nothing() {
         .await
         .unwrap_err();
     assert_eq!(refused.code(), tonic::Code::NotFound);
+    refused_over_grpc(
+        channel,
+        &["gravel", "basalt"],
+        tonic::Code::NotFound,
+        "sources[1]",
+    )
+    .await;
+}
+
+/// Creating a mission on `sources` over gRPC is refused with `code`, its
+/// message naming `field`.
+async fn refused_over_grpc(
+    channel: tonic::transport::Channel,
+    sources: &[&str],
+    code: tonic::Code,
+    field: &str,
+) {
     let refused = MissionsClient::new(channel)
         .create_mission(pb::CreateMissionRequest {
             name: "m".into(),
             sources: Some(pb::SourceList {
-                names: vec!["gravel".into(), "basalt".into()],
+                names: sources.iter().map(|s| s.to_string()).collect(),
             }),
             ..Default::default()
         })
         .await
         .unwrap_err();
-    assert_eq!(refused.code(), tonic::Code::NotFound);
-    assert!(
-        refused.message().contains("sources[1]"),
-        "{}",
-        refused.message()
-    );
+    assert_eq!(refused.code(), code, "{}", refused.message());
+    assert!(refused.message().contains(field), "{}", refused.message());
 }
 
 #[tokio::test]
@@ -255,22 +268,13 @@ async fn a_default_source_without_samples_is_left_out_and_a_named_one_refused() 
     assert_eq!(reply.status(), 409);
     let problem: Value = reply.json().await.unwrap();
     assert_eq!(problem["field"], "sources[1]", "{problem}");
-    let refused = MissionsClient::new(grpc_channel(&server).await)
-        .create_mission(pb::CreateMissionRequest {
-            name: "named".into(),
-            sources: Some(pb::SourceList {
-                names: vec!["gravel".into(), "basalt3".into()],
-            }),
-            ..Default::default()
-        })
-        .await
-        .unwrap_err();
-    assert_eq!(refused.code(), tonic::Code::FailedPrecondition);
-    assert!(
-        refused.message().contains("sources[1]"),
-        "{}",
-        refused.message()
-    );
+    refused_over_grpc(
+        grpc_channel(&server).await,
+        &["gravel", "basalt3"],
+        tonic::Code::FailedPrecondition,
+        "sources[1]",
+    )
+    .await;
     let missions = json_of(http.get(format!("{base}/v1/missions"))).await;
     assert_eq!(missions.as_array().map(Vec::len), Some(0), "{missions}");
 
