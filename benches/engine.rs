@@ -6,7 +6,7 @@
 //! `marginal_open` one, whose every component comes twice (fitted and
 //! grown target noise, method.md §10.2): the service's query path.
 //!
-//! `cargo bench --bench engine`; the README's table was measured with it.
+//! `cargo bench --bench engine`; docs/benchmarks.md's table was measured with it.
 
 use std::hint::black_box;
 use std::sync::Arc;

@@ -10,7 +10,7 @@
 //! the batch's acknowledgement and each index's reference becoming ready
 //! on it (the service's end of what `tests/scale` checks without a clock).
 //!
-//! `cargo bench --bench scale`; the README's "Large sources" table was
+//! `cargo bench --bench scale`; the table of docs/large-sources.md was
 //! measured with it.
 
 use std::hint::black_box;

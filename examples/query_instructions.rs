@@ -3,7 +3,7 @@
 //! samples; `marginal`'s 19 components unless another method is named),
 //! then predicts 10,000 points `reps` times on one thread, with the
 //! per-point summaries (`summary`) or without (`components`). The difference of the two counts over `reps` is the
-//! summary's cost; wall time on a shared machine is not (see the README's
+//! summary's cost; wall time on a shared machine is not (see docs/benchmarks.md,
 //! Performance section).
 //!
 //! `cargo build --release --example query_instructions`, then

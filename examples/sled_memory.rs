@@ -2,7 +2,7 @@
 //! the way a mission's last block of samples grows (200 bytes a write, a
 //! new key every 20 kB), on a 4 MiB cache, and prints resident memory.
 //!
-//! `cargo run --release --example sled_memory -- 450000` (writes; the README
+//! `cargo run --release --example sled_memory -- 450000` (writes; docs/operations.md
 //! quotes what it printed).
 
 fn resident_kb() -> u64 {

@@ -20,7 +20,8 @@ use crate::service::{Service, ServiceError};
 use crate::store::location::StoreLocation;
 use crate::store::{Store, StoreError};
 
-/// The bundled synthetic demo library (see the README).
+/// The bundled synthetic demo library (docs/evaluation.md, "The demo
+/// library is synthetic").
 pub const DEMO_LIBRARY: &str = include_str!("../data/demo/surfaces.csv");
 
 /// How to run the service.

@@ -7,7 +7,7 @@
 //! resident memory climbs with every new thread and stays at the sum of
 //! their peaks. Fewer arenas, a fixed threshold (larger blocks are mapped
 //! and unmapped on their own) and a trim each second hand those pages back
-//! (README, "Limits": the soak's figures).
+//! (docs/operations.md, "Limits": the soak's figures).
 
 use std::time::Duration;
 

@@ -18,7 +18,7 @@ pub struct DemoArgs {
     #[arg(long, default_value_t = 2026)]
     pub seed: u64,
     /// Traverses across the slope and over rough patches: each with its own
-    /// roll and roughness, which add slip and power (the README's "Roll and
+    /// roll and roughness, which add slip and power (docs/evaluation.md, "Roll and
     /// roughness"; the bundled `data/demo/terrain.csv`).
     #[arg(long)]
     pub terrain_effects: bool,

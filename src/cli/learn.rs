@@ -47,7 +47,7 @@ pub struct LearnArgs {
     #[arg(long, default_value_t = 5)]
     pub folds: usize,
     /// How lambda, sigma_T and the weights are learned: marginal_open (the
-    /// default, see the README), marginal, paper (random search, softmax
+    /// default, see docs/evaluation.md), marginal, paper (random search, softmax
     /// weights), refined, stacking or pseudo_bma.
     #[arg(long, default_value = "marginal_open", value_parser = super::parse_learning)]
     pub learning: crate::engine::calibrated::LearningMethod,

@@ -13,7 +13,7 @@ use crate::samples::csv::write_samples;
 /// Arguments of `travd process`.
 #[derive(Debug, Args)]
 pub struct ProcessArgs {
-    /// The log: JSON lines, one record per message (README: "Raw logs").
+    /// The log: JSON lines, one record per message (docs/data-formats.md, "Raw logs").
     #[arg(long)]
     pub log: PathBuf,
     /// The vehicle profile (TOML).

@@ -90,7 +90,7 @@ impl LearningMethod {
 }
 
 /// The method `travd learn` and new missions use unless told otherwise,
-/// chosen by the leave-one-surface-out protocol (README, "Calibrated
+/// chosen by the leave-one-surface-out protocol (docs/evaluation.md, "Calibrated
 /// transfer"): `marginal_open` beat the paper's LOGLIK on 8 of 9 slip
 /// targets, as `marginal` did, its slip intervals cover 96.4% of the
 /// test points against `marginal`'s 87.7% (bedrock's all, against 47%),
@@ -303,7 +303,7 @@ fn per_source_fit(
 pub const MARGINAL_POINTS: usize = 5;
 /// Prior probability of `marginal_open` that a source is not similar (its
 /// lam below lam_th), chosen by leave one surface out on the demo library
-/// (README, "How the default was chosen"): 0.10 left rough_sand's slip
+/// (docs/evaluation.md, "How the default was chosen"): 0.10 left rough_sand's slip
 /// covered at 0.796, 0.20 lost a LOGLIK win over the paper.
 pub const DISSIMILAR_PRIOR: f64 = 0.15;
 /// The lam nodes below lam_th of `marginal_open`: lam = 0 alone, the target

@@ -78,7 +78,7 @@ impl Index {
     /// The kernel travd fits for this index: SE for slip; for power a line
     /// and a smooth departure from it (`linear_se`, method.md §2.1), which
     /// held leave-one-surface-out power coverage at 0.967 where the
-    /// paper's line gave 0.924 (README, "Leave one surface out").
+    /// paper's line gave 0.924 (docs/evaluation.md, "Leave one surface out").
     pub fn default_kernel(self) -> crate::engine::KernelKind {
         match self {
             Self::Slip => crate::engine::KernelKind::SquaredExponential,

@@ -1,6 +1,6 @@
-//! The README's REST <-> gRPC table, walked row by row: every row is done
+//! docs/api.md's REST <-> gRPC table, walked row by row: every row is done
 //! over REST and over gRPC and both give the same answer. A row the test
-//! does not know, or a row gone from the README, fails it.
+//! does not know, or a row gone from that page, fails it.
 
 use std::collections::BTreeSet;
 
@@ -19,9 +19,9 @@ type Channel = tonic::transport::Channel;
 
 const PROFILE: &str = include_str!("../../data/example/rover.toml");
 
-/// The first cells of the README's table under "| method and path | gRPC |".
+/// The first cells of docs/api.md's table under "| method and path | gRPC |".
 fn readme_rows() -> Vec<(String, String)> {
-    let readme = include_str!("../../README.md");
+    let readme = include_str!("../../docs/api.md");
     let mut rows = Vec::new();
     let mut lines = readme
         .lines()
@@ -746,7 +746,7 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
     let walked: BTreeSet<String> = done.iter().map(|s| s.to_string()).collect();
     assert_eq!(
         table, walked,
-        "the README's table and the rows this test walks"
+        "docs/api.md's table and the rows this test walks"
     );
     for (rest, grpc) in readme_rows() {
         assert!(

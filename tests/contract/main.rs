@@ -4,11 +4,13 @@
 #[path = "../common/server.rs"]
 mod server;
 
+mod docs;
 mod document;
 mod intake;
 #[cfg(feature = "otlp")]
 mod otlp;
 mod request_ids;
+mod tour;
 mod typed_model;
 
 use serde_json::Value;

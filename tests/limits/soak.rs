@@ -34,7 +34,7 @@ const ENDS: usize = 20;
 /// Load before the soak's clock starts: the store's structures and the
 /// allocator's arenas reach their working size, the mission its [`WINDOW`]
 /// samples of training window. After 20 s the level was still rising by
-/// 6-9% in the next 40 s (sled's bookkeeping per write, README "Limits").
+/// 6-9% in the next 40 s (sled's bookkeeping per write, docs/operations.md, "Limits").
 const WARM_UP: Duration = Duration::from_secs(60);
 /// How long the server is left without calls, once its retrain has ended,
 /// before memory is read at rest: a trim runs each second.

@@ -1,4 +1,4 @@
-//! Scale of the real binary (method.md §9, README "Large sources"): a
+//! Scale of the real binary (method.md §9, docs/large-sources.md): a
 //! 100,000-sample source domain posted as one CSV batch gets a sparse
 //! reference (how soon is the scale benchmark's: `cargo bench --bench
 //! scale`, release; a debug build's wall time here moved from 37 s to 69 s

@@ -17,7 +17,7 @@ use crate::domain::{RECEIPTS_KEPT, Receipt, SourceDomain};
 use crate::samples::Sample;
 
 /// sled's page cache by default: 64 MiB (sled's own default is 1 GiB, more
-/// than a rover-side deployment has to spare; see the README's memory table).
+/// than a rover-side deployment has to spare; see the memory table of docs/large-sources.md).
 pub const DEFAULT_CACHE_BYTES: u64 = 64 << 20;
 
 const META: &str = "meta";
