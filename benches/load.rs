@@ -273,6 +273,7 @@ async fn query_row(
                         index: "slip".into(),
                         x: vec![pb::Point { x: vec![pitch] }],
                         y_threshold: None,
+                        ..Default::default()
                     })
                     .await
                     .is_ok()

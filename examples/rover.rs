@@ -195,6 +195,7 @@ async fn run(args: &Args) -> Result<Outcome, Box<dyn std::error::Error>> {
                 .map(|&p| pb::Point { x: vec![p] })
                 .collect(),
             y_threshold: None,
+            ..Default::default()
         })
         .await?
         .into_inner();

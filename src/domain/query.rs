@@ -34,3 +34,28 @@ pub fn parse_index(field: &str, s: &str) -> Result<Index, FieldError> {
 /// Most coordinates a query point may carry on the wire (more than any
 /// mission's features; the exact count is checked against the mission).
 pub const MAX_POINT_COORDINATES: usize = 16;
+
+/// What a query does with a point no data surrounds (method.md §12).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Deserialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum OnExtrapolation {
+    /// Answer it, flagged `extrapolated` and listed in the answer.
+    #[default]
+    Answer,
+    /// Refuse the whole query, naming the first such point.
+    Refuse,
+}
+
+impl OnExtrapolation {
+    /// Parses the wire name; the empty string is the default.
+    pub fn parse(field: &str, s: &str) -> Result<Self, FieldError> {
+        match s {
+            "" | "answer" => Ok(Self::Answer),
+            "refuse" => Ok(Self::Refuse),
+            other => Err(FieldError::new(
+                field,
+                format!("{other:?} is not a choice (known: answer, refuse)"),
+            )),
+        }
+    }
+}

@@ -15,6 +15,7 @@ use super::learning::LearningResult;
 use super::mstgpr::MsTgpr;
 use super::noise_growth::{GrownNoiseWeight, NoiseGrowth};
 use super::sparse::{Basis, SparsePosterior, SparseSummary};
+use super::support::InputBox;
 use super::transfer::TransferPrior;
 
 /// One source component of the export.
@@ -95,11 +96,15 @@ pub struct SparseExport {
     pub yty: f64,
     /// `sum_i k(x_i, x_i)`.
     pub trace_kff: f64,
+    /// The box of the summarised measured inputs (method.md §12); absent
+    /// in an export from before travd kept it, then covering nothing.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub support: Option<InputBox>,
 }
 
 impl SparseExport {
-    /// Exports a sparse posterior.
-    pub fn of(posterior: &SparsePosterior) -> Self {
+    /// Exports a sparse posterior with the box of its measured inputs.
+    pub fn of(posterior: &SparsePosterior, support: Option<&InputBox>) -> Self {
         let s = posterior.summary();
         let m = s.b.len();
         Self {
@@ -120,6 +125,7 @@ impl SparseExport {
             b: s.b.clone(),
             yty: s.yty,
             trace_kff: s.trace_kff,
+            support: support.cloned(),
         }
     }
 
@@ -155,7 +161,10 @@ impl SparseExport {
         };
         basis.validate(&kernel, dim)?;
         let posterior = SparsePosterior::new(&kernel, noise_variance, basis, self.jitter, summary)?;
-        GpModel::sparse(kernel, noise_variance, normalization, dim, posterior)
+        Ok(
+            GpModel::sparse(kernel, noise_variance, normalization, dim, posterior)?
+                .with_support(self.support.clone()),
+        )
     }
 }
 
@@ -175,7 +184,7 @@ impl SourceDataExport {
     pub fn of(model: &GpModel) -> Self {
         match model.conditioning() {
             Conditioning::Exact(data) => Self::Exact(DataExport::of(data)),
-            Conditioning::Sparse(p) => Self::Sparse(SparseExport::of(p)),
+            Conditioning::Sparse(p) => Self::Sparse(SparseExport::of(p, model.support())),
         }
     }
 

@@ -15,6 +15,7 @@ use super::noise_growth::NoiseGrowth;
 use super::normal::LN_2PI;
 use super::point_basis::PointBasis;
 use super::sparse::SparsePosterior;
+use super::support::InputBox;
 
 /// Predictive distribution at a batch of points, each a Gaussian.
 #[derive(Debug, Clone, PartialEq)]
@@ -42,6 +43,8 @@ pub struct GpModel {
     noise_growth: NoiseGrowth,
     /// The query path's factor `R` (method.md §8.1), made on first use.
     query_factor: OnceLock<Mat<f64>>,
+    /// The box of the measured inputs (§12); `None` when unknown.
+    support: Option<InputBox>,
 }
 
 /// The truncation tolerance of the query factor (method.md §8.1): the
@@ -99,6 +102,7 @@ impl GpModel {
             noise_variance,
             normalization,
             dim: data.dim(),
+            support: InputBox::of_measured(&data),
             posterior: Posterior::Exact { data, chol, alpha },
             noise_growth: NoiseGrowth::none(),
             query_factor: OnceLock::new(),
@@ -125,7 +129,20 @@ impl GpModel {
             posterior: Posterior::Sparse(posterior),
             noise_growth: NoiseGrowth::none(),
             query_factor: OnceLock::new(),
+            support: None,
         })
+    }
+
+    /// The same GP with `support` as the box of its measured inputs: a
+    /// sparse GP keeps no data to take it from (§12).
+    pub fn with_support(mut self, support: Option<InputBox>) -> Self {
+        self.support = support;
+        self
+    }
+
+    /// The box of the measured inputs it was conditioned on (§12), if known.
+    pub fn support(&self) -> Option<&InputBox> {
+        self.support.as_ref()
     }
 
     /// The same GP with its noise growing as `growth` says (§10.2).
@@ -294,6 +311,7 @@ impl GpModel {
             posterior: Posterior::Sparse(posterior),
             noise_growth: self.noise_growth.clone(),
             query_factor: OnceLock::new(),
+            support: InputBox::grown(self.support.as_ref(), x),
         })
     }
 

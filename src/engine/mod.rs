@@ -32,6 +32,7 @@ pub mod simd;
 pub mod sparse;
 pub mod sparse_fit;
 pub mod summary;
+pub mod support;
 pub mod transfer;
 pub mod transfer_direct;
 

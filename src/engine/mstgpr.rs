@@ -12,6 +12,7 @@ use super::fit::{default_threads, parallel_map};
 use super::mixture::Mixture;
 use super::noise_growth::GrownNoiseWeight;
 use super::query::{ComponentTable, Predictor};
+use super::support::{ComponentCover, InputBox, PointSupport, point_support};
 use super::transfer::{
     ComponentPrediction, TransferGpr, TransferPrior, check_lambda, check_sigma_t,
 };
@@ -77,6 +78,8 @@ pub struct MsTgpr {
     active: Vec<(usize, TransferGpr)>,
     grown_noise: GrownNoiseWeight,
     predictor: Predictor,
+    /// The box of the target's inputs (§12), shared by every component.
+    target_box: Option<InputBox>,
 }
 
 impl MsTgpr {
@@ -129,12 +132,16 @@ impl MsTgpr {
             })
             .collect();
         let predictor = Predictor::new(active.iter().map(|(_, t)| t), false)?;
+        let target_box = priors
+            .first()
+            .and_then(|p| InputBox::of_rows(p.x_t(), |_| true));
         Ok(Self {
             sigma_t,
             sources,
             active,
             grown_noise: GrownNoiseWeight::NONE,
             predictor,
+            target_box,
         })
     }
 
@@ -191,6 +198,22 @@ impl MsTgpr {
         self.active.iter().map(|(i, t)| (&self.sources[*i], t))
     }
 
+    /// Where each row of `x` stands on the model's data (§12): a
+    /// grown-noise twin splits its component's weight, so the components
+    /// alone give the same supported weight.
+    pub fn support(&self, x: MatRef<'_, f64>) -> Vec<PointSupport> {
+        let covers: Vec<ComponentCover<'_>> = self
+            .active
+            .iter()
+            .map(|(i, t)| ComponentCover {
+                weight: self.sources[*i].weight,
+                transfers: self.sources[*i].lambda > 0.0,
+                source_box: t.prior().source().support(),
+            })
+            .collect();
+        point_support(x, self.target_box.as_ref(), &covers)
+    }
+
     /// Predictive mixture at each row of `x` (eq. 13), by the query path
     /// of method.md §8.1.
     ///
@@ -242,6 +265,7 @@ impl MsTgpr {
         }
         Ok(MixturePrediction {
             weights: components.iter().map(|s| s.weight).collect(),
+            support: self.support(x),
             components,
             table,
         })
@@ -257,6 +281,8 @@ pub struct MixturePrediction {
     /// Their weights, contiguous.
     weights: Vec<f64>,
     table: ComponentTable,
+    /// Where each point stands on the model's data (§12).
+    pub support: Vec<PointSupport>,
 }
 
 /// The components' Gaussians at one point (physical units), in component
@@ -275,8 +301,11 @@ pub struct PointComponents<'a> {
 
 impl MixturePrediction {
     /// A prediction from each component's own prediction at the same
-    /// points.
-    pub fn from_components(parts: Vec<(SourceWeight, ComponentPrediction)>) -> Self {
+    /// points, with the points' support.
+    pub fn from_components(
+        parts: Vec<(SourceWeight, ComponentPrediction)>,
+        support: Vec<PointSupport>,
+    ) -> Self {
         let m = parts.first().map_or(0, |(_, p)| p.mean.len());
         let k = parts.len();
         let mut table = ComponentTable::empty(k, m);
@@ -290,6 +319,7 @@ impl MixturePrediction {
             weights: components.iter().map(|s| s.weight).collect(),
             components,
             table,
+            support,
         }
     }
 

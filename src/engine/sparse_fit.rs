@@ -15,9 +15,10 @@ use super::linalg::{a_b, at_b, column, mat_t_vec};
 use super::optimize::{Bounds, MinimizerState, Tolerances};
 use super::rng::SeededRng;
 use super::sparse::{Basis, INDUCING_JITTER, SparsePosterior, SparseSummary, blocks, with_jitter};
+use super::support::InputBox;
 
 /// When and how a source becomes sparse. Defaults chosen by `benches/scale.rs`
-/// (README, "Large sources").
+/// (docs/large-sources.md).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SparseOptions {
     /// Training sets larger than this are fitted sparse.
@@ -435,6 +436,7 @@ pub fn fit_sparse(
         jitter: posterior.jitter(),
         basis_size: Some(posterior.weights().len()),
     };
-    let model = GpModel::sparse(kernel, noise, normalization, d, posterior)?;
+    let model = GpModel::sparse(kernel, noise, normalization, d, posterior)?
+        .with_support(InputBox::of_measured(data));
     Ok((model, report))
 }

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use super::fit::{default_threads, parallel_map};
 use super::mixture::{IntervalSolver, moments, survival};
 use super::mstgpr::MixturePrediction;
+use super::support::PointSupport;
 
 /// One component's part in a point's prediction.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
@@ -51,6 +52,8 @@ pub struct PointSummary {
     /// threshold.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub p_risk: Option<f64>,
+    /// Where the point stands on the model's data (method.md §12).
+    pub support: PointSupport,
     /// Active components.
     pub components: Vec<ComponentSummary>,
 }
@@ -161,6 +164,7 @@ fn summarize_range(
                 interval95: [lo, hi],
                 // eq. 17, as risk::p_risk has it, on the borrowed components.
                 p_risk: y_threshold.map(|t| survival(at.weights, at.means, at.variances, t)),
+                support: prediction.support[i],
                 components: prediction
                     .components
                     .iter()
@@ -203,13 +207,16 @@ mod tests {
 
     #[test]
     fn a_source_sums_its_weights_and_averages_its_lambdas_by_weight() {
-        let prediction = MixturePrediction::from_components(vec![
-            component("gravel", 0.2, 0.1),
-            component("sand", 0.9, 0.5),
-            component("gravel", 0.6, 0.3),
-            component("rock", 0.1, 0.0),
-            component("rock", 0.3, 0.0),
-        ]);
+        let prediction = MixturePrediction::from_components(
+            vec![
+                component("gravel", 0.2, 0.1),
+                component("sand", 0.9, 0.5),
+                component("gravel", 0.6, 0.3),
+                component("rock", 0.1, 0.0),
+                component("rock", 0.3, 0.0),
+            ],
+            Vec::new(),
+        );
         let sources = summarize_sources(&prediction);
         let names: Vec<&str> = sources.iter().map(|s| s.source.as_str()).collect();
         assert_eq!(names, ["gravel", "sand", "rock"]);

@@ -44,6 +44,10 @@ pub enum ServiceError {
     /// it (a source domain without samples of a modelled index).
     #[error("conflict: {0}")]
     FieldConflict(FieldError),
+    /// A query asked to be refused at a point no data surrounds
+    /// (method.md §12), and one was.
+    #[error("extrapolation refused: {0}")]
+    Extrapolated(FieldError),
     /// The model is not ready to answer.
     #[error("model not ready: {0}")]
     NotReady(String),

@@ -3,12 +3,13 @@
 
 use std::sync::Arc;
 
-use crate::domain::query::default_y_threshold;
+use crate::domain::query::{OnExtrapolation, default_y_threshold};
 use crate::domain::{DomainName, FieldError, MissionId};
 use crate::engine::data::points;
 use crate::engine::mstgpr::MixturePrediction;
 use crate::engine::risk::{check_probability, cvar, label, p_risk};
 use crate::engine::summary::{summarize, summarize_sources};
+use crate::engine::support::PointSupport;
 use crate::samples::{Feature, Index, PITCH_RANGE};
 
 use super::Service;
@@ -29,6 +30,7 @@ impl Service {
         index: Index,
         x: &[Vec<f64>],
         y_threshold: Option<f64>,
+        on_extrapolation: OnExtrapolation,
     ) -> Result<(Arc<ModelState>, faer::Mat<f64>, MixturePrediction), ServiceError> {
         if y_threshold.is_some_and(|t| !t.is_finite()) {
             return Err(FieldError::new("y_threshold", "must be finite").into());
@@ -52,6 +54,17 @@ impl Service {
             .as_ref()
             .ok_or_else(|| ServiceError::Internal("model vanished".into()))?;
         let prediction = model.predict(q.as_ref())?;
+        if on_extrapolation == OnExtrapolation::Refuse
+            && let Some(i) = extrapolated(&prediction.support).first()
+        {
+            return Err(ServiceError::Extrapolated(FieldError::new(
+                format!("x[{i}]"),
+                format!(
+                    "query point {i} {:?} lies outside the target's samples and every source's data",
+                    x[*i]
+                ),
+            )));
+        }
         Ok((state, q, prediction))
     }
 
@@ -64,18 +77,21 @@ impl Service {
         index: Index,
         x: &[Vec<f64>],
         y_threshold: Option<f64>,
+        on_extrapolation: OnExtrapolation,
     ) -> Result<Prediction, ServiceError> {
         let y_threshold = y_threshold.or_else(|| default_y_threshold(index));
-        let (state, q, p) = self.predict_mixture(id, index, x, y_threshold)?;
+        let (state, q, p) = self.predict_mixture(id, index, x, y_threshold, on_extrapolation)?;
         Ok(Prediction {
             model_version: state.version,
             points: summarize(&p, q.as_ref(), y_threshold),
             sources: summarize_sources(&p),
+            extrapolated: extrapolated(&p.support),
         })
     }
 
     /// Risk at `x` (method.md §6).
     #[tracing::instrument(skip_all, fields(mission = id.as_str(), index = index.name(), points = x.len()))]
+    #[allow(clippy::too_many_arguments)]
     pub fn risk(
         &self,
         id: &MissionId,
@@ -84,9 +100,11 @@ impl Service {
         y_threshold: f64,
         p_threshold: f64,
         cvar_alpha: Option<f64>,
+        on_extrapolation: OnExtrapolation,
     ) -> Result<RiskAnswer, ServiceError> {
         check_probability("p_threshold", p_threshold)?;
-        let (state, _, p) = self.predict_mixture(id, index, x, Some(y_threshold))?;
+        let (state, _, p) =
+            self.predict_mixture(id, index, x, Some(y_threshold), on_extrapolation)?;
         let points = (0..p.len())
             .map(|i| {
                 let obs = p.observation(i);
@@ -96,12 +114,14 @@ impl Service {
                     p_risk: risk,
                     label: label(risk, p_threshold),
                     cvar: cvar_alpha.map(|a| cvar(&obs, a)).transpose()?,
+                    support: p.support[i],
                 })
             })
             .collect::<Result<_, ServiceError>>()?;
         Ok(RiskAnswer {
             model_version: state.version,
             points,
+            extrapolated: extrapolated(&p.support),
         })
     }
 
@@ -123,12 +143,13 @@ impl Service {
         let mission = self.mission(id)?;
         let x = along.points(pitch_grid(from, to, step)?, &mission.features)?;
         let y_threshold = y_threshold.or_else(|| default_y_threshold(index));
-        let prediction = self.predict(id, index, &x, y_threshold)?;
+        let prediction = self.predict(id, index, &x, y_threshold, OnExtrapolation::Answer)?;
         Ok(Curve {
             index,
             model_version: prediction.model_version,
             y_threshold,
             points: prediction.points,
+            extrapolated: prediction.extrapolated,
         })
     }
 
@@ -175,6 +196,16 @@ impl Service {
             points,
         })
     }
+}
+
+/// The positions of the points no data surrounds (method.md §12).
+pub fn extrapolated(support: &[PointSupport]) -> Vec<usize> {
+    support
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.extrapolated)
+        .map(|(i, _)| i)
+        .collect()
 }
 
 /// The pitch grid `from, from + step, ..., <= to`, bounded in size.

@@ -8,6 +8,7 @@ use crate::domain::{DomainName, MissionId};
 use crate::engine::route::{
     Estimate, IndexSpread, Noise, RouteEvaluation, SegmentEvaluation, Spread,
 };
+use crate::engine::support::PointSupport;
 
 /// A value, or `None` when it is infinite.
 fn finite(v: f64) -> Option<f64> {
@@ -123,10 +124,14 @@ pub struct SegmentAnswer {
     pub time_at_mean_slip_s: Option<f64>,
     /// Energy (J): power x time.
     pub energy_j: Option<SpreadView>,
+    /// Where the segment stands on its terrains' data (a climb's slip
+    /// models, a descent's power models); `null` on a descent no power
+    /// model answers.
+    pub support: Option<PointSupport>,
 }
 
 impl SegmentAnswer {
-    fn of(s: &RouteSegment, e: &SegmentEvaluation) -> Self {
+    fn of(s: &RouteSegment, e: &SegmentEvaluation, support: Option<PointSupport>) -> Self {
         Self {
             length_m: s.length_m,
             pitch_deg: s.pitch_deg,
@@ -143,6 +148,7 @@ impl SegmentAnswer {
             time_s: e.time_s.into(),
             time_at_mean_slip_s: finite(e.time_at_mean_slip_s),
             energy_j: e.energy_j.map(Into::into),
+            support,
         }
     }
 }
@@ -206,6 +212,9 @@ pub struct RouteAnswer {
     pub riskiest_segment: Option<usize>,
     /// Per segment, in driving order.
     pub segments: Vec<SegmentAnswer>,
+    /// The segments whose answer is an extrapolation (their `support`
+    /// says so).
+    pub extrapolated_segments: Vec<usize>,
 }
 
 impl RouteAnswer {
@@ -215,7 +224,14 @@ impl RouteAnswer {
         terrains: Vec<TerrainModels>,
         q: &RouteQuery,
         e: RouteEvaluation,
+        support: Vec<Option<PointSupport>>,
     ) -> Self {
+        let extrapolated_segments = support
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.is_some_and(|s| s.extrapolated))
+            .map(|(i, _)| i)
+            .collect();
         Self {
             mission,
             terrains,
@@ -241,8 +257,10 @@ impl RouteAnswer {
                 .segments
                 .iter()
                 .zip(&e.segments)
-                .map(|(s, e)| SegmentAnswer::of(s, e))
+                .zip(support)
+                .map(|((s, e), support)| SegmentAnswer::of(s, e, support))
                 .collect(),
+            extrapolated_segments,
         }
     }
 }

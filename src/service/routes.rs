@@ -5,8 +5,10 @@ use faer::Mat;
 
 use crate::domain::route::{NamedRoute, RouteQuery, TerrainRef};
 use crate::domain::{FieldError, MissionId};
+use crate::engine::gpr::GpModel;
 use crate::engine::joint::JointMixture;
 use crate::engine::route::{Segment, Terrain, evaluate};
+use crate::engine::support::PointSupport;
 use crate::samples::{Feature, Index};
 
 use super::Service;
@@ -18,6 +20,8 @@ use super::route_views::{RouteAnswer, RouteComparison, TerrainModels, TerrainSha
 struct Predictive {
     joint: JointMixture,
     version: u64,
+    /// Where each point stands on the terrain's data (method.md §12).
+    support: Vec<PointSupport>,
 }
 
 impl Service {
@@ -69,6 +73,7 @@ impl Service {
         });
         let mut terrains = Vec::new();
         let mut models = Vec::new();
+        let mut supports = Vec::new();
         for r in &refs {
             let slip = self
                 .terrain_predictive(r, &mission.features, Index::Slip, &slip_x)?
@@ -81,13 +86,19 @@ impl Service {
                 slip_version: slip.version,
                 power_version: power.as_ref().map(|p| p.version),
             });
+            supports.push((slip.support, power.as_ref().map(|p| p.support.clone())));
             terrains.push(Terrain {
                 slip: slip.joint,
                 power: power.map(|p| p.joint),
             });
         }
         let evaluation = evaluate(&segments, &terrains, &q.settings)?;
-        Ok(RouteAnswer::of(mission.id, models, q, evaluation))
+        let support = segments
+            .iter()
+            .enumerate()
+            .map(|(i, s)| segment_support(i, s, &supports))
+            .collect();
+        Ok(RouteAnswer::of(mission.id, models, q, evaluation, support))
     }
 
     /// Evaluates each of `routes` for mission `id` and ranks them by risk,
@@ -143,6 +154,7 @@ impl Service {
                 Ok(Some(Predictive {
                     joint: model.predict_joint(x.as_ref())?,
                     version: state.version,
+                    support: model.support(x.as_ref()),
                 }))
             }
             TerrainRef::Domain(name) => {
@@ -167,10 +179,58 @@ impl Service {
                 Ok(Some(Predictive {
                     joint: JointMixture::single(reference.model.predict_joint(x.as_ref())?),
                     version: reference.data_version,
+                    support: reference_support(&reference.model, x),
                 }))
             }
         }
     }
+}
+
+/// A source domain's own GP as a terrain: its data either surrounds a
+/// point (all its weight supported) or does not (§12).
+fn reference_support(model: &GpModel, x: &Mat<f64>) -> Vec<PointSupport> {
+    (0..x.nrows())
+        .map(|i| {
+            let inside = model
+                .support()
+                .is_some_and(|b| b.contains_row(x.as_ref(), i));
+            PointSupport {
+                in_target_box: inside,
+                supported_weight: if inside { 1.0 } else { 0.0 },
+                extrapolated: !inside,
+            }
+        })
+        .collect()
+}
+
+/// Segment `i`'s support over the terrains it may be on (method.md §12.2):
+/// the supported weight is the terrains' probability-weighted one, the
+/// segment lies in the target box only when every terrain's does, and it
+/// is extrapolated when any terrain's answer is. A climb takes its slip
+/// model's, a descent (slip not predicted) its power model's, none when
+/// no power model answers.
+fn segment_support(
+    i: usize,
+    segment: &Segment,
+    supports: &[(Vec<PointSupport>, Option<Vec<PointSupport>>)],
+) -> Option<PointSupport> {
+    let mut out = PointSupport {
+        in_target_box: true,
+        supported_weight: 0.0,
+        extrapolated: false,
+    };
+    for &(terrain, probability) in segment.terrain.iter().filter(|(_, p)| *p > 0.0) {
+        let (slip, power) = &supports[terrain];
+        let s = if segment.descent {
+            power.as_ref()?[i]
+        } else {
+            slip[i]
+        };
+        out.in_target_box &= s.in_target_box;
+        out.supported_weight += probability * s.supported_weight;
+        out.extrapolated |= s.extrapolated;
+    }
+    Some(out)
 }
 
 fn describe(t: &TerrainRef) -> String {

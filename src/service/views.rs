@@ -69,6 +69,9 @@ pub struct Prediction {
     pub points: Vec<PointSummary>,
     /// Each source's total weight and weight-averaged lambda.
     pub sources: Vec<crate::engine::summary::SourceSummary>,
+    /// The positions of the points no data surrounds (their `support`
+    /// says `extrapolated`).
+    pub extrapolated: Vec<usize>,
 }
 
 /// Risk at one point.
@@ -83,6 +86,8 @@ pub struct PointRisk {
     /// CVaR at the requested level, when asked.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cvar: Option<f64>,
+    /// Where the point stands on the model's data.
+    pub support: crate::engine::support::PointSupport,
 }
 
 /// Risk at query points.
@@ -92,6 +97,8 @@ pub struct RiskAnswer {
     pub model_version: u64,
     /// One per point.
     pub points: Vec<PointRisk>,
+    /// The positions of the points no data surrounds.
+    pub extrapolated: Vec<usize>,
 }
 
 /// A domain's reference GPR as the API shows it.
@@ -169,6 +176,8 @@ pub struct Curve {
     pub y_threshold: Option<f64>,
     /// One per grid point.
     pub points: Vec<PointSummary>,
+    /// The positions of the grid points no data surrounds.
+    pub extrapolated: Vec<usize>,
 }
 
 /// A reference GPR's predictive curve over a pitch range, for dashboards.

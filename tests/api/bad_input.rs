@@ -230,6 +230,7 @@ async fn bad_input_is_refused_with_the_right_error_and_nothing_is_stored() {
             index: "slip".into(),
             x: vec![point(vec![1.0, 2.0])],
             y_threshold: None,
+            ..Default::default()
         })
         .await
         .unwrap_err();

@@ -249,6 +249,7 @@ async fn a_full_mission_answers_as_the_engine_does_and_survives_a_restart() {
                 index: name.into(),
                 x: x.iter().map(|r| pb::Point { x: r.clone() }).collect(),
                 y_threshold: None,
+                ..Default::default()
             })
             .await
             .unwrap()

@@ -169,6 +169,7 @@ async fn rover_streams_samples_and_watches_the_model_arrive() {
             index: "slip".into(),
             x: vec![pb::Point { x: vec![15.0] }],
             y_threshold: None,
+            ..Default::default()
         })
         .await
         .unwrap()
@@ -183,6 +184,7 @@ async fn rover_streams_samples_and_watches_the_model_arrive() {
             index: "slip".into(),
             x: vec![],
             y_threshold: None,
+            ..Default::default()
         })
         .await
         .unwrap_err();

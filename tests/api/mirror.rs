@@ -465,6 +465,7 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
             index: "slip".into(),
             x: grpc_points.clone(),
             y_threshold: None,
+            ..Default::default()
         })
         .await
         .unwrap()
@@ -489,6 +490,7 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
             y_threshold: 0.5,
             p_threshold: 0.1,
             cvar_alpha: Some(0.9),
+            ..Default::default()
         })
         .await
         .unwrap()

@@ -249,7 +249,7 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
         };
         let curve = api
             .get(&format!(
-                "/v1/missions/{mission}/curve?index={index}&from=0&to=30&step=0.5{threshold}"
+                "/v1/missions/{mission}/curve?index={index}&from=0&to=40&step=0.5{threshold}"
             ))
             .await;
         let points = curve["points"].as_array().unwrap();
@@ -263,6 +263,19 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
             ))
             .await;
         assert_eq!(drawn["version"], curve["model_version"].to_string());
+        // The shaded zones are the runs of the points the API says are
+        // extrapolated: beyond the library's steepest traverses there is one.
+        let zones = browser
+            .eval(&format!(
+                "Array.from(document.querySelectorAll('#curve-{index} rect.zone-extrapolated')) \
+                 .map((r) => [Number(r.dataset.from), Number(r.dataset.to)])"
+            ))
+            .await;
+        assert_eq!(zones, extrapolated_runs(&curve), "{index}: shaded zones");
+        assert!(
+            !zones.as_array().unwrap().is_empty(),
+            "{index}: nothing shaded up to 40 degrees"
+        );
         assert_same(
             &numbers(&drawn["x"]),
             &column(&|p| p["x"][0].as_f64().unwrap()),
@@ -504,4 +517,26 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
     );
     drop(browser);
     app.stop().await.unwrap();
+}
+
+/// The runs of consecutive extrapolated points of a curve, each as the
+/// pitches of its first and last point.
+fn extrapolated_runs(curve: &Value) -> Value {
+    let pitch = |i: u64| curve["points"][i as usize]["x"][0].as_f64().unwrap();
+    let positions: Vec<u64> = curve["extrapolated"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    let mut runs = Vec::new();
+    let mut start = None;
+    for (k, &i) in positions.iter().enumerate() {
+        let first = *start.get_or_insert(i);
+        if positions.get(k + 1) != Some(&(i + 1)) {
+            runs.push(serde_json::json!([pitch(first), pitch(i)]));
+            start = None;
+        }
+    }
+    Value::Array(runs)
 }

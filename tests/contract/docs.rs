@@ -167,14 +167,22 @@ fn every_relative_link_in_the_docs_resolves() {
         }
     }
     assert!(broken.is_empty(), "broken links:\n{}", broken.join("\n"));
-    assert!(checked > 40, "only {checked} links found: is the scan blind?");
+    assert!(
+        checked > 40,
+        "only {checked} links found: is the scan blind?"
+    );
 }
 
 #[test]
 fn the_anchor_rule_matches_githubs() {
-    assert_eq!(anchor_of("How the engine is checked"), "how-the-engine-is-checked");
     assert_eq!(
-        anchor_of("Evaluation 1 (Tables 3/4, Fig. 8): [evaluation1.md](docs/results/evaluation1.md)"),
+        anchor_of("How the engine is checked"),
+        "how-the-engine-is-checked"
+    );
+    assert_eq!(
+        anchor_of(
+            "Evaluation 1 (Tables 3/4, Fig. 8): [evaluation1.md](docs/results/evaluation1.md)"
+        ),
         "evaluation-1-tables-34-fig-8-evaluation1md"
     );
     assert_eq!(anchor_of("Power with linear_se"), "power-with-linear_se");
@@ -184,8 +192,15 @@ fn the_anchor_rule_matches_githubs() {
 fn the_readme_is_a_landing_page() {
     let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
     let lines = readme.lines().count();
-    assert!(lines < 300, "README.md is {lines} lines: reference material belongs in docs/");
-    for section in ["## Set-up on a fresh machine", "## A five-minute tour", "## Where next"] {
+    assert!(
+        lines < 300,
+        "README.md is {lines} lines: reference material belongs in docs/"
+    );
+    for section in [
+        "## Set-up on a fresh machine",
+        "## A five-minute tour",
+        "## Where next",
+    ] {
         assert!(readme.contains(section), "README.md lacks {section:?}");
     }
 }

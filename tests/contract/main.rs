@@ -10,6 +10,7 @@ mod intake;
 #[cfg(feature = "otlp")]
 mod otlp;
 mod request_ids;
+mod support;
 mod tour;
 mod typed_model;
 

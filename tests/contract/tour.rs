@@ -76,7 +76,9 @@ fn reads_as(value: f64, stated: &str) -> bool {
 /// each as its cells.
 fn table(header: &str) -> Vec<Vec<String>> {
     let mut lines = README.lines().skip_while(|l| !l.starts_with(header));
-    lines.next().unwrap_or_else(|| panic!("README has no table {header:?}"));
+    lines
+        .next()
+        .unwrap_or_else(|| panic!("README has no table {header:?}"));
     lines
         .skip(1)
         .take_while(|l| l.starts_with('|'))
@@ -101,7 +103,9 @@ fn spread(v: &Value, scale: f64) -> Vec<f64> {
 fn check(what: &str, cell: &str, actual: &[f64], wrong: &mut Vec<String>) {
     let stated = stated_numbers(cell);
     if stated.len() != actual.len() {
-        wrong.push(format!("{what}: {cell:?} states {stated:?}, the answer has {actual:?}"));
+        wrong.push(format!(
+            "{what}: {cell:?} states {stated:?}, the answer has {actual:?}"
+        ));
         return;
     }
     for (s, a) in stated.iter().zip(actual) {
@@ -118,7 +122,10 @@ fn a_figure_reads_as_stated_only_at_its_precision() {
     assert!(reads_as(3038.4, "3038"));
     assert!(reads_as(6.2e-13, "6e-13"));
     assert!(!reads_as(6.6e-13, "6e-13"));
-    assert_eq!(stated_numbers("3,038 [2,560, 3,982]"), ["3038", "2560", "3982"]);
+    assert_eq!(
+        stated_numbers("3,038 [2,560, 3,982]"),
+        ["3038", "2560", "3982"]
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -176,14 +183,24 @@ async fn the_readme_tour_runs_and_prints_the_figures_it_states() {
             .clone()
     };
     let number = |pointer: &str| route.pointer(pointer).and_then(Value::as_f64).unwrap();
-    check("P(safe)", &total("P(safe)"), &[number("/p_safe/p")], &mut wrong);
+    check(
+        "P(safe)",
+        &total("P(safe)"),
+        &[number("/p_safe/p")],
+        &mut wrong,
+    );
     check(
         "its standard error",
         &total("its standard error"),
         &[number("/p_safe/standard_error")],
         &mut wrong,
     );
-    check("P(stuck)", &total("P(stuck)"), &[number("/p_stuck/p")], &mut wrong);
+    check(
+        "P(stuck)",
+        &total("P(stuck)"),
+        &[number("/p_stuck/p")],
+        &mut wrong,
+    );
     check(
         "time",
         &total("time (s), median [95%]"),
@@ -221,9 +238,28 @@ async fn the_readme_tour_runs_and_prints_the_figures_it_states() {
             None => Vec::new(),
         };
         check(&format!("segment {i} slip"), &row[1], &slip, &mut wrong);
-        check(&format!("segment {i} p_risk"), &row[2], &[s["p_risk"].as_f64().unwrap()], &mut wrong);
-        check(&format!("segment {i} time"), &row[3], &spread(&s["time_s"], 1.0), &mut wrong);
-        check(&format!("segment {i} energy"), &row[4], &spread(&s["energy_j"], 1e-3), &mut wrong);
+        check(
+            &format!("segment {i} p_risk"),
+            &row[2],
+            &[s["p_risk"].as_f64().unwrap()],
+            &mut wrong,
+        );
+        check(
+            &format!("segment {i} time"),
+            &row[3],
+            &spread(&s["time_s"], 1.0),
+            &mut wrong,
+        );
+        check(
+            &format!("segment {i} energy"),
+            &row[4],
+            &spread(&s["energy_j"], 1e-3),
+            &mut wrong,
+        );
     }
-    assert!(wrong.is_empty(), "the README's tour is stale:\n{}", wrong.join("\n"));
+    assert!(
+        wrong.is_empty(),
+        "the README's tour is stale:\n{}",
+        wrong.join("\n")
+    );
 }

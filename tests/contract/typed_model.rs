@@ -150,6 +150,7 @@ async fn predictions_name_lambdas_and_risk_only_with_a_threshold(
             index: index.into(),
             x: vec![pb::Point { x: vec![4.0] }, pb::Point { x: vec![12.0] }],
             y_threshold: None,
+            ..Default::default()
         })
         .await
         .unwrap()

@@ -4,6 +4,7 @@
 mod helpers;
 
 mod bad_input;
+mod beyond_support;
 mod export;
 mod learning;
 mod properties;

@@ -5,6 +5,7 @@ use crate::domain::{IndexDraft, Mission, MissionDraft, SourceDomain};
 use crate::engine::export::ModelExport;
 use crate::engine::kernel::Kernel;
 use crate::engine::summary::{PointSummary, SourceSummary};
+use crate::engine::support::PointSupport;
 use crate::processing::Record;
 use crate::samples::Sample;
 use crate::service::{ModelView, PointRisk, ReferenceView, ServiceError};
@@ -221,7 +222,26 @@ pub fn point_to(p: &PointSummary) -> pb::PointPrediction {
                 grown_noise: c.grown_noise,
             })
             .collect(),
+        support: Some(support_to(&p.support)),
     }
+}
+
+/// Where a point stands on the model's data, as protobuf.
+pub fn support_to(s: &PointSupport) -> pb::Support {
+    pb::Support {
+        in_target_box: s.in_target_box,
+        supported_weight: s.supported_weight,
+        extrapolated: s.extrapolated,
+    }
+}
+
+/// Positions of extrapolated points as protobuf (a query holds at most
+/// 10,000 points, well inside u32).
+pub fn positions_to(positions: &[usize]) -> Vec<u32> {
+    positions
+        .iter()
+        .map(|&i| u32::try_from(i).unwrap_or(u32::MAX))
+        .collect()
 }
 
 /// A source's part in a mixture as protobuf.
@@ -244,6 +264,7 @@ pub fn risk_to(p: &PointRisk) -> pb::PointRisk {
             crate::engine::risk::RiskLabel::Low => "low".into(),
         },
         cvar: p.cvar,
+        support: Some(support_to(&p.support)),
     }
 }
 

@@ -6,7 +6,7 @@ use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Request, Response, Status, Streaming};
 
 use super::convert::{
-    domain_to, mission_draft, mission_to, model_to, point_to, risk_to, source_to,
+    domain_to, mission_draft, mission_to, model_to, point_to, positions_to, risk_to, source_to,
 };
 use crate::api::auth::Need;
 use crate::api::blocking;
@@ -14,7 +14,7 @@ use crate::api::grpc_proto::v1 as pb;
 use crate::api::guard::{principal_of, require_ingest};
 use crate::api::parse;
 use crate::domain::query::{
-    DEFAULT_CURVE_FROM, DEFAULT_CURVE_INDEX, DEFAULT_CURVE_STEP, DEFAULT_CURVE_TO,
+    DEFAULT_CURVE_FROM, DEFAULT_CURVE_INDEX, DEFAULT_CURVE_STEP, DEFAULT_CURVE_TO, OnExtrapolation,
 };
 use crate::domain::{Batch, BatchKey, MissionSpec, Owner};
 use crate::service::{CurveInputs, Promotion, Service, ServiceError};
@@ -237,29 +237,49 @@ impl pb::missions_server::Missions for MissionsApi {
         let r = r.into_inner();
         let (id, index) = (parse::mission_id(&r.mission_id)?, parse::index(&r.index)?);
         let x = points(r.x);
+        let on_extrapolation = OnExtrapolation::parse("on_extrapolation", &r.on_extrapolation)
+            .map_err(ServiceError::from)?;
         let p = blocking(&self.service, move |s| {
-            s.predict(&id, index, &x, r.y_threshold)
+            s.predict(&id, index, &x, r.y_threshold, on_extrapolation)
         })
         .await?;
-        Ok(Response::new(pb::PredictReply {
-            model_version: p.model_version,
-            points: p.points.iter().map(point_to).collect(),
-            sources: p.sources.iter().map(source_to).collect(),
-        }))
+        Ok(with_extrapolation_metadata(
+            &p.extrapolated,
+            pb::PredictReply {
+                model_version: p.model_version,
+                points: p.points.iter().map(point_to).collect(),
+                sources: p.sources.iter().map(source_to).collect(),
+                extrapolated: positions_to(&p.extrapolated),
+            },
+        ))
     }
 
     async fn risk(&self, r: Request<pb::RiskRequest>) -> Result<Response<pb::RiskReply>, Status> {
         let r = r.into_inner();
         let (id, index) = (parse::mission_id(&r.mission_id)?, parse::index(&r.index)?);
         let x = points(r.x);
+        let on_extrapolation = OnExtrapolation::parse("on_extrapolation", &r.on_extrapolation)
+            .map_err(ServiceError::from)?;
         let answer = blocking(&self.service, move |s| {
-            s.risk(&id, index, &x, r.y_threshold, r.p_threshold, r.cvar_alpha)
+            s.risk(
+                &id,
+                index,
+                &x,
+                r.y_threshold,
+                r.p_threshold,
+                r.cvar_alpha,
+                on_extrapolation,
+            )
         })
         .await?;
-        Ok(Response::new(pb::RiskReply {
-            model_version: answer.model_version,
-            points: answer.points.iter().map(risk_to).collect(),
-        }))
+        Ok(with_extrapolation_metadata(
+            &answer.extrapolated,
+            pb::RiskReply {
+                model_version: answer.model_version,
+                points: answer.points.iter().map(risk_to).collect(),
+                extrapolated: positions_to(&answer.extrapolated),
+            },
+        ))
     }
 
     async fn evaluate_route(
@@ -307,6 +327,7 @@ impl pb::missions_server::Missions for MissionsApi {
             index: curve.index.name().into(),
             y_threshold: curve.y_threshold,
             points: curve.points.iter().map(point_to).collect(),
+            extrapolated: positions_to(&curve.extrapolated),
         }))
     }
 
@@ -337,4 +358,17 @@ impl pb::missions_server::Missions for MissionsApi {
         .await?;
         Ok(Response::new(reply))
     }
+}
+
+/// `reply` with `travd-extrapolated` metadata listing the points no data
+/// surrounds (the REST answer's `Warning` header); none when there are none.
+fn with_extrapolation_metadata<T>(extrapolated: &[usize], reply: T) -> Response<T> {
+    let mut response = Response::new(reply);
+    if !extrapolated.is_empty() {
+        let list: Vec<String> = extrapolated.iter().map(usize::to_string).collect();
+        if let Ok(value) = list.join(",").parse() {
+            response.metadata_mut().insert("travd-extrapolated", value);
+        }
+    }
+    response
 }

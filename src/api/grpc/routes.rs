@@ -6,6 +6,7 @@ use std::sync::Arc;
 
 use tonic::{Response, Status};
 
+use super::convert::{positions_to, support_to};
 use crate::api::blocking;
 use crate::api::grpc_proto::v1 as pb;
 use crate::api::parse;
@@ -110,6 +111,7 @@ fn segment(s: &SegmentAnswer) -> pb::SegmentAnswer {
         time_s: Some(spread(s.time_s)),
         energy_j: s.energy_j.map(spread),
         time_at_mean_slip_s: s.time_at_mean_slip_s,
+        support: s.support.as_ref().map(support_to),
     }
 }
 
@@ -134,6 +136,7 @@ fn reply(a: &RouteAnswer) -> pb::RouteReply {
         p_over_budget: a.p_over_budget.map(estimate),
         riskiest_segment: a.riskiest_segment.map(|i| i as u64),
         segments: a.segments.iter().map(segment).collect(),
+        extrapolated_segments: positions_to(&a.extrapolated_segments),
     }
 }
 

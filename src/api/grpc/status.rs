@@ -19,6 +19,7 @@ impl From<ServiceError> for Status {
             | ServiceError::Conflict(_)
             | ServiceError::FieldConflict(_) => Status::failed_precondition(e.to_string()),
             ServiceError::Exists(_) => Status::already_exists(e.to_string()),
+            ServiceError::Extrapolated(_) => Status::out_of_range(e.to_string()),
             ServiceError::Unauthenticated(_) => Status::unauthenticated(e.to_string()),
             ServiceError::Forbidden(_) => Status::permission_denied(e.to_string()),
             ServiceError::Unavailable(_) => Status::unavailable(e.to_string()),

@@ -72,6 +72,9 @@ impl IntoResponse for ApiError {
                 (StatusCode::CONFLICT, "conflict")
             }
             ServiceError::Exists(_) => (StatusCode::CONFLICT, "already exists"),
+            ServiceError::Extrapolated(_) => {
+                (StatusCode::UNPROCESSABLE_ENTITY, "extrapolation refused")
+            }
             ServiceError::Unauthenticated(_) => (StatusCode::UNAUTHORIZED, "unauthenticated"),
             ServiceError::Forbidden(_) => (StatusCode::FORBIDDEN, "forbidden"),
             ServiceError::Unavailable(_) => (StatusCode::SERVICE_UNAVAILABLE, "unavailable"),
@@ -92,7 +95,8 @@ impl IntoResponse for ApiError {
         let field = match &self.0 {
             ServiceError::Field(f)
             | ServiceError::FieldNotFound(f)
-            | ServiceError::FieldConflict(f) => Some(f.field.clone()),
+            | ServiceError::FieldConflict(f)
+            | ServiceError::Extrapolated(f) => Some(f.field.clone()),
             _ => None,
         };
         let mut response = respond(status, title, detail, field);

@@ -5,7 +5,8 @@ use std::sync::Arc;
 
 use axum::Json;
 use axum::extract::State;
-use axum::http::{HeaderMap, StatusCode, header};
+use axum::http::header::WARNING;
+use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use utoipa_axum::router::OpenApiRouter;
@@ -17,12 +18,12 @@ use super::domains::WithData;
 use super::error::ApiError;
 use super::extract::{ApiPath, ApiQuery};
 use super::openapi::{
-    BodyRefusals, Conflicts, GridRefusals, IdempotencyKeyHeader, MissionBatch, QueryPointsSchema,
-    Refusals, SourceList, SupportedFeatures,
+    BodyRefusals, Conflicts, ExtrapolationRefusal, GridRefusals, IdempotencyKeyHeader,
+    MissionBatch, QueryPointsSchema, Refusals, SourceList, SupportedFeatures,
 };
 use super::{CurveQuery, blocking};
 use crate::api::parse;
-use crate::domain::query::MAX_POINT_COORDINATES;
+use crate::domain::query::{MAX_POINT_COORDINATES, OnExtrapolation};
 use crate::domain::{
     Batch, IndexDraft, LambdaThreshold, Mission, MissionDraft, MissionId, MissionName, MissionSpec,
     Owner, SourceDomain,
@@ -373,6 +374,10 @@ struct PredictRequest {
     /// for power).
     #[serde(default)]
     y_threshold: Option<f64>,
+    /// What to do with a point that no data surrounds: `answer` it,
+    /// flagged (default), or `refuse` the query (422 naming the point).
+    #[serde(default)]
+    on_extrapolation: OnExtrapolation,
 }
 
 /// The predictive distribution (a mixture) at each query point.
@@ -380,18 +385,20 @@ struct PredictRequest {
     operation_id = "predict", security(("bearer" = ["read"])),
     params(("id" = MissionId, Path, description = "Mission id")), request_body = PredictRequest,
     responses((status = 200, description = "One prediction per point", body = Prediction),
-        Refusals, BodyRefusals, Conflicts))]
+        Refusals, BodyRefusals, Conflicts, ExtrapolationRefusal))]
 async fn predict(
     State(s): AppState,
     ApiPath(id): ApiPath<String>,
     ApiJson(r): ApiJson<PredictRequest>,
-) -> Result<Json<Prediction>, ApiError> {
+) -> Result<(HeaderMap, Json<Prediction>), ApiError> {
     let (id, index) = (parse::mission_id(&id)?, parse::index(&r.index)?);
-    Ok(Json(
-        blocking(&s, move |s| {
-            s.predict(&id, index, &r.x.points(), r.y_threshold)
-        })
-        .await?,
+    let answer = blocking(&s, move |s| {
+        s.predict(&id, index, &r.x.points(), r.y_threshold, r.on_extrapolation)
+    })
+    .await?;
+    Ok((
+        extrapolation_warning("points", &answer.extrapolated),
+        Json(answer),
     ))
 }
 
@@ -414,6 +421,10 @@ struct RiskRequest {
     #[serde(default)]
     #[schema(exclusive_minimum = 0.0, exclusive_maximum = 1.0)]
     cvar_alpha: Option<f64>,
+    /// What to do with a point that no data surrounds: `answer` it,
+    /// flagged (default), or `refuse` the query (422 naming the point).
+    #[serde(default)]
+    on_extrapolation: OnExtrapolation,
 }
 
 /// The risk P(y >= y_threshold) at each point, labelled at p_threshold
@@ -422,25 +433,28 @@ struct RiskRequest {
     operation_id = "risk", security(("bearer" = ["read"])),
     params(("id" = MissionId, Path, description = "Mission id")), request_body = RiskRequest,
     responses((status = 200, description = "One answer per point", body = RiskAnswer),
-        Refusals, BodyRefusals, Conflicts))]
+        Refusals, BodyRefusals, Conflicts, ExtrapolationRefusal))]
 async fn risk(
     State(s): AppState,
     ApiPath(id): ApiPath<String>,
     ApiJson(r): ApiJson<RiskRequest>,
-) -> Result<Json<RiskAnswer>, ApiError> {
+) -> Result<(HeaderMap, Json<RiskAnswer>), ApiError> {
     let (id, index) = (parse::mission_id(&id)?, parse::index(&r.index)?);
-    Ok(Json(
-        blocking(&s, move |s| {
-            s.risk(
-                &id,
-                index,
-                &r.x.points(),
-                r.y_threshold,
-                r.p_threshold,
-                r.cvar_alpha,
-            )
-        })
-        .await?,
+    let answer = blocking(&s, move |s| {
+        s.risk(
+            &id,
+            index,
+            &r.x.points(),
+            r.y_threshold,
+            r.p_threshold,
+            r.cvar_alpha,
+            r.on_extrapolation,
+        )
+    })
+    .await?;
+    Ok((
+        extrapolation_warning("points", &answer.extrapolated),
+        Json(answer),
     ))
 }
 
@@ -453,18 +467,40 @@ async fn curve(
     State(s): AppState,
     ApiPath(id): ApiPath<String>,
     ApiQuery(q): ApiQuery<CurveQuery>,
-) -> Result<Json<Curve>, ApiError> {
+) -> Result<(HeaderMap, Json<Curve>), ApiError> {
     let (id, index) = (parse::mission_id(&id)?, parse::index(&q.index)?);
-    Ok(Json(
-        blocking(&s, move |s| {
-            let along = CurveInputs {
-                roll_deg: q.roll_deg,
-                roughness_m: q.roughness_m,
-            };
-            s.curve(&id, index, q.from, q.to, q.step, q.y_threshold, &along)
-        })
-        .await?,
+    let answer = blocking(&s, move |s| {
+        let along = CurveInputs {
+            roll_deg: q.roll_deg,
+            roughness_m: q.roughness_m,
+        };
+        s.curve(&id, index, q.from, q.to, q.step, q.y_threshold, &along)
+    })
+    .await?;
+    Ok((
+        extrapolation_warning("points", &answer.extrapolated),
+        Json(answer),
     ))
+}
+
+/// An RFC 7234 `Warning` (code 299, "miscellaneous persistent warning")
+/// naming the points (or segments) no data surrounds, so that a client that reads only
+/// headers still learns of them; no header when there are none.
+pub(super) fn extrapolation_warning(what: &str, extrapolated: &[usize]) -> HeaderMap {
+    let mut headers = HeaderMap::new();
+    if extrapolated.is_empty() {
+        return headers;
+    }
+    let shown: Vec<String> = extrapolated.iter().take(20).map(usize::to_string).collect();
+    let more = if extrapolated.len() > 20 { ", ..." } else { "" };
+    let text = format!(
+        "299 travd \"extrapolated: {what} {}{more} lie outside the target's samples and every source's data\"",
+        shown.join(", ")
+    );
+    if let Ok(value) = HeaderValue::from_str(&text) {
+        headers.insert(WARNING, value);
+    }
+    headers
 }
 
 /// Make the mission's samples a new source domain of the library.

@@ -99,6 +99,13 @@ problems!(
     }
 );
 
+problems!(
+    /// A query that asked to be refused at a point no data surrounds.
+    ExtrapolationRefusal {
+        "422" => "With on_extrapolation = refuse: a point lies outside the target's samples and every source's data (field names it)",
+    }
+);
+
 /// The `Idempotency-Key` header of the sample uploads.
 pub struct IdempotencyKeyHeader;
 

@@ -7,12 +7,14 @@ use std::sync::Arc;
 
 use axum::Json;
 use axum::extract::State;
+use axum::http::HeaderMap;
 use serde::Deserialize;
 
 use super::blocking;
 use super::bounded::Bounded;
 use super::error::ApiError;
 use super::extract::ApiPath;
+use super::missions::extrapolation_warning;
 use super::openapi::{BodyRefusals, Conflicts, Refusals};
 use crate::api::parse;
 use crate::domain::route::{
@@ -175,11 +177,13 @@ pub(super) async fn evaluate_route(
     State(s): State<Arc<Service>>,
     ApiPath(id): ApiPath<String>,
     super::body::ApiJson(r): super::body::ApiJson<RouteRequest>,
-) -> Result<Json<RouteAnswer>, ApiError> {
+) -> Result<(HeaderMap, Json<RouteAnswer>), ApiError> {
     let id = parse::mission_id(&id)?;
     let query = r.draft().parse().map_err(ServiceError::from)?;
-    Ok(Json(
-        blocking(&s, move |s| s.evaluate_route(&id, &query)).await?,
+    let answer = blocking(&s, move |s| s.evaluate_route(&id, &query)).await?;
+    Ok((
+        extrapolation_warning("segments", &answer.extrapolated_segments),
+        Json(answer),
     ))
 }
 

@@ -4,7 +4,9 @@
 
 import { lineChart, barChart } from "./chart.js";
 
-const PITCH = { from: 0, to: 30, step: 0.5 };
+// Past the library's steepest traverses (about 30 degrees), so that the
+// extrapolated run of each curve shows, shaded.
+const PITCH = { from: 0, to: 40, step: 0.5 };
 const UNITS = { slip: "slip ratio", power: "power (W)" };
 const SAMPLE_FIELD = { slip: "slip", power: "power_w" };
 const TOKEN_KEY = "travd-token";
@@ -200,6 +202,7 @@ function drawCurve(holder, index, curve) {
     width: 440, height: 280, x: [PITCH.from, PITCH.to], xLabel: "pitch (deg)", yLabel: UNITS[index],
     title: `${index} prediction`,
     layers: [
+      ...extrapolatedZones(curve, x),
       { type: "band", x, lo, hi, cls: "band", data: { index, lower: lo.join(","), upper: hi.join(",") } },
       { type: "line", x, y: mean, cls: "mean", data: { index, "model-version": curve.model_version, x: x.join(","), mean: mean.join(",") } },
       { type: "points", x: measured.map((s) => s.pitch_deg), y: measured.map((s) => s[field]), cls: "samples", data: { index, count: measured.length } },
@@ -207,7 +210,24 @@ function drawCurve(holder, index, curve) {
   });
   const held = ((state.record && state.record.features) || []).filter((f) => f !== "pitch_deg");
   const at = held.length ? ` at ${held.map((f) => `${f} = 0`).join(", ")}` : "";
-  holder.replaceChildren(figure(`${index}: mixture mean and 95% interval${at}, v${curve.model_version}; dots: in-situ samples`, svg));
+  const shaded = curve.extrapolated.length ? "; shaded: no data surrounds it (extrapolated)" : "";
+  holder.replaceChildren(figure(`${index}: mixture mean and 95% interval${at}, v${curve.model_version}; dots: in-situ samples${shaded}`, svg));
+}
+
+// One shaded zone per run of consecutive extrapolated grid points, from the
+// run's first pitch to its last.
+function extrapolatedZones(curve, x) {
+  const zones = [];
+  let start = null;
+  curve.extrapolated.forEach((i, k) => {
+    if (start === null) start = i;
+    const next = curve.extrapolated[k + 1];
+    if (next !== i + 1) {
+      zones.push({ type: "xzone", x0: x[start], x1: x[i], cls: "zone-extrapolated", data: { from: x[start], to: x[i] } });
+      start = null;
+    }
+  });
+  return zones;
 }
 
 function drawRisk(holder, curve, t) {
