@@ -271,9 +271,13 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
                  .map((r) => [Number(r.dataset.from), Number(r.dataset.to)])"
             ))
             .await;
-        assert_eq!(zones, extrapolated_runs(&curve), "{index}: shaded zones");
+        assert_eq!(
+            pairs(&zones),
+            pairs(&extrapolated_runs(&curve)),
+            "{index}: shaded zones"
+        );
         assert!(
-            !zones.as_array().unwrap().is_empty(),
+            !pairs(&zones).is_empty(),
             "{index}: nothing shaded up to 40 degrees"
         );
         assert_same(
@@ -443,7 +447,7 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
         assert_eq!(count, d["n_samples"].to_string(), "{name} sample count");
     }
     let reference = api
-        .get("/v1/domains/gravel/curve?index=slip&from=0&to=30&step=0.5")
+        .get("/v1/domains/gravel/curve?index=slip&from=0&to=40&step=0.5")
         .await;
     let drawn = browser
         .eval("document.querySelector('#library-charts path.mean[data-domain=\"gravel\"][data-index=\"slip\"]').dataset.mean")
@@ -539,4 +543,14 @@ fn extrapolated_runs(curve: &Value) -> Value {
         }
     }
     Value::Array(runs)
+}
+
+/// `[[from, to], ...]` as numbers (the page's JSON writes 40 where serde
+/// writes 40.0).
+fn pairs(v: &Value) -> Vec<[f64; 2]> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|p| [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()])
+        .collect()
 }
