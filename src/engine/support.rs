@@ -120,6 +120,29 @@ pub fn point_support(
         .collect()
 }
 
+/// The support of every row of `x` for a GP answering on its own data (a
+/// source domain's reference used as a route's terrain): its box is both
+/// the target's and its one component's, so a point is covered wholly or
+/// is an extrapolation.
+pub fn own_support(x: MatRef<'_, f64>, own_box: Option<&InputBox>) -> Vec<PointSupport> {
+    let whole = ComponentCover {
+        weight: 1.0,
+        transfers: true,
+        source_box: own_box,
+    };
+    point_support(x, own_box, &[whole])
+}
+
+/// The positions whose flag is set: the extrapolated points of an answer.
+pub fn extrapolated_positions(flags: impl IntoIterator<Item = bool>) -> Vec<usize> {
+    flags
+        .into_iter()
+        .enumerate()
+        .filter(|(_, f)| *f)
+        .map(|(i, _)| i)
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -188,5 +211,37 @@ mod tests {
         assert_eq!(s[1].supported_weight, 0.5);
         assert!(s[2].extrapolated);
         assert_eq!(s[2].supported_weight, 0.0);
+        assert_eq!(
+            extrapolated_positions(s.iter().map(|p| p.extrapolated)),
+            [2]
+        );
+    }
+
+    #[test]
+    fn a_gp_on_its_own_data_covers_a_point_wholly_or_not_at_all() {
+        let own = InputBox {
+            lower: vec![0.0, 0.0],
+            upper: vec![30.0, 1.0],
+        };
+        let q = rows(&[[18.0, 0.5], [45.0, 0.5]]);
+        let s = own_support(q.as_ref(), Some(&own));
+        assert_eq!(
+            s[0],
+            PointSupport {
+                in_target_box: true,
+                supported_weight: 1.0,
+                extrapolated: false
+            }
+        );
+        assert_eq!(
+            s[1],
+            PointSupport {
+                in_target_box: false,
+                supported_weight: 0.0,
+                extrapolated: true
+            }
+        );
+        // No box known: nothing is covered.
+        assert!(own_support(q.as_ref(), None).iter().all(|p| p.extrapolated));
     }
 }

@@ -9,7 +9,7 @@ use crate::engine::data::points;
 use crate::engine::mstgpr::MixturePrediction;
 use crate::engine::risk::{check_probability, cvar, label, p_risk};
 use crate::engine::summary::{summarize, summarize_sources};
-use crate::engine::support::PointSupport;
+use crate::engine::support::{PointSupport, extrapolated_positions};
 use crate::samples::{Feature, Index, PITCH_RANGE};
 
 use super::Service;
@@ -199,13 +199,8 @@ impl Service {
 }
 
 /// The positions of the points no data surrounds (method.md §12).
-pub fn extrapolated(support: &[PointSupport]) -> Vec<usize> {
-    support
-        .iter()
-        .enumerate()
-        .filter(|(_, s)| s.extrapolated)
-        .map(|(i, _)| i)
-        .collect()
+fn extrapolated(support: &[PointSupport]) -> Vec<usize> {
+    extrapolated_positions(support.iter().map(|s| s.extrapolated))
 }
 
 /// The pitch grid `from, from + step, ..., <= to`, bounded in size.

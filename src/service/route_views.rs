@@ -8,7 +8,7 @@ use crate::domain::{DomainName, MissionId};
 use crate::engine::route::{
     Estimate, IndexSpread, Noise, RouteEvaluation, SegmentEvaluation, Spread,
 };
-use crate::engine::support::PointSupport;
+use crate::engine::support::{PointSupport, extrapolated_positions};
 
 /// A value, or `None` when it is infinite.
 fn finite(v: f64) -> Option<f64> {
@@ -226,12 +226,8 @@ impl RouteAnswer {
         e: RouteEvaluation,
         support: Vec<Option<PointSupport>>,
     ) -> Self {
-        let extrapolated_segments = support
-            .iter()
-            .enumerate()
-            .filter(|(_, s)| s.is_some_and(|s| s.extrapolated))
-            .map(|(i, _)| i)
-            .collect();
+        let extrapolated_segments =
+            extrapolated_positions(support.iter().map(|s| s.is_some_and(|s| s.extrapolated)));
         Self {
             mission,
             terrains,

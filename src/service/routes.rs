@@ -5,10 +5,9 @@ use faer::Mat;
 
 use crate::domain::route::{NamedRoute, RouteQuery, TerrainRef};
 use crate::domain::{FieldError, MissionId};
-use crate::engine::gpr::GpModel;
 use crate::engine::joint::JointMixture;
 use crate::engine::route::{Segment, Terrain, evaluate};
-use crate::engine::support::PointSupport;
+use crate::engine::support::{PointSupport, own_support};
 use crate::samples::{Feature, Index};
 
 use super::Service;
@@ -86,10 +85,11 @@ impl Service {
                 slip_version: slip.version,
                 power_version: power.as_ref().map(|p| p.version),
             });
-            supports.push((slip.support, power.as_ref().map(|p| p.support.clone())));
+            let (power_joint, power_support) = power.map(|p| (p.joint, p.support)).unzip();
+            supports.push((slip.support, power_support));
             terrains.push(Terrain {
                 slip: slip.joint,
-                power: power.map(|p| p.joint),
+                power: power_joint,
             });
         }
         let evaluation = evaluate(&segments, &terrains, &q.settings)?;
@@ -179,28 +179,11 @@ impl Service {
                 Ok(Some(Predictive {
                     joint: JointMixture::single(reference.model.predict_joint(x.as_ref())?),
                     version: reference.data_version,
-                    support: reference_support(&reference.model, x),
+                    support: own_support(x.as_ref(), reference.model.support()),
                 }))
             }
         }
     }
-}
-
-/// A source domain's own GP as a terrain: its data either surrounds a
-/// point (all its weight supported) or does not (§12).
-fn reference_support(model: &GpModel, x: &Mat<f64>) -> Vec<PointSupport> {
-    (0..x.nrows())
-        .map(|i| {
-            let inside = model
-                .support()
-                .is_some_and(|b| b.contains_row(x.as_ref(), i));
-            PointSupport {
-                in_target_box: inside,
-                supported_weight: if inside { 1.0 } else { 0.0 },
-                extrapolated: !inside,
-            }
-        })
-        .collect()
 }
 
 /// Segment `i`'s support over the terrains it may be on (method.md §12.2):

@@ -484,8 +484,9 @@ async fn curve(
 }
 
 /// An RFC 7234 `Warning` (code 299, "miscellaneous persistent warning")
-/// naming the points (or segments) no data surrounds, so that a client that reads only
-/// headers still learns of them; no header when there are none.
+/// naming the points (or a route's segments) no data surrounds, so that a
+/// client that reads only headers still learns of them; no header when
+/// there are none.
 pub(super) fn extrapolation_warning(what: &str, extrapolated: &[usize]) -> HeaderMap {
     let mut headers = HeaderMap::new();
     if extrapolated.is_empty() {
