@@ -10,7 +10,7 @@ use crate::samples::PITCH_RANGE;
 use super::field::FieldError;
 use super::mission::MAX_SEED;
 use super::names::{DomainName, MissionId};
-use super::query::DEFAULT_SLIP_THRESHOLD;
+use super::query::{DEFAULT_SLIP_THRESHOLD, OnExtrapolation};
 
 /// Most segments one route may have.
 pub const MAX_ROUTE_SEGMENTS: usize = 500;
@@ -83,6 +83,8 @@ pub struct RouteQuery {
     pub segments: Vec<RouteSegment>,
     /// Speed, threshold, budget, CVaR level, draws, seed and noise.
     pub settings: RouteSettings,
+    /// Whether an extrapolated segment is answered or refuses the route.
+    pub on_extrapolation: OnExtrapolation,
 }
 
 /// One terrain entry as a transport received it.
@@ -130,6 +132,8 @@ pub struct RouteDraft {
     pub seed: Option<u64>,
     /// `observed` (default) or `latent`.
     pub noise: Option<String>,
+    /// `answer` (default) or `refuse`.
+    pub on_extrapolation: Option<String>,
 }
 
 impl RouteDraft {
@@ -195,7 +199,12 @@ impl RouteDraft {
         }
         let noise = parse_noise(self.noise.as_deref())?;
         let seed = parse_seed(self.seed)?;
+        let on_extrapolation = OnExtrapolation::parse(
+            "on_extrapolation",
+            self.on_extrapolation.as_deref().unwrap_or(""),
+        )?;
         Ok(RouteQuery {
+            on_extrapolation,
             segments,
             settings: RouteSettings {
                 speed_m_s,
@@ -417,6 +426,7 @@ mod tests {
         assert_eq!(s.cvar_alpha, DEFAULT_ROUTE_CVAR_ALPHA);
         assert_eq!(s.samples, DEFAULT_SAMPLES);
         assert_eq!((s.seed, s.noise), (0, Noise::Observed));
+        assert_eq!(q.on_extrapolation, OnExtrapolation::Answer);
         assert!(q.segments[0].terrain.is_empty() && !q.segments[0].descent());
     }
 
@@ -444,6 +454,10 @@ mod tests {
         assert_eq!(with(&|d| d.cvar_alpha = Some(1.0)), "cvar_alpha");
         assert_eq!(with(&|d| d.samples = Some(0)), "samples");
         assert_eq!(with(&|d| d.noise = Some("loud".into())), "noise");
+        assert_eq!(
+            with(&|d| d.on_extrapolation = Some("ignore".into())),
+            "on_extrapolation"
+        );
         assert_eq!(with(&|d| d.seed = Some(1 << 53)), "seed");
         assert_eq!(
             with(&|d| d.energy_budget_j = Some(f64::NAN)),

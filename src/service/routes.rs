@@ -3,6 +3,7 @@
 
 use faer::Mat;
 
+use crate::domain::query::OnExtrapolation;
 use crate::domain::route::{NamedRoute, RouteQuery, TerrainRef};
 use crate::domain::{FieldError, MissionId};
 use crate::engine::joint::JointMixture;
@@ -92,12 +93,26 @@ impl Service {
                 power: power_joint,
             });
         }
-        let evaluation = evaluate(&segments, &terrains, &q.settings)?;
-        let support = segments
+        let support: Vec<Option<PointSupport>> = segments
             .iter()
             .enumerate()
             .map(|(i, s)| segment_support(i, s, &supports))
             .collect();
+        // Refused before the draws: the support needs only the predictives.
+        if q.on_extrapolation == OnExtrapolation::Refuse
+            && let Some(i) = support
+                .iter()
+                .position(|s| s.is_some_and(|s| s.extrapolated))
+        {
+            return Err(ServiceError::Extrapolated(FieldError::new(
+                format!("segments[{i}]"),
+                format!(
+                    "segment {i} at {} degrees lies outside the target's samples and every source's data",
+                    q.segments[i].pitch_deg
+                ),
+            )));
+        }
+        let evaluation = evaluate(&segments, &terrains, &q.settings)?;
         Ok(RouteAnswer::of(mission.id, models, q, evaluation, support))
     }
 
@@ -111,7 +126,14 @@ impl Service {
     ) -> Result<RouteComparison, ServiceError> {
         let answers = routes
             .iter()
-            .map(|r| Ok((r.name.clone(), self.evaluate_route(id, &r.query)?)))
+            .enumerate()
+            .map(|(i, r)| match self.evaluate_route(id, &r.query) {
+                Ok(answer) => Ok((r.name.clone(), answer)),
+                Err(ServiceError::Extrapolated(f)) => Err(ServiceError::Extrapolated(
+                    f.within(&format!("routes[{i}]")),
+                )),
+                Err(e) => Err(e),
+            })
             .collect::<Result<_, ServiceError>>()?;
         Ok(RouteComparison::of(answers))
     }

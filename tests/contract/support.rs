@@ -184,6 +184,37 @@ async fn a_point_beyond_every_source_is_flagged_listed_warned_of_and_refused_on_
     // A descent without a power model predicts nothing: no support.
     assert!(route["segments"][3]["support"].is_null(), "{route}");
 
+    // A route may ask to be refused, alone or in a comparison.
+    let steep = json!({"speed_m_s": 0.05, "on_extrapolation": "refuse", "segments": [
+        {"length_m": 10, "pitch_deg": 10}, {"length_m": 10, "pitch_deg": 45}]});
+    for (path, body, field) in [
+        ("route", steep.clone(), "segments[1]"),
+        (
+            "routes:compare",
+            json!({"routes": [steep.clone()]}),
+            "routes[0].segments[1]",
+        ),
+    ] {
+        let r = http
+            .post(format!("{base}/v1/missions/{id}/{path}"))
+            .json(&body)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 422, "{path}");
+        let problem: Value = r.json().await.unwrap();
+        assert_eq!(problem["field"], field, "{path}: {problem}");
+    }
+    let gentle = json!({"speed_m_s": 0.05, "on_extrapolation": "refuse",
+                        "segments": [{"length_m": 10, "pitch_deg": 10}]});
+    let r = http
+        .post(format!("{base}/v1/missions/{id}/route"))
+        .json(&gentle)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200, "a supported route is answered");
+
     // gRPC: the same flags, the list, the metadata, and OUT_OF_RANGE.
     let mut grpc = MissionsClient::new(grpc_channel(&server).await);
     let point = |x: f64| pb::Point { x: vec![x] };
@@ -223,4 +254,22 @@ async fn a_point_beyond_every_source_is_flagged_listed_warned_of_and_refused_on_
         .unwrap_err();
     assert_eq!(refused.code(), tonic::Code::OutOfRange, "{refused}");
     assert!(refused.message().contains("x[1]"), "{refused}");
+    let refused = grpc
+        .evaluate_route(pb::RouteRequest {
+            mission_id: id.clone(),
+            route: Some(pb::RouteSpec {
+                segments: vec![pb::RouteSegment {
+                    length_m: 10.0,
+                    pitch_deg: 45.0,
+                    ..Default::default()
+                }],
+                speed_m_s: 0.05,
+                on_extrapolation: Some("refuse".into()),
+                ..Default::default()
+            }),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(refused.code(), tonic::Code::OutOfRange, "{refused}");
+    assert!(refused.message().contains("segment 0"), "{refused}");
 }

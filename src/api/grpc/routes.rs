@@ -50,6 +50,7 @@ fn draft(spec: pb::RouteSpec) -> RouteDraft {
         samples: spec.samples,
         seed: spec.seed,
         noise: spec.noise,
+        on_extrapolation: spec.on_extrapolation,
     }
 }
 

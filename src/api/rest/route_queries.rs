@@ -15,7 +15,7 @@ use super::bounded::Bounded;
 use super::error::ApiError;
 use super::extract::ApiPath;
 use super::missions::extrapolation_warning;
-use super::openapi::{BodyRefusals, Conflicts, Refusals};
+use super::openapi::{BodyRefusals, Conflicts, ExtrapolationRefusal, Refusals};
 use crate::api::parse;
 use crate::domain::route::{
     MAX_COMPARED_ROUTES, MAX_ROUTE_NAME_CHARS, MAX_ROUTE_SAMPLES, MAX_ROUTE_SEGMENTS,
@@ -105,6 +105,11 @@ pub(super) struct RouteRequest {
     #[serde(default)]
     #[schema(pattern = "^(observed|latent)$")]
     noise: Option<String>,
+    /// `answer` (default: extrapolated segments are flagged and listed) or
+    /// `refuse` (422 naming the first extrapolated segment).
+    #[serde(default)]
+    #[schema(pattern = "^(answer|refuse)$")]
+    on_extrapolation: Option<String>,
 }
 
 impl RouteRequest {
@@ -145,6 +150,7 @@ impl RouteRequest {
                 samples: self.samples,
                 seed: self.seed,
                 noise: self.noise,
+                on_extrapolation: self.on_extrapolation,
             },
         )
     }
@@ -172,7 +178,7 @@ const _: () = assert!(
     params(("id" = crate::domain::MissionId, Path, description = "Mission id")),
     request_body = RouteRequest,
     responses((status = 200, description = "The route's answer", body = RouteAnswer),
-        Refusals, BodyRefusals, Conflicts))]
+        Refusals, BodyRefusals, Conflicts, ExtrapolationRefusal))]
 pub(super) async fn evaluate_route(
     State(s): State<Arc<Service>>,
     ApiPath(id): ApiPath<String>,
@@ -204,7 +210,7 @@ pub(super) struct CompareRequest {
     params(("id" = crate::domain::MissionId, Path, description = "Mission id")),
     request_body = CompareRequest,
     responses((status = 200, description = "The ranking and every route's answer", body = RouteComparison),
-        Refusals, BodyRefusals, Conflicts))]
+        Refusals, BodyRefusals, Conflicts, ExtrapolationRefusal))]
 pub(super) async fn compare_routes(
     State(s): State<Arc<Service>>,
     ApiPath(id): ApiPath<String>,
