@@ -191,6 +191,16 @@ async fn a_route_is_evaluated_from_the_joint_predictive() {
             404,
             "",
         ),
+        (
+            json!({"segments": [{"length_m": 1.0, "pitch_deg": 5.0}], "speed_m_s": 0.05, "samples": 347.5}),
+            400,
+            "samples",
+        ),
+        (
+            json!({"segments": [{"length_m": 1.0, "pitch_deg": 5.0}], "speed_m_s": 0.05, "seed": -1}),
+            400,
+            "seed",
+        ),
     ] {
         let (got, answer) = app.post(&format!("/v1/missions/{id}/route"), &body).await;
         assert_eq!(got, status, "{answer}");
@@ -198,6 +208,37 @@ async fn a_route_is_evaluated_from_the_joint_predictive() {
             assert_eq!(answer["field"], field, "{answer}");
         }
     }
+    // JSON Schema's integers include 347.0: the same answer as 347.
+    let leg = json!([{"length_m": 5.0, "pitch_deg": 12.0}]);
+    let (_, whole) = app
+        .post(
+            &format!("/v1/missions/{id}/route"),
+            &json!({"segments": leg, "speed_m_s": 0.05, "samples": 347, "seed": 7}),
+        )
+        .await;
+    let (status, float) = app
+        .post(
+            &format!("/v1/missions/{id}/route"),
+            &json!({"segments": leg, "speed_m_s": 0.05, "samples": 347.0, "seed": 7.0}),
+        )
+        .await;
+    assert_eq!(status, 200, "{float}");
+    assert_eq!(
+        (float["samples"].clone(), float["seed"].clone()),
+        (json!(347), json!(7))
+    );
+    assert_eq!(float["p_safe"], whole["p_safe"]);
+    let (status, c) = app
+        .post(
+            &format!("/v1/missions/{id}/routes:compare"),
+            &json!({"routes": [{"segments": leg, "speed_m_s": 0.05, "samples": 0.5}]}),
+        )
+        .await;
+    assert_eq!(
+        (status, c["field"].clone()),
+        (400, json!("routes[0].samples")),
+        "{c}"
+    );
     let (status, _) = app
         .post(
             "/v1/missions/m-none/route",

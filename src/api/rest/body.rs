@@ -9,8 +9,8 @@ use serde::de::DeserializeOwned;
 
 use super::bounded::{Bounded, decode_json};
 use super::error::ApiError;
-use crate::domain::BatchKey;
 use crate::domain::MAX_BATCH;
+use crate::domain::{BatchKey, FieldError};
 use crate::samples::Sample;
 use crate::samples::csv::parse_samples_at_most;
 use crate::service::{Ingested, ServiceError};
@@ -120,4 +120,23 @@ pub fn ingest_reply(ingested: Ingested) -> axum::response::Response {
         );
     }
     response
+}
+
+/// A JSON number that must be a whole number from 0 below 2^64: JSON
+/// Schema's integers include `7.0`, so the integral float form is taken
+/// as well as `7`.
+pub fn whole_number(field: &str, n: &serde_json::Number) -> Result<u64, FieldError> {
+    n.as_u64()
+        .or_else(|| {
+            n.as_f64()
+                // 2^64 itself is past the range.
+                .filter(|f| f.fract() == 0.0 && *f >= 0.0 && *f < u64::MAX as f64)
+                .map(|f| f as u64)
+        })
+        .ok_or_else(|| {
+            FieldError::new(
+                field,
+                format!("must be a whole number from 0 to {}, got {n}", u64::MAX),
+            )
+        })
 }

@@ -12,7 +12,7 @@ use serde::Deserialize;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use super::body::{ApiJson, RawBody, batch_key, ingest_reply, parse_batch};
+use super::body::{ApiJson, RawBody, batch_key, ingest_reply, parse_batch, whole_number};
 use super::bounded::Bounded;
 use super::domains::WithData;
 use super::error::ApiError;
@@ -157,24 +157,7 @@ impl MissionRequest {
                         .collect::<Result<Vec<_>, ServiceError>>()
                 })
                 .transpose()?;
-        let seed = self
-            .seed
-            .map(|n| {
-                n.as_u64()
-                    .or_else(|| {
-                        n.as_f64()
-                            // 2^64 itself is past the range.
-                            .filter(|f| f.fract() == 0.0 && *f >= 0.0 && *f < u64::MAX as f64)
-                            .map(|f| f as u64)
-                    })
-                    .ok_or_else(|| {
-                        ServiceError::Field(crate::domain::FieldError::new(
-                            "seed",
-                            format!("must be a whole number from 0 to {}, got {n}", u64::MAX),
-                        ))
-                    })
-            })
-            .transpose()?;
+        let seed = self.seed.map(|n| whole_number("seed", &n)).transpose()?;
         Ok(MissionDraft {
             name: self.name,
             sources: self.sources,

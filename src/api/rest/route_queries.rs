@@ -11,12 +11,14 @@ use axum::http::HeaderMap;
 use serde::Deserialize;
 
 use super::blocking;
+use super::body::whole_number;
 use super::bounded::Bounded;
 use super::error::ApiError;
 use super::extract::ApiPath;
 use super::missions::extrapolation_warning;
 use super::openapi::{BodyRefusals, Conflicts, ExtrapolationRefusal, Refusals};
 use crate::api::parse;
+use crate::domain::FieldError;
 use crate::domain::route::{
     MAX_COMPARED_ROUTES, MAX_ROUTE_NAME_CHARS, MAX_ROUTE_SAMPLES, MAX_ROUTE_SEGMENTS,
     MAX_ROUTE_WORK, MAX_SEGMENT_LENGTH_M, MAX_SPEED_M_S, MAX_TERRAIN_CHOICES, RouteDraft,
@@ -94,12 +96,12 @@ pub(super) struct RouteRequest {
     /// Monte Carlo draws (default 20,000; segments x samples at most
     /// 10,000,000).
     #[serde(default)]
-    #[schema(minimum = 1, maximum = 200000)]
-    samples: Option<u64>,
+    #[schema(value_type = Option<u64>, minimum = 1, maximum = 200000)]
+    samples: Option<serde_json::Number>,
     /// Seed of the draws (default 0).
     #[serde(default)]
-    #[schema(maximum = 9007199254740991_u64)]
-    seed: Option<u64>,
+    #[schema(value_type = Option<u64>, maximum = 9007199254740991_u64)]
+    seed: Option<serde_json::Number>,
     /// `observed` (default: each segment's slip and power an observation,
     /// noise included, as the point risk) or `latent`.
     #[serde(default)]
@@ -113,12 +115,19 @@ pub(super) struct RouteRequest {
 }
 
 impl RouteRequest {
-    fn draft(self) -> RouteDraft {
-        self.named().1
+    fn draft(self) -> Result<RouteDraft, FieldError> {
+        Ok(self.named()?.1)
     }
 
-    fn named(self) -> (Option<String>, RouteDraft) {
-        (
+    /// The name and the draft; the draws and the seed whole numbers (JSON
+    /// Schema's integers include `347.0`).
+    fn named(self) -> Result<(Option<String>, RouteDraft), FieldError> {
+        let whole = |field: &str, n: Option<serde_json::Number>| {
+            n.map(|n| whole_number(field, &n)).transpose()
+        };
+        let samples = whole("samples", self.samples)?;
+        let seed = whole("seed", self.seed)?;
+        Ok((
             self.name,
             RouteDraft {
                 segments: self
@@ -147,12 +156,12 @@ impl RouteRequest {
                 y_threshold: self.y_threshold,
                 energy_budget_j: self.energy_budget_j,
                 cvar_alpha: self.cvar_alpha,
-                samples: self.samples,
-                seed: self.seed,
+                samples,
+                seed,
                 noise: self.noise,
                 on_extrapolation: self.on_extrapolation,
             },
-        )
+        ))
     }
 }
 
@@ -185,7 +194,10 @@ pub(super) async fn evaluate_route(
     super::body::ApiJson(r): super::body::ApiJson<RouteRequest>,
 ) -> Result<(HeaderMap, Json<RouteAnswer>), ApiError> {
     let id = parse::mission_id(&id)?;
-    let query = r.draft().parse().map_err(ServiceError::from)?;
+    let query = r
+        .draft()
+        .and_then(RouteDraft::parse)
+        .map_err(ServiceError::from)?;
     let answer = blocking(&s, move |s| s.evaluate_route(&id, &query)).await?;
     Ok((
         extrapolation_warning("segments", &answer.extrapolated_segments),
@@ -217,8 +229,15 @@ pub(super) async fn compare_routes(
     super::body::ApiJson(r): super::body::ApiJson<CompareRequest>,
 ) -> Result<Json<RouteComparison>, ApiError> {
     let id = parse::mission_id(&id)?;
-    let routes = parse_comparison(r.routes.0.into_iter().map(RouteRequest::named).collect())
+    let named = r
+        .routes
+        .0
+        .into_iter()
+        .enumerate()
+        .map(|(i, route)| route.named().map_err(|e| e.within(&format!("routes[{i}]"))))
+        .collect::<Result<_, _>>()
         .map_err(ServiceError::from)?;
+    let routes = parse_comparison(named).map_err(ServiceError::from)?;
     Ok(Json(
         blocking(&s, move |s| s.compare_routes(&id, &routes)).await?,
     ))
