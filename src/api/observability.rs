@@ -17,7 +17,7 @@ pub const UNMATCHED: &str = "unmatched";
 
 /// Every gRPC method travd serves, by full path; a call to any other path
 /// is counted as [`UNMATCHED`]. A test checks the list against the protos.
-const GRPC_METHODS: [&str; 26] = [
+const GRPC_METHODS: [&str; 28] = [
     "/travd.v1.Domains/ListDomains",
     "/travd.v1.Domains/PutDomain",
     "/travd.v1.Domains/AppendDomainSamples",
@@ -28,6 +28,8 @@ const GRPC_METHODS: [&str; 26] = [
     "/travd.v1.Missions/CreateMission",
     "/travd.v1.Missions/ListMissions",
     "/travd.v1.Missions/GetMission",
+    "/travd.v1.Missions/UpdateMission",
+    "/travd.v1.Missions/DeleteMission",
     "/travd.v1.Missions/AppendSamples",
     "/travd.v1.Missions/StreamSamples",
     "/travd.v1.Missions/ListSamples",

@@ -10,6 +10,7 @@ use crate::engine::calibrated::{LearningMethod, RECOMMENDED};
 use crate::samples::{Feature, Index};
 
 use super::field::FieldError;
+use super::mission_patch::parse_index_changes;
 use super::names::{DomainName, MissionId, MissionName};
 
 /// lam_th when none is asked for (method.md §4).
@@ -192,7 +193,7 @@ impl MissionSpec {
     }
 }
 
-fn parse_sources(names: &[String]) -> Result<Vec<DomainName>, FieldError> {
+pub(super) fn parse_sources(names: &[String]) -> Result<Vec<DomainName>, FieldError> {
     if names.is_empty() {
         return Err(FieldError::new(
             "sources",
@@ -220,31 +221,10 @@ fn parse_indices(list: Vec<IndexDraft>) -> Result<BTreeMap<Index, IndexSettings>
             "is empty: a mission needs at least one index (leave it out for slip and power)",
         ));
     }
-    let mut out = BTreeMap::new();
-    for draft in list {
-        let index = Index::parse(&draft.index).map_err(|_| {
-            FieldError::new(
-                format!("indices.{}", draft.index),
-                "is not an index (known: slip, power)",
-            )
-        })?;
-        let field = format!("indices.{}", index.name());
-        let defaults = IndexSettings::default();
-        let settings = IndexSettings {
-            lambda_threshold: match draft.lambda_threshold {
-                None => defaults.lambda_threshold,
-                Some(v) => LambdaThreshold::parse(&format!("{field}.lambda_threshold"), v)?,
-            },
-            learning: match draft.learning.as_deref() {
-                None => defaults.learning,
-                Some(name) => parse_learning(&format!("{field}.learning"), name)?,
-            },
-        };
-        if out.insert(index, settings).is_some() {
-            return Err(FieldError::new(field, "is given twice"));
-        }
-    }
-    Ok(out)
+    Ok(parse_index_changes(list)?
+        .into_iter()
+        .map(|(index, change)| (index, change.applied_to(IndexSettings::default())))
+        .collect())
 }
 
 /// Parses a learning method's name.

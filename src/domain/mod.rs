@@ -8,6 +8,7 @@ pub mod field;
 pub mod idempotency;
 pub mod library;
 pub mod mission;
+pub mod mission_patch;
 pub mod names;
 pub mod query;
 pub mod route;
@@ -20,6 +21,7 @@ pub use library::{MissionModel, ReferenceFit, SourceDomain, VersionInfo};
 pub use mission::{
     IndexDraft, IndexSettings, LambdaThreshold, Mission, MissionDraft, MissionSpec, parse_learning,
 };
+pub use mission_patch::{IndexChange, MissionPatch, MissionPatchDraft, SourceChoice};
 pub use names::{DomainName, MissionId, MissionName};
 pub use query::parse_index;
 pub use time::SampleTime;

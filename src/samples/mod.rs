@@ -58,6 +58,9 @@ pub enum Index {
 }
 
 impl Index {
+    /// Every index, in order.
+    pub const ALL: [Index; 2] = [Index::Slip, Index::Power];
+
     /// Parses `slip` or `power`.
     pub fn parse(s: &str) -> Result<Self, SampleError> {
         match s {

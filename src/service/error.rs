@@ -87,10 +87,12 @@ impl From<SampleError> for ServiceError {
 }
 
 impl From<StoreError> for ServiceError {
-    /// A reused batch key is the client's conflict, not a store failure.
+    /// A reused batch key is the client's conflict, and a write to a
+    /// deleted mission finds nothing, not a store failure.
     fn from(e: StoreError) -> Self {
         match e {
             StoreError::KeyReused(_) => Self::Conflict(e.to_string()),
+            StoreError::NoMission(id) => Self::NotFound(format!("mission {id:?}")),
             e => Self::Store(e),
         }
     }

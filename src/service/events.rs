@@ -1,5 +1,5 @@
 //! What changed in a mission, for live views (the dashboard's event
-//! stream): samples stored and model versions replaced.
+//! stream): samples stored, model versions replaced, the mission deleted.
 
 use serde::Serialize;
 use tokio::sync::broadcast;
@@ -24,13 +24,20 @@ pub enum MissionEvent {
         /// The index whose model changed.
         index: Index,
     },
+    /// The mission was deleted: nothing more will come.
+    Deleted {
+        /// Mission id.
+        mission: String,
+    },
 }
 
 impl MissionEvent {
     /// The mission the event is about.
     pub fn mission(&self) -> &str {
         match self {
-            Self::Samples { mission, .. } | Self::Model { mission, .. } => mission,
+            Self::Samples { mission, .. }
+            | Self::Model { mission, .. }
+            | Self::Deleted { mission } => mission,
         }
     }
 }
@@ -54,6 +61,13 @@ impl SampleEvents {
         let _ = self.sender.send(MissionEvent::Samples {
             mission: mission.to_string(),
             total,
+        });
+    }
+
+    /// Tells the views that a mission is gone.
+    pub fn deleted(&self, mission: &str) {
+        let _ = self.sender.send(MissionEvent::Deleted {
+            mission: mission.to_string(),
         });
     }
 

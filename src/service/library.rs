@@ -18,9 +18,6 @@ use super::training::{fit_reference, fit_reference_on, update_reference};
 use super::views::{DomainSummary, Promotion, ReferenceModelView, ReferenceView};
 use super::{Service, now_unix};
 
-/// Every index a reference GPR is kept for.
-pub(super) const INDICES: [Index; 2] = [Index::Slip, Index::Power];
-
 /// A sparse reference is updated in place until its domain holds this many
 /// times the samples its hyperparameters were fitted on; then it is refitted.
 pub const REFIT_GROWTH: f64 = 2.0;
@@ -416,7 +413,7 @@ impl Service {
     /// after a change. An index without data is not an error.
     #[tracing::instrument(skip_all, fields(domain = name.as_str()))]
     pub fn refit_domain(&self, name: &DomainName) -> Result<(), ServiceError> {
-        for index in INDICES {
+        for index in Index::ALL {
             match self.reference(name.as_str(), index) {
                 Ok(_) | Err(ServiceError::NotReady(_) | ServiceError::NoSamples { .. }) => {}
                 // Deleted meanwhile: nothing to fit.
@@ -503,7 +500,7 @@ impl Service {
     /// A domain's data changed: refit its references, then the missions
     /// that use it.
     fn domain_changed(&self, name: &DomainName) {
-        for index in INDICES {
+        for index in Index::ALL {
             self.references
                 .set_status(name.as_str(), index, ModelStatus::Training, None);
         }

@@ -5,7 +5,9 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use crate::domain::{Batch, DomainName, FieldError, Mission, MissionId, MissionModel, MissionSpec};
+use crate::domain::{
+    Batch, DomainName, FieldError, Mission, MissionId, MissionModel, MissionSpec, SourceChoice,
+};
 use crate::engine::gpr::GpModel;
 use crate::samples::{Feature, Index};
 
@@ -34,25 +36,12 @@ impl Service {
     #[tracing::instrument(skip_all, fields(name = %spec.name))]
     pub fn create_mission(&self, spec: MissionSpec) -> Result<Mission, ServiceError> {
         let _change = self.library_change();
-        let all: Vec<_> = self.store.domains()?.into_iter().map(|d| d.name).collect();
-        let default_sources = spec.sources.is_none();
-        let sources = spec.sources.unwrap_or_else(|| all.clone());
-        if sources.is_empty() {
-            return Err(ServiceError::Conflict(
-                "the library has no source domains yet: add one before creating a mission".into(),
-            ));
-        }
-        if let Some((i, missing)) = sources.iter().enumerate().find(|(_, s)| !all.contains(s)) {
-            // 404 like any other missing resource the request names.
-            return Err(ServiceError::FieldNotFound(FieldError::new(
-                format!("sources[{i}]"),
-                format!("source domain {:?} does not exist", missing.as_str()),
-            )));
-        }
-        self.check_source_features(&sources, &spec.features)?;
-        if !default_sources {
-            self.check_named_sources(&sources, &spec.indices)?;
-        }
+        let choice = match spec.sources {
+            None => SourceChoice::Library,
+            Some(named) => SourceChoice::Named(named),
+        };
+        let (sources, default_sources) =
+            self.choose_sources(choice, &spec.features, &spec.indices)?;
         let mission = Mission {
             id: MissionId::from_sequence(self.store.next_mission_number()?),
             name: spec.name,
@@ -65,6 +54,39 @@ impl Service {
         self.store.put_mission(&mission)?;
         self.store.flush()?;
         Ok(mission)
+    }
+
+    /// The sources `choice` names, checked against the library (each
+    /// exists; each has the mission's features; a named one has samples of
+    /// every modelled index), and whether they are the library's default.
+    pub(super) fn choose_sources(
+        &self,
+        choice: SourceChoice,
+        features: &[Feature],
+        indices: &BTreeMap<Index, crate::domain::IndexSettings>,
+    ) -> Result<(Vec<DomainName>, bool), ServiceError> {
+        let all: Vec<_> = self.store.domains()?.into_iter().map(|d| d.name).collect();
+        let (sources, default_sources) = match choice {
+            SourceChoice::Library => (all.clone(), true),
+            SourceChoice::Named(named) => (named, false),
+        };
+        if sources.is_empty() {
+            return Err(ServiceError::Conflict(
+                "the library has no source domains yet: add one before creating a mission".into(),
+            ));
+        }
+        if let Some((i, missing)) = sources.iter().enumerate().find(|(_, s)| !all.contains(s)) {
+            // 404 like any other missing resource the request names.
+            return Err(ServiceError::FieldNotFound(FieldError::new(
+                format!("sources[{i}]"),
+                format!("source domain {:?} does not exist", missing.as_str()),
+            )));
+        }
+        self.check_source_features(&sources, features)?;
+        if !default_sources {
+            self.check_named_sources(&sources, indices)?;
+        }
+        Ok((sources, default_sources))
     }
 
     /// Refuses sources whose samples lack a feature the mission models,
@@ -142,10 +164,7 @@ impl Service {
             .store
             .mission(id.as_str())?
             .ok_or_else(|| ServiceError::NotFound(format!("mission {:?}", id.as_str())))?;
-        self.missions
-            .write()
-            .unwrap_or_else(std::sync::PoisonError::into_inner)
-            .insert(id.to_string(), mission.clone());
+        self.keep_mission(&mission);
         Ok(mission)
     }
 
@@ -290,7 +309,19 @@ impl Service {
     /// a blocking thread), persists it, then swaps it in.
     #[tracing::instrument(skip_all, fields(mission = id.as_str(), index = index.name()))]
     pub fn retrain(&self, id: &MissionId, index: Index) -> Result<(), ServiceError> {
-        let mission = self.mission(id)?;
+        // Read from the store, not the kept copy: a change made on another
+        // replica may not have reached this one's copy yet.
+        let Some(mission) = self.store.mission(id.as_str())? else {
+            tracing::info!(
+                mission = id.as_str(),
+                "the mission was deleted; nothing to train"
+            );
+            return Ok(());
+        };
+        self.keep_mission(&mission);
+        let Some(&settings) = mission.indices.get(&index) else {
+            return Ok(());
+        };
         let id = id.as_str();
         if self.store.shared() {
             // Another replica may have trained since this one last heard:
@@ -301,6 +332,7 @@ impl Service {
         let have = self.store.mission_sample_count(id)?;
         if previous.model.is_some()
             && previous.trained_on == have
+            && previous.trained_with(&settings)
             && previous.source_versions == self.source_versions(&mission)?
         {
             // A retrain asked for while the last one ran, on data that one
@@ -330,22 +362,53 @@ impl Service {
                 ..(*previous).clone()
             },
         };
-        if next.version != previous.version
-            && let Some(export) = &next.export
-        {
-            // Persist before anyone can read it: a restart answers with the
-            // same version.
-            let written = self.store.put_mission_model(&MissionModel {
-                mission: mission.id.clone(),
-                index,
-                version: next.version,
-                trained_on: next.trained_on,
-                source_versions: next.source_versions.clone(),
-                export: export.as_ref().clone(),
-                history: next.history.clone(),
-            });
-            if let Err(crate::store::StoreError::VersionTaken { .. }) = written {
-                // Another replica wrote this version first: serve its.
+        if !self.publish(&mission, index, &previous, &next)? {
+            return Ok(());
+        }
+        tracing::info!(mission = id, index = index.name(), version = next.version, status = ?next.status, "model trained");
+        self.models.set(id, index, next);
+        Ok(())
+    }
+
+    /// Persists a new version before anyone can read it (a restart answers
+    /// with the same version); true if `next` is to be served: false when
+    /// the mission was deleted meanwhile or another replica wrote this
+    /// version first (then its is served).
+    fn publish(
+        &self,
+        mission: &Mission,
+        index: Index,
+        previous: &ModelState,
+        next: &ModelState,
+    ) -> Result<bool, ServiceError> {
+        let id = mission.id.as_str();
+        let Some(export) = next
+            .export
+            .as_ref()
+            .filter(|_| next.version != previous.version)
+        else {
+            // Nothing to write; the state of a deleted mission is not kept.
+            return Ok(self.store.mission(id)?.is_some());
+        };
+        let written = self.store.put_mission_model(&MissionModel {
+            mission: mission.id.clone(),
+            index,
+            version: next.version,
+            trained_on: next.trained_on,
+            source_versions: next.source_versions.clone(),
+            export: export.as_ref().clone(),
+            history: next.history.clone(),
+        });
+        match written {
+            Err(crate::store::StoreError::NoMission(_)) => {
+                tracing::info!(
+                    mission = id,
+                    index = index.name(),
+                    "the mission was deleted while it trained; nothing published"
+                );
+                Ok(false)
+            }
+            Err(crate::store::StoreError::VersionTaken { .. }) => {
                 tracing::info!(
                     mission = id,
                     index = index.name(),
@@ -353,16 +416,16 @@ impl Service {
                     "another replica wrote this version first"
                 );
                 self.refresh_model(id, index)?;
-                return Ok(());
+                Ok(false)
             }
-            written?;
-            self.store.flush()?;
-            metrics::gauge!("travd_model_version", "mission" => id.to_string(), "index" => index.name())
-                .set(next.version as f64);
+            written => {
+                written?;
+                self.store.flush()?;
+                metrics::gauge!("travd_model_version", "mission" => id.to_string(), "index" => index.name())
+                    .set(next.version as f64);
+                Ok(true)
+            }
         }
-        tracing::info!(mission = id, index = index.name(), version = next.version, status = ?next.status, "model trained");
-        self.models.set(id, index, next);
-        Ok(())
     }
 
     /// The references a retrain of `index` conditions on, and the data
@@ -394,73 +457,5 @@ impl Service {
             .iter()
             .map(|s| Ok((s.to_string(), self.domain_record(s.as_str())?.data_version)))
             .collect()
-    }
-
-    /// Loads the persisted mission models and queues what is stale: a
-    /// model trained on fewer samples or older sources than the store now
-    /// holds, a model never trained, a reference GPR never fitted.
-    pub fn restore(&self) -> Result<(), ServiceError> {
-        let restored = self.load_persisted_models()?;
-        let mut domains: BTreeMap<String, u64> = BTreeMap::new();
-        for domain in self.store.domains()? {
-            let mut fitted = true;
-            for index in super::library::INDICES {
-                let stored = self.stored_reference(domain.name.as_str(), index)?;
-                fitted &= stored.is_some_and(|r| r.data_version == domain.data_version);
-            }
-            domains.insert(domain.name.to_string(), domain.data_version);
-            if !fitted {
-                self.submit(Job::Reference(domain.name));
-            }
-        }
-        let mut stale = 0;
-        for mission in self.store.missions()? {
-            stale += self.queue_if_stale(&mission, &domains)?;
-        }
-        let quarantined = self.store.quarantined().len();
-        tracing::info!(restored, stale, quarantined, "persisted models loaded");
-        Ok(())
-    }
-
-    /// Serves every persisted model that rebuilds; returns how many.
-    fn load_persisted_models(&self) -> Result<usize, ServiceError> {
-        let mut restored = 0;
-        for record in self.store.mission_models()? {
-            let (mission, index) = (record.mission.to_string(), record.index);
-            if let Some(state) = super::replicas::state_of(record) {
-                self.models.set(&mission, index, state);
-                restored += 1;
-            }
-        }
-        Ok(restored)
-    }
-
-    /// Queues a retrain of each of the mission's models that is behind its
-    /// samples or sources; returns how many.
-    fn queue_if_stale(
-        &self,
-        mission: &Mission,
-        domains: &BTreeMap<String, u64>,
-    ) -> Result<usize, ServiceError> {
-        let id = mission.id.as_str();
-        let have = self.store.mission_sample_count(id)?;
-        let sources: BTreeMap<String, u64> = mission
-            .sources
-            .iter()
-            .filter_map(|s| domains.get(s.as_str()).map(|v| (s.to_string(), *v)))
-            .collect();
-        let mut queued = 0;
-        for &index in mission.indices.keys() {
-            let state = self.models.get(id, index);
-            let current = state.model.is_some()
-                && state.trained_on == have
-                && state.source_versions == sources;
-            if !current && (have > 0 || state.model.is_some()) {
-                self.models.mark_training(id, index);
-                self.submit(Job::Mission(mission.id.clone(), index));
-                queued += 1;
-            }
-        }
-        Ok(queued)
     }
 }

@@ -4,11 +4,13 @@
 pub mod error;
 pub mod events;
 mod library;
+mod mission_changes;
 mod missions;
 pub mod models;
 mod queries;
 pub mod references;
 mod replicas;
+mod restore;
 pub mod route_views;
 mod routes;
 pub mod telemetry;
@@ -78,9 +80,9 @@ pub struct Service {
     /// sources), for reading by a fit's write-back: each such change is
     /// atomic with respect to the others, whatever the store's writes.
     library: std::sync::RwLock<()>,
-    /// Mission records by id, read once: a mission is written once, at
-    /// creation, and never changed, so a kept copy is never stale (on a
-    /// shared store too), and a query does not wait on the store.
+    /// Mission records by id, kept so a query does not wait on the store:
+    /// replaced by this process's changes, dropped when another replica
+    /// changes or deletes the mission (its store event) and after a resync.
     missions: std::sync::RwLock<std::collections::HashMap<String, crate::domain::Mission>>,
 }
 

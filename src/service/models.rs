@@ -97,6 +97,17 @@ impl Default for ModelRegistry {
     }
 }
 
+impl ModelState {
+    /// Whether the served model was learned with `settings` (its export
+    /// records the method and lam_th it was learned with).
+    pub fn trained_with(&self, settings: &crate::domain::IndexSettings) -> bool {
+        self.export.as_ref().is_some_and(|e| {
+            e.method == settings.learning.name()
+                && e.lambda_threshold == settings.lambda_threshold.get()
+        })
+    }
+}
+
 impl ModelRegistry {
     /// The current state (initial when never trained).
     pub fn get(&self, mission: &str, index: Index) -> Arc<ModelState> {
@@ -116,6 +127,26 @@ impl ModelRegistry {
             .insert((mission.to_string(), index), Arc::new(state));
         // No watcher is not an error.
         let _ = self.changes.send((mission.to_string(), index));
+    }
+
+    /// Drops every model of a deleted mission and tells the watchers
+    /// (who then find the mission gone).
+    pub fn forget(&self, mission: &str) {
+        let gone: Vec<Index> = {
+            let mut slots = self.slots.write().unwrap_or_else(PoisonError::into_inner);
+            let gone = slots
+                .keys()
+                .filter(|(m, _)| m == mission)
+                .map(|(_, i)| *i)
+                .collect::<Vec<_>>();
+            for index in &gone {
+                slots.remove(&(mission.to_string(), *index));
+            }
+            gone
+        };
+        for index in gone {
+            let _ = self.changes.send((mission.to_string(), index));
+        }
     }
 
     /// A receiver of (mission, index) for every replacement from now on.

@@ -60,19 +60,43 @@ impl Service {
                 Ok(())
             }
             StoreEvent::Model { mission, index } => self.refresh_model(&mission, index),
-            StoreEvent::Resync => self
-                .store
-                .mission_models()
-                .map_err(Into::into)
-                .map(|models| {
-                    for model in models {
-                        self.adopt_model(model);
-                    }
-                }),
+            StoreEvent::Mission { mission } => self.reread_mission(&mission),
+            StoreEvent::Resync => self.resync(),
         };
         if let Err(e) = result {
             tracing::warn!(error = %e, "could not take in another replica's change");
         }
+    }
+
+    /// Takes in another replica's change to a mission: the kept record is
+    /// dropped (the next use reads the new one), and a deleted mission is
+    /// forgotten here too.
+    fn reread_mission(&self, id: &str) -> Result<(), ServiceError> {
+        self.drop_kept_mission(id);
+        if self.store.mission(id)?.is_none() {
+            self.forget_mission(id);
+        }
+        Ok(())
+    }
+
+    /// Catches up after events may have been missed: every kept mission
+    /// record is read again (a deleted one forgotten), and every newer
+    /// model served.
+    fn resync(&self) -> Result<(), ServiceError> {
+        let kept: Vec<String> = self
+            .missions
+            .read()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .keys()
+            .cloned()
+            .collect();
+        for id in kept {
+            self.reread_mission(&id)?;
+        }
+        for model in self.store.mission_models()? {
+            self.adopt_model(model);
+        }
+        Ok(())
     }
 
     /// Serves the stored model of (mission, index) if it is newer than

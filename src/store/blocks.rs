@@ -93,6 +93,12 @@ pub fn receipt_count_key(owner: &str) -> Vec<u8> {
     tagged(owner, 5)
 }
 
+/// The prefix of each key family of an owner (blocks, count, version,
+/// receipts, their order and count): what deleting the owner removes.
+pub fn every_key_prefix(owner: &str) -> impl Iterator<Item = Vec<u8>> + '_ {
+    (0..=5).map(move |tag| tagged(owner, tag))
+}
+
 /// A count or version value.
 pub fn read_u64(value: Option<&[u8]>) -> u64 {
     value

@@ -77,6 +77,10 @@ pub enum StoreError {
         /// The version.
         version: u64,
     },
+    /// A write names a mission that does not exist (never created, or
+    /// deleted): nothing was written.
+    #[error("mission {0:?} does not exist")]
+    NoMission(String),
     /// A record on disk does not decode.
     #[error("corrupt record in {tree}: {reason}")]
     Corrupt {
@@ -116,6 +120,12 @@ pub enum StoreEvent {
         mission: String,
         /// Its index.
         index: Index,
+    },
+    /// A mission's record was replaced or deleted: what was read of it
+    /// may be stale.
+    Mission {
+        /// Mission id.
+        mission: String,
     },
     /// Events may have been missed (the listener reconnected): whatever
     /// was loaded from the store may be behind it.
@@ -163,7 +173,18 @@ pub trait Store: Send + Sync {
     fn mission(&self, id: &str) -> StoreResult<Option<Mission>>;
     /// Every mission record.
     fn missions(&self) -> StoreResult<Vec<Mission>>;
-    /// Appends samples to a mission, all or nothing, with `receipt` as for
+    /// Replaces the record of a mission that exists
+    /// ([`StoreError::NoMission`] if it does not: a deleted mission is not
+    /// brought back).
+    fn update_mission(&self, mission: &Mission) -> StoreResult<()>;
+    /// Deletes a mission and everything it owns (its record, samples and
+    /// their count, receipts, models, the versions written and its
+    /// training jobs) in one all-or-nothing step; false if it did not
+    /// exist. From then on appends and model writes for it are refused
+    /// with [`StoreError::NoMission`].
+    fn delete_mission(&self, id: &str) -> StoreResult<bool>;
+    /// Appends samples to an existing mission ([`StoreError::NoMission`]
+    /// otherwise), all or nothing, with `receipt` as for
     /// [`Store::append_domain_samples`].
     fn append_mission_samples(
         &self,
@@ -190,7 +211,8 @@ pub trait Store: Send + Sync {
     fn put_reference(&self, reference: &ReferenceFit) -> StoreResult<()>;
     /// The persisted reference GPR of a domain's index.
     fn reference(&self, domain: &str, index: Index) -> StoreResult<Option<ReferenceFit>>;
-    /// Creates or replaces the persisted current model of a mission's index.
+    /// Creates or replaces the persisted current model of an existing
+    /// mission's index ([`StoreError::NoMission`] otherwise).
     fn put_mission_model(&self, model: &MissionModel) -> StoreResult<()>;
     /// Every persisted mission model.
     fn mission_models(&self) -> StoreResult<Vec<MissionModel>>;

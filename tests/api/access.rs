@@ -34,7 +34,7 @@ async fn every_endpoint_checks_its_token_and_scope() {
     // with tokens: a rover may ingest into m_a only.
     let mut open = spawn_app(dir.clone(), true).await;
     let mut ids = Vec::new();
-    for name in ["a", "b"] {
+    for name in ["a", "b", "spare"] {
         let (_, m) = open
             .post(
                 "/v1/missions",
@@ -44,7 +44,7 @@ async fn every_endpoint_checks_its_token_and_scope() {
         ids.push(m["id"].as_str().unwrap().to_string());
     }
     open.stop().await;
-    let (mine, theirs) = (ids[0].clone(), ids[1].clone());
+    let (mine, theirs, spare) = (ids[0].clone(), ids[1].clone(), ids[2].clone());
     let mut app = spawn_app_with(
         dir.clone(),
         false,
@@ -61,7 +61,9 @@ async fn every_endpoint_checks_its_token_and_scope() {
             "get" => app.client.get(&url),
             "post" => app.client.post(&url).json(&json!({})),
             "put" => app.client.put(&url).json(&json!({})),
-            _ => app.client.delete(&url),
+            "patch" => app.client.patch(&url).json(&json!({})),
+            "delete" => app.client.delete(&url),
+            other => panic!("unexpected method {other}"),
         };
         if let Some(b) = bearer {
             r = r.bearer_auth(b);
@@ -86,6 +88,12 @@ async fn every_endpoint_checks_its_token_and_scope() {
             .replace("{id}", &mine)
             .replace("{index}", "slip");
         for method in item.as_object().unwrap().keys() {
+            // The admin's deletion deletes: it gets a mission of its own.
+            let concrete = if method == "delete" {
+                concrete.replace(&mine, &spare)
+            } else {
+                concrete.clone()
+            };
             let (status, www, body) = send(method, &concrete, None).await;
             assert_eq!(
                 (status, www),

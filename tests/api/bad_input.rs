@@ -140,6 +140,14 @@ async fn bad_input_is_refused_with_the_right_error_and_nothing_is_stored() {
             "query point 0 has 2 values",
         ),
         (
+            "more coordinates than a point takes",
+            "application/json",
+            "predict",
+            format!(r#"{{"index":"slip","x":[[5.0], {:?}]}}"#, vec![1.0; 17]).into_bytes(),
+            400,
+            "x[1]: the JSON body does not decode: more than 16 elements (at most 16)",
+        ),
+        (
             "unknown index",
             "application/json",
             "predict",

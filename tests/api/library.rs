@@ -93,13 +93,27 @@ async fn library_changes_refit_references_and_missions_promote_to_sources() {
         promoted["model"]["n_training"].as_u64().unwrap() as usize,
         rows.len()
     );
-    let (status, _) = app
+    let (status, next) = app
         .post(
             "/v1/missions",
             &json!({"name": "next", "sources": ["scout_site", "gravel"]}),
         )
         .await;
     assert_eq!(status, 201, "today's target is tomorrow's source");
+    // The undo of a promotion: the promoted domain is deleted like any
+    // other, refused while a live mission uses it.
+    let next = next["id"].as_str().unwrap();
+    let delete = |path: String| app.client.delete(format!("{}{path}", app.base)).send();
+    let r = delete("/v1/domains/scout_site".into()).await.unwrap();
+    assert_eq!(r.status(), 409);
+    let v: serde_json::Value = r.json().await.unwrap();
+    assert!(v["detail"].as_str().unwrap().contains(next), "{v}");
+    let r = delete(format!("/v1/missions/{next}")).await.unwrap();
+    assert_eq!(r.status(), 204);
+    let r = delete("/v1/domains/scout_site".into()).await.unwrap();
+    assert_eq!(r.status(), 204, "used only by a deleted mission");
+    let (status, _) = app.get("/v1/domains/scout_site/samples").await;
+    assert_eq!(status, 404);
 
     // An unused domain can be deleted, and then it is gone.
     let r = app
@@ -114,6 +128,14 @@ async fn library_changes_refit_references_and_missions_promote_to_sources() {
 
     // The OpenAPI document: every documented path is served (a handler's
     // answer, never the fallback's "no such path").
+    let (status, spare) = app
+        .post(
+            "/v1/missions",
+            &json!({"name": "spare", "sources": ["gravel"]}),
+        )
+        .await;
+    assert_eq!(status, 201);
+    let spare = spare["id"].as_str().unwrap().to_string();
     let (status, served) = app.get("/openapi.json").await;
     assert_eq!((status, &served), (200, &doc));
     for (path, item) in doc["paths"].as_object().unwrap() {
@@ -126,9 +148,13 @@ async fn library_changes_refit_references_and_missions_promote_to_sources() {
             let request = match method.as_str() {
                 "get" => app.client.get(&url),
                 "post" => app.client.post(&url).json(&json!({})),
-                "put" => app.client.put(&url).json(&json!({"unknown": 1})),
-                // Deleting gravel is refused (missions use it): safe to probe.
-                "delete" => app.client.delete(&url),
+                "put" | "patch" => app
+                    .client
+                    .request(method.to_uppercase().parse().unwrap(), &url)
+                    .json(&json!({"unknown": 1})),
+                // Deleting gravel is refused (missions use it), and the
+                // mission deleted is a spare: safe to probe.
+                "delete" => app.client.delete(url.replace(&id, &spare)),
                 other => panic!("unexpected method {other}"),
             };
             let r = request.send().await.unwrap();

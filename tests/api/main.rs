@@ -9,6 +9,7 @@ mod sse;
 
 mod access;
 mod bad_input;
+mod corrections;
 mod events;
 mod features;
 mod full_mission;

@@ -744,6 +744,77 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
     );
     done.insert(OPS);
 
+    const CHANGE: &str = "`PATCH /v1/missions/{id}`, `DELETE /v1/missions/{id}`";
+    let (rest_id, grpc_id) = create_both(&app, &mut missions, "to correct").await;
+    let (status, rest) = send(
+        &app,
+        Method::PATCH,
+        &format!("/v1/missions/{rest_id}"),
+        Some(json!({"name": "corrected", "sources": null,
+                    "indices": {"slip": {"learning": "paper"}}})),
+    )
+    .await;
+    assert_eq!(status, 200, "{rest}");
+    let grpc = missions
+        .update_mission(pb::UpdateMissionRequest {
+            id: grpc_id.clone(),
+            name: Some("corrected".into()),
+            sources_change: Some(pb::update_mission_request::SourcesChange::LibrarySources(
+                true,
+            )),
+            indices: vec![pb::IndexSettings {
+                index: "slip".into(),
+                lambda_threshold: None,
+                learning: Some("paper".into()),
+            }],
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(
+        (
+            rest["name"].as_str(),
+            rest["default_sources"].as_bool(),
+            rest["indices"]["slip"]["learning"].as_str(),
+            rest["indices"]["slip"]["lambda_threshold"].as_f64(),
+        ),
+        (
+            Some(grpc.name.as_str()),
+            Some(grpc.default_sources),
+            grpc.indices[0].learning.as_deref(),
+            grpc.indices[0].lambda_threshold,
+        )
+    );
+    assert_eq!(
+        (rest["name"].as_str(), rest["default_sources"].as_bool()),
+        (Some("corrected"), Some(true))
+    );
+    assert_eq!(rest["indices"]["slip"]["lambda_threshold"], 0.5, "kept");
+    let (status, _) = send(
+        &app,
+        Method::DELETE,
+        &format!("/v1/missions/{rest_id}"),
+        None,
+    )
+    .await;
+    assert_eq!(status, 204);
+    missions
+        .delete_mission(pb::MissionRef {
+            id: grpc_id.clone(),
+        })
+        .await
+        .unwrap();
+    for id in [&rest_id, &grpc_id] {
+        let (status, _) = send(&app, Method::GET, &format!("/v1/missions/{id}"), None).await;
+        assert_eq!(status, 404, "{id}");
+        let grpc = missions
+            .get_mission(pb::MissionRef { id: id.clone() })
+            .await
+            .unwrap_err();
+        assert_eq!(grpc.code(), tonic::Code::NotFound, "{id}");
+    }
+    done.insert(CHANGE);
+
     let table: BTreeSet<String> = readme_rows().into_iter().map(|(rest, _)| rest).collect();
     let walked: BTreeSet<String> = done.iter().map(|s| s.to_string()).collect();
     assert_eq!(

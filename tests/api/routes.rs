@@ -191,6 +191,14 @@ async fn a_route_is_evaluated_from_the_joint_predictive() {
             404,
             "",
         ),
+        // More terrain choices than a segment takes is a wrong value, not
+        // a request to split.
+        (
+            json!({"segments": [{"length_m": 1.0, "pitch_deg": 5.0}, {"length_m": 1.0, "pitch_deg": 5.0,
+                   "terrain": vec![json!({"domain": "gravel", "probability": 0.1}); 9]}], "speed_m_s": 0.05}),
+            400,
+            "segments[1].terrain",
+        ),
         (
             json!({"segments": [{"length_m": 1.0, "pitch_deg": 5.0}], "speed_m_s": 0.05, "samples": 347.5}),
             400,

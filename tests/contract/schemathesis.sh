@@ -34,7 +34,7 @@ TOML
 start_travd --config "$WORK/travd.toml"
 
 # Mission m1 (the document's example id) with the demo's gentle rough-sand
-# samples, so predict, risk, curve and promote reach a model.
+# samples, so predict, risk, curve and promote reach a model; two spares.
 gentle_samples "$WORK/gentle.csv"
 python3 - "$HTTP" "$TOKEN" "$WORK/gentle.csv" <<'PY'
 import json, sys, time, urllib.request
@@ -47,6 +47,11 @@ def call(method, path, body, content_type):
 mission = call("POST", "/v1/missions", json.dumps({"name": "schemathesis",
     "sources": ["compacted_sand", "small_rocks", "gravel", "bedrock"]}).encode(), "application/json")
 assert mission["id"] == "m1", mission
+# m2 and m3: the spares that changes and deletions name (schemathesis_hooks.py).
+for spare in ("m2", "m3"):
+    made = call("POST", "/v1/missions", json.dumps({"name": f"spare {spare}",
+        "sources": ["gravel"]}).encode(), "application/json")
+    assert made["id"] == spare, made
 call("POST", "/v1/missions/m1/samples", open(csv, "rb").read(), "text/csv")
 deadline = time.time() + 120
 while call("GET", "/v1/missions/m1/models/slip", None, "application/json")["status"] != "ready":

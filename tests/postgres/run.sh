@@ -27,5 +27,6 @@ cargo test --locked --lib store:: -- --ignored
 # The crash test's kill loop, on a database of its own.
 "$PG_BIN/psql" -q -d "$PG_URL" -c "CREATE DATABASE crash"
 TRAVD_CRASH_KILLS=10 TRAVD_CRASH_STORE="${PG_URL%/*}/crash" cargo test --locked --test crash -- --nocapture
-# Two `travd serve` replicas on one database, one killed mid-retrain.
+# Two `travd serve` replicas on one database: one killed mid-retrain, and
+# a mission deleted mid-retrain.
 cargo test --locked --test replicas -- --ignored --nocapture

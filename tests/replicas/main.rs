@@ -3,12 +3,15 @@
 //! streams to replica A while a watcher on replica B sees every new model
 //! version; A is killed with SIGKILL while it holds the retrain, and B
 //! takes the job over and completes it. No acknowledged sample is lost and
-//! no version is written twice.
+//! no version is written twice. `deletion`: a mission deleted while its
+//! retrain runs, on the embedded store and on two replicas.
 
 #[path = "../common/server.rs"]
 mod server;
 #[path = "../common/sse.rs"]
 mod sse;
+
+mod deletion;
 
 use std::time::{Duration, Instant};
 

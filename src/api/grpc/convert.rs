@@ -1,7 +1,9 @@
 //! Between protobuf messages and the service's types.
 
 use crate::api::grpc_proto::v1 as pb;
-use crate::domain::{IndexDraft, Mission, MissionDraft, SourceDomain};
+use crate::domain::{
+    FieldError, IndexDraft, Mission, MissionDraft, MissionPatchDraft, SourceDomain,
+};
 use crate::engine::export::ModelExport;
 use crate::engine::kernel::Kernel;
 use crate::engine::summary::{PointSummary, SourceSummary};
@@ -81,19 +83,42 @@ pub fn mission_draft(r: pb::CreateMissionRequest) -> MissionDraft {
     MissionDraft {
         name: r.name,
         sources: r.sources.map(|s| s.names),
-        indices: (!r.indices.is_empty()).then(|| {
-            r.indices
-                .into_iter()
-                .map(|s| IndexDraft {
-                    index: s.index,
-                    lambda_threshold: s.lambda_threshold,
-                    learning: s.learning.filter(|l| !l.is_empty()),
-                })
-                .collect()
-        }),
+        indices: (!r.indices.is_empty()).then(|| index_drafts(r.indices)),
         features: (!r.features.is_empty()).then_some(r.features),
         seed: Some(r.seed),
     }
+}
+
+/// Each index's settings as the draft both transports build.
+fn index_drafts(list: Vec<pb::IndexSettings>) -> Vec<IndexDraft> {
+    list.into_iter()
+        .map(|s| IndexDraft {
+            index: s.index,
+            lambda_threshold: s.lambda_threshold,
+            learning: s.learning.filter(|l| !l.is_empty()),
+        })
+        .collect()
+}
+
+/// A protobuf mission change as the draft both transports build.
+pub fn mission_patch_draft(r: pb::UpdateMissionRequest) -> Result<MissionPatchDraft, FieldError> {
+    use pb::update_mission_request::SourcesChange;
+    let sources = match r.sources_change {
+        None => None,
+        Some(SourcesChange::Sources(list)) => Some(Some(list.names)),
+        Some(SourcesChange::LibrarySources(true)) => Some(None),
+        Some(SourcesChange::LibrarySources(false)) => {
+            return Err(FieldError::new(
+                "library_sources",
+                "is false: set it true for every domain of the library, or leave it unset",
+            ));
+        }
+    };
+    Ok(MissionPatchDraft {
+        name: r.name,
+        sources,
+        indices: (!r.indices.is_empty()).then(|| index_drafts(r.indices)),
+    })
 }
 
 /// A model view as protobuf: typed, and with the JSON export too when the

@@ -6,7 +6,8 @@ use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Request, Response, Status, Streaming};
 
 use super::convert::{
-    domain_to, mission_draft, mission_to, model_to, point_to, positions_to, risk_to, source_to,
+    domain_to, mission_draft, mission_patch_draft, mission_to, model_to, point_to, positions_to,
+    risk_to, source_to,
 };
 use crate::api::auth::Need;
 use crate::api::blocking;
@@ -16,7 +17,7 @@ use crate::api::parse;
 use crate::domain::query::{
     DEFAULT_CURVE_FROM, DEFAULT_CURVE_INDEX, DEFAULT_CURVE_STEP, DEFAULT_CURVE_TO, OnExtrapolation,
 };
-use crate::domain::{Batch, BatchKey, MissionSpec, Owner};
+use crate::domain::{Batch, BatchKey, MissionPatch, MissionSpec, Owner};
 use crate::service::{CurveInputs, Promotion, Service, ServiceError};
 
 /// The Missions service.
@@ -89,6 +90,27 @@ impl pb::missions_server::Missions for MissionsApi {
         let id = parse::mission_id(&r.into_inner().id)?;
         let mission = blocking(&self.service, move |s| s.mission(&id)).await?;
         Ok(Response::new(mission_to(&mission)))
+    }
+
+    async fn update_mission(
+        &self,
+        r: Request<pb::UpdateMissionRequest>,
+    ) -> Result<Response<pb::Mission>, Status> {
+        let r = r.into_inner();
+        let id = parse::mission_id(&r.id)?;
+        let draft = mission_patch_draft(r).map_err(ServiceError::from)?;
+        let patch = MissionPatch::parse(draft).map_err(ServiceError::from)?;
+        let mission = blocking(&self.service, move |s| s.update_mission(&id, patch)).await?;
+        Ok(Response::new(mission_to(&mission)))
+    }
+
+    async fn delete_mission(
+        &self,
+        r: Request<pb::MissionRef>,
+    ) -> Result<Response<pb::DeleteMissionReply>, Status> {
+        let id = parse::mission_id(&r.into_inner().id)?;
+        blocking(&self.service, move |s| s.delete_mission(&id)).await?;
+        Ok(Response::new(pb::DeleteMissionReply {}))
     }
 
     async fn append_samples(
@@ -218,7 +240,9 @@ impl pb::missions_server::Missions for MissionsApi {
                                 .await
                                 .and_then(|v| model_to(&v))
                                 .map_err(Status::from);
-                        if tx.send(view).await.is_err() {
+                        // An error (the mission was deleted) ends the stream.
+                        let last = view.is_err();
+                        if tx.send(view).await.is_err() || last {
                             return;
                         }
                     }

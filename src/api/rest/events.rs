@@ -23,14 +23,15 @@ use crate::service::events::MissionEvent;
 #[derive(Clone)]
 pub struct Shutdown(pub watch::Receiver<bool>);
 
-/// One SSE event: `samples`, `model`, or `resync` after falling behind
-/// (the client then refetches everything).
+/// One SSE event: `samples`, `model`, `deleted` (the last), or `resync`
+/// after falling behind (the client then refetches everything).
 fn sse(event: Result<MissionEvent, BroadcastStreamRecvError>) -> Event {
     match event {
         Ok(e) => {
             let name = match e {
                 MissionEvent::Samples { .. } => "samples",
                 MissionEvent::Model { .. } => "model",
+                MissionEvent::Deleted { .. } => "deleted",
             };
             Event::default()
                 .event(name)
@@ -42,11 +43,11 @@ fn sse(event: Result<MissionEvent, BroadcastStreamRecvError>) -> Event {
 }
 
 /// The stream: `ready` first, then the mission's changes until the client
-/// goes or the service stops.
+/// goes, the service stops or the mission is deleted.
 #[utoipa::path(get, path = "/v1/missions/{id}/events", tag = "missions",
     operation_id = "missionEvents", security(("bearer" = ["read"])),
     params(("id" = crate::domain::MissionId, Path, description = "Mission id")),
-    responses((status = 200, description = "Server-sent events of the mission's changes until the service stops; a comment every 15 s keeps the connection open",
+    responses((status = 200, description = "Server-sent events of the mission's changes until the service stops or the mission is deleted (a last `deleted` event); a comment every 15 s keeps the connection open",
         content((super::openapi::MissionEventFrame = "text/event-stream"))),
         super::openapi::Refusals))]
 pub async fn mission_events(
@@ -76,8 +77,17 @@ pub async fn mission_events(
     let stop = WatchStream::new(shutdown)
         .filter(|stopping| *stopping)
         .map(|_| None);
+    // A deletion is told, then the stream ends.
+    let mut deleted = false;
+    let changes = models.merge(samples).map_while(move |change| {
+        if deleted {
+            return None;
+        }
+        deleted = matches!(change, Ok(MissionEvent::Deleted { .. }));
+        Some(sse(change))
+    });
     let stream = tokio_stream::once(ready)
-        .chain(models.merge(samples).map(sse))
+        .chain(changes)
         .map(Some)
         .merge(stop)
         .map_while(|item| item.map(Ok));

@@ -1,6 +1,5 @@
 //! `/v1/missions`: missions, their samples, models and queries.
 
-use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use axum::Json;
@@ -12,23 +11,19 @@ use serde::Deserialize;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use super::body::{ApiJson, RawBody, batch_key, ingest_reply, parse_batch, whole_number};
-use super::bounded::Bounded;
+use super::body::{ApiJson, RawBody, batch_key, ingest_reply, parse_batch};
+use super::bounded::{Bounded, Capped};
 use super::domains::WithData;
 use super::error::ApiError;
 use super::extract::{ApiPath, ApiQuery};
 use super::openapi::{
     BodyRefusals, Conflicts, ExtrapolationRefusal, GridRefusals, IdempotencyKeyHeader,
-    MissionBatch, QueryPointsSchema, Refusals, SourceList, SupportedFeatures,
+    MissionBatch, QueryPointsSchema, Refusals,
 };
 use super::{CurveQuery, blocking};
 use crate::api::parse;
 use crate::domain::query::{MAX_POINT_COORDINATES, OnExtrapolation};
-use crate::domain::{
-    Batch, IndexDraft, LambdaThreshold, Mission, MissionDraft, MissionId, MissionName, MissionSpec,
-    Owner, SourceDomain,
-};
-use crate::engine::calibrated::LearningMethod;
+use crate::domain::{Batch, MissionId, Owner, SourceDomain};
 use crate::samples::Index;
 use crate::samples::csv::{CSV_HEADER, write_rows};
 use crate::service::{
@@ -41,9 +36,7 @@ type AppState = State<Arc<Service>>;
 
 /// The missions' operations, documented by their `#[utoipa::path]`.
 pub fn routes() -> OpenApiRouter<Arc<Service>> {
-    OpenApiRouter::new()
-        .routes(routes!(create, list))
-        .routes(routes!(one))
+    super::mission_records::routes()
         .routes(routes!(post_samples, get_samples))
         .routes(routes!(model))
         .routes(routes!(predict))
@@ -54,152 +47,6 @@ pub fn routes() -> OpenApiRouter<Arc<Service>> {
         .routes(routes!(promote))
         .routes(routes!(super::telemetry::post_telemetry))
         .routes(routes!(super::events::mission_events))
-}
-
-/// `POST /v1/missions`; unknown fields are refused, what is left out (or
-/// null) takes its default.
-#[derive(Deserialize, utoipa::ToSchema)]
-#[serde(deny_unknown_fields)]
-struct MissionRequest {
-    /// Human name.
-    #[schema(value_type = MissionName)]
-    name: String,
-    /// Source domains, each once (default: every domain at creation).
-    #[serde(default)]
-    #[schema(value_type = Option<SourceList>)]
-    sources: Option<Vec<String>>,
-    /// Indices to model and their settings (default: slip and power, each
-    /// with the default settings).
-    #[serde(default)]
-    #[schema(value_type = Option<IndexMap>)]
-    indices: Option<BTreeMap<String, serde_json::Map<String, serde_json::Value>>>,
-    /// Model inputs (default and, so far, only: `[pitch_deg]`).
-    #[serde(default)]
-    #[schema(value_type = Option<SupportedFeatures>)]
-    features: Option<Vec<String>>,
-    /// Seed of every search (default 0).
-    #[serde(default)]
-    #[schema(value_type = Option<u64>, maximum = 9007199254740991_u64)]
-    seed: Option<serde_json::Number>,
-}
-
-/// `indices` of a new mission: at least one index, each with its settings.
-struct IndexMap;
-
-impl utoipa::PartialSchema for IndexMap {
-    fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
-        use utoipa::ToSchema;
-        let names = match Index::schema() {
-            utoipa::openapi::RefOr::T(schema) => Some(schema),
-            utoipa::openapi::RefOr::Ref(_) => None,
-        };
-        utoipa::openapi::ObjectBuilder::new()
-            .property_names(names)
-            .additional_properties(Some(utoipa::openapi::Ref::from_schema_name(
-                IndexRequest::name(),
-            )))
-            .min_properties(Some(1))
-            .into()
-    }
-}
-
-impl utoipa::ToSchema for IndexMap {
-    fn schemas(
-        schemas: &mut Vec<(
-            String,
-            utoipa::openapi::RefOr<utoipa::openapi::schema::Schema>,
-        )>,
-    ) {
-        use utoipa::PartialSchema;
-        schemas.push((IndexRequest::name().into(), IndexRequest::schema()));
-        <IndexRequest as utoipa::ToSchema>::schemas(schemas);
-    }
-}
-
-/// One index's settings; what is left out takes the default.
-#[derive(Deserialize, utoipa::ToSchema)]
-#[serde(deny_unknown_fields)]
-struct IndexRequest {
-    /// lam_th (default 0.8).
-    #[serde(default)]
-    #[schema(value_type = Option<LambdaThreshold>)]
-    lambda_threshold: Option<f64>,
-    /// The learning method (default `marginal_open`).
-    #[serde(default)]
-    #[schema(value_type = Option<LearningMethod>)]
-    learning: Option<String>,
-}
-
-impl MissionRequest {
-    /// The draft: each index's settings decoded from an object (not the
-    /// array form serde would also take), the seed a whole number (JSON
-    /// Schema's integers include `7.0`).
-    fn draft(self) -> Result<MissionDraft, ServiceError> {
-        let indices =
-            self.indices
-                .map(|m| {
-                    m.into_iter()
-                        .map(|(index, settings)| {
-                            let s: IndexRequest =
-                                serde_json::from_value(serde_json::Value::Object(settings))
-                                    .map_err(|e| {
-                                        ServiceError::Field(crate::domain::FieldError::new(
-                                            format!("indices.{index}"),
-                                            e.to_string(),
-                                        ))
-                                    })?;
-                            Ok(IndexDraft {
-                                index,
-                                lambda_threshold: s.lambda_threshold,
-                                learning: s.learning,
-                            })
-                        })
-                        .collect::<Result<Vec<_>, ServiceError>>()
-                })
-                .transpose()?;
-        let seed = self.seed.map(|n| whole_number("seed", &n)).transpose()?;
-        Ok(MissionDraft {
-            name: self.name,
-            sources: self.sources,
-            indices,
-            features: self.features,
-            seed,
-        })
-    }
-}
-
-/// Create a mission: a target surface with its chosen sources. Its models
-/// train in the background once it has samples.
-#[utoipa::path(post, path = "/v1/missions", tag = "missions", operation_id = "createMission",
-    security(("bearer" = ["admin"])), request_body = MissionRequest,
-    responses((status = 201, description = "Created", body = Mission), Refusals, BodyRefusals, Conflicts))]
-async fn create(
-    State(s): AppState,
-    ApiJson(body): ApiJson<MissionRequest>,
-) -> Result<(StatusCode, Json<Mission>), ApiError> {
-    let spec = MissionSpec::parse(body.draft()?).map_err(ServiceError::from)?;
-    Ok((
-        StatusCode::CREATED,
-        Json(blocking(&s, move |s| s.create_mission(spec)).await?),
-    ))
-}
-
-/// Every mission.
-#[utoipa::path(get, path = "/v1/missions", tag = "missions", operation_id = "listMissions",
-    security(("bearer" = ["read"])),
-    responses((status = 200, description = "The missions", body = Vec<Mission>), Refusals))]
-async fn list(State(s): AppState) -> Result<Json<Vec<Mission>>, ApiError> {
-    Ok(Json(blocking(&s, |s| s.missions()).await?))
-}
-
-/// One mission.
-#[utoipa::path(get, path = "/v1/missions/{id}", tag = "missions", operation_id = "getMission",
-    security(("bearer" = ["read"])),
-    params(("id" = MissionId, Path, description = "Mission id")),
-    responses((status = 200, description = "The mission", body = Mission), Refusals))]
-async fn one(State(s): AppState, ApiPath(id): ApiPath<String>) -> Result<Json<Mission>, ApiError> {
-    let id = parse::mission_id(&id)?;
-    Ok(Json(blocking(&s, move |s| s.mission(&id)).await?))
 }
 
 /// Append in-situ samples (all or nothing), as JSON or CSV; the models
@@ -335,7 +182,7 @@ async fn model(
 }
 
 /// Query points, their number and length bounded while decoding.
-type QueryPoints = Bounded<Bounded<f64, MAX_POINT_COORDINATES>, MAX_QUERY_POINTS>;
+type QueryPoints = Bounded<Capped<f64, MAX_POINT_COORDINATES>, MAX_QUERY_POINTS>;
 
 impl QueryPoints {
     fn points(self) -> Vec<Vec<f64>> {

@@ -8,6 +8,7 @@ mod domains;
 pub mod error;
 mod events;
 mod extract;
+mod mission_records;
 mod missions;
 pub mod openapi;
 mod route_queries;

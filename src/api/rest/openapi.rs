@@ -433,7 +433,8 @@ impl ToSchema for SupportedFeatures {}
 /// One server-sent event of a mission's stream, as its `event` and `data`
 /// fields: `ready` on connect (`{"mission"}`), `samples` (`{"kind",
 /// "mission", "total"}`) when a batch is stored, `model` (`{"kind",
-/// "mission", "index"}`) when a model is replaced, `resync` (`{}`) after
+/// "mission", "index"}`) when a model is replaced, `deleted` (`{"kind",
+/// "mission"}`, the last) when the mission is deleted, `resync` (`{}`) after
 /// the client fell behind (it refetches everything).
 pub struct MissionEventFrame;
 
@@ -441,7 +442,7 @@ impl PartialSchema for MissionEventFrame {
     fn schema() -> RefOr<Schema> {
         let event = ObjectBuilder::new()
             .schema_type(Type::String)
-            .enum_values(Some(["ready", "samples", "model", "resync"]));
+            .enum_values(Some(["ready", "samples", "model", "deleted", "resync"]));
         let data = ObjectBuilder::new()
             .schema_type(Type::String)
             .description(Some("A JSON object: see the event's description"));

@@ -12,7 +12,7 @@ use serde::Deserialize;
 
 use super::blocking;
 use super::body::whole_number;
-use super::bounded::Bounded;
+use super::bounded::{Bounded, Capped};
 use super::error::ApiError;
 use super::extract::ApiPath;
 use super::missions::extrapolation_warning;
@@ -64,7 +64,7 @@ pub(super) struct SegmentEntry {
     /// out: the mission's own surface).
     #[serde(default)]
     #[schema(value_type = Option<Vec<TerrainEntry>>, max_items = 8)]
-    terrain: Option<Bounded<TerrainEntry, MAX_TERRAIN_CHOICES>>,
+    terrain: Option<Capped<TerrainEntry, MAX_TERRAIN_CHOICES>>,
 }
 
 /// `POST /v1/missions/{id}/route`; what is left out takes its default.

@@ -2,9 +2,9 @@
 
 use std::sync::Arc;
 
-use super::{Backend, sample};
-use crate::domain::{DomainName, Mission, MissionId, MissionName, ReferenceFit, SourceDomain};
-use crate::samples::{Feature, Index, Sample};
+use super::{Backend, mission, sample};
+use crate::domain::{DomainName, Mission, MissionName, ReferenceFit, SourceDomain};
+use crate::samples::{Index, Sample};
 use crate::store::{Store, StoreError};
 
 /// Samples cross the 512-sample blocks: pages, the most recent samples and
@@ -12,27 +12,32 @@ use crate::store::{Store, StoreError};
 pub(crate) fn pages_recent_samples_and_positions_cross_block_boundaries<B: Backend>() {
     let place = B::fresh("blocks");
     let store = place.open().unwrap();
+    store.put_mission(&mission(1, "blocks")).unwrap();
+    store.put_mission(&mission(2, "other")).unwrap();
     let pitch = |i: usize| i as f64 / 100.0;
     // Three batches: 700 (two blocks), 5, 900 (two blocks).
     let mut all = 0;
     for n in [700, 5, 900] {
-        let batch: Vec<Sample> = (all..all + n).map(|i| sample("m", pitch(i))).collect();
+        let batch: Vec<Sample> = (all..all + n).map(|i| sample("m1", pitch(i))).collect();
         all += n;
-        let appended = store.append_mission_samples("m", &batch, None).unwrap();
+        let appended = store.append_mission_samples("m1", &batch, None).unwrap();
         assert_eq!(appended.total, all);
     }
     store
         .append_mission_samples("m2", &[sample("m2", 1.0)], None)
         .unwrap();
-    assert_eq!(store.mission_sample_count("m").unwrap(), 1605);
-    let recent = store.recent_mission_samples("m", 600).unwrap();
+    assert_eq!(store.mission_sample_count("m1").unwrap(), 1605);
+    let recent = store.recent_mission_samples("m1", 600).unwrap();
     let want: Vec<f64> = (1005..1605).map(pitch).collect();
     assert_eq!(recent.iter().map(|s| s.pitch_deg).collect::<Vec<_>>(), want);
-    assert_eq!(store.recent_mission_samples("m", 5000).unwrap().len(), 1605);
+    assert_eq!(
+        store.recent_mission_samples("m1", 5000).unwrap().len(),
+        1605
+    );
     // Paging from the start to the end, 333 at a time, sees each once.
     let (mut seen, mut cursor) = (Vec::new(), None);
     loop {
-        let page = store.mission_samples_page("m", cursor, 333).unwrap();
+        let page = store.mission_samples_page("m1", cursor, 333).unwrap();
         if page.is_empty() {
             break;
         }
@@ -41,7 +46,7 @@ pub(crate) fn pages_recent_samples_and_positions_cross_block_boundaries<B: Backe
     }
     let want: Vec<(u64, f64)> = (0..1605).map(|i| (i as u64, pitch(i))).collect();
     assert_eq!(seen, want);
-    let page = store.mission_samples_page("m", Some(1022), 3).unwrap();
+    let page = store.mission_samples_page("m1", Some(1022), 3).unwrap();
     let got: Vec<u64> = page.into_iter().map(|(c, _)| c).collect();
     assert_eq!(got, vec![1023, 1024, 1025]);
     let domain: Vec<Sample> = (0..1200).map(|i| sample("d", pitch(i))).collect();
@@ -203,18 +208,6 @@ pub(crate) fn a_value_that_would_not_read_back_is_refused_and_nothing_written<B:
     assert!(store.quarantined().is_empty());
 }
 
-fn mission(id: u64, name: &str) -> Mission {
-    Mission {
-        id: MissionId::from_sequence(id),
-        name: MissionName::parse("name", name).unwrap(),
-        sources: vec![],
-        default_sources: false,
-        indices: [(Index::Slip, Default::default())].into(),
-        features: vec![Feature::PitchDeg],
-        seed: 0,
-    }
-}
-
 /// A record that does not decode is skipped by listings, reported as
 /// corrupt when asked for, held in quarantine, and released when rewritten.
 pub(crate) fn an_undecodable_record_is_quarantined_and_released_when_rewritten<B: Backend>() {
@@ -250,6 +243,7 @@ pub(crate) fn an_undecodable_record_is_quarantined_and_released_when_rewritten<B
 pub(crate) fn concurrent_appends_to_one_owner_get_distinct_totals_and_lose_nothing<B: Backend>() {
     let place = B::fresh("concurrent");
     let store = Arc::new(place.open().unwrap());
+    store.put_mission(&mission(1, "concurrent")).unwrap();
     let (threads, batches, size) = (4, 25, 3);
     let handles: Vec<_> = (0..threads)
         .map(|t| {
@@ -258,9 +252,9 @@ pub(crate) fn concurrent_appends_to_one_owner_get_distinct_totals_and_lose_nothi
                 (0..batches)
                     .map(|b| {
                         let pitch = f64::from(t * 1000 + b);
-                        let batch = vec![sample("m", pitch); size];
+                        let batch = vec![sample("m1", pitch); size];
                         store
-                            .append_mission_samples("m", &batch, None)
+                            .append_mission_samples("m1", &batch, None)
                             .unwrap()
                             .total
                     })
@@ -275,7 +269,7 @@ pub(crate) fn concurrent_appends_to_one_owner_get_distinct_totals_and_lose_nothi
     totals.sort_unstable();
     let n = (threads * batches) as usize;
     assert_eq!(totals, (1..=n).map(|i| i * size).collect::<Vec<_>>());
-    let stored = store.mission_samples("m").unwrap();
+    let stored = store.mission_samples("m1").unwrap();
     assert_eq!(stored.len(), n * size);
     // Each batch's samples lie together, in the order its thread sent them.
     for t in 0..threads {
@@ -352,4 +346,126 @@ pub(crate) fn ids_are_unique_and_increasing<B: Backend>() {
     all.dedup();
     assert_eq!(all.len(), 120);
     assert!(all[0] > first[4], "later ids follow earlier ones");
+}
+
+/// A mission model of `mission` at `version` with an empty mixture: the
+/// store keeps it as bytes and never rebuilds it.
+fn model_record(mission: &Mission, version: u64) -> crate::domain::MissionModel {
+    use crate::engine::export::{ModelExport, SearchExport};
+    crate::domain::MissionModel {
+        mission: mission.id.clone(),
+        index: Index::Slip,
+        version,
+        trained_on: 3,
+        source_versions: [("d".to_string(), 1)].into(),
+        export: ModelExport {
+            index: "slip".into(),
+            kernel: crate::engine::kernel::KernelKind::SquaredExponential,
+            features: vec!["pitch_deg".into()],
+            method: "marginal_open".into(),
+            sigma_t: 0.1,
+            lambda_threshold: 0.8,
+            objective: -1.0,
+            seed: 0,
+            search: SearchExport {
+                lambda_candidates: 1,
+                sigma_grid: vec![0.1],
+                folds: 2,
+            },
+            components: vec![],
+            dissimilar_weight: 0.0,
+            grown_noise_weight: 0.0,
+            n_target: 3,
+            training_data: None,
+        },
+        history: vec![],
+    }
+}
+
+/// Deleting a mission removes its record, samples, count, receipts and
+/// models at once, and nothing of a mission whose id extends its id
+/// (`m1`, `m10`); from then on its appends, model writes and updates are
+/// refused, and a second deletion finds nothing.
+pub(crate) fn a_deleted_mission_leaves_nothing_and_takes_no_more_writes<B: Backend>() {
+    use crate::domain::{Batch, BatchKey, Owner, Receipt};
+    let place = B::fresh("delete_mission");
+    let store = place.open().unwrap();
+    let (gone, kept) = (mission(1, "gone"), mission(10, "kept"));
+    let keyed = |owner: &str, pitch: f64| {
+        let batch = Batch::parse(Owner::Mission(owner), vec![sample(owner, pitch)]).unwrap();
+        let key = BatchKey::parse("k", "rover/1").unwrap().unwrap();
+        (Receipt::of(key, &batch), batch)
+    };
+    for m in [&gone, &kept] {
+        store.put_mission(m).unwrap();
+        let id = m.id.as_str();
+        let batch: Vec<Sample> = (0..600).map(|i| sample(id, f64::from(i) / 30.0)).collect();
+        store.append_mission_samples(id, &batch, None).unwrap();
+        let (receipt, one) = keyed(id, 1.0);
+        store
+            .append_mission_samples(id, one.samples(), Some(&receipt))
+            .unwrap();
+        store.put_mission_model(&model_record(m, 1)).unwrap();
+    }
+    assert!(store.delete_mission("m1").unwrap());
+    store.flush().unwrap();
+    drop(store);
+    let store = place.open().unwrap();
+    assert_eq!(store.mission("m1").unwrap(), None);
+    assert_eq!(store.mission_sample_count("m1").unwrap(), 0);
+    assert!(store.mission_samples("m1").unwrap().is_empty());
+    assert!(
+        store
+            .mission_samples_page("m1", None, 10)
+            .unwrap()
+            .is_empty()
+    );
+    assert_eq!(store.mission_model("m1", Index::Slip).unwrap(), None);
+    assert_eq!(store.newest_model_version("m1", Index::Slip).unwrap(), None);
+    let ids: Vec<String> = store
+        .missions()
+        .unwrap()
+        .iter()
+        .map(|m| m.id.to_string())
+        .collect();
+    assert_eq!(ids, ["m10"]);
+    let models: Vec<String> = store
+        .mission_models()
+        .unwrap()
+        .iter()
+        .map(|m| m.mission.to_string())
+        .collect();
+    assert_eq!(models, ["m10"]);
+    // The neighbour is whole, its retried batch still answered from its
+    // receipt.
+    assert_eq!(store.mission_sample_count("m10").unwrap(), 601);
+    let (receipt, one) = keyed("m10", 1.0);
+    let again = store
+        .append_mission_samples("m10", one.samples(), Some(&receipt))
+        .unwrap();
+    assert_eq!((again.total, again.replayed), (601, true));
+    // Writes for the deleted mission are refused, nothing stored.
+    let (receipt, one) = keyed("m1", 1.0);
+    for refused in [
+        store
+            .append_mission_samples("m1", one.samples(), Some(&receipt))
+            .map(|_| ()),
+        store.put_mission_model(&model_record(&gone, 2)),
+        store.update_mission(&gone),
+    ] {
+        assert!(
+            matches!(&refused, Err(StoreError::NoMission(id)) if id == "m1"),
+            "{refused:?}"
+        );
+    }
+    assert_eq!(store.mission_sample_count("m1").unwrap(), 0);
+    assert_eq!(store.mission("m1").unwrap(), None);
+    assert!(!store.delete_mission("m1").unwrap());
+    // An update replaces the record of a mission that is there.
+    let renamed = Mission {
+        name: MissionName::parse("name", "renamed").unwrap(),
+        ..kept.clone()
+    };
+    store.update_mission(&renamed).unwrap();
+    assert_eq!(store.mission("m10").unwrap(), Some(renamed));
 }

@@ -32,6 +32,19 @@ pub(crate) trait Backend: Sized {
     fn receipts_held(store: &Self::Store, owner: &str) -> u64;
 }
 
+/// A mission record numbered `id` (`m<id>`), modelling slip on pitch.
+pub(crate) fn mission(id: u64, name: &str) -> crate::domain::Mission {
+    crate::domain::Mission {
+        id: crate::domain::MissionId::from_sequence(id),
+        name: crate::domain::MissionName::parse("name", name).unwrap(),
+        sources: vec![],
+        default_sources: false,
+        indices: [(crate::samples::Index::Slip, Default::default())].into(),
+        features: vec![crate::samples::Feature::PitchDeg],
+        seed: 0,
+    }
+}
+
 /// A sample with slip and power that tells its pitch.
 pub(crate) fn sample(domain: &str, pitch: f64) -> Sample {
     Sample {
@@ -57,6 +70,7 @@ macro_rules! conformance_tests {
             only_the_most_recent_receipts_are_kept
             mission_numbers_count_from_one_and_go_on_past_older_missions
             ids_are_unique_and_increasing
+            a_deleted_mission_leaves_nothing_and_takes_no_more_writes
         );
     };
     (@each $backend:ty [$($attrs:tt)*] $case:ident $($rest:ident)*) => {

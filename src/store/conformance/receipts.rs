@@ -23,35 +23,36 @@ pub(crate) fn a_keyed_batch_is_stored_once_survives_reopen_and_its_key_dies_with
     B: Backend,
 >() {
     let place = B::fresh("receipts");
-    let (receipt, batch) = keyed(Owner::Mission("m"), "rover-1/7", 5.0);
+    let (receipt, batch) = keyed(Owner::Mission("m1"), "rover-1/7", 5.0);
     {
         let store = place.open().unwrap();
+        store.put_mission(&super::mission(1, "receipts")).unwrap();
         let first = store
-            .append_mission_samples("m", batch.samples(), Some(&receipt))
+            .append_mission_samples("m1", batch.samples(), Some(&receipt))
             .unwrap();
         assert_eq!((first.total, first.replayed), (1, false));
         store
-            .append_mission_samples("m", batch.samples(), None)
+            .append_mission_samples("m1", batch.samples(), None)
             .unwrap();
         store.flush().unwrap();
     }
     let store = place.open().unwrap();
     let again = store
-        .append_mission_samples("m", batch.samples(), Some(&receipt))
+        .append_mission_samples("m1", batch.samples(), Some(&receipt))
         .unwrap();
     assert_eq!(
         (again.total, again.replayed),
         (1, true),
         "the first answer, again"
     );
-    assert_eq!(store.mission_sample_count("m").unwrap(), 2);
-    let (other, other_batch) = keyed(Owner::Mission("m"), "rover-1/7", 6.0);
+    assert_eq!(store.mission_sample_count("m1").unwrap(), 2);
+    let (other, other_batch) = keyed(Owner::Mission("m1"), "rover-1/7", 6.0);
     let e = store
-        .append_mission_samples("m", other_batch.samples(), Some(&other))
+        .append_mission_samples("m1", other_batch.samples(), Some(&other))
         .unwrap_err();
     assert!(matches!(e, StoreError::KeyReused(_)), "{e}");
     assert_eq!(
-        store.mission_sample_count("m").unwrap(),
+        store.mission_sample_count("m1").unwrap(),
         2,
         "nothing stored"
     );

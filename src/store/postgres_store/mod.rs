@@ -260,6 +260,14 @@ impl Store for PostgresStore {
         off_runtime::run(|| self.db.missions())
     }
 
+    fn update_mission(&self, mission: &Mission) -> StoreResult<()> {
+        off_runtime::run(|| self.db.update_mission(mission))
+    }
+
+    fn delete_mission(&self, id: &str) -> StoreResult<bool> {
+        off_runtime::run(|| self.db.delete_mission(id))
+    }
+
     fn append_mission_samples(
         &self,
         id: &str,

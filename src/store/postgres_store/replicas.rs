@@ -27,6 +27,12 @@ const CHANNEL: &str = "travd_events";
 /// whether the store closed.
 const LISTEN_POLL: Duration = Duration::from_millis(500);
 
+/// Whether the job `$1` is for something that exists: a mission job
+/// (`mission/<id>/<index>`) of a deleted mission is not asked for or
+/// claimed again, so its deletion leaves no job row behind.
+const JOB_OWNER_EXISTS: &str = "($1 NOT LIKE 'mission/%' \
+     OR EXISTS (SELECT 1 FROM missions WHERE id = split_part($1, '/', 2)))";
+
 /// The lease as an interval in SQL (milliseconds).
 fn lease_ms() -> f64 {
     LEASE.as_secs_f64() * 1000.0
@@ -36,8 +42,10 @@ impl Database {
     pub(super) fn request(&self, job: &str) -> StoreResult<()> {
         self.connection()?
             .execute(
-                "INSERT INTO training_jobs (job, requested) VALUES ($1, 1) \
-                 ON CONFLICT (job) DO UPDATE SET requested = training_jobs.requested + 1",
+                &format!(
+                    "INSERT INTO training_jobs (job, requested) SELECT $1::text, 1 WHERE {JOB_OWNER_EXISTS} \
+                     ON CONFLICT (job) DO UPDATE SET requested = training_jobs.requested + 1"
+                ),
                 &[&job],
             )
             .map_err(backend)?;
@@ -48,7 +56,10 @@ impl Database {
         let mut client = self.connection()?;
         client
             .execute(
-                "INSERT INTO training_jobs (job) VALUES ($1) ON CONFLICT DO NOTHING",
+                &format!(
+                    "INSERT INTO training_jobs (job) SELECT $1::text WHERE {JOB_OWNER_EXISTS} \
+                     ON CONFLICT DO NOTHING"
+                ),
                 &[&job],
             )
             .map_err(backend)?;
@@ -178,6 +189,7 @@ fn encode_event(replica: &str, event: &StoreEvent) -> String {
         StoreEvent::Model { mission, index } => {
             format!("{replica}\tmodel\t{mission}\t{}", index.name())
         }
+        StoreEvent::Mission { mission } => format!("{replica}\tmission\t{mission}\t"),
         StoreEvent::Resync => format!("{replica}\tresync\t\t"),
     }
 }
@@ -199,6 +211,9 @@ fn decode_event(me: &str, payload: &str) -> Option<StoreEvent> {
         "model" => Some(StoreEvent::Model {
             mission: mission.to_string(),
             index: Index::parse(detail).ok()?,
+        }),
+        "mission" => Some(StoreEvent::Mission {
+            mission: mission.to_string(),
         }),
         "resync" => Some(StoreEvent::Resync),
         _ => None,
@@ -260,6 +275,9 @@ mod tests {
             StoreEvent::Model {
                 mission: "m7".into(),
                 index: Index::Power,
+            },
+            StoreEvent::Mission {
+                mission: "m7".into(),
             },
             StoreEvent::Resync,
         ];

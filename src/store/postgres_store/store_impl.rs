@@ -61,6 +61,9 @@ impl Database {
     ) -> StoreResult<Appended> {
         let mut client = self.connection()?;
         let mut tx = client.transaction().map_err(backend)?;
+        if kind == MISSION {
+            lock_mission(&mut tx, owner)?;
+        }
         if let Some(record) = bare_domain {
             tx.execute(
                 "INSERT INTO domains (name, record) VALUES ($1, $2) ON CONFLICT (name) DO NOTHING",
@@ -193,6 +196,19 @@ impl Database {
 }
 
 /// The quarantine and error name of a kind's samples.
+/// Holds a mission's row until `tx` ends, so that a deletion waits for
+/// the write and the write sees a deletion that committed before it;
+/// [`StoreError::NoMission`] if there is no such mission.
+fn lock_mission(tx: &mut Transaction<'_>, id: &str) -> StoreResult<()> {
+    let found = tx
+        .query_opt("SELECT 1 FROM missions WHERE id = $1 FOR KEY SHARE", &[&id])
+        .map_err(backend)?;
+    match found {
+        Some(_) => Ok(()),
+        None => Err(StoreError::NoMission(id.to_string())),
+    }
+}
+
 fn tree_of(kind: &str) -> &'static str {
     if kind == DOMAIN {
         "domain_samples"
@@ -377,6 +393,63 @@ impl Store for Database {
         codec::parse_all::<MissionRecord>(&self.quarantine, "missions", rows)
     }
 
+    fn update_mission(&self, mission: &Mission) -> StoreResult<()> {
+        let key = mission.id.as_str();
+        let bytes = codec::record_bytes::<MissionRecord>("missions", key, mission)?;
+        let mut client = self.connection()?;
+        let mut tx = client.transaction().map_err(backend)?;
+        let updated = tx
+            .execute(
+                "UPDATE missions SET record = $2 WHERE id = $1",
+                &[&key, &bytes],
+            )
+            .map_err(backend)?;
+        if updated == 0 {
+            return Err(StoreError::NoMission(key.to_string()));
+        }
+        let changed = StoreEvent::Mission {
+            mission: key.to_string(),
+        };
+        self.notify(&mut tx, &changed)?;
+        tx.commit().map_err(backend)?;
+        self.quarantine.release("missions", key);
+        Ok(())
+    }
+
+    fn delete_mission(&self, id: &str) -> StoreResult<bool> {
+        let mut client = self.connection()?;
+        let mut tx = client.transaction().map_err(backend)?;
+        let existed = tx
+            .execute("DELETE FROM missions WHERE id = $1", &[&id])
+            .map_err(backend)?
+            > 0;
+        if !existed {
+            return Ok(false);
+        }
+        for sql in [
+            "DELETE FROM sample_blocks WHERE kind = 'mission' AND owner = $1",
+            "DELETE FROM receipts WHERE kind = 'mission' AND owner = $1",
+            "DELETE FROM sample_owners WHERE kind = 'mission' AND owner = $1",
+            "DELETE FROM mission_models WHERE mission = $1",
+            "DELETE FROM model_versions WHERE mission = $1",
+            // Job keys are `mission/<id>/<index>`; ids hold no LIKE wildcards.
+            "DELETE FROM training_jobs WHERE job LIKE 'mission/' || $1 || '/%'",
+        ] {
+            tx.execute(sql, &[&id]).map_err(backend)?;
+        }
+        let deleted = StoreEvent::Mission {
+            mission: id.to_string(),
+        };
+        self.notify(&mut tx, &deleted)?;
+        tx.commit().map_err(backend)?;
+        self.quarantine.release("missions", id);
+        for index in Index::ALL {
+            self.quarantine
+                .release("mission_models", &model_key(id, index));
+        }
+        Ok(true)
+    }
+
     fn append_mission_samples(
         &self,
         id: &str,
@@ -447,6 +520,7 @@ impl Store for Database {
         let bytes = codec::record_bytes::<MissionModelRecord>("mission_models", &key, model)?;
         let mut client = self.connection()?;
         let mut tx = client.transaction().map_err(backend)?;
+        lock_mission(&mut tx, mission)?;
         // The version, the model and the event commit together: a version
         // is written once, and every replica hears of it once it is there.
         if !self.claim_version(&mut tx, mission, model.index, model.version)? {

@@ -89,6 +89,8 @@ fn two_replicas_share_one_database() {
     let place = PostgresPlace::fresh("replicas");
     let a = Arc::new(place.open().unwrap());
     let b = Arc::new(place.open().unwrap());
+    a.put_mission(&crate::store::conformance::mission(1, "shared"))
+        .unwrap();
     a.append_domain_samples("d", &[sample("d", 1.0)], 1, None)
         .unwrap();
     assert_eq!(b.domain_sample_count("d").unwrap(), 1);
@@ -100,9 +102,9 @@ fn two_replicas_share_one_database() {
             std::thread::spawn(move || {
                 (0..40)
                     .map(|i| {
-                        let batch = vec![sample("m", (r * 100 + i) as f64); 2];
+                        let batch = vec![sample("m1", (r * 100 + i) as f64); 2];
                         store
-                            .append_mission_samples("m", &batch, None)
+                            .append_mission_samples("m1", &batch, None)
                             .unwrap()
                             .total
                     })
@@ -116,7 +118,7 @@ fn two_replicas_share_one_database() {
         .collect();
     totals.sort_unstable();
     assert_eq!(totals, (1..=80).map(|i| i * 2).collect::<Vec<_>>());
-    let stored = a.mission_samples("m").unwrap();
+    let stored = a.mission_samples("m1").unwrap();
     assert!(
         stored
             .chunks(2)
@@ -130,7 +132,8 @@ fn two_replicas_share_one_database() {
                 .unwrap()
         })
         .collect();
-    assert_eq!(numbers, [1, 2, 3, 4, 5, 6]);
+    // Past m1, the mission the appends went to.
+    assert_eq!(numbers, [2, 3, 4, 5, 6, 7]);
 }
 
 /// A database that cannot be reached is named in the error, without the

@@ -221,10 +221,10 @@ impl SledStore {
     ) -> StoreResult<Appended> {
         let stored = self.tree(tree)?;
         // Read-modify-write of the count: appends are serialised.
-        let _one_at_a_time = self
-            .append_lock
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let _one_at_a_time = self.one_writer();
+        if tree == MISSION_SAMPLES && !self.has_mission(owner)? {
+            return Err(StoreError::NoMission(owner.to_string()));
+        }
         if let Some(receipt) = receipt
             && let Some(kept) = stored
                 .get(receipt_key(owner, receipt.key.as_str()))
@@ -262,6 +262,34 @@ impl SledStore {
             total: total as usize,
             replayed: false,
         })
+    }
+
+    /// The lock every write that reads before it writes holds (appends, a
+    /// mission's model, update or deletion): one such write at a time.
+    fn one_writer(&self) -> std::sync::MutexGuard<'_, ()> {
+        self.append_lock
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    /// Whether a mission's record is there (decodable or not).
+    fn has_mission(&self, id: &str) -> StoreResult<bool> {
+        self.tree("missions")?
+            .contains_key(id.as_bytes())
+            .map_err(backend)
+    }
+
+    /// Every key of `owner` in `tree` (samples, count, version, receipts
+    /// and their order in a samples tree; its models in a models tree).
+    fn keys_of(&self, tree: &'static str, owner: &str) -> StoreResult<Vec<sled::IVec>> {
+        let tree = self.tree(tree)?;
+        let mut keys = Vec::new();
+        for prefix in super::blocks::every_key_prefix(owner) {
+            for kv in tree.scan_prefix(prefix) {
+                keys.push(kv.map_err(backend)?.0);
+            }
+        }
+        Ok(keys)
     }
 
     /// Adds `receipt` (its digest, then the total the client was told) to

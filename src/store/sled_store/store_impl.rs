@@ -3,14 +3,17 @@
 
 use super::super::codec::model_key;
 use super::super::records::{DomainRecord, MissionModelRecord, MissionRecord, ReferenceRecord};
-use super::super::{Appended, Quarantined, Store, StoreResult};
+use sled::Transactional;
+use sled::transaction::{ConflictableTransactionError, TransactionError};
+
+use super::super::{Appended, Quarantined, Store, StoreError, StoreResult};
 use super::{DOMAIN_SAMPLES, META, MISSION_SAMPLES, SledStore, backend};
 use crate::domain::{Mission, MissionModel, Receipt, ReferenceFit, SourceDomain};
 use crate::samples::{Index, Sample};
-use crate::store::blocks::{
-    count_key, owner_prefix, read_u64, receipt_count_key, receipt_order_prefix, receipt_prefix,
-    version_key,
-};
+use crate::store::blocks::read_u64;
+
+/// The tree of mission models, keyed `mission\0index`.
+const MISSION_MODELS: &str = "mission_models";
 
 /// The meta key holding the last mission number handed out.
 const MISSION_NUMBER: &[u8] = b"mission_number";
@@ -39,26 +42,13 @@ impl Store for SledStore {
             .remove(name.as_bytes())
             .map_err(backend)?
             .is_some();
-        let samples = self.tree("domain_samples")?;
-        let mut batch = sled::Batch::default();
-        for kv in samples.scan_prefix(owner_prefix(name)) {
-            batch.remove(kv.map_err(backend)?.0);
-        }
-        for prefix in [receipt_prefix(name), receipt_order_prefix(name)] {
-            for kv in samples.scan_prefix(prefix) {
-                batch.remove(kv.map_err(backend)?.0);
+        for tree in [DOMAIN_SAMPLES, "domain_models"] {
+            let mut batch = sled::Batch::default();
+            for key in self.keys_of(tree, name)? {
+                batch.remove(key);
             }
+            self.tree(tree)?.apply_batch(batch).map_err(backend)?;
         }
-        batch.remove(receipt_count_key(name));
-        batch.remove(count_key(name));
-        batch.remove(version_key(name));
-        samples.apply_batch(batch).map_err(backend)?;
-        let models = self.tree("domain_models")?;
-        let mut batch = sled::Batch::default();
-        for kv in models.scan_prefix(owner_prefix(name)) {
-            batch.remove(kv.map_err(backend)?.0);
-        }
-        models.apply_batch(batch).map_err(backend)?;
         Ok(existed)
     }
 
@@ -111,6 +101,48 @@ impl Store for SledStore {
 
     fn missions(&self) -> StoreResult<Vec<Mission>> {
         self.all::<MissionRecord>("missions")
+    }
+
+    fn update_mission(&self, mission: &Mission) -> StoreResult<()> {
+        let _one_at_a_time = self.one_writer();
+        if !self.has_mission(mission.id.as_str())? {
+            return Err(StoreError::NoMission(mission.id.to_string()));
+        }
+        self.put_mission(mission)
+    }
+
+    fn delete_mission(&self, id: &str) -> StoreResult<bool> {
+        let _one_at_a_time = self.one_writer();
+        if !self.has_mission(id)? {
+            return Ok(false);
+        }
+        let sample_keys = self.keys_of(MISSION_SAMPLES, id)?;
+        let model_keys = self.keys_of(MISSION_MODELS, id)?;
+        let trees = (
+            &self.tree("missions")?,
+            &self.tree(MISSION_SAMPLES)?,
+            &self.tree(MISSION_MODELS)?,
+        );
+        // One transaction over the three trees: a crash leaves the mission
+        // whole or gone, never its samples without their record.
+        trees
+            .transaction(|(missions, samples, models)| {
+                missions.remove(id.as_bytes())?;
+                for key in &sample_keys {
+                    samples.remove(key)?;
+                }
+                for key in &model_keys {
+                    models.remove(key)?;
+                }
+                Ok::<(), ConflictableTransactionError<()>>(())
+            })
+            .map_err(|e: TransactionError<()>| StoreError::Backend(format!("{e:?}")))?;
+        self.quarantine.release("missions", id);
+        for index in crate::samples::Index::ALL {
+            self.quarantine
+                .release(MISSION_MODELS, &model_key(id, index));
+        }
+        Ok(true)
     }
 
     fn append_mission_samples(
@@ -167,8 +199,12 @@ impl Store for SledStore {
     }
 
     fn put_mission_model(&self, model: &MissionModel) -> StoreResult<()> {
+        let _one_at_a_time = self.one_writer();
+        if !self.has_mission(model.mission.as_str())? {
+            return Err(StoreError::NoMission(model.mission.to_string()));
+        }
         self.put::<MissionModelRecord>(
-            "mission_models",
+            MISSION_MODELS,
             &model_key(model.mission.as_str(), model.index),
             model,
         )

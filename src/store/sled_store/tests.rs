@@ -66,13 +66,16 @@ fn a_store_in_use_is_refused_with_a_clear_error() {
 fn small_batches_fill_the_last_block_so_keys_grow_with_samples_not_batches() {
     let dir = temp_dir("coalesce");
     let store = SledStore::open(dir.path()).unwrap();
+    store
+        .put_mission(&crate::store::conformance::mission(1, "coalesce"))
+        .unwrap();
     let pitch = |i: usize| i as f64 / 1000.0;
     // 300 batches of 5: 1,500 samples, which fit in three blocks of 512.
     for b in 0..300 {
-        let batch: Vec<Sample> = (b * 5..b * 5 + 5).map(|i| sample("m", pitch(i))).collect();
+        let batch: Vec<Sample> = (b * 5..b * 5 + 5).map(|i| sample("m1", pitch(i))).collect();
         assert_eq!(
             store
-                .append_mission_samples("m", &batch, None)
+                .append_mission_samples("m1", &batch, None)
                 .unwrap()
                 .total,
             b * 5 + 5
@@ -81,18 +84,18 @@ fn small_batches_fill_the_last_block_so_keys_grow_with_samples_not_batches() {
     let blocks = store
         .tree(MISSION_SAMPLES)
         .unwrap()
-        .scan_prefix(crate::store::blocks::owner_prefix("m"))
+        .scan_prefix(crate::store::blocks::owner_prefix("m1"))
         .count();
     assert_eq!(blocks, 3);
     // Order, positions and paging are those of one sample per arrival.
     let all: Vec<f64> = store
-        .mission_samples("m")
+        .mission_samples("m1")
         .unwrap()
         .iter()
         .map(|s| s.pitch_deg)
         .collect();
     assert_eq!(all, (0..1500).map(pitch).collect::<Vec<_>>());
-    let page = store.mission_samples_page("m", Some(1022), 3).unwrap();
+    let page = store.mission_samples_page("m1", Some(1022), 3).unwrap();
     let got: Vec<(u64, f64)> = page.into_iter().map(|(c, s)| (c, s.pitch_deg)).collect();
     assert_eq!(
         got,
@@ -102,7 +105,7 @@ fn small_batches_fill_the_last_block_so_keys_grow_with_samples_not_batches() {
             (1025, pitch(1025))
         ]
     );
-    let recent = store.recent_mission_samples("m", 4).unwrap();
+    let recent = store.recent_mission_samples("m1", 4).unwrap();
     assert_eq!(
         recent.iter().map(|s| s.pitch_deg).collect::<Vec<_>>(),
         (1496..1500).map(pitch).collect::<Vec<_>>()
