@@ -51,7 +51,8 @@ struct MissionRequest {
     #[serde(default)]
     #[schema(value_type = Option<IndexMap>)]
     indices: Option<BTreeMap<String, serde_json::Map<String, serde_json::Value>>>,
-    /// Model inputs (default and, so far, only: `[pitch_deg]`).
+    /// Model inputs: `pitch_deg` first, then any of `roll_deg` and
+    /// `roughness_m` in that order (default `[pitch_deg]`).
     #[serde(default)]
     #[schema(value_type = Option<SupportedFeatures>)]
     features: Option<Vec<String>>,
