@@ -53,9 +53,10 @@ async fn running(server: &Server, client: &reqwest::Client) -> f64 {
 /// mission while it runs, and checks every answer of every server in
 /// `all`; returns the mission's id once every server's training is idle.
 async fn delete_during_retrain(a: &Server, all: &[&Server], client: &reqwest::Client) -> String {
+    // Every demo domain a source: a retrain on 330 samples takes seconds,
+    // so the deletion surely lands inside it.
     let m = json_of(client.post(format!("{}/v1/missions", a.base)).json(&json!({
-        "name": "deleted mid-retrain", "indices": {"slip": {}},
-        "sources": ["gravel", "bedrock"]})))
+        "name": "deleted mid-retrain", "indices": {"slip": {}}})))
     .await;
     let id = m["id"].as_str().unwrap().to_string();
     let samples_url = format!("{}/v1/missions/{id}/samples", a.base);
@@ -75,7 +76,6 @@ async fn delete_during_retrain(a: &Server, all: &[&Server], client: &reqwest::Cl
     // While the mission lives its sources are not deletable.
     let bedrock = format!("{}/v1/domains/bedrock", a.base);
     assert_eq!(status_of(client.delete(&bedrock)).await, 409);
-    // A retrain on 330 samples takes seconds: the deletion lands inside it.
     let more = json_of(client.post(&samples_url).json(&samples(300, 30))).await;
     assert_eq!(more["total"], 330, "{more}");
     let mut events = client
