@@ -32,19 +32,20 @@ impl Service {
             };
             *settings = change.applied_to(*settings);
         }
-        if let Some(choice) = patch.sources.clone() {
+        let retrains = patch.retrains();
+        if let Some(choice) = patch.sources {
             let (sources, default_sources) =
                 self.choose_sources(choice, &mission.features, &mission.indices)?;
             mission.sources = sources;
             mission.default_sources = default_sources;
         }
-        if let Some(name) = patch.name.clone() {
+        if let Some(name) = patch.name {
             mission.name = name;
         }
         self.store.update_mission(&mission)?;
         self.store.flush()?;
         self.keep_mission(&mission);
-        if patch.retrains() {
+        if retrains {
             self.schedule_mission(&mission);
         }
         Ok(mission)
@@ -73,19 +74,13 @@ impl Service {
             .insert(mission.id.to_string(), mission.clone());
     }
 
-    /// Forgets the kept copy of a mission's record (changed elsewhere): the
-    /// next use reads it from the store.
-    pub(super) fn drop_kept_mission(&self, id: &str) {
+    /// Forgets a deleted mission: its record, its models, and its live
+    /// views, which are told it is gone.
+    pub(super) fn forget_mission(&self, id: &str) {
         self.missions
             .write()
             .unwrap_or_else(std::sync::PoisonError::into_inner)
             .remove(id);
-    }
-
-    /// Forgets a deleted mission: its record, its models, and its live
-    /// views, which are told it is gone.
-    pub(super) fn forget_mission(&self, id: &str) {
-        self.drop_kept_mission(id);
         self.models.forget(id);
         self.sample_events.deleted(id);
     }

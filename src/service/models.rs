@@ -132,18 +132,17 @@ impl ModelRegistry {
     /// Drops every model of a deleted mission and tells the watchers
     /// (who then find the mission gone).
     pub fn forget(&self, mission: &str) {
-        let gone: Vec<Index> = {
-            let mut slots = self.slots.write().unwrap_or_else(PoisonError::into_inner);
-            let gone = slots
-                .keys()
-                .filter(|(m, _)| m == mission)
-                .map(|(_, i)| *i)
-                .collect::<Vec<_>>();
-            for index in &gone {
-                slots.remove(&(mission.to_string(), *index));
-            }
-            gone
-        };
+        let mut gone = Vec::new();
+        self.slots
+            .write()
+            .unwrap_or_else(PoisonError::into_inner)
+            .retain(|(m, index), _| {
+                let forgotten = m == mission;
+                if forgotten {
+                    gone.push(*index);
+                }
+                !forgotten
+            });
         for index in gone {
             let _ = self.changes.send((mission.to_string(), index));
         }

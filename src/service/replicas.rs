@@ -68,13 +68,13 @@ impl Service {
         }
     }
 
-    /// Takes in another replica's change to a mission: the kept record is
-    /// dropped (the next use reads the new one), and a deleted mission is
-    /// forgotten here too.
+    /// Takes in another replica's change to a mission: the record as it
+    /// now is replaces the kept one, and a deleted mission is forgotten
+    /// here too.
     fn reread_mission(&self, id: &str) -> Result<(), ServiceError> {
-        self.drop_kept_mission(id);
-        if self.store.mission(id)?.is_none() {
-            self.forget_mission(id);
+        match self.store.mission(id)? {
+            Some(mission) => self.keep_mission(&mission),
+            None => self.forget_mission(id),
         }
         Ok(())
     }

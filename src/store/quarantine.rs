@@ -39,6 +39,15 @@ impl Quarantine {
         }
     }
 
+    /// A deleted mission's records (its own and its models') are no
+    /// longer in quarantine.
+    pub fn release_mission(&self, id: &str) {
+        self.release("missions", id);
+        for index in crate::samples::Index::ALL {
+            self.release("mission_models", &super::codec::model_key(id, index));
+        }
+    }
+
     /// Every quarantined record.
     pub fn records(&self) -> Vec<Quarantined> {
         self.held

@@ -108,28 +108,6 @@ async fn a_point_beyond_every_source_is_flagged_listed_warned_of_and_refused_on_
     assert_eq!(inside.status(), 200);
     assert!(inside.headers().get("warning").is_none());
 
-    // Refused when asked, naming the point, over predict and risk.
-    for (path, body) in [
-        (
-            "predict",
-            json!({"index": "slip", "x": [[18.0], [60.0]], "on_extrapolation": "refuse"}),
-        ),
-        (
-            "risk",
-            json!({"index": "slip", "x": [[18.0], [60.0]], "y_threshold": 0.6,
-                   "p_threshold": 0.1, "on_extrapolation": "refuse"}),
-        ),
-    ] {
-        let r = http
-            .post(format!("{base}/v1/missions/{id}/{path}"))
-            .json(&body)
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(r.status(), 422, "{path}");
-        let problem: Value = r.json().await.unwrap();
-        assert_eq!(problem["field"], "x[1]", "{path}: {problem}");
-    }
     let bad = http
         .post(format!("{base}/v1/missions/{id}/predict"))
         .json(&json!({"index": "slip", "x": [[18.0]], "on_extrapolation": "ignore"}))
@@ -184,10 +162,22 @@ async fn a_point_beyond_every_source_is_flagged_listed_warned_of_and_refused_on_
     // A descent without a power model predicts nothing: no support.
     assert!(route["segments"][3]["support"].is_null(), "{route}");
 
-    // A route may ask to be refused, alone or in a comparison.
+    // Refused when asked, naming the point over predict and risk, the
+    // segment over a route, alone or in a comparison.
     let steep = json!({"speed_m_s": 0.05, "on_extrapolation": "refuse", "segments": [
         {"length_m": 10, "pitch_deg": 10}, {"length_m": 10, "pitch_deg": 45}]});
     for (path, body, field) in [
+        (
+            "predict",
+            json!({"index": "slip", "x": [[18.0], [60.0]], "on_extrapolation": "refuse"}),
+            "x[1]",
+        ),
+        (
+            "risk",
+            json!({"index": "slip", "x": [[18.0], [60.0]], "y_threshold": 0.6,
+                   "p_threshold": 0.1, "on_extrapolation": "refuse"}),
+            "x[1]",
+        ),
         ("route", steep.clone(), "segments[1]"),
         (
             "routes:compare",

@@ -41,12 +41,16 @@ where
     }
 }
 
-/// Training jobs running in a server now.
-async fn running(server: &Server, client: &reqwest::Client) -> f64 {
-    server
-        .metric(client, "travd_training_jobs{state=\"running\"}")
-        .await
-        .unwrap_or(0.0)
+/// Training jobs running now, summed over `servers`.
+async fn running(servers: &[&Server], client: &reqwest::Client) -> f64 {
+    let mut n = 0.0;
+    for server in servers {
+        n += server
+            .metric(client, "travd_training_jobs{state=\"running\"}")
+            .await
+            .unwrap_or(0.0);
+    }
+    n
 }
 
 /// Creates a mission on `a`, trains it, starts a long retrain, deletes the
@@ -90,11 +94,7 @@ async fn delete_during_retrain(a: &Server, all: &[&Server], client: &reqwest::Cl
     let mut buffer = String::new();
     sse::next_event(&mut events, &mut buffer, "ready").await;
     until(Duration::from_secs(60), "the retrain running", || async {
-        let mut n = 0.0;
-        for s in all {
-            n += running(s, client).await;
-        }
-        n >= 1.0
+        running(all, client).await >= 1.0
     })
     .await;
     let deleted = client
@@ -103,15 +103,8 @@ async fn delete_during_retrain(a: &Server, all: &[&Server], client: &reqwest::Cl
         .await
         .unwrap();
     assert_eq!(deleted.status(), 204);
-    let still_training = {
-        let mut n = 0.0;
-        for s in all {
-            n += running(s, client).await;
-        }
-        n
-    };
     assert!(
-        still_training >= 1.0,
+        running(all, client).await >= 1.0,
         "the retrain ended before the deletion: nothing was shown"
     );
     let gone = sse::next_event(&mut events, &mut buffer, "deleted").await;
@@ -154,11 +147,7 @@ async fn delete_during_retrain(a: &Server, all: &[&Server], client: &reqwest::Cl
     );
     // The retrain ends and publishes nothing.
     until(Duration::from_secs(120), "the retrain's end", || async {
-        let mut n = 0.0;
-        for s in all {
-            n += running(s, client).await;
-        }
-        n == 0.0
+        running(all, client).await == 0.0
     })
     .await;
     for s in all {

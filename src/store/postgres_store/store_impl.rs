@@ -442,11 +442,7 @@ impl Store for Database {
         };
         self.notify(&mut tx, &deleted)?;
         tx.commit().map_err(backend)?;
-        self.quarantine.release("missions", id);
-        for index in Index::ALL {
-            self.quarantine
-                .release("mission_models", &model_key(id, index));
-        }
+        self.quarantine.release_mission(id);
         Ok(true)
     }
 

@@ -137,11 +137,7 @@ impl Store for SledStore {
                 Ok::<(), ConflictableTransactionError<()>>(())
             })
             .map_err(|e: TransactionError<()>| StoreError::Backend(format!("{e:?}")))?;
-        self.quarantine.release("missions", id);
-        for index in crate::samples::Index::ALL {
-            self.quarantine
-                .release(MISSION_MODELS, &model_key(id, index));
-        }
+        self.quarantine.release_mission(id);
         Ok(true)
     }
 
