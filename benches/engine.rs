@@ -2,7 +2,7 @@
 //! fast path of method.md §8 against the direct block-matrix path, and
 //! prediction with the full distribution: 10,000 points of a paper model,
 //! and one point and 10,000 points of a `marginal` model (four sources,
-//! five lambda values each: issue 17's targets) and of the default
+//! five lambda values each) and of the default
 //! `marginal_open` one, whose every component comes twice (fitted and
 //! grown target noise, method.md §10.2): the service's query path.
 //!
@@ -14,13 +14,14 @@ use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use faer::Mat;
-use travd::engine::Dataset;
-use travd::engine::calibrated::{LearningMethod, RECOMMENDED};
-use travd::engine::fit::{FitOptions, fit_gpr};
-use travd::engine::kernel::KernelKind;
-use travd::engine::learning::{CvPath, LearningOptions, SourceModel, learn};
-use travd::engine::rng::SeededRng;
-use travd::engine::summary::summarize;
+use travd_engine::base::data::Dataset;
+use travd_engine::base::rng::SeededRng;
+use travd_engine::hyper::fit::fit_gpr;
+use travd_engine::hyper::options::FitOptions;
+use travd_engine::kernels::kernel::KernelKind;
+use travd_engine::learning::calibrated::{LearningMethod, RECOMMENDED};
+use travd_engine::learning::search::{CvPath, LearningOptions, SourceModel, learn};
+use travd_engine::mixture::summary::summarize;
 
 fn slip_domain(n: usize, lo: f64, hi: f64, mid: f64, seed: u64) -> Dataset {
     let mut rng = SeededRng::new(seed);
@@ -124,7 +125,7 @@ fn prediction(c: &mut Criterion) {
 }
 
 /// Models as a mission has them: four sources, lam_th 0.8, each source a
-/// mixture over five lambda values; `marginal` (issue 17's targets) and the
+/// mixture over five lambda values; `marginal` and the
 /// default.
 fn marginal_prediction(c: &mut Criterion) {
     for method in [LearningMethod::Marginal, RECOMMENDED] {

@@ -25,13 +25,14 @@ mod server;
 
 use criterion::Criterion;
 use faer::Mat;
-use travd::engine::Dataset;
-use travd::engine::calibrated::RECOMMENDED;
-use travd::engine::fit::{FitOptions, fit_gpr};
-use travd::engine::kernel::KernelKind;
-use travd::engine::learning::{LearningOptions, SourceModel, learn};
-use travd::engine::rng::SeededRng;
-use travd::engine::summary::summarize;
+use travd_engine::base::data::Dataset;
+use travd_engine::base::rng::SeededRng;
+use travd_engine::hyper::fit::fit_gpr;
+use travd_engine::hyper::options::FitOptions;
+use travd_engine::kernels::kernel::KernelKind;
+use travd_engine::learning::calibrated::RECOMMENDED;
+use travd_engine::learning::search::{LearningOptions, SourceModel, learn};
+use travd_engine::mixture::summary::summarize;
 
 fn slip(pitch: f64, mid: f64) -> f64 {
     1.0 / (1.0 + (-(pitch - mid) / 3.0).exp())

@@ -13,13 +13,15 @@
 use std::sync::Arc;
 
 use faer::Mat;
-use travd::engine::Dataset;
-use travd::engine::calibrated::LearningMethod;
-use travd::engine::fit::{FitOptions, fit_gpr, set_thread_budget};
-use travd::engine::kernel::KernelKind;
-use travd::engine::learning::{LearningOptions, SourceModel, learn};
-use travd::engine::rng::SeededRng;
-use travd::engine::summary::summarize;
+use travd_engine::base::data::Dataset;
+use travd_engine::base::parallel::set_thread_budget;
+use travd_engine::base::rng::SeededRng;
+use travd_engine::hyper::fit::fit_gpr;
+use travd_engine::hyper::options::FitOptions;
+use travd_engine::kernels::kernel::KernelKind;
+use travd_engine::learning::calibrated::LearningMethod;
+use travd_engine::learning::search::{LearningOptions, SourceModel, learn};
+use travd_engine::mixture::summary::summarize;
 
 /// The engine bench's synthetic sigmoid slip domain.
 fn slip_domain(n: usize, lo: f64, hi: f64, mid: f64, seed: u64) -> Dataset {

@@ -364,7 +364,7 @@ async fn serve_api(
         )),
         None => None,
     };
-    let listener = crate::api::listen::bind(http_addr)?;
+    let listener = crate::api::listen::bind("REST", http_addr)?;
     let http = listener.local_addr()?;
     let load = crate::api::load::Load::new(config.limits);
     let router = crate::api::rest::router(
@@ -373,7 +373,7 @@ async fn serve_api(
         shutdown.clone(),
         load.clone(),
     );
-    let grpc_listener = crate::api::listen::bind(grpc_addr)?;
+    let grpc_listener = crate::api::listen::bind("gRPC", grpc_addr)?;
     let grpc = grpc_listener.local_addr()?;
     let grpc_routes = crate::api::grpc::routes(service.clone(), shutdown.clone(), auth, load)
         .await
@@ -443,7 +443,7 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
         serve_api(config, &service, auth, shutdown_rx.clone()).await?;
     // Bound last: once /healthz answers, REST and gRPC are bound, and a
     // start that cannot bind them has exited before answering it.
-    let ops_listener = crate::api::listen::bind(config.ops)?;
+    let ops_listener = crate::api::listen::bind("ops", config.ops)?;
     let ops = ops_listener.local_addr()?;
     let ops_server = tokio::spawn(serve_rest(
         ops_listener,

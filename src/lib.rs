@@ -8,7 +8,6 @@ pub mod app;
 pub mod cli;
 pub mod demo;
 pub mod domain;
-pub mod engine;
 pub mod evaluation;
 pub mod memory;
 pub mod processing;

@@ -4,6 +4,14 @@ use clap::Parser;
 
 fn main() -> std::process::ExitCode {
     let cli = travd::cli::Cli::parse();
+    // glibc's malloc is tuned before any thread starts (span export and
+    // the runtime start theirs), and only here: a library must not retune
+    // the allocator of the process that uses it.
+    if cli.runs_the_service() {
+        travd::memory::tune_allocator();
+    } else {
+        travd::memory::tune_allocator_for_batch();
+    }
     match travd::cli::run(cli) {
         Ok(out) => {
             print!("{out}");

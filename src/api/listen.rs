@@ -21,16 +21,28 @@ use super::limits::Limits;
 /// SYNs (std's 128 makes a burst of clients wait a second for a retry).
 const BACKLOG: u32 = 4096;
 
-/// A listener on `addr` with a [`BACKLOG`]-deep accept queue.
-pub fn bind(addr: std::net::SocketAddr) -> std::io::Result<tokio::net::TcpListener> {
-    let socket = if addr.is_ipv4() {
-        tokio::net::TcpSocket::new_v4()?
-    } else {
-        tokio::net::TcpSocket::new_v6()?
+/// A listener on `addr` with a [`BACKLOG`]-deep accept queue; a failure
+/// names the listener (`REST`, `gRPC`, `ops`) and the address.
+pub fn bind(
+    listener: &'static str,
+    addr: std::net::SocketAddr,
+) -> std::io::Result<tokio::net::TcpListener> {
+    let bound = || {
+        let socket = if addr.is_ipv4() {
+            tokio::net::TcpSocket::new_v4()?
+        } else {
+            tokio::net::TcpSocket::new_v6()?
+        };
+        socket.set_reuseaddr(true)?;
+        socket.bind(addr)?;
+        socket.listen(BACKLOG)
     };
-    socket.set_reuseaddr(true)?;
-    socket.bind(addr)?;
-    socket.listen(BACKLOG)
+    bound().map_err(|e| {
+        std::io::Error::new(
+            e.kind(),
+            format!("the {listener} listener cannot listen on {addr}: {e}"),
+        )
+    })
 }
 
 /// An HTTP/2 client sends its 24-byte preface and a 9-byte SETTINGS frame

@@ -10,7 +10,6 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use super::{CliError, read_samples, to_json};
-use crate::engine::calibrated::LearningMethod;
 use crate::evaluation::context::EvaluationContext;
 use crate::evaluation::protocol::TargetComparisonDesign;
 use crate::evaluation::{
@@ -19,6 +18,7 @@ use crate::evaluation::{
 };
 use crate::report::figures;
 use crate::samples::Index;
+use travd_engine::learning::calibrated::LearningMethod;
 
 /// Every evaluation, in the order `all` runs them.
 const ALL: [&str; 6] = ["reference", "1", "2", "3", "4", "5"];
@@ -54,7 +54,7 @@ pub struct EvalArgs {
     /// the paper's for the evaluations that reproduce it (reference, 1-5)
     /// and travd's (linear_se) for `loo`, which chose it.
     #[arg(long, value_parser = super::parse_kernel)]
-    pub power_kernel: Option<crate::engine::KernelKind>,
+    pub power_kernel: Option<travd_engine::kernels::kernel::KernelKind>,
     /// When a source is fitted sparse.
     #[command(flatten)]
     pub sparse: super::SparseArgs,
@@ -106,7 +106,7 @@ fn run_one(ctx: &EvaluationContext<'_>, which: &str, out: &Path) -> Result<Strin
                 (
                     Index::Power,
                     match ctx.kernel(Index::Power) {
-                        crate::engine::KernelKind::Linear => {
+                        travd_engine::kernels::kernel::KernelKind::Linear => {
                             "Evaluation 5: power models with the linear kernel"
                         }
                         _ => "Evaluation 5: power models (linear + SE kernel)",

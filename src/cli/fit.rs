@@ -6,12 +6,12 @@ use clap::Args;
 use serde::Serialize;
 
 use super::{CliError, DataArgs, read_samples, to_json};
-use crate::engine::data::Normalization;
-use crate::engine::export::SourceDataExport;
-use crate::engine::fit::FitReport;
-use crate::engine::kernel::{Kernel, KernelKind};
-use crate::engine::reference::ReferenceGpr;
 use crate::samples::selection::{Selection, domain_data};
+use travd_engine::base::data::Normalization;
+use travd_engine::export::SourceDataExport;
+use travd_engine::hyper::options::FitReport;
+use travd_engine::kernels::kernel::{Kernel, KernelKind};
+use travd_engine::learning::reference::ReferenceGpr;
 
 /// Arguments of `travd fit`.
 #[derive(Debug, Args)]

@@ -8,13 +8,14 @@ use clap::Args;
 use serde::Serialize;
 
 use super::{CliError, DataArgs, read_samples, to_json};
-use crate::engine::data::points;
-use crate::engine::export::{ExportLabels, ModelExport};
-use crate::engine::fit::{FitOptions, default_threads, parallel_map};
-use crate::engine::learning::{LearningOptions, SigmaGrid, SourceModel, learn};
-use crate::engine::reference::ReferenceGpr;
-use crate::engine::summary::{PointSummary, summarize};
 use crate::samples::selection::{Selection, domain_data};
+use travd_engine::base::data::points;
+use travd_engine::base::parallel::{default_threads, parallel_map};
+use travd_engine::export::{ExportLabels, ModelExport};
+use travd_engine::hyper::options::FitOptions;
+use travd_engine::learning::reference::ReferenceGpr;
+use travd_engine::learning::search::{LearningOptions, SigmaGrid, SourceModel, learn};
+use travd_engine::mixture::summary::{PointSummary, summarize};
 
 /// Arguments of `travd learn`.
 #[derive(Debug, Args)]
@@ -50,7 +51,7 @@ pub struct LearnArgs {
     /// default, see docs/evaluation.md), marginal, paper (random search, softmax
     /// weights), refined, stacking or pseudo_bma.
     #[arg(long, default_value = "marginal_open", value_parser = super::parse_learning)]
-    pub learning: crate::engine::calibrated::LearningMethod,
+    pub learning: travd_engine::learning::calibrated::LearningMethod,
     /// Data options.
     #[command(flatten)]
     pub data: DataArgs,
@@ -157,7 +158,7 @@ fn fit_sources(
     samples: &[crate::samples::Sample],
     index: crate::samples::Index,
     features: &[crate::samples::Feature],
-    kind: crate::engine::KernelKind,
+    kind: travd_engine::kernels::kernel::KernelKind,
 ) -> Result<Vec<SourceModel>, CliError> {
     let fitted = parallel_map(args.sources.iter().collect(), default_threads(), |name| {
         let data = domain_data(samples, name, index, features, Selection::all())?;

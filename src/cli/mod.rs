@@ -10,13 +10,13 @@ mod serve;
 
 use std::path::{Path, PathBuf};
 
-use crate::engine::calibrated::LearningMethod;
+use travd_engine::learning::calibrated::LearningMethod;
 
 use clap::{Args, Parser, Subcommand};
 use thiserror::Error;
 
-use crate::engine::EngineError;
 use crate::samples::{Feature, Sample, SampleError, csv::parse_samples};
+use travd_engine::base::error::EngineError;
 
 /// travd: traversability prediction by multi-source transfer GP regression.
 #[derive(Debug, Parser)]
@@ -38,8 +38,9 @@ pub enum Command {
     DemoData(demo::DemoArgs),
     /// Run the paper's evaluations on a sample library.
     Eval(eval::EvalArgs),
-    /// Run the service: embedded store, background retraining, REST API.
-    /// Boxed: its settings are many times the other commands' size.
+    /// Run the service: REST and gRPC APIs over an embedded sled store or
+    /// PostgreSQL, with background retraining.
+    // Boxed: its settings are many times the other commands' size.
     Serve(Box<serve::ServeArgs>),
     /// Turn a raw rover log (JSON lines) into samples (CSV).
     Process(process::ProcessArgs),
@@ -60,8 +61,8 @@ pub fn parse_learning(s: &str) -> Result<LearningMethod, String> {
 }
 
 /// Parses a kernel name for clap and for `--kernel`.
-pub fn parse_kernel(s: &str) -> Result<crate::engine::KernelKind, String> {
-    crate::engine::KernelKind::parse(s)
+pub fn parse_kernel(s: &str) -> Result<travd_engine::kernels::kernel::KernelKind, String> {
+    travd_engine::kernels::kernel::KernelKind::parse(s)
         .ok_or_else(|| format!("unknown kernel {s:?} (known: se, linear, linear_se)"))
 }
 
@@ -103,17 +104,17 @@ pub struct DataArgs {
 #[derive(Debug, Clone, Copy, clap::Args)]
 pub struct SparseArgs {
     /// Training sets with more samples than this are fitted as sparse GPs.
-    #[arg(long, default_value_t = crate::engine::sparse_fit::DEFAULT_SPARSE_THRESHOLD)]
+    #[arg(long, default_value_t = travd_engine::hyper::options::DEFAULT_SPARSE_THRESHOLD)]
     pub sparse_threshold: usize,
     /// Inducing inputs of a sparse squared-exponential source.
-    #[arg(long, default_value_t = crate::engine::sparse_fit::DEFAULT_INDUCING)]
+    #[arg(long, default_value_t = travd_engine::hyper::options::DEFAULT_INDUCING)]
     pub inducing: usize,
 }
 
 impl SparseArgs {
     /// The engine's options for these flags.
-    pub fn options(&self) -> crate::engine::sparse_fit::SparseOptions {
-        crate::engine::sparse_fit::SparseOptions {
+    pub fn options(&self) -> travd_engine::hyper::options::SparseOptions {
+        travd_engine::hyper::options::SparseOptions {
             threshold: self.sparse_threshold,
             inducing: self.inducing,
             ..Default::default()
@@ -176,11 +177,16 @@ pub enum CliError {
     Usage(String),
 }
 
+impl Cli {
+    /// Whether the command is the long-running service (the others run
+    /// once and exit), which decides how the allocator is tuned.
+    pub fn runs_the_service(&self) -> bool {
+        matches!(self.command, Command::Serve(_))
+    }
+}
+
 /// Runs a parsed command line, returning what to print on stdout.
 pub fn run(cli: Cli) -> Result<String, CliError> {
-    if !matches!(cli.command, Command::Serve(_)) {
-        crate::memory::tune_allocator_for_batch();
-    }
     match cli.command {
         Command::Fit(args) => fit::run(&args),
         Command::Learn(args) => learn::run(&args),
@@ -241,15 +247,15 @@ impl DataArgs {
         Ok(crate::samples::Index::parse(&self.index)?)
     }
 
-    fn kernel(&self) -> Result<crate::engine::KernelKind, CliError> {
+    fn kernel(&self) -> Result<travd_engine::kernels::kernel::KernelKind, CliError> {
         match &self.kernel {
             None => Ok(self.index()?.default_kernel()),
             Some(k) => parse_kernel(k).map_err(CliError::Usage),
         }
     }
 
-    fn fit_options(&self) -> crate::engine::fit::FitOptions {
-        crate::engine::fit::FitOptions {
+    fn fit_options(&self) -> travd_engine::hyper::options::FitOptions {
+        travd_engine::hyper::options::FitOptions {
             restarts: self.restarts,
             seed: self.seed,
             sparse: self.sparse.options(),

@@ -13,12 +13,12 @@ use super::CliError;
 use crate::api::limits::Limits;
 use crate::api::tls::TlsFiles;
 use crate::app::{Capacity, ServeConfig, serve_until, shutdown_signal};
-use crate::engine::sparse_fit::SparseOptions;
 use crate::service::ServiceSettings;
 use crate::service::training_pool;
 use crate::store::location::StoreLocation;
 use crate::store::sled_store::DEFAULT_CACHE_BYTES;
 use crate::trace_export::TraceExport;
+use travd_engine::hyper::options::SparseOptions;
 
 /// How logs are written (to standard error).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Deserialize)]
@@ -47,7 +47,7 @@ pub struct ServeArgs {
     /// A PostgreSQL database instead of the embedded store, shared by every
     /// replica given the same URL: postgres://user:password@host:port/db
     /// [default: unset, the embedded store in data_dir].
-    #[arg(long, env = "TRAVD_STORE")]
+    #[arg(long, env = "TRAVD_STORE", hide_env_values = true)]
     pub store: Option<String>,
     /// REST listen address [default: 127.0.0.1:8080].
     #[arg(long, env = "TRAVD_HTTP")]
@@ -423,7 +423,6 @@ fn init_logging(logging: &Logging) -> Result<Option<TraceExport>, CliError> {
 pub fn run(args: &ServeArgs) -> Result<String, CliError> {
     let (config, logging) = resolve(args)?;
     let _export = init_logging(&logging)?;
-    crate::memory::tune_allocator();
     let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Serve(e.into()))?;
     runtime.block_on(serve_until(&config, shutdown_signal()))?;
     Ok("travd stopped cleanly".into())

@@ -6,8 +6,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::engine::rng::SeededRng;
 use crate::samples::Sample;
+use travd_engine::base::rng::SeededRng;
 
 /// How one surface's traverses are generated.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

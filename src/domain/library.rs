@@ -4,8 +4,8 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::engine::export::{GpExport, ModelExport};
 use crate::samples::{Index, Sample};
+use travd_engine::export::{GpExport, ModelExport};
 
 use super::names::{DomainName, MissionId};
 
@@ -79,6 +79,7 @@ pub struct MissionModel {
     pub source_versions: BTreeMap<String, u64>,
     /// The export with its training data, which rebuilds the model exactly.
     pub export: ModelExport,
-    /// Every version so far, oldest first (bounded).
+    /// The versions trained, oldest first (the oldest are dropped past a
+    /// limit).
     pub history: Vec<VersionInfo>,
 }

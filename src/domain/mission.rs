@@ -6,8 +6,8 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::engine::calibrated::{LearningMethod, RECOMMENDED};
 use crate::samples::{Feature, Index};
+use travd_engine::learning::calibrated::{LearningMethod, RECOMMENDED};
 
 use super::field::FieldError;
 use super::mission_patch::parse_index_changes;
@@ -79,6 +79,7 @@ pub struct IndexSettings {
     /// lam_th.
     pub lambda_threshold: LambdaThreshold,
     /// The learning method.
+    #[schema(value_type = super::learning_method::LearningMethodName)]
     pub learning: LearningMethod,
 }
 

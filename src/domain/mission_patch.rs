@@ -4,8 +4,8 @@
 
 use std::collections::BTreeMap;
 
-use crate::engine::calibrated::LearningMethod;
 use crate::samples::Index;
+use travd_engine::learning::calibrated::LearningMethod;
 
 use super::field::FieldError;
 use super::mission::{IndexDraft, IndexSettings, LambdaThreshold, parse_learning, parse_sources};

@@ -6,6 +6,7 @@
 pub mod batch;
 pub mod field;
 pub mod idempotency;
+pub mod learning_method;
 pub mod library;
 pub mod mission;
 pub mod mission_patch;

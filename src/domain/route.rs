@@ -4,8 +4,8 @@
 
 use serde::Serialize;
 
-use crate::engine::route::{DEFAULT_SAMPLES, Noise, RouteSettings};
 use crate::samples::PITCH_RANGE;
+use travd_engine::route::{DEFAULT_SAMPLES, Noise, RouteSettings};
 
 use super::field::FieldError;
 use super::mission::MAX_SEED;

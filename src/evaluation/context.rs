@@ -5,14 +5,14 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, PoisonError};
 
-use crate::engine::KernelKind;
-use crate::engine::calibrated::LearningMethod;
-use crate::engine::fit::FitOptions;
-use crate::engine::learning::SourceModel;
-use crate::engine::reference::ReferenceGpr;
-use crate::engine::sparse_fit::SparseOptions;
 use crate::samples::selection::{Selection, domain_data};
 use crate::samples::{Feature, Index, Sample};
+use travd_engine::hyper::options::FitOptions;
+use travd_engine::hyper::options::SparseOptions;
+use travd_engine::kernels::kernel::KernelKind;
+use travd_engine::learning::calibrated::LearningMethod;
+use travd_engine::learning::reference::ReferenceGpr;
+use travd_engine::learning::search::SourceModel;
 
 use super::EvaluationError;
 use super::protocol::require_domain;

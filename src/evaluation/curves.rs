@@ -3,8 +3,8 @@
 use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
-use crate::engine::Dataset;
-use crate::engine::mixture::Mixture;
+use travd_engine::base::data::Dataset;
+use travd_engine::mixture::gaussian_mixture::Mixture;
 
 /// The slopes every curve is drawn at: 0 to 30 degrees by 0.5.
 pub fn slope_grid() -> Mat<f64> {

@@ -4,8 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::engine::calibrated::{LearningMethod, RECOMMENDED};
 use crate::samples::{Feature, Index, Sample, SampleError};
+use travd_engine::learning::calibrated::{LearningMethod, RECOMMENDED};
 
 use super::EvaluationError;
 use super::context::EvaluationContext;

@@ -8,12 +8,12 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::engine::calibrated::LearningMethod;
-use crate::engine::learning::{LearningOptions, learn};
-use crate::engine::metrics::ConfusionMatrix;
-use crate::engine::risk::{label, p_risk};
 use crate::samples::Index;
 use crate::samples::selection::domains;
+use travd_engine::learning::calibrated::LearningMethod;
+use travd_engine::learning::search::{LearningOptions, learn};
+use travd_engine::metrics::ConfusionMatrix;
+use travd_engine::mixture::risk::{label, p_risk};
 
 use super::EvaluationError;
 use super::context::EvaluationContext;

@@ -16,8 +16,8 @@ pub mod training_range;
 
 use thiserror::Error;
 
-use crate::engine::EngineError;
 use crate::samples::SampleError;
+use travd_engine::base::error::EngineError;
 
 /// Why an evaluation could not run.
 #[derive(Debug, Error)]

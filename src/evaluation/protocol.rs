@@ -1,8 +1,8 @@
 //! Split rules shared by the evaluations: which rows train, which test.
 
-use crate::engine::Dataset;
 use crate::samples::selection::{Selection, domain_data, domains};
 use crate::samples::{Feature, Index, Sample};
+use travd_engine::base::data::Dataset;
 
 use super::EvaluationError;
 

@@ -4,11 +4,11 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::engine::metrics::{loglik, rmse};
-use crate::engine::mixture::Mixture;
-use crate::engine::reference::ReferenceGpr;
 use crate::samples::selection::{Selection, domain_data, domains};
 use crate::samples::{Feature, Index};
+use travd_engine::learning::reference::ReferenceGpr;
+use travd_engine::metrics::{loglik, rmse};
+use travd_engine::mixture::gaussian_mixture::Mixture;
 
 use super::EvaluationError;
 use super::context::EvaluationContext;

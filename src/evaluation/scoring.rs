@@ -2,12 +2,12 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::engine::Dataset;
-use crate::engine::Result;
-use crate::engine::gpr::{GaussianPrediction, GpModel};
-use crate::engine::metrics::{kld, loglik, rmse};
-use crate::engine::mixture::Mixture;
-use crate::engine::mstgpr::MixturePrediction;
+use travd_engine::base::data::Dataset;
+use travd_engine::base::error::Result;
+use travd_engine::gp::exact::{GaussianPrediction, GpModel};
+use travd_engine::metrics::{kld, loglik, rmse};
+use travd_engine::mixture::gaussian_mixture::Mixture;
+use travd_engine::mixture::mstgpr::MixturePrediction;
 
 /// RMSE, LOGLIK and KLD of one method on one test set.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -4,10 +4,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::engine::learning::{LearningOptions, learn};
-use crate::engine::rng::SeededRng;
 use crate::samples::Index;
 use crate::samples::selection::domains;
+use travd_engine::base::rng::SeededRng;
+use travd_engine::learning::search::{LearningOptions, learn};
 
 use super::EvaluationError;
 use super::context::EvaluationContext;

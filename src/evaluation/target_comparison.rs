@@ -3,11 +3,11 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::engine::baselines::{gpr_conventional, gpr_naive};
-use crate::engine::learning::{LearningOptions, learn};
-use crate::engine::mixture::Mixture;
 use crate::samples::selection::{Selection, domain_data};
 use crate::samples::{Feature, Index};
+use travd_engine::learning::baselines::{gpr_conventional, gpr_naive};
+use travd_engine::learning::search::{LearningOptions, learn};
+use travd_engine::mixture::gaussian_mixture::Mixture;
 
 use super::EvaluationError;
 use super::context::EvaluationContext;
@@ -141,7 +141,7 @@ fn compare_target(
     ctx: &EvaluationContext<'_>,
     design: &TargetComparisonDesign,
     index: Index,
-    sources: &[crate::engine::learning::SourceModel],
+    sources: &[travd_engine::learning::search::SourceModel],
     target: &str,
 ) -> Result<TargetResult, EvaluationError> {
     let samples = ctx.samples();

@@ -4,9 +4,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::engine::learning::{LearningOptions, learn};
 use crate::samples::Index;
 use crate::samples::selection::domains;
+use travd_engine::learning::search::{LearningOptions, learn};
 
 use super::EvaluationError;
 use super::context::EvaluationContext;

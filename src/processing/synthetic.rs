@@ -6,7 +6,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use super::records::Record;
 use super::vehicle::VehicleProfile;
-use crate::engine::rng::SeededRng;
+use travd_engine::base::rng::SeededRng;
 
 /// What to simulate.
 #[derive(Debug, Clone)]

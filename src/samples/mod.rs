@@ -82,19 +82,19 @@ impl Index {
     /// and a smooth departure from it (`linear_se`, method.md §2.1), which
     /// held leave-one-surface-out power coverage at 0.967 where the
     /// paper's line gave 0.924 (docs/evaluation.md, "Leave one surface out").
-    pub fn default_kernel(self) -> crate::engine::KernelKind {
+    pub fn default_kernel(self) -> travd_engine::kernels::kernel::KernelKind {
         match self {
-            Self::Slip => crate::engine::KernelKind::SquaredExponential,
-            Self::Power => crate::engine::KernelKind::LinearSe,
+            Self::Slip => travd_engine::kernels::kernel::KernelKind::SquaredExponential,
+            Self::Power => travd_engine::kernels::kernel::KernelKind::LinearSe,
         }
     }
 
     /// The paper's kernel for this index: SE for slip, linear for power
     /// (what evaluations 1-5 reproduce).
-    pub fn paper_kernel(self) -> crate::engine::KernelKind {
+    pub fn paper_kernel(self) -> travd_engine::kernels::kernel::KernelKind {
         match self {
-            Self::Slip => crate::engine::KernelKind::SquaredExponential,
-            Self::Power => crate::engine::KernelKind::Linear,
+            Self::Slip => travd_engine::kernels::kernel::KernelKind::SquaredExponential,
+            Self::Power => travd_engine::kernels::kernel::KernelKind::Linear,
         }
     }
 }
@@ -287,5 +287,5 @@ pub enum SampleError {
     NoSamples(String),
     /// The engine refused the selected data.
     #[error(transparent)]
-    Engine(#[from] crate::engine::EngineError),
+    Engine(#[from] travd_engine::base::error::EngineError),
 }

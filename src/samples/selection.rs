@@ -1,8 +1,8 @@
 //! Turning samples into an engine training set for one index: which rows,
 //! which features, and which are anchors.
 
-use crate::engine::Dataset;
-use crate::engine::reference::Anchor;
+use travd_engine::base::data::Dataset;
+use travd_engine::learning::reference::Anchor;
 
 use super::{Feature, Index, Sample, SampleError};
 

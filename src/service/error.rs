@@ -3,9 +3,9 @@
 use thiserror::Error;
 
 use crate::domain::{BatchError, FieldError};
-use crate::engine::EngineError;
 use crate::samples::SampleError;
 use crate::store::StoreError;
+use travd_engine::base::error::EngineError;
 
 /// Why a use case failed.
 #[derive(Debug, Error)]
@@ -62,9 +62,13 @@ pub enum ServiceError {
     /// Samples were refused; nothing was stored.
     #[error(transparent)]
     Samples(SampleError),
-    /// The engine refused.
+    /// The engine refused the input.
     #[error(transparent)]
-    Engine(#[from] EngineError),
+    Engine(EngineError),
+    /// The engine's numerics failed on valid input (a factorisation, an
+    /// eigendecomposition, the optimiser).
+    #[error("numerical failure: {0}")]
+    Numerical(EngineError),
     /// Persistence failed.
     #[error(transparent)]
     Store(StoreError),
@@ -74,6 +78,16 @@ pub enum ServiceError {
     /// A background task died.
     #[error("internal: {0}")]
     Internal(String),
+}
+
+impl From<EngineError> for ServiceError {
+    fn from(e: EngineError) -> Self {
+        if e.is_numerical() {
+            Self::Numerical(e)
+        } else {
+            Self::Engine(e)
+        }
+    }
 }
 
 impl From<SampleError> for ServiceError {

@@ -5,12 +5,13 @@ use std::sync::PoisonError;
 
 use crate::domain::mission::DEFAULT_FEATURES;
 use crate::domain::{Batch, DomainName, MissionId, ReferenceFit, SourceDomain, parse_anchors};
-use crate::engine::export::{DataExport, GpDataExport, GpExport};
 use crate::samples::{Feature, Index, Sample};
 use crate::store::StoreError;
+use travd_engine::export::{DataExport, GpDataExport, GpExport};
 
 use super::Ingested;
 use super::error::ServiceError;
+use super::model_views::DataView;
 use super::models::ModelStatus;
 use super::references::{Reference, ReferenceState};
 use super::trainer::Job;
@@ -24,7 +25,7 @@ pub const REFIT_GROWTH: f64 = 2.0;
 
 /// A fit just computed, on its way to the store.
 struct Fit {
-    model: crate::engine::gpr::GpModel,
+    model: travd_engine::gp::exact::GpModel,
     samples_seen: usize,
     fitted_on: usize,
     started: std::time::Instant,
@@ -381,7 +382,7 @@ impl Service {
         &self,
         domain: &SourceDomain,
         index: Index,
-    ) -> Result<(crate::engine::gpr::GpModel, usize, usize), ServiceError> {
+    ) -> Result<(travd_engine::gp::exact::GpModel, usize, usize), ServiceError> {
         let name = domain.name.as_str();
         let total = self.store.domain_sample_count(name)?;
         if let Some(stored) = self.stored_reference(name, index)?
@@ -455,14 +456,14 @@ impl Service {
             error,
             model: ready.map(|r| ReferenceModelView {
                 fitted_at: r.fitted_at,
-                hyperparameters: r.model.kernel().clone(),
-                normalization: r.model.normalization(),
+                hyperparameters: r.model.kernel().into(),
+                normalization: r.model.normalization().into(),
                 noise_variance: r.model.noise_variance(),
                 log_marginal_likelihood: r.model.log_marginal_likelihood(),
                 n_training: r.model.n_training(),
                 sparse_basis: r.model.sparse_posterior().map(|p| p.weights().len()),
                 data: with_data
-                    .then(|| r.model.data().map(DataExport::of))
+                    .then(|| r.model.data().map(|d| DataView::from(&DataExport::of(d))))
                     .flatten(),
             }),
         })

@@ -8,10 +8,11 @@ use std::sync::Arc;
 use crate::domain::{
     Batch, DomainName, FieldError, Mission, MissionId, MissionModel, MissionSpec, SourceChoice,
 };
-use crate::engine::gpr::GpModel;
 use crate::samples::{Feature, Index};
+use travd_engine::gp::exact::GpModel;
 
 use super::error::ServiceError;
+use super::model_views::ModelDetail;
 use super::models::{ModelState, ModelStatus};
 use super::trainer::Job;
 use super::training::{TargetSamples, train};
@@ -267,14 +268,10 @@ impl Service {
         let mission = self.mission(id)?;
         let index = self.model_index(&mission, index)?;
         let state = self.models.get(id.as_str(), index);
-        let model = match &state.export {
-            Some(e) if with_data => Some(e.as_ref().clone()),
-            Some(e) => Some(crate::engine::export::ModelExport {
-                training_data: None,
-                ..e.as_ref().clone()
-            }),
-            None => None,
-        };
+        let model = state
+            .export
+            .as_deref()
+            .map(|e| ModelDetail::of(e, with_data));
         let left_out = match &state.export {
             Some(e) => mission
                 .sources

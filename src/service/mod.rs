@@ -6,7 +6,9 @@ pub mod events;
 mod library;
 mod mission_changes;
 mod missions;
+pub mod model_views;
 pub mod models;
+pub mod prediction_views;
 mod queries;
 pub mod references;
 mod replicas;
@@ -21,9 +23,9 @@ pub mod views;
 
 use std::sync::Arc;
 
-use crate::engine::sparse_fit::SparseOptions;
 use crate::samples::Index;
 use crate::store::Store;
+use travd_engine::hyper::options::SparseOptions;
 
 pub use error::ServiceError;
 pub use missions::{DEFAULT_SAMPLE_PAGE, MAX_SAMPLE_PAGE};

@@ -9,9 +9,9 @@ use std::sync::{Arc, PoisonError, RwLock};
 use serde::{Deserialize, Serialize};
 
 use crate::domain::VersionInfo;
-use crate::engine::export::ModelExport;
-use crate::engine::mstgpr::MsTgpr;
 use crate::samples::Index;
+use travd_engine::export::ModelExport;
+use travd_engine::mixture::mstgpr::MsTgpr;
 
 /// Where a model is in its life.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
@@ -58,7 +58,8 @@ pub struct ModelState {
     pub trained_at: Option<f64>,
     /// Each source's data version the current model was trained on.
     pub source_versions: BTreeMap<String, u64>,
-    /// Every version so far, oldest first.
+    /// The versions trained, oldest first (the oldest are dropped past a
+    /// limit).
     pub history: Vec<VersionInfo>,
 }
 

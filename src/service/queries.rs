@@ -5,12 +5,12 @@ use std::sync::Arc;
 
 use crate::domain::query::{OnExtrapolation, default_y_threshold};
 use crate::domain::{DomainName, FieldError, MissionId};
-use crate::engine::data::points;
-use crate::engine::mstgpr::MixturePrediction;
-use crate::engine::risk::{check_probability, cvar, label, p_risk};
-use crate::engine::summary::{summarize, summarize_sources};
-use crate::engine::support::{PointSupport, extrapolated_positions};
 use crate::samples::{Feature, Index, PITCH_RANGE};
+use travd_engine::base::data::points;
+use travd_engine::base::support::{PointSupport, extrapolated_positions};
+use travd_engine::mixture::mstgpr::MixturePrediction;
+use travd_engine::mixture::risk::{check_probability, cvar, label, p_risk};
+use travd_engine::mixture::summary::{summarize, summarize_sources};
 
 use super::Service;
 use super::error::ServiceError;
@@ -83,8 +83,11 @@ impl Service {
         let (state, q, p) = self.predict_mixture(id, index, x, y_threshold, on_extrapolation)?;
         Ok(Prediction {
             model_version: state.version,
-            points: summarize(&p, q.as_ref(), y_threshold),
-            sources: summarize_sources(&p),
+            points: summarize(&p, q.as_ref(), y_threshold)
+                .into_iter()
+                .map(Into::into)
+                .collect(),
+            sources: summarize_sources(&p).into_iter().map(Into::into).collect(),
             extrapolated: extrapolated(&p.support),
         })
     }
@@ -112,9 +115,9 @@ impl Service {
                 Ok(PointRisk {
                     x: x[i].clone(),
                     p_risk: risk,
-                    label: label(risk, p_threshold),
+                    label: label(risk, p_threshold).into(),
                     cvar: cvar_alpha.map(|a| cvar(&obs, a)).transpose()?,
-                    support: p.support[i],
+                    support: p.support[i].into(),
                 })
             })
             .collect::<Result<_, ServiceError>>()?;

@@ -6,8 +6,8 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
-use crate::engine::gpr::GpModel;
 use crate::samples::{Feature, Index};
+use travd_engine::gp::exact::GpModel;
 
 use super::models::ModelStatus;
 
@@ -158,9 +158,9 @@ impl ReferenceCache {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::engine::KernelKind;
-    use crate::engine::data::{Dataset, Normalization};
-    use crate::engine::kernel::Kernel;
+    use travd_engine::base::data::{Dataset, Normalization};
+    use travd_engine::kernels::kernel::Kernel;
+    use travd_engine::kernels::kernel::KernelKind;
 
     fn reference(version: u64) -> Reference {
         let data = Dataset::new(&[vec![0.0], vec![1.0]], &[0.0, 1.0]).unwrap();

@@ -3,12 +3,13 @@
 
 use serde::Serialize;
 
+use super::prediction_views::PointSupport;
 use crate::domain::route::{RouteQuery, RouteSegment, TerrainRef};
 use crate::domain::{DomainName, MissionId};
-use crate::engine::route::{
+use travd_engine::base::support::{PointSupport as EngineSupport, extrapolated_positions};
+use travd_engine::route::{
     Estimate, IndexSpread, Noise, RouteEvaluation, SegmentEvaluation, Spread,
 };
-use crate::engine::support::{PointSupport, extrapolated_positions};
 
 /// A value, or `None` when it is infinite.
 fn finite(v: f64) -> Option<f64> {
@@ -131,7 +132,7 @@ pub struct SegmentAnswer {
 }
 
 impl SegmentAnswer {
-    fn of(s: &RouteSegment, e: &SegmentEvaluation, support: Option<PointSupport>) -> Self {
+    fn of(s: &RouteSegment, e: &SegmentEvaluation, support: Option<EngineSupport>) -> Self {
         Self {
             length_m: s.length_m,
             pitch_deg: s.pitch_deg,
@@ -148,7 +149,7 @@ impl SegmentAnswer {
             time_s: e.time_s.into(),
             time_at_mean_slip_s: finite(e.time_at_mean_slip_s),
             energy_j: e.energy_j.map(Into::into),
-            support,
+            support: support.map(Into::into),
         }
     }
 }
@@ -224,7 +225,7 @@ impl RouteAnswer {
         terrains: Vec<TerrainModels>,
         q: &RouteQuery,
         e: RouteEvaluation,
-        support: Vec<Option<PointSupport>>,
+        support: Vec<Option<EngineSupport>>,
     ) -> Self {
         let extrapolated_segments =
             extrapolated_positions(support.iter().map(|s| s.is_some_and(|s| s.extrapolated)));

@@ -6,10 +6,10 @@ use faer::Mat;
 use crate::domain::query::OnExtrapolation;
 use crate::domain::route::{NamedRoute, RouteQuery, TerrainRef};
 use crate::domain::{FieldError, MissionId};
-use crate::engine::joint::JointMixture;
-use crate::engine::route::{Segment, Terrain, evaluate};
-use crate::engine::support::{PointSupport, own_support};
 use crate::samples::{Feature, Index};
+use travd_engine::base::support::{PointSupport, own_support};
+use travd_engine::mixture::joint_mixture::JointMixture;
+use travd_engine::route::{Segment, Terrain, evaluate};
 
 use super::Service;
 use super::error::ServiceError;

@@ -6,14 +6,16 @@ use std::sync::Arc;
 
 use crate::domain::mission::DEFAULT_FEATURES;
 use crate::domain::{IndexSettings, Mission, SourceDomain, VersionInfo};
-use crate::engine::export::{ExportLabels, ModelExport};
-use crate::engine::fit::{FitOptions, default_threads};
-use crate::engine::gpr::GpModel;
-use crate::engine::learning::{LearningOptions, SourceModel, learn};
-use crate::engine::reference::ReferenceGpr;
-use crate::engine::sparse_fit::SparseOptions;
-use crate::engine::{Dataset, EngineError};
 use crate::samples::{Feature, Index, Sample};
+use travd_engine::base::data::Dataset;
+use travd_engine::base::error::EngineError;
+use travd_engine::base::parallel::default_threads;
+use travd_engine::export::{ExportLabels, ModelExport};
+use travd_engine::gp::exact::GpModel;
+use travd_engine::hyper::options::FitOptions;
+use travd_engine::hyper::options::SparseOptions;
+use travd_engine::learning::reference::ReferenceGpr;
+use travd_engine::learning::search::{LearningOptions, SourceModel, learn};
 
 use super::error::ServiceError;
 use super::models::{ModelState, ModelStatus};
@@ -57,19 +59,20 @@ pub fn fit_reference_on(
         .anchors
         .iter()
         .filter_map(|a| {
-            a.value(index).map(|v| crate::engine::reference::Anchor {
-                x: features
-                    .iter()
-                    .map(|f| {
-                        if *f == Feature::PitchDeg {
-                            a.pitch_deg
-                        } else {
-                            0.0
-                        }
-                    })
-                    .collect(),
-                y: v,
-            })
+            a.value(index)
+                .map(|v| travd_engine::learning::reference::Anchor {
+                    x: features
+                        .iter()
+                        .map(|f| {
+                            if *f == Feature::PitchDeg {
+                                a.pitch_deg
+                            } else {
+                                0.0
+                            }
+                        })
+                        .collect(),
+                    y: v,
+                })
         })
         .collect();
     let fit = FitOptions {
@@ -105,7 +108,7 @@ pub fn update_reference(
         return Ok(previous.clone());
     }
     let (x, y) = model_rows(&rows, index, owner, &DEFAULT_FEATURES)?;
-    let x = crate::engine::data::points(&x)?;
+    let x = travd_engine::base::data::points(&x)?;
     Ok(previous.with_appended(x.as_ref(), &y, default_threads())?)
 }
 
@@ -232,7 +235,7 @@ fn learn_model(
     settings: IndexSettings,
     seed: u64,
     features: &[Feature],
-) -> Result<(crate::engine::mstgpr::MsTgpr, ModelExport), EngineError> {
+) -> Result<(travd_engine::mixture::mstgpr::MsTgpr, ModelExport), EngineError> {
     let models: Vec<SourceModel> = sources
         .iter()
         .map(|(n, m)| SourceModel {
@@ -260,7 +263,7 @@ fn learn_model(
 /// version, its history entry appended (bounded by [`HISTORY_LIMIT`]).
 fn next_version(
     previous: &ModelState,
-    model: crate::engine::mstgpr::MsTgpr,
+    model: travd_engine::mixture::mstgpr::MsTgpr,
     export: ModelExport,
     trained_on: usize,
     source_versions: BTreeMap<String, u64>,

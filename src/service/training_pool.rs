@@ -12,7 +12,7 @@ use std::sync::{Arc, Mutex, mpsc};
 
 use tokio::sync::oneshot;
 
-use crate::engine::fit::cores;
+use travd_engine::base::parallel::cores;
 
 /// How training shares the machine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -94,7 +94,7 @@ fn spawn_workers(
                 if let Some(nice) = nice {
                     lower_priority(nice);
                 }
-                crate::engine::fit::set_thread_budget(budget);
+                travd_engine::base::parallel::set_thread_budget(budget);
                 loop {
                     // The lock is held only while waiting for the next task.
                     let next = match rx.lock() {
@@ -195,7 +195,7 @@ mod tests {
             .run(Urgency::Background, || {
                 (
                     std::thread::current().name().map(str::to_string),
-                    crate::engine::fit::default_threads(),
+                    travd_engine::base::parallel::default_threads(),
                 )
             })
             .await

@@ -3,14 +3,13 @@
 use serde::{Deserialize, Serialize};
 
 use crate::domain::{DomainName, VersionInfo};
-use crate::engine::data::Normalization;
-use crate::engine::export::DataExport;
-use crate::engine::kernel::Kernel;
-use crate::engine::risk::RiskLabel;
-use crate::engine::summary::PointSummary;
 use crate::samples::{Index, Sample};
 
+use super::model_views::{DataView, ModelDetail};
 use super::models::ModelStatus;
+use super::prediction_views::{
+    Kernel, Normalization, PointSummary, PointSupport, RiskLabel, SourceSummary,
+};
 
 /// A domain as listed.
 #[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
@@ -49,7 +48,8 @@ pub struct ModelView {
     )]
     #[schema(value_type = Option<String>, format = DateTime)]
     pub trained_at: Option<f64>,
-    /// Every version so far, oldest first.
+    /// The versions trained, oldest first (the oldest are dropped past a
+    /// limit).
     pub history: Vec<VersionInfo>,
     /// The mission's default sources the current version does not use:
     /// they held no samples of this index when it was trained.
@@ -57,7 +57,7 @@ pub struct ModelView {
     /// The model export, without or with training data.
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(value_type = Option<Object>)]
-    pub model: Option<crate::engine::export::ModelExport>,
+    pub model: Option<ModelDetail>,
 }
 
 /// Predictions at query points.
@@ -68,7 +68,7 @@ pub struct Prediction {
     /// One per point.
     pub points: Vec<PointSummary>,
     /// Each source's total weight and weight-averaged lambda.
-    pub sources: Vec<crate::engine::summary::SourceSummary>,
+    pub sources: Vec<SourceSummary>,
     /// The positions of the points no data surrounds (their `support`
     /// says `extrapolated`).
     pub extrapolated: Vec<usize>,
@@ -87,7 +87,7 @@ pub struct PointRisk {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cvar: Option<f64>,
     /// Where the point stands on the model's data.
-    pub support: crate::engine::support::PointSupport,
+    pub support: PointSupport,
 }
 
 /// Risk at query points.
@@ -148,7 +148,7 @@ pub struct ReferenceModelView {
     /// The training set of an exact reference, when asked for.
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(value_type = Option<Object>)]
-    pub data: Option<DataExport>,
+    pub data: Option<DataView>,
 }
 
 /// What `promote` is asked.

@@ -11,6 +11,7 @@ pub(crate) mod conformance;
 pub mod group_commit;
 pub mod location;
 pub mod migrations;
+mod model_records;
 pub mod postgres_store;
 pub mod quarantine;
 mod records;

@@ -12,9 +12,10 @@ use crate::domain::{
     DomainName, IndexSettings, LambdaThreshold, Mission, MissionId, MissionModel, MissionName,
     ReferenceFit, SourceDomain, VersionInfo,
 };
-use crate::engine::calibrated::LearningMethod;
-use crate::engine::export::{GpExport, ModelExport};
 use crate::samples::{Feature, Index, Sample};
+use travd_engine::learning::calibrated::LearningMethod;
+
+use super::model_records::{GpRecord, ModelRecord};
 
 /// A record type and the domain type it stores.
 pub(super) trait Record: Serialize + serde::de::DeserializeOwned {
@@ -165,7 +166,7 @@ pub(super) struct ReferenceRecord {
     index: Index,
     data_version: u64,
     fitted_at: f64,
-    model: GpExport,
+    model: GpRecord,
     #[serde(default)]
     samples_seen: usize,
     #[serde(default)]
@@ -182,7 +183,7 @@ impl Record for ReferenceRecord {
             index: r.index,
             data_version: r.data_version,
             fitted_at: r.fitted_at,
-            model: r.model.clone(),
+            model: (&r.model).into(),
             samples_seen: r.samples_seen,
             fitted_on: r.fitted_on,
             anchors: r.anchors.clone(),
@@ -194,7 +195,7 @@ impl Record for ReferenceRecord {
             index: self.index,
             data_version: self.data_version,
             fitted_at: self.fitted_at,
-            model: self.model,
+            model: self.model.into(),
             samples_seen: self.samples_seen,
             fitted_on: self.fitted_on,
             anchors: self.anchors,
@@ -217,7 +218,7 @@ pub(super) struct MissionModelRecord {
     version: u64,
     trained_on: usize,
     source_versions: BTreeMap<String, u64>,
-    export: ModelExport,
+    export: ModelRecord,
     history: Vec<VersionRecord>,
 }
 
@@ -230,7 +231,7 @@ impl Record for MissionModelRecord {
             version: m.version,
             trained_on: m.trained_on,
             source_versions: m.source_versions.clone(),
-            export: m.export.clone(),
+            export: (&m.export).into(),
             history: m
                 .history
                 .iter()
@@ -250,7 +251,7 @@ impl Record for MissionModelRecord {
             version: self.version,
             trained_on: self.trained_on,
             source_versions: self.source_versions,
-            export: self.export,
+            export: self.export.into(),
             history: self
                 .history
                 .into_iter()

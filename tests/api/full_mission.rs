@@ -9,15 +9,15 @@ use std::sync::Arc;
 use serde_json::{Value, json};
 use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
-use travd::engine::KernelKind;
-use travd::engine::data::points;
-use travd::engine::fit::FitOptions;
-use travd::engine::learning::{LearningOptions, SourceModel, learn};
-use travd::engine::reference::ReferenceGpr;
-use travd::engine::risk::p_risk;
 use travd::samples::csv::{parse_samples, write_samples};
 use travd::samples::selection::{Selection, domain_data};
 use travd::samples::{Feature, Index, Sample};
+use travd_engine::base::data::points;
+use travd_engine::hyper::options::FitOptions;
+use travd_engine::kernels::kernel::KernelKind;
+use travd_engine::learning::reference::ReferenceGpr;
+use travd_engine::learning::search::{LearningOptions, SourceModel, learn};
+use travd_engine::mixture::risk::p_risk;
 
 use crate::helpers::{
     TestApp, assert_schema, fresh_dir, grpc_channel, openapi, sample_pb, spawn_app, wait_reference,
@@ -33,7 +33,7 @@ fn library() -> Vec<Sample> {
 
 /// What the engine alone makes of the same data: reference GPRs with the
 /// service's fit options (seed 0), then the §5 learning with the mission's.
-fn engine_model(target: &[Sample], index: Index) -> travd::engine::mstgpr::MsTgpr {
+fn engine_model(target: &[Sample], index: Index) -> travd_engine::mixture::mstgpr::MsTgpr {
     let all = library();
     let sources: Vec<SourceModel> = SOURCES
         .iter()
@@ -54,11 +54,11 @@ fn engine_model(target: &[Sample], index: Index) -> travd::engine::mstgpr::MsTgp
         .collect();
     let x: Vec<Vec<f64>> = target.iter().map(|s| vec![s.pitch_deg]).collect();
     let y: Vec<f64> = target.iter().map(|s| s.value(index).unwrap()).collect();
-    let data = travd::engine::Dataset::new(&x, &y).unwrap();
+    let data = travd_engine::base::data::Dataset::new(&x, &y).unwrap();
     let options = LearningOptions {
         lambda_threshold: 0.8,
         seed: SEED,
-        method: travd::engine::calibrated::RECOMMENDED,
+        method: travd_engine::learning::calibrated::RECOMMENDED,
         ..LearningOptions::default()
     };
     learn(&sources, &data, &options).unwrap().model

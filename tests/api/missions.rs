@@ -2,8 +2,8 @@
 //! predictions that the exported model reproduces, risk, and a restart.
 
 use serde_json::json;
-use travd::engine::data::points;
-use travd::engine::export::ModelExport;
+use travd_engine::base::data::points;
+use travd_engine::export::ModelExport;
 
 use crate::helpers::{demo_rows, fresh_dir, spawn_app};
 

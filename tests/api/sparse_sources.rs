@@ -5,8 +5,8 @@
 
 use serde_json::json;
 use travd::app::Capacity;
-use travd::engine::sparse_fit::SparseOptions;
 use travd::service::ServiceSettings;
+use travd_engine::hyper::options::SparseOptions;
 
 use crate::helpers::{fresh_dir, spawn_app_sized, wait_reference};
 

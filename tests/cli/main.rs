@@ -8,9 +8,9 @@ use std::process::Command;
 mod scratch;
 
 use serde_json::Value;
-use travd::engine::data::points;
-use travd::engine::export::ModelExport;
-use travd::engine::rng::SeededRng;
+use travd_engine::base::data::points;
+use travd_engine::base::rng::SeededRng;
+use travd_engine::export::ModelExport;
 
 use scratch::ScratchDir;
 
@@ -576,4 +576,62 @@ fn process_dates_samples_from_the_start_time_and_refuses_a_log_on_its_own_clock(
         times.windows(2).all(|w| w[1] - w[0] >= 1.0 - 1e-9),
         "{times:?}"
     );
+}
+
+/// Every command's help describes the command: no development notes (why
+/// a type is boxed, what the code does "so far", which issue asked for it).
+#[test]
+fn help_carries_no_development_talk() {
+    let commands: [&[&str]; 9] = [
+        &["--help"],
+        &["serve", "--help"],
+        &["fit", "--help"],
+        &["learn", "--help"],
+        &["demo-data", "--help"],
+        &["eval", "--help"],
+        &["process", "--help"],
+        &["hash-token", "--help"],
+        &["help", "serve"],
+    ];
+    for args in commands {
+        let out = travd(args);
+        assert!(out.status.success(), "travd {args:?}: {out:?}");
+        let help = String::from_utf8_lossy(&out.stdout).to_lowercase();
+        assert!(help.len() > 100, "travd {args:?} printed {help:?}");
+        for phrase in ["boxed", "so far", "issue ", "todo"] {
+            assert!(
+                !help.contains(phrase),
+                "travd {args:?} says {phrase:?}:\n{help}"
+            );
+        }
+    }
+}
+
+/// A serve whose address is taken says which listener and which address,
+/// and exits with an error before serving anything.
+#[test]
+fn a_listener_whose_address_is_taken_is_named_with_it() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").expect("a free port");
+    let addr = taken.local_addr().expect("its address");
+    let dir = ScratchDir::new("serve-taken");
+    for (flag, listener) in [("--grpc", "gRPC"), ("--ops", "ops")] {
+        let out = travd(&[
+            "serve",
+            "--data-dir",
+            dir.to_str().expect("a UTF-8 path"),
+            "--demo",
+            "false",
+            "--http",
+            "127.0.0.1:0",
+            if flag == "--grpc" { "--ops" } else { "--grpc" },
+            "127.0.0.1:0",
+            flag,
+            &addr.to_string(),
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "serve ran on a taken port: {stderr}");
+        let expected = format!("the {listener} listener cannot listen on {addr}");
+        assert!(stderr.contains(&expected), "{flag}: {stderr}");
+    }
+    drop(taken);
 }

@@ -208,3 +208,19 @@ fn the_readme_lists_the_ranges_intake_checks() {
         );
     }
 }
+
+/// What a user reads describes the product: no development notes (why a
+/// type is boxed, what the code does "so far", which issue asked for it).
+#[test]
+fn the_document_carries_no_development_talk() {
+    let text = serde_json::to_string(&document()).expect("serialises");
+    for phrase in DEVELOPMENT_TALK {
+        assert!(
+            !text.to_lowercase().contains(&phrase.to_lowercase()),
+            "/openapi.json says {phrase:?}"
+        );
+    }
+}
+
+/// Phrases of development notes, which belong in `//` comments.
+pub const DEVELOPMENT_TALK: [&str; 4] = ["Boxed", "so far", "issue ", "TODO"];

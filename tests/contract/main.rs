@@ -1,4 +1,4 @@
-//! The API contract from outside (issue 16): what a client generated from
+//! The API contract from outside: what a client generated from
 //! `/openapi.json` or the protos can rely on, against the real binary.
 
 #[path = "../common/server.rs"]

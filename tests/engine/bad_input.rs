@@ -1,12 +1,14 @@
 //! Bad input gives a typed error, never a NaN in an output.
 
 use faer::Mat;
-use travd::engine::EngineError;
-use travd::engine::fit::{FitOptions, fit_gpr};
-use travd::engine::learning::{LearningOptions, learn};
-use travd::engine::mstgpr::softmax_weights;
-use travd::engine::transfer::TransferPrior;
-use travd::engine::{Dataset, KernelKind};
+use travd_engine::base::data::Dataset;
+use travd_engine::base::error::EngineError;
+use travd_engine::hyper::fit::fit_gpr;
+use travd_engine::hyper::options::FitOptions;
+use travd_engine::kernels::kernel::KernelKind;
+use travd_engine::learning::search::{LearningOptions, learn};
+use travd_engine::mixture::mstgpr::softmax_weights;
+use travd_engine::transfer::prior::TransferPrior;
 
 use crate::helpers::{fitted_source, fixed_source, slip_domain};
 

@@ -5,14 +5,14 @@
 //! covers at least 90% of them. travd answers such points by default,
 //! flagged; this is what makes that answer honest.
 
-use travd::engine::calibrated::LearningMethod;
-use travd::engine::kernel::KernelKind;
-use travd::engine::learning::{LearningOptions, learn};
 use travd::evaluation::context::EvaluationContext;
 use travd::evaluation::protocol::slope_split_on;
 use travd::samples::Index;
 use travd::samples::csv::parse_samples;
 use travd::samples::selection::domains;
+use travd_engine::kernels::kernel::KernelKind;
+use travd_engine::learning::calibrated::LearningMethod;
+use travd_engine::learning::search::{LearningOptions, learn};
 
 /// Sources are driven up to this slope (degrees).
 const SOURCE_MAX_DEG: f64 = 15.0;

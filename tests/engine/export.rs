@@ -3,9 +3,9 @@
 use std::sync::Arc;
 
 use faer::Mat;
-use travd::engine::calibrated::LearningMethod;
-use travd::engine::export::{ExportLabels, GpExport, ModelExport};
-use travd::engine::learning::{LearningOptions, learn};
+use travd_engine::export::{ExportLabels, GpExport, ModelExport};
+use travd_engine::learning::calibrated::LearningMethod;
+use travd_engine::learning::search::{LearningOptions, learn};
 
 use crate::helpers::{fitted_source, slip_domain};
 

@@ -2,13 +2,15 @@
 
 use std::sync::Arc;
 
-use travd::engine::Dataset;
-use travd::engine::data::Normalization;
-use travd::engine::fit::{FitOptions, fit_gpr};
-use travd::engine::gpr::GpModel;
-use travd::engine::kernel::{Kernel, KernelKind, SquaredExponential};
-use travd::engine::learning::SourceModel;
-use travd::engine::rng::SeededRng;
+use travd_engine::base::data::Dataset;
+use travd_engine::base::data::Normalization;
+use travd_engine::base::rng::SeededRng;
+use travd_engine::gp::exact::GpModel;
+use travd_engine::hyper::fit::fit_gpr;
+use travd_engine::hyper::options::FitOptions;
+use travd_engine::kernels::kernel::{Kernel, KernelKind};
+use travd_engine::kernels::squared_exponential::SquaredExponential;
+use travd_engine::learning::search::SourceModel;
 
 /// A logistic slip-slope curve rising around `mid` degrees.
 pub fn slip_curve(pitch: f64, mid: f64, width: f64) -> f64 {

@@ -2,8 +2,8 @@
 //! direct path's objective, the search is seeded, and the learned model
 //! prefers the source that generated the target.
 
-use travd::engine::learning::{CvPath, LearningOptions, SigmaGrid, learn};
-use travd::engine::mstgpr::softmax_weights;
+use travd_engine::learning::search::{CvPath, LearningOptions, SigmaGrid, learn};
+use travd_engine::mixture::mstgpr::softmax_weights;
 
 use crate::helpers::{fitted_source, slip_domain};
 
@@ -102,12 +102,12 @@ fn learned_model_predicts_the_steep_slopes_of_a_similar_source() {
 /// block-matrix path (method.md §8's reference) at the learned lambda,
 /// sigma_T and weights.
 fn direct_objective(
-    sources: &[travd::engine::learning::SourceModel],
-    target: &travd::engine::Dataset,
-    result: &travd::engine::learning::LearningResult,
+    sources: &[travd_engine::learning::search::SourceModel],
+    target: &travd_engine::base::data::Dataset,
+    result: &travd_engine::learning::search::LearningResult,
 ) -> f64 {
-    use travd::engine::cv::log_densities_direct;
-    use travd::engine::transfer::TransferPrior;
+    use travd_engine::transfer::direct::log_densities_direct;
+    use travd_engine::transfer::prior::TransferPrior;
     let mut per_point: Vec<Vec<f64>> = vec![Vec::new(); target.len()];
     // Components by source name: `marginal` gives several per source.
     for w in result.model.sources() {
@@ -124,13 +124,13 @@ fn direct_objective(
     }
     per_point
         .iter()
-        .map(|t| travd::engine::mixture::log_sum_exp(t))
+        .map(|t| travd_engine::mixture::gaussian_mixture::log_sum_exp(t))
         .sum()
 }
 
 #[test]
 fn every_method_reports_the_objective_it_reached_and_refined_beats_the_search() {
-    use travd::engine::calibrated::LearningMethod;
+    use travd_engine::learning::calibrated::LearningMethod;
     let sources = vec![
         fitted_source("early", 60, 9.0, 11),
         fitted_source("near", 60, 13.0, 12),

@@ -5,9 +5,9 @@
 
 use proptest::prelude::*;
 use prost::Message;
-use travd::engine::mixture::Mixture;
-use travd::engine::mstgpr::softmax_weights;
-use travd::engine::risk::{cvar, p_risk};
+use travd_engine::mixture::gaussian_mixture::Mixture;
+use travd_engine::mixture::mstgpr::softmax_weights;
+use travd_engine::mixture::risk::{cvar, p_risk};
 
 fn mixture() -> impl Strategy<Value = Mixture> {
     prop::collection::vec((0.01f64..1.0, -5.0f64..5.0, 1e-4f64..4.0), 1..6).prop_map(|c| {

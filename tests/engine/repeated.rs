@@ -4,10 +4,11 @@
 //! one of s2), so the posteriors agree.
 
 use faer::Mat;
-use travd::engine::Dataset;
-use travd::engine::data::Normalization;
-use travd::engine::gpr::GpModel;
-use travd::engine::kernel::{Kernel, SquaredExponential};
+use travd_engine::base::data::Dataset;
+use travd_engine::base::data::Normalization;
+use travd_engine::gp::exact::GpModel;
+use travd_engine::kernels::kernel::Kernel;
+use travd_engine::kernels::squared_exponential::SquaredExponential;
 
 use crate::helpers::{assert_close, slip_domain};
 

@@ -2,11 +2,13 @@
 //! once by tests/fixtures/make_sklearn_reference.py and committed.
 
 use serde::Deserialize;
-use travd::engine::data::Normalization;
-use travd::engine::fit::{FitOptions, fit_gpr};
-use travd::engine::gpr::GpModel;
-use travd::engine::kernel::{Kernel, KernelKind};
-use travd::engine::{Dataset, data::points};
+use travd_engine::Dataset;
+use travd_engine::base::data::Normalization;
+use travd_engine::base::data::points;
+use travd_engine::gp::exact::GpModel;
+use travd_engine::hyper::fit::fit_gpr;
+use travd_engine::hyper::options::FitOptions;
+use travd_engine::kernels::kernel::{Kernel, KernelKind};
 
 #[derive(Deserialize)]
 struct Fixture {

@@ -4,17 +4,21 @@
 use std::sync::Arc;
 
 use faer::Mat;
-use travd::engine::cv::ComponentCv;
-use travd::engine::data::{Dataset, Normalization};
-use travd::engine::export::GpExport;
-use travd::engine::fit::{FitOptions, fit_gpr};
-use travd::engine::gpr::{GpModel, lml_with_gradient};
-use travd::engine::kernel::{
-    CovarianceFunction, Kernel, KernelKind, Linear, LinearSe, SquaredExponential,
-};
-use travd::engine::sparse::{Basis, SparsePosterior, SparseSummary};
-use travd::engine::sparse_fit::{SparseOptions, choose_inducing, vfe_with_gradient};
-use travd::engine::transfer::TransferPrior;
+use travd_engine::base::data::{Dataset, Normalization};
+use travd_engine::export::GpExport;
+use travd_engine::gp::exact::{GpModel, lml_with_gradient};
+use travd_engine::gp::sparse::{Basis, SparsePosterior, SparseSummary};
+use travd_engine::hyper::fit::fit_gpr;
+use travd_engine::hyper::options::FitOptions;
+use travd_engine::hyper::options::SparseOptions;
+use travd_engine::hyper::sparse::{choose_inducing, vfe_with_gradient};
+use travd_engine::kernels::covariance::CovarianceFunction;
+use travd_engine::kernels::kernel::{Kernel, KernelKind};
+use travd_engine::kernels::linear::Linear;
+use travd_engine::kernels::linear_se::LinearSe;
+use travd_engine::kernels::squared_exponential::SquaredExponential;
+use travd_engine::transfer::cv::ComponentCv;
+use travd_engine::transfer::prior::TransferPrior;
 
 use crate::helpers::{assert_close, slip_domain};
 

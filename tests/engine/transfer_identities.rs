@@ -1,11 +1,12 @@
 //! method.md §8's fast path against the literal block-matrix formulas.
 
 use faer::Mat;
-use travd::engine::cv::{ComponentCv, log_densities_direct};
-use travd::engine::gpr::GpModel;
-use travd::engine::kernel::CovarianceFunction;
-use travd::engine::transfer::TransferPrior;
-use travd::engine::transfer_direct::{block_covariance, predict_direct};
+use travd_engine::gp::exact::GpModel;
+use travd_engine::kernels::covariance::CovarianceFunction;
+use travd_engine::transfer::cv::ComponentCv;
+use travd_engine::transfer::direct::log_densities_direct;
+use travd_engine::transfer::direct::{block_covariance, predict_direct};
+use travd_engine::transfer::prior::TransferPrior;
 
 use crate::helpers::{assert_close, fixed_source, slip_domain};
 

@@ -1,4 +1,4 @@
-//! Careless and hostile clients against the real binary (issue 15): what
+//! Careless and hostile clients against the real binary: what
 //! one client can make the server hold (metric series, connections, memory,
 //! tasks, a shutdown) stays bounded, and retried or racing writes neither
 //! double nor lose data.

@@ -4,12 +4,12 @@ use crate::api::grpc_proto::v1 as pb;
 use crate::domain::{
     FieldError, IndexDraft, Mission, MissionDraft, MissionPatchDraft, SourceDomain,
 };
-use crate::engine::export::ModelExport;
-use crate::engine::kernel::Kernel;
-use crate::engine::summary::{PointSummary, SourceSummary};
-use crate::engine::support::PointSupport;
 use crate::processing::Record;
 use crate::samples::Sample;
+use crate::service::model_views::ModelDetail;
+use crate::service::prediction_views::{
+    Kernel, PointSummary, PointSupport, RiskLabel, SourceSummary,
+};
 use crate::service::{ModelView, PointRisk, ReferenceView, ServiceError};
 
 fn non_empty(s: String) -> Option<String> {
@@ -153,7 +153,7 @@ pub fn model_to(v: &ModelView) -> Result<pb::Model, ServiceError> {
 }
 
 /// A model export's fields as protobuf.
-fn detail_to(m: &ModelExport) -> pb::ModelDetail {
+fn detail_to(m: &ModelDetail) -> pb::ModelDetail {
     pb::ModelDetail {
         index: m.index.clone(),
         kernel: m.kernel.name().into(),
@@ -179,7 +179,7 @@ fn detail_to(m: &ModelExport) -> pb::ModelDetail {
                 normalization_std: c.normalization.std,
                 hyperparameters: Some(hyperparameters_to(&c.hyperparameters)),
                 noise_variance: c.noise_variance,
-                noise_growth: c.noise_growth.rates().to_vec(),
+                noise_growth: c.noise_growth.clone(),
             })
             .collect(),
         n_target: m.n_target as u64,
@@ -285,8 +285,8 @@ pub fn risk_to(p: &PointRisk) -> pb::PointRisk {
         x: p.x.clone(),
         p_risk: p.p_risk,
         label: match p.label {
-            crate::engine::risk::RiskLabel::High => "high".into(),
-            crate::engine::risk::RiskLabel::Low => "low".into(),
+            RiskLabel::High => "high".into(),
+            RiskLabel::Low => "low".into(),
         },
         cvar: p.cvar,
         support: Some(support_to(&p.support)),

@@ -24,6 +24,10 @@ impl From<ServiceError> for Status {
             ServiceError::Forbidden(_) => Status::permission_denied(e.to_string()),
             ServiceError::Unavailable(_) => Status::unavailable(e.to_string()),
             ServiceError::TooLarge(_) => Status::resource_exhausted(e.to_string()),
+            ServiceError::Numerical(_) => {
+                tracing::error!(error = %e, "the model's numerics failed");
+                Status::internal(e.to_string())
+            }
             ServiceError::Store(_) | ServiceError::Internal(_) => {
                 // The cause goes to the log, not to the client.
                 tracing::error!(error = %e, "gRPC request failed");

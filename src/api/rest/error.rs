@@ -9,7 +9,9 @@ use crate::service::ServiceError;
 /// An RFC 9457 problem: the body of every error answer of the REST API.
 #[derive(Debug, serde::Serialize, utoipa::ToSchema)]
 pub struct Problem {
-    /// Always `about:blank`: the status and title say what happened.
+    /// `about:blank`, where the status and title say what happened; for a
+    /// numerical failure of the model on valid input (500),
+    /// `tag:travd,2026:numerical-failure`.
     #[serde(rename = "type")]
     #[schema(rename = "type")]
     pub kind: &'static str,
@@ -29,10 +31,21 @@ pub struct Problem {
 /// The media type of every error answer.
 pub const PROBLEM_JSON: &str = "application/problem+json";
 
+/// The title of a numerical failure.
+const NUMERICAL_TITLE: &str = "numerical failure";
+
+/// The problem type of a numerical failure on valid input.
+pub const NUMERICAL_FAILURE: &str = "tag:travd,2026:numerical-failure";
+
 /// The answer: `status` with its problem body.
 fn respond(status: StatusCode, title: &str, detail: String, field: Option<String>) -> Response {
+    let kind = if title == NUMERICAL_TITLE {
+        NUMERICAL_FAILURE
+    } else {
+        "about:blank"
+    };
     let body = Problem {
-        kind: "about:blank",
+        kind,
         title: title.to_string(),
         status: status.as_u16(),
         detail,
@@ -82,8 +95,14 @@ impl IntoResponse for ApiError {
             ServiceError::Store(_) | ServiceError::Internal(_) => {
                 (StatusCode::INTERNAL_SERVER_ERROR, "internal error")
             }
+            ServiceError::Numerical(_) => (StatusCode::INTERNAL_SERVER_ERROR, NUMERICAL_TITLE),
         };
-        let detail = if status == StatusCode::INTERNAL_SERVER_ERROR {
+        let detail = if let ServiceError::Numerical(e) = &self.0 {
+            // Not the request's fault, and nothing secret: the client can
+            // tell its operator which computation failed.
+            tracing::error!(error = %e, "the model's numerics failed");
+            self.0.to_string()
+        } else if status == StatusCode::INTERNAL_SERVER_ERROR {
             // The cause goes to the log, not to the client.
             tracing::error!(error = %self.0, "request failed");
             "the server could not complete the request; see its log".to_string()
@@ -107,5 +126,53 @@ impl IntoResponse for ApiError {
             );
         }
         response
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use travd_engine::EngineError;
+
+    async fn answer(e: EngineError) -> (StatusCode, serde_json::Value) {
+        let response = ApiError(ServiceError::from(e)).into_response();
+        let status = response.status();
+        let body = axum::body::to_bytes(response.into_body(), 1 << 16)
+            .await
+            .expect("a body");
+        (status, serde_json::from_slice(&body).expect("problem+json"))
+    }
+
+    #[tokio::test]
+    async fn a_numerical_failure_is_the_servers_with_its_own_problem_type() {
+        for e in [
+            EngineError::NotPositiveDefinite {
+                size: 30,
+                jitter: 1e-3,
+            },
+            EngineError::Eigen,
+            EngineError::Optimisation {
+                reason: "no finite objective".into(),
+            },
+        ] {
+            let message = e.to_string();
+            let (status, body) = answer(e).await;
+            assert_eq!(status, StatusCode::INTERNAL_SERVER_ERROR);
+            assert_eq!(body["type"], NUMERICAL_FAILURE);
+            assert_eq!(body["title"], "numerical failure");
+            assert_eq!(body["detail"], format!("numerical failure: {message}"));
+        }
+    }
+
+    #[tokio::test]
+    async fn an_input_the_engine_refuses_stays_the_clients() {
+        let (status, body) = answer(EngineError::DimensionMismatch {
+            what: "query points",
+            expected: 1,
+            got: 2,
+        })
+        .await;
+        assert_eq!(status, StatusCode::BAD_REQUEST);
+        assert_eq!(body["type"], "about:blank");
     }
 }

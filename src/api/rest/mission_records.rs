@@ -17,11 +17,11 @@ use super::error::ApiError;
 use super::extract::ApiPath;
 use super::openapi::{BodyRefusals, Conflicts, Refusals, SourceList, SupportedFeatures};
 use crate::api::parse;
+use crate::domain::learning_method::LearningMethodName;
 use crate::domain::{
     IndexDraft, LambdaThreshold, Mission, MissionDraft, MissionId, MissionName, MissionPatch,
     MissionPatchDraft, MissionSpec,
 };
-use crate::engine::calibrated::LearningMethod;
 use crate::samples::Index;
 use crate::service::{Service, ServiceError};
 
@@ -105,7 +105,7 @@ struct IndexRequest {
     lambda_threshold: Option<f64>,
     /// The learning method (default `marginal_open`).
     #[serde(default)]
-    #[schema(value_type = Option<LearningMethod>)]
+    #[schema(value_type = Option<LearningMethodName>)]
     learning: Option<String>,
 }
 

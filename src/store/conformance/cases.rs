@@ -64,27 +64,27 @@ pub(crate) fn pages_recent_samples_and_positions_cross_block_boundaries<B: Backe
 
 /// A one-sample exact reference GPR of `domain`.
 pub(crate) fn reference(domain: &str) -> ReferenceFit {
-    use crate::engine::export::{DataExport, GpDataExport, GpExport};
+    use travd_engine::export::{DataExport, GpDataExport, GpExport};
     ReferenceFit {
         domain: DomainName::parse("domain", domain).unwrap(),
         index: Index::Slip,
         data_version: 1,
         fitted_at: 0.0,
         model: GpExport {
-            hyperparameters: crate::engine::kernel::Kernel::from_log_params(
-                crate::engine::KernelKind::SquaredExponential,
+            hyperparameters: travd_engine::kernels::kernel::Kernel::from_log_params(
+                travd_engine::kernels::kernel::KernelKind::SquaredExponential,
                 1,
                 &[0.0, 1.0],
             ),
             noise_variance: 0.1,
-            normalization: crate::engine::data::Normalization {
+            normalization: travd_engine::base::data::Normalization {
                 mean: 0.0,
                 std: 1.0,
             },
             log_marginal_likelihood: -1.0,
-            noise_growth: Some(crate::engine::noise_growth::NoiseGrowth::from_rates(vec![
-                0.05,
-            ])),
+            noise_growth: Some(travd_engine::gp::noise_growth::NoiseGrowth::from_rates(
+                vec![0.05],
+            )),
             data: GpDataExport::Data(DataExport {
                 x: vec![vec![1.0]],
                 y: vec![0.5],
@@ -351,7 +351,7 @@ pub(crate) fn ids_are_unique_and_increasing<B: Backend>() {
 /// A mission model of `mission` at `version` with an empty mixture: the
 /// store keeps it as bytes and never rebuilds it.
 fn model_record(mission: &Mission, version: u64) -> crate::domain::MissionModel {
-    use crate::engine::export::{ModelExport, SearchExport};
+    use travd_engine::export::{ModelExport, SearchExport};
     crate::domain::MissionModel {
         mission: mission.id.clone(),
         index: Index::Slip,
@@ -360,7 +360,7 @@ fn model_record(mission: &Mission, version: u64) -> crate::domain::MissionModel 
         source_versions: [("d".to_string(), 1)].into(),
         export: ModelExport {
             index: "slip".into(),
-            kernel: crate::engine::kernel::KernelKind::SquaredExponential,
+            kernel: travd_engine::kernels::kernel::KernelKind::SquaredExponential,
             features: vec!["pitch_deg".into()],
             method: "marginal_open".into(),
             sigma_t: 0.1,

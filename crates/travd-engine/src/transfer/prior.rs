@@ -1,0 +1,390 @@
+//! Transfer GPR between one source and the target (method.md §3), computed by
+//! the fast path of §8 through the source posterior: the source is
+//! conditioned on once, so each (lambda, sigma_T) candidate costs one
+//! n_T x n_T factorisation. The source enters only through its posterior
+//! mean and `V_Z` (exact, or sparse as in §9), never its raw samples.
+
+use std::sync::Arc;
+
+use faer::{Mat, MatRef};
+
+use crate::base::data::validate_queries;
+use crate::base::error::{EngineError, Result, ensure_finite};
+use crate::base::linalg::{Cholesky, at_b, column_sq_norms, mat_t_vec};
+use crate::gp::exact::GpModel;
+use crate::gp::joint::JointGaussian;
+use crate::kernels::covariance::CovarianceFunction;
+
+/// Checks lambda is in [-1, 1] (method.md §3).
+pub fn check_lambda(lambda: f64) -> Result<()> {
+    if !(-1.0..=1.0).contains(&lambda) {
+        return Err(EngineError::LambdaOutOfRange { value: lambda });
+    }
+    Ok(())
+}
+
+/// Checks a target noise standard deviation (physical units).
+pub fn check_sigma_t(sigma_t: f64) -> Result<()> {
+    if !(sigma_t.is_finite() && sigma_t > 0.0) {
+        return Err(EngineError::InvalidParameter {
+            name: "sigma_t",
+            reason: format!("must be positive and finite, got {sigma_t}"),
+        });
+    }
+    Ok(())
+}
+
+/// Everything that depends on the source and the target *inputs* only:
+/// `mu0 = K_TS alpha`, `V_T = L^-1 K_ST`, `G = V_T^T V_T`, `K_TT` (§8).
+#[derive(Debug, Clone)]
+pub struct TransferPrior {
+    source: Arc<GpModel>,
+    x_t: Mat<f64>,
+    mu0: Vec<f64>,
+    v_t: Mat<f64>,
+    g: Mat<f64>,
+    k_tt: Mat<f64>,
+}
+
+impl TransferPrior {
+    /// Conditions the target prior on `source`'s data, for target inputs `x_t`.
+    pub fn new(source: Arc<GpModel>, x_t: MatRef<'_, f64>) -> Result<Self> {
+        validate_queries(x_t, source.dim())?;
+        let kernel = source.kernel();
+        let k_st = source.basis_features(x_t);
+        let mu0 = mat_t_vec(k_st.as_ref(), source.mean_weights());
+        let v_t = source.project(k_st.as_ref());
+        let g = at_b(v_t.as_ref(), v_t.as_ref());
+        let k_tt = kernel.gram(x_t);
+        Ok(Self {
+            source,
+            x_t: x_t.to_owned(),
+            mu0,
+            v_t,
+            g,
+            k_tt,
+        })
+    }
+
+    /// The source model.
+    pub fn source(&self) -> &Arc<GpModel> {
+        &self.source
+    }
+
+    /// Target inputs.
+    pub fn x_t(&self) -> MatRef<'_, f64> {
+        self.x_t.as_ref()
+    }
+
+    /// `K_TS alpha`: the source posterior mean at the target inputs.
+    pub fn mu0(&self) -> &[f64] {
+        &self.mu0
+    }
+
+    /// `V_T^T V_T`.
+    pub fn g(&self) -> MatRef<'_, f64> {
+        self.g.as_ref()
+    }
+
+    /// `K_TT` in the source kernel.
+    pub fn k_tt(&self) -> MatRef<'_, f64> {
+        self.k_tt.as_ref()
+    }
+
+    /// The target noise variance in this source's normalised units:
+    /// sigma_T is physical and shared, so it is `(sigma_T / s_i)^2` here (§3).
+    pub fn normalised_noise(&self, sigma_t: f64) -> f64 {
+        (sigma_t / self.source.normalization().std).powi(2)
+    }
+
+    /// Where the target noise is at its fitted level: the box of the
+    /// target inputs, per feature its lowest and highest value (§10.2).
+    pub fn noise_box(&self) -> (Vec<f64>, Vec<f64>) {
+        let d = self.x_t.ncols();
+        let column = |j: usize| self.x_t.col(j).iter().copied();
+        (
+            (0..d)
+                .map(|j| column(j).fold(f64::INFINITY, f64::min))
+                .collect(),
+            (0..d)
+                .map(|j| column(j).fold(f64::NEG_INFINITY, f64::max))
+                .collect(),
+        )
+    }
+
+    /// The target noise variance at each row of `x` over its fitted level,
+    /// 1 inside the target inputs' box, growing outside it as the source's
+    /// noise does (§10.2).
+    pub fn noise_factors(&self, x: MatRef<'_, f64>) -> Vec<f64> {
+        let growth = self.source.noise_growth();
+        if growth.is_none() {
+            return vec![1.0; x.nrows()];
+        }
+        let (lo, hi) = self.noise_box();
+        let mut row = vec![0.0; x.ncols()];
+        (0..x.nrows())
+            .map(|i| {
+                for (j, v) in row.iter_mut().enumerate() {
+                    *v = x[(i, j)];
+                }
+                growth.factor(&row, &lo, &hi)
+            })
+            .collect()
+    }
+
+    /// `B = K_TT - lam^2 G + s2_T I` (§8).
+    pub fn b_matrix(&self, lambda: f64, noise_t: f64) -> Mat<f64> {
+        let n = self.k_tt.nrows();
+        let l2 = lambda * lambda;
+        Mat::from_fn(n, n, |i, j| {
+            self.k_tt[(i, j)] - l2 * self.g[(i, j)] + if i == j { noise_t } else { 0.0 }
+        })
+    }
+
+    /// Adds one streamed target input: one new column of V_T, O(n_S^2),
+    /// instead of rebuilding the prior (§8).
+    pub fn push_target(&mut self, x_new: &[f64]) -> Result<()> {
+        let d = self.x_t.ncols();
+        if x_new.len() != d {
+            return Err(EngineError::DimensionMismatch {
+                what: "target feature vector",
+                expected: d,
+                got: x_new.len(),
+            });
+        }
+        ensure_finite("target input", x_new)?;
+        let source = self.source.clone();
+        let kernel = source.kernel();
+        let q = Mat::from_fn(1, d, |_, j| x_new[j]);
+        let k_sq = source.basis_features(q.as_ref());
+        let v = source.project(k_sq.as_ref());
+        let n = self.x_t.nrows();
+        let k_tq = kernel.cross(self.x_t.as_ref(), q.as_ref());
+        let g_tq = at_b(self.v_t.as_ref(), v.as_ref());
+        let k_qq = kernel.diag(q.as_ref())[0];
+        let g_qq: f64 = v.col(0).iter().map(|x| x * x).sum();
+        self.mu0
+            .push(mat_t_vec(k_sq.as_ref(), source.mean_weights())[0]);
+        let grow = |old: &Mat<f64>, cross: &Mat<f64>, corner: f64| {
+            Mat::from_fn(n + 1, n + 1, |i, j| match (i < n, j < n) {
+                (true, true) => old[(i, j)],
+                (true, false) => cross[(i, 0)],
+                (false, true) => cross[(j, 0)],
+                (false, false) => corner,
+            })
+        };
+        self.g = grow(&self.g, &g_tq, g_qq);
+        self.k_tt = grow(&self.k_tt, &k_tq, k_qq);
+        let (ns, old_v) = (self.v_t.nrows(), &self.v_t);
+        self.v_t = Mat::from_fn(
+            ns,
+            n + 1,
+            |i, j| if j < n { old_v[(i, j)] } else { v[(i, 0)] },
+        );
+        let old_x = &self.x_t;
+        self.x_t = Mat::from_fn(
+            n + 1,
+            d,
+            |i, j| if i < n { old_x[(i, j)] } else { x_new[j] },
+        );
+        Ok(())
+    }
+
+    /// The transfer GPR for similarity `lambda`, target noise `sigma_t`
+    /// (physical) and target outputs `y_t` (physical).
+    pub fn condition(&self, lambda: f64, sigma_t: f64, y_t: &[f64]) -> Result<TransferGpr> {
+        check_lambda(lambda)?;
+        check_sigma_t(sigma_t)?;
+        ensure_finite("target outputs", y_t)?;
+        if y_t.len() != self.x_t.nrows() {
+            return Err(EngineError::DimensionMismatch {
+                what: "target outputs",
+                expected: self.x_t.nrows(),
+                got: y_t.len(),
+            });
+        }
+        let norm = self.source.normalization();
+        let noise_t = self.normalised_noise(sigma_t);
+        let chol_b = Cholesky::factor(self.b_matrix(lambda, noise_t).as_ref())?;
+        // beta = B^-1 (y~_T - lam mu0)
+        let r: Vec<f64> = y_t
+            .iter()
+            .zip(&self.mu0)
+            .map(|(&y, &m)| norm.forward(y) - lambda * m)
+            .collect();
+        let beta = chol_b.solve_vec(&r);
+        Ok(TransferGpr {
+            prior: self.clone(),
+            lambda,
+            sigma_t,
+            noise_t,
+            chol_b,
+            beta,
+        })
+    }
+}
+
+/// A transfer GPR conditioned on source and target data (eqs. 10-11).
+#[derive(Debug, Clone)]
+pub struct TransferGpr {
+    prior: TransferPrior,
+    lambda: f64,
+    sigma_t: f64,
+    noise_t: f64,
+    chol_b: Cholesky,
+    beta: Vec<f64>,
+}
+
+/// [`TransferGpr::terms`]: the normalised mean, `V_*` (the source's share
+/// of the covariance) and `z = L_B^-1 c*` (the target's), one column per
+/// point.
+struct PointTerms {
+    mean: Vec<f64>,
+    v_q: Mat<f64>,
+    z: Mat<f64>,
+}
+
+/// Predictions of one component at a batch of points, physical units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ComponentPrediction {
+    /// Mean.
+    pub mean: Vec<f64>,
+    /// Variance of the latent function.
+    pub latent_variance: Vec<f64>,
+    /// Variance of an observation (latent + sigma_T^2).
+    pub variance: Vec<f64>,
+}
+
+impl TransferGpr {
+    /// Similarity lambda.
+    pub fn lambda(&self) -> f64 {
+        self.lambda
+    }
+
+    /// Target noise sd, physical units.
+    pub fn sigma_t(&self) -> f64 {
+        self.sigma_t
+    }
+
+    /// The source/target prior it was built from.
+    pub fn prior(&self) -> &TransferPrior {
+        &self.prior
+    }
+
+    /// Jitter the B factorisation needed.
+    pub fn jitter(&self) -> f64 {
+        self.chol_b.jitter()
+    }
+
+    /// The target noise variance in the source's normalised units.
+    pub(crate) fn normalised_noise(&self) -> f64 {
+        self.noise_t
+    }
+
+    /// The factor of `B` (§8).
+    pub(crate) fn b_factor(&self) -> &Cholesky {
+        &self.chol_b
+    }
+
+    /// `beta = B^-1 (y~_T - lam mu0)` (§8).
+    pub(crate) fn beta(&self) -> &[f64] {
+        &self.beta
+    }
+
+    /// Latent mean and variance in the source's normalised units (§8):
+    /// `m = lam K_*S alpha + c*^T B^-1 (y_T - lam mu0)`,
+    /// `v = k** - lam^2 V_*^T V_* - c*^T B^-1 c*`, `c* = K_T* - lam^2 V_T^T V_*`.
+    pub fn predict_normalised(&self, x: MatRef<'_, f64>) -> Result<(Vec<f64>, Vec<f64>)> {
+        let terms = self.terms(x)?;
+        let source_reduction = column_sq_norms(terms.v_q.as_ref());
+        let target_reduction = column_sq_norms(terms.z.as_ref());
+        let var = self
+            .prior
+            .source
+            .kernel()
+            .diag(x)
+            .iter()
+            .zip(source_reduction.iter().zip(&target_reduction))
+            .map(|(k, (s, t))| (k - self.lambda * self.lambda * s - t).max(0.0))
+            .collect();
+        Ok((terms.mean, var))
+    }
+
+    /// The latent mean and covariance at all rows of `x` jointly
+    /// (method.md §11.1), physical units: the variance of
+    /// [`Self::predict_normalised`] with `k**` and the two reductions
+    /// taken between points, `k(a, b) - lam^2 V_a^T V_b - z_a^T z_b`,
+    /// `z = L_B^-1 c*`.
+    pub fn predict_joint(&self, x: MatRef<'_, f64>) -> Result<JointGaussian> {
+        let terms = self.terms(x)?;
+        let l2 = self.lambda * self.lambda;
+        let mut cov = self.prior.source.kernel().cross(x, x);
+        let source = at_b(terms.v_q.as_ref(), terms.v_q.as_ref());
+        let target = at_b(terms.z.as_ref(), terms.z.as_ref());
+        let norm = self.prior.source.normalization();
+        for j in 0..cov.ncols() {
+            for i in 0..cov.nrows() {
+                cov[(i, j)] =
+                    norm.back_variance(cov[(i, j)] - l2 * source[(i, j)] - target[(i, j)]);
+            }
+        }
+        Ok(JointGaussian::new(
+            terms.mean.iter().map(|&m| norm.back(m)).collect(),
+            cov,
+            vec![norm.back_variance(self.noise_t); x.nrows()],
+        ))
+    }
+
+    /// The observation noise variance at each row of `x` (physical) if the
+    /// target's grows as the source's does (§10.2): sigma_T^2 inside the
+    /// target inputs' box, growing outside it.
+    pub fn grown_noise_variance(&self, x: MatRef<'_, f64>) -> Vec<f64> {
+        let norm = self.prior.source.normalization();
+        self.prior
+            .noise_factors(x)
+            .into_iter()
+            .map(|f| norm.back_variance(self.noise_t * f))
+            .collect()
+    }
+
+    /// What the mean and the (co)variances at `x` are made of (§8).
+    fn terms(&self, x: MatRef<'_, f64>) -> Result<PointTerms> {
+        let source = &self.prior.source;
+        validate_queries(x, source.dim())?;
+        let kernel = source.kernel();
+        let lam = self.lambda;
+        let l2 = lam * lam;
+        let k_sq = source.basis_features(x);
+        let source_mean = mat_t_vec(k_sq.as_ref(), source.mean_weights());
+        let v_q = source.project(k_sq.as_ref());
+        let mut c = kernel.cross(self.prior.x_t.as_ref(), x);
+        let vtv = at_b(self.prior.v_t.as_ref(), v_q.as_ref());
+        for j in 0..c.ncols() {
+            for i in 0..c.nrows() {
+                c[(i, j)] -= l2 * vtv[(i, j)];
+            }
+        }
+        let transfer_mean = mat_t_vec(c.as_ref(), &self.beta);
+        let mean = source_mean
+            .iter()
+            .zip(&transfer_mean)
+            .map(|(s, t)| lam * s + t)
+            .collect();
+        let z = self.chol_b.lower_solve(c.as_ref());
+        Ok(PointTerms { mean, v_q, z })
+    }
+
+    /// Predictive distribution in physical units.
+    pub fn predict(&self, x: MatRef<'_, f64>) -> Result<ComponentPrediction> {
+        let (mean, var) = self.predict_normalised(x)?;
+        let norm = self.prior.source.normalization();
+        Ok(ComponentPrediction {
+            mean: mean.iter().map(|&m| norm.back(m)).collect(),
+            latent_variance: var.iter().map(|&v| norm.back_variance(v)).collect(),
+            variance: var
+                .iter()
+                .map(|&v| norm.back_variance(v + self.noise_t))
+                .collect(),
+        })
+    }
+}
