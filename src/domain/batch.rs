@@ -69,7 +69,7 @@ impl Batch {
 
     /// What the store keeps to recognise a retry, if the batch has a key.
     pub fn receipt(&self) -> Option<Receipt> {
-        self.key.clone().map(|key| Receipt::of(key, self))
+        self.key.clone().map(|key| Receipt::of(key, &self.samples))
     }
 
     /// The samples.

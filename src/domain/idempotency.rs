@@ -4,8 +4,8 @@
 
 use sha2::{Digest, Sha256};
 
-use super::batch::Batch;
 use super::field::FieldError;
+use crate::samples::Sample;
 
 /// Receipts an owner (mission or domain) keeps: a retry is recognised while
 /// its batch is among the owner's most recent this many keyed batches
@@ -74,10 +74,11 @@ pub struct Receipt {
 }
 
 impl Receipt {
-    /// The receipt of `batch` sent under `key`.
-    pub fn of(key: BatchKey, batch: &Batch) -> Self {
+    /// The receipt of a batch of `samples` (in their stored, normalised
+    /// form) sent under `key`.
+    pub fn of(key: BatchKey, samples: &[Sample]) -> Self {
         let mut hasher = Sha256::new();
-        for sample in batch.samples() {
+        for sample in samples {
             // Sample serialises infallibly (plain fields); the separator
             // keeps two batches from hashing alike by regrouping.
             hasher.update(serde_json::to_vec(sample).unwrap_or_default());
@@ -93,8 +94,8 @@ impl Receipt {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::domain::Batch;
     use crate::domain::Owner;
-    use crate::samples::Sample;
 
     fn batch(slip: f64) -> Batch {
         let s = Sample {
@@ -122,8 +123,11 @@ mod tests {
     #[test]
     fn the_digest_tells_a_retry_from_a_different_batch() {
         let key = || BatchKey::parse("k", "b1").unwrap().unwrap();
-        let first = Receipt::of(key(), &batch(0.1));
-        assert_eq!(first, Receipt::of(key(), &batch(0.1)));
-        assert_ne!(first.digest, Receipt::of(key(), &batch(0.2)).digest);
+        let first = Receipt::of(key(), batch(0.1).samples());
+        assert_eq!(first, Receipt::of(key(), batch(0.1).samples()));
+        assert_ne!(
+            first.digest,
+            Receipt::of(key(), batch(0.2).samples()).digest
+        );
     }
 }

@@ -10,7 +10,6 @@ use crate::samples::{Feature, Index};
 use travd_engine::learning::calibrated::{LearningMethod, RECOMMENDED};
 
 use super::field::FieldError;
-use super::mission_patch::parse_index_changes;
 use super::names::{DomainName, MissionId, MissionName};
 
 /// lam_th when none is asked for (method.md §4).
@@ -88,6 +87,25 @@ impl Default for IndexSettings {
         Self {
             lambda_threshold: LambdaThreshold::default(),
             learning: RECOMMENDED,
+        }
+    }
+}
+
+/// The settings of one index that a request gives; the others stay.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct IndexChange {
+    /// lam_th, when given.
+    pub lambda_threshold: Option<LambdaThreshold>,
+    /// The learning method, when given.
+    pub learning: Option<LearningMethod>,
+}
+
+impl IndexChange {
+    /// `settings` with what this change gives.
+    pub fn applied_to(self, settings: IndexSettings) -> IndexSettings {
+        IndexSettings {
+            lambda_threshold: self.lambda_threshold.unwrap_or(settings.lambda_threshold),
+            learning: self.learning.unwrap_or(settings.learning),
         }
     }
 }
@@ -226,6 +244,38 @@ fn parse_indices(list: Vec<IndexDraft>) -> Result<BTreeMap<Index, IndexSettings>
         .into_iter()
         .map(|(index, change)| (index, change.applied_to(IndexSettings::default())))
         .collect())
+}
+
+/// Each index's settings as given, naming the first field that is wrong
+/// (an unknown index, an index given twice, a value out of range).
+pub(super) fn parse_index_changes(
+    list: Vec<IndexDraft>,
+) -> Result<BTreeMap<Index, IndexChange>, FieldError> {
+    let mut out = BTreeMap::new();
+    for draft in list {
+        let index = Index::parse(&draft.index).map_err(|_| {
+            FieldError::new(
+                format!("indices.{}", draft.index),
+                "is not an index (known: slip, power)",
+            )
+        })?;
+        let field = format!("indices.{}", index.name());
+        let change = IndexChange {
+            lambda_threshold: draft
+                .lambda_threshold
+                .map(|v| LambdaThreshold::parse(&format!("{field}.lambda_threshold"), v))
+                .transpose()?,
+            learning: draft
+                .learning
+                .as_deref()
+                .map(|name| parse_learning(&format!("{field}.learning"), name))
+                .transpose()?,
+        };
+        if out.insert(index, change).is_some() {
+            return Err(FieldError::new(field, "is given twice"));
+        }
+    }
+    Ok(out)
 }
 
 /// Parses a learning method's name.

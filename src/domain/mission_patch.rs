@@ -5,10 +5,9 @@
 use std::collections::BTreeMap;
 
 use crate::samples::Index;
-use travd_engine::learning::calibrated::LearningMethod;
 
 use super::field::FieldError;
-use super::mission::{IndexDraft, IndexSettings, LambdaThreshold, parse_learning, parse_sources};
+use super::mission::{IndexChange, IndexDraft, parse_index_changes, parse_sources};
 use super::names::{DomainName, MissionName};
 
 /// Which sources a mission is to have.
@@ -19,25 +18,6 @@ pub enum SourceChoice {
     Library,
     /// These, each once.
     Named(Vec<DomainName>),
-}
-
-/// The settings of one index that a request gives; the others stay.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct IndexChange {
-    /// lam_th, when given.
-    pub lambda_threshold: Option<LambdaThreshold>,
-    /// The learning method, when given.
-    pub learning: Option<LearningMethod>,
-}
-
-impl IndexChange {
-    /// `settings` with what this change gives.
-    pub fn applied_to(self, settings: IndexSettings) -> IndexSettings {
-        IndexSettings {
-            lambda_threshold: self.lambda_threshold.unwrap_or(settings.lambda_threshold),
-            learning: self.learning.unwrap_or(settings.learning),
-        }
-    }
 }
 
 /// A mission change as a transport received it, unparsed.
@@ -98,41 +78,10 @@ impl MissionPatch {
     }
 }
 
-/// Each index's settings as given, naming the first field that is wrong
-/// (an unknown index, an index given twice, a value out of range).
-pub(super) fn parse_index_changes(
-    list: Vec<IndexDraft>,
-) -> Result<BTreeMap<Index, IndexChange>, FieldError> {
-    let mut out = BTreeMap::new();
-    for draft in list {
-        let index = Index::parse(&draft.index).map_err(|_| {
-            FieldError::new(
-                format!("indices.{}", draft.index),
-                "is not an index (known: slip, power)",
-            )
-        })?;
-        let field = format!("indices.{}", index.name());
-        let change = IndexChange {
-            lambda_threshold: draft
-                .lambda_threshold
-                .map(|v| LambdaThreshold::parse(&format!("{field}.lambda_threshold"), v))
-                .transpose()?,
-            learning: draft
-                .learning
-                .as_deref()
-                .map(|name| parse_learning(&format!("{field}.learning"), name))
-                .transpose()?,
-        };
-        if out.insert(index, change).is_some() {
-            return Err(FieldError::new(field, "is given twice"));
-        }
-    }
-    Ok(out)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::domain::IndexSettings;
 
     fn field_of(draft: MissionPatchDraft) -> String {
         MissionPatch::parse(draft).unwrap_err().field

@@ -20,9 +20,10 @@ pub use field::FieldError;
 pub use idempotency::{BatchKey, RECEIPTS_KEPT, Receipt};
 pub use library::{MissionModel, ReferenceFit, SourceDomain, VersionInfo};
 pub use mission::{
-    IndexDraft, IndexSettings, LambdaThreshold, Mission, MissionDraft, MissionSpec, parse_learning,
+    IndexChange, IndexDraft, IndexSettings, LambdaThreshold, Mission, MissionDraft, MissionSpec,
+    parse_learning,
 };
-pub use mission_patch::{IndexChange, MissionPatch, MissionPatchDraft, SourceChoice};
+pub use mission_patch::{MissionPatch, MissionPatchDraft, SourceChoice};
 pub use names::{DomainName, MissionId, MissionName};
 pub use query::parse_index;
 pub use time::SampleTime;

@@ -10,13 +10,8 @@ use super::quarantine::Quarantine;
 use super::records::Record;
 use super::{Appended, StoreError, StoreResult};
 use crate::domain::Receipt;
-use crate::samples::Index;
 
-/// The key of an owner's per-index record (a reference GPR, a mission
-/// model): `owner\0index`, the form quarantine reports name.
-pub(super) fn model_key(owner: &str, index: Index) -> String {
-    format!("{owner}\0{}", index.name())
-}
+pub(super) use super::keys::model_key;
 
 /// JSON bytes of a value.
 pub(super) fn encode<T: Serialize>(value: &T) -> StoreResult<Vec<u8>> {

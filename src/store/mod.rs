@@ -9,6 +9,7 @@ mod codec;
 #[cfg(test)]
 pub(crate) mod conformance;
 pub mod group_commit;
+mod keys;
 pub mod location;
 pub mod migrations;
 mod model_records;

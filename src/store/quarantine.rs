@@ -44,7 +44,7 @@ impl Quarantine {
     pub fn release_mission(&self, id: &str) {
         self.release("missions", id);
         for index in crate::samples::Index::ALL {
-            self.release("mission_models", &super::codec::model_key(id, index));
+            self.release("mission_models", &super::keys::model_key(id, index));
         }
     }
 

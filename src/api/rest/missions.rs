@@ -4,8 +4,7 @@ use std::sync::Arc;
 
 use axum::Json;
 use axum::extract::State;
-use axum::http::header::WARNING;
-use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
+use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use utoipa_axum::router::OpenApiRouter;
@@ -20,6 +19,7 @@ use super::openapi::{
     BodyRefusals, Conflicts, ExtrapolationRefusal, GridRefusals, IdempotencyKeyHeader,
     MissionBatch, QueryPointsSchema, Refusals,
 };
+use super::warning::extrapolation_warning;
 use super::{CurveQuery, blocking};
 use crate::api::parse;
 use crate::domain::query::{MAX_POINT_COORDINATES, OnExtrapolation};
@@ -311,27 +311,6 @@ async fn curve(
         extrapolation_warning("points", &answer.extrapolated),
         Json(answer),
     ))
-}
-
-/// An RFC 7234 `Warning` (code 299, "miscellaneous persistent warning")
-/// naming the points (or a route's segments) no data surrounds, so that a
-/// client that reads only headers still learns of them; no header when
-/// there are none.
-pub(super) fn extrapolation_warning(what: &str, extrapolated: &[usize]) -> HeaderMap {
-    let mut headers = HeaderMap::new();
-    if extrapolated.is_empty() {
-        return headers;
-    }
-    let shown: Vec<String> = extrapolated.iter().take(20).map(usize::to_string).collect();
-    let more = if extrapolated.len() > 20 { ", ..." } else { "" };
-    let text = format!(
-        "299 travd \"extrapolated: {what} {}{more} lie outside the target's samples and every source's data\"",
-        shown.join(", ")
-    );
-    if let Ok(value) = HeaderValue::from_str(&text) {
-        headers.insert(WARNING, value);
-    }
-    headers
 }
 
 /// Make the mission's samples a new source domain of the library.

@@ -13,6 +13,7 @@ mod missions;
 pub mod openapi;
 mod route_queries;
 mod telemetry;
+mod warning;
 
 use std::sync::Arc;
 

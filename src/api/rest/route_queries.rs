@@ -15,8 +15,8 @@ use super::body::whole_number;
 use super::bounded::{Bounded, Capped};
 use super::error::ApiError;
 use super::extract::ApiPath;
-use super::missions::extrapolation_warning;
 use super::openapi::{BodyRefusals, Conflicts, ExtrapolationRefusal, Refusals};
+use super::warning::extrapolation_warning;
 use crate::api::parse;
 use crate::domain::FieldError;
 use crate::domain::route::{

@@ -394,7 +394,7 @@ pub(crate) fn a_deleted_mission_leaves_nothing_and_takes_no_more_writes<B: Backe
     let keyed = |owner: &str, pitch: f64| {
         let batch = Batch::parse(Owner::Mission(owner), vec![sample(owner, pitch)]).unwrap();
         let key = BatchKey::parse("k", "rover/1").unwrap().unwrap();
-        (Receipt::of(key, &batch), batch)
+        (Receipt::of(key, batch.samples()), batch)
     };
     for m in [&gone, &kept] {
         store.put_mission(m).unwrap();

@@ -13,7 +13,7 @@ fn keyed(owner: Owner<'_>, key: &str, pitch: f64) -> (Receipt, Batch) {
     };
     let batch = Batch::parse(owner, vec![s]).unwrap();
     let key = BatchKey::parse("k", key).unwrap().unwrap();
-    (Receipt::of(key, &batch), batch)
+    (Receipt::of(key, batch.samples()), batch)
 }
 
 /// A keyed batch is stored once (its retry answered as the first time,
