@@ -220,23 +220,61 @@ pub fn rest_need(method: &axum::http::Method, path: &str) -> Need {
     }
 }
 
-/// What a gRPC method needs before its message is read; ingest methods
-/// check the mission in the message (`None` here: any valid token).
+/// What a gRPC method's caller must hold before its message is read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GrpcAccess {
+    /// The `read` scope: lists, gets, watches and queries.
+    Read,
+    /// Any valid token; the handler checks `ingest:<mission>` (or `admin`)
+    /// against the mission the message names.
+    IngestNamedInMessage,
+    /// The `admin` scope: changes to the library and missions.
+    Admin,
+}
+
+/// Every gRPC method of `travd.v1` and what it needs: the one table the
+/// gRPC guard reads (a test holds it to the protos, so a new method must
+/// be entered here; one that is not is taken as `admin`).
+pub const GRPC_ACCESS: [(&str, GrpcAccess); 24] = [
+    ("ListDomains", GrpcAccess::Read),
+    ("ListDomainSamples", GrpcAccess::Read),
+    ("GetReferenceModel", GrpcAccess::Read),
+    ("ReferenceCurve", GrpcAccess::Read),
+    ("ListMissions", GrpcAccess::Read),
+    ("GetMission", GrpcAccess::Read),
+    ("ListSamples", GrpcAccess::Read),
+    ("GetModel", GrpcAccess::Read),
+    ("WatchModel", GrpcAccess::Read),
+    ("Predict", GrpcAccess::Read),
+    ("Risk", GrpcAccess::Read),
+    ("Curve", GrpcAccess::Read),
+    ("EvaluateRoute", GrpcAccess::Read),
+    ("CompareRoutes", GrpcAccess::Read),
+    ("AppendSamples", GrpcAccess::IngestNamedInMessage),
+    ("StreamSamples", GrpcAccess::IngestNamedInMessage),
+    ("StreamTelemetry", GrpcAccess::IngestNamedInMessage),
+    ("PutDomain", GrpcAccess::Admin),
+    ("AppendDomainSamples", GrpcAccess::Admin),
+    ("DeleteDomain", GrpcAccess::Admin),
+    ("CreateMission", GrpcAccess::Admin),
+    ("UpdateMission", GrpcAccess::Admin),
+    ("DeleteMission", GrpcAccess::Admin),
+    ("Promote", GrpcAccess::Admin),
+];
+
+/// What a gRPC method needs before its message is read, from
+/// [`GRPC_ACCESS`]; ingest methods check the mission in the message
+/// (`None` here: any valid token).
 pub fn grpc_need(path: &str) -> Option<Need> {
     let method = path.rsplit('/').next().unwrap_or_default();
-    match method {
-        "AppendSamples" | "StreamSamples" | "StreamTelemetry" => None,
-        m if m.starts_with("List")
-            || m.starts_with("Get")
-            || m.starts_with("Watch")
-            || matches!(
-                m,
-                "Predict" | "Risk" | "Curve" | "ReferenceCurve" | "EvaluateRoute" | "CompareRoutes"
-            ) =>
-        {
-            Some(Need::Read)
-        }
-        _ => Some(Need::Admin),
+    let access = GRPC_ACCESS
+        .iter()
+        .find(|(name, _)| *name == method)
+        .map_or(GrpcAccess::Admin, |(_, access)| *access);
+    match access {
+        GrpcAccess::Read => Some(Need::Read),
+        GrpcAccess::IngestNamedInMessage => None,
+        GrpcAccess::Admin => Some(Need::Admin),
     }
 }
 
@@ -333,5 +371,76 @@ mod tests {
             Some(Need::Admin)
         );
         assert_eq!(grpc_need("/travd.v1.Missions/StreamSamples"), None);
+    }
+
+    /// The methods the protos declare, read from their text.
+    fn proto_methods() -> Vec<String> {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("proto/travd/v1");
+        let mut methods = Vec::new();
+        for entry in std::fs::read_dir(dir).expect("the protos") {
+            let text = std::fs::read_to_string(entry.expect("an entry").path()).expect("a proto");
+            for line in text.lines() {
+                if let Some(rest) = line.trim_start().strip_prefix("rpc ") {
+                    let name: String = rest.chars().take_while(|c| c.is_alphanumeric()).collect();
+                    methods.push(name);
+                }
+            }
+        }
+        methods.sort();
+        methods
+    }
+
+    #[test]
+    fn the_grpc_access_table_names_every_method_of_the_protos_once() {
+        let mut listed: Vec<String> = GRPC_ACCESS.iter().map(|(m, _)| m.to_string()).collect();
+        listed.sort();
+        assert_eq!(listed, proto_methods());
+        // A method not in the table (a new one, say `GetSecrets`) needs admin.
+        assert_eq!(
+            grpc_need("/travd.v1.Missions/GetSecrets"),
+            Some(Need::Admin)
+        );
+        assert_eq!(grpc_need("/travd.v1.Missions/GetModel"), Some(Need::Read));
+        assert_eq!(grpc_need("/travd.v1.Missions/StreamSamples"), None);
+    }
+
+    /// The scopes the OpenAPI document states for each operation are the
+    /// ones the REST guard asks for.
+    #[test]
+    fn the_api_document_states_the_scope_the_rest_guard_asks_for() {
+        let doc = serde_json::to_value(crate::api::rest::openapi_document()).expect("serialises");
+        let mut checked = 0;
+        for (path, item) in doc["paths"].as_object().expect("paths") {
+            for (method, operation) in item.as_object().expect("an item") {
+                let Ok(verb) = axum::http::Method::from_bytes(method.to_uppercase().as_bytes())
+                else {
+                    continue;
+                };
+                let concrete = path
+                    .replace("{id}", "m1")
+                    .replace("{name}", "d1")
+                    .replace("{index}", "slip");
+                let stated: Vec<String> = operation["security"]
+                    .as_array()
+                    .into_iter()
+                    .flatten()
+                    .flat_map(|s| s["bearer"].as_array().cloned().unwrap_or_default())
+                    .filter_map(|v| v.as_str().map(String::from))
+                    .collect();
+                let needed = match rest_need(&verb, &concrete) {
+                    Need::Read => vec!["read".to_string()],
+                    Need::Admin => vec!["admin".to_string()],
+                    Need::Ingest(_) => vec!["ingest:{id}".to_string(), "admin".to_string()],
+                };
+                // Every API operation states its scope; the document's own
+                // path and the page are open.
+                if !path.starts_with("/v1/") {
+                    continue;
+                }
+                assert_eq!(stated, needed, "{method} {path}");
+                checked += 1;
+            }
+        }
+        assert!(checked >= 20, "only {checked} operations were checked");
     }
 }
