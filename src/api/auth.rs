@@ -235,7 +235,7 @@ pub enum GrpcAccess {
 /// Every gRPC method of `travd.v1` and what it needs: the one table the
 /// gRPC guard reads (a test holds it to the protos, so a new method must
 /// be entered here; one that is not is taken as `admin`).
-pub const GRPC_ACCESS: [(&str, GrpcAccess); 24] = [
+pub const GRPC_ACCESS: &[(&str, GrpcAccess)] = &[
     ("ListDomains", GrpcAccess::Read),
     ("ListDomainSamples", GrpcAccess::Read),
     ("GetReferenceModel", GrpcAccess::Read),

@@ -463,7 +463,7 @@ impl Service {
                 n_training: r.model.n_training(),
                 sparse_basis: r.model.sparse_posterior().map(|p| p.weights().len()),
                 data: with_data
-                    .then(|| r.model.data().map(|d| DataView::from(&DataExport::of(d))))
+                    .then(|| r.model.data().map(|d| DataView::from(DataExport::of(d))))
                     .flatten(),
             }),
         })

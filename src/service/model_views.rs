@@ -251,6 +251,16 @@ impl From<&DataExport> for DataView {
     }
 }
 
+impl From<DataExport> for DataView {
+    fn from(d: DataExport) -> Self {
+        Self {
+            x: d.x,
+            y: d.y,
+            anchor: d.anchor,
+        }
+    }
+}
+
 impl From<&SparseExport> for SparseView {
     fn from(s: &SparseExport) -> Self {
         Self {

@@ -57,7 +57,7 @@ async fn running(servers: &[&Server], client: &reqwest::Client) -> f64 {
 /// mission while it runs, and checks every answer of every server in
 /// `all`; returns the mission's id once every server's training is idle.
 async fn delete_during_retrain(a: &Server, all: &[&Server], client: &reqwest::Client) -> String {
-    // Every demo domain a source: a retrain on 330 samples takes seconds,
+    // Every demo domain a source: a retrain on 400 samples (the most a mission uses) takes seconds,
     // so the deletion surely lands inside it.
     let m = json_of(client.post(format!("{}/v1/missions", a.base)).json(&json!({
         "name": "deleted mid-retrain", "indices": {"slip": {}}})))
@@ -80,8 +80,8 @@ async fn delete_during_retrain(a: &Server, all: &[&Server], client: &reqwest::Cl
     // While the mission lives its sources are not deletable.
     let bedrock = format!("{}/v1/domains/bedrock", a.base);
     assert_eq!(status_of(client.delete(&bedrock)).await, 409);
-    let more = json_of(client.post(&samples_url).json(&samples(300, 30))).await;
-    assert_eq!(more["total"], 330, "{more}");
+    let more = json_of(client.post(&samples_url).json(&samples(370, 30))).await;
+    assert_eq!(more["total"], 400, "{more}");
     let mut events = client
         .get(format!(
             "{}/v1/missions/{id}/events",

@@ -31,19 +31,17 @@ pub struct Problem {
 /// The media type of every error answer.
 pub const PROBLEM_JSON: &str = "application/problem+json";
 
-/// The title of a numerical failure.
-const NUMERICAL_TITLE: &str = "numerical failure";
-
 /// The problem type of a numerical failure on valid input.
 pub const NUMERICAL_FAILURE: &str = "tag:travd,2026:numerical-failure";
 
 /// The answer: `status` with its problem body.
-fn respond(status: StatusCode, title: &str, detail: String, field: Option<String>) -> Response {
-    let kind = if title == NUMERICAL_TITLE {
-        NUMERICAL_FAILURE
-    } else {
-        "about:blank"
-    };
+fn respond(
+    kind: &'static str,
+    status: StatusCode,
+    title: &str,
+    detail: String,
+    field: Option<String>,
+) -> Response {
     let body = Problem {
         kind,
         title: title.to_string(),
@@ -56,7 +54,7 @@ fn respond(status: StatusCode, title: &str, detail: String, field: Option<String
 
 /// A problem+json answer made by the REST layer itself (media type, host).
 pub fn problem(status: StatusCode, title: &str, detail: &str) -> Response {
-    respond(status, title, detail.to_string(), None)
+    respond("about:blank", status, title, detail.to_string(), None)
 }
 
 /// A service error on its way to the client.
@@ -95,7 +93,7 @@ impl IntoResponse for ApiError {
             ServiceError::Store(_) | ServiceError::Internal(_) => {
                 (StatusCode::INTERNAL_SERVER_ERROR, "internal error")
             }
-            ServiceError::Numerical(_) => (StatusCode::INTERNAL_SERVER_ERROR, NUMERICAL_TITLE),
+            ServiceError::Numerical(_) => (StatusCode::INTERNAL_SERVER_ERROR, "numerical failure"),
         };
         let detail = if let ServiceError::Numerical(e) = &self.0 {
             // Not the request's fault, and nothing secret: the client can
@@ -118,7 +116,12 @@ impl IntoResponse for ApiError {
             | ServiceError::Extrapolated(f) => Some(f.field.clone()),
             _ => None,
         };
-        let mut response = respond(status, title, detail, field);
+        let kind = if matches!(self.0, ServiceError::Numerical(_)) {
+            NUMERICAL_FAILURE
+        } else {
+            "about:blank"
+        };
+        let mut response = respond(kind, status, title, detail, field);
         if status == StatusCode::UNAUTHORIZED {
             response.headers_mut().insert(
                 header::WWW_AUTHENTICATE,
