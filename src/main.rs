@@ -1,9 +1,7 @@
 //! The `travd` binary: parses the command line and hands it to the library.
 
-use clap::Parser;
-
 fn main() -> std::process::ExitCode {
-    let cli = travd::cli::Cli::parse();
+    let cli = travd::cli::Cli::parse_from_args(std::env::args_os()).unwrap_or_else(|e| e.exit());
     // glibc's malloc is tuned before any thread starts (span export and
     // the runtime start theirs), and only here: a library must not retune
     // the allocator of the process that uses it.

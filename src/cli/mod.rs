@@ -7,6 +7,8 @@ mod fit;
 mod learn;
 mod process;
 mod serve;
+mod serve_args;
+mod settings_file;
 
 use std::path::{Path, PathBuf};
 
@@ -27,6 +29,55 @@ pub struct Cli {
     pub command: Command,
 }
 
+impl Cli {
+    /// Parses `args` (the program's name first). `serve --config FILE`
+    /// takes FILE's settings as the defaults of its flags, so a flag or
+    /// variable still beats the file.
+    pub fn parse_from_args<I, T>(args: I) -> Result<Self, clap::Error>
+    where
+        I: IntoIterator<Item = T>,
+        T: Into<std::ffi::OsString> + Clone,
+    {
+        use clap::{CommandFactory, FromArgMatches};
+        let args: Vec<std::ffi::OsString> = args.into_iter().map(Into::into).collect();
+        let first = Self::command().try_get_matches_from(&args)?;
+        let file = match first.subcommand() {
+            Some((SERVE, serve)) => match serve.get_one::<PathBuf>("config") {
+                Some(path) => Some(Self::settings_file(path)?),
+                None => None,
+            },
+            _ => None,
+        };
+        let mut command = match &file {
+            Some(file) => Self::command().mut_subcommand(SERVE, |serve| file.apply(serve)),
+            None => Self::command(),
+        };
+        let matches = command.try_get_matches_from_mut(&args)?;
+        let mut cli = Self::from_arg_matches(&matches).map_err(|e| e.format(&mut command))?;
+        if let (Command::Serve(serve), Some(file)) = (&mut cli.command, file) {
+            serve.tokens = file.tokens;
+        }
+        Ok(cli)
+    }
+
+    /// The settings file at `path`, checked against the serve command.
+    fn settings_file(path: &Path) -> Result<settings_file::SettingsFile, clap::Error> {
+        use clap::CommandFactory;
+        let mut command = Self::command().subcommand_required(true);
+        command.build();
+        let kind = clap::error::ErrorKind::ValueValidation;
+        match command.find_subcommand_mut(SERVE) {
+            Some(serve) => {
+                settings_file::SettingsFile::read(path, serve).map_err(|e| serve.error(kind, e))
+            }
+            None => Err(command.error(kind, format!("no {SERVE} command"))),
+        }
+    }
+}
+
+/// The service's subcommand, whose settings a file may hold.
+const SERVE: &str = "serve";
+
 /// Subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
@@ -41,7 +92,7 @@ pub enum Command {
     /// Run the service: REST and gRPC APIs over an embedded sled store or
     /// PostgreSQL, with background retraining.
     // Boxed: its settings are many times the other commands' size.
-    Serve(Box<serve::ServeArgs>),
+    Serve(Box<serve_args::ServeArgs>),
     /// Turn a raw rover log (JSON lines) into samples (CSV).
     Process(process::ProcessArgs),
     /// Print the SHA-256 of an API token, for the config file's `sha256`.
@@ -107,8 +158,8 @@ pub struct SparseArgs {
     #[arg(long, default_value_t = travd_engine::hyper::options::DEFAULT_SPARSE_THRESHOLD)]
     pub sparse_threshold: usize,
     /// Inducing inputs of a sparse squared-exponential source.
-    #[arg(long, default_value_t = travd_engine::hyper::options::DEFAULT_INDUCING)]
-    pub inducing: usize,
+    #[arg(long, alias = "inducing", default_value_t = travd_engine::hyper::options::DEFAULT_INDUCING)]
+    pub inducing_points: usize,
 }
 
 impl SparseArgs {
@@ -116,7 +167,7 @@ impl SparseArgs {
     pub fn options(&self) -> travd_engine::hyper::options::SparseOptions {
         travd_engine::hyper::options::SparseOptions {
             threshold: self.sparse_threshold,
-            inducing: self.inducing,
+            inducing: self.inducing_points,
             ..Default::default()
         }
     }
