@@ -65,16 +65,9 @@ async fn main() {
     println!();
     let app = start(&ServeConfig {
         store,
-        http: "127.0.0.1:0".parse().unwrap(),
-        grpc: "127.0.0.1:0".parse().unwrap(),
         demo: true,
         training: travd::service::training_pool::TrainingPolicy::default(),
-        ops: "127.0.0.1:0".parse().unwrap(),
-        tokens: vec![],
-        store_warn_bytes: u64::MAX,
-        tls: None,
-        capacity: Default::default(),
-        limits: Default::default(),
+        ..ServeConfig::for_tests(dir.clone())
     })
     .await
     .expect("service starts");

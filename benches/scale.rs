@@ -20,8 +20,7 @@ use std::process::{Command, Stdio};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-#[path = "../tests/common/server.rs"]
-mod server;
+use travd_test_support::server;
 
 use criterion::Criterion;
 use faer::Mat;

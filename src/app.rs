@@ -83,6 +83,29 @@ fn check_store_size(store: &dyn Store, limit: u64) {
 }
 
 impl ServeConfig {
+    /// A service for tests and embedding: the embedded store in `dir`, each
+    /// listener on a free loopback port, two training jobs, no tokens, no
+    /// store size warning, the default capacity and limits, no demo library.
+    pub fn for_tests(dir: std::path::PathBuf) -> Self {
+        let any_port = SocketAddr::from(([127, 0, 0, 1], 0));
+        Self {
+            store: StoreLocation::Embedded(dir),
+            http: any_port,
+            grpc: any_port,
+            demo: false,
+            training: crate::service::training_pool::TrainingPolicy {
+                jobs: 2,
+                ..Default::default()
+            },
+            ops: any_port,
+            tokens: Vec::new(),
+            store_warn_bytes: u64::MAX,
+            tls: None,
+            capacity: Capacity::default(),
+            limits: Limits::default(),
+        }
+    }
+
     /// The addresses actually bound: without tokens, anything not loopback
     /// is moved to 127.0.0.1 (same port), and the log says so.
     fn effective(&self, auth: &Auth) -> (SocketAddr, SocketAddr) {

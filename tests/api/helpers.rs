@@ -56,20 +56,10 @@ pub async fn spawn_app_sized(
     capacity: travd::app::Capacity,
 ) -> TestApp {
     let config = ServeConfig {
-        store: travd::store::location::StoreLocation::Embedded(data_dir),
-        http: "127.0.0.1:0".parse().unwrap(),
-        grpc: "127.0.0.1:0".parse().unwrap(),
         demo,
-        training: travd::service::training_pool::TrainingPolicy {
-            jobs: 2,
-            ..Default::default()
-        },
-        ops: "127.0.0.1:0".parse().unwrap(),
         tokens,
-        store_warn_bytes: u64::MAX,
-        tls: None,
         capacity,
-        limits: Default::default(),
+        ..ServeConfig::for_tests(data_dir)
     };
     let app = start(&config).await.expect("app starts");
     let base = format!("http://{}", app.http);

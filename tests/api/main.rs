@@ -2,10 +2,8 @@
 //! store, driven by a real HTTP client.
 
 mod helpers;
-#[path = "../common/scratch.rs"]
-mod scratch;
-#[path = "../common/sse.rs"]
-mod sse;
+use travd_test_support::scratch;
+use travd_test_support::sse;
 
 mod access;
 mod bad_input;

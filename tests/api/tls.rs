@@ -20,23 +20,16 @@ fn fixture(name: &str) -> PathBuf {
 
 fn config(dir: &ScratchDir, key: &str) -> ServeConfig {
     ServeConfig {
-        store: travd::store::location::StoreLocation::Embedded(dir.to_path_buf()),
-        http: "127.0.0.1:0".parse().unwrap(),
-        grpc: "127.0.0.1:0".parse().unwrap(),
         demo: true,
         training: travd::service::training_pool::TrainingPolicy {
             jobs: 1,
             ..Default::default()
         },
-        ops: "127.0.0.1:0".parse().unwrap(),
-        tokens: vec![],
-        store_warn_bytes: u64::MAX,
         tls: Some(TlsFiles {
             cert: fixture("server.pem"),
             key: fixture(key),
         }),
-        capacity: Default::default(),
-        limits: Default::default(),
+        ..ServeConfig::for_tests(dir.to_path_buf())
     }
 }
 

@@ -117,15 +117,7 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
     let _ = std::fs::remove_dir_all(&out);
     std::fs::create_dir_all(&out).unwrap();
     let app = start(&ServeConfig {
-        store: travd::store::location::StoreLocation::Embedded(out.join("store")),
-        http: "127.0.0.1:0".parse().unwrap(),
-        grpc: "127.0.0.1:0".parse().unwrap(),
         demo: true,
-        training: travd::service::training_pool::TrainingPolicy {
-            jobs: 2,
-            ..Default::default()
-        },
-        ops: "127.0.0.1:0".parse().unwrap(),
         tokens: vec![
             TokenConfig {
                 name: "control".into(),
@@ -138,10 +130,7 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
                 scopes: vec!["read".into()],
             },
         ],
-        store_warn_bytes: u64::MAX,
-        tls: None,
-        capacity: Default::default(),
-        limits: Default::default(),
+        ..ServeConfig::for_tests(out.join("store"))
     })
     .await
     .unwrap();

@@ -4,8 +4,7 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-#[path = "../common/scratch.rs"]
-mod scratch;
+use travd_test_support::scratch;
 
 use serde_json::Value;
 use travd_engine::base::data::points;

@@ -1,8 +1,7 @@
 //! The API contract from outside: what a client generated from
 //! `/openapi.json` or the protos can rely on, against the real binary.
 
-#[path = "../common/server.rs"]
-mod server;
+use travd_test_support::server;
 
 mod docs;
 mod document;
@@ -15,7 +14,7 @@ mod tour;
 mod typed_model;
 
 use serde_json::Value;
-use server::scratch::ScratchDir;
+use travd_test_support::scratch::ScratchDir;
 
 /// A scratch directory for one test's files, removed when dropped.
 fn fresh_dir(tag: &str) -> ScratchDir {

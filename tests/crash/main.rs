@@ -6,15 +6,14 @@
 //! back. With `TRAVD_CRASH_STORE` naming a PostgreSQL database (as
 //! tests/postgres/run.sh does) the same kill loop runs on that store.
 
-#[path = "../common/server.rs"]
-mod server;
+use travd_test_support::server;
 
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use server::scratch::ScratchDir;
 use server::{Server, json_of};
+use travd_test_support::scratch::ScratchDir;
 
 use serde_json::{Value, json};
 

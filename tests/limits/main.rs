@@ -3,8 +3,7 @@
 //! tasks, a shutdown) stays bounded, and retried or racing writes neither
 //! double nor lose data.
 
-#[path = "../common/server.rs"]
-mod server;
+use travd_test_support::server;
 
 mod bodies;
 mod connections;
@@ -15,7 +14,7 @@ mod streams;
 
 use serde_json::{Value, json};
 use server::Server;
-use server::scratch::ScratchDir;
+use travd_test_support::scratch::ScratchDir;
 
 /// A scratch directory for one test's store, removed when dropped.
 fn fresh_dir(tag: &str) -> ScratchDir {

@@ -9,9 +9,9 @@ use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
 
-use crate::server::scratch::ScratchDir;
 use crate::server::{Server, json_of};
 use crate::sse;
+use travd_test_support::scratch::ScratchDir;
 
 /// `n` samples on gentle slopes, slip growing with pitch.
 fn samples(n: usize, offset: usize) -> Value {

@@ -6,10 +6,8 @@
 //! no version is written twice. `deletion`: a mission deleted while its
 //! retrain runs, on the embedded store and on two replicas.
 
-#[path = "../common/server.rs"]
-mod server;
-#[path = "../common/sse.rs"]
-mod sse;
+use travd_test_support::server;
+use travd_test_support::sse;
 
 mod deletion;
 
@@ -17,11 +15,11 @@ use std::time::{Duration, Instant};
 
 use r2d2_postgres::postgres::{Client, NoTls};
 use serde_json::{Value, json};
-use server::scratch::ScratchDir;
 use server::{Server, json_of};
 use tokio_stream::StreamExt;
 use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
+use travd_test_support::scratch::ScratchDir;
 
 const BATCH: usize = 5;
 

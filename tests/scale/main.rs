@@ -7,8 +7,7 @@
 //! retrains as fast as one holding 1,000, and the server's peak resident
 //! memory stays under 1 GiB throughout.
 
-#[path = "../common/server.rs"]
-mod server;
+use travd_test_support::server;
 
 use std::fmt::Write as _;
 use std::path::Path;

@@ -6,18 +6,12 @@
 //! was taken meanwhile (by another process's outgoing connection, say) is
 //! started again on others.
 
-// Each test binary (and the scale benchmark) uses a part of this helper.
-#![allow(dead_code)]
-
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-#[path = "scratch.rs"]
-pub mod scratch;
-
-use scratch::ScratchDir;
+use crate::scratch::ScratchDir;
 
 /// The JSON answer to a request (panics on a transport or decoding error:
 /// for tests).
@@ -89,11 +83,32 @@ impl Drop for Server {
     }
 }
 
+/// The `travd` binary Cargo built beside the running test or benchmark
+/// (`target/<profile>/deps/<test>` runs, `target/<profile>/travd` is the
+/// binary), or `TRAVD_BIN` when set.
+pub fn travd_binary() -> PathBuf {
+    if let Some(bin) = std::env::var_os("TRAVD_BIN") {
+        return PathBuf::from(bin);
+    }
+    let exe = std::env::current_exe().expect("the running test's path");
+    let profile = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("a test binary under target/<profile>/deps");
+    let bin = profile.join(format!("travd{}", std::env::consts::EXE_SUFFIX));
+    assert!(
+        bin.exists(),
+        "{} is missing: cargo builds it for the tests and benchmarks",
+        bin.display()
+    );
+    bin
+}
+
 /// Starts the process on three free ports: it and its three URLs.
 fn spawn(launch: &Launch) -> (Child, String, String, String) {
     let (http, grpc, ops) = (free_port(), free_port(), free_port());
     let log = std::fs::File::create(&launch.log).expect("log file");
-    let child = Command::new(env!("CARGO_BIN_EXE_travd"))
+    let child = Command::new(travd_binary())
         .args(["serve", "--data-dir"])
         .arg(&launch.dir)
         .args(["--http", &format!("127.0.0.1:{http}")])

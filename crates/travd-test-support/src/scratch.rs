@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// A path under the temporary directory that nothing else uses; it does
 /// not exist until the test makes it. Dropping it removes the directory
-/// and the log [`Server::start`](super::server::Server::start) writes
+/// and the log [`Server::start`](crate::server::Server::start) writes
 /// beside it.
 pub struct ScratchDir(PathBuf);
 
