@@ -3,6 +3,9 @@
 
 use serde::Serialize;
 use tokio::sync::broadcast;
+use tokio_stream::wrappers::BroadcastStream;
+use tokio_stream::wrappers::errors::BroadcastStreamRecvError;
+use tokio_stream::{Stream, StreamExt};
 
 use crate::samples::Index;
 
@@ -74,5 +77,68 @@ impl SampleEvents {
     /// A receiver of every sample event from now on.
     pub fn subscribe(&self) -> broadcast::Receiver<MissionEvent> {
         self.sender.subscribe()
+    }
+}
+
+/// A live view fell behind and skipped changes: it should read the
+/// mission's state again.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Lagged;
+
+/// One mission's changes from the moment of the watch, ending after its
+/// deletion; `Err(Lagged)` where changes were skipped.
+pub struct MissionWatch {
+    mission: crate::domain::Mission,
+    changes: std::pin::Pin<Box<dyn Stream<Item = Result<MissionEvent, Lagged>> + Send>>,
+}
+
+impl MissionWatch {
+    /// Watches `mission` on both channels, subscribed by the caller before
+    /// the mission was read, so no change between is missed.
+    pub(super) fn new(
+        mission: crate::domain::Mission,
+        models: broadcast::Receiver<(String, Index)>,
+        samples: broadcast::Receiver<MissionEvent>,
+    ) -> Self {
+        let id = mission.id.to_string();
+        let for_samples = id.clone();
+        let models = BroadcastStream::new(models).filter_map(move |change| match change {
+            Ok((m, index)) if m == id => Some(Ok(MissionEvent::Model { mission: m, index })),
+            Ok(_) => None,
+            Err(BroadcastStreamRecvError::Lagged(_)) => Some(Err(Lagged)),
+        });
+        let samples = BroadcastStream::new(samples).filter_map(move |change| match change {
+            Ok(e) if e.mission() == for_samples => Some(Ok(e)),
+            Ok(_) => None,
+            Err(BroadcastStreamRecvError::Lagged(_)) => Some(Err(Lagged)),
+        });
+        let mut deleted = false;
+        let changes = models.merge(samples).map_while(move |change| {
+            if deleted {
+                return None;
+            }
+            deleted = matches!(change, Ok(MissionEvent::Deleted { .. }));
+            Some(change)
+        });
+        Self {
+            mission,
+            changes: Box::pin(changes),
+        }
+    }
+
+    /// The mission as it was when the watch began.
+    pub fn mission(&self) -> &crate::domain::Mission {
+        &self.mission
+    }
+}
+
+impl Stream for MissionWatch {
+    type Item = Result<MissionEvent, Lagged>;
+
+    fn poll_next(
+        mut self: std::pin::Pin<&mut Self>,
+        cx: &mut std::task::Context<'_>,
+    ) -> std::task::Poll<Option<Self::Item>> {
+        self.changes.as_mut().poll_next(cx)
     }
 }

@@ -2,6 +2,7 @@
 
 use std::sync::Arc;
 
+use tokio_stream::StreamExt;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Request, Response, Status, Streaming};
 
@@ -18,7 +19,19 @@ use crate::domain::query::{
     DEFAULT_CURVE_FROM, DEFAULT_CURVE_INDEX, DEFAULT_CURVE_STEP, DEFAULT_CURVE_TO, OnExtrapolation,
 };
 use crate::domain::{Batch, BatchKey, MissionPatch, MissionSpec, Owner};
+use crate::service::events::MissionEvent;
 use crate::service::{CurveInputs, Promotion, Service, ServiceError};
+
+/// Whether a WatchModel of `index` reads the model again after `change`:
+/// a new model of that index, or the mission's deletion (whose error
+/// ends the stream).
+fn watched(change: &MissionEvent, index: crate::samples::Index) -> bool {
+    match change {
+        MissionEvent::Model { index: i, .. } => *i == index,
+        MissionEvent::Deleted { .. } => true,
+        MissionEvent::Samples { .. } => false,
+    }
+}
 
 /// The Missions service.
 pub struct MissionsApi {
@@ -204,12 +217,12 @@ impl pb::missions_server::Missions for MissionsApi {
     ) -> Result<Response<Self::WatchModelStream>, Status> {
         let r = r.into_inner();
         let (id, index) = (parse::mission_id(&r.mission_id)?, parse::index(&r.index)?);
-        let mut changes = self.service.subscribe_models();
         let with_data = r.with_data;
-        let current = {
+        let (mut watch, current) = {
             let id = id.clone();
             blocking(&self.service, move |s| {
-                s.mission_model(&id, index, with_data)
+                let watch = s.watch_mission(&id)?;
+                Ok((watch, s.mission_model(&id, index, with_data)?))
             })
             .await?
         };
@@ -228,12 +241,12 @@ impl pb::missions_server::Missions for MissionsApi {
                 // A watcher that left ends its task now, not at the next
                 // model change (which may never come).
                 let change = tokio::select! {
-                    c = changes.recv() => c,
+                    c = watch.next() => c,
                     _ = shutdown.wait_for(|s| *s) => return,
                     _ = tx.closed() => return,
                 };
                 match change {
-                    Ok((m, i)) if id.as_str() == m && i == index => {
+                    Some(Ok(change)) if watched(&change, index) => {
                         let id = id.clone();
                         let view =
                             blocking(&service, move |s| s.mission_model(&id, index, with_data))
@@ -246,8 +259,8 @@ impl pb::missions_server::Missions for MissionsApi {
                             return;
                         }
                     }
-                    Ok(_) | Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
-                    Err(tokio::sync::broadcast::error::RecvError::Closed) => return,
+                    Some(_) => {}
+                    None => return,
                 }
             }
         });
