@@ -82,6 +82,14 @@ impl Service {
             .unwrap_or_else(std::sync::PoisonError::into_inner)
             .remove(id);
         self.models.forget(id);
+        let stopped = self.running.cancel_mission(id);
+        if stopped > 0 {
+            tracing::info!(
+                mission = id,
+                retrains = stopped,
+                "stopping the deleted mission's retrains"
+            );
+        }
         self.sample_events.deleted(id);
     }
 }

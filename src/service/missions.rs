@@ -351,7 +351,10 @@ impl Service {
                         .recent_mission_samples(id, self.settings.max_target_samples)?,
                     stored: have,
                 };
-                train(&mission, index, &used, versions, &target, &previous)
+                let running = self.running.start(id);
+                running
+                    .cancel
+                    .run(|| train(&mission, index, &used, versions, &target, &previous))
             }
             Err(e) => ModelState {
                 status: ModelStatus::Failed,

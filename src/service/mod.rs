@@ -15,6 +15,7 @@ mod replicas;
 mod restore;
 pub mod route_views;
 mod routes;
+mod running;
 pub mod telemetry;
 pub mod trainer;
 pub mod training;
@@ -86,6 +87,8 @@ pub struct Service {
     /// replaced by this process's changes, dropped when another replica
     /// changes or deletes the mission (its store event) and after a resync.
     missions: std::sync::RwLock<std::collections::HashMap<String, crate::domain::Mission>>,
+    /// The retrains running now, stopped when their mission is deleted.
+    running: running::RunningTrainings,
 }
 
 /// How large sources and missions are handled.
@@ -129,6 +132,7 @@ impl Service {
             settings,
             library: std::sync::RwLock::new(()),
             missions: Default::default(),
+            running: Default::default(),
         }
     }
 
@@ -167,6 +171,22 @@ impl Service {
     /// Changes of any mission model, for watchers.
     pub fn subscribe_models(&self) -> tokio::sync::broadcast::Receiver<(String, Index)> {
         self.models.subscribe()
+    }
+
+    /// `id`'s changes from now on, with the mission as it is now: the
+    /// channels are subscribed before the mission is read, so nothing
+    /// between is missed.
+    pub fn watch_mission(
+        &self,
+        id: &crate::domain::MissionId,
+    ) -> Result<events::MissionWatch, ServiceError> {
+        let models = self.subscribe_models();
+        let samples = self.subscribe_samples();
+        Ok(events::MissionWatch::new(
+            self.mission(id)?,
+            models,
+            samples,
+        ))
     }
 
     /// Samples stored in any mission, for live views.

@@ -219,6 +219,11 @@ pub fn train(
         Ok((model, export)) => {
             next_version(previous, model, export, target.stored, source_versions)
         }
+        Err(EngineError::Cancelled) => {
+            tracing::info!(mission = %mission.id, index = index.name(), "training stopped: the mission was deleted");
+            metrics::counter!("travd_training_cancelled_total").increment(1);
+            previous.clone()
+        }
         Err(EngineError::ZeroVariance { .. }) => keep_previous(
             ModelStatus::InsufficientData,
             "the target samples all have the same value; more varied samples are needed".into(),

@@ -103,10 +103,6 @@ async fn delete_during_retrain(a: &Server, all: &[&Server], client: &reqwest::Cl
         .await
         .unwrap();
     assert_eq!(deleted.status(), 204);
-    assert!(
-        running(all, client).await >= 1.0,
-        "the retrain ended before the deletion: nothing was shown"
-    );
     let gone = sse::next_event(&mut events, &mut buffer, "deleted").await;
     assert_eq!(gone["mission"], id.as_str(), "{gone}");
     // Every server answers 404 for every part of it, the same key's retry
@@ -145,11 +141,19 @@ async fn delete_during_retrain(a: &Server, all: &[&Server], client: &reqwest::Cl
         status_of(client.delete(format!("{}/v1/missions/{id}", a.base))).await,
         404
     );
-    // The retrain ends and publishes nothing.
-    until(Duration::from_secs(120), "the retrain's end", || async {
+    // The retrain stops at its next checkpoint and publishes nothing.
+    until(Duration::from_secs(20), "the retrain's end", || async {
         running(all, client).await == 0.0
     })
     .await;
+    let mut cancelled = 0.0;
+    for s in all {
+        cancelled += s
+            .metric(client, "travd_training_cancelled_total")
+            .await
+            .unwrap_or(0.0);
+    }
+    assert_eq!(cancelled, 1.0, "the deletion stopped the running retrain");
     for s in all {
         let model = format!("{}/v1/missions/{id}/models/slip", s.base);
         assert_eq!(status_of(client.get(&model)).await, 404);

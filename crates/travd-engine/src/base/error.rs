@@ -6,6 +6,9 @@ use thiserror::Error;
 /// Everything the numerical core can refuse or fail at.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum EngineError {
+    /// The caller stopped the work (see [`super::cancel`]).
+    #[error("the work was cancelled")]
+    Cancelled,
     /// A set that must hold samples holds none.
     #[error("{what} is empty")]
     Empty {

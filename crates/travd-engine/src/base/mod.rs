@@ -1,7 +1,8 @@
 //! What every layer above builds on: errors, data, linear algebra, the
-//! normal law, random numbers, SIMD, optimisation, threads and the inputs'
-//! support.
+//! normal law, random numbers, SIMD, optimisation, threads, cancellation and
+//! the inputs' support.
 
+pub mod cancel;
 pub mod data;
 pub mod error;
 pub mod linalg;

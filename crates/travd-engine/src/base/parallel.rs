@@ -53,16 +53,25 @@ pub fn parallel_map<T: Send, R: Send>(
     let (f, next) = (&f, &next);
     // Nested calls share this call's budget instead of multiplying it.
     let child_budget = (default_threads() / threads).max(1);
+    // Workers stop when their caller's work is cancelled.
+    let cancel = super::cancel::current();
+    let cancel = &cancel;
     let mut out: Vec<(usize, R)> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..threads)
             .map(|_| {
                 scope.spawn(move || {
                     set_thread_budget(child_budget);
-                    let mut done = Vec::new();
-                    while let Some((i, t)) = next() {
-                        done.push((i, f(t)));
+                    let work = || {
+                        let mut done = Vec::new();
+                        while let Some((i, t)) = next() {
+                            done.push((i, f(t)));
+                        }
+                        done
+                    };
+                    match cancel {
+                        Some(cancel) => cancel.run(work),
+                        None => work(),
                     }
-                    done
                 })
             })
             .collect();

@@ -79,6 +79,7 @@ impl ComponentCv {
         let (k_tt, g, mu0) = (prior.k_tt(), prior.g(), prior.mu0());
         let mut folds = Vec::with_capacity(k);
         for f in 0..k {
+            crate::base::cancel::check()?;
             let (train, held_out) = split(n, k, f);
             let nr = train.len();
             let c_r = Mat::from_fn(nr, nr, |a, b| {
