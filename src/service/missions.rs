@@ -306,6 +306,9 @@ impl Service {
     /// a blocking thread), persists it, then swaps it in.
     #[tracing::instrument(skip_all, fields(mission = id.as_str(), index = index.name()))]
     pub fn retrain(&self, id: &MissionId, index: Index) -> Result<(), ServiceError> {
+        // Registered first: a deletion from here on, while the sources are
+        // still being fitted too, stops the training.
+        let running = self.running.start(id.as_str());
         // Read from the store, not the kept copy: a change made on another
         // replica may not have reached this one's copy yet.
         let Some(mission) = self.store.mission(id.as_str())? else {
@@ -351,7 +354,6 @@ impl Service {
                         .recent_mission_samples(id, self.settings.max_target_samples)?,
                     stored: have,
                 };
-                let running = self.running.start(id);
                 running
                     .cancel
                     .run(|| train(&mission, index, &used, versions, &target, &previous))

@@ -10,9 +10,11 @@ use travd_engine::base::cancel::Cancel;
 #[derive(Default)]
 pub(super) struct RunningTrainings(Mutex<Vec<(String, Cancel)>>);
 
-/// A retrain in the set while it lives.
+/// A retrain in the set while it lives; one whose mission was deleted
+/// meanwhile is counted as stopped when it ends, wherever it was.
 pub(super) struct Running<'a> {
     set: &'a RunningTrainings,
+    mission: String,
     /// The flag its engine work runs under.
     pub cancel: Cancel,
 }
@@ -28,7 +30,11 @@ impl RunningTrainings {
     pub(super) fn start(&self, mission: &str) -> Running<'_> {
         let cancel = Cancel::new();
         self.entries().push((mission.to_string(), cancel.clone()));
-        Running { set: self, cancel }
+        Running {
+            set: self,
+            mission: mission.to_string(),
+            cancel,
+        }
     }
 
     /// Stops every running retrain of `mission`; how many there were.
@@ -47,6 +53,13 @@ impl RunningTrainings {
 impl Drop for Running<'_> {
     fn drop(&mut self) {
         self.set.entries().retain(|(_, c)| !c.is(&self.cancel));
+        if self.cancel.is_cancelled() {
+            tracing::info!(
+                mission = self.mission,
+                "training stopped: the mission was deleted"
+            );
+            metrics::counter!("travd_training_cancelled_total").increment(1);
+        }
     }
 }
 

@@ -219,11 +219,8 @@ pub fn train(
         Ok((model, export)) => {
             next_version(previous, model, export, target.stored, source_versions)
         }
-        Err(EngineError::Cancelled) => {
-            tracing::info!(mission = %mission.id, index = index.name(), "training stopped: the mission was deleted");
-            metrics::counter!("travd_training_cancelled_total").increment(1);
-            previous.clone()
-        }
+        // The mission was deleted: nothing is kept (see `running`).
+        Err(EngineError::Cancelled) => previous.clone(),
         Err(EngineError::ZeroVariance { .. }) => keep_previous(
             ModelStatus::InsufficientData,
             "the target samples all have the same value; more varied samples are needed".into(),

@@ -80,6 +80,14 @@ async fn delete_during_retrain(a: &Server, all: &[&Server], client: &reqwest::Cl
     // While the mission lives its sources are not deletable.
     let bedrock = format!("{}/v1/domains/bedrock", a.base);
     assert_eq!(status_of(client.delete(&bedrock)).await, 409);
+    // The library's reference fits done first, so the job seen running
+    // next is the mission's retrain.
+    until(
+        Duration::from_secs(300),
+        "the reference fits done",
+        || async { running(all, client).await == 0.0 },
+    )
+    .await;
     let more = json_of(client.post(&samples_url).json(&samples(370, 30))).await;
     assert_eq!(more["total"], 400, "{more}");
     let mut events = client
