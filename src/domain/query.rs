@@ -35,6 +35,28 @@ pub fn parse_index(field: &str, s: &str) -> Result<Index, FieldError> {
 /// mission's features; the exact count is checked against the mission).
 pub const MAX_POINT_COORDINATES: usize = 16;
 
+/// How much of each point's mixture an answer lists.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum PointDetail {
+    /// The summary: mean, variances, interval, risk and support; the
+    /// mixture's make-up is the answer's per-source summary.
+    #[default]
+    Summary,
+    /// The summary and every component of the point's mixture.
+    Components,
+}
+
+impl PointDetail {
+    /// `Components` when the client asks for them.
+    pub fn with_components(asked: bool) -> Self {
+        if asked {
+            Self::Components
+        } else {
+            Self::Summary
+        }
+    }
+}
+
 /// What a query does with a point no data surrounds (method.md §12).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]

@@ -152,13 +152,7 @@ impl Service {
 
     /// One mission.
     pub fn mission(&self, id: &MissionId) -> Result<Mission, ServiceError> {
-        let kept = self
-            .missions
-            .read()
-            .unwrap_or_else(std::sync::PoisonError::into_inner)
-            .get(id.as_str())
-            .cloned();
-        if let Some(mission) = kept {
+        if let Some(mission) = self.held_mission(id) {
             return Ok(mission);
         }
         let mission = self
@@ -167,6 +161,15 @@ impl Service {
             .ok_or_else(|| ServiceError::NotFound(format!("mission {:?}", id.as_str())))?;
         self.keep_mission(&mission);
         Ok(mission)
+    }
+
+    /// The mission's record if this process holds it in memory.
+    pub(super) fn held_mission(&self, id: &MissionId) -> Option<Mission> {
+        self.missions
+            .read()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .get(id.as_str())
+            .cloned()
     }
 
     /// Appends in-situ samples to a mission, all or nothing, durable before

@@ -7,6 +7,8 @@
 use std::sync::Arc;
 
 use serde::Serialize;
+
+use crate::domain::query::PointDetail;
 use travd_engine::base::data as engine_data;
 use travd_engine::base::support as engine_support;
 use travd_engine::kernels::kernel as engine_kernel;
@@ -54,8 +56,10 @@ pub struct PointSummary {
     pub p_risk: Option<f64>,
     /// Where the point stands on the model's data (method.md §12).
     pub support: PointSupport,
-    /// Active components.
-    pub components: Vec<ComponentSummary>,
+    /// The mixture's components at the point, when the query asks for
+    /// them (`components: true`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub components: Option<Vec<ComponentSummary>>,
 }
 
 /// One source's part in a mixture, over its components.
@@ -171,8 +175,14 @@ impl From<engine_summary::ComponentSummary> for ComponentSummary {
     }
 }
 
-impl From<engine_summary::PointSummary> for PointSummary {
-    fn from(p: engine_summary::PointSummary) -> Self {
+impl PointSummary {
+    /// The view of the engine's summary `p`, with its components when
+    /// `detail` asks for them.
+    pub fn of(p: engine_summary::PointSummary, detail: PointDetail) -> Self {
+        let components = match detail {
+            PointDetail::Components => Some(p.components.into_iter().map(Into::into).collect()),
+            PointDetail::Summary => None,
+        };
         Self {
             x: p.x,
             mean: p.mean,
@@ -181,7 +191,7 @@ impl From<engine_summary::PointSummary> for PointSummary {
             interval95: p.interval95,
             p_risk: p.p_risk,
             support: p.support.into(),
-            components: p.components.into_iter().map(Into::into).collect(),
+            components,
         }
     }
 }
@@ -303,7 +313,17 @@ mod tests {
                 support,
                 components: vec![component.clone()],
             };
-            same_json(&point, &PointSummary::from(point.clone()));
+            let with = PointSummary::of(point.clone(), PointDetail::Components);
+            same_json(&point, &with);
+            let without =
+                serde_json::to_value(PointSummary::of(point.clone(), PointDetail::Summary))
+                    .expect("serialises");
+            let mut expected = serde_json::to_value(&point).expect("serialises");
+            expected
+                .as_object_mut()
+                .expect("an object")
+                .remove("components");
+            assert_eq!(without, expected, "the summary drops only the components");
         }
         let source = engine_summary::SourceSummary {
             source: "sand".into(),

@@ -3,8 +3,8 @@
 
 use std::sync::Arc;
 
-use crate::domain::query::{OnExtrapolation, default_y_threshold};
-use crate::domain::{DomainName, FieldError, MissionId};
+use crate::domain::query::{OnExtrapolation, PointDetail, default_y_threshold};
+use crate::domain::{DomainName, FieldError, Mission, MissionId};
 use crate::samples::{Feature, Index, PITCH_RANGE};
 use travd_engine::base::data::points;
 use travd_engine::base::support::{PointSupport, extrapolated_positions};
@@ -15,10 +15,29 @@ use travd_engine::mixture::summary::{summarize, summarize_sources};
 use super::Service;
 use super::error::ServiceError;
 use super::models::ModelState;
+use super::prediction_views::PointSummary;
 use super::views::{Curve, PointRisk, Prediction, ReferenceCurve, ReferencePoint, RiskAnswer};
 
 /// Most points one query may ask for.
 pub const MAX_QUERY_POINTS: usize = 10_000;
+
+/// Most points of a query answered where it arrives, on the async runtime,
+/// when its mission is held in memory: a one-point query's model work is
+/// about 15 us, less than handing it to the blocking pool and back.
+pub const INLINE_QUERY_POINTS: usize = 4;
+
+/// What a predict asks of its points.
+#[derive(Debug, Clone, Copy)]
+pub struct PredictQuery {
+    /// The index predicted.
+    pub index: Index,
+    /// The threshold of `p_risk`; the index's default when `None`.
+    pub y_threshold: Option<f64>,
+    /// What to do with a point no data surrounds.
+    pub on_extrapolation: OnExtrapolation,
+    /// Whether each point lists its components.
+    pub detail: PointDetail,
+}
 
 impl Service {
     /// The current model's predictive mixture at `x`, with the model that
@@ -26,7 +45,7 @@ impl Service {
     /// names, then what it asks, then readiness.
     fn predict_mixture(
         &self,
-        id: &MissionId,
+        mission: &Mission,
         index: Index,
         x: &[Vec<f64>],
         y_threshold: Option<f64>,
@@ -35,8 +54,8 @@ impl Service {
         if y_threshold.is_some_and(|t| !t.is_finite()) {
             return Err(FieldError::new("y_threshold", "must be finite").into());
         }
-        let mission = self.mission(id)?;
-        let index = self.model_index(&mission, index)?;
+        let id = &mission.id;
+        let index = self.model_index(mission, index)?;
         let q = query(x, &mission.features)?;
         let state = self.models.get(id.as_str(), index);
         if state.model.is_none() {
@@ -68,24 +87,47 @@ impl Service {
         Ok((state, q, prediction))
     }
 
-    /// Predictive distributions at `x` (one row of features per point);
-    /// `p_risk` at `y_threshold`, or at the index's default if it has one.
-    #[tracing::instrument(skip_all, fields(mission = id.as_str(), index = index.name(), points = x.len()))]
+    /// Predictive distributions at `x` (one row of the mission's features
+    /// per point).
+    #[tracing::instrument(skip_all, fields(mission = id.as_str(), index = query.index.name(), points = x.len()))]
     pub fn predict(
         &self,
         id: &MissionId,
-        index: Index,
         x: &[Vec<f64>],
-        y_threshold: Option<f64>,
-        on_extrapolation: OnExtrapolation,
+        query: PredictQuery,
     ) -> Result<Prediction, ServiceError> {
-        let y_threshold = y_threshold.or_else(|| default_y_threshold(index));
-        let (state, q, p) = self.predict_mixture(id, index, x, y_threshold, on_extrapolation)?;
+        self.predict_on(&self.mission(id)?, x, query)
+    }
+
+    /// As [`Service::predict`] when the mission is held in memory, which
+    /// never waits on the store: a small query may then run where it
+    /// arrives. `None` when the mission is not held.
+    pub fn predict_held(
+        &self,
+        id: &MissionId,
+        x: &[Vec<f64>],
+        query: PredictQuery,
+    ) -> Option<Result<Prediction, ServiceError>> {
+        let mission = self.held_mission(id)?;
+        Some(self.predict_on(&mission, x, query))
+    }
+
+    fn predict_on(
+        &self,
+        mission: &Mission,
+        x: &[Vec<f64>],
+        query: PredictQuery,
+    ) -> Result<Prediction, ServiceError> {
+        let y_threshold = query
+            .y_threshold
+            .or_else(|| default_y_threshold(query.index));
+        let (state, q, p) =
+            self.predict_mixture(mission, query.index, x, y_threshold, query.on_extrapolation)?;
         Ok(Prediction {
             model_version: state.version,
             points: summarize(&p, q.as_ref(), y_threshold)
                 .into_iter()
-                .map(Into::into)
+                .map(|point| PointSummary::of(point, query.detail))
                 .collect(),
             sources: summarize_sources(&p).into_iter().map(Into::into).collect(),
             extrapolated: extrapolated(&p.support),
@@ -106,8 +148,9 @@ impl Service {
         on_extrapolation: OnExtrapolation,
     ) -> Result<RiskAnswer, ServiceError> {
         check_probability("p_threshold", p_threshold)?;
+        let mission = self.mission(id)?;
         let (state, _, p) =
-            self.predict_mixture(id, index, x, Some(y_threshold), on_extrapolation)?;
+            self.predict_mixture(&mission, index, x, Some(y_threshold), on_extrapolation)?;
         let points = (0..p.len())
             .map(|i| {
                 let obs = p.observation(i);
@@ -146,7 +189,16 @@ impl Service {
         let mission = self.mission(id)?;
         let x = along.points(pitch_grid(from, to, step)?, &mission.features)?;
         let y_threshold = y_threshold.or_else(|| default_y_threshold(index));
-        let prediction = self.predict(id, index, &x, y_threshold, OnExtrapolation::Answer)?;
+        let prediction = self.predict_on(
+            &mission,
+            &x,
+            PredictQuery {
+                index,
+                y_threshold,
+                on_extrapolation: OnExtrapolation::Answer,
+                detail: along.detail,
+            },
+        )?;
         Ok(Curve {
             index,
             model_version: prediction.model_version,
@@ -234,6 +286,8 @@ pub struct CurveInputs {
     pub roll_deg: Option<f64>,
     /// Roughness (m), for a mission that models it.
     pub roughness_m: Option<f64>,
+    /// Whether each point lists its mixture's components.
+    pub detail: PointDetail,
 }
 
 impl CurveInputs {

@@ -169,6 +169,7 @@ async fn rover_streams_samples_and_watches_the_model_arrive() {
             index: "slip".into(),
             x: vec![pb::Point { x: vec![15.0] }],
             y_threshold: None,
+            components: true,
             ..Default::default()
         })
         .await
@@ -178,6 +179,22 @@ async fn rover_streams_samples_and_watches_the_model_arrive() {
     assert!(point.interval95_lower < point.mean && point.mean < point.interval95_upper);
     let w: f64 = point.components.iter().map(|c| c.weight).sum();
     assert!((w - 1.0).abs() < 1e-12);
+    let summary = missions
+        .predict(pb::PredictRequest {
+            mission_id: mission.id.clone(),
+            index: "slip".into(),
+            x: vec![pb::Point { x: vec![15.0] }],
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let mut without = p.clone();
+    without.points[0].components.clear();
+    assert_eq!(
+        summary, without,
+        "unasked, only the components are left out"
+    );
     let missing = missions
         .predict(pb::PredictRequest {
             mission_id: "m0".into(),

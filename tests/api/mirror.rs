@@ -631,7 +631,7 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
     let (status, rest) = send(
         &app,
         Method::GET,
-        &format!("/v1/missions/{main}/curve?index=slip&from=0&to=20&step=5"),
+        &format!("/v1/missions/{main}/curve?index=slip&from=0&to=20&step=5&components=true"),
         None,
     )
     .await;
@@ -646,6 +646,7 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
             y_threshold: None,
             roll_deg: None,
             roughness_m: None,
+            components: true,
         })
         .await
         .unwrap()
@@ -653,6 +654,12 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
     assert_eq!(grpc.points.len(), 5);
     for (r, g) in rest["points"].as_array().unwrap().iter().zip(&grpc.points) {
         assert!(close(r["mean"].as_f64().unwrap(), g.mean));
+        let listed = r["components"].as_array().unwrap();
+        assert!(!listed.is_empty());
+        assert_eq!(listed.len(), g.components.len());
+        for (rc, gc) in listed.iter().zip(&g.components) {
+            assert!(close(rc["weight"].as_f64().unwrap(), gc.weight));
+        }
     }
     done.insert(CURVE);
 

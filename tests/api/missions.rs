@@ -50,11 +50,32 @@ async fn mission_learns_in_the_background_and_answers_queries() {
     let (status, p) = app
         .post(
             &format!("/v1/missions/{id}/predict"),
-            &json!({"index": "slip", "x": x}),
+            &json!({"index": "slip", "x": x, "components": true}),
         )
         .await;
     assert_eq!(status, 200, "{p}");
     assert_eq!(p["model_version"], model["version"]);
+    // Unasked, the points leave their components out and the answer is
+    // otherwise the same.
+    let (status, summary) = app
+        .post(
+            &format!("/v1/missions/{id}/predict"),
+            &json!({"index": "slip", "x": x}),
+        )
+        .await;
+    assert_eq!(status, 200, "{summary}");
+    let mut without = p.clone();
+    for point in without["points"].as_array_mut().unwrap() {
+        point.as_object_mut().unwrap().remove("components");
+    }
+    assert_eq!(summary, without);
+    let source_weight: f64 = summary["sources"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["weight"].as_f64().unwrap())
+        .sum();
+    assert!((source_weight - 1.0).abs() < 1e-12, "{summary}");
     // The exported model (with its training data) recomputes every answer.
     let export: ModelExport = serde_json::from_value(model["model"].clone()).unwrap();
     let rebuilt = export.to_model().unwrap();
@@ -105,7 +126,7 @@ async fn mission_learns_in_the_background_and_answers_queries() {
     let (_, p2) = again
         .post(
             &format!("/v1/missions/{id}/predict"),
-            &json!({"index": "slip", "x": x}),
+            &json!({"index": "slip", "x": x, "components": true}),
         )
         .await;
     assert_eq!(

@@ -103,7 +103,7 @@ async fn predictions_name_lambdas_and_risk_only_with_a_threshold(
     detail: &pb::ModelDetail,
 ) {
     let predict = |threshold: Option<f64>| {
-        let mut body = json!({"index": index, "x": [[4.0], [12.0]]});
+        let mut body = json!({"index": index, "x": [[4.0], [12.0]], "components": true});
         if let Some(t) = threshold {
             body["y_threshold"] = json!(t);
         }

@@ -238,6 +238,7 @@ pub fn point_to(p: &PointSummary) -> pb::PointPrediction {
         components: p
             .components
             .iter()
+            .flatten()
             .map(|c| pb::Component {
                 source: c.source.to_string(),
                 lambda: c.lambda,

@@ -17,10 +17,13 @@ use crate::api::guard::{principal_of, require_ingest};
 use crate::api::parse;
 use crate::domain::query::{
     DEFAULT_CURVE_FROM, DEFAULT_CURVE_INDEX, DEFAULT_CURVE_STEP, DEFAULT_CURVE_TO, OnExtrapolation,
+    PointDetail,
 };
 use crate::domain::{Batch, BatchKey, MissionPatch, MissionSpec, Owner};
 use crate::service::events::MissionEvent;
-use crate::service::{CurveInputs, Promotion, Service, ServiceError};
+use crate::service::{
+    CurveInputs, INLINE_QUERY_POINTS, PredictQuery, Promotion, Service, ServiceError,
+};
 
 /// Whether a WatchModel of `index` reads the model again after `change`:
 /// a new model of that index, or the mission's deletion (whose error
@@ -276,10 +279,20 @@ impl pb::missions_server::Missions for MissionsApi {
         let x = points(r.x);
         let on_extrapolation = OnExtrapolation::parse("on_extrapolation", &r.on_extrapolation)
             .map_err(ServiceError::from)?;
-        let p = blocking(&self.service, move |s| {
-            s.predict(&id, index, &x, r.y_threshold, on_extrapolation)
-        })
-        .await?;
+        let query = PredictQuery {
+            index,
+            y_threshold: r.y_threshold,
+            on_extrapolation,
+            detail: PointDetail::with_components(r.components),
+        };
+        // As REST: a small query of a mission held in memory runs here.
+        let held = (x.len() <= INLINE_QUERY_POINTS)
+            .then(|| self.service.predict_held(&id, &x, query))
+            .flatten();
+        let p = match held {
+            Some(answer) => answer?,
+            None => blocking(&self.service, move |s| s.predict(&id, &x, query)).await?,
+        };
         Ok(with_extrapolation_metadata(
             &p.extrapolated,
             pb::PredictReply {
@@ -355,6 +368,7 @@ impl pb::missions_server::Missions for MissionsApi {
                 &CurveInputs {
                     roll_deg: r.roll_deg,
                     roughness_m: r.roughness_m,
+                    detail: PointDetail::with_components(r.components),
                 },
             )
         })

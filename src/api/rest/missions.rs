@@ -22,7 +22,7 @@ use super::openapi::{
 use super::warning::extrapolation_warning;
 use super::{CurveQuery, blocking};
 use crate::api::parse;
-use crate::domain::query::{MAX_POINT_COORDINATES, OnExtrapolation};
+use crate::domain::query::{MAX_POINT_COORDINATES, OnExtrapolation, PointDetail};
 use crate::domain::{Batch, MissionId, Owner, SourceDomain};
 use crate::samples::Index;
 use crate::samples::csv::{CSV_HEADER, write_rows};
@@ -30,7 +30,7 @@ use crate::service::{
     Curve, Ingested, MAX_SAMPLE_PAGE, ModelView, Prediction, Promotion, RiskAnswer, SamplePage,
     Service, ServiceError,
 };
-use crate::service::{CurveInputs, MAX_QUERY_POINTS};
+use crate::service::{CurveInputs, INLINE_QUERY_POINTS, MAX_QUERY_POINTS, PredictQuery};
 
 type AppState = State<Arc<Service>>;
 
@@ -208,6 +208,10 @@ struct PredictRequest {
     /// flagged (default), or `refuse` the query (422 naming the point).
     #[serde(default)]
     on_extrapolation: OnExtrapolation,
+    /// List each point's mixture components too (default: only the
+    /// answer's per-source summary).
+    #[serde(default)]
+    components: bool,
 }
 
 /// The predictive distribution (a mixture) at each query point.
@@ -222,10 +226,23 @@ async fn predict(
     ApiJson(r): ApiJson<PredictRequest>,
 ) -> Result<(HeaderMap, Json<Prediction>), ApiError> {
     let (id, index) = (parse::mission_id(&id)?, parse::index(&r.index)?);
-    let answer = blocking(&s, move |s| {
-        s.predict(&id, index, &r.x.points(), r.y_threshold, r.on_extrapolation)
-    })
-    .await?;
+    let x = r.x.points();
+    let detail = PointDetail::with_components(r.components);
+    let query = PredictQuery {
+        index,
+        y_threshold: r.y_threshold,
+        on_extrapolation: r.on_extrapolation,
+        detail,
+    };
+    // A small query of a mission held in memory costs less than a hand-off
+    // to the blocking pool: it runs here.
+    let held = (x.len() <= INLINE_QUERY_POINTS)
+        .then(|| s.predict_held(&id, &x, query))
+        .flatten();
+    let answer = match held {
+        Some(answer) => answer?,
+        None => blocking(&s, move |s| s.predict(&id, &x, query)).await?,
+    };
     Ok((
         extrapolation_warning("points", &answer.extrapolated),
         Json(answer),
@@ -303,6 +320,7 @@ async fn curve(
         let along = CurveInputs {
             roll_deg: q.roll_deg,
             roughness_m: q.roughness_m,
+            detail: PointDetail::with_components(q.components.unwrap_or(false)),
         };
         s.curve(&id, index, q.from, q.to, q.step, q.y_threshold, &along)
     })

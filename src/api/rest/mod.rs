@@ -71,6 +71,10 @@ struct CurveQuery {
     /// models roughness; default 0).
     #[param(nullable = false)]
     roughness_m: Option<f64>,
+    /// List each point's mixture components too (mission curves; default
+    /// false: only the summary).
+    #[param(nullable = false)]
+    components: Option<bool>,
 }
 
 impl CurveQuery {
