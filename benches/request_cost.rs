@@ -4,7 +4,8 @@
 //! It starts the release `travd serve --demo` as its own process, trains a
 //! mission on the demo library, and drives one-point predicts over REST
 //! (keep-alive HTTP/1.1) and gRPC (HTTP/2) from this process with
-//! `TRAVD_BENCH_CLIENTS` concurrent clients (default 16). The server's CPU
+//! `TRAVD_BENCH_CLIENTS` concurrent clients (default 16), logging at its
+//! default level (`info`). The server's CPU
 //! time (user + system, `/proc/<pid>/stat`) before and after a run gives
 //! the CPU per request; requests/s per core is the rate over the CPU the
 //! server used. Beside it, in the same run, the floor: this binary started
@@ -24,6 +25,7 @@ use prost::Message;
 use serde_json::{Value, json};
 use travd::api::grpc_proto::v1 as pb;
 use travd::api::grpc_proto::v1::missions_client::MissionsClient;
+use travd_test_support::scratch::ScratchDir;
 use travd_test_support::server::{Server, free_port, json_of};
 
 /// What the floor process is told: its body files and its ports.
@@ -246,7 +248,9 @@ async fn bench() {
     let clients = env_count("TRAVD_BENCH_CLIENTS", 16);
     let requests = env_count("TRAVD_BENCH_REQUESTS", 4000);
     let client = reqwest::Client::new();
-    let mut travd = Server::start_fresh("request-cost", &["--demo"]);
+    // The log at its default level, as a user runs it.
+    let scratch = ScratchDir::new("request-cost");
+    let mut travd = Server::start_logging(&scratch, &["--demo"], "info", &scratch.log());
     travd.wait_up(&client).await;
     let mission = trained_mission(&travd, &client).await;
 

@@ -41,24 +41,31 @@ where
     }
 }
 
-/// Training jobs running now, summed over `servers`.
-async fn running(servers: &[&Server], client: &reqwest::Client) -> f64 {
+/// The metric `series` summed over `servers` (0 where it is absent).
+async fn summed(servers: &[&Server], client: &reqwest::Client, series: &str) -> f64 {
     let mut n = 0.0;
     for server in servers {
-        n += server
-            .metric(client, "travd_training_jobs{state=\"running\"}")
-            .await
-            .unwrap_or(0.0);
+        n += server.metric(client, series).await.unwrap_or(0.0);
     }
     n
 }
 
+/// Training jobs running now, summed over `servers`.
+async fn running(servers: &[&Server], client: &reqwest::Client) -> f64 {
+    summed(servers, client, "travd_training_jobs{state=\"running\"}").await
+}
+
 /// Creates a mission on `a`, trains it, starts a long retrain, deletes the
 /// mission while it runs, and checks every answer of every server in
-/// `all`; returns the mission's id once every server's training is idle.
-async fn delete_during_retrain(a: &Server, all: &[&Server], client: &reqwest::Client) -> String {
-    // Every demo domain a source: a retrain on 400 samples (the most a mission uses) takes seconds,
-    // so the deletion surely lands inside it.
+/// `all`; returns the mission's id once every server's training is idle,
+/// and how many retrains the deletion stopped.
+async fn delete_during_retrain(
+    a: &Server,
+    all: &[&Server],
+    client: &reqwest::Client,
+) -> (String, f64) {
+    // Every demo domain a source: a retrain on 400 samples (the most a
+    // mission uses) takes seconds, so the deletion surely lands inside it.
     let m = json_of(client.post(format!("{}/v1/missions", a.base)).json(&json!({
         "name": "deleted mid-retrain", "indices": {"slip": {}}})))
     .await;
@@ -154,21 +161,15 @@ async fn delete_during_retrain(a: &Server, all: &[&Server], client: &reqwest::Cl
         running(all, client).await == 0.0
     })
     .await;
-    let mut cancelled = 0.0;
-    for s in all {
-        cancelled += s
-            .metric(client, "travd_training_cancelled_total")
-            .await
-            .unwrap_or(0.0);
-    }
-    assert_eq!(cancelled, 1.0, "the deletion stopped the running retrain");
+    let cancelled = summed(all, client, "travd_training_cancelled_total").await;
+    assert!(cancelled <= 1.0, "one retrain at most was stopped");
     for s in all {
         let model = format!("{}/v1/missions/{id}/models/slip", s.base);
         assert_eq!(status_of(client.get(&model)).await, 404);
     }
     // Its source domain is free now.
     assert_eq!(status_of(client.delete(&bedrock)).await, 204);
-    id
+    (id, cancelled)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -181,7 +182,10 @@ async fn a_mission_deleted_mid_retrain_leaves_nothing_in_the_embedded_store() {
     let dir = ScratchDir::new("delete-mid-retrain");
     let mut server = Server::start(&dir, &["--demo", "--training-jobs", "1"]);
     server.wait_up(&client).await;
-    let id = delete_during_retrain(&server, &[&server], &client).await;
+    let (id, cancelled) = delete_during_retrain(&server, &[&server], &client).await;
+    // One server, its reference fits done: the job running at the
+    // deletion was the mission's retrain, and the deletion stopped it.
+    assert_eq!(cancelled, 1.0, "the deletion stopped the running retrain");
     assert!(server.terminate(Duration::from_secs(30)).is_some());
     drop(server);
     // Every key the store holds, read with the store's own database: none
@@ -219,7 +223,10 @@ async fn a_mission_deleted_mid_retrain_leaves_nothing_on_postgres_and_both_repli
     a.wait_up(&client).await;
     let mut b = Server::start(&dir_b, &["--store", &url, "--training-jobs", "1"]);
     b.wait_up(&client).await;
-    let id = delete_during_retrain(&a, &[&a, &b], &client).await;
+    // Replicas may take up each other's queued reference jobs at any
+    // time, so the job seen running may be one of those: the deletion
+    // then lands before the mission's retrain, which finds nothing.
+    let (id, _) = delete_during_retrain(&a, &[&a, &b], &client).await;
     let owner = id.clone();
     let left: Vec<(String, i64)> = super::query(&url, move |c| {
         [
