@@ -13,7 +13,7 @@
 //! the same bytes travd answered, without doing any work.
 //!
 //! `cargo bench --bench request_cost` (`TRAVD_BENCH_REQUESTS`, default
-//! 4,000 per run). Prints a Markdown table.
+//! 20,000 per run; the CPU clock ticks every 10 ms). Prints a Markdown table.
 
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
@@ -246,7 +246,7 @@ async fn wait_listening(url: &str) {
 
 async fn bench() {
     let clients = env_count("TRAVD_BENCH_CLIENTS", 16);
-    let requests = env_count("TRAVD_BENCH_REQUESTS", 4000);
+    let requests = env_count("TRAVD_BENCH_REQUESTS", 20_000);
     let client = reqwest::Client::new();
     // The log at its default level, as a user runs it.
     let scratch = ScratchDir::new("request-cost");
