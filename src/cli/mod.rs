@@ -63,7 +63,7 @@ impl Cli {
     /// The settings file at `path`, checked against the serve command.
     fn settings_file(path: &Path) -> Result<settings_file::SettingsFile, clap::Error> {
         use clap::CommandFactory;
-        let mut command = Self::command().subcommand_required(true);
+        let mut command = Self::command();
         command.build();
         let kind = clap::error::ErrorKind::ValueValidation;
         match command.find_subcommand_mut(SERVE) {

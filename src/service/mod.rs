@@ -31,7 +31,7 @@ use travd_engine::hyper::options::SparseOptions;
 pub use error::ServiceError;
 pub use missions::{DEFAULT_SAMPLE_PAGE, MAX_SAMPLE_PAGE};
 pub use models::ModelStatus;
-pub use queries::{CurveInputs, INLINE_QUERY_POINTS, MAX_QUERY_POINTS, PredictQuery};
+pub use queries::{CurveInputs, MAX_QUERY_POINTS, PredictQuery};
 pub use route_views::{RouteAnswer, RouteComparison};
 pub use telemetry::{TelemetryHeader, TelemetryReport, TelemetrySession};
 pub use views::{

@@ -21,11 +21,6 @@ use super::views::{Curve, PointRisk, Prediction, ReferenceCurve, ReferencePoint,
 /// Most points one query may ask for.
 pub const MAX_QUERY_POINTS: usize = 10_000;
 
-/// Most points of a query answered where it arrives, on the async runtime,
-/// when its mission is held in memory: a one-point query's model work is
-/// about 15 us, less than handing it to the blocking pool and back.
-pub const INLINE_QUERY_POINTS: usize = 4;
-
 /// What a predict asks of its points.
 #[derive(Debug, Clone, Copy)]
 pub struct PredictQuery {

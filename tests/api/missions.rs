@@ -7,6 +7,16 @@ use travd_engine::export::ModelExport;
 
 use crate::helpers::{demo_rows, fresh_dir, spawn_app};
 
+/// The sum of the `weight` of each entry of a JSON array.
+fn total_weight(entries: &serde_json::Value) -> f64 {
+    entries
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["weight"].as_f64().unwrap())
+        .sum()
+}
+
 #[tokio::test]
 async fn mission_learns_in_the_background_and_answers_queries() {
     let dir = fresh_dir("mission");
@@ -69,12 +79,7 @@ async fn mission_learns_in_the_background_and_answers_queries() {
         point.as_object_mut().unwrap().remove("components");
     }
     assert_eq!(summary, without);
-    let source_weight: f64 = summary["sources"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|s| s["weight"].as_f64().unwrap())
-        .sum();
+    let source_weight = total_weight(&summary["sources"]);
     assert!((source_weight - 1.0).abs() < 1e-12, "{summary}");
     // The exported model (with its training data) recomputes every answer.
     let export: ModelExport = serde_json::from_value(model["model"].clone()).unwrap();
@@ -85,12 +90,7 @@ async fn mission_learns_in_the_background_and_answers_queries() {
         let obs = mix.observation(i);
         assert!((obs.mean() - point["mean"].as_f64().unwrap()).abs() < 1e-12);
         assert!((obs.variance() - point["variance"].as_f64().unwrap()).abs() < 1e-12);
-        let w: f64 = point["components"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|c| c["weight"].as_f64().unwrap())
-            .sum();
+        let w = total_weight(&point["components"]);
         assert!((w - 1.0).abs() < 1e-12);
     }
 

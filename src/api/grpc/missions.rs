@@ -21,9 +21,7 @@ use crate::domain::query::{
 };
 use crate::domain::{Batch, BatchKey, MissionPatch, MissionSpec, Owner};
 use crate::service::events::MissionEvent;
-use crate::service::{
-    CurveInputs, INLINE_QUERY_POINTS, PredictQuery, Promotion, Service, ServiceError,
-};
+use crate::service::{CurveInputs, PredictQuery, Promotion, Service, ServiceError};
 
 /// Whether a WatchModel of `index` reads the model again after `change`:
 /// a new model of that index, or the mission's deletion (whose error
@@ -285,14 +283,7 @@ impl pb::missions_server::Missions for MissionsApi {
             on_extrapolation,
             detail: PointDetail::with_components(r.components),
         };
-        // As REST: a small query of a mission held in memory runs here.
-        let held = (x.len() <= INLINE_QUERY_POINTS)
-            .then(|| self.service.predict_held(&id, &x, query))
-            .flatten();
-        let p = match held {
-            Some(answer) => answer?,
-            None => blocking(&self.service, move |s| s.predict(&id, &x, query)).await?,
-        };
+        let p = crate::api::predict(&self.service, id, x, query).await?;
         Ok(with_extrapolation_metadata(
             &p.extrapolated,
             pb::PredictReply {

@@ -30,7 +30,7 @@ use crate::service::{
     Curve, Ingested, MAX_SAMPLE_PAGE, ModelView, Prediction, Promotion, RiskAnswer, SamplePage,
     Service, ServiceError,
 };
-use crate::service::{CurveInputs, INLINE_QUERY_POINTS, MAX_QUERY_POINTS, PredictQuery};
+use crate::service::{CurveInputs, MAX_QUERY_POINTS, PredictQuery};
 
 type AppState = State<Arc<Service>>;
 
@@ -234,15 +234,7 @@ async fn predict(
         on_extrapolation: r.on_extrapolation,
         detail,
     };
-    // A small query of a mission held in memory costs less than a hand-off
-    // to the blocking pool: it runs here.
-    let held = (x.len() <= INLINE_QUERY_POINTS)
-        .then(|| s.predict_held(&id, &x, query))
-        .flatten();
-    let answer = match held {
-        Some(answer) => answer?,
-        None => blocking(&s, move |s| s.predict(&id, &x, query)).await?,
-    };
+    let answer = crate::api::predict(&s, id, x, query).await?;
     Ok((
         extrapolation_warning("points", &answer.extrapolated),
         Json(answer),
