@@ -16,6 +16,7 @@ mod restore;
 pub mod route_views;
 mod routes;
 mod running;
+mod sample_export;
 pub mod telemetry;
 pub mod trainer;
 pub mod training;
@@ -33,6 +34,7 @@ pub use missions::{DEFAULT_SAMPLE_PAGE, MAX_SAMPLE_PAGE};
 pub use models::ModelStatus;
 pub use queries::{CurveInputs, MAX_QUERY_POINTS, PredictQuery};
 pub use route_views::{RouteAnswer, RouteComparison};
+pub use sample_export::SamplesCsv;
 pub use telemetry::{TelemetryHeader, TelemetryReport, TelemetrySession};
 pub use views::{
     Curve, DomainSummary, ModelView, PointRisk, Prediction, Promotion, QuarantinedRecord,

@@ -73,3 +73,71 @@ async fn acknowledged_samples_survive_a_restart() {
     assert_eq!(v[0]["n_samples"], 25);
     again.stop().await;
 }
+
+#[tokio::test]
+async fn a_missions_samples_stream_as_csv_across_pages() {
+    let dir = fresh_dir("csv-export");
+    let mut app = spawn_app(dir.clone(), false).await;
+    app.create_domain("flat").await;
+    let flat = json!({"pitch_deg": 2.0, "slip": 0.1, "power_w": 20.0});
+    let (status, v) = app
+        .post(
+            "/v1/domains/flat/samples",
+            &json!({"samples": [flat, flat]}),
+        )
+        .await;
+    assert_eq!(status, 200, "{v}");
+    // Samples without slip leave the slip model untrained: this test is of
+    // the export, not of training.
+    let (status, m) = app
+        .post(
+            "/v1/missions",
+            &json!({"name": "long", "sources": ["flat"], "indices": {"slip": {}}}),
+        )
+        .await;
+    assert_eq!(status, 201, "{m}");
+    let id = m["id"].as_str().unwrap().to_string();
+    // More rows than one page of the export holds.
+    let n = travd::service::MAX_SAMPLE_PAGE + 7;
+    let mut csv = String::from("pitch_deg,power_w\n");
+    for i in 0..n {
+        csv.push_str(&format!("{},{}\n", i % 30, 20 + i % 97));
+    }
+    let (status, v) = app
+        .post_csv(&format!("/v1/missions/{id}/samples"), &csv)
+        .await;
+    assert_eq!((status, v["total"].as_u64()), (200, Some(n as u64)), "{v}");
+
+    let export = |query: String| {
+        let url = format!("{}/v1/missions/{id}/samples{query}", app.base);
+        let client = app.client.clone();
+        async move {
+            let r = client
+                .get(url)
+                .header("accept", "text/csv")
+                .send()
+                .await
+                .expect("request");
+            assert_eq!(r.status().as_u16(), 200);
+            r.text().await.expect("text")
+        }
+    };
+    let all = export(String::new()).await;
+    assert_eq!(all.matches("pitch_deg").count(), 1, "one header");
+    let rows = travd::samples::csv::parse_samples(&all).expect("the export parses");
+    assert_eq!(rows.len(), n);
+    for (i, s) in rows.iter().enumerate() {
+        assert_eq!(s.pitch_deg, (i % 30) as f64);
+        assert_eq!(s.power_w, Some((20 + i % 97) as f64));
+    }
+    // After a cursor, the rest of the samples only.
+    let (_, page) = app.get(&format!("/v1/missions/{id}/samples?limit=5")).await;
+    let cursor = page["next"].as_u64().expect("a cursor");
+    let rest = export(format!("?after={cursor}")).await;
+    let rest = travd::samples::csv::parse_samples(&rest).expect("parses");
+    assert_eq!(rest.len(), n - 5);
+    assert_eq!(rest[0].pitch_deg, 5.0);
+    let (status, _) = app.get("/v1/missions/nowhere/samples").await;
+    assert_eq!(status, 404);
+    app.stop().await;
+}

@@ -25,10 +25,9 @@ use crate::api::parse;
 use crate::domain::query::{MAX_POINT_COORDINATES, OnExtrapolation, PointDetail};
 use crate::domain::{Batch, MissionId, Owner, SourceDomain};
 use crate::samples::Index;
-use crate::samples::csv::{CSV_HEADER, write_rows};
 use crate::service::{
-    Curve, Ingested, MAX_SAMPLE_PAGE, ModelView, Prediction, Promotion, RiskAnswer, SamplePage,
-    Service, ServiceError,
+    Curve, Ingested, ModelView, Prediction, Promotion, RiskAnswer, SamplePage, Service,
+    ServiceError,
 };
 use crate::service::{CurveInputs, MAX_QUERY_POINTS, PredictQuery};
 
@@ -120,43 +119,27 @@ async fn get_samples(
             })
         })
         .transpose()?;
-    let limit = q.limit;
-    let first = blocking(&s, {
-        let id = id.clone();
-        let limit = if wants_csv {
-            Some(MAX_SAMPLE_PAGE)
-        } else {
-            limit
-        };
-        move |s| s.mission_samples_page(&id, after, limit)
+    if !wants_csv {
+        let limit = q.limit;
+        let page = blocking(&s, move |s| s.mission_samples_page(&id, after, limit)).await?;
+        return Ok(Json(page).into_response());
+    }
+    let mut chunks = blocking(&s, {
+        let service = Arc::clone(&s);
+        move |_| service.mission_samples_csv(&id, after)
     })
     .await?;
-    if !wants_csv {
-        return Ok(Json(first).into_response());
-    }
     let (tx, rx) = tokio::sync::mpsc::channel::<Result<String, std::io::Error>>(2);
-    tokio::spawn(async move {
-        let mut text = String::from(CSV_HEADER);
-        let mut page = first;
-        loop {
-            text.push_str(&write_rows(&page.samples));
-            if tx.send(Ok(std::mem::take(&mut text))).await.is_err() {
-                return; // the client left
+    tokio::task::spawn_blocking(move || {
+        for chunk in chunks.by_ref() {
+            let chunk = chunk.map_err(|e| {
+                tracing::warn!(error = %e, "CSV sample stream ended early");
+                std::io::Error::other(e.to_string())
+            });
+            let failed = chunk.is_err();
+            if tx.blocking_send(chunk).is_err() || failed {
+                return; // the client left, or the text ended
             }
-            let Some(next) = page.next else { return };
-            let id = id.clone();
-            page = match blocking(&s, move |s| {
-                s.mission_samples_page(&id, Some(next), Some(MAX_SAMPLE_PAGE))
-            })
-            .await
-            {
-                Ok(p) => p,
-                Err(e) => {
-                    tracing::warn!(error = %e.0, "CSV sample stream ended early");
-                    let _ = tx.send(Err(std::io::Error::other(e.0.to_string()))).await;
-                    return;
-                }
-            };
         }
     });
     let body = axum::body::Body::from_stream(tokio_stream::wrappers::ReceiverStream::new(rx));
