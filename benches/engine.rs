@@ -4,7 +4,9 @@
 //! and one point and 10,000 points of a `marginal` model (four sources,
 //! five lambda values each) and of the default
 //! `marginal_open` one, whose every component comes twice (fitted and
-//! grown target noise, method.md §10.2): the service's query path.
+//! grown target noise, method.md §10.2): the service's query path. A
+//! retrain of the default method at 100 to 1,000 target samples shows how
+//! a mission's retrain grows with its samples.
 //!
 //! `cargo bench --bench engine`; docs/benchmarks.md's table was measured with it.
 
@@ -104,6 +106,28 @@ fn learning(c: &mut Criterion) {
     group.finish();
 }
 
+/// A mission's retrain as the service runs it (source models cached): the
+/// default method, four sources, targets of 100 to 1,000 samples on gentle
+/// slopes, whose CV runs over a target basis above 64 (method.md §8.3).
+fn retrain_by_target_size(c: &mut Criterion) {
+    let sources: Vec<SourceModel> = sources().into_iter().step_by(2).collect();
+    let mut group = c.benchmark_group("retrain_marginal_open_4x200");
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(20));
+    let options = LearningOptions {
+        method: RECOMMENDED,
+        ..Default::default()
+    };
+    for n in [100, 400, 1000] {
+        let target = slip_domain(n, -2.0, 8.0, 14.0, n as u64);
+        group.bench_with_input(BenchmarkId::new("n_target", n), &target, |b, target| {
+            b.iter(|| learn(black_box(&sources), target, &options).expect("learns"))
+        });
+    }
+    group.finish();
+}
+
 fn prediction(c: &mut Criterion) {
     let sources = sources();
     let target = slip_domain(30, 0.0, 5.0, 14.0, 7);
@@ -182,6 +206,7 @@ criterion_group!(
     benches,
     reference_fit,
     learning,
+    retrain_by_target_size,
     prediction,
     marginal_prediction
 );

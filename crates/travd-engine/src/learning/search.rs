@@ -17,9 +17,11 @@ use crate::learning::calibrated::{
 };
 use crate::mixture::gaussian_mixture::log_sum_exp;
 use crate::mixture::mstgpr::{MsTgpr, softmax_weights};
-use crate::transfer::cv::{ComponentCv, effective_folds};
+use crate::transfer::cv::ComponentCv;
 #[cfg(any(test, feature = "testing"))]
 use crate::transfer::direct::log_densities_direct;
+use crate::transfer::folds::effective_folds;
+use crate::transfer::low_rank_cv::{EXACT_CV_LIMIT, TargetBasis, target_inducing};
 use crate::transfer::prior::TransferPrior;
 
 /// A source domain's reference model, by name.
@@ -240,8 +242,19 @@ pub fn learn(
     })
     .into_iter()
     .collect::<Result<_>>()?;
+    // Above the limit, every CV runs over a target basis (§8.3).
+    let bases = if target.len() > EXACT_CV_LIMIT {
+        let inducing = target_inducing(target.x());
+        let built = parallel_map(priors.iter().collect(), options.threads, |p| {
+            TargetBasis::new(p, inducing.as_ref(), target.y(), folds).map(Arc::new)
+        });
+        Some(built.into_iter().collect::<Result<Vec<_>>>()?)
+    } else {
+        None
+    };
     let search = Search {
         priors: &priors,
+        bases: bases.as_deref(),
         names: sources.iter().map(|s| s.name.clone()).collect(),
         y_t: target.y(),
         sigmas,
@@ -272,6 +285,7 @@ pub fn learn(
 /// the target outputs, the sigma_T grid and the CV folds.
 struct Search<'a> {
     priors: &'a [TransferPrior],
+    bases: Option<&'a [Arc<TargetBasis>]>,
     names: Vec<String>,
     y_t: &'a [f64],
     sigmas: Vec<f64>,
@@ -299,6 +313,7 @@ impl Search<'_> {
             lambda_candidates(options.lambda_candidates, self.priors.len(), options.seed);
         let best = random_search(
             self.priors,
+            self.bases,
             self.y_t,
             &self.sigmas,
             &candidates,
@@ -319,6 +334,7 @@ impl Search<'_> {
         if options.method == LearningMethod::Refined {
             (lambdas, sigma_t, objective) = refine(
                 self.priors,
+                self.bases,
                 self.y_t,
                 &self.sigmas,
                 self.folds,
@@ -344,7 +360,7 @@ impl Search<'_> {
     fn calibrated(&self) -> Result<Learned> {
         let options = self.options;
         let fit_at = |sigma: f64| -> Result<Option<CalibratedFit>> {
-            let systems = cv_systems(self.priors, self.y_t, sigma, self.folds)?;
+            let systems = cv_systems(self.priors, self.bases, self.y_t, sigma, self.folds)?;
             Ok(calibrated_fit(
                 &systems,
                 options.lambda_threshold,
@@ -396,17 +412,26 @@ impl Search<'_> {
 }
 
 /// Every source's CV system at `sigma` (§8: one eigendecomposition per
-/// source and fold, after which each lambda costs O(n_R n_H)).
+/// source and fold, after which each lambda costs O(n_R n_H); over a
+/// target basis, §8.3, an m x m one and O(n_H m)).
 fn cv_systems(
     priors: &[TransferPrior],
+    bases: Option<&[Arc<TargetBasis>]>,
     y_t: &[f64],
     sigma: f64,
     folds: usize,
 ) -> Result<Vec<ComponentCv>> {
-    priors
-        .iter()
-        .map(|p| ComponentCv::new(p, y_t, sigma, folds))
-        .collect()
+    match bases {
+        Some(bases) => priors
+            .iter()
+            .zip(bases)
+            .map(|(p, b)| ComponentCv::over_basis(p, b, sigma))
+            .collect(),
+        None => priors
+            .iter()
+            .map(|p| ComponentCv::new(p, y_t, sigma, folds))
+            .collect(),
+    }
 }
 
 /// The sigma_T maximising `objective`: the best grid value, then a bounded
@@ -440,6 +465,7 @@ fn best_sigma(
 /// (objective, sigma index, candidate index), ties to the earliest.
 fn random_search(
     priors: &[TransferPrior],
+    bases: Option<&[Arc<TargetBasis>]>,
     y_t: &[f64],
     sigmas: &[f64],
     candidates: &[Vec<f64>],
@@ -459,7 +485,7 @@ fn random_search(
             };
             match options.path {
                 CvPath::Fast => {
-                    let systems = cv_systems(priors, y_t, sigma, folds)?;
+                    let systems = cv_systems(priors, bases, y_t, sigma, folds)?;
                     for (ci, lams) in candidates.iter().enumerate() {
                         let obj = mixture_objective(lams, threshold, |i, l| {
                             Ok(systems[i].log_densities(l))
@@ -497,6 +523,7 @@ fn random_search(
 #[allow(clippy::too_many_arguments)]
 fn refine(
     priors: &[TransferPrior],
+    bases: Option<&[Arc<TargetBasis>]>,
     y_t: &[f64],
     sigmas: &[f64],
     folds: usize,
@@ -505,7 +532,7 @@ fn refine(
     mut sigma_t: f64,
     mut objective: f64,
 ) -> Result<(Vec<f64>, f64, f64)> {
-    let build = |sigma: f64| cv_systems(priors, y_t, sigma, folds);
+    let build = |sigma: f64| cv_systems(priors, bases, y_t, sigma, folds);
     let eval = |systems: &[ComponentCv], lams: &[f64]| {
         mixture_objective(lams, threshold, |i, l| Ok(systems[i].log_densities(l)))
             .unwrap_or(f64::NEG_INFINITY)

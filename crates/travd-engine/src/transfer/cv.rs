@@ -7,40 +7,16 @@
 //! eigendecomposition per (source, sigma_T, fold) make every lambda
 //! candidate O(n_R n_H), exactly (not an approximation).
 
+use std::sync::Arc;
+
 use faer::Mat;
 
-use crate::base::error::{EngineError, Result};
+use crate::base::error::Result;
 use crate::base::normal;
+use crate::transfer::folds::{effective_folds, split};
 use crate::transfer::lambda_family::LambdaFamily;
+use crate::transfer::low_rank_cv::{LowRankFold, TargetBasis};
 use crate::transfer::prior::TransferPrior;
-
-/// Fold of the j-th target point in arrival order: `j mod k` (§5).
-pub fn fold_of(j: usize, k: usize) -> usize {
-    j % k
-}
-
-/// Number of folds actually used for `n` points: k, or leave-one-out when
-/// there are fewer points than folds.
-pub fn effective_folds(n: usize, k: usize) -> Result<usize> {
-    if n < 2 {
-        return Err(EngineError::InvalidParameter {
-            name: "target training set",
-            reason: format!("cross-validation needs at least 2 target samples, got {n}"),
-        });
-    }
-    if k < 2 {
-        return Err(EngineError::InvalidParameter {
-            name: "folds",
-            reason: format!("need at least 2 folds, got {k}"),
-        });
-    }
-    Ok(k.min(n))
-}
-
-/// Training and held-out indices of fold `f`.
-pub fn split(n: usize, k: usize, f: usize) -> (Vec<usize>, Vec<usize>) {
-    (0..n).partition(|&j| fold_of(j, k) != f)
-}
 
 /// One fold's precomputed system for one source and one sigma_T.
 #[derive(Debug, Clone)]
@@ -56,11 +32,19 @@ struct FoldSystem {
     g_hh: Vec<f64>,
 }
 
+/// The folds of a [`ComponentCv`]: exact (§8) or over a target basis
+/// (§8.3).
+#[derive(Debug, Clone)]
+enum Folds {
+    Exact(Vec<FoldSystem>),
+    Basis(Arc<TargetBasis>, Vec<LowRankFold>),
+}
+
 /// Cross-validated densities of one component for any lambda, at a fixed
 /// sigma_T.
 #[derive(Debug, Clone)]
 pub struct ComponentCv {
-    folds: Vec<FoldSystem>,
+    folds: Folds,
     y_t: Vec<f64>,
     mean: f64,
     std: f64,
@@ -106,8 +90,27 @@ impl ComponentCv {
             });
         }
         Ok(Self {
-            folds,
+            folds: Folds::Exact(folds),
             y_t: y_t.to_vec(),
+            mean: norm.mean,
+            std: norm.std,
+            noise_t,
+        })
+    }
+
+    /// The same densities over `basis` (§8.3), for `prior`'s source at
+    /// target noise `sigma_t` (physical): O(m^3) per fold here, O(n_H m)
+    /// per fold and lambda after.
+    pub fn over_basis(
+        prior: &TransferPrior,
+        basis: &Arc<TargetBasis>,
+        sigma_t: f64,
+    ) -> Result<Self> {
+        let norm = prior.source().normalization();
+        let noise_t = prior.normalised_noise(sigma_t);
+        Ok(Self {
+            folds: Folds::Basis(Arc::clone(basis), basis.at_noise(noise_t)?),
+            y_t: Vec::new(),
             mean: norm.mean,
             std: norm.std,
             noise_t,
@@ -117,9 +120,13 @@ impl ComponentCv {
     /// Log predictive density of each target point (physical units) when its
     /// fold is held out, at similarity `lambda`.
     pub fn log_densities(&self, lambda: f64) -> Vec<f64> {
+        let folds = match &self.folds {
+            Folds::Exact(folds) => folds,
+            Folds::Basis(basis, folds) => return basis.log_densities(folds, self.noise_t, lambda),
+        };
         let l2 = lambda * lambda;
         let mut out = vec![0.0; self.y_t.len()];
-        for fold in &self.folds {
+        for fold in folds {
             let scale: Vec<f64> = fold.d.iter().map(|d| 1.0 / (1.0 - l2 * d)).collect();
             let r: Vec<f64> = fold
                 .a

@@ -10,7 +10,7 @@ use crate::base::linalg::{Cholesky, column_sq_norms, mat_t_vec};
 use crate::base::normal;
 use crate::gp::exact::GpModel;
 use crate::kernels::covariance::CovarianceFunction;
-use crate::transfer::cv::{effective_folds, split};
+use crate::transfer::folds::{effective_folds, split};
 use crate::transfer::prior::{TransferPrior, check_lambda, check_sigma_t};
 
 /// The joint covariance

@@ -4,5 +4,7 @@
 pub mod cv;
 #[cfg(any(test, feature = "testing"))]
 pub mod direct;
+pub mod folds;
 pub mod lambda_family;
+pub mod low_rank_cv;
 pub mod prior;

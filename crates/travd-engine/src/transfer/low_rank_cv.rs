@@ -1,0 +1,399 @@
+//! Cross-validated densities of one transfer component over a target
+//! basis (method.md §8.3): the target prior `K - lam^2 G` of §8 seen
+//! through m basis functions of the target inputs, so that each
+//! (source, sigma_T, fold) costs one m x m eigendecomposition and each
+//! lambda O(n_H m), whatever the number of target samples.
+//!
+//! With `phi(x) = L_P^-1 psi(x)` (the sparse sources' basis of §9.1 over
+//! inducing inputs chosen among the target's, `K ~ Phi Phi^T`) and
+//! `G ~ Phi M Phi^T`, the residual `f_T - lam mu_S` is `phi^T w`,
+//! `w ~ N(0, S)`, `S = I - lam^2 M`: Bayesian linear regression whose
+//! training data enter only through `P_R = Phi_R^T Phi_R` and
+//! `Phi_R^T y_R`, `Phi_R^T mu0_R`.
+
+use faer::{Mat, MatRef, Side};
+
+use crate::base::error::{EngineError, Result};
+use crate::base::linalg::{Cholesky, a_b, at_b, mat_t_vec};
+use crate::base::normal;
+use crate::gp::sparse::Basis;
+use crate::hyper::sparse::choose_inducing;
+use crate::kernels::covariance::CovarianceFunction;
+use crate::transfer::folds::{effective_folds, split};
+use crate::transfer::prior::TransferPrior;
+
+/// Inducing inputs of the target basis (every distinct target input when
+/// there are no more).
+pub const TARGET_INDUCING: usize = 64;
+
+/// Target sets with more samples than this are cross-validated over a
+/// basis; up to it, where the basis would hold every target input and save
+/// nothing, exactly (§8).
+pub const EXACT_CV_LIMIT: usize = TARGET_INDUCING;
+
+/// Seed of the inducing inputs' choice: the basis is a function of the
+/// target inputs alone.
+const INDUCING_SEED: u64 = 0x7a11;
+
+/// Below this, `1 - lam^2 d` is taken as this: `d` may exceed 1 by
+/// rounding where a source explains a basis direction entirely.
+const SCALE_FLOOR: f64 = 1e-12;
+
+/// Relative eigenvalue below which a direction of a normal matrix counts
+/// as absent (a pseudo-inverse, not an inverse).
+const PINV_CUTOFF: f64 = 1e-12;
+
+/// The inducing inputs of a target basis for inputs `x_t`.
+pub fn target_inducing(x_t: MatRef<'_, f64>) -> Mat<f64> {
+    choose_inducing(x_t, TARGET_INDUCING, INDUCING_SEED)
+}
+
+/// What one fold keeps for every sigma_T: `P_R = V diag(e) V^T` and the
+/// basis-side vectors rotated by `V^T`.
+#[derive(Debug, Clone)]
+struct BasisFold {
+    held_out: Vec<usize>,
+    e: Vec<f64>,
+    /// `V^T M V`.
+    vmv: Mat<f64>,
+    /// `V^T phi_h`, `V^T M phi_h` per held-out point (m x n_H).
+    v_phi: Mat<f64>,
+    v_mphi: Mat<f64>,
+    /// `V^T t_y`, `V^T t_0`, `V^T M t_y`, `V^T M t_0`, with
+    /// `t_y = Phi_R^T y_R`, `t_0 = Phi_R^T mu0_R`.
+    v_t: [Vec<f64>; 4],
+    /// Per held-out point `phi_h^T t_y`, `phi_h^T t_0`, `phi_h^T M t_y`,
+    /// `phi_h^T M t_0`.
+    phi_t: Vec<[f64; 4]>,
+}
+
+/// One source's target basis with the folds' sufficient statistics:
+/// everything of the low-rank CV that does not depend on sigma_T.
+#[derive(Debug, Clone)]
+pub struct TargetBasis {
+    folds: Vec<BasisFold>,
+    y_t: Vec<f64>,
+    mu0: Vec<f64>,
+    k_diag: Vec<f64>,
+    g_diag: Vec<f64>,
+    mean: f64,
+    std: f64,
+    jitter: f64,
+}
+
+impl TargetBasis {
+    /// The basis of `prior`'s source kernel over `inducing`, for target
+    /// outputs `y_t` (physical) and `k` folds.
+    pub fn new(
+        prior: &TransferPrior,
+        inducing: MatRef<'_, f64>,
+        y_t: &[f64],
+        k: usize,
+    ) -> Result<Self> {
+        let n = y_t.len();
+        let k = effective_folds(n, k)?;
+        let source = prior.source();
+        let kernel = source.kernel();
+        let x_t = prior.x_t();
+        let d = x_t.ncols();
+        let basis = Basis::for_kernel(kernel.kind(), || inducing.to_owned());
+        basis.validate(kernel, d)?;
+        let m = basis.size(d);
+        let chol_p = Cholesky::factor(basis.prior(kernel, 0.0, m).as_ref())?;
+        // Phi^T: m x n_T, one column phi_j per target input.
+        let phi = chol_p.lower_solve(basis.features(kernel, x_t).as_ref());
+        let m_mat = source_block(prior, &basis, &chol_p, x_t)?;
+        let m_phi = a_b(m_mat.as_ref(), phi.as_ref());
+        let norm = source.normalization();
+        let y: Vec<f64> = y_t.iter().map(|&v| norm.forward(v)).collect();
+        let mu0 = prior.mu0();
+        let p_all = a_b(phi.as_ref(), phi.transpose());
+        let mut folds = Vec::with_capacity(k);
+        for f in 0..k {
+            crate::base::cancel::check()?;
+            let (train, held_out) = split(n, k, f);
+            let phi_h = Mat::from_fn(m, held_out.len(), |r, h| phi[(r, held_out[h])]);
+            let mphi_h = Mat::from_fn(m, held_out.len(), |r, h| m_phi[(r, held_out[h])]);
+            let p_h = a_b(phi_h.as_ref(), phi_h.transpose());
+            let p_r = Mat::from_fn(m, m, |a, b| {
+                0.5 * (p_all[(a, b)] - p_h[(a, b)] + p_all[(b, a)] - p_h[(b, a)])
+            });
+            let eig = p_r
+                .self_adjoint_eigen(Side::Lower)
+                .map_err(|_| EngineError::Eigen)?;
+            let v = eig.U().to_owned();
+            let e: Vec<f64> = (0..m).map(|i| eig.S()[i].max(0.0)).collect();
+            let sum_over = |w: &[f64]| -> Vec<f64> {
+                (0..m)
+                    .map(|r| train.iter().map(|&j| phi[(r, j)] * w[j]).sum())
+                    .collect()
+            };
+            let t_y = sum_over(&y);
+            let t_0 = sum_over(mu0);
+            let mt_y = mat_t_vec(m_mat.as_ref(), &t_y);
+            let mt_0 = mat_t_vec(m_mat.as_ref(), &t_0);
+            let rotate = |x: &[f64]| mat_t_vec(v.as_ref(), x);
+            let phi_t = (0..held_out.len())
+                .map(|h| {
+                    let dot = |a: &[f64]| (0..m).map(|r| phi_h[(r, h)] * a[r]).sum::<f64>();
+                    [dot(&t_y), dot(&t_0), dot(&mt_y), dot(&mt_0)]
+                })
+                .collect();
+            folds.push(BasisFold {
+                vmv: symmetric(at_b(v.as_ref(), a_b(m_mat.as_ref(), v.as_ref()).as_ref())),
+                v_phi: at_b(v.as_ref(), phi_h.as_ref()),
+                v_mphi: at_b(v.as_ref(), mphi_h.as_ref()),
+                v_t: [rotate(&t_y), rotate(&t_0), rotate(&mt_y), rotate(&mt_0)],
+                phi_t,
+                e,
+                held_out,
+            });
+        }
+        Ok(Self {
+            folds,
+            y_t: y_t.to_vec(),
+            mu0: mu0.to_vec(),
+            k_diag: kernel.diag(x_t),
+            g_diag: (0..n).map(|j| prior.g()[(j, j)]).collect(),
+            mean: norm.mean,
+            std: norm.std,
+            jitter: chol_p.jitter(),
+        })
+    }
+
+    /// Jitter the basis prior's factorisation needed (0 if none).
+    pub fn jitter(&self) -> f64 {
+        self.jitter
+    }
+
+    /// The folds at target noise `noise_t` (normalised units): per fold one
+    /// m x m eigendecomposition of `D V^T M V D`, `D = diag(sqrt(e / (e +
+    /// s2)))`, whose eigenvectors Q give `F = Q^T D V^T`.
+    pub(crate) fn at_noise(&self, noise_t: f64) -> Result<Vec<LowRankFold>> {
+        self.folds
+            .iter()
+            .map(|fold| {
+                let m = fold.e.len();
+                let scale: Vec<f64> = fold.e.iter().map(|&e| (e / (e + noise_t)).sqrt()).collect();
+                let k_sigma = Mat::from_fn(m, m, |a, b| scale[a] * fold.vmv[(a, b)] * scale[b]);
+                let eig = k_sigma
+                    .self_adjoint_eigen(Side::Lower)
+                    .map_err(|_| EngineError::Eigen)?;
+                let q = eig.U();
+                // F X = Q^T (D (V^T X)).
+                let apply = |x: MatRef<'_, f64>| {
+                    let scaled = Mat::from_fn(m, x.ncols(), |r, c| scale[r] * x[(r, c)]);
+                    at_b(q, scaled.as_ref())
+                };
+                let apply_vec = |x: &[f64]| -> Vec<f64> {
+                    let scaled: Vec<f64> = x.iter().zip(&scale).map(|(a, s)| a * s).collect();
+                    mat_t_vec(q, &scaled)
+                };
+                Ok(LowRankFold {
+                    d: (0..m).map(|i| eig.S()[i]).collect(),
+                    p1: apply(fold.v_phi.as_ref()),
+                    p2: apply(fold.v_mphi.as_ref()),
+                    f_t: [
+                        apply_vec(&fold.v_t[0]),
+                        apply_vec(&fold.v_t[1]),
+                        apply_vec(&fold.v_t[2]),
+                        apply_vec(&fold.v_t[3]),
+                    ],
+                })
+            })
+            .collect()
+    }
+
+    /// Log predictive density of each target point (physical units) when
+    /// its fold is held out, at similarity `lambda`, for `folds` from
+    /// [`Self::at_noise`] at `noise_t`.
+    pub(crate) fn log_densities(
+        &self,
+        folds: &[LowRankFold],
+        noise_t: f64,
+        lambda: f64,
+    ) -> Vec<f64> {
+        let l2 = lambda * lambda;
+        let mut out = vec![0.0; self.y_t.len()];
+        for (basis, fold) in self.folds.iter().zip(folds) {
+            let scale: Vec<f64> = fold
+                .d
+                .iter()
+                .map(|d| 1.0 / (1.0 - l2 * d).max(SCALE_FLOOR))
+                .collect();
+            // F S t, t = t_y - lam t_0, S = I - lam^2 M.
+            let [a1, a0, b1, b0] = &fold.f_t;
+            let fst: Vec<f64> = (0..scale.len())
+                .map(|k| (a1[k] - lambda * a0[k] - l2 * (b1[k] - lambda * b0[k])) * scale[k])
+                .collect();
+            for (h, &j) in basis.held_out.iter().enumerate() {
+                let [e1, e0, f1, f0] = basis.phi_t[h];
+                let mut quad_mean = 0.0;
+                let mut quad_var = 0.0;
+                for k in 0..scale.len() {
+                    let c = fold.p1[(k, h)] - l2 * fold.p2[(k, h)];
+                    quad_mean += c * fst[k];
+                    quad_var += c * c * scale[k];
+                }
+                let phi_st = e1 - lambda * e0 - l2 * (f1 - lambda * f0);
+                let m = lambda * self.mu0[j] + (phi_st - quad_mean) / noise_t;
+                let v =
+                    (self.k_diag[j] - l2 * self.g_diag[j] + noise_t - quad_var).max(noise_t * 1e-6);
+                out[j] = normal::log_density(
+                    self.y_t[j],
+                    self.mean + self.std * m,
+                    self.std * self.std * v,
+                );
+            }
+        }
+        out
+    }
+}
+
+/// One fold at one sigma_T (see [`TargetBasis::at_noise`]).
+#[derive(Debug, Clone)]
+pub(crate) struct LowRankFold {
+    d: Vec<f64>,
+    /// `F phi_h`, `F M phi_h` (m x n_H).
+    p1: Mat<f64>,
+    p2: Mat<f64>,
+    /// `F t_y`, `F t_0`, `F M t_y`, `F M t_0`.
+    f_t: [Vec<f64>; 4],
+}
+
+/// `M` with `G(x, x') ~ phi(x)^T M phi(x')`: the least-squares fit
+/// `M = Phi_F^+ G_FF Phi_F^+T` on a fitting set F of twice the basis size
+/// chosen among the target inputs, `G_FF` the covariance the source
+/// explains there (exact, §8/§9).
+fn source_block(
+    prior: &TransferPrior,
+    basis: &Basis,
+    chol_p: &Cholesky,
+    x_t: MatRef<'_, f64>,
+) -> Result<Mat<f64>> {
+    let source = prior.source();
+    let m = basis.size(x_t.ncols());
+    let fit = choose_inducing(x_t, 2 * m, INDUCING_SEED.wrapping_add(1));
+    let v_f = source.project(source.basis_features(fit.as_ref()).as_ref());
+    let g_ff = at_b(v_f.as_ref(), v_f.as_ref());
+    // A = Phi_F^T (m x |F|); Phi_F^+ = (A A^T)^+ A.
+    let a = chol_p.lower_solve(basis.features(source.kernel(), fit.as_ref()).as_ref());
+    let normal = symmetric(a_b(a.as_ref(), a.transpose()));
+    let eig = normal
+        .self_adjoint_eigen(Side::Lower)
+        .map_err(|_| EngineError::Eigen)?;
+    let top = (0..m).map(|i| eig.S()[i]).fold(0.0f64, f64::max);
+    let inv: Vec<f64> = (0..m)
+        .map(|i| {
+            let s = eig.S()[i];
+            if s > PINV_CUTOFF * top { 1.0 / s } else { 0.0 }
+        })
+        .collect();
+    let u = eig.U();
+    let ut_a = at_b(u, a.as_ref());
+    let scaled = Mat::from_fn(m, ut_a.ncols(), |r, c| inv[r] * ut_a[(r, c)]);
+    let pinv = a_b(u, scaled.as_ref());
+    let y = a_b(pinv.as_ref(), g_ff.as_ref());
+    Ok(symmetric(a_b(y.as_ref(), pinv.transpose())))
+}
+
+/// `(X + X^T) / 2`, against rounding.
+fn symmetric(x: Mat<f64>) -> Mat<f64> {
+    Mat::from_fn(x.nrows(), x.ncols(), |a, b| 0.5 * (x[(a, b)] + x[(b, a)]))
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use super::*;
+    use crate::base::data::Dataset;
+    use crate::base::rng::SeededRng;
+    use crate::hyper::fit::fit_gpr;
+    use crate::hyper::options::FitOptions;
+    use crate::kernels::kernel::KernelKind;
+    use crate::transfer::cv::ComponentCv;
+
+    /// A sigmoid slip curve sampled on `[lo, hi)` with noise.
+    fn curve(rng: &mut SeededRng, n: usize, lo: f64, hi: f64, mid: f64) -> Dataset {
+        let rows: Vec<Vec<f64>> = (0..n).map(|_| vec![rng.uniform_in(lo, hi)]).collect();
+        let y: Vec<f64> = rows
+            .iter()
+            .map(|r| 1.0 / (1.0 + (-(r[0] - mid) / 3.0).exp()) + 0.04 * rng.normal())
+            .collect();
+        Dataset::new(&rows, &y).expect("valid")
+    }
+
+    fn prior(kind: KernelKind, target: &Dataset, seed: u64) -> TransferPrior {
+        let mut rng = SeededRng::new(seed);
+        let source = curve(&mut rng, 150, 0.0, 28.0, 13.0);
+        let (model, _) = fit_gpr(source, kind, &FitOptions::default()).expect("fits");
+        TransferPrior::new(Arc::new(model), target.x()).expect("prior")
+    }
+
+    fn largest_gap(a: &[f64], b: &[f64]) -> f64 {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    }
+
+    /// With no more distinct target inputs than inducing inputs the basis
+    /// spans the target's covariance: the densities are the exact ones (to
+    /// the rounding of an ill-conditioned `K_UU`).
+    #[test]
+    fn a_basis_on_every_target_input_gives_the_exact_densities() {
+        let mut rng = SeededRng::new(3);
+        let target = curve(&mut rng, 40, 0.0, 6.0, 14.0);
+        let prior = prior(KernelKind::SquaredExponential, &target, 5);
+        let inducing = target_inducing(target.x());
+        assert_eq!(inducing.nrows(), 40);
+        let basis =
+            Arc::new(TargetBasis::new(&prior, inducing.as_ref(), target.y(), 5).expect("basis"));
+        for sigma in [0.02, 0.05, 0.2] {
+            let exact = ComponentCv::new(&prior, target.y(), sigma, 5).expect("exact");
+            let low = ComponentCv::over_basis(&prior, &basis, sigma).expect("basis");
+            for lambda in [-0.5, 0.0, 0.6, 0.9, 0.99] {
+                let (a, b) = (exact.log_densities(lambda), low.log_densities(lambda));
+                let gap = largest_gap(&a, &b);
+                assert!(gap < 1e-5, "sigma {sigma} lambda {lambda}: {gap}");
+            }
+        }
+    }
+
+    /// Many samples of a smooth curve over 64 inducing inputs, under each
+    /// kernel family: every point's CV log density within 1e-5 of the
+    /// exact one, and the sums, which choose lambda and sigma_T, within
+    /// 0.1%.
+    #[test]
+    fn many_samples_over_the_basis_match_the_exact_densities() {
+        for (kind, seed) in [
+            (KernelKind::SquaredExponential, 7),
+            (KernelKind::LinearSe, 8),
+            (KernelKind::Linear, 9),
+        ] {
+            let mut rng = SeededRng::new(seed);
+            let target = curve(&mut rng, 400, -2.0, 8.0, 14.0);
+            let prior = prior(kind, &target, seed + 10);
+            let inducing = target_inducing(target.x());
+            assert_eq!(inducing.nrows(), TARGET_INDUCING);
+            let basis = Arc::new(
+                TargetBasis::new(&prior, inducing.as_ref(), target.y(), 5).expect("basis"),
+            );
+            for sigma in [0.03, 0.1] {
+                let exact = ComponentCv::new(&prior, target.y(), sigma, 5).expect("exact");
+                let low = ComponentCv::over_basis(&prior, &basis, sigma).expect("basis");
+                for lambda in [0.0, 0.8, 0.97] {
+                    let (a, b) = (exact.log_densities(lambda), low.log_densities(lambda));
+                    let gap = largest_gap(&a, &b);
+                    assert!(gap < 1e-5, "{kind:?} sigma {sigma} lambda {lambda}: {gap}");
+                    let (sa, sb): (f64, f64) = (a.iter().sum(), b.iter().sum());
+                    assert!(
+                        (sa - sb).abs() <= 1e-3 * sa.abs(),
+                        "{kind:?} sigma {sigma} lambda {lambda}: {sa} vs {sb}"
+                    );
+                }
+            }
+        }
+    }
+}
