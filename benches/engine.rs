@@ -5,7 +5,7 @@
 //! five lambda values each) and of the default
 //! `marginal_open` one, whose every component comes twice (fitted and
 //! grown target noise, method.md §10.2): the service's query path. A
-//! retrain of the default method at 100 to 1,000 target samples shows how
+//! retrain of the default method at 100 to 10,000 target samples shows how
 //! a mission's retrain grows with its samples.
 //!
 //! `cargo bench --bench engine`; docs/benchmarks.md's table was measured with it.
@@ -107,7 +107,7 @@ fn learning(c: &mut Criterion) {
 }
 
 /// A mission's retrain as the service runs it (source models cached): the
-/// default method, four sources, targets of 100 to 1,000 samples on gentle
+/// default method, four sources, targets of 100 to 10,000 samples on gentle
 /// slopes, whose CV runs over a target basis above 64 (method.md §8.3).
 fn retrain_by_target_size(c: &mut Criterion) {
     let sources: Vec<SourceModel> = sources().into_iter().step_by(2).collect();
@@ -119,7 +119,7 @@ fn retrain_by_target_size(c: &mut Criterion) {
         method: RECOMMENDED,
         ..Default::default()
     };
-    for n in [100, 400, 1000] {
+    for n in [100, 400, 2000, 10_000] {
         let target = slip_domain(n, -2.0, 8.0, 14.0, n as u64);
         group.bench_with_input(BenchmarkId::new("n_target", n), &target, |b, target| {
             b.iter(|| learn(black_box(&sources), target, &options).expect("learns"))

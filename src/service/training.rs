@@ -144,10 +144,11 @@ fn model_rows(
 }
 
 /// Most target samples a mission model is conditioned on by default: the
-/// most recent ones. The transfer GP costs O(n^3) in them, and a rover
-/// streaming for hours would otherwise make every retrain slower than the
-/// last; the newest samples describe the terrain being driven.
-pub const MAX_TARGET_SAMPLES: usize = 400;
+/// most recent ones. Above 64 samples a retrain works over a basis of the
+/// target's inputs (method.md §8.3, §8.4), in time and memory linear in
+/// the samples; this bounds both (about 6 s and 250 MB a retrain at the
+/// default, docs/benchmarks.md).
+pub const MAX_TARGET_SAMPLES: usize = 10_000;
 
 /// What a retrain sees of a mission's samples: only the most recent ones,
 /// read without touching the rest, and how many are stored in all.

@@ -33,7 +33,9 @@ fn target_marginal_is_the_schur_complement_of_the_joint() {
     let norm = source.normalization();
     let y_s = Mat::from_fn(ns, 1, |i, _| norm.forward(source_data.y()[i]));
     let w = lu.solve(&y_s);
-    let b = prior.b_matrix(lambda, noise_t);
+    let b = prior
+        .b_matrix(lambda, noise_t)
+        .expect("a small target is held exactly");
     for i in 0..nt {
         let mean_direct: f64 = (0..ns).map(|k| c_st[(k, i)] * w[(k, 0)]).sum();
         assert_close(
@@ -95,8 +97,18 @@ fn streamed_target_sample_extends_the_prior_exactly() {
             .flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)]))
             .collect::<Vec<_>>()
     };
-    assert_close("G", &flat(grown.g()), &flat(rebuilt.g()), 1e-12);
-    assert_close("K_TT", &flat(grown.k_tt()), &flat(rebuilt.k_tt()), 1e-12);
+    assert_close(
+        "G",
+        &flat(grown.g().unwrap()),
+        &flat(rebuilt.g().unwrap()),
+        1e-12,
+    );
+    assert_close(
+        "K_TT",
+        &flat(grown.k_tt().unwrap()),
+        &flat(rebuilt.k_tt().unwrap()),
+        1e-12,
+    );
     let x = query();
     let a = grown
         .condition(0.8, 0.05, target.y())

@@ -17,11 +17,12 @@ use crate::learning::calibrated::{
 };
 use crate::mixture::gaussian_mixture::log_sum_exp;
 use crate::mixture::mstgpr::{MsTgpr, softmax_weights};
+use crate::transfer::basis_form::target_inducing;
 use crate::transfer::cv::ComponentCv;
 #[cfg(any(test, feature = "testing"))]
 use crate::transfer::direct::log_densities_direct;
 use crate::transfer::folds::effective_folds;
-use crate::transfer::low_rank_cv::{EXACT_CV_LIMIT, TargetBasis, target_inducing};
+use crate::transfer::low_rank_cv::{EXACT_CV_LIMIT, TargetBasis};
 use crate::transfer::prior::TransferPrior;
 
 /// A source domain's reference model, by name.

@@ -17,8 +17,9 @@ use crate::base::simd::{MulAdd, Vectorizable, dot, dot4, vectorized};
 use crate::gp::exact::GpModel;
 use crate::gp::noise_growth::NoiseGrowth;
 use crate::kernels::point_basis::PointBasis;
+use crate::transfer::basis_form::BasisForm;
 use crate::transfer::lambda_family::LambdaFamily;
-use crate::transfer::prior::{TransferGpr, TransferPrior};
+use crate::transfer::prior::{Solution, TransferGpr, TransferPrior};
 
 /// A dense matrix stored by rows, for the dot products of the query path.
 #[derive(Debug, Clone)]
@@ -128,7 +129,8 @@ struct SourceQuery {
     source: Arc<GpModel>,
     /// `psi(.)`, the source posterior's basis.
     basis: PointBasis,
-    /// `K(X_T, .)` under the source's kernel.
+    /// `K(X_T, .)` under the source's kernel, or the target basis
+    /// `psi(.)` of a target held in one (§8.4).
     target_kernel: PointBasis,
     /// The source's noise growth and the target inputs' box (§10.2).
     noise_growth: NoiseGrowth,
@@ -145,10 +147,21 @@ struct SourceQuery {
 struct GroupQuery {
     source: usize,
     /// `W` (n_T x n_T), rows padded with zeros to a multiple of [`LANES`].
+    /// Over a basis (§8.4), `[T^(1/2); W^T; I] L_P^-1` ((2m + r) x m),
+    /// applied to `psi(x)`.
     whitening: Rows,
     /// `W V_T^T` in the factor's directions: `W (R psi(X_T))^T`
-    /// (padded the same way, n_T x r).
+    /// (padded the same way, n_T x r). Over a basis, `[T^(1/2) N; W^T N;
+    /// N]`.
     target: Rows,
+}
+
+/// What the components of a group share beyond their [`GroupQuery`].
+#[derive(Debug, Clone)]
+enum GroupFamily {
+    Exact(LambdaFamily),
+    /// The basis size m (§8.4).
+    Basis(usize),
 }
 
 /// One component's query data in its group's coordinates.
@@ -216,7 +229,7 @@ impl Predictor {
         grown_noise: bool,
     ) -> Result<Self> {
         let mut sources: Vec<SourceQuery> = Vec::new();
-        let mut groups: Vec<(GroupQuery, f64, LambdaFamily)> = Vec::new();
+        let mut groups: Vec<(GroupQuery, f64, GroupFamily)> = Vec::new();
         let mut parts = Vec::new();
         for gpr in components {
             let prior = gpr.prior();
@@ -226,7 +239,10 @@ impl Predictor {
                 None => {
                     sources.push(SourceQuery {
                         basis: model.point_basis(),
-                        target_kernel: PointBasis::kernel_against(model.kernel(), prior.x_t()),
+                        target_kernel: match prior.basis_form() {
+                            Some(form) => form.point_basis(model),
+                            None => PointBasis::kernel_against(model.kernel(), prior.x_t()),
+                        },
                         noise_growth: model.noise_growth().clone(),
                         noise_box: prior.noise_box(),
                         factor: Rows::stacked(
@@ -240,23 +256,29 @@ impl Predictor {
             };
             // B = K_TT - lam^2 G + (s2_T + jitter) I: the group's C holds
             // the whole diagonal shift, so the family reproduces B exactly.
-            let shift = gpr.normalised_noise() + gpr.b_factor().jitter();
+            let shift = match gpr.solution() {
+                Solution::Exact { chol_b, .. } => gpr.normalised_noise() + chol_b.jitter(),
+                Solution::Basis { .. } => gpr.normalised_noise(),
+            };
             let group = match groups
                 .iter()
                 .position(|(g, s, _)| g.source == source && s.to_bits() == shift.to_bits())
             {
                 Some(at) => at,
                 None => {
-                    groups.push(group_query(prior, source, shift)?);
+                    groups.push(match (gpr.solution(), prior.basis_form()) {
+                        (Solution::Basis { t_half, w, .. }, Some(form)) => {
+                            basis_group_query(form, t_half.as_ref(), w.as_ref(), source, shift)
+                        }
+                        _ => group_query(prior, source, shift)?,
+                    });
                     groups.len() - 1
                 }
             };
-            let family = &groups[group].2;
             let n_pad = groups[group].0.whitening.rows();
             let l2 = gpr.lambda() * gpr.lambda();
-            let mut eta = family.coordinates(gpr.beta());
+            let (mut eta, mut scale) = coordinates(&groups[group].2, gpr, l2)?;
             eta.resize(n_pad, 0.0);
-            let mut scale: Vec<f64> = family.d().iter().map(|d| 1.0 / (1.0 - l2 * d)).collect();
             scale.resize(n_pad, 0.0);
             parts.push(ComponentQuery {
                 group,
@@ -369,19 +391,94 @@ impl Vectorizable for PredictBody<'_> {
     }
 }
 
+/// A component's `eta` and `scale` in its group's coordinates.
+fn coordinates(family: &GroupFamily, gpr: &TransferGpr, l2: f64) -> Result<(Vec<f64>, Vec<f64>)> {
+    Ok(match (family, gpr.solution()) {
+        (GroupFamily::Exact(family), Solution::Exact { beta, .. }) => (
+            family.coordinates(beta),
+            family.d().iter().map(|d| 1.0 / (1.0 - l2 * d)).collect(),
+        ),
+        (
+            GroupFamily::Basis(m),
+            Solution::Basis {
+                scale, h, eta_mid, ..
+            },
+        ) => {
+            // g = [T^(1/2) s; W^T s; s]: eta = [0; c o Q^T N^T h; h],
+            // scale = [1; c; 0] (§8.4).
+            let mut eta = vec![0.0; *m];
+            eta.extend_from_slice(eta_mid);
+            eta.extend_from_slice(h);
+            let mut weights = vec![1.0; *m];
+            weights.extend_from_slice(scale);
+            weights.resize(2 * m + scale.len(), 0.0);
+            (eta, weights)
+        }
+        _ => {
+            return Err(crate::base::error::EngineError::InvalidParameter {
+                name: "transfer component",
+                reason: "grouped with components of another form".into(),
+            });
+        }
+    })
+}
+
+/// The group of a target held in a basis (§8.4): `g = [T^(1/2) s; W^T
+/// s; s]`, `s = phi - lam^2 N V_*`, from `a = [T^(1/2); W^T; I] phi`,
+/// `phi = L_P^-1 psi(x)`, and `b = [T^(1/2) N; W^T N; N] V_*`.
+fn basis_group_query(
+    form: &BasisForm,
+    t_half: MatRef<'_, f64>,
+    w: MatRef<'_, f64>,
+    source: usize,
+    shift: f64,
+) -> (GroupQuery, f64, GroupFamily) {
+    let m = form.size();
+    let r = w.ncols();
+    let rows = 2 * m + r;
+    let n_pad = rows.div_ceil(LANES) * LANES;
+    let stacked = |x: MatRef<'_, f64>| {
+        let (top, mid) = (a_b(t_half, x), a_b(w.transpose(), x));
+        Mat::from_fn(n_pad, x.ncols(), |i, j| {
+            if i < m {
+                top[(i, j)]
+            } else if i < m + r {
+                mid[(i - m, j)]
+            } else if i < rows {
+                x[(i - m - r, j)]
+            } else {
+                0.0
+            }
+        })
+    };
+    let identity = Mat::from_fn(m, m, |i, j| f64::from(u8::from(i == j)));
+    let whitening = form.times_lower_inverse(stacked(identity.as_ref()).as_ref());
+    let group = GroupQuery {
+        source,
+        whitening: Rows::of(whitening.as_ref()),
+        target: Rows::of(stacked(form.n()).as_ref()),
+    };
+    (group, shift, GroupFamily::Basis(m))
+}
+
 /// A group's query data and its family, for the source at `source` and
 /// the diagonal `shift` of its components' `B`.
 fn group_query(
     prior: &TransferPrior,
     source: usize,
     shift: f64,
-) -> Result<(GroupQuery, f64, LambdaFamily)> {
-    let k_tt = prior.k_tt();
+) -> Result<(GroupQuery, f64, GroupFamily)> {
+    let (Some(k_tt), Some(g)) = (prior.k_tt(), prior.g()) else {
+        return Err(crate::base::error::EngineError::InvalidParameter {
+            name: "transfer component",
+            reason: "a target held in a basis has no exact family".into(),
+        });
+    };
     let n_t = k_tt.nrows();
     let c = Mat::from_fn(n_t, n_t, |i, j| {
         k_tt[(i, j)] + if i == j { shift } else { 0.0 }
     });
-    let family = LambdaFamily::new(c.as_ref(), prior.g())?;
+    let family = LambdaFamily::new(c.as_ref(), g)?;
     let model = prior.source();
     let factor = model.query_factor()?;
     let v_t = a_b(factor.as_ref(), model.basis_features(prior.x_t()).as_ref());
@@ -400,7 +497,7 @@ fn group_query(
         whitening: Rows::of(padded(w).as_ref()),
         target: Rows::of(padded(target).as_ref()),
     };
-    Ok((group, shift, family))
+    Ok((group, shift, GroupFamily::Exact(family)))
 }
 
 impl SourceQuery {
@@ -562,5 +659,54 @@ mod tests {
             "the grown noise differs outside the target's inputs"
         );
         eprintln!("directions kept (n, r): {rows:?}");
+    }
+
+    /// Over a target basis (§8.4) the query path still gives each
+    /// component's own prediction to rounding, with one group per source
+    /// and target noise.
+    #[test]
+    fn over_a_target_basis_the_query_path_equals_each_components_prediction() {
+        let target = slip(450, -2.0, 8.0, 14.0, 8);
+        let mut gprs = Vec::new();
+        for (i, kind) in [KernelKind::SquaredExponential, KernelKind::LinearSe]
+            .into_iter()
+            .enumerate()
+        {
+            let data = slip(200, 0.0, 28.0, 10.0 + 3.0 * i as f64, 200 + i as u64);
+            let (model, _) = fit_gpr(data, kind, &FitOptions::default()).expect("fits");
+            let prior = TransferPrior::new(Arc::new(model), target.x()).expect("prior");
+            assert!(prior.basis_form().is_some());
+            for (lambda, sigma) in [(0.0, 0.05), (0.8, 0.05), (0.95, 0.05), (0.9, 0.1)] {
+                gprs.push(
+                    prior
+                        .condition(lambda, sigma, target.y())
+                        .expect("conditions"),
+                );
+            }
+        }
+        let predictor = Predictor::new(&gprs, false).expect("builds");
+        assert_eq!(predictor.groups.len(), 4, "(source, noise) pairs");
+        let x = Mat::from_fn(41, 1, |i, _| -20.0 + 1.5 * i as f64);
+        let fast = predictor.predict(x.as_ref());
+        let k = predictor.len();
+        for (c, gpr) in gprs.iter().enumerate() {
+            let want = gpr.predict(x.as_ref()).expect("predicts");
+            for i in 0..x.nrows() {
+                let at = i * k + c;
+                let scale = want.latent_variance[i].max(1e-6);
+                assert!(
+                    (fast.mean[at] - want.mean[i]).abs() < 1e-8,
+                    "component {c} mean at {i}: {} vs {}",
+                    fast.mean[at],
+                    want.mean[i]
+                );
+                assert!(
+                    (fast.latent_variance[at] - want.latent_variance[i]).abs() < 1e-8 * scale,
+                    "component {c} latent variance at {i}: {} vs {}",
+                    fast.latent_variance[at],
+                    want.latent_variance[i]
+                );
+            }
+        }
     }
 }

@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use faer::Mat;
 
-use crate::base::error::Result;
+use crate::base::error::{EngineError, Result};
 use crate::base::normal;
 use crate::transfer::folds::{effective_folds, split};
 use crate::transfer::lambda_family::LambdaFamily;
@@ -60,7 +60,13 @@ impl ComponentCv {
         let norm = prior.source().normalization();
         let noise_t = prior.normalised_noise(sigma_t);
         let y: Vec<f64> = y_t.iter().map(|&v| norm.forward(v)).collect();
-        let (k_tt, g, mu0) = (prior.k_tt(), prior.g(), prior.mu0());
+        let (Some(k_tt), Some(g)) = (prior.k_tt(), prior.g()) else {
+            return Err(EngineError::InvalidParameter {
+                name: "target",
+                reason: "held in a basis: cross-validate it over the basis".into(),
+            });
+        };
+        let mu0 = prior.mu0();
         let mut folds = Vec::with_capacity(k);
         for f in 0..k {
             crate::base::cancel::check()?;

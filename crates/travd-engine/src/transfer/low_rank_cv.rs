@@ -14,39 +14,16 @@
 use faer::{Mat, MatRef, Side};
 
 use crate::base::error::{EngineError, Result};
-use crate::base::linalg::{Cholesky, a_b, at_b, mat_t_vec};
+use crate::base::linalg::{a_b, at_b, mat_t_vec};
 use crate::base::normal;
-use crate::gp::sparse::Basis;
-use crate::hyper::sparse::choose_inducing;
-use crate::kernels::covariance::CovarianceFunction;
+use crate::transfer::basis_form::{BasisForm, TARGET_INDUCING, symmetric};
 use crate::transfer::folds::{effective_folds, split};
-use crate::transfer::prior::TransferPrior;
-
-/// Inducing inputs of the target basis (every distinct target input when
-/// there are no more).
-pub const TARGET_INDUCING: usize = 64;
+use crate::transfer::prior::{SCALE_FLOOR, TransferPrior};
 
 /// Target sets with more samples than this are cross-validated over a
 /// basis; up to it, where the basis would hold every target input and save
 /// nothing, exactly (§8).
 pub const EXACT_CV_LIMIT: usize = TARGET_INDUCING;
-
-/// Seed of the inducing inputs' choice: the basis is a function of the
-/// target inputs alone.
-const INDUCING_SEED: u64 = 0x7a11;
-
-/// Below this, `1 - lam^2 d` is taken as this: `d` may exceed 1 by
-/// rounding where a source explains a basis direction entirely.
-const SCALE_FLOOR: f64 = 1e-12;
-
-/// Relative eigenvalue below which a direction of a normal matrix counts
-/// as absent (a pseudo-inverse, not an inverse).
-const PINV_CUTOFF: f64 = 1e-12;
-
-/// The inducing inputs of a target basis for inputs `x_t`.
-pub fn target_inducing(x_t: MatRef<'_, f64>) -> Mat<f64> {
-    choose_inducing(x_t, TARGET_INDUCING, INDUCING_SEED)
-}
 
 /// What one fold keeps for every sigma_T: `P_R = V diag(e) V^T` and the
 /// basis-side vectors rotated by `V^T`.
@@ -93,17 +70,19 @@ impl TargetBasis {
         let n = y_t.len();
         let k = effective_folds(n, k)?;
         let source = prior.source();
-        let kernel = source.kernel();
-        let x_t = prior.x_t();
-        let d = x_t.ncols();
-        let basis = Basis::for_kernel(kernel.kind(), || inducing.to_owned());
-        basis.validate(kernel, d)?;
-        let m = basis.size(d);
-        let chol_p = Cholesky::factor(basis.prior(kernel, 0.0, m).as_ref())?;
+        let built;
+        let form = match prior.basis_form() {
+            Some(form) => form.as_ref(),
+            None => {
+                built = BasisForm::new(source, prior.x_t(), inducing, prior.g_diag())?;
+                &built
+            }
+        };
+        let m = form.size();
         // Phi^T: m x n_T, one column phi_j per target input.
-        let phi = chol_p.lower_solve(basis.features(kernel, x_t).as_ref());
-        let m_mat = source_block(prior, &basis, &chol_p, x_t)?;
-        let m_phi = a_b(m_mat.as_ref(), phi.as_ref());
+        let phi = form.phi();
+        let m_mat = form.m().to_owned();
+        let m_phi = a_b(m_mat.as_ref(), phi);
         let norm = source.normalization();
         let y: Vec<f64> = y_t.iter().map(|&v| norm.forward(v)).collect();
         let mu0 = prior.mu0();
@@ -153,11 +132,11 @@ impl TargetBasis {
             folds,
             y_t: y_t.to_vec(),
             mu0: mu0.to_vec(),
-            k_diag: kernel.diag(x_t),
-            g_diag: (0..n).map(|j| prior.g()[(j, j)]).collect(),
+            k_diag: form.k_diag().to_vec(),
+            g_diag: form.g_diag().to_vec(),
             mean: norm.mean,
             std: norm.std,
-            jitter: chol_p.jitter(),
+            jitter: form.jitter(),
         })
     }
 
@@ -261,47 +240,6 @@ pub(crate) struct LowRankFold {
     f_t: [Vec<f64>; 4],
 }
 
-/// `M` with `G(x, x') ~ phi(x)^T M phi(x')`: the least-squares fit
-/// `M = Phi_F^+ G_FF Phi_F^+T` on a fitting set F of twice the basis size
-/// chosen among the target inputs, `G_FF` the covariance the source
-/// explains there (exact, §8/§9).
-fn source_block(
-    prior: &TransferPrior,
-    basis: &Basis,
-    chol_p: &Cholesky,
-    x_t: MatRef<'_, f64>,
-) -> Result<Mat<f64>> {
-    let source = prior.source();
-    let m = basis.size(x_t.ncols());
-    let fit = choose_inducing(x_t, 2 * m, INDUCING_SEED.wrapping_add(1));
-    let v_f = source.project(source.basis_features(fit.as_ref()).as_ref());
-    let g_ff = at_b(v_f.as_ref(), v_f.as_ref());
-    // A = Phi_F^T (m x |F|); Phi_F^+ = (A A^T)^+ A.
-    let a = chol_p.lower_solve(basis.features(source.kernel(), fit.as_ref()).as_ref());
-    let normal = symmetric(a_b(a.as_ref(), a.transpose()));
-    let eig = normal
-        .self_adjoint_eigen(Side::Lower)
-        .map_err(|_| EngineError::Eigen)?;
-    let top = (0..m).map(|i| eig.S()[i]).fold(0.0f64, f64::max);
-    let inv: Vec<f64> = (0..m)
-        .map(|i| {
-            let s = eig.S()[i];
-            if s > PINV_CUTOFF * top { 1.0 / s } else { 0.0 }
-        })
-        .collect();
-    let u = eig.U();
-    let ut_a = at_b(u, a.as_ref());
-    let scaled = Mat::from_fn(m, ut_a.ncols(), |r, c| inv[r] * ut_a[(r, c)]);
-    let pinv = a_b(u, scaled.as_ref());
-    let y = a_b(pinv.as_ref(), g_ff.as_ref());
-    Ok(symmetric(a_b(y.as_ref(), pinv.transpose())))
-}
-
-/// `(X + X^T) / 2`, against rounding.
-fn symmetric(x: Mat<f64>) -> Mat<f64> {
-    Mat::from_fn(x.nrows(), x.ncols(), |a, b| 0.5 * (x[(a, b)] + x[(b, a)]))
-}
-
 #[cfg(test)]
 mod tests {
     use std::sync::Arc;
@@ -312,6 +250,7 @@ mod tests {
     use crate::hyper::fit::fit_gpr;
     use crate::hyper::options::FitOptions;
     use crate::kernels::kernel::KernelKind;
+    use crate::transfer::basis_form::target_inducing;
     use crate::transfer::cv::ComponentCv;
 
     /// A sigmoid slip curve sampled on `[lo, hi)` with noise.

@@ -2,7 +2,9 @@
 //! the fast path of §8 through the source posterior: the source is
 //! conditioned on once, so each (lambda, sigma_T) candidate costs one
 //! n_T x n_T factorisation. The source enters only through its posterior
-//! mean and `V_Z` (exact, or sparse as in §9), never its raw samples.
+//! mean and `V_Z` (exact, or sparse as in §9), never its raw samples. A
+//! target of more than [`EXACT_TARGET_LIMIT`] samples is held in a basis
+//! of its inputs instead (§8.4), at O(n_T m^2) and no n_T x n_T matrix.
 
 use std::sync::Arc;
 
@@ -10,10 +12,20 @@ use faer::{Mat, MatRef};
 
 use crate::base::data::validate_queries;
 use crate::base::error::{EngineError, Result, ensure_finite};
-use crate::base::linalg::{Cholesky, at_b, column_sq_norms, mat_t_vec};
+use crate::base::linalg::{Cholesky, a_b, at_b, column_sq_norms, mat_t_vec};
 use crate::gp::exact::GpModel;
 use crate::gp::joint::JointGaussian;
 use crate::kernels::covariance::CovarianceFunction;
+use crate::transfer::basis_form::{BasisForm, TARGET_INDUCING, target_inducing};
+
+/// Targets of more samples than this are conditioned over a basis of
+/// their inputs (§8.4); up to it, where the basis would hold every target
+/// input and save nothing, exactly.
+pub const EXACT_TARGET_LIMIT: usize = TARGET_INDUCING;
+
+/// Below this, `1 - lam^2 d` is taken as this: `d` may exceed 1 by
+/// rounding where a source explains a basis direction entirely.
+pub(crate) const SCALE_FLOOR: f64 = 1e-12;
 
 /// Checks lambda is in [-1, 1] (method.md §3).
 pub fn check_lambda(lambda: f64) -> Result<()> {
@@ -34,36 +46,99 @@ pub fn check_sigma_t(sigma_t: f64) -> Result<()> {
     Ok(())
 }
 
+/// How the target's covariance is held: its n_T x n_T blocks (§8), or
+/// a basis of its inputs (§8.4).
+#[derive(Debug, Clone)]
+enum TargetForm {
+    Exact {
+        v_t: Mat<f64>,
+        g: Mat<f64>,
+        k_tt: Mat<f64>,
+    },
+    Basis(Arc<BasisForm>),
+}
+
 /// Everything that depends on the source and the target *inputs* only:
-/// `mu0 = K_TS alpha`, `V_T = L^-1 K_ST`, `G = V_T^T V_T`, `K_TT` (§8).
+/// `mu0 = K_TS alpha`, `V_T = L^-1 K_ST`, `G = V_T^T V_T`, `K_TT` (§8), or
+/// their basis form (§8.4).
 #[derive(Debug, Clone)]
 pub struct TransferPrior {
     source: Arc<GpModel>,
     x_t: Mat<f64>,
     mu0: Vec<f64>,
-    v_t: Mat<f64>,
-    g: Mat<f64>,
-    k_tt: Mat<f64>,
+    form: TargetForm,
 }
 
 impl TransferPrior {
-    /// Conditions the target prior on `source`'s data, for target inputs `x_t`.
+    /// Conditions the target prior on `source`'s data, for target inputs
+    /// `x_t`: exactly up to [`EXACT_TARGET_LIMIT`] inputs, over a basis
+    /// beyond.
     pub fn new(source: Arc<GpModel>, x_t: MatRef<'_, f64>) -> Result<Self> {
-        validate_queries(x_t, source.dim())?;
-        let kernel = source.kernel();
-        let k_st = source.basis_features(x_t);
-        let mu0 = mat_t_vec(k_st.as_ref(), source.mean_weights());
-        let v_t = source.project(k_st.as_ref());
-        let g = at_b(v_t.as_ref(), v_t.as_ref());
-        let k_tt = kernel.gram(x_t);
+        if x_t.nrows() > EXACT_TARGET_LIMIT {
+            Self::over_basis(source, x_t)
+        } else {
+            Self::exact(source, x_t)
+        }
+    }
+
+    /// The prior with the target held exactly, at any size (§8).
+    pub fn exact(source: Arc<GpModel>, x_t: MatRef<'_, f64>) -> Result<Self> {
+        let (mu0, v_t) = Self::source_terms(&source, x_t)?;
+        let form = TargetForm::Exact {
+            g: at_b(v_t.as_ref(), v_t.as_ref()),
+            k_tt: source.kernel().gram(x_t),
+            v_t,
+        };
         Ok(Self {
             source,
             x_t: x_t.to_owned(),
             mu0,
-            v_t,
-            g,
-            k_tt,
+            form,
         })
+    }
+
+    /// The prior with the target held in a basis over inducing inputs
+    /// chosen among its own, at any size (§8.4).
+    pub fn over_basis(source: Arc<GpModel>, x_t: MatRef<'_, f64>) -> Result<Self> {
+        let (mu0, v_t) = Self::source_terms(&source, x_t)?;
+        let g_diag = column_sq_norms(v_t.as_ref());
+        let inducing = target_inducing(x_t);
+        let form = TargetForm::Basis(Arc::new(BasisForm::new(
+            &source,
+            x_t,
+            inducing.as_ref(),
+            g_diag,
+        )?));
+        Ok(Self {
+            source,
+            x_t: x_t.to_owned(),
+            mu0,
+            form,
+        })
+    }
+
+    /// `mu0 = K_TS alpha` and `V_T` for target inputs `x_t`.
+    fn source_terms(source: &GpModel, x_t: MatRef<'_, f64>) -> Result<(Vec<f64>, Mat<f64>)> {
+        validate_queries(x_t, source.dim())?;
+        let k_st = source.basis_features(x_t);
+        let mu0 = mat_t_vec(k_st.as_ref(), source.mean_weights());
+        Ok((mu0, source.project(k_st.as_ref())))
+    }
+
+    /// The basis the target is held in, if it is (§8.4).
+    pub fn basis_form(&self) -> Option<&Arc<BasisForm>> {
+        match &self.form {
+            TargetForm::Basis(b) => Some(b),
+            TargetForm::Exact { .. } => None,
+        }
+    }
+
+    /// `G_jj` at each target input (exact in either form).
+    pub fn g_diag(&self) -> Vec<f64> {
+        match &self.form {
+            TargetForm::Exact { g, .. } => (0..g.nrows()).map(|j| g[(j, j)]).collect(),
+            TargetForm::Basis(b) => b.g_diag().to_vec(),
+        }
     }
 
     /// The source model.
@@ -81,14 +156,20 @@ impl TransferPrior {
         &self.mu0
     }
 
-    /// `V_T^T V_T`.
-    pub fn g(&self) -> MatRef<'_, f64> {
-        self.g.as_ref()
+    /// `V_T^T V_T`, when the target is held exactly.
+    pub fn g(&self) -> Option<MatRef<'_, f64>> {
+        match &self.form {
+            TargetForm::Exact { g, .. } => Some(g.as_ref()),
+            TargetForm::Basis(_) => None,
+        }
     }
 
-    /// `K_TT` in the source kernel.
-    pub fn k_tt(&self) -> MatRef<'_, f64> {
-        self.k_tt.as_ref()
+    /// `K_TT` in the source kernel, when the target is held exactly.
+    pub fn k_tt(&self) -> Option<MatRef<'_, f64>> {
+        match &self.form {
+            TargetForm::Exact { k_tt, .. } => Some(k_tt.as_ref()),
+            TargetForm::Basis(_) => None,
+        }
     }
 
     /// The target noise variance in this source's normalised units:
@@ -132,17 +213,14 @@ impl TransferPrior {
             .collect()
     }
 
-    /// `B = K_TT - lam^2 G + s2_T I` (§8).
-    pub fn b_matrix(&self, lambda: f64, noise_t: f64) -> Mat<f64> {
-        let n = self.k_tt.nrows();
-        let l2 = lambda * lambda;
-        Mat::from_fn(n, n, |i, j| {
-            self.k_tt[(i, j)] - l2 * self.g[(i, j)] + if i == j { noise_t } else { 0.0 }
-        })
+    /// `B = K_TT - lam^2 G + s2_T I` (§8), when the target is held exactly.
+    pub fn b_matrix(&self, lambda: f64, noise_t: f64) -> Option<Mat<f64>> {
+        Some(b_of(self.k_tt()?, self.g()?, lambda, noise_t))
     }
 
     /// Adds one streamed target input: one new column of V_T, O(n_S^2),
-    /// instead of rebuilding the prior (§8).
+    /// instead of rebuilding the prior (§8). A target held in a basis, or
+    /// one that outgrows [`EXACT_TARGET_LIMIT`], is built again.
     pub fn push_target(&mut self, x_new: &[f64]) -> Result<()> {
         let d = self.x_t.ncols();
         if x_new.len() != d {
@@ -153,14 +231,27 @@ impl TransferPrior {
             });
         }
         ensure_finite("target input", x_new)?;
+        let n = self.x_t.nrows();
+        if self.basis_form().is_some() || n + 1 > EXACT_TARGET_LIMIT {
+            let old_x = &self.x_t;
+            let grown = Mat::from_fn(
+                n + 1,
+                d,
+                |i, j| if i < n { old_x[(i, j)] } else { x_new[j] },
+            );
+            *self = Self::new(self.source.clone(), grown.as_ref())?;
+            return Ok(());
+        }
+        let TargetForm::Exact { v_t, g, k_tt } = &mut self.form else {
+            return Ok(());
+        };
         let source = self.source.clone();
         let kernel = source.kernel();
         let q = Mat::from_fn(1, d, |_, j| x_new[j]);
         let k_sq = source.basis_features(q.as_ref());
         let v = source.project(k_sq.as_ref());
-        let n = self.x_t.nrows();
         let k_tq = kernel.cross(self.x_t.as_ref(), q.as_ref());
-        let g_tq = at_b(self.v_t.as_ref(), v.as_ref());
+        let g_tq = at_b(v_t.as_ref(), v.as_ref());
         let k_qq = kernel.diag(q.as_ref())[0];
         let g_qq: f64 = v.col(0).iter().map(|x| x * x).sum();
         self.mu0
@@ -173,10 +264,10 @@ impl TransferPrior {
                 (false, false) => corner,
             })
         };
-        self.g = grow(&self.g, &g_tq, g_qq);
-        self.k_tt = grow(&self.k_tt, &k_tq, k_qq);
-        let (ns, old_v) = (self.v_t.nrows(), &self.v_t);
-        self.v_t = Mat::from_fn(
+        *g = grow(g, &g_tq, g_qq);
+        *k_tt = grow(k_tt, &k_tq, k_qq);
+        let (ns, old_v) = (v_t.nrows(), &*v_t);
+        *v_t = Mat::from_fn(
             ns,
             n + 1,
             |i, j| if j < n { old_v[(i, j)] } else { v[(i, 0)] },
@@ -205,21 +296,91 @@ impl TransferPrior {
         }
         let norm = self.source.normalization();
         let noise_t = self.normalised_noise(sigma_t);
-        let chol_b = Cholesky::factor(self.b_matrix(lambda, noise_t).as_ref())?;
-        // beta = B^-1 (y~_T - lam mu0)
+        // r = y~_T - lam mu0
         let r: Vec<f64> = y_t
             .iter()
             .zip(&self.mu0)
             .map(|(&y, &m)| norm.forward(y) - lambda * m)
             .collect();
-        let beta = chol_b.solve_vec(&r);
+        let solution = match &self.form {
+            TargetForm::Basis(form) => Solution::over_basis(form, lambda, noise_t, &r)?,
+            TargetForm::Exact { k_tt, g, .. } => {
+                let b = b_of(k_tt.as_ref(), g.as_ref(), lambda, noise_t);
+                let chol_b = Cholesky::factor(b.as_ref())?;
+                // beta = B^-1 (y~_T - lam mu0)
+                let beta = chol_b.solve_vec(&r);
+                Solution::Exact { chol_b, beta }
+            }
+        };
         Ok(TransferGpr {
             prior: self.clone(),
             lambda,
             sigma_t,
             noise_t,
-            chol_b,
-            beta,
+            solution,
+        })
+    }
+}
+
+/// `B = K_TT - lam^2 G + s2_T I` (§8).
+fn b_of(k_tt: MatRef<'_, f64>, g: MatRef<'_, f64>, lambda: f64, noise_t: f64) -> Mat<f64> {
+    let l2 = lambda * lambda;
+    Mat::from_fn(k_tt.nrows(), k_tt.nrows(), |i, j| {
+        k_tt[(i, j)] - l2 * g[(i, j)] + if i == j { noise_t } else { 0.0 }
+    })
+}
+
+/// A component conditioned on the target: `B`'s factor and `beta` (§8),
+/// or its basis form (§8.4).
+#[derive(Debug, Clone)]
+pub(crate) enum Solution {
+    Exact {
+        chol_b: Cholesky,
+        beta: Vec<f64>,
+    },
+    /// With `s = phi(x) - lam^2 N V_x` at a point x, the target's share of
+    /// the mean is `s^T mu` and of the covariance `|T^(1/2) s|^2 + sum_k
+    /// (W^T s)_k^2 c_k`, `c_k = lam^2 / (1 - lam^2 d_k)`.
+    Basis {
+        mu: Vec<f64>,
+        t_half: Mat<f64>,
+        w: Mat<f64>,
+        scale: Vec<f64>,
+        /// `h = (P + s2 I)^-1 t`, `t = Phi^T (y~_T - lam mu0)`.
+        h: Vec<f64>,
+        /// `c o Q^T N^T h`.
+        eta_mid: Vec<f64>,
+    },
+}
+
+impl Solution {
+    /// §8.4: `mu = h + W (c o Q^T N^T h)`.
+    fn over_basis(form: &BasisForm, lambda: f64, noise_t: f64, r: &[f64]) -> Result<Self> {
+        let l2 = lambda * lambda;
+        let phi = form.phi();
+        let t: Vec<f64> = (0..phi.nrows())
+            .map(|k| (0..phi.ncols()).map(|j| phi[(k, j)] * r[j]).sum())
+            .collect();
+        ensure_finite("basis weights", &t)?;
+        let spectrum = form.model_spectrum(noise_t)?;
+        let h = mat_t_vec(spectrum.p_shifted_inverse.as_ref(), &t);
+        let scale: Vec<f64> = spectrum
+            .d
+            .iter()
+            .map(|d| l2 / (1.0 - l2 * d).max(SCALE_FLOOR))
+            .collect();
+        let n_h = mat_t_vec(form.n(), &h);
+        let qnh = mat_t_vec(spectrum.q.as_ref(), &n_h);
+        let eta_mid: Vec<f64> = qnh.iter().zip(&scale).map(|(a, c)| a * c).collect();
+        let w_eta = mat_t_vec(spectrum.w.transpose(), &eta_mid);
+        let mu = h.iter().zip(&w_eta).map(|(a, b)| a + b).collect();
+        Ok(Self::Basis {
+            mu,
+            t_half: spectrum.t_half,
+            w: spectrum.w,
+            scale,
+            h,
+            eta_mid,
         })
     }
 }
@@ -231,8 +392,7 @@ pub struct TransferGpr {
     lambda: f64,
     sigma_t: f64,
     noise_t: f64,
-    chol_b: Cholesky,
-    beta: Vec<f64>,
+    solution: Solution,
 }
 
 /// [`TransferGpr::terms`]: the normalised mean, `V_*` (the source's share
@@ -271,9 +431,13 @@ impl TransferGpr {
         &self.prior
     }
 
-    /// Jitter the B factorisation needed.
+    /// Jitter the B factorisation (or the basis prior's) needed.
     pub fn jitter(&self) -> f64 {
-        self.chol_b.jitter()
+        match (&self.solution, self.prior.basis_form()) {
+            (Solution::Exact { chol_b, .. }, _) => chol_b.jitter(),
+            (Solution::Basis { .. }, Some(form)) => form.jitter(),
+            (Solution::Basis { .. }, None) => 0.0,
+        }
     }
 
     /// The target noise variance in the source's normalised units.
@@ -281,14 +445,9 @@ impl TransferGpr {
         self.noise_t
     }
 
-    /// The factor of `B` (§8).
-    pub(crate) fn b_factor(&self) -> &Cholesky {
-        &self.chol_b
-    }
-
-    /// `beta = B^-1 (y~_T - lam mu0)` (§8).
-    pub(crate) fn beta(&self) -> &[f64] {
-        &self.beta
+    /// How the component is conditioned (§8 or §8.4).
+    pub(crate) fn solution(&self) -> &Solution {
+        &self.solution
     }
 
     /// Latent mean and variance in the source's normalised units (§8):
@@ -357,20 +516,69 @@ impl TransferGpr {
         let k_sq = source.basis_features(x);
         let source_mean = mat_t_vec(k_sq.as_ref(), source.mean_weights());
         let v_q = source.project(k_sq.as_ref());
+        let (chol_b, beta, v_t) = match (&self.solution, &self.prior.form) {
+            (Solution::Exact { chol_b, beta }, TargetForm::Exact { v_t, .. }) => {
+                (chol_b, beta, v_t)
+            }
+            (
+                Solution::Basis {
+                    mu,
+                    t_half,
+                    w,
+                    scale,
+                    ..
+                },
+                TargetForm::Basis(form),
+            ) => {
+                // s = phi - lam^2 N V_x; m = lam mu_S + s^T mu; the target's
+                // share of the covariance is z^T z, z = [T^(1/2) s; c^(1/2)
+                // o W^T s] (§8.4).
+                let phi_q = form.features(source, x);
+                let v_fac = a_b(source.query_factor()?.as_ref(), k_sq.as_ref());
+                let n_v = a_b(form.n(), v_fac.as_ref());
+                let s = Mat::from_fn(phi_q.nrows(), phi_q.ncols(), |i, j| {
+                    phi_q[(i, j)] - l2 * n_v[(i, j)]
+                });
+                let target_mean = mat_t_vec(s.as_ref(), mu);
+                let mean = source_mean
+                    .iter()
+                    .zip(&target_mean)
+                    .map(|(a, b)| lam * a + b)
+                    .collect();
+                let upper = a_b(t_half.as_ref(), s.as_ref());
+                let lower = at_b(w.as_ref(), s.as_ref());
+                let m = upper.nrows();
+                let z = Mat::from_fn(m + lower.nrows(), s.ncols(), |i, j| {
+                    if i < m {
+                        upper[(i, j)]
+                    } else {
+                        scale[i - m].sqrt() * lower[(i - m, j)]
+                    }
+                });
+                return Ok(PointTerms { mean, v_q, z });
+            }
+            // `condition` solves in its prior's form.
+            _ => {
+                return Err(EngineError::InvalidParameter {
+                    name: "transfer component",
+                    reason: "conditioned in another form than its prior's".into(),
+                });
+            }
+        };
         let mut c = kernel.cross(self.prior.x_t.as_ref(), x);
-        let vtv = at_b(self.prior.v_t.as_ref(), v_q.as_ref());
+        let vtv = at_b(v_t.as_ref(), v_q.as_ref());
         for j in 0..c.ncols() {
             for i in 0..c.nrows() {
                 c[(i, j)] -= l2 * vtv[(i, j)];
             }
         }
-        let transfer_mean = mat_t_vec(c.as_ref(), &self.beta);
+        let transfer_mean = mat_t_vec(c.as_ref(), beta);
         let mean = source_mean
             .iter()
             .zip(&transfer_mean)
             .map(|(s, t)| lam * s + t)
             .collect();
-        let z = self.chol_b.lower_solve(c.as_ref());
+        let z = chol_b.lower_solve(c.as_ref());
         Ok(PointTerms { mean, v_q, z })
     }
 
