@@ -376,6 +376,7 @@ impl ModelExport {
         // also computes its terms once (§8.1).
         let mut shared: std::collections::HashMap<&str, TransferPrior> =
             std::collections::HashMap::new();
+        let points = crate::transfer::basis_form::TargetPoints::of(target.x());
         for c in &self.components {
             if c.hyperparameters.kind() != self.kernel {
                 return Err(EngineError::InvalidExport {
@@ -407,7 +408,7 @@ impl ModelExport {
                             .to_model(c.hyperparameters.clone(), c.noise_variance, c.normalization)?
                             .with_noise_growth(c.noise_growth.clone()),
                     );
-                    let prior = TransferPrior::new(model, target.x())?;
+                    let prior = TransferPrior::with_points(model, target.x(), &points)?;
                     shared.insert(&c.source, prior.clone());
                     prior
                 }

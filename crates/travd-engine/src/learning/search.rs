@@ -17,7 +17,7 @@ use crate::learning::calibrated::{
 };
 use crate::mixture::gaussian_mixture::log_sum_exp;
 use crate::mixture::mstgpr::{MsTgpr, softmax_weights};
-use crate::transfer::basis_form::target_inducing;
+use crate::transfer::basis_form::TargetPoints;
 use crate::transfer::cv::ComponentCv;
 #[cfg(any(test, feature = "testing"))]
 use crate::transfer::direct::log_densities_direct;
@@ -237,17 +237,18 @@ pub fn learn(
     }
     let folds = effective_folds(target.len(), options.folds)?;
     let sigmas = sigma_values(&options.sigma_grid, sources, target)?;
-    // Per source, once per target set: mu0, V_T, G (§8).
+    // Per source, once per target set: mu0, V_T, G (§8), or the basis
+    // over points chosen once (§8.4).
+    let points = TargetPoints::of(target.x());
     let priors: Vec<TransferPrior> = parallel_map(sources.iter().collect(), options.threads, |s| {
-        TransferPrior::new(s.model.clone(), target.x())
+        TransferPrior::with_points(s.model.clone(), target.x(), &points)
     })
     .into_iter()
     .collect::<Result<_>>()?;
     // Above the limit, every CV runs over a target basis (§8.3).
     let bases = if target.len() > EXACT_CV_LIMIT {
-        let inducing = target_inducing(target.x());
         let built = parallel_map(priors.iter().collect(), options.threads, |p| {
-            TargetBasis::new(p, inducing.as_ref(), target.y(), folds).map(Arc::new)
+            TargetBasis::new(p, &points, target.y(), folds).map(Arc::new)
         });
         Some(built.into_iter().collect::<Result<Vec<_>>>()?)
     } else {

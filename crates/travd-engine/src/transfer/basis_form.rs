@@ -26,9 +26,28 @@ const INDUCING_SEED: u64 = 0x7a11;
 /// as absent (a pseudo-inverse, not an inverse).
 const PINV_CUTOFF: f64 = 1e-12;
 
-/// The inducing inputs of a target basis for inputs `x_t`.
-pub fn target_inducing(x_t: MatRef<'_, f64>) -> Mat<f64> {
-    choose_inducing(x_t, TARGET_INDUCING, INDUCING_SEED)
+/// The target inputs a basis is built on: its inducing inputs and the
+/// fitting set of `N` (twice the inducing inputs, §8.3), chosen once per
+/// target and shared by every source's basis.
+#[derive(Debug, Clone)]
+pub struct TargetPoints {
+    inducing: Mat<f64>,
+    fit: Mat<f64>,
+}
+
+impl TargetPoints {
+    /// The points of target inputs `x_t`, by §9.1's k-means++.
+    pub fn of(x_t: MatRef<'_, f64>) -> Self {
+        Self {
+            inducing: choose_inducing(x_t, TARGET_INDUCING, INDUCING_SEED),
+            fit: choose_inducing(x_t, 2 * TARGET_INDUCING, INDUCING_SEED.wrapping_add(1)),
+        }
+    }
+
+    /// The inducing inputs.
+    pub fn inducing(&self) -> MatRef<'_, f64> {
+        self.inducing.as_ref()
+    }
 }
 
 /// One source's view of the target through its basis.
@@ -72,17 +91,17 @@ impl BasisForm {
     pub fn new(
         source: &GpModel,
         x_t: MatRef<'_, f64>,
-        inducing: MatRef<'_, f64>,
+        points: &TargetPoints,
         g_diag: Vec<f64>,
     ) -> Result<Self> {
         let kernel = source.kernel();
         let d = x_t.ncols();
-        let basis = Basis::for_kernel(kernel.kind(), || inducing.to_owned());
+        let basis = Basis::for_kernel(kernel.kind(), || points.inducing.clone());
         basis.validate(kernel, d)?;
         let size = basis.size(d);
         let chol_p = Cholesky::factor(basis.prior(kernel, 0.0, size).as_ref())?;
         let phi = chol_p.lower_solve(basis.features(kernel, x_t).as_ref());
-        let n = source_block(source, &basis, &chol_p, x_t)?;
+        let n = source_block(source, &basis, &chol_p, points.fit.as_ref())?;
         let m = symmetric(a_b(n.as_ref(), n.transpose()));
         Ok(Self {
             k_diag: kernel.diag(x_t),
@@ -184,24 +203,22 @@ impl BasisForm {
 }
 
 /// `N` with `V(x) ~ N^T phi(x)` on the target's inputs: the least-squares
-/// fit `N = Phi_F^+ V_F^T` on a fitting set F of twice the basis size
-/// chosen among the target inputs, `V_F` the source's query-factor
-/// projection there (§8.1), so `V_F^T V_F` is the covariance the source
-/// explains.
+/// fit `N = Phi_F^+ V_F^T` on the fitting set F chosen among the target
+/// inputs, `V_F` the source's query-factor projection there (§8.1), so
+/// `V_F^T V_F` is the covariance the source explains.
 fn source_block(
     source: &GpModel,
     basis: &Basis,
     chol_p: &Cholesky,
-    x_t: MatRef<'_, f64>,
+    fit: MatRef<'_, f64>,
 ) -> Result<Mat<f64>> {
-    let m = basis.size(x_t.ncols());
-    let fit = choose_inducing(x_t, 2 * m, INDUCING_SEED.wrapping_add(1));
+    let m = basis.size(fit.ncols());
     let v_f = a_b(
         source.query_factor()?.as_ref(),
-        source.basis_features(fit.as_ref()).as_ref(),
+        source.basis_features(fit).as_ref(),
     );
     // A = Phi_F^T (m x |F|); Phi_F^+ = (A A^T)^+ A.
-    let a = chol_p.lower_solve(basis.features(source.kernel(), fit.as_ref()).as_ref());
+    let a = chol_p.lower_solve(basis.features(source.kernel(), fit).as_ref());
     let normal = symmetric(a_b(a.as_ref(), a.transpose()));
     let eig = normal
         .self_adjoint_eigen(Side::Lower)

@@ -14,9 +14,9 @@
 use faer::{Mat, MatRef, Side};
 
 use crate::base::error::{EngineError, Result};
-use crate::base::linalg::{a_b, at_b, mat_t_vec};
+use crate::base::linalg::{a_b, at_b, column, mat_t_vec};
 use crate::base::normal;
-use crate::transfer::basis_form::{BasisForm, TARGET_INDUCING, symmetric};
+use crate::transfer::basis_form::{BasisForm, TARGET_INDUCING, TargetPoints, symmetric};
 use crate::transfer::folds::{effective_folds, split};
 use crate::transfer::prior::{SCALE_FLOOR, TransferPrior};
 
@@ -59,11 +59,12 @@ pub struct TargetBasis {
 }
 
 impl TargetBasis {
-    /// The basis of `prior`'s source kernel over `inducing`, for target
+    /// The basis of `prior`'s source kernel over `points` (the prior's own
+    /// when it holds the target in a basis), for target
     /// outputs `y_t` (physical) and `k` folds.
     pub fn new(
         prior: &TransferPrior,
-        inducing: MatRef<'_, f64>,
+        points: &TargetPoints,
         y_t: &[f64],
         k: usize,
     ) -> Result<Self> {
@@ -74,7 +75,7 @@ impl TargetBasis {
         let form = match prior.basis_form() {
             Some(form) => form.as_ref(),
             None => {
-                built = BasisForm::new(source, prior.x_t(), inducing, prior.g_diag())?;
+                built = BasisForm::new(source, prior.x_t(), points, prior.g_diag())?;
                 &built
             }
         };
@@ -205,19 +206,23 @@ impl TargetBasis {
             let fst: Vec<f64> = (0..scale.len())
                 .map(|k| (a1[k] - lambda * a0[k] - l2 * (b1[k] - lambda * b0[k])) * scale[k])
                 .collect();
+            // c = F S phi_h = p1 - lam^2 p2 for every held-out point at
+            // once, then c^T fst and (c o c)^T scale as matrix products.
+            let (m, n_h) = (fold.p1.nrows(), fold.p1.ncols());
+            let mut c = Mat::from_fn(m, n_h, |k, h| fold.p1[(k, h)] - l2 * fold.p2[(k, h)]);
+            let quad_mean = at_b(c.as_ref(), column(&fst).as_ref());
+            for h in 0..n_h {
+                for k in 0..m {
+                    c[(k, h)] *= c[(k, h)];
+                }
+            }
+            let quad_var = at_b(c.as_ref(), column(&scale).as_ref());
             for (h, &j) in basis.held_out.iter().enumerate() {
                 let [e1, e0, f1, f0] = basis.phi_t[h];
-                let mut quad_mean = 0.0;
-                let mut quad_var = 0.0;
-                for k in 0..scale.len() {
-                    let c = fold.p1[(k, h)] - l2 * fold.p2[(k, h)];
-                    quad_mean += c * fst[k];
-                    quad_var += c * c * scale[k];
-                }
                 let phi_st = e1 - lambda * e0 - l2 * (f1 - lambda * f0);
-                let m = lambda * self.mu0[j] + (phi_st - quad_mean) / noise_t;
-                let v =
-                    (self.k_diag[j] - l2 * self.g_diag[j] + noise_t - quad_var).max(noise_t * 1e-6);
+                let m = lambda * self.mu0[j] + (phi_st - quad_mean[(h, 0)]) / noise_t;
+                let v = (self.k_diag[j] - l2 * self.g_diag[j] + noise_t - quad_var[(h, 0)])
+                    .max(noise_t * 1e-6);
                 out[j] = normal::log_density(
                     self.y_t[j],
                     self.mean + self.std * m,
@@ -250,7 +255,7 @@ mod tests {
     use crate::hyper::fit::fit_gpr;
     use crate::hyper::options::FitOptions;
     use crate::kernels::kernel::KernelKind;
-    use crate::transfer::basis_form::target_inducing;
+    use crate::transfer::basis_form::TargetPoints;
     use crate::transfer::cv::ComponentCv;
 
     /// A sigmoid slip curve sampled on `[lo, hi)` with noise.
@@ -267,7 +272,7 @@ mod tests {
         let mut rng = SeededRng::new(seed);
         let source = curve(&mut rng, 150, 0.0, 28.0, 13.0);
         let (model, _) = fit_gpr(source, kind, &FitOptions::default()).expect("fits");
-        TransferPrior::new(Arc::new(model), target.x()).expect("prior")
+        TransferPrior::exact(Arc::new(model), target.x()).expect("prior")
     }
 
     fn largest_gap(a: &[f64], b: &[f64]) -> f64 {
@@ -285,10 +290,9 @@ mod tests {
         let mut rng = SeededRng::new(3);
         let target = curve(&mut rng, 40, 0.0, 6.0, 14.0);
         let prior = prior(KernelKind::SquaredExponential, &target, 5);
-        let inducing = target_inducing(target.x());
-        assert_eq!(inducing.nrows(), 40);
-        let basis =
-            Arc::new(TargetBasis::new(&prior, inducing.as_ref(), target.y(), 5).expect("basis"));
+        let points = TargetPoints::of(target.x());
+        assert_eq!(points.inducing().nrows(), 40);
+        let basis = Arc::new(TargetBasis::new(&prior, &points, target.y(), 5).expect("basis"));
         for sigma in [0.02, 0.05, 0.2] {
             let exact = ComponentCv::new(&prior, target.y(), sigma, 5).expect("exact");
             let low = ComponentCv::over_basis(&prior, &basis, sigma).expect("basis");
@@ -314,11 +318,9 @@ mod tests {
             let mut rng = SeededRng::new(seed);
             let target = curve(&mut rng, 400, -2.0, 8.0, 14.0);
             let prior = prior(kind, &target, seed + 10);
-            let inducing = target_inducing(target.x());
-            assert_eq!(inducing.nrows(), TARGET_INDUCING);
-            let basis = Arc::new(
-                TargetBasis::new(&prior, inducing.as_ref(), target.y(), 5).expect("basis"),
-            );
+            let points = TargetPoints::of(target.x());
+            assert_eq!(points.inducing().nrows(), TARGET_INDUCING);
+            let basis = Arc::new(TargetBasis::new(&prior, &points, target.y(), 5).expect("basis"));
             for sigma in [0.03, 0.1] {
                 let exact = ComponentCv::new(&prior, target.y(), sigma, 5).expect("exact");
                 let low = ComponentCv::over_basis(&prior, &basis, sigma).expect("basis");

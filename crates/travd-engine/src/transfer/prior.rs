@@ -16,7 +16,7 @@ use crate::base::linalg::{Cholesky, a_b, at_b, column_sq_norms, mat_t_vec};
 use crate::gp::exact::GpModel;
 use crate::gp::joint::JointGaussian;
 use crate::kernels::covariance::CovarianceFunction;
-use crate::transfer::basis_form::{BasisForm, TARGET_INDUCING, target_inducing};
+use crate::transfer::basis_form::{BasisForm, TARGET_INDUCING, TargetPoints};
 
 /// Targets of more samples than this are conditioned over a basis of
 /// their inputs (§8.4); up to it, where the basis would hold every target
@@ -75,7 +75,21 @@ impl TransferPrior {
     /// beyond.
     pub fn new(source: Arc<GpModel>, x_t: MatRef<'_, f64>) -> Result<Self> {
         if x_t.nrows() > EXACT_TARGET_LIMIT {
-            Self::over_basis(source, x_t)
+            Self::over_basis(source, x_t, &TargetPoints::of(x_t))
+        } else {
+            Self::exact(source, x_t)
+        }
+    }
+
+    /// [`Self::new`] with the basis points of `x_t` made once for several
+    /// sources.
+    pub fn with_points(
+        source: Arc<GpModel>,
+        x_t: MatRef<'_, f64>,
+        points: &TargetPoints,
+    ) -> Result<Self> {
+        if x_t.nrows() > EXACT_TARGET_LIMIT {
+            Self::over_basis(source, x_t, points)
         } else {
             Self::exact(source, x_t)
         }
@@ -97,18 +111,16 @@ impl TransferPrior {
         })
     }
 
-    /// The prior with the target held in a basis over inducing inputs
-    /// chosen among its own, at any size (§8.4).
-    pub fn over_basis(source: Arc<GpModel>, x_t: MatRef<'_, f64>) -> Result<Self> {
+    /// The prior with the target held in a basis over `points` chosen
+    /// among its inputs ([`TargetPoints::of`]), at any size (§8.4).
+    pub fn over_basis(
+        source: Arc<GpModel>,
+        x_t: MatRef<'_, f64>,
+        points: &TargetPoints,
+    ) -> Result<Self> {
         let (mu0, v_t) = Self::source_terms(&source, x_t)?;
         let g_diag = column_sq_norms(v_t.as_ref());
-        let inducing = target_inducing(x_t);
-        let form = TargetForm::Basis(Arc::new(BasisForm::new(
-            &source,
-            x_t,
-            inducing.as_ref(),
-            g_diag,
-        )?));
+        let form = TargetForm::Basis(Arc::new(BasisForm::new(&source, x_t, points, g_diag)?));
         Ok(Self {
             source,
             x_t: x_t.to_owned(),
