@@ -146,8 +146,8 @@ fn model_rows(
 /// Most target samples a mission model is conditioned on by default: the
 /// most recent ones. Above 64 samples a retrain works over a basis of the
 /// target's inputs (method.md §8.3, §8.4), in time and memory linear in
-/// the samples; this bounds both (about 6 s and 250 MB a retrain at the
-/// default, docs/benchmarks.md).
+/// the samples; this bounds both (a few seconds and about 250 MB a
+/// retrain at the default, docs/benchmarks.md).
 pub const MAX_TARGET_SAMPLES: usize = 10_000;
 
 /// What a retrain sees of a mission's samples: only the most recent ones,
