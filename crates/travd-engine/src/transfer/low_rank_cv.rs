@@ -14,7 +14,7 @@
 use faer::{Mat, MatRef, Side};
 
 use crate::base::error::{EngineError, Result};
-use crate::base::linalg::{a_b, at_b, column, mat_t_vec};
+use crate::base::linalg::{a_b, at_b, mat_t_vec};
 use crate::base::normal;
 use crate::transfer::basis_form::{BasisForm, TARGET_INDUCING, TargetPoints, symmetric};
 use crate::transfer::folds::{effective_folds, split};
@@ -206,23 +206,19 @@ impl TargetBasis {
             let fst: Vec<f64> = (0..scale.len())
                 .map(|k| (a1[k] - lambda * a0[k] - l2 * (b1[k] - lambda * b0[k])) * scale[k])
                 .collect();
-            // c = F S phi_h = p1 - lam^2 p2 for every held-out point at
-            // once, then c^T fst and (c o c)^T scale as matrix products.
-            let (m, n_h) = (fold.p1.nrows(), fold.p1.ncols());
-            let mut c = Mat::from_fn(m, n_h, |k, h| fold.p1[(k, h)] - l2 * fold.p2[(k, h)]);
-            let quad_mean = at_b(c.as_ref(), column(&fst).as_ref());
-            for h in 0..n_h {
-                for k in 0..m {
-                    c[(k, h)] *= c[(k, h)];
-                }
-            }
-            let quad_var = at_b(c.as_ref(), column(&scale).as_ref());
             for (h, &j) in basis.held_out.iter().enumerate() {
                 let [e1, e0, f1, f0] = basis.phi_t[h];
+                let (quad_mean, quad_var) = quadratic_terms(
+                    column_slice(&fold.p1, h),
+                    column_slice(&fold.p2, h),
+                    &fst,
+                    &scale,
+                    l2,
+                );
                 let phi_st = e1 - lambda * e0 - l2 * (f1 - lambda * f0);
-                let m = lambda * self.mu0[j] + (phi_st - quad_mean[(h, 0)]) / noise_t;
-                let v = (self.k_diag[j] - l2 * self.g_diag[j] + noise_t - quad_var[(h, 0)])
-                    .max(noise_t * 1e-6);
+                let m = lambda * self.mu0[j] + (phi_st - quad_mean) / noise_t;
+                let v =
+                    (self.k_diag[j] - l2 * self.g_diag[j] + noise_t - quad_var).max(noise_t * 1e-6);
                 out[j] = normal::log_density(
                     self.y_t[j],
                     self.mean + self.std * m,
@@ -232,6 +228,36 @@ impl TargetBasis {
         }
         out
     }
+}
+
+/// Column `h` of `x` as a slice (a faer column is contiguous).
+fn column_slice(x: &Mat<f64>, h: usize) -> &[f64] {
+    x.col(h)
+        .try_as_col_major()
+        .expect("an owned faer matrix stores each column contiguously")
+        .as_slice()
+}
+
+/// With `c = a - lam^2 b`: `(sum_k c_k f_k, sum_k c_k^2 s_k)`, four lanes
+/// at a time so the loop vectorises without a per-call allocation.
+fn quadratic_terms(a: &[f64], b: &[f64], f: &[f64], s: &[f64], l2: f64) -> (f64, f64) {
+    let mut mean = [0.0; 4];
+    let mut var = [0.0; 4];
+    let lanes = a.len() / 4 * 4;
+    for i in (0..lanes).step_by(4) {
+        for l in 0..4 {
+            let c = a[i + l] - l2 * b[i + l];
+            mean[l] += c * f[i + l];
+            var[l] += c * c * s[i + l];
+        }
+    }
+    let (mut m, mut v) = (mean.iter().sum::<f64>(), var.iter().sum::<f64>());
+    for i in lanes..a.len() {
+        let c = a[i] - l2 * b[i];
+        m += c * f[i];
+        v += c * c * s[i];
+    }
+    (m, v)
 }
 
 /// One fold at one sigma_T (see [`TargetBasis::at_noise`]).
