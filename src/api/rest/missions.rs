@@ -130,14 +130,21 @@ async fn get_samples(
     })
     .await?;
     let (tx, rx) = tokio::sync::mpsc::channel::<Result<String, std::io::Error>>(2);
-    tokio::task::spawn_blocking(move || {
-        for chunk in chunks.by_ref() {
+    // Only the page reads take a blocking thread: a slow client waits on
+    // the channel, not on the pool.
+    tokio::spawn(async move {
+        loop {
+            let read = tokio::task::spawn_blocking(move || (chunks.next(), chunks)).await;
+            let Ok((Some(chunk), rest)) = read else {
+                return;
+            };
+            chunks = rest;
             let chunk = chunk.map_err(|e| {
                 tracing::warn!(error = %e, "CSV sample stream ended early");
                 std::io::Error::other(e.to_string())
             });
             let failed = chunk.is_err();
-            if tx.blocking_send(chunk).is_err() || failed {
+            if tx.send(chunk).await.is_err() || failed {
                 return; // the client left, or the text ended
             }
         }

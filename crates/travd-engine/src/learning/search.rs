@@ -427,7 +427,7 @@ fn cv_systems(
         Some(bases) => priors
             .iter()
             .zip(bases)
-            .map(|(p, b)| ComponentCv::over_basis(p, b, sigma))
+            .map(|(p, b)| ComponentCv::over_basis(p, b, y_t, sigma))
             .collect(),
         None => priors
             .iter()

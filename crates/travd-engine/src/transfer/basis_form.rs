@@ -57,6 +57,8 @@ pub struct BasisForm {
     chol_p: Cholesky,
     /// `Phi^T`: m x n_T, the column `phi_j` per target input.
     phi: Mat<f64>,
+    /// `P = Phi^T Phi` over every target input.
+    p: Mat<f64>,
     /// `N` (m x r) of `V_T^T ~ Phi N`, `V` in the source's query-factor
     /// directions (§8.1), so `G ~ Phi M Phi^T` with `M = N N^T` and, at
     /// any point, `G(X_T, x) ~ Phi N V_x`.
@@ -103,12 +105,14 @@ impl BasisForm {
         let phi = chol_p.lower_solve(basis.features(kernel, x_t).as_ref());
         let n = source_block(source, &basis, &chol_p, points.fit.as_ref())?;
         let m = symmetric(a_b(n.as_ref(), n.transpose()));
+        let p = symmetric(a_b(phi.as_ref(), phi.transpose()));
         Ok(Self {
             k_diag: kernel.diag(x_t),
             g_diag,
             basis,
             chol_p,
             phi,
+            p,
             n,
             m,
         })
@@ -127,6 +131,11 @@ impl BasisForm {
     /// `Phi^T` (m x n_T).
     pub fn phi(&self) -> MatRef<'_, f64> {
         self.phi.as_ref()
+    }
+
+    /// `P = Phi^T Phi` over every target input.
+    pub fn p(&self) -> MatRef<'_, f64> {
+        self.p.as_ref()
     }
 
     /// `M`.
@@ -172,8 +181,8 @@ impl BasisForm {
     /// `noise_t` (normalised units).
     pub fn model_spectrum(&self, noise_t: f64) -> Result<ModelSpectrum> {
         let size = self.size();
-        let p = a_b(self.phi.as_ref(), self.phi.transpose());
-        let eig = symmetric(p)
+        let eig = self
+            .p
             .self_adjoint_eigen(Side::Lower)
             .map_err(|_| EngineError::Eigen)?;
         let v = eig.U();

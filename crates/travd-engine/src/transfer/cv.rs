@@ -110,13 +110,14 @@ impl ComponentCv {
     pub fn over_basis(
         prior: &TransferPrior,
         basis: &Arc<TargetBasis>,
+        y_t: &[f64],
         sigma_t: f64,
     ) -> Result<Self> {
         let norm = prior.source().normalization();
         let noise_t = prior.normalised_noise(sigma_t);
         Ok(Self {
             folds: Folds::Basis(Arc::clone(basis), basis.at_noise(noise_t)?),
-            y_t: Vec::new(),
+            y_t: y_t.to_vec(),
             mean: norm.mean,
             std: norm.std,
             noise_t,
@@ -126,12 +127,23 @@ impl ComponentCv {
     /// Log predictive density of each target point (physical units) when its
     /// fold is held out, at similarity `lambda`.
     pub fn log_densities(&self, lambda: f64) -> Vec<f64> {
+        let mut out = vec![0.0; self.y_t.len()];
+        let mut density = |j: usize, m: f64, v: f64| {
+            let v = v.max(self.noise_t * 1e-6);
+            out[j] = normal::log_density(
+                self.y_t[j],
+                self.mean + self.std * m,
+                self.std * self.std * v,
+            );
+        };
         let folds = match &self.folds {
             Folds::Exact(folds) => folds,
-            Folds::Basis(basis, folds) => return basis.log_densities(folds, self.noise_t, lambda),
+            Folds::Basis(basis, folds) => {
+                basis.held_out_predictions(folds, self.noise_t, lambda, density);
+                return out;
+            }
         };
         let l2 = lambda * lambda;
-        let mut out = vec![0.0; self.y_t.len()];
         for fold in folds {
             let scale: Vec<f64> = fold.d.iter().map(|d| 1.0 / (1.0 - l2 * d)).collect();
             let r: Vec<f64> = fold
@@ -148,12 +160,7 @@ impl ComponentCv {
                     m += c * scale[k] * r[k];
                     v -= c * c * scale[k];
                 }
-                let v = v.max(self.noise_t * 1e-6);
-                out[j] = normal::log_density(
-                    self.y_t[j],
-                    self.mean + self.std * m,
-                    self.std * self.std * v,
-                );
+                density(j, m, v);
             }
         }
         out

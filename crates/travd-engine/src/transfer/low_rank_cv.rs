@@ -11,11 +11,12 @@
 //! training data enter only through `P_R = Phi_R^T Phi_R` and
 //! `Phi_R^T y_R`, `Phi_R^T mu0_R`.
 
+use std::sync::Arc;
+
 use faer::{Mat, MatRef, Side};
 
 use crate::base::error::{EngineError, Result};
 use crate::base::linalg::{a_b, at_b, mat_t_vec};
-use crate::base::normal;
 use crate::transfer::basis_form::{BasisForm, TARGET_INDUCING, TargetPoints, symmetric};
 use crate::transfer::folds::{effective_folds, split};
 use crate::transfer::prior::{SCALE_FLOOR, TransferPrior};
@@ -48,14 +49,9 @@ struct BasisFold {
 /// everything of the low-rank CV that does not depend on sigma_T.
 #[derive(Debug, Clone)]
 pub struct TargetBasis {
+    form: Arc<BasisForm>,
     folds: Vec<BasisFold>,
-    y_t: Vec<f64>,
     mu0: Vec<f64>,
-    k_diag: Vec<f64>,
-    g_diag: Vec<f64>,
-    mean: f64,
-    std: f64,
-    jitter: f64,
 }
 
 impl TargetBasis {
@@ -71,23 +67,19 @@ impl TargetBasis {
         let n = y_t.len();
         let k = effective_folds(n, k)?;
         let source = prior.source();
-        let built;
         let form = match prior.basis_form() {
-            Some(form) => form.as_ref(),
-            None => {
-                built = BasisForm::new(source, prior.x_t(), points, prior.g_diag())?;
-                &built
-            }
+            Some(form) => Arc::clone(form),
+            None => Arc::new(BasisForm::new(source, prior.x_t(), points, prior.g_diag())?),
         };
         let m = form.size();
         // Phi^T: m x n_T, one column phi_j per target input.
         let phi = form.phi();
-        let m_mat = form.m().to_owned();
-        let m_phi = a_b(m_mat.as_ref(), phi);
+        let m_mat = form.m();
+        let m_phi = a_b(m_mat, phi);
         let norm = source.normalization();
         let y: Vec<f64> = y_t.iter().map(|&v| norm.forward(v)).collect();
         let mu0 = prior.mu0();
-        let p_all = a_b(phi.as_ref(), phi.transpose());
+        let p_all = form.p();
         let mut folds = Vec::with_capacity(k);
         for f in 0..k {
             crate::base::cancel::check()?;
@@ -110,8 +102,8 @@ impl TargetBasis {
             };
             let t_y = sum_over(&y);
             let t_0 = sum_over(mu0);
-            let mt_y = mat_t_vec(m_mat.as_ref(), &t_y);
-            let mt_0 = mat_t_vec(m_mat.as_ref(), &t_0);
+            let mt_y = mat_t_vec(m_mat, &t_y);
+            let mt_0 = mat_t_vec(m_mat, &t_0);
             let rotate = |x: &[f64]| mat_t_vec(v.as_ref(), x);
             let phi_t = (0..held_out.len())
                 .map(|h| {
@@ -120,7 +112,7 @@ impl TargetBasis {
                 })
                 .collect();
             folds.push(BasisFold {
-                vmv: symmetric(at_b(v.as_ref(), a_b(m_mat.as_ref(), v.as_ref()).as_ref())),
+                vmv: symmetric(at_b(v.as_ref(), a_b(m_mat, v.as_ref()).as_ref())),
                 v_phi: at_b(v.as_ref(), phi_h.as_ref()),
                 v_mphi: at_b(v.as_ref(), mphi_h.as_ref()),
                 v_t: [rotate(&t_y), rotate(&t_0), rotate(&mt_y), rotate(&mt_0)],
@@ -130,20 +122,10 @@ impl TargetBasis {
             });
         }
         Ok(Self {
+            form,
             folds,
-            y_t: y_t.to_vec(),
             mu0: mu0.to_vec(),
-            k_diag: form.k_diag().to_vec(),
-            g_diag: form.g_diag().to_vec(),
-            mean: norm.mean,
-            std: norm.std,
-            jitter: form.jitter(),
         })
-    }
-
-    /// Jitter the basis prior's factorisation needed (0 if none).
-    pub fn jitter(&self) -> f64 {
-        self.jitter
     }
 
     /// The folds at target noise `noise_t` (normalised units): per fold one
@@ -184,17 +166,18 @@ impl TargetBasis {
             .collect()
     }
 
-    /// Log predictive density of each target point (physical units) when
-    /// its fold is held out, at similarity `lambda`, for `folds` from
-    /// [`Self::at_noise`] at `noise_t`.
-    pub(crate) fn log_densities(
+    /// The predictive mean and variance (normalised units) of each target
+    /// point `j` when its fold is held out, at similarity `lambda`, for
+    /// `folds` from [`Self::at_noise`] at `noise_t`: `each(j, m, v)`.
+    pub(crate) fn held_out_predictions(
         &self,
         folds: &[LowRankFold],
         noise_t: f64,
         lambda: f64,
-    ) -> Vec<f64> {
+        mut each: impl FnMut(usize, f64, f64),
+    ) {
         let l2 = lambda * lambda;
-        let mut out = vec![0.0; self.y_t.len()];
+        let (k_diag, g_diag) = (self.form.k_diag(), self.form.g_diag());
         for (basis, fold) in self.folds.iter().zip(folds) {
             let scale: Vec<f64> = fold
                 .d
@@ -217,16 +200,9 @@ impl TargetBasis {
                 );
                 let phi_st = e1 - lambda * e0 - l2 * (f1 - lambda * f0);
                 let m = lambda * self.mu0[j] + (phi_st - quad_mean) / noise_t;
-                let v =
-                    (self.k_diag[j] - l2 * self.g_diag[j] + noise_t - quad_var).max(noise_t * 1e-6);
-                out[j] = normal::log_density(
-                    self.y_t[j],
-                    self.mean + self.std * m,
-                    self.std * self.std * v,
-                );
+                each(j, m, k_diag[j] - l2 * g_diag[j] + noise_t - quad_var);
             }
         }
-        out
     }
 }
 
@@ -273,8 +249,6 @@ pub(crate) struct LowRankFold {
 
 #[cfg(test)]
 mod tests {
-    use std::sync::Arc;
-
     use super::*;
     use crate::base::data::Dataset;
     use crate::base::rng::SeededRng;
@@ -321,7 +295,7 @@ mod tests {
         let basis = Arc::new(TargetBasis::new(&prior, &points, target.y(), 5).expect("basis"));
         for sigma in [0.02, 0.05, 0.2] {
             let exact = ComponentCv::new(&prior, target.y(), sigma, 5).expect("exact");
-            let low = ComponentCv::over_basis(&prior, &basis, sigma).expect("basis");
+            let low = ComponentCv::over_basis(&prior, &basis, target.y(), sigma).expect("basis");
             for lambda in [-0.5, 0.0, 0.6, 0.9, 0.99] {
                 let (a, b) = (exact.log_densities(lambda), low.log_densities(lambda));
                 let gap = largest_gap(&a, &b);
@@ -349,7 +323,8 @@ mod tests {
             let basis = Arc::new(TargetBasis::new(&prior, &points, target.y(), 5).expect("basis"));
             for sigma in [0.03, 0.1] {
                 let exact = ComponentCv::new(&prior, target.y(), sigma, 5).expect("exact");
-                let low = ComponentCv::over_basis(&prior, &basis, sigma).expect("basis");
+                let low =
+                    ComponentCv::over_basis(&prior, &basis, target.y(), sigma).expect("basis");
                 for lambda in [0.0, 0.8, 0.97] {
                     let (a, b) = (exact.log_densities(lambda), low.log_densities(lambda));
                     let gap = largest_gap(&a, &b);

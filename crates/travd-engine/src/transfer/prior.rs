@@ -74,11 +74,7 @@ impl TransferPrior {
     /// `x_t`: exactly up to [`EXACT_TARGET_LIMIT`] inputs, over a basis
     /// beyond.
     pub fn new(source: Arc<GpModel>, x_t: MatRef<'_, f64>) -> Result<Self> {
-        if x_t.nrows() > EXACT_TARGET_LIMIT {
-            Self::over_basis(source, x_t, &TargetPoints::of(x_t))
-        } else {
-            Self::exact(source, x_t)
-        }
+        Self::with_points(source, x_t, &TargetPoints::of(x_t))
     }
 
     /// [`Self::new`] with the basis points of `x_t` made once for several
