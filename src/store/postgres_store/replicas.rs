@@ -30,8 +30,15 @@ const LISTEN_POLL: Duration = Duration::from_millis(500);
 /// Whether the job `$1` is for something that exists: a mission job
 /// (`mission/<id>/<index>`) of a deleted mission is not asked for or
 /// claimed again, so its deletion leaves no job row behind.
+///
+/// The key-share lock closes the race with a deletion in flight: without
+/// it, under READ COMMITTED an insert could see the mission, then commit
+/// its job row after the deletion's `DELETE FROM training_jobs`. With it,
+/// the insert either holds the mission row first (the deletion waits and
+/// then removes the new row) or waits for the deletion and finds no
+/// mission.
 const JOB_OWNER_EXISTS: &str = "($1 NOT LIKE 'mission/%' \
-     OR EXISTS (SELECT 1 FROM missions WHERE id = split_part($1, '/', 2)))";
+     OR EXISTS (SELECT 1 FROM missions WHERE id = split_part($1, '/', 2) FOR KEY SHARE))";
 
 /// The lease as an interval in SQL (milliseconds).
 fn lease_ms() -> f64 {
