@@ -6,7 +6,8 @@
 //! `marginal_open` one, whose every component comes twice (fitted and
 //! grown target noise, method.md §10.2): the service's query path. A
 //! retrain of the default method at 100 to 10,000 target samples shows how
-//! a mission's retrain grows with its samples.
+//! a mission's retrain grows with its samples, from scratch and as the next
+//! batch's retrain that starts from the last model.
 //!
 //! `cargo bench --bench engine`; docs/benchmarks.md's table was measured with it.
 
@@ -22,7 +23,7 @@ use travd_engine::hyper::fit::fit_gpr;
 use travd_engine::hyper::options::FitOptions;
 use travd_engine::kernels::kernel::KernelKind;
 use travd_engine::learning::calibrated::{LearningMethod, RECOMMENDED};
-use travd_engine::learning::search::{CvPath, LearningOptions, SourceModel, learn};
+use travd_engine::learning::search::{CvPath, LearningOptions, SourceModel, WarmStart, learn};
 use travd_engine::mixture::summary::summarize;
 
 fn slip_domain(n: usize, lo: f64, hi: f64, mid: f64, seed: u64) -> Dataset {
@@ -124,6 +125,29 @@ fn retrain_by_target_size(c: &mut Criterion) {
         group.bench_with_input(BenchmarkId::new("n_target", n), &target, |b, target| {
             b.iter(|| learn(black_box(&sources), target, &options).expect("learns"))
         });
+        // The next retrain of the same mission, after a batch of 20: its
+        // sigma_T search starts from the last model's (method.md §8.5).
+        if n > 64 {
+            let last = learn(&sources, &target, &options).expect("learns");
+            let grown = slip_domain(n + 20, -2.0, 8.0, 14.0, n as u64);
+            let warm = LearningOptions {
+                warm_start: Some(WarmStart {
+                    sigma_t: last.sigma_t,
+                    full_search_samples: last.full_search_samples,
+                }),
+                ..options.clone()
+            };
+            group.bench_with_input(BenchmarkId::new("next_batch", n), &grown, |b, grown| {
+                b.iter(|| {
+                    let next = learn(black_box(&sources), grown, &warm).expect("learns");
+                    assert_eq!(
+                        next.full_search_samples, n,
+                        "searched around the last model"
+                    );
+                    next
+                })
+            });
+        }
     }
     group.finish();
 }

@@ -3,7 +3,9 @@
 //! the model version trained on it being served, four demo sources), and
 //! predict latency p50/p99 over REST and gRPC at 1, 16 and 64 concurrent
 //! clients, first with nothing else running, then while two missions
-//! retrain in the background. Prints Markdown tables.
+//! retrain in the background; and a long mission's sample-to-model at
+//! 2,000 samples while 64 REST clients query without pause. Prints
+//! Markdown tables.
 //!
 //! `cargo bench --bench load` (release build; about a minute of load), on
 //! a temporary sled store; with `TRAVD_BENCH_STORE=postgres://...` the same
@@ -24,6 +26,13 @@ use travd::samples::csv::parse_samples;
 const REQUESTS_PER_CLIENT: usize = 200;
 const INGEST_SAMPLES: usize = 20_000;
 const INGEST_BATCH: usize = 100;
+/// The long mission's samples before its timed batches.
+const LONG_MISSION_SAMPLES: usize = 2_000;
+/// Its timed batches, and the samples in each.
+const LONG_MISSION_BATCHES: usize = 10;
+const LONG_MISSION_BATCH: usize = 20;
+/// Clients querying while it retrains.
+const LONG_MISSION_CLIENTS: usize = 64;
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
@@ -214,6 +223,8 @@ async fn main() {
     for f in feeders {
         f.await.unwrap();
     }
+    let (long_to_model, long_queries) =
+        long_mission_under_load(&mut client, &http, &queried, &http_client).await;
     println!();
     println!(
         "ingest: {INGEST_SAMPLES} samples streamed in messages of {INGEST_BATCH} in {ingest_seconds:.2} s = {ingest_rate:.0} samples/s (each message durable before the next)"
@@ -227,6 +238,14 @@ async fn main() {
         to_model.len(),
         percentile(&to_model, 0.5),
         percentile(&to_model, 0.99)
+    );
+    println!(
+        "sample-to-model of a long mission ({LONG_MISSION_BATCHES} batches of {LONG_MISSION_BATCH} after {LONG_MISSION_SAMPLES} samples, 4 paper sources, while {LONG_MISSION_CLIENTS} REST clients made {} predicts at {:.2} ms p50, {:.2} ms p99): p50 {:.0} ms, max {:.0} ms",
+        long_queries.len(),
+        percentile(&long_queries, 0.5),
+        percentile(&long_queries, 0.99),
+        percentile(&long_to_model, 0.5),
+        long_to_model.last().copied().unwrap_or(f64::NAN)
     );
     app.stop().await.unwrap();
     let _ = std::fs::remove_dir_all(&dir);
@@ -370,8 +389,128 @@ async fn sample_to_model(
     latencies
 }
 
+/// `n` gentle-slope samples (-2 to 8 degrees) of a logistic slip curve
+/// with noise, seeded: a mission that has driven for a while.
+fn gentle_samples(n: usize, seed: u64) -> Vec<pb::Sample> {
+    let mut rng = travd_engine::base::rng::SeededRng::new(seed);
+    (0..n)
+        .map(|_| {
+            let pitch = rng.uniform_in(-2.0, 8.0);
+            let slip = 1.0 / (1.0 + (-(pitch - 14.0) / 3.0).exp()) + 0.03 * rng.normal();
+            pb::Sample {
+                pitch_deg: pitch,
+                slip: Some(slip),
+                power_w: Some(20.0 + 2.0 * pitch),
+                rover: "load".into(),
+                ..Default::default()
+            }
+        })
+        .collect()
+}
+
+/// A long mission (four paper sources) grown to [`LONG_MISSION_SAMPLES`],
+/// then fed [`LONG_MISSION_BATCHES`] batches while
+/// [`LONG_MISSION_CLIENTS`] REST clients query `queried` without pause:
+/// milliseconds from each batch's acknowledgement to its model (polled
+/// every 5 ms), and the queries' latencies, both sorted.
+async fn long_mission_under_load(
+    client: &mut MissionsClient<tonic::transport::Channel>,
+    http: &str,
+    queried: &str,
+    http_client: &reqwest::Client,
+) -> (Vec<f64>, Vec<f64>) {
+    let mission = client
+        .create_mission(pb::CreateMissionRequest {
+            name: "long".into(),
+            sources: Some(pb::SourceList {
+                names: ["compacted_sand", "small_rocks", "gravel", "bedrock"]
+                    .map(String::from)
+                    .to_vec(),
+            }),
+            indices: vec![],
+            seed: 1,
+            features: Vec::new(),
+        })
+        .await
+        .expect("mission created")
+        .into_inner()
+        .id;
+    let append = |samples: Vec<pb::Sample>| pb::AppendSamplesRequest {
+        batch_id: String::new(),
+        mission_id: mission.clone(),
+        samples,
+    };
+    let mut held = client
+        .append_samples(append(gentle_samples(LONG_MISSION_SAMPLES, 1)))
+        .await
+        .expect("ingest")
+        .into_inner()
+        .total;
+    wait_trained(http_client, http, &mission, held).await;
+
+    let busy = Arc::new(AtomicBool::new(true));
+    let mut queries = Vec::new();
+    for k in 0..LONG_MISSION_CLIENTS {
+        let (http, id, http_client, busy) = (
+            http.to_string(),
+            queried.to_string(),
+            http_client.clone(),
+            busy.clone(),
+        );
+        queries.push(tokio::spawn(async move {
+            let mut latencies = Vec::new();
+            let mut r = 0usize;
+            while busy.load(Ordering::Relaxed) {
+                let pitch = ((k * 31 + r * 7) % 300) as f64 / 10.0;
+                r += 1;
+                let t = Instant::now();
+                let answer = http_client
+                    .post(format!("{http}/v1/missions/{id}/predict"))
+                    .json(&json!({"index": "slip", "x": [[pitch]]}))
+                    .send()
+                    .await
+                    .expect("predict");
+                assert!(answer.status().is_success(), "predict under load");
+                latencies.push(t.elapsed().as_secs_f64() * 1e3);
+            }
+            latencies
+        }));
+    }
+    let mut to_model = Vec::new();
+    for b in 0..LONG_MISSION_BATCHES {
+        let reply = client
+            .append_samples(append(gentle_samples(LONG_MISSION_BATCH, 100 + b as u64)))
+            .await
+            .expect("ingest")
+            .into_inner();
+        let acknowledged = Instant::now();
+        held = reply.total;
+        wait_trained_every(http_client, http, &mission, held, Duration::from_millis(5)).await;
+        to_model.push(acknowledged.elapsed().as_secs_f64() * 1e3);
+    }
+    busy.store(false, Ordering::Relaxed);
+    let mut latencies = Vec::new();
+    for q in queries {
+        latencies.extend(q.await.expect("query task"));
+    }
+    to_model.sort_by(f64::total_cmp);
+    latencies.sort_by(f64::total_cmp);
+    (to_model, latencies)
+}
+
 /// Waits until `mission`'s slip model is ready and trained on `n` samples.
 async fn wait_trained(http_client: &reqwest::Client, http: &str, mission: &str, n: u64) {
+    wait_trained_every(http_client, http, mission, n, Duration::from_millis(100)).await;
+}
+
+/// [`wait_trained`], polling every `poll`.
+async fn wait_trained_every(
+    http_client: &reqwest::Client,
+    http: &str,
+    mission: &str,
+    n: u64,
+    poll: Duration,
+) {
     loop {
         let m: serde_json::Value = http_client
             .get(format!("{http}/v1/missions/{mission}/models/slip"))
@@ -384,6 +523,6 @@ async fn wait_trained(http_client: &reqwest::Client, http: &str, mission: &str, 
         if m["status"] == "ready" && m["trained_on"] == n {
             return;
         }
-        tokio::time::sleep(Duration::from_millis(100)).await;
+        tokio::time::sleep(poll).await;
     }
 }

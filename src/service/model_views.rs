@@ -83,6 +83,10 @@ pub struct SearchView {
     pub sigma_grid: Vec<f64>,
     /// CV folds.
     pub folds: usize,
+    /// Target samples when sigma_T was last searched over the whole grid:
+    /// `n_target` when this model's search was, fewer when it searched
+    /// around the previous model's sigma_T as its samples grew.
+    pub full_search_samples: usize,
 }
 
 /// One source component.
@@ -187,6 +191,7 @@ impl ModelDetail {
                 lambda_candidates: export.search.lambda_candidates,
                 sigma_grid: export.search.sigma_grid.clone(),
                 folds: export.search.folds,
+                full_search_samples: export.search.full_search_samples,
             },
             components: export.components.iter().map(ComponentView::from).collect(),
             dissimilar_weight: export.dissimilar_weight,
@@ -342,6 +347,7 @@ mod tests {
                 lambda_candidates: 200,
                 sigma_grid: vec![0.01, 0.1],
                 folds: 5,
+                full_search_samples: 12,
             },
             components: vec![
                 component("sand", KernelKind::SquaredExponential, vec![0.05]),

@@ -15,7 +15,7 @@ use travd_engine::gp::exact::GpModel;
 use travd_engine::hyper::options::FitOptions;
 use travd_engine::hyper::options::SparseOptions;
 use travd_engine::learning::reference::ReferenceGpr;
-use travd_engine::learning::search::{LearningOptions, SourceModel, learn};
+use travd_engine::learning::search::{LearningOptions, SourceModel, WarmStart, learn};
 
 use super::error::ServiceError;
 use super::models::{ModelState, ModelStatus};
@@ -206,6 +206,7 @@ pub fn train(
         );
     }
     let settings = mission.indices.get(&index).copied().unwrap_or_default();
+    let warm = warm_start(previous, settings, sources, &mission.features);
     let result = Dataset::new(&x, &y).and_then(|data| {
         learn_model(
             sources,
@@ -214,6 +215,7 @@ pub fn train(
             settings,
             mission.seed,
             &mission.features,
+            warm,
         )
     });
     match result {
@@ -230,6 +232,38 @@ pub fn train(
     }
 }
 
+/// Where a retrain's sigma_T search starts (method.md §8.5): the previous
+/// model's, when it was learned the same way from the same sources and
+/// features; otherwise nowhere, and the whole grid is searched.
+fn warm_start(
+    previous: &ModelState,
+    settings: IndexSettings,
+    sources: &[(String, Arc<GpModel>)],
+    features: &[Feature],
+) -> Option<WarmStart> {
+    let export = previous.export.as_deref()?;
+    let same_sources = export.training_data.as_ref().is_some_and(|data| {
+        data.sources.len() == sources.len()
+            && sources
+                .iter()
+                .all(|(name, _)| data.sources.contains_key(name))
+    });
+    let same_features = export.features.len() == features.len()
+        && export
+            .features
+            .iter()
+            .zip(features)
+            .all(|(a, b)| a == b.name());
+    (same_sources
+        && same_features
+        && export.method == settings.learning.name()
+        && export.lambda_threshold == settings.lambda_threshold.get())
+    .then_some(WarmStart {
+        sigma_t: export.sigma_t,
+        full_search_samples: export.search.full_search_samples,
+    })
+}
+
 /// Learns the transfer model (method.md §3-§5) and its export.
 fn learn_model(
     sources: &[(String, Arc<GpModel>)],
@@ -238,6 +272,7 @@ fn learn_model(
     settings: IndexSettings,
     seed: u64,
     features: &[Feature],
+    warm_start: Option<WarmStart>,
 ) -> Result<(travd_engine::mixture::mstgpr::MsTgpr, ModelExport), EngineError> {
     let models: Vec<SourceModel> = sources
         .iter()
@@ -250,6 +285,7 @@ fn learn_model(
         lambda_threshold: settings.lambda_threshold.get(),
         seed,
         method: settings.learning,
+        warm_start,
         ..LearningOptions::default()
     };
     let learned = learn(&models, data, &options)?;

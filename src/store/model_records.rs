@@ -56,6 +56,10 @@ struct SearchRecord {
     lambda_candidates: usize,
     sigma_grid: Vec<f64>,
     folds: usize,
+    /// 0 in a record written before it was kept: the next retrain then
+    /// searches the whole grid.
+    #[serde(default)]
+    full_search_samples: usize,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -186,6 +190,7 @@ impl From<&ModelExport> for ModelRecord {
                 lambda_candidates: e.search.lambda_candidates,
                 sigma_grid: e.search.sigma_grid.clone(),
                 folds: e.search.folds,
+                full_search_samples: e.search.full_search_samples,
             },
             components: e.components.iter().map(Into::into).collect(),
             dissimilar_weight: e.dissimilar_weight,
@@ -218,6 +223,7 @@ impl From<ModelRecord> for ModelExport {
                 lambda_candidates: r.search.lambda_candidates,
                 sigma_grid: r.search.sigma_grid,
                 folds: r.search.folds,
+                full_search_samples: r.search.full_search_samples,
             },
             components: r.components.into_iter().map(Into::into).collect(),
             dissimilar_weight: r.dissimilar_weight,

@@ -68,6 +68,8 @@ fn every_stored_mission_model_shape_reads_as_it_was_written() {
     let first = ModelExport::from(first);
     assert_eq!(first.dissimilar_weight, 0.0);
     assert_eq!(first.grown_noise_weight, 0.0);
+    // Unknown, so the next retrain searches the whole sigma_T grid.
+    assert_eq!(first.search.full_search_samples, 0);
     assert!(first.components.iter().all(|c| c.noise_growth.is_none()));
     let sparse: ModelRecord = serde_json::from_str(MISSION_MODELS[1].1).expect("reads");
     let sparse = ModelExport::from(sparse);

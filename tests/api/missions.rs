@@ -135,3 +135,53 @@ async fn mission_learns_in_the_background_and_answers_queries() {
     );
     again.stop().await;
 }
+
+/// `n` gentle-slope samples of a logistic slip curve with noise, seeded.
+fn gentle_rows(n: usize, seed: u64) -> Vec<serde_json::Value> {
+    let mut rng = travd_engine::base::rng::SeededRng::new(seed);
+    (0..n)
+        .map(|_| {
+            let pitch = rng.uniform_in(-2.0, 8.0);
+            let slip = 1.0 / (1.0 + (-(pitch - 14.0) / 3.0).exp()) + 0.03 * rng.normal();
+            json!({"pitch_deg": pitch, "slip": slip, "power_w": 20.0})
+        })
+        .collect()
+}
+
+/// A growing mission's retrain searches sigma_T around its last model's
+/// until its samples have doubled since the last search over the whole
+/// grid, and the model says which search it had; after a restart the
+/// record still says so.
+#[tokio::test]
+async fn a_growing_mission_searches_around_its_last_sigma_until_its_samples_double() {
+    let dir = fresh_dir("warm-start");
+    let mut app = spawn_app(dir.clone(), true).await;
+    let (status, m) = app
+        .post("/v1/missions", &json!({"name": "long drive", "sources": ["compacted_sand", "small_rocks", "gravel", "bedrock"], "indices": {"slip": {}}}))
+        .await;
+    assert_eq!(status, 201, "{m}");
+    let id = m["id"].as_str().unwrap().to_string();
+    let mut total = 0;
+    let mut searched = Vec::new();
+    for (add, seed) in [(100, 1), (60, 2), (50, 3)] {
+        let (status, v) = app
+            .post(
+                &format!("/v1/missions/{id}/samples"),
+                &json!({"samples": gentle_rows(add, seed)}),
+            )
+            .await;
+        assert_eq!(status, 200, "{v}");
+        total += add;
+        let model = app.wait_trained_on(&id, "slip", total).await;
+        assert_eq!(model["model"]["n_target"], total);
+        searched.push(model["model"]["search"]["full_search_samples"].clone());
+    }
+    // 100: the first search is over the grid; 160 < 2 x 100: around the
+    // last sigma_T; 210 >= 200: over the grid again.
+    assert_eq!(searched, [json!(100), json!(100), json!(210)]);
+    app.stop().await;
+    let mut again = spawn_app(dir.clone(), false).await;
+    let back = again.wait_trained_on(&id, "slip", total).await;
+    assert_eq!(back["model"]["search"]["full_search_samples"], 210);
+    again.stop().await;
+}

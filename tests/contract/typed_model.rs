@@ -31,6 +31,10 @@ fn assert_detail_is_export(detail: &pb::ModelDetail, export: &Value) {
     );
     assert_eq!(json!(detail.folds), export["search"]["folds"]);
     assert_eq!(json!(detail.sigma_grid), export["search"]["sigma_grid"]);
+    assert_eq!(
+        json!(detail.full_search_samples),
+        export["search"]["full_search_samples"]
+    );
     assert_eq!(json!(detail.n_target), export["n_target"]);
     assert!(close(
         detail.dissimilar_weight,

@@ -12,3 +12,4 @@ mod repeated;
 mod sklearn_reference;
 mod sparse;
 mod transfer_identities;
+mod warm_start;

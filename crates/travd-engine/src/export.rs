@@ -223,6 +223,11 @@ pub struct SearchExport {
     pub sigma_grid: Vec<f64>,
     /// CV folds.
     pub folds: usize,
+    /// Target samples of the last search over the whole sigma_T grid (the
+    /// model's own `n_target` when it searched the grid; smaller when it
+    /// searched around its previous model's sigma_T, method.md §8.5).
+    #[serde(default)]
+    pub full_search_samples: usize,
 }
 
 /// The model export.
@@ -342,6 +347,7 @@ impl ModelExport {
                 lambda_candidates: result.lambda_candidates,
                 sigma_grid: result.sigma_grid.clone(),
                 folds: result.folds,
+                full_search_samples: result.full_search_samples,
             },
             components,
             dissimilar_weight: result.model.weight_below(labels.lambda_threshold),

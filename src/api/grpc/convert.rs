@@ -168,6 +168,7 @@ fn detail_to(m: &ModelDetail) -> pb::ModelDetail {
         lambda_candidates: m.search.lambda_candidates as u64,
         sigma_grid: m.search.sigma_grid.clone(),
         folds: m.search.folds as u64,
+        full_search_samples: m.search.full_search_samples as u64,
         components: m
             .components
             .iter()

@@ -371,6 +371,7 @@ fn model_record(mission: &Mission, version: u64) -> crate::domain::MissionModel 
                 lambda_candidates: 1,
                 sigma_grid: vec![0.1],
                 folds: 2,
+                full_search_samples: 3,
             },
             components: vec![],
             dissimilar_weight: 0.0,

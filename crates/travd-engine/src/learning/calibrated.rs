@@ -117,12 +117,32 @@ pub fn maximize_bounded(mut f: impl FnMut(f64) -> f64, lo: f64, hi: f64) -> (f64
             best = (x, v);
         }
     }
-    let (mut a, mut b) = ((best.0 - step).max(lo), (best.0 + step).min(hi));
+    let polished = golden_section(
+        f,
+        (best.0 - step).max(lo),
+        (best.0 + step).min(hi),
+        TOLERANCE,
+    );
+    if polished.1 > best.1 {
+        best = polished;
+    }
+    best
+}
+
+/// Golden-section search for a maximum of `f` on `[a, b]`, narrowed to a
+/// bracket `tolerance` wide: the better of the bracket's two inner points
+/// and its value (the first on a tie).
+pub fn golden_section(
+    mut f: impl FnMut(f64) -> f64,
+    mut a: f64,
+    mut b: f64,
+    tolerance: f64,
+) -> (f64, f64) {
     let ratio = 0.5 * (5f64.sqrt() - 1.0);
     let mut c = b - ratio * (b - a);
     let mut d = a + ratio * (b - a);
     let (mut fc, mut fd) = (f(c), f(d));
-    while b - a > TOLERANCE {
+    while b - a > tolerance {
         if fc >= fd {
             b = d;
             (d, fd) = (c, fc);
@@ -135,12 +155,7 @@ pub fn maximize_bounded(mut f: impl FnMut(f64) -> f64, lo: f64, hi: f64) -> (f64
             fd = f(d);
         }
     }
-    for (x, v) in [(c, fc), (d, fd)] {
-        if v > best.1 {
-            best = (x, v);
-        }
-    }
-    best
+    if fd > fc { (d, fd) } else { (c, fc) }
 }
 
 /// eq. 15 for given weights: `sum_j log sum_i w_i p_i(y_j)`, over the

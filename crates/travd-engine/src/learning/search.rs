@@ -13,7 +13,7 @@ use crate::base::parallel::parallel_map;
 use crate::base::rng::SeededRng;
 use crate::gp::exact::GpModel;
 use crate::learning::calibrated::{
-    CalibratedFit, LearningMethod, calibrated_fit, maximize_bounded,
+    CalibratedFit, LearningMethod, calibrated_fit, golden_section, maximize_bounded,
 };
 use crate::mixture::gaussian_mixture::log_sum_exp;
 use crate::mixture::mstgpr::{MsTgpr, softmax_weights};
@@ -81,7 +81,29 @@ pub struct LearningOptions {
     /// How lambda, sigma_T and the weights are chosen.
     #[serde(default)]
     pub method: LearningMethod,
+    /// Where a retrain of a growing target starts its sigma_T search (see
+    /// [`WarmStart`]); `None` searches the whole grid.
+    #[serde(default)]
+    pub warm_start: Option<WarmStart>,
 }
+
+/// A retrain's start: the sigma_T its target's last model learned. Under
+/// the calibrated methods, a target of more than [`EXACT_CV_LIMIT`] samples
+/// that has not doubled since its last search over the whole grid searches
+/// sigma_T only around this value, one grid step either side, and goes back
+/// to the whole grid when the optimum has left that bracket (method.md
+/// §8.5).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WarmStart {
+    /// The last model's sigma_T (physical).
+    pub sigma_t: f64,
+    /// Target samples of the last search over the whole grid.
+    pub full_search_samples: usize,
+}
+
+/// Width, in log sigma_T, of the final bracket of a search around a warm
+/// start: 1% of sigma_T, where the CV objective is flat to second order.
+const LOCAL_TOLERANCE: f64 = 1e-2;
 
 impl Default for LearningOptions {
     fn default() -> Self {
@@ -94,6 +116,7 @@ impl Default for LearningOptions {
             threads: crate::base::parallel::default_threads(),
             path: CvPath::Fast,
             method: LearningMethod::Paper,
+            warm_start: None,
         }
     }
 }
@@ -121,6 +144,10 @@ pub struct LearningResult {
     pub folds: usize,
     /// The method that chose them.
     pub method: LearningMethod,
+    /// Target samples of the last search over the whole sigma_T grid: this
+    /// one's own when it searched the grid, its warm start's when it only
+    /// searched around it.
+    pub full_search_samples: usize,
 }
 
 /// The seeded lambda candidates: `count` vectors, uniform on [-1, 1]^N.
@@ -263,8 +290,8 @@ pub fn learn(
         folds,
         options,
     };
-    let (model, lambdas, sigma_t, objective) = match options.method {
-        LearningMethod::Paper | LearningMethod::Refined => search.paper()?,
+    let ((model, lambdas, sigma_t, objective), full_search_samples) = match options.method {
+        LearningMethod::Paper | LearningMethod::Refined => (search.paper()?, target.len()),
         LearningMethod::Stacking
         | LearningMethod::PseudoBma
         | LearningMethod::Marginal
@@ -280,6 +307,7 @@ pub fn learn(
         sigma_grid: search.sigmas,
         folds,
         method: options.method,
+        full_search_samples,
     })
 }
 
@@ -357,9 +385,23 @@ impl Search<'_> {
         Ok((model, lambdas, sigma_t, objective))
     }
 
+    /// The warm start's sigma_T when this search may start from it (see
+    /// [`WarmStart`]).
+    fn local_start(&self) -> Option<WarmStart> {
+        let n = self.y_t.len();
+        self.options.warm_start.filter(|w| {
+            w.sigma_t.is_finite()
+                && w.sigma_t > 0.0
+                && n > EXACT_CV_LIMIT
+                && w.full_search_samples > 0
+                && n < 2 * w.full_search_samples
+        })
+    }
+
     /// The calibrated methods (method.md §7): per sigma_T the CV systems,
-    /// then stacking, pseudo-BMA or the lambda marginal.
-    fn calibrated(&self) -> Result<Learned> {
+    /// then stacking, pseudo-BMA or the lambda marginal; with the target
+    /// samples of the last search over the whole grid.
+    fn calibrated(&self) -> Result<(Learned, usize)> {
         let options = self.options;
         let fit_at = |sigma: f64| -> Result<Option<CalibratedFit>> {
             let systems = cv_systems(self.priors, self.bases, self.y_t, sigma, self.folds)?;
@@ -374,8 +416,15 @@ impl Search<'_> {
             // Reported below if no sigma_T works at all.
             Err(_) => f64::NEG_INFINITY,
         };
-        let sigma_t = match best_sigma(&self.sigmas, options.threads, objective_at) {
-            Some(s) => s,
+        let local = self.local_start().and_then(|w| {
+            let step = grid_step(&self.sigmas)?;
+            let sigma = sigma_around(w.sigma_t, step, options.threads, &objective_at)?;
+            Some((sigma, w.full_search_samples))
+        });
+        let full = || best_sigma(&self.sigmas, options.threads, objective_at);
+        let (sigma_t, full_search_samples) = match local.or_else(|| Some((full()?, self.y_t.len())))
+        {
+            Some(found) => found,
             // Say what failed: a numerical error at every sigma_T is not
             // "no similar source".
             None => {
@@ -409,7 +458,10 @@ impl Search<'_> {
             self.y_t,
         )?
         .with_grown_noise(options.method.grown_noise_weight())?;
-        Ok((model, lambdas, sigma_t, fit.objective))
+        Ok((
+            (model, lambdas, sigma_t, fit.objective),
+            full_search_samples,
+        ))
     }
 }
 
@@ -434,6 +486,39 @@ fn cv_systems(
             .map(|p| ComponentCv::new(p, y_t, sigma, folds))
             .collect(),
     }
+}
+
+/// The grid's step in log sigma_T (its mean over the grid); `None` for a
+/// grid of one value.
+fn grid_step(sigmas: &[f64]) -> Option<f64> {
+    let (lo, hi) = sigmas.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &s| {
+        (lo.min(s), hi.max(s))
+    });
+    (sigmas.len() > 1 && hi > lo).then(|| (hi / lo).ln() / (sigmas.len() - 1) as f64)
+}
+
+/// The sigma_T maximising `objective` within `step` (log sigma) of `start`
+/// (method.md §8.5): `None` when the bracket holds no interior maximum,
+/// `start` beaten by a bracket end or not finite, i.e. when the optimum may
+/// have moved beyond it.
+fn sigma_around(
+    start: f64,
+    step: f64,
+    threads: usize,
+    objective: &(impl Fn(f64) -> f64 + Sync),
+) -> Option<f64> {
+    let (lo, hi) = (start.ln() - step, start.ln() + step);
+    let values = parallel_map(vec![lo.exp(), start, hi.exp()], threads, objective);
+    let at_start = values[1];
+    if !(at_start.is_finite() && at_start >= values[0] && at_start >= values[2]) {
+        return None;
+    }
+    let (log_sigma, v) = golden_section(|ls| objective(ls.exp()), lo, hi, LOCAL_TOLERANCE);
+    Some(if v >= at_start {
+        log_sigma.exp()
+    } else {
+        start
+    })
 }
 
 /// The sigma_T maximising `objective`: the best grid value, then a bounded
