@@ -17,6 +17,7 @@ use faer::{Mat, MatRef, Side};
 
 use crate::base::error::{EngineError, Result};
 use crate::base::linalg::{a_b, at_b, mat_t_vec};
+use crate::base::simd::{MulAdd, Vectorizable, vectorized};
 use crate::transfer::basis_form::{BasisForm, TARGET_INDUCING, TargetPoints, symmetric};
 use crate::transfer::folds::{effective_folds, split};
 use crate::transfer::prior::{SCALE_FLOOR, TransferPrior};
@@ -178,6 +179,7 @@ impl TargetBasis {
     ) {
         let l2 = lambda * lambda;
         let (k_diag, g_diag) = (self.form.k_diag(), self.form.g_diag());
+        let mut quadratics = Vec::new();
         for (basis, fold) in self.folds.iter().zip(folds) {
             let scale: Vec<f64> = fold
                 .d
@@ -189,15 +191,19 @@ impl TargetBasis {
             let fst: Vec<f64> = (0..scale.len())
                 .map(|k| (a1[k] - lambda * a0[k] - l2 * (b1[k] - lambda * b0[k])) * scale[k])
                 .collect();
+            quadratics.clear();
+            quadratics.resize(basis.held_out.len(), (0.0, 0.0));
+            vectorized(QuadraticTerms {
+                p1: &fold.p1,
+                p2: &fold.p2,
+                f: &fst,
+                s: &scale,
+                l2,
+                out: &mut quadratics,
+            });
             for (h, &j) in basis.held_out.iter().enumerate() {
                 let [e1, e0, f1, f0] = basis.phi_t[h];
-                let (quad_mean, quad_var) = quadratic_terms(
-                    column_slice(&fold.p1, h),
-                    column_slice(&fold.p2, h),
-                    &fst,
-                    &scale,
-                    l2,
-                );
+                let (quad_mean, quad_var) = quadratics[h];
                 let phi_st = e1 - lambda * e0 - l2 * (f1 - lambda * f0);
                 let m = lambda * self.mu0[j] + (phi_st - quad_mean) / noise_t;
                 each(j, m, k_diag[j] - l2 * g_diag[j] + noise_t - quad_var);
@@ -214,26 +220,48 @@ fn column_slice(x: &Mat<f64>, h: usize) -> &[f64] {
         .as_slice()
 }
 
-/// With `c = a - lam^2 b`: `(sum_k c_k f_k, sum_k c_k^2 s_k)`, four lanes
-/// at a time so the loop vectorises without a per-call allocation.
-fn quadratic_terms(a: &[f64], b: &[f64], f: &[f64], s: &[f64], l2: f64) -> (f64, f64) {
-    let mut mean = [0.0; 4];
-    let mut var = [0.0; 4];
-    let lanes = a.len() / 4 * 4;
-    for i in (0..lanes).step_by(4) {
-        for l in 0..4 {
-            let c = a[i + l] - l2 * b[i + l];
-            mean[l] += c * f[i + l];
-            var[l] += c * c * s[i + l];
+/// For each held-out column h, with `c = p1_h - lam^2 p2_h`: `(sum_k c_k
+/// f_k, sum_k c_k^2 s_k)`, in the widest vectors the CPU has (the loop
+/// that every lambda of every fold runs over every held-out point).
+struct QuadraticTerms<'a> {
+    p1: &'a Mat<f64>,
+    p2: &'a Mat<f64>,
+    f: &'a [f64],
+    s: &'a [f64],
+    l2: f64,
+    out: &'a mut [(f64, f64)],
+}
+
+impl Vectorizable for QuadraticTerms<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<M: MulAdd, S: pulp::Simd>(self, simd: S) -> Self::Output {
+        let (f_head, f_tail) = S::as_simd_f64s(self.f);
+        let (s_head, s_tail) = S::as_simd_f64s(self.s);
+        let minus_l2 = simd.splat_f64s(-self.l2);
+        let zero = simd.splat_f64s(0.0);
+        for (h, out) in self.out.iter_mut().enumerate() {
+            let (a_head, a_tail) = S::as_simd_f64s(column_slice(self.p1, h));
+            let (b_head, b_tail) = S::as_simd_f64s(column_slice(self.p2, h));
+            // Two accumulators of each kind: independent chains of
+            // multiply-adds keep the pipeline full.
+            let (mut mean, mut var) = ([zero; 2], [zero; 2]);
+            for (k, (a, b)) in a_head.iter().zip(b_head).enumerate() {
+                let c = simd.mul_add_e_f64s(minus_l2, *b, *a);
+                mean[k % 2] = simd.mul_add_e_f64s(c, f_head[k], mean[k % 2]);
+                var[k % 2] = simd.mul_add_e_f64s(simd.mul_f64s(c, c), s_head[k], var[k % 2]);
+            }
+            let mut m = simd.reduce_sum_f64s(simd.add_f64s(mean[0], mean[1]));
+            let mut v = simd.reduce_sum_f64s(simd.add_f64s(var[0], var[1]));
+            for (k, (a, b)) in a_tail.iter().zip(b_tail).enumerate() {
+                let c = M::mul_add(-self.l2, *b, *a);
+                m = M::mul_add(c, f_tail[k], m);
+                v = M::mul_add(c * c, s_tail[k], v);
+            }
+            *out = (m, v);
         }
     }
-    let (mut m, mut v) = (mean.iter().sum::<f64>(), var.iter().sum::<f64>());
-    for i in lanes..a.len() {
-        let c = a[i] - l2 * b[i];
-        m += c * f[i];
-        v += c * c * s[i];
-    }
-    (m, v)
 }
 
 /// One fold at one sigma_T (see [`TargetBasis::at_noise`]).
