@@ -54,17 +54,16 @@ fn a_grown_target_searched_around_its_last_optimum_matches_the_whole_grid() {
     // The local search says it was one: the last whole-grid search stands.
     assert_eq!(local.full_search_samples, 300);
     assert_eq!(full.full_search_samples, 450);
-    // Within the local search's 1% bracket of the whole grid's sigma_T
-    // (0.13% apart here), where the objective is flat: 7e-4 nats apart
-    // over 450 samples here.
+    // The local search stops at a step of 0.1% of sigma_T: 0.05% from the
+    // whole grid's here, 1.1e-4 nats below its objective over 450 samples.
     assert!(
-        (local.sigma_t / full.sigma_t).ln().abs() < 0.01,
+        (local.sigma_t / full.sigma_t).ln().abs() < 5e-3,
         "sigma_T {} vs {}",
         local.sigma_t,
         full.sigma_t
     );
     assert!(
-        (full.objective - local.objective).abs() < 1e-2,
+        (full.objective - local.objective).abs() < 1e-3,
         "objective {} vs {}",
         local.objective,
         full.objective

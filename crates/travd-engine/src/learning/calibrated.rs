@@ -132,7 +132,7 @@ pub fn maximize_bounded(mut f: impl FnMut(f64) -> f64, lo: f64, hi: f64) -> (f64
 /// Golden-section search for a maximum of `f` on `[a, b]`, narrowed to a
 /// bracket `tolerance` wide: the better of the bracket's two inner points
 /// and its value (the first on a tie).
-pub fn golden_section(
+fn golden_section(
     mut f: impl FnMut(f64) -> f64,
     mut a: f64,
     mut b: f64,
