@@ -2,6 +2,8 @@
 //! Metrics go through the `metrics` facade; one process-wide Prometheus
 //! recorder renders them at `/metrics`.
 
+use std::cell::RefCell;
+use std::collections::HashMap;
 use std::sync::OnceLock;
 use std::time::Instant;
 
@@ -9,6 +11,7 @@ use axum::extract::{MatchedPath, Request};
 use axum::http::Method;
 use axum::middleware::Next;
 use axum::response::Response;
+use metrics::{Counter, Histogram};
 use metrics_exporter_prometheus::{PrometheusBuilder, PrometheusHandle};
 
 /// The one label value of every request that names no route or method
@@ -49,7 +52,7 @@ const GRPC_METHODS: [&str; 28] = [
 ];
 
 /// UNIMPLEMENTED: what tonic answers for a method its service lacks.
-const GRPC_UNIMPLEMENTED: &str = "12";
+const GRPC_UNIMPLEMENTED: u16 = 12;
 
 static PROMETHEUS: OnceLock<Option<PrometheusHandle>> = OnceLock::new();
 
@@ -80,11 +83,39 @@ pub async fn render() -> String {
 }
 
 /// Counts REST requests and their latency by route template and status.
+/// A request series' two handles: its count and its latency.
+type Series = (Counter, Histogram);
+
+/// One route's (or gRPC method's) series, by HTTP method and status.
+type RouteSeries = HashMap<(&'static str, u16), Series>;
+
+thread_local! {
+    /// Each worker thread's handles by route (or gRPC method), then by
+    /// HTTP method (empty for gRPC) and status: a request looks its series
+    /// up without allocating its labels or taking the registry's lock. The
+    /// label values are a closed set (routes, methods, statuses), so the
+    /// map stays bounded.
+    static SERIES: RefCell<HashMap<String, RouteSeries>> =
+        RefCell::new(HashMap::new());
+}
+
+/// The handles of one series, registered on a thread's first request of it.
+fn series(route: &str, key: (&'static str, u16), register: impl FnOnce() -> Series) -> Series {
+    SERIES.with(|cache| {
+        let mut cache = cache.borrow_mut();
+        if let Some(found) = cache.get(route).and_then(|by_key| by_key.get(&key)) {
+            return found.clone();
+        }
+        let made = register();
+        cache
+            .entry(route.to_string())
+            .or_default()
+            .insert(key, made.clone());
+        made
+    })
+}
+
 pub async fn track_http(request: Request, next: Next) -> Response {
-    let route = request
-        .extensions()
-        .get::<MatchedPath>()
-        .map_or_else(|| "unmatched".to_string(), |p| p.as_str().to_string());
     // Label values come only from a closed set: a made-up method or path
     // must not become a new series kept forever.
     let method = match *request.method() {
@@ -97,53 +128,128 @@ pub async fn track_http(request: Request, next: Next) -> Response {
         Method::PATCH => "PATCH",
         _ => UNMATCHED,
     };
-    let route = if method == UNMATCHED {
-        UNMATCHED.to_string()
-    } else {
-        route
-    };
+    // A clone shares the matched path's text.
+    let matched = request
+        .extensions()
+        .get::<MatchedPath>()
+        .filter(|_| method != UNMATCHED)
+        .cloned();
     let started = Instant::now();
     let response = next.run(request).await;
-    let status = response.status().as_u16().to_string();
-    let labels = [
-        ("method", method.to_string()),
-        ("route", route),
-        ("status", status),
-    ];
-    metrics::counter!("travd_http_requests_total", &labels).increment(1);
-    metrics::histogram!("travd_http_request_seconds", &labels)
-        .record(started.elapsed().as_secs_f64());
+    let status = response.status().as_u16();
+    let route = matched.as_ref().map_or(UNMATCHED, MatchedPath::as_str);
+    let (count, seconds) = series(route, (method, status), || {
+        let labels = [
+            ("method", method.to_string()),
+            ("route", route.to_string()),
+            ("status", status.to_string()),
+        ];
+        (
+            metrics::counter!("travd_http_requests_total", &labels),
+            metrics::histogram!("travd_http_request_seconds", &labels),
+        )
+    });
+    count.increment(1);
+    seconds.record(started.elapsed().as_secs_f64());
     response
 }
 
-/// Counts gRPC calls and their latency (to the response headers) by method
-/// and, where the reply carries it in its headers, grpc-status.
 pub async fn track_grpc(request: Request, next: Next) -> Response {
-    let path = request.uri().path().to_string();
+    let path = GRPC_METHODS
+        .iter()
+        .find(|m| **m == request.uri().path())
+        .copied();
     let started = Instant::now();
     let response = next.run(request).await;
-    let code = response
-        .headers()
-        .get("grpc-status")
-        .and_then(|v| v.to_str().ok())
-        .unwrap_or("0")
-        .to_string();
-    let known = GRPC_METHODS.contains(&path.as_str()) && code != GRPC_UNIMPLEMENTED;
-    let method = if known { path } else { UNMATCHED.to_string() };
-    let code = match code.parse::<u8>() {
-        Ok(c) if c <= 16 => code,
-        _ => UNMATCHED.to_string(),
+    // 17 for a status that is not one of gRPC's codes 0-16.
+    let code = match response.headers().get("grpc-status") {
+        None => 0,
+        Some(v) => v
+            .to_str()
+            .ok()
+            .and_then(|c| c.parse::<u16>().ok())
+            .filter(|c| *c <= 16)
+            .unwrap_or(17),
     };
-    let labels = [("method", method), ("code", code)];
-    metrics::counter!("travd_grpc_requests_total", &labels).increment(1);
-    metrics::histogram!("travd_grpc_request_seconds", &labels)
-        .record(started.elapsed().as_secs_f64());
+    let method = match path {
+        Some(p) if code != GRPC_UNIMPLEMENTED => p,
+        _ => UNMATCHED,
+    };
+    let (count, seconds) = series(method, ("", code), || {
+        let code = if code <= 16 {
+            code.to_string()
+        } else {
+            UNMATCHED.to_string()
+        };
+        let labels = [("method", method.to_string()), ("code", code)];
+        (
+            metrics::counter!("travd_grpc_requests_total", &labels),
+            metrics::histogram!("travd_grpc_request_seconds", &labels),
+        )
+    });
+    count.increment(1);
+    seconds.record(started.elapsed().as_secs_f64());
     response
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `router` answers `method` `path` (its body dropped).
+    async fn send(router: &mut axum::Router, method: &str, path: &str) {
+        use tower_service::Service;
+        let request = Request::builder()
+            .method(method)
+            .uri(path)
+            .body(axum::body::Body::empty())
+            .expect("a request");
+        router.call(request).await.expect("an answer");
+    }
+
+    /// The value of the exposition's line that starts with `series`.
+    fn count(rendered: &str, series: &str) -> Option<f64> {
+        rendered
+            .lines()
+            .find_map(|l| l.strip_prefix(series))
+            .and_then(|rest| rest.trim().parse().ok())
+    }
+
+    /// Each request lands in its series by route, method and status (gRPC:
+    /// by method and code), a made-up method or path in `unmatched`, and
+    /// the cached handles count every request.
+    #[tokio::test]
+    async fn requests_are_counted_by_their_closed_set_of_labels() {
+        let handle = prometheus().expect("the process's recorder");
+        let mut http = axum::Router::new()
+            .route("/probe/{id}", axum::routing::get(|| async { "ok" }))
+            .layer(axum::middleware::from_fn(track_http));
+        for path in ["/probe/a", "/probe/b", "/probe/c"] {
+            send(&mut http, "GET", path).await;
+        }
+        send(&mut http, "BREW", "/probe/a").await;
+        let mut grpc = axum::Router::new()
+            .route(
+                "/travd.v1.Missions/Predict",
+                axum::routing::post(|| async { ([("grpc-status", "5")], "") }),
+            )
+            .fallback(|| async { ([("grpc-status", "12")], "") })
+            .layer(axum::middleware::from_fn(track_grpc));
+        for _ in 0..2 {
+            send(&mut grpc, "POST", "/travd.v1.Missions/Predict").await;
+        }
+        send(&mut grpc, "POST", "/made.Up/Method").await;
+        let rendered = handle.render();
+        let http = "travd_http_requests_total{method=\"GET\",route=\"/probe/{id}\",status=\"200\"}";
+        assert_eq!(count(&rendered, http), Some(3.0), "{rendered}");
+        let brewed =
+            "travd_http_requests_total{method=\"unmatched\",route=\"unmatched\",status=\"405\"}";
+        assert_eq!(count(&rendered, brewed), Some(1.0), "{rendered}");
+        let predict = "travd_grpc_requests_total{method=\"/travd.v1.Missions/Predict\",code=\"5\"}";
+        assert_eq!(count(&rendered, predict), Some(2.0), "{rendered}");
+        let unknown = "travd_grpc_requests_total{method=\"unmatched\",code=\"12\"}";
+        assert_eq!(count(&rendered, unknown), Some(1.0), "{rendered}");
+    }
 
     #[test]
     fn the_known_grpc_methods_are_the_protos_rpcs() {

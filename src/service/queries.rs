@@ -10,7 +10,7 @@ use travd_engine::base::data::points;
 use travd_engine::base::support::{PointSupport, extrapolated_positions};
 use travd_engine::mixture::mstgpr::MixturePrediction;
 use travd_engine::mixture::risk::{check_probability, cvar, label, p_risk};
-use travd_engine::mixture::summary::{summarize, summarize_sources};
+use travd_engine::mixture::summary::{summarize_points, summarize_sources};
 
 use super::Service;
 use super::error::ServiceError;
@@ -120,10 +120,15 @@ impl Service {
             self.predict_mixture(mission, query.index, x, y_threshold, query.on_extrapolation)?;
         Ok(Prediction {
             model_version: state.version,
-            points: summarize(&p, q.as_ref(), y_threshold)
-                .into_iter()
-                .map(|point| PointSummary::of(point, query.detail))
-                .collect(),
+            points: summarize_points(
+                &p,
+                q.as_ref(),
+                y_threshold,
+                query.detail == PointDetail::Components,
+            )
+            .into_iter()
+            .map(|point| PointSummary::of(point, query.detail))
+            .collect(),
             sources: summarize_sources(&p).into_iter().map(Into::into).collect(),
             extrapolated: extrapolated(&p.support),
         })

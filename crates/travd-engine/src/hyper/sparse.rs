@@ -268,9 +268,15 @@ pub fn choose_inducing(x: MatRef<'_, f64>, m: usize, seed: u64) -> Mat<f64> {
         let mut sums = vec![vec![0.0; d]; centers.len()];
         let mut counts = vec![0usize; centers.len()];
         for i in 0..n {
-            let best = (0..centers.len())
-                .min_by(|&a, &b| dist(i, &centers[a]).total_cmp(&dist(i, &centers[b])))
-                .unwrap_or(0);
+            // Each distance once; the first of equal nearest centres wins.
+            let mut best = (0, f64::INFINITY);
+            for (k, c) in centers.iter().enumerate() {
+                let d = dist(i, c);
+                if d.total_cmp(&best.1).is_lt() {
+                    best = (k, d);
+                }
+            }
+            let best = best.0;
             counts[best] += 1;
             for j in 0..d {
                 sums[best][j] += z[(i, j)];

@@ -114,11 +114,23 @@ pub fn summarize_sources(prediction: &MixturePrediction) -> Vec<SourceSummary> {
 }
 
 /// Summarises `prediction` at the rows of `x`, with risk at `y_threshold`
-/// if there is one.
+/// if there is one, each point with its components.
 pub fn summarize(
     prediction: &MixturePrediction,
     x: MatRef<'_, f64>,
     y_threshold: Option<f64>,
+) -> Vec<PointSummary> {
+    summarize_points(prediction, x, y_threshold, true)
+}
+
+/// [`summarize`], each point's `components` left empty unless
+/// `with_components`: an answer that does not list them does not build
+/// them (one name and one entry per component and point).
+pub fn summarize_points(
+    prediction: &MixturePrediction,
+    x: MatRef<'_, f64>,
+    y_threshold: Option<f64>,
+    with_components: bool,
 ) -> Vec<PointSummary> {
     // Root finding per point dominates: spread blocks of points over the cores.
     let n = prediction.len();
@@ -126,7 +138,7 @@ pub fn summarize(
         .map(|b| b * BLOCK..n.min((b + 1) * BLOCK))
         .collect();
     parallel_map(blocks, default_threads(), |range| {
-        summarize_range(prediction, x, y_threshold, range)
+        summarize_range(prediction, x, y_threshold, with_components, range)
     })
     .into_iter()
     .flatten()
@@ -140,16 +152,21 @@ fn summarize_range(
     prediction: &MixturePrediction,
     x: MatRef<'_, f64>,
     y_threshold: Option<f64>,
+    with_components: bool,
     range: Range<usize>,
 ) -> Vec<PointSummary> {
     let mut solver = IntervalSolver::default();
     // Names of this block's own: threads cloning one Arc would contend on
     // its count, once per component and point.
-    let names: Vec<Arc<str>> = prediction
-        .components
-        .iter()
-        .map(|s| Arc::from(&*s.source))
-        .collect();
+    let names: Vec<Arc<str>> = if with_components {
+        prediction
+            .components
+            .iter()
+            .map(|s| Arc::from(&*s.source))
+            .collect()
+    } else {
+        Vec::new()
+    };
     range
         .map(|i| {
             let at = prediction.at(i);
