@@ -5,3 +5,4 @@ pub mod baselines;
 pub mod calibrated;
 pub mod reference;
 pub mod search;
+pub mod sigma_search;
