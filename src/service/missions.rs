@@ -234,14 +234,30 @@ impl Service {
                 format!("must be from 1 to {MAX_SAMPLE_PAGE}, got {limit}"),
             )));
         }
-        let page = self.store.mission_samples_page(id.as_str(), after, limit)?;
-        let next = (page.len() == limit)
-            .then(|| page.last().map(|(cursor, _)| *cursor))
-            .flatten();
+        // The total first, then the page up to it: samples are only
+        // appended, each batch's with its count in one atomic write, so every
+        // sample below the total is there to read and the page and its total
+        // describe one state of the mission, however many batches land
+        // between the two reads. (Read the other way round, a page could end
+        // early with `next` absent and a total beyond it.)
+        let total = self.store.mission_sample_count(id.as_str())?;
+        let from = after.map_or(0, |cursor| cursor.saturating_add(1));
+        let room = usize::try_from((total as u64).saturating_sub(from))
+            .unwrap_or(usize::MAX)
+            .min(limit);
+        let page = if room == 0 {
+            Vec::new()
+        } else {
+            self.store.mission_samples_page(id.as_str(), after, room)?
+        };
+        let next = page
+            .last()
+            .map(|(cursor, _)| *cursor)
+            .filter(|cursor| cursor.saturating_add(1) < total as u64);
         Ok(SamplePage {
             samples: page.into_iter().map(|(_, s)| s).collect(),
             next,
-            total: self.store.mission_sample_count(id.as_str())?,
+            total,
         })
     }
 

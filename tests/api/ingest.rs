@@ -1,5 +1,8 @@
 //! Ingest: all or nothing, clear errors, durable across a restart.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use serde_json::json;
 
 use crate::helpers::{fresh_dir, spawn_app};
@@ -139,5 +142,88 @@ async fn a_missions_samples_stream_as_csv_across_pages() {
     assert_eq!(rest[0].pitch_deg, 5.0);
     let (status, _) = app.get("/v1/missions/nowhere/samples").await;
     assert_eq!(status, 404);
+    app.stop().await;
+}
+
+/// A last page read while batches land describes one state of the
+/// mission: its samples run up to its total, and it has a `next` exactly
+/// when samples lie beyond it.
+#[tokio::test]
+async fn last_pages_read_during_appends_are_never_torn() {
+    let dir = fresh_dir("torn-pages");
+    let mut app = spawn_app(dir.clone(), false).await;
+    app.create_domain("flat").await;
+    let flat = json!({"pitch_deg": 2.0, "slip": 0.1, "power_w": 20.0});
+    let (status, v) = app
+        .post(
+            "/v1/domains/flat/samples",
+            &json!({"samples": [flat, flat]}),
+        )
+        .await;
+    assert_eq!(status, 200, "{v}");
+    // Power only: the slip model stays untrained, the test is of pages.
+    let (status, m) = app
+        .post(
+            "/v1/missions",
+            &json!({"name": "busy", "sources": ["flat"], "indices": {"slip": {}}}),
+        )
+        .await;
+    assert_eq!(status, 201, "{m}");
+    let id = m["id"].as_str().unwrap().to_string();
+    let samples_url = format!("{}/v1/missions/{id}/samples", app.base);
+    let appending = Arc::new(AtomicBool::new(true));
+    let appender = {
+        let (client, url, appending) = (app.client.clone(), samples_url.clone(), appending.clone());
+        tokio::spawn(async move {
+            let batch: Vec<_> = (0..5)
+                .map(|i| json!({"pitch_deg": i as f64, "power_w": 20.0}))
+                .collect();
+            let mut batches = 0;
+            while appending.load(Ordering::Relaxed) {
+                let r = client
+                    .post(&url)
+                    .json(&json!({"samples": batch}))
+                    .send()
+                    .await
+                    .expect("append");
+                assert_eq!(r.status().as_u16(), 200);
+                batches += 1;
+            }
+            batches
+        })
+    };
+    let limit = 1000;
+    let mut last_total = 0u64;
+    for _ in 0..1000 {
+        // Just before the end as last seen: the page that appends extend.
+        let after = last_total.checked_sub(3);
+        let query = after.map_or(format!("?limit={limit}"), |a| {
+            format!("?after={a}&limit={limit}")
+        });
+        let page: serde_json::Value = app
+            .client
+            .get(format!("{samples_url}{query}"))
+            .send()
+            .await
+            .expect("page")
+            .json()
+            .await
+            .expect("json");
+        let total = page["total"].as_u64().expect("a total");
+        let from = after.map_or(0, |a| a + 1);
+        let got = page["samples"].as_array().expect("samples").len() as u64;
+        assert!(total >= last_total, "{page}");
+        assert_eq!(got, (total - from).min(limit), "after {after:?}: {page}");
+        let beyond = from + got < total;
+        assert_eq!(
+            page["next"].as_u64(),
+            beyond.then(|| from + got - 1),
+            "{page}"
+        );
+        last_total = total;
+    }
+    appending.store(false, Ordering::Relaxed);
+    let batches = appender.await.expect("the appender");
+    assert!(batches > 10, "{batches} batches landed during the reads");
     app.stop().await;
 }
