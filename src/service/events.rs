@@ -45,9 +45,20 @@ impl MissionEvent {
     }
 }
 
+/// What the sample channel carries: a mission's change, or word that
+/// changes may have been missed (another replica's, while this one's
+/// store listener reconnected) and every view should read again.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LiveChange {
+    /// One mission's change.
+    Event(MissionEvent),
+    /// Every view should read its mission again.
+    Resync,
+}
+
 /// Fan-out of sample events to every live view.
 pub struct SampleEvents {
-    sender: broadcast::Sender<MissionEvent>,
+    sender: broadcast::Sender<LiveChange>,
 }
 
 impl Default for SampleEvents {
@@ -61,27 +72,32 @@ impl Default for SampleEvents {
 impl SampleEvents {
     /// Tells the views; having none is not an error.
     pub fn stored(&self, mission: &str, total: usize) {
-        let _ = self.sender.send(MissionEvent::Samples {
+        let _ = self.sender.send(LiveChange::Event(MissionEvent::Samples {
             mission: mission.to_string(),
             total,
-        });
+        }));
     }
 
     /// Tells the views that a mission is gone.
     pub fn deleted(&self, mission: &str) {
-        let _ = self.sender.send(MissionEvent::Deleted {
+        let _ = self.sender.send(LiveChange::Event(MissionEvent::Deleted {
             mission: mission.to_string(),
-        });
+        }));
+    }
+
+    /// Tells every view to read its mission again.
+    pub fn resync(&self) {
+        let _ = self.sender.send(LiveChange::Resync);
     }
 
     /// A receiver of every sample event from now on.
-    pub fn subscribe(&self) -> broadcast::Receiver<MissionEvent> {
+    pub fn subscribe(&self) -> broadcast::Receiver<LiveChange> {
         self.sender.subscribe()
     }
 }
 
-/// A live view fell behind and skipped changes: it should read the
-/// mission's state again.
+/// A live view fell behind and skipped changes, or changes may have been
+/// missed elsewhere: it should read the mission's state again.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Lagged;
 
@@ -98,7 +114,7 @@ impl MissionWatch {
     pub(super) fn new(
         mission: crate::domain::Mission,
         models: broadcast::Receiver<(String, Index)>,
-        samples: broadcast::Receiver<MissionEvent>,
+        samples: broadcast::Receiver<LiveChange>,
     ) -> Self {
         let id = mission.id.to_string();
         let for_samples = id.clone();
@@ -108,8 +124,9 @@ impl MissionWatch {
             Err(BroadcastStreamRecvError::Lagged(_)) => Some(Err(Lagged)),
         });
         let samples = BroadcastStream::new(samples).filter_map(move |change| match change {
-            Ok(e) if e.mission() == for_samples => Some(Ok(e)),
-            Ok(_) => None,
+            Ok(LiveChange::Event(e)) if e.mission() == for_samples => Some(Ok(e)),
+            Ok(LiveChange::Event(_)) => None,
+            Ok(LiveChange::Resync) => Some(Err(Lagged)),
             Err(BroadcastStreamRecvError::Lagged(_)) => Some(Err(Lagged)),
         });
         let mut deleted = false;
@@ -140,5 +157,42 @@ impl Stream for MissionWatch {
         cx: &mut std::task::Context<'_>,
     ) -> std::task::Poll<Option<Self::Item>> {
         self.changes.as_mut().poll_next(cx)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A watch sees its own mission's samples, not another's, and a resync
+    /// as word to read again; its deletion ends it.
+    #[tokio::test]
+    async fn a_watch_is_told_to_read_again_on_a_resync() {
+        let events = SampleEvents::default();
+        let (models, _) = broadcast::channel::<(String, Index)>(8);
+        let mission = crate::store::conformance::mission(1, "watched");
+        let id = mission.id.to_string();
+        let mut watch = MissionWatch::new(mission, models.subscribe(), events.subscribe());
+        events.stored("someone-else", 3);
+        events.stored(&id, 4);
+        events.resync();
+        events.deleted(&id);
+        events.stored(&id, 5);
+        drop(models);
+        let mut seen = Vec::new();
+        while let Some(change) = watch.next().await {
+            seen.push(change);
+        }
+        assert_eq!(
+            seen,
+            [
+                Ok(MissionEvent::Samples {
+                    mission: id.clone(),
+                    total: 4
+                }),
+                Err(Lagged),
+                Ok(MissionEvent::Deleted { mission: id }),
+            ]
+        );
     }
 }

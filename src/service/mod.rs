@@ -192,7 +192,7 @@ impl Service {
     }
 
     /// Samples stored in any mission, for live views.
-    pub fn subscribe_samples(&self) -> tokio::sync::broadcast::Receiver<events::MissionEvent> {
+    pub fn subscribe_samples(&self) -> tokio::sync::broadcast::Receiver<events::LiveChange> {
         self.sample_events.subscribe()
     }
 }

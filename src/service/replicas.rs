@@ -80,9 +80,16 @@ impl Service {
     }
 
     /// Catches up after events may have been missed: every kept mission
-    /// record is read again (a deleted one forgotten), and every newer
-    /// model served.
+    /// record is read again (a deleted one forgotten), every newer model
+    /// served, then every live view told to read its mission again (it may
+    /// have missed a batch stored meanwhile), even when catching up failed.
     fn resync(&self) -> Result<(), ServiceError> {
+        let caught_up = self.catch_up();
+        self.sample_events.resync();
+        caught_up
+    }
+
+    fn catch_up(&self) -> Result<(), ServiceError> {
         let kept: Vec<String> = self
             .missions
             .read()

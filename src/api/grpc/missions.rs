@@ -246,8 +246,15 @@ impl pb::missions_server::Missions for MissionsApi {
                     _ = shutdown.wait_for(|s| *s) => return,
                     _ = tx.closed() => return,
                 };
+                // Changes may have been missed (`Lagged`): the current
+                // model again is this stream's way to read it again.
+                let resend = match &change {
+                    Some(Ok(change)) => watched(change, index),
+                    Some(Err(_)) => true,
+                    None => false,
+                };
                 match change {
-                    Some(Ok(change)) if watched(&change, index) => {
+                    Some(_) if resend => {
                         let id = id.clone();
                         let view =
                             blocking(&service, move |s| s.mission_model(&id, index, with_data))
