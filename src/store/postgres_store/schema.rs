@@ -28,8 +28,17 @@ pub fn migrate(client: &mut Client) -> StoreResult<()> {
     let mut tx = client.transaction().map_err(backend)?;
     tx.execute("SELECT pg_advisory_xact_lock($1)", &[&MIGRATION_LOCK])
         .map_err(backend)?;
-    tx.batch_execute("CREATE TABLE IF NOT EXISTS travd_schema (version integer NOT NULL)")
-        .map_err(backend)?;
+    // Created only when missing: `IF NOT EXISTS` on the existing table
+    // logged a NOTICE at every start. The advisory lock above makes the
+    // check and the creation one step among replicas.
+    let exists: bool = tx
+        .query_one("SELECT to_regclass('travd_schema') IS NOT NULL", &[])
+        .map_err(backend)?
+        .get(0);
+    if !exists {
+        tx.batch_execute("CREATE TABLE travd_schema (version integer NOT NULL)")
+            .map_err(backend)?;
+    }
     let found = read_version(&mut tx)?;
     let supported = current_version();
     if found > supported {
