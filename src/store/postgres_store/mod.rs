@@ -63,10 +63,25 @@ pub fn describe(config: &postgres::Config) -> String {
 /// The server's own message where it sent one (the client's `Display`
 /// says only "db error").
 pub(super) fn backend(e: postgres::Error) -> StoreError {
-    match e.as_db_error() {
-        Some(db) => StoreError::Backend(format!("PostgreSQL: {db}")),
-        None => StoreError::Backend(format!("PostgreSQL: {e}")),
+    StoreError::Backend(format!("PostgreSQL: {}", reason(&e)))
+}
+
+/// What went wrong, in the database's own words where it gave some
+/// (`FATAL: database "x" does not exist`): the client error's own text is
+/// only "db error", with the server's message in its source. The URL and
+/// its password are never part of it.
+pub(super) fn reason(e: &postgres::Error) -> String {
+    if let Some(db) = e.as_db_error() {
+        return db.to_string();
     }
+    let mut text = e.to_string();
+    let mut source = std::error::Error::source(e);
+    while let Some(cause) = source {
+        text.push_str(": ");
+        text.push_str(&cause.to_string());
+        source = cause.source();
+    }
+    text
 }
 
 type Pool = r2d2_postgres::r2d2::Pool<PostgresConnectionManager<NoTls>>;
@@ -130,9 +145,9 @@ impl PostgresStore {
         let name = describe(&config);
         // One direct connection first: a database that cannot be reached
         // is reported at once with the reason, not after the pool's wait.
-        config
-            .connect(NoTls)
-            .map_err(|e| StoreError::Backend(format!("could not connect to {name}: {e}")))?;
+        config.connect(NoTls).map_err(|e| {
+            StoreError::Backend(format!("could not connect to {name}: {}", reason(&e)))
+        })?;
         let manager = PostgresConnectionManager::new(config.clone(), NoTls);
         let pool = r2d2_postgres::r2d2::Pool::builder()
             .max_size(pool_size.max(1))

@@ -258,7 +258,10 @@ fn listen(config: &postgres::Config, me: &str, sink: &EventSink, stop: &AtomicBo
                     }
                 }
                 Err(e) => {
-                    tracing::warn!(error = %e, "event listener: connection lost; reconnecting");
+                    tracing::warn!(
+                        error = %super::reason(&e),
+                        "event listener: connection lost; reconnecting"
+                    );
                     break;
                 }
                 Ok(None) if client.is_closed() => break,

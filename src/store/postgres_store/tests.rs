@@ -80,6 +80,31 @@ impl Backend for PostgresPlace {
 
 conformance_tests!(PostgresPlace, #[ignore = "needs PostgreSQL: tests/postgres/run.sh"]);
 
+/// A database that refuses the connection says why, in its own words, and
+/// the error names the database without its password.
+#[test]
+#[ignore = "needs PostgreSQL: tests/postgres/run.sh"]
+fn a_refused_connection_keeps_the_databases_reason() {
+    let server = std::env::var(SERVER).expect("tests/postgres/run.sh sets it");
+    let config: postgres::Config = server.parse().expect("the test URL parses");
+    let host = match config.get_hosts().first() {
+        Some(postgres::config::Host::Tcp(h)) => h.clone(),
+        _ => "127.0.0.1".into(),
+    };
+    let port = config.get_ports().first().copied().unwrap_or(5432);
+    let user = config.get_user().unwrap_or("postgres").to_string();
+    let url = format!("postgres://{user}:not-shown@{host}:{port}/no_such_database");
+    let error = PostgresStore::open(&url, 1)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        error.contains("database \"no_such_database\" does not exist"),
+        "{error}"
+    );
+    assert!(!error.contains("not-shown"), "{error}");
+}
+
 /// Two stores on one database (two replicas): each sees the other's
 /// writes at once, and their concurrent appends to one owner interleave
 /// whole, with distinct totals.
