@@ -62,6 +62,22 @@ pub fn describe(config: &postgres::Config) -> String {
 
 /// The server's own message where it sent one (the client's `Display`
 /// says only "db error").
+/// The variable a store URL without a password takes its password from
+/// (PostgreSQL's own name for it), so the password need not be on a
+/// command line, where `ps` shows it.
+pub const PASSWORD_VARIABLE: &str = "PGPASSWORD";
+
+/// `config` with `password` when its URL gave none; a URL's own password
+/// wins.
+fn with_password_from(mut config: postgres::Config, password: Option<String>) -> postgres::Config {
+    if config.get_password().is_none()
+        && let Some(password) = password.filter(|p| !p.is_empty())
+    {
+        config.password(password);
+    }
+    config
+}
+
 pub(super) fn backend(e: postgres::Error) -> StoreError {
     StoreError::Backend(format!("PostgreSQL: {}", reason(&e)))
 }
@@ -142,6 +158,7 @@ impl PostgresStore {
         let config: postgres::Config = url
             .parse()
             .map_err(|e| StoreError::Backend(format!("the store URL does not parse: {e}")))?;
+        let config = with_password_from(config, std::env::var(PASSWORD_VARIABLE).ok());
         let name = describe(&config);
         // One direct connection first: a database that cannot be reached
         // is reported at once with the reason, not after the pool's wait.
