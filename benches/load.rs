@@ -61,6 +61,30 @@ async fn create(client: &mut MissionsClient<tonic::transport::Channel>, name: &s
         .id
 }
 
+/// A mission of the paper's four sources (compacted_sand, small_rocks,
+/// gravel, bedrock).
+async fn create_paper_mission(
+    client: &mut MissionsClient<tonic::transport::Channel>,
+    name: &str,
+) -> String {
+    client
+        .create_mission(pb::CreateMissionRequest {
+            name: name.into(),
+            sources: Some(pb::SourceList {
+                names: ["compacted_sand", "small_rocks", "gravel", "bedrock"]
+                    .map(String::from)
+                    .to_vec(),
+            }),
+            indices: vec![],
+            seed: 1,
+            features: Vec::new(),
+        })
+        .await
+        .expect("mission created")
+        .into_inner()
+        .id
+}
+
 #[tokio::main]
 async fn main() {
     let dir = std::env::temp_dir().join(format!("travd-load-{}", std::process::id()));
@@ -321,22 +345,7 @@ async fn sample_to_model(
     client: &mut MissionsClient<tonic::transport::Channel>,
     library: &[Sample],
 ) -> Vec<f64> {
-    let mission = client
-        .create_mission(pb::CreateMissionRequest {
-            name: "latency".into(),
-            sources: Some(pb::SourceList {
-                names: ["compacted_sand", "small_rocks", "gravel", "bedrock"]
-                    .map(String::from)
-                    .to_vec(),
-            }),
-            indices: vec![],
-            seed: 1,
-            features: Vec::new(),
-        })
-        .await
-        .expect("mission created")
-        .into_inner()
-        .id;
+    let mission = create_paper_mission(client, "latency").await;
     let rows: Vec<pb::Sample> = library
         .iter()
         .filter(|s| s.domain == "rough_sand" && !s.anchor && s.pitch_deg < 5.0)
@@ -419,22 +428,7 @@ async fn long_mission_under_load(
     queried: &str,
     http_client: &reqwest::Client,
 ) -> (Vec<f64>, Vec<f64>) {
-    let mission = client
-        .create_mission(pb::CreateMissionRequest {
-            name: "long".into(),
-            sources: Some(pb::SourceList {
-                names: ["compacted_sand", "small_rocks", "gravel", "bedrock"]
-                    .map(String::from)
-                    .to_vec(),
-            }),
-            indices: vec![],
-            seed: 1,
-            features: Vec::new(),
-        })
-        .await
-        .expect("mission created")
-        .into_inner()
-        .id;
+    let mission = create_paper_mission(client, "long").await;
     let append = |samples: Vec<pb::Sample>| pb::AppendSamplesRequest {
         batch_id: String::new(),
         mission_id: mission.clone(),

@@ -5,7 +5,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde_json::json;
 
-use crate::helpers::{fresh_dir, spawn_app};
+use crate::helpers::{TestApp, fresh_dir, spawn_app};
 
 #[tokio::test]
 async fn bad_batches_are_refused_whole_and_store_nothing() {
@@ -77,10 +77,10 @@ async fn acknowledged_samples_survive_a_restart() {
     again.stop().await;
 }
 
-#[tokio::test]
-async fn a_missions_samples_stream_as_csv_across_pages() {
-    let dir = fresh_dir("csv-export");
-    let mut app = spawn_app(dir.clone(), false).await;
+/// A mission `name` of one source, `flat`, modelling slip: the tests that
+/// use it post samples without slip, so its model stays untrained and the
+/// test is of samples, not of training. Its id.
+async fn untrained_mission(app: &TestApp, name: &str) -> String {
     app.create_domain("flat").await;
     let flat = json!({"pitch_deg": 2.0, "slip": 0.1, "power_w": 20.0});
     let (status, v) = app
@@ -90,16 +90,21 @@ async fn a_missions_samples_stream_as_csv_across_pages() {
         )
         .await;
     assert_eq!(status, 200, "{v}");
-    // Samples without slip leave the slip model untrained: this test is of
-    // the export, not of training.
     let (status, m) = app
         .post(
             "/v1/missions",
-            &json!({"name": "long", "sources": ["flat"], "indices": {"slip": {}}}),
+            &json!({"name": name, "sources": ["flat"], "indices": {"slip": {}}}),
         )
         .await;
     assert_eq!(status, 201, "{m}");
-    let id = m["id"].as_str().unwrap().to_string();
+    m["id"].as_str().unwrap().to_string()
+}
+
+#[tokio::test]
+async fn a_missions_samples_stream_as_csv_across_pages() {
+    let dir = fresh_dir("csv-export");
+    let mut app = spawn_app(dir.clone(), false).await;
+    let id = untrained_mission(&app, "long").await;
     // More rows than one page of the export holds.
     let n = travd::service::MAX_SAMPLE_PAGE + 7;
     let mut csv = String::from("pitch_deg,power_w\n");
@@ -152,24 +157,7 @@ async fn a_missions_samples_stream_as_csv_across_pages() {
 async fn last_pages_read_during_appends_are_never_torn() {
     let dir = fresh_dir("torn-pages");
     let mut app = spawn_app(dir.clone(), false).await;
-    app.create_domain("flat").await;
-    let flat = json!({"pitch_deg": 2.0, "slip": 0.1, "power_w": 20.0});
-    let (status, v) = app
-        .post(
-            "/v1/domains/flat/samples",
-            &json!({"samples": [flat, flat]}),
-        )
-        .await;
-    assert_eq!(status, 200, "{v}");
-    // Power only: the slip model stays untrained, the test is of pages.
-    let (status, m) = app
-        .post(
-            "/v1/missions",
-            &json!({"name": "busy", "sources": ["flat"], "indices": {"slip": {}}}),
-        )
-        .await;
-    assert_eq!(status, 201, "{m}");
-    let id = m["id"].as_str().unwrap().to_string();
+    let id = untrained_mission(&app, "busy").await;
     let samples_url = format!("{}/v1/missions/{id}/samples", app.base);
     let appending = Arc::new(AtomicBool::new(true));
     let appender = {
