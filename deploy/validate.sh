@@ -38,7 +38,9 @@ for k in ("ConfigMap", "Service", "StatefulSet"):
 sts = kinds["StatefulSet"]["spec"]
 c = sts["template"]["spec"]["containers"][0]
 assert sts["replicas"] == 1, "the embedded store is single-writer"
-assert "grpc" in c["readinessProbe"] and "grpc" in c["livenessProbe"], "native gRPC probes"
+assert c["readinessProbe"]["httpGet"]["path"] == "/readyz", "readiness tells the store's truth"
+assert c["readinessProbe"]["timeoutSeconds"] <= 1, "/readyz answers within a second"
+assert c["livenessProbe"]["httpGet"]["path"] == "/healthz", "a database outage restarts no pod"
 assert sts["volumeClaimTemplates"][0]["metadata"]["name"] == "store"
 assert any(m["mountPath"] == "/var/lib/travd" for m in c["volumeMounts"])
 replicas = yaml.safe_load(open("deploy/docker-compose.replicas.yml"))["services"]

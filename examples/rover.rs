@@ -251,6 +251,8 @@ mod tests {
         let fixtures = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/tls");
         let app = start(&ServeConfig {
             store: travd::store::location::StoreLocation::Embedded(dir.join("store")),
+            store_timeout: travd::store::location::DEFAULT_STORE_TIMEOUT,
+            store_start_wait: travd::store::location::DEFAULT_STORE_START_WAIT,
             http: "127.0.0.1:0".parse().unwrap(),
             grpc: "127.0.0.1:0".parse().unwrap(),
             demo: true,

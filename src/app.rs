@@ -15,6 +15,7 @@ use crate::api::listen::{guard_incoming, serve_rest};
 use crate::api::tls::{self, TlsError, TlsFiles, TlsListener};
 use crate::samples::csv::parse_samples;
 use crate::samples::selection::domains;
+use crate::service::store_health;
 use crate::service::trainer::{self, TrainerHandle};
 use crate::service::{Service, ServiceError};
 use crate::store::location::StoreLocation;
@@ -29,6 +30,11 @@ pub const DEMO_LIBRARY: &str = include_str!("../data/demo/surfaces.csv");
 pub struct ServeConfig {
     /// Where the store is: sled in a directory, or PostgreSQL.
     pub store: StoreLocation,
+    /// How long a store call waits for the database before the request
+    /// fails as unavailable (503).
+    pub store_timeout: std::time::Duration,
+    /// How long starting waits for a store it cannot reach.
+    pub store_start_wait: std::time::Duration,
     /// REST listen address.
     pub http: SocketAddr,
     /// gRPC listen address.
@@ -90,6 +96,8 @@ impl ServeConfig {
         let any_port = SocketAddr::from(([127, 0, 0, 1], 0));
         Self {
             store: StoreLocation::Embedded(dir),
+            store_timeout: crate::store::location::DEFAULT_STORE_TIMEOUT,
+            store_start_wait: crate::store::location::DEFAULT_STORE_START_WAIT,
             http: any_port,
             grpc: any_port,
             demo: false,
@@ -234,9 +242,12 @@ async fn open_service(
         bytes => bytes,
     };
     let location = config.store.clone();
-    let store = tokio::task::spawn_blocking(move || location.open(cache))
-        .await
-        .map_err(std::io::Error::other)??;
+    let (timeout, start_wait) = (config.store_timeout, config.store_start_wait);
+    let store = tokio::task::spawn_blocking(move || {
+        location.open_when_reachable(cache, timeout, start_wait)
+    })
+    .await
+    .map_err(std::io::Error::other)??;
     // Installed before anything records a metric.
     let _ = crate::api::observability::prometheus();
     let (handle, rx) = TrainerHandle::channel();
@@ -273,6 +284,34 @@ fn watch_store_size(service: &Arc<Service>, limit: u64, mut stop: watch::Receive
             let _ =
                 tokio::task::spawn_blocking(move || check_store_size(svc.store().as_ref(), limit))
                     .await;
+        }
+    });
+}
+
+/// Probes the store every [`store_health::PROBE_EVERY`] until shutdown, one
+/// probe at a time; one without an answer within twice `timeout` counts
+/// as unreachable.
+fn probe_store(service: &Arc<Service>, timeout: std::time::Duration, stop: watch::Receiver<bool>) {
+    let svc = service.clone();
+    every(store_health::PROBE_EVERY, stop, move || {
+        let svc = svc.clone();
+        async move {
+            let probing = svc.clone();
+            let mut probe = tokio::task::spawn_blocking(move || probing.store().reachable());
+            let answer = match tokio::time::timeout(timeout * 2, &mut probe).await {
+                Ok(Ok(answer)) => answer,
+                Ok(Err(e)) => Err(StoreError::Backend(format!("the store probe failed: {e}"))),
+                Err(_) => {
+                    svc.store_health()
+                        .probed(&Err(StoreError::Unavailable(format!(
+                            "no answer within {:.1} s",
+                            (timeout * 2).as_secs_f64()
+                        ))));
+                    let _ = probe.await;
+                    return;
+                }
+            };
+            svc.store_health().probed(&answer);
         }
     });
 }
@@ -450,6 +489,7 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
     let (service, jobs) = open_service(config).await?;
     let (shutdown, shutdown_rx) = watch::channel(false);
     watch_store_size(&service, config.store_warn_bytes, shutdown_rx.clone());
+    probe_store(&service, config.store_timeout, shutdown_rx.clone());
     metrics_upkeep(shutdown_rx.clone());
     memory_upkeep(shutdown_rx.clone());
     join_replicas(&service, shutdown_rx.clone())?;

@@ -68,13 +68,24 @@ spec:
               containerPort: 50051
             - name: ops
               containerPort: 9090
+          # On the plaintext ops port, so they work with TLS on as well.
+          # Readiness is /readyz: 503 while the store cannot be reached
+          # (the pod leaves the Service; reads it serves from memory go on
+          # for clients already connected), answered at once from the
+          # service's own probe of the store. Liveness is /healthz, which
+          # stays 200 through a database outage: restarting pods would not
+          # bring the database back.
           readinessProbe:
-            grpc:
-              port: 50051
-            periodSeconds: 5
+            httpGet:
+              path: /readyz
+              port: 9090
+            periodSeconds: 2
+            timeoutSeconds: 1
+            failureThreshold: 1
           livenessProbe:
-            grpc:
-              port: 50051
+            httpGet:
+              path: /healthz
+              port: 9090
             periodSeconds: 10
             failureThreshold: 6
           startupProbe:

@@ -28,6 +28,8 @@ pub fn resolve(args: &ServeArgs) -> Result<(ServeConfig, Logging), CliError> {
         .map_err(CliError::Usage)?;
     let config = ServeConfig {
         store,
+        store_timeout: args.store_timeout_s.0,
+        store_start_wait: args.store_start_wait_s.0,
         http: args.http,
         grpc: args.grpc,
         demo: args.demo,

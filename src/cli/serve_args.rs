@@ -17,6 +17,7 @@ use crate::api::auth::TokenConfig;
 use crate::api::limits;
 use crate::service::training::MAX_TARGET_SAMPLES;
 use crate::service::training_pool;
+use crate::store::location;
 use crate::store::sled_store::DEFAULT_CACHE_BYTES;
 use travd_engine::hyper::options::{DEFAULT_INDUCING, DEFAULT_SPARSE_THRESHOLD};
 
@@ -59,6 +60,16 @@ pub struct ServeArgs {
     /// [default: none, the embedded store in data_dir].
     #[arg(long, env = "TRAVD_STORE", hide_env_values = true)]
     pub store: Option<String>,
+    /// Seconds a store call waits for the database before the request
+    /// fails with 503 and the service reports itself not ready.
+    #[arg(long, env = "TRAVD_STORE_TIMEOUT_S",
+          default_value_t = Seconds(location::DEFAULT_STORE_TIMEOUT))]
+    pub store_timeout_s: Seconds,
+    /// Seconds starting waits for a store it cannot reach, retrying,
+    /// before it gives up.
+    #[arg(long, env = "TRAVD_STORE_START_WAIT_S",
+          default_value_t = Seconds(location::DEFAULT_STORE_START_WAIT))]
+    pub store_start_wait_s: Seconds,
     /// REST listen address.
     #[arg(long, env = "TRAVD_HTTP", default_value_t = DEFAULT_HTTP)]
     pub http: SocketAddr,

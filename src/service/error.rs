@@ -75,6 +75,10 @@ pub enum ServiceError {
     /// The service could not answer in time; retry.
     #[error("unavailable: {0}")]
     Unavailable(String),
+    /// The store cannot take writes: its disk is full. Nothing was
+    /// written; retry once space is freed.
+    #[error("insufficient storage: {0}")]
+    StoreFull(String),
     /// A background task died.
     #[error("internal: {0}")]
     Internal(String),
@@ -100,6 +104,14 @@ impl From<SampleError> for ServiceError {
     }
 }
 
+/// What a client is told when the store cannot be reached.
+const STORE_UNREACHABLE: &str =
+    "the store cannot be reached now; nothing was written: retry (see Retry-After)";
+
+/// What a client is told when the store's disk is full.
+const STORE_FULL: &str =
+    "the store's disk is full; nothing was written: retry once the operator frees space";
+
 impl From<StoreError> for ServiceError {
     /// A reused batch key is the client's conflict, and a write to a
     /// deleted mission finds nothing, not a store failure.
@@ -107,6 +119,16 @@ impl From<StoreError> for ServiceError {
         match e {
             StoreError::KeyReused(_) => Self::Conflict(e.to_string()),
             StoreError::NoMission(id) => Self::NotFound(format!("mission {id:?}")),
+            // Why goes to the log and, for operators, to readiness; the
+            // client is told to come back.
+            StoreError::Unavailable(why) => {
+                tracing::debug!(reason = %why, "a request found the store unreachable");
+                Self::Unavailable(STORE_UNREACHABLE.into())
+            }
+            StoreError::Full(why) => {
+                tracing::warn!(reason = %why, "a write found the store's disk full");
+                Self::StoreFull(STORE_FULL.into())
+            }
             e => Self::Store(e),
         }
     }
@@ -117,6 +139,29 @@ impl From<BatchError> for ServiceError {
         match e {
             BatchError::TooLarge(_) => Self::TooLarge(e.to_string()),
             BatchError::Field(f) => Self::Field(f),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_store_that_cannot_take_the_write_tells_the_client_to_retry_without_its_cause() {
+        let unreachable = ServiceError::from(StoreError::Unavailable(
+            "PostgreSQL: connection refused".into(),
+        ));
+        assert!(matches!(unreachable, ServiceError::Unavailable(_)));
+        let full = ServiceError::from(StoreError::Full("No space left on device".into()));
+        assert!(matches!(full, ServiceError::StoreFull(_)));
+        for e in [unreachable, full] {
+            let told = e.to_string();
+            assert!(told.contains("nothing was written"), "{told}");
+            assert!(
+                !told.contains("refused") && !told.contains("device"),
+                "{told}"
+            );
         }
     }
 }

@@ -17,6 +17,7 @@ pub mod route_views;
 mod routes;
 mod running;
 mod sample_export;
+pub mod store_health;
 pub mod telemetry;
 pub mod trainer;
 pub mod training;
@@ -91,6 +92,8 @@ pub struct Service {
     missions: std::sync::RwLock<std::collections::HashMap<String, crate::domain::Mission>>,
     /// The retrains running now, stopped when their mission is deleted.
     running: running::RunningTrainings,
+    /// Whether the store answers, as last seen.
+    store_health: store_health::StoreHealth,
 }
 
 /// How large sources and missions are handled.
@@ -135,7 +138,13 @@ impl Service {
             library: std::sync::RwLock::new(()),
             missions: Default::default(),
             running: Default::default(),
+            store_health: Default::default(),
         }
+    }
+
+    /// Whether the store answers, as last seen (probed in the background).
+    pub fn store_health(&self) -> &store_health::StoreHealth {
+        &self.store_health
     }
 
     /// The library for a change (see [`Service::library`]'s field).

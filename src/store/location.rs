@@ -5,10 +5,26 @@
 use std::fmt;
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use super::postgres_store::{self, PostgresStore};
 use super::sled_store::SledStore;
-use super::{Store, StoreResult};
+use super::{Store, StoreError, StoreResult};
+
+/// How long a store call waits for the database (a connection from the
+/// pool, a connection attempt) before it fails as unreachable: short
+/// enough that a request answers 503 within a second when the database
+/// is gone.
+pub const DEFAULT_STORE_TIMEOUT: Duration = Duration::from_millis(500);
+
+/// How long a starting service waits for a store it cannot reach.
+pub const DEFAULT_STORE_START_WAIT: Duration = Duration::from_secs(60);
+
+/// The first wait between two attempts to open an unreachable store.
+const FIRST_RETRY: Duration = Duration::from_millis(250);
+
+/// The longest wait between two attempts.
+const LAST_RETRY: Duration = Duration::from_secs(5);
 
 /// Where the store is.
 #[derive(Clone, PartialEq, Eq)]
@@ -49,15 +65,56 @@ impl StoreLocation {
     }
 
     /// Opens the store here: sled with a page cache of `cache_bytes`, or a
-    /// pool of [`postgres_store::DEFAULT_POOL_SIZE`] connections. Blocks:
-    /// call it off the async runtime.
-    pub fn open(&self, cache_bytes: u64) -> StoreResult<Arc<dyn Store>> {
+    /// pool of [`postgres_store::DEFAULT_POOL_SIZE`] connections whose
+    /// calls wait at most `timeout` for the database. Blocks: call it off
+    /// the async runtime.
+    pub fn open(&self, cache_bytes: u64, timeout: Duration) -> StoreResult<Arc<dyn Store>> {
         Ok(match self {
             Self::Embedded(dir) => Arc::new(SledStore::open_with_cache(dir, cache_bytes)?),
-            Self::Postgres { url, .. } => {
-                Arc::new(PostgresStore::open(url, postgres_store::DEFAULT_POOL_SIZE)?)
-            }
+            Self::Postgres { url, .. } => Arc::new(PostgresStore::open(
+                url,
+                postgres_store::DEFAULT_POOL_SIZE,
+                timeout,
+            )?),
         })
+    }
+
+    /// [`StoreLocation::open`], retried while the store cannot be reached
+    /// (a database still starting, say) with a wait that doubles from
+    /// [`FIRST_RETRY`] up to [`LAST_RETRY`], for at most `deadline`; each
+    /// retry is logged. Any other failure (a wrong password, a schema from
+    /// a newer travd) returns at once. Blocks.
+    pub fn open_when_reachable(
+        &self,
+        cache_bytes: u64,
+        timeout: Duration,
+        deadline: Duration,
+    ) -> StoreResult<Arc<dyn Store>> {
+        let started = Instant::now();
+        let mut wait = FIRST_RETRY;
+        loop {
+            match self.open(cache_bytes, timeout) {
+                Err(StoreError::Unavailable(why)) if started.elapsed() + wait <= deadline => {
+                    tracing::warn!(
+                        store = %self,
+                        reason = %why,
+                        retry_in_s = wait.as_secs_f64(),
+                        waited_s = started.elapsed().as_secs_f64(),
+                        deadline_s = deadline.as_secs_f64(),
+                        "the store cannot be reached yet; retrying"
+                    );
+                    std::thread::sleep(wait);
+                    wait = (wait * 2).min(LAST_RETRY);
+                }
+                Err(StoreError::Unavailable(why)) => {
+                    return Err(StoreError::Unavailable(format!(
+                        "{why} (gave up after {:.1} s; store_start_wait_s sets how long to wait)",
+                        started.elapsed().as_secs_f64()
+                    )));
+                }
+                opened => return opened,
+            }
+        }
     }
 }
 

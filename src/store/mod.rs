@@ -41,6 +41,14 @@ pub enum StoreError {
     /// The underlying database failed.
     #[error("store: {0}")]
     Backend(String),
+    /// The database cannot be reached now (down, restarting, cut off, or
+    /// slower than the store timeout): nothing was written; retry.
+    #[error("the store cannot be reached: {0}")]
+    Unavailable(String),
+    /// The store's disk is full: nothing was written; retry once space is
+    /// freed.
+    #[error("the store's disk is full: {0}")]
+    Full(String),
     /// The store was written by a newer travd.
     #[error(
         "the store has schema version {found}, newer than this binary's {supported}: upgrade travd"

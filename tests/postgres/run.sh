@@ -27,6 +27,8 @@ cargo test --locked --lib store:: -- --ignored
 # The crash test's kill loop, on a database of its own.
 "$PG_BIN/psql" -q -d "$PG_URL" -c "CREATE DATABASE crash"
 TRAVD_CRASH_KILLS=10 TRAVD_CRASH_STORE="${PG_URL%/*}/crash" cargo test --locked --test crash -- --nocapture
-# Two `travd serve` replicas on one database: one killed mid-retrain, and
-# a mission deleted mid-retrain.
-cargo test --locked --test replicas -- --ignored --nocapture
+# Two `travd serve` replicas on one database: one killed mid-retrain, a
+# mission deleted mid-retrain, the database stopped for 15 s under both
+# and a replica started before it. One at a time (`--test-threads 1`):
+# the outage tests stop the one server every test uses.
+TRAVD_TEST_PG_CTL="$PG_CTL" cargo test --locked --test replicas -- --ignored --nocapture --test-threads 1

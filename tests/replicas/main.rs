@@ -4,12 +4,14 @@
 //! version; A is killed with SIGKILL while it holds the retrain, and B
 //! takes the job over and completes it. No acknowledged sample is lost and
 //! no version is written twice. `deletion`: a mission deleted while its
-//! retrain runs, on the embedded store and on two replicas.
+//! retrain runs, on the embedded store and on two replicas. `outage`: the
+//! database stopped under two replicas, and a replica started before it.
 
 use travd_test_support::server;
 use travd_test_support::sse;
 
 mod deletion;
+mod outage;
 
 use std::time::{Duration, Instant};
 

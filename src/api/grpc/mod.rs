@@ -68,6 +68,38 @@ impl<T> ClientStream<T> {
     }
 }
 
+/// Keeps `grpc.health.v1` truthful until shutdown: every service (and the
+/// server as a whole, the empty name) is NOT_SERVING while the store cannot
+/// be reached, as `/readyz` answers 503.
+fn report_store_health(
+    service: &Service,
+    reporter: tonic_health::server::HealthReporter,
+    mut shutdown: tokio::sync::watch::Receiver<bool>,
+) {
+    use tonic_health::ServingStatus;
+    let mut store = service.store_health().watch();
+    tokio::spawn(async move {
+        loop {
+            let status = if store.borrow_and_update().serving() {
+                ServingStatus::Serving
+            } else {
+                ServingStatus::NotServing
+            };
+            for name in [
+                "",
+                <pb::domains_server::DomainsServer<domains::DomainsApi> as tonic::server::NamedService>::NAME,
+                <pb::missions_server::MissionsServer<missions::MissionsApi> as tonic::server::NamedService>::NAME,
+            ] {
+                reporter.set_service_status(name, status).await;
+            }
+            tokio::select! {
+                changed = store.changed() => if changed.is_err() { return },
+                _ = shutdown.wait_for(|s| *s) => return,
+            }
+        }
+    });
+}
+
 /// Every gRPC service of travd, ready to serve.
 /// `shutdown` turning true ends the open WatchModel streams, so a graceful
 /// stop does not wait on watchers forever.
@@ -85,6 +117,7 @@ pub async fn routes(
     health_reporter
         .set_serving::<pb::missions_server::MissionsServer<missions::MissionsApi>>()
         .await;
+    report_store_health(&service, health_reporter, shutdown.clone());
     // Reflection lists every service served here, health included.
     let reflection_v1 = tonic_reflection::server::Builder::configure()
         .register_encoded_file_descriptor_set(pb::FILE_DESCRIPTOR_SET)

@@ -22,7 +22,9 @@ impl From<ServiceError> for Status {
             ServiceError::Extrapolated(_) => Status::out_of_range(e.to_string()),
             ServiceError::Unauthenticated(_) => Status::unauthenticated(e.to_string()),
             ServiceError::Forbidden(_) => Status::permission_denied(e.to_string()),
-            ServiceError::Unavailable(_) => Status::unavailable(e.to_string()),
+            ServiceError::Unavailable(_) | ServiceError::StoreFull(_) => {
+                Status::unavailable(e.to_string())
+            }
             ServiceError::TooLarge(_) => Status::resource_exhausted(e.to_string()),
             ServiceError::Numerical(_) => {
                 tracing::error!(error = %e, "the model's numerics failed");

@@ -89,6 +89,9 @@ impl IntoResponse for ApiError {
             ServiceError::Unauthenticated(_) => (StatusCode::UNAUTHORIZED, "unauthenticated"),
             ServiceError::Forbidden(_) => (StatusCode::FORBIDDEN, "forbidden"),
             ServiceError::Unavailable(_) => (StatusCode::SERVICE_UNAVAILABLE, "unavailable"),
+            ServiceError::StoreFull(_) => {
+                (StatusCode::INSUFFICIENT_STORAGE, "insufficient storage")
+            }
             ServiceError::TooLarge(_) => (StatusCode::PAYLOAD_TOO_LARGE, "too large"),
             ServiceError::Store(_) | ServiceError::Internal(_) => {
                 (StatusCode::INTERNAL_SERVER_ERROR, "internal error")
@@ -128,6 +131,15 @@ impl IntoResponse for ApiError {
                 header::HeaderValue::from_static("Bearer"),
             );
         }
+        if matches!(
+            status,
+            StatusCode::SERVICE_UNAVAILABLE | StatusCode::INSUFFICIENT_STORAGE
+        ) {
+            response.headers_mut().insert(
+                header::RETRY_AFTER,
+                header::HeaderValue::from(crate::api::load::RETRY_AFTER_S),
+            );
+        }
         response
     }
 }
@@ -144,6 +156,24 @@ mod tests {
             .await
             .expect("a body");
         (status, serde_json::from_slice(&body).expect("problem+json"))
+    }
+
+    #[tokio::test]
+    async fn an_unreachable_or_full_store_asks_the_client_to_retry() {
+        for (e, status) in [
+            (
+                ServiceError::Unavailable("retry".into()),
+                StatusCode::SERVICE_UNAVAILABLE,
+            ),
+            (
+                ServiceError::StoreFull("retry later".into()),
+                StatusCode::INSUFFICIENT_STORAGE,
+            ),
+        ] {
+            let response = ApiError(e).into_response();
+            assert_eq!(response.status(), status);
+            assert_eq!(response.headers()[header::RETRY_AFTER], "1");
+        }
     }
 
     #[tokio::test]

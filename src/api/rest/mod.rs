@@ -118,34 +118,32 @@ pub fn ops_router(service: Arc<Service>) -> Router {
         .route("/metrics", get(crate::api::observability::render))
 }
 
-/// Ready whenever the service runs: `{"status": "ready", "quarantined":
-/// [...]}`, listing each stored record that did not decode (the service
-/// answers for everything else, so it stays in rotation; an operator
-/// repairs or deletes the record).
-/// Ready (200) unless the store does not answer (503: a database server
-/// down; traffic should go to another replica); degraded while records
-/// are quarantined.
+/// Ready (200, `"status": "ready"`) while the store answers; degraded
+/// (200) while its disk is full (reads are served, writes refused) or
+/// records are quarantined (everything else is served; an operator
+/// repairs or deletes the record); unavailable (503) while the store
+/// cannot be reached, so traffic goes to another replica. `store` and
+/// `reason` say which and why in the database's own words. Answers at
+/// once from the background probe's last finding, whatever the database
+/// does.
 async fn readiness(service: Arc<Service>) -> axum::response::Response {
     use axum::response::IntoResponse;
-    let svc = service.clone();
-    let reachable = tokio::task::spawn_blocking(move || svc.store().reachable())
-        .await
-        .map_err(|e| e.to_string())
-        .and_then(|r| r.map_err(|e| e.to_string()));
-    if let Err(reason) = reachable {
-        let body = serde_json::json!({"status": "unavailable", "reason": reason});
-        return (
-            axum::http::StatusCode::SERVICE_UNAVAILABLE,
-            axum::Json(body),
-        )
-            .into_response();
-    }
+    let store = service.store_health().condition();
     let quarantined = service.quarantined();
-    axum::Json(serde_json::json!({
-        "status": if quarantined.is_empty() { "ready" } else { "degraded" },
+    let (code, status) = if !store.serving() {
+        (axum::http::StatusCode::SERVICE_UNAVAILABLE, "unavailable")
+    } else if store.reason().is_some() || !quarantined.is_empty() {
+        (axum::http::StatusCode::OK, "degraded")
+    } else {
+        (axum::http::StatusCode::OK, "ready")
+    };
+    let body = serde_json::json!({
+        "status": status,
+        "store": store.name(),
+        "reason": store.reason(),
         "quarantined": quarantined,
-    }))
-    .into_response()
+    });
+    (code, axum::Json(body)).into_response()
 }
 
 /// The API's operations with their documentation.

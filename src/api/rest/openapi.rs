@@ -27,7 +27,7 @@ use crate::samples::{FIELD_RANGES, PITCH_RANGE, Sample};
 use crate::service::MAX_QUERY_POINTS;
 
 /// A problem answer, with the headers the server adds to that status
-/// (`ApiError` on 401, load shedding on 503).
+/// (`ApiError` on 401, 503 and 507, load shedding on 503).
 fn problem_response(status: &str, description: &str) -> RefOr<utoipa::openapi::Response> {
     let mut response = ResponseBuilder::new().description(description).content(
         PROBLEM_JSON,
@@ -43,8 +43,8 @@ fn problem_response(status: &str, description: &str) -> RefOr<utoipa::openapi::R
     };
     match status {
         "401" => response = response.header("WWW-Authenticate", header("`Bearer`")),
-        "503" => {
-            response = response.header("Retry-After", header("Seconds to wait, when shed"));
+        "503" | "507" => {
+            response = response.header("Retry-After", header("Seconds to wait before a retry"));
         }
         _ => {}
     }
@@ -76,7 +76,7 @@ problems!(
         "401" => "No or unknown bearer token",
         "403" => "The token lacks the scope the operation needs",
         "404" => "No such domain, mission, index or path",
-        "503" => "Overloaded (every request slot taken) or the request took longer than the call timeout",
+        "503" => "Overloaded (every request slot taken), the store cannot be reached, or the request took longer than the call timeout; nothing was written, retry after Retry-After",
     }
 );
 problems!(
@@ -84,6 +84,7 @@ problems!(
     BodyRefusals {
         "413" => "The body, batch or query is over its limit",
         "415" => "The body is not one of the media types the operation takes",
+        "507" => "Of an operation that writes: the store's disk is full; nothing was written, retry once space is freed",
     }
 );
 problems!(

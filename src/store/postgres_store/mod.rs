@@ -17,8 +17,10 @@ mod store_impl;
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 use r2d2_postgres::PostgresConnectionManager;
+use r2d2_postgres::postgres::error::SqlState;
 use r2d2_postgres::postgres::{self, NoTls};
 
 use super::quarantine::Quarantine;
@@ -30,9 +32,11 @@ use crate::samples::{Index, Sample};
 /// blocking threads and the readiness checks share them.
 pub const DEFAULT_POOL_SIZE: u32 = 16;
 
-/// How long opening waits for the database before it says it cannot reach
-/// it.
-const CONNECT_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
+/// How much longer than the store timeout a statement may wait for the
+/// network (`tcp_user_timeout`) before its connection is given up: a
+/// connection cut without a reset fails in seconds, not in the kernel's
+/// quarter of an hour, while a lost packet or two is still retransmitted.
+const NETWORK_TIMEOUT_FACTOR: u32 = 10;
 
 /// Whether `store` names a PostgreSQL database (`postgres://` or
 /// `postgresql://`).
@@ -60,8 +64,6 @@ pub fn describe(config: &postgres::Config) -> String {
     )
 }
 
-/// The server's own message where it sent one (the client's `Display`
-/// says only "db error").
 /// The variable a store URL without a password takes its password from
 /// (PostgreSQL's own name for it), so the password need not be on a
 /// command line, where `ps` shows it.
@@ -79,7 +81,40 @@ fn with_password_from(mut config: postgres::Config, password: Option<String>) ->
 }
 
 pub(super) fn backend(e: postgres::Error) -> StoreError {
-    StoreError::Backend(format!("PostgreSQL: {}", reason(&e)))
+    let why = format!("PostgreSQL: {}", reason(&e));
+    if e.code() == Some(&SqlState::DISK_FULL) {
+        StoreError::Full(why)
+    } else if unreachable(&e) {
+        StoreError::Unavailable(why)
+    } else {
+        StoreError::Backend(why)
+    }
+}
+
+/// Whether `e` says the database cannot be reached now, so that the same
+/// call may succeed later: the connection failed or closed, or the server
+/// is starting, stopping or out of connections. A refused statement, a
+/// wrong password or a missing database are not.
+fn unreachable(e: &postgres::Error) -> bool {
+    if let Some(code) = e.code() {
+        let code = code.code();
+        // Class 08: connection exception; 57P01-57P03: the server shuts
+        // down or is starting up; 53300: too many connections.
+        return code.starts_with("08") || matches!(code, "57P01" | "57P02" | "57P03" | "53300");
+    }
+    if e.is_closed() {
+        return true;
+    }
+    let mut source = std::error::Error::source(e);
+    while let Some(cause) = source {
+        if cause.is::<std::io::Error>() {
+            return true;
+        }
+        source = cause.source();
+    }
+    // The client's own kinds for a connection attempt that failed or timed out.
+    let text = e.to_string();
+    text.starts_with("error connecting") || text.starts_with("timeout")
 }
 
 /// What went wrong, in the database's own words where it gave some
@@ -153,26 +188,34 @@ impl PostgresStore {
     /// Connects to the database at `url` with a pool of at most
     /// `pool_size` connections and brings its schema to this binary's
     /// version under an advisory lock (replicas starting together migrate
-    /// once); refuses a schema from a newer travd.
-    fn open_blocking(url: &str, pool_size: u32) -> StoreResult<Self> {
+    /// once); refuses a schema from a newer travd. A call waits at most
+    /// `timeout` for a connection (and a connection attempt as long)
+    /// before it fails with [`StoreError::Unavailable`].
+    fn open_blocking(url: &str, pool_size: u32, timeout: Duration) -> StoreResult<Self> {
         let config: postgres::Config = url
             .parse()
             .map_err(|e| StoreError::Backend(format!("the store URL does not parse: {e}")))?;
-        let config = with_password_from(config, std::env::var(PASSWORD_VARIABLE).ok());
+        let mut config = with_password_from(config, std::env::var(PASSWORD_VARIABLE).ok());
+        config
+            .connect_timeout(timeout)
+            .tcp_user_timeout(timeout * NETWORK_TIMEOUT_FACTOR);
         let name = describe(&config);
         // One direct connection first: a database that cannot be reached
         // is reported at once with the reason, not after the pool's wait.
-        config.connect(NoTls).map_err(|e| {
-            StoreError::Backend(format!("could not connect to {name}: {}", reason(&e)))
+        config.connect(NoTls).map_err(|e| match backend(e) {
+            StoreError::Unavailable(why) => {
+                StoreError::Unavailable(format!("could not connect to {name}: {why}"))
+            }
+            other => StoreError::Backend(format!("could not connect to {name}: {other}")),
         })?;
         let manager = PostgresConnectionManager::new(config.clone(), NoTls);
         let pool = r2d2_postgres::r2d2::Pool::builder()
             .max_size(pool_size.max(1))
             .min_idle(Some(1))
-            .connection_timeout(CONNECT_TIMEOUT)
+            .connection_timeout(timeout)
             .error_handler(Box::new(r2d2_postgres::r2d2::NopErrorHandler))
             .build(manager)
-            .map_err(|e| StoreError::Backend(format!("could not connect to {name}: {e}")))?;
+            .map_err(|e| StoreError::Unavailable(format!("could not connect to {name}: {e}")))?;
         let db = Arc::new(Database {
             pool: Some(pool),
             name,
@@ -188,8 +231,8 @@ impl PostgresStore {
     }
 
     /// [`PostgresStore::open_blocking`] from anywhere.
-    pub fn open(url: &str, pool_size: u32) -> StoreResult<Self> {
-        off_runtime::run(|| Self::open_blocking(url, pool_size))
+    pub fn open(url: &str, pool_size: u32, timeout: Duration) -> StoreResult<Self> {
+        off_runtime::run(|| Self::open_blocking(url, pool_size, timeout))
     }
 
     /// The schema version in the database (0 before the first migration).
@@ -421,8 +464,11 @@ impl Database {
             .pool
             .as_ref()
             .ok_or_else(|| StoreError::Backend(format!("the store on {} is closed", self.name)))?;
-        pool.get()
-            .map_err(|e| StoreError::Backend(format!("no connection to {}: {e}", self.name)))
+        // The pool's only error is its wait running out: the database did
+        // not give a connection within the store timeout.
+        pool.get().map_err(|e| {
+            StoreError::Unavailable(format!("no connection to {} in time: {e}", self.name))
+        })
     }
 }
 

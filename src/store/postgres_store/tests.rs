@@ -7,8 +7,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use super::*;
-use crate::store::Store;
 use crate::store::conformance::{Backend, conformance_tests, sample};
+use crate::store::location::DEFAULT_STORE_TIMEOUT;
+use crate::store::{Store, StoreError};
 
 /// The variable naming the test server (a database a test may create
 /// schemas in).
@@ -50,7 +51,7 @@ impl Backend for PostgresPlace {
         }
     }
     fn open(&self) -> StoreResult<PostgresStore> {
-        PostgresStore::open(&self.url, 4)
+        PostgresStore::open(&self.url, 4, DEFAULT_STORE_TIMEOUT)
     }
     fn schema_version(store: &PostgresStore) -> u32 {
         store.schema_version().unwrap()
@@ -113,10 +114,12 @@ fn a_refused_connection_keeps_the_databases_reason() {
     let port = config.get_ports().first().copied().unwrap_or(5432);
     let user = config.get_user().unwrap_or("postgres").to_string();
     let url = format!("postgres://{user}:not-shown@{host}:{port}/no_such_database");
-    let error = PostgresStore::open(&url, 1)
+    let error = PostgresStore::open(&url, 1, DEFAULT_STORE_TIMEOUT)
         .err()
-        .expect("refused")
-        .to_string();
+        .expect("refused");
+    // A missing database is not waited for: starting fails at once.
+    assert!(matches!(error, StoreError::Backend(_)), "{error:?}");
+    let error = error.to_string();
     assert!(
         error.contains("database \"no_such_database\" does not exist"),
         "{error}"
@@ -185,13 +188,43 @@ fn two_replicas_share_one_database() {
 #[test]
 fn an_unreachable_database_is_named_without_its_password() {
     // Port 1 on loopback refuses at once.
-    let e = PostgresStore::open("postgres://rover:secret@127.0.0.1:1/library", 1)
-        .err()
-        .expect("nothing listens on port 1");
+    let e = PostgresStore::open(
+        "postgres://rover:secret@127.0.0.1:1/library",
+        1,
+        DEFAULT_STORE_TIMEOUT,
+    )
+    .err()
+    .expect("nothing listens on port 1");
+    assert!(matches!(e, StoreError::Unavailable(_)), "{e:?}");
     let message = e.to_string();
     assert!(
         message.contains("postgres://rover@127.0.0.1:1/library"),
         "{message}"
     );
     assert!(!message.contains("secret"), "{message}");
+}
+
+/// Starting retries a database it cannot reach until its deadline, then
+/// says how long it waited; the waits double from a quarter second.
+#[test]
+fn starting_waits_for_an_unreachable_database_up_to_its_deadline() {
+    let location = crate::store::location::StoreLocation::parse(
+        Some("postgres://rover@127.0.0.1:1/library"),
+        std::path::PathBuf::from("unused"),
+    )
+    .unwrap();
+    let started = std::time::Instant::now();
+    let e = location
+        .open_when_reachable(0, DEFAULT_STORE_TIMEOUT, std::time::Duration::from_secs(1))
+        .err()
+        .expect("nothing listens on port 1");
+    let waited = started.elapsed();
+    assert!(matches!(e, StoreError::Unavailable(_)), "{e:?}");
+    assert!(e.to_string().contains("gave up after"), "{e}");
+    // Waits of 0.25 s and 0.5 s fit in the deadline, the next (1 s) does not.
+    assert!(
+        waited >= std::time::Duration::from_millis(750),
+        "{waited:?}"
+    );
+    assert!(waited < std::time::Duration::from_secs(5), "{waited:?}");
 }
