@@ -9,6 +9,7 @@ use crate::domain::{
     Batch, DomainName, FieldError, Mission, MissionId, MissionModel, MissionSpec, SourceChoice,
 };
 use crate::samples::{Feature, Index};
+use crate::store::JobClaim;
 use travd_engine::gp::exact::GpModel;
 
 use super::error::ServiceError;
@@ -321,10 +322,17 @@ impl Service {
         }
     }
 
-    /// Trains a new version of one mission model (the trainer calls this on
-    /// a blocking thread), persists it, then swaps it in.
+    /// Trains a new version of one mission model under `claim`, this
+    /// process's claim on the job (the trainer calls this on a blocking
+    /// thread), persists it unless the claim went to another replica
+    /// meanwhile, then swaps it in.
     #[tracing::instrument(skip_all, fields(mission = id.as_str(), index = index.name()))]
-    pub fn retrain(&self, id: &MissionId, index: Index) -> Result<(), ServiceError> {
+    pub fn retrain(
+        &self,
+        id: &MissionId,
+        index: Index,
+        claim: &JobClaim,
+    ) -> Result<(), ServiceError> {
         // Registered first: a deletion from here on, while the sources are
         // still being fitted too, stops the training.
         let running = self.running.start(id.as_str());
@@ -383,7 +391,7 @@ impl Service {
                 ..(*previous).clone()
             },
         };
-        if !self.publish(&mission, index, &previous, &next)? {
+        if !self.publish(&mission, index, &previous, &next, claim)? {
             return Ok(());
         }
         tracing::info!(mission = id, index = index.name(), version = next.version, status = ?next.status, "model trained");
@@ -393,14 +401,15 @@ impl Service {
 
     /// Persists a new version before anyone can read it (a restart answers
     /// with the same version); true if `next` is to be served: false when
-    /// the mission was deleted meanwhile or another replica wrote this
-    /// version first (then its is served).
+    /// the mission was deleted meanwhile, or another replica wrote this
+    /// version first or took the job over (then what it wrote is served).
     fn publish(
         &self,
         mission: &Mission,
         index: Index,
         previous: &ModelState,
         next: &ModelState,
+        claim: &JobClaim,
     ) -> Result<bool, ServiceError> {
         let id = mission.id.as_str();
         let Some(export) = next
@@ -411,15 +420,18 @@ impl Service {
             // Nothing to write; the state of a deleted mission is not kept.
             return Ok(self.store.mission(id)?.is_some());
         };
-        let written = self.store.put_mission_model(&MissionModel {
-            mission: mission.id.clone(),
-            index,
-            version: next.version,
-            trained_on: next.trained_on,
-            source_versions: next.source_versions.clone(),
-            export: export.as_ref().clone(),
-            history: next.history.clone(),
-        });
+        let written = self.store.put_mission_model(
+            &MissionModel {
+                mission: mission.id.clone(),
+                index,
+                version: next.version,
+                trained_on: next.trained_on,
+                source_versions: next.source_versions.clone(),
+                export: export.as_ref().clone(),
+                history: next.history.clone(),
+            },
+            Some(claim),
+        );
         match written {
             Err(crate::store::StoreError::NoMission(_)) => {
                 tracing::info!(
@@ -427,6 +439,17 @@ impl Service {
                     index = index.name(),
                     "the mission was deleted while it trained; nothing published"
                 );
+                Ok(false)
+            }
+            Err(e @ crate::store::StoreError::Fenced { .. }) => {
+                tracing::warn!(
+                    mission = id,
+                    index = index.name(),
+                    version = next.version,
+                    reason = %e,
+                    "this replica lost the job while it trained; its model is not published"
+                );
+                self.refresh_model(id, index)?;
                 Ok(false)
             }
             Err(crate::store::StoreError::VersionTaken { .. }) => {

@@ -17,6 +17,7 @@ use super::training_pool::{TrainingPolicy, TrainingPool, Urgency};
 use super::{Service, ServiceError};
 use crate::domain::{DomainName, MissionId};
 use crate::samples::Index;
+use crate::store::JobClaim;
 
 /// What a background job rebuilds. Reference jobs order first, so sources
 /// are refitted before the missions that use them.
@@ -90,10 +91,10 @@ impl Service {
     }
 }
 
-fn execute(service: &Service, job: &Job) -> Result<(), ServiceError> {
+fn execute(service: &Service, job: &Job, claim: &JobClaim) -> Result<(), ServiceError> {
     match job {
         Job::Reference(name) => service.refit_domain(name),
-        Job::Mission(id, index) => service.retrain(id, *index),
+        Job::Mission(id, index) => service.retrain(id, *index, claim),
     }
 }
 
@@ -101,11 +102,11 @@ fn execute(service: &Service, job: &Job) -> Result<(), ServiceError> {
 /// store of one process): a job another live replica holds is left to it.
 fn execute_claimed(service: &Service, job: &Job) -> Result<(), ServiceError> {
     let key = job.key();
-    if !service.store().claim_job(&key)? {
+    let Some(claim) = service.store().claim_job(&key)? else {
         tracing::debug!(?job, "another replica holds this job");
         return Ok(());
-    }
-    let result = execute(service, job);
+    };
+    let result = execute(service, job, &claim);
     if let Err(e) = service.store().release_job(&key) {
         tracing::warn!(?job, error = %e, "could not release the job; its lease will run out");
     }

@@ -87,6 +87,18 @@ pub enum StoreError {
         /// The version.
         version: u64,
     },
+    /// A model write under a claim on a training job that another process
+    /// has claimed since (this one's lease ran out, while it was cut off
+    /// from the database, say): nothing was written.
+    #[error(
+        "claim {epoch} on training job {job} was taken over by another replica: its write is refused"
+    )]
+    Fenced {
+        /// The job.
+        job: String,
+        /// The stale claim's epoch.
+        epoch: u64,
+    },
     /// A write names a mission that does not exist (never created, or
     /// deleted): nothing was written.
     #[error("mission {0:?} does not exist")]
@@ -108,6 +120,18 @@ pub struct Appended {
     pub total: usize,
     /// The batch's receipt was already stored: nothing was written.
     pub replayed: bool,
+}
+
+/// A process's claim on a training job, and its fencing token: a model
+/// written under it ([`Store::put_mission_model`]) is refused with
+/// [`StoreError::Fenced`] once another process has claimed the job since.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct JobClaim {
+    /// The job.
+    pub job: String,
+    /// How many claims the job has had, this one included (0 on a store
+    /// of one process, where nothing else claims).
+    pub epoch: u64,
 }
 
 /// Result of store operations.
@@ -222,8 +246,10 @@ pub trait Store: Send + Sync {
     /// The persisted reference GPR of a domain's index.
     fn reference(&self, domain: &str, index: Index) -> StoreResult<Option<ReferenceFit>>;
     /// Creates or replaces the persisted current model of an existing
-    /// mission's index ([`StoreError::NoMission`] otherwise).
-    fn put_mission_model(&self, model: &MissionModel) -> StoreResult<()>;
+    /// mission's index ([`StoreError::NoMission`] otherwise), trained under
+    /// `claim` when a training job made it ([`StoreError::Fenced`] if the
+    /// job was claimed by another process since).
+    fn put_mission_model(&self, model: &MissionModel, claim: Option<&JobClaim>) -> StoreResult<()>;
     /// Every persisted mission model.
     fn mission_models(&self) -> StoreResult<Vec<MissionModel>>;
     /// The persisted current model of a mission's index.
@@ -258,9 +284,12 @@ pub trait Store: Send + Sync {
         Ok(())
     }
     /// Claims `job` for this process for a lease kept alive while the
-    /// process lives; false if a live process holds it.
-    fn claim_job(&self, _job: &str) -> StoreResult<bool> {
-        Ok(true)
+    /// process lives; `None` if a live process holds it.
+    fn claim_job(&self, job: &str) -> StoreResult<Option<JobClaim>> {
+        Ok(Some(JobClaim {
+            job: job.to_string(),
+            epoch: 0,
+        }))
     }
     /// Releases a claimed job: the requests made before its claim are done.
     fn release_job(&self, _job: &str) -> StoreResult<()> {

@@ -6,12 +6,15 @@
 //! no version is written twice. `deletion`: a mission deleted while its
 //! retrain runs, on the embedded store and on two replicas. `outage`: the
 //! database stopped under two replicas, and a replica started before it.
+//! `partition`: a replica cut off from the database past its lease, fenced
+//! off when it heals.
 
 use travd_test_support::server;
 use travd_test_support::sse;
 
 mod deletion;
 mod outage;
+mod partition;
 
 use std::time::{Duration, Instant};
 
@@ -81,6 +84,12 @@ async fn post_batch(client: &reqwest::Client, base: &str, mission: &str, b: usiz
         .await
         .unwrap();
     r["total"].as_u64().unwrap() as usize
+}
+
+/// How many samples `mission` holds, as `base` reports it.
+async fn sample_total(client: &reqwest::Client, base: &str, mission: &str) -> usize {
+    let page = json_of(client.get(format!("{base}/v1/missions/{mission}/samples?limit=1"))).await;
+    page["total"].as_u64().expect("a total") as usize
 }
 
 /// The versions and sample counts B's watcher reports, as they arrive.
@@ -292,14 +301,30 @@ async fn a_watcher_on_b_sees_every_version_and_b_finishes_the_job_of_a_killed_a(
             .unwrap()
     })
     .await;
-    let ready = client
-        .get(format!("{}/readyz", b.ops))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(ready.status(), reqwest::StatusCode::SERVICE_UNAVAILABLE);
-    let body: Value = ready.json().await.unwrap();
+    // B's probe of the store finds it gone within a probe interval.
+    let dropped = Instant::now();
+    let body: Value = loop {
+        let ready = client
+            .get(format!("{}/readyz", b.ops))
+            .send()
+            .await
+            .unwrap();
+        if ready.status() == reqwest::StatusCode::SERVICE_UNAVAILABLE {
+            break ready.json().await.unwrap();
+        }
+        assert!(
+            dropped.elapsed() < Duration::from_secs(2),
+            "B still ready 2 s after its database was dropped"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    };
     assert_eq!(body["status"], "unavailable", "{body}");
+    assert!(
+        body["reason"]
+            .as_str()
+            .is_some_and(|r| r.contains("does not exist")),
+        "the database's own words: {body}"
+    );
     // SIGTERM still stops it cleanly (its connections close off the
     // async runtime).
     assert!(

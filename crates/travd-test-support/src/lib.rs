@@ -1,7 +1,9 @@
 //! What travd's test binaries and benchmarks share: scratch directories
-//! removed when dropped, the real `travd` binary as a child process, and a
-//! reader of server-sent event streams.
+//! removed when dropped, the real `travd` binary as a child process, a
+//! reader of server-sent event streams, and a TCP proxy whose link a test
+//! can cut, slow down and restore.
 
+pub mod fault_proxy;
 pub mod scratch;
 pub mod server;
 pub mod sse;

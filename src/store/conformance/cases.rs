@@ -350,7 +350,7 @@ pub(crate) fn ids_are_unique_and_increasing<B: Backend>() {
 
 /// A mission model of `mission` at `version` with an empty mixture: the
 /// store keeps it as bytes and never rebuilds it.
-fn model_record(mission: &Mission, version: u64) -> crate::domain::MissionModel {
+pub(crate) fn model_record(mission: &Mission, version: u64) -> crate::domain::MissionModel {
     use travd_engine::export::{ModelExport, SearchExport};
     crate::domain::MissionModel {
         mission: mission.id.clone(),
@@ -406,7 +406,7 @@ pub(crate) fn a_deleted_mission_leaves_nothing_and_takes_no_more_writes<B: Backe
         store
             .append_mission_samples(id, one.samples(), Some(&receipt))
             .unwrap();
-        store.put_mission_model(&model_record(m, 1)).unwrap();
+        store.put_mission_model(&model_record(m, 1), None).unwrap();
     }
     assert!(store.delete_mission("m1").unwrap());
     store.flush().unwrap();
@@ -451,7 +451,7 @@ pub(crate) fn a_deleted_mission_leaves_nothing_and_takes_no_more_writes<B: Backe
         store
             .append_mission_samples("m1", one.samples(), Some(&receipt))
             .map(|_| ()),
-        store.put_mission_model(&model_record(&gone, 2)),
+        store.put_mission_model(&model_record(&gone, 2), None),
         store.update_mission(&gone),
     ] {
         assert!(

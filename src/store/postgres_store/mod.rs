@@ -24,7 +24,7 @@ use r2d2_postgres::postgres::error::SqlState;
 use r2d2_postgres::postgres::{self, NoTls};
 
 use super::quarantine::Quarantine;
-use super::{Appended, EventSink, Quarantined, Store, StoreError, StoreResult};
+use super::{Appended, EventSink, JobClaim, Quarantined, Store, StoreError, StoreResult};
 use crate::domain::{Mission, MissionModel, Receipt, ReferenceFit, SourceDomain};
 use crate::samples::{Index, Sample};
 
@@ -135,6 +135,30 @@ pub(super) fn reason(e: &postgres::Error) -> String {
     text
 }
 
+/// The pool's last failed connection attempt, in the database's own words:
+/// the pool's own error when its wait runs out says only "db error".
+#[derive(Debug, Clone, Default)]
+struct LastConnectError(Arc<std::sync::Mutex<Option<String>>>);
+
+impl r2d2_postgres::r2d2::HandleError<postgres::Error> for LastConnectError {
+    fn handle_error(&self, error: postgres::Error) {
+        *self
+            .0
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner) = Some(reason(&error));
+    }
+}
+
+impl LastConnectError {
+    /// The reason recorded since the last call, if any.
+    fn take(&self) -> Option<String> {
+        self.0
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .take()
+    }
+}
+
 type Pool = r2d2_postgres::r2d2::Pool<PostgresConnectionManager<NoTls>>;
 type Connection = r2d2_postgres::r2d2::PooledConnection<PostgresConnectionManager<NoTls>>;
 
@@ -156,6 +180,8 @@ struct Database {
     quarantine: Quarantine,
     /// The connection settings, for the event listener's own connection.
     config: postgres::Config,
+    /// Why the pool's last connection attempt failed.
+    last_error: LastConnectError,
     /// This process among the replicas: the holder of its job claims and
     /// the sender of its events.
     replica: String,
@@ -209,18 +235,23 @@ impl PostgresStore {
             other => StoreError::Backend(format!("could not connect to {name}: {other}")),
         })?;
         let manager = PostgresConnectionManager::new(config.clone(), NoTls);
+        let last_error = LastConnectError::default();
         let pool = r2d2_postgres::r2d2::Pool::builder()
             .max_size(pool_size.max(1))
             .min_idle(Some(1))
             .connection_timeout(timeout)
-            .error_handler(Box::new(r2d2_postgres::r2d2::NopErrorHandler))
+            .error_handler(Box::new(last_error.clone()))
             .build(manager)
-            .map_err(|e| StoreError::Unavailable(format!("could not connect to {name}: {e}")))?;
+            .map_err(|e| {
+                let why = last_error.take().unwrap_or_else(|| e.to_string());
+                StoreError::Unavailable(format!("could not connect to {name}: {why}"))
+            })?;
         let db = Arc::new(Database {
             pool: Some(pool),
             name,
             quarantine: Quarantine::default(),
             config,
+            last_error,
             replica: replica_name(),
             stop: Arc::new(AtomicBool::new(false)),
         });
@@ -381,8 +412,8 @@ impl Store for PostgresStore {
         off_runtime::run(|| self.db.reference(domain, index))
     }
 
-    fn put_mission_model(&self, model: &MissionModel) -> StoreResult<()> {
-        off_runtime::run(|| self.db.put_mission_model(model))
+    fn put_mission_model(&self, model: &MissionModel, claim: Option<&JobClaim>) -> StoreResult<()> {
+        off_runtime::run(|| self.db.put_mission_model(model, claim))
     }
 
     fn mission_models(&self) -> StoreResult<Vec<MissionModel>> {
@@ -427,7 +458,7 @@ impl Store for PostgresStore {
         off_runtime::run(|| self.db.request(job))
     }
 
-    fn claim_job(&self, job: &str) -> StoreResult<bool> {
+    fn claim_job(&self, job: &str) -> StoreResult<Option<JobClaim>> {
         off_runtime::run(|| self.db.claim(job))
     }
 
@@ -467,7 +498,11 @@ impl Database {
         // The pool's only error is its wait running out: the database did
         // not give a connection within the store timeout.
         pool.get().map_err(|e| {
-            StoreError::Unavailable(format!("no connection to {} in time: {e}", self.name))
+            let why = self.last_error.take().unwrap_or_else(|| e.to_string());
+            StoreError::Unavailable(format!(
+                "no connection to {} within the store timeout: {why}",
+                self.name
+            ))
         })
     }
 }

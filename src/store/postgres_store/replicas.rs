@@ -10,7 +10,7 @@ use r2d2_postgres::postgres::{self, NoTls, Transaction};
 
 use super::{Database, backend};
 use crate::samples::Index;
-use crate::store::{EventSink, StoreEvent, StoreResult};
+use crate::store::{EventSink, JobClaim, StoreError, StoreEvent, StoreResult};
 
 /// How long a claim holds without renewal: a killed replica's job is taken
 /// over this long after its last renewal.
@@ -59,7 +59,7 @@ impl Database {
         Ok(())
     }
 
-    pub(super) fn claim(&self, job: &str) -> StoreResult<bool> {
+    pub(super) fn claim(&self, job: &str) -> StoreResult<Option<JobClaim>> {
         let mut client = self.connection()?;
         client
             .execute(
@@ -71,19 +71,43 @@ impl Database {
             )
             .map_err(backend)?;
         // SKIP LOCKED: of two replicas claiming at once, one gets the row
-        // and the other an empty answer, never a wait.
+        // and the other an empty answer, never a wait. Every claim moves
+        // the epoch on, so a claim taken over is stale for good.
         let claimed = client
             .query_opt(
-                "UPDATE training_jobs SET holder = $2, claimed = requested, \
+                "UPDATE training_jobs SET holder = $2, claimed = requested, epoch = epoch + 1, \
                    lease_until = now() + $3 * interval '1 millisecond' \
                  WHERE job = (SELECT job FROM training_jobs WHERE job = $1 \
                    AND (holder IS NULL OR holder = $2 OR lease_until < now()) \
                    FOR UPDATE SKIP LOCKED) \
-                 RETURNING job",
+                 RETURNING epoch",
                 &[&job, &self.replica, &lease_ms()],
             )
             .map_err(backend)?;
-        Ok(claimed.is_some())
+        Ok(claimed.map(|row| JobClaim {
+            job: job.to_string(),
+            epoch: row.get::<_, i64>(0) as u64,
+        }))
+    }
+
+    /// Holds `claim` still for the rest of `tx` (a claim by another
+    /// replica waits for it), or refuses with [`StoreError::Fenced`] if
+    /// the job has been claimed since: the fencing check of a write a
+    /// claim's holder makes, however late it arrives.
+    pub(super) fn hold_claim(&self, tx: &mut Transaction<'_>, claim: &JobClaim) -> StoreResult<()> {
+        let current = tx
+            .query_opt(
+                "SELECT 1 FROM training_jobs WHERE job = $1 AND holder = $2 AND epoch = $3 FOR SHARE",
+                &[&claim.job, &self.replica, &(claim.epoch as i64)],
+            )
+            .map_err(backend)?;
+        match current {
+            Some(_) => Ok(()),
+            None => Err(StoreError::Fenced {
+                job: claim.job.clone(),
+                epoch: claim.epoch,
+            }),
+        }
     }
 
     pub(super) fn release(&self, job: &str) -> StoreResult<()> {

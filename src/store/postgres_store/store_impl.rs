@@ -10,7 +10,7 @@ use super::super::codec::{self, decode, encode, model_key};
 use super::super::records::{
     DomainRecord, MissionModelRecord, MissionRecord, Record, ReferenceRecord,
 };
-use super::super::{Appended, Quarantined, Store, StoreError, StoreEvent, StoreResult};
+use super::super::{Appended, JobClaim, Quarantined, Store, StoreError, StoreEvent, StoreResult};
 use super::{Database, backend};
 use crate::domain::{Mission, MissionModel, RECEIPTS_KEPT, Receipt, ReferenceFit, SourceDomain};
 use crate::samples::{Index, Sample};
@@ -510,13 +510,16 @@ impl Store for Database {
         .transpose()
     }
 
-    fn put_mission_model(&self, model: &MissionModel) -> StoreResult<()> {
+    fn put_mission_model(&self, model: &MissionModel, claim: Option<&JobClaim>) -> StoreResult<()> {
         let mission = model.mission.as_str();
         let key = model_key(mission, model.index);
         let bytes = codec::record_bytes::<MissionModelRecord>("mission_models", &key, model)?;
         let mut client = self.connection()?;
         let mut tx = client.transaction().map_err(backend)?;
         lock_mission(&mut tx, mission)?;
+        if let Some(claim) = claim {
+            self.hold_claim(&mut tx, claim)?;
+        }
         // The version, the model and the event commit together: a version
         // is written once, and every replica hears of it once it is there.
         if !self.claim_version(&mut tx, mission, model.index, model.version)? {

@@ -7,7 +7,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use super::*;
-use crate::store::conformance::{Backend, conformance_tests, sample};
+use crate::store::conformance::{Backend, conformance_tests, model_record, sample};
 use crate::store::location::DEFAULT_STORE_TIMEOUT;
 use crate::store::{Store, StoreError};
 
@@ -181,6 +181,64 @@ fn two_replicas_share_one_database() {
         .collect();
     // Past m1, the mission the appends went to.
     assert_eq!(numbers, [2, 3, 4, 5, 6, 7]);
+}
+
+/// A replica whose lease ran out while it trained (cut off from the
+/// database, say) cannot publish once another has claimed the job: its
+/// claim's epoch is stale, whatever version it writes, and its release
+/// leaves the new holder's claim alone.
+#[test]
+#[ignore = "needs PostgreSQL: tests/postgres/run.sh"]
+fn a_write_under_a_claim_taken_over_is_fenced_off() {
+    let place = PostgresPlace::fresh("fencing");
+    let (a, b) = (place.open().unwrap(), place.open().unwrap());
+    let mission = crate::store::conformance::mission(1, "fenced");
+    a.put_mission(&mission).unwrap();
+    let job = "mission/m1/slip";
+    a.request_job(job).unwrap();
+    let stale = a.claim_job(job).unwrap().expect("a claims the free job");
+    assert_eq!(stale.epoch, 1);
+    assert_eq!(b.claim_job(job).unwrap(), None, "a's lease is live");
+    a.put_mission_model(&model_record(&mission, 1), Some(&stale))
+        .expect("a write under the current claim");
+    // A's lease runs out (as when its renewals cannot reach the database).
+    let mut admin = postgres::Client::connect(&place.url, NoTls).unwrap();
+    admin
+        .execute(
+            "UPDATE training_jobs SET lease_until = now() - interval '1 second' WHERE job = $1",
+            &[&job],
+        )
+        .unwrap();
+    let current = b.claim_job(job).unwrap().expect("b takes the lapsed job");
+    assert_eq!(current.epoch, 2);
+    b.put_mission_model(&model_record(&mission, 2), Some(&current))
+        .unwrap();
+    // A's late writes: the next version, and one no one has written.
+    for version in [2, 3] {
+        let refused = a
+            .put_mission_model(&model_record(&mission, version), Some(&stale))
+            .unwrap_err();
+        assert!(
+            matches!(&refused, StoreError::Fenced { job: j, epoch: 1 } if j == job),
+            "{refused:?}"
+        );
+    }
+    assert_eq!(a.newest_model_version("m1", Index::Slip).unwrap(), Some(2));
+    assert_eq!(
+        a.mission_model("m1", Index::Slip)
+            .unwrap()
+            .map(|m| m.version),
+        Some(2),
+        "b's model is the current one"
+    );
+    a.release_job(job).unwrap();
+    let holder: Option<String> = admin
+        .query_one("SELECT holder FROM training_jobs WHERE job = $1", &[&job])
+        .unwrap()
+        .get(0);
+    assert!(holder.is_some(), "a's release leaves b's claim");
+    b.put_mission_model(&model_record(&mission, 3), Some(&current))
+        .expect("b still holds the job");
 }
 
 /// A database that cannot be reached is named in the error, without the

@@ -6,7 +6,7 @@ use super::super::records::{DomainRecord, MissionModelRecord, MissionRecord, Ref
 use sled::Transactional;
 use sled::transaction::{ConflictableTransactionError, TransactionError};
 
-use super::super::{Appended, Quarantined, Store, StoreError, StoreResult};
+use super::super::{Appended, JobClaim, Quarantined, Store, StoreError, StoreResult};
 use super::{DOMAIN_SAMPLES, META, MISSION_SAMPLES, SledStore, backend};
 use crate::domain::{Mission, MissionModel, Receipt, ReferenceFit, SourceDomain};
 use crate::samples::{Index, Sample};
@@ -194,7 +194,12 @@ impl Store for SledStore {
         self.get::<ReferenceRecord>("domain_models", &model_key(domain, index))
     }
 
-    fn put_mission_model(&self, model: &MissionModel) -> StoreResult<()> {
+    // One process: no one else claims a job, so a claim is never stale.
+    fn put_mission_model(
+        &self,
+        model: &MissionModel,
+        _claim: Option<&JobClaim>,
+    ) -> StoreResult<()> {
         let _one_at_a_time = self.one_writer();
         if !self.has_mission(model.mission.as_str())? {
             return Err(StoreError::NoMission(model.mission.to_string()));
