@@ -503,14 +503,20 @@ pub async fn start(config: &ServeConfig) -> Result<RunningApp, AppError> {
     ));
     let auth = access_control(config)?;
     let (http, grpc, (server, grpc_server)) =
-        serve_api(config, &service, auth, shutdown_rx.clone()).await?;
+        serve_api(config, &service, auth.clone(), shutdown_rx.clone()).await?;
     // Bound last: once /healthz answers, REST and gRPC are bound, and a
     // start that cannot bind them has exited before answering it.
     let ops_listener = crate::api::listen::bind("ops", config.ops)?;
     let ops = ops_listener.local_addr()?;
     let ops_server = tokio::spawn(serve_rest(
         ops_listener,
-        crate::api::rest::ops_router(service.clone()),
+        crate::api::rest::ops_router(
+            service.clone(),
+            crate::api::rest::backup::BackupAccess {
+                auth,
+                loopback: ops.ip().is_loopback(),
+            },
+        ),
         config.limits,
         shutdown_rx,
     ));

@@ -1,6 +1,7 @@
 //! The `travd` command line: argument parsing and dispatch. Each command
 //! reads its inputs, calls the engine and prints; no numerics live here.
 
+mod backup;
 mod demo;
 mod eval;
 mod fit;
@@ -95,6 +96,10 @@ pub enum Command {
     Serve(Box<serve_args::ServeArgs>),
     /// Turn a raw rover log (JSON lines) into samples (CSV).
     Process(process::ProcessArgs),
+    /// Copy the embedded store, consistently, while the service runs.
+    Backup(backup::BackupArgs),
+    /// Make a new embedded store from a backup.
+    Restore(backup::RestoreArgs),
     /// Print the SHA-256 of an API token, for the config file's `sha256`.
     HashToken {
         /// The token (read from standard input when absent, so it stays out
@@ -245,6 +250,8 @@ pub fn run(cli: Cli) -> Result<String, CliError> {
         Command::Eval(args) => eval::run(&args),
         Command::Serve(args) => serve::run(&args),
         Command::Process(args) => process::run(&args),
+        Command::Backup(args) => backup::backup(&args),
+        Command::Restore(args) => backup::restore(&args),
         Command::HashToken { token } => {
             let token = match token {
                 Some(t) => t,

@@ -119,6 +119,7 @@ impl From<StoreError> for ServiceError {
         match e {
             StoreError::KeyReused(_) => Self::Conflict(e.to_string()),
             StoreError::NoMission(id) => Self::NotFound(format!("mission {id:?}")),
+            StoreError::Unsupported(what) => Self::Conflict(what),
             // Why goes to the log and, for operators, to readiness; the
             // client is told to come back.
             StoreError::Unavailable(why) => {

@@ -1,6 +1,7 @@
 //! The use cases both transports share: the source library, missions, ingest,
 //! background retraining and queries. Knows the store only as [`Store`].
 
+mod backup;
 pub mod error;
 pub mod events;
 mod library;

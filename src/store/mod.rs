@@ -4,6 +4,7 @@
 //! replicas share ([`postgres_store::PostgresStore`]); both pass one
 //! conformance suite (`conformance`).
 
+pub mod backup;
 pub mod blocks;
 mod codec;
 #[cfg(test)]
@@ -103,6 +104,10 @@ pub enum StoreError {
     /// deleted): nothing was written.
     #[error("mission {0:?} does not exist")]
     NoMission(String),
+    /// This store does not do what was asked (a snapshot of a database
+    /// server, say); the message says what to use instead.
+    #[error("{0}")]
+    Unsupported(String),
     /// A record on disk does not decode.
     #[error("corrupt record in {tree}: {reason}")]
     Corrupt {
@@ -309,5 +314,14 @@ pub trait Store: Send + Sync {
     /// Delivers what other processes change to `sink` from now on.
     fn listen(&self, _sink: EventSink) -> StoreResult<()> {
         Ok(())
+    }
+
+    /// Writes a consistent snapshot of the whole store to `out` while it
+    /// serves ([`backup`]); what it holds per tree. A database server
+    /// has its own tools ([`StoreError::Unsupported`] here).
+    fn snapshot(&self, _out: &mut dyn std::io::Write) -> StoreResult<Vec<backup::TreeCount>> {
+        Err(StoreError::Unsupported(
+            "this store is backed up with its database's own tools (PostgreSQL: pg_dump of travd's tables; see docs/operations.md)".into(),
+        ))
     }
 }

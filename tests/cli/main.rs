@@ -1,5 +1,8 @@
 //! The command-line contract: `travd fit` and `travd learn` on a small CSV,
-//! run as the real binary.
+//! run as the real binary; `backup`: `travd backup` and `travd restore`
+//! against a running service.
+
+mod backup;
 
 use std::path::PathBuf;
 use std::process::Command;

@@ -28,7 +28,8 @@ cargo test --locked --lib store:: -- --ignored
 "$PG_BIN/psql" -q -d "$PG_URL" -c "CREATE DATABASE crash"
 TRAVD_CRASH_KILLS=10 TRAVD_CRASH_STORE="${PG_URL%/*}/crash" cargo test --locked --test crash -- --nocapture
 # Two `travd serve` replicas on one database: one killed mid-retrain, a
-# mission deleted mid-retrain, the database stopped for 15 s under both
-# and a replica started before it. One at a time (`--test-threads 1`):
+# mission deleted mid-retrain, the database stopped for 15 s under both,
+# a replica started before it, one cut off past its lease, and pg_dump /
+# pg_restore under a streaming rover. One at a time (`--test-threads 1`):
 # the outage tests stop the one server every test uses.
-TRAVD_TEST_PG_CTL="$PG_CTL" cargo test --locked --test replicas -- --ignored --nocapture --test-threads 1
+TRAVD_TEST_PG_CTL="$PG_CTL" TRAVD_TEST_PG_BIN="$PG_BIN" cargo test --locked --test replicas -- --ignored --nocapture --test-threads 1

@@ -7,12 +7,13 @@
 //! retrain runs, on the embedded store and on two replicas. `outage`: the
 //! database stopped under two replicas, and a replica started before it.
 //! `partition`: a replica cut off from the database past its lease, fenced
-//! off when it heals.
+//! off when it heals. `dump`: pg_dump while a rover streams, restored.
 
 use travd_test_support::server;
 use travd_test_support::sse;
 
 mod deletion;
+mod dump;
 mod outage;
 mod partition;
 

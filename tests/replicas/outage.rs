@@ -270,6 +270,7 @@ async fn a_database_down_for_15_s_is_reported_at_once_and_loses_nothing() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore = "needs PostgreSQL: tests/postgres/run.sh"]
 async fn a_replica_started_before_its_database_serves_once_it_is_up() {
+    travd::api::tls::install_default_provider();
     let url = fresh_database("early").await;
     let dir = ScratchDir::new("early");
     let client = reqwest::Client::new();

@@ -1,6 +1,7 @@
 //! The REST API (axum): routes, request bodies and the blocking bridge.
 
 mod admission;
+pub mod backup;
 pub mod body;
 mod bounded;
 mod dashboard;
@@ -109,13 +110,21 @@ impl utoipa::IntoParams for ReferenceCurveQuery {
     }
 }
 
-/// The operations router (its own port, never behind tokens): liveness,
-/// readiness and Prometheus metrics.
-pub fn ops_router(service: Arc<Service>) -> Router {
+/// The operations router (its own port): liveness, readiness and
+/// Prometheus metrics, never behind tokens, and the store's backup, which
+/// is (see [`backup`]).
+pub fn ops_router(service: Arc<Service>, access: backup::BackupAccess) -> Router {
+    let backing_up = service.clone();
     Router::new()
         .route("/healthz", get(|| async { "ok" }))
         .route("/readyz", get(move || readiness(service.clone())))
         .route("/metrics", get(crate::api::observability::render))
+        .route(
+            "/backup",
+            get(move |headers: axum::http::HeaderMap| {
+                backup::backup(backing_up.clone(), access.clone(), headers)
+            }),
+        )
 }
 
 /// Ready (200, `"status": "ready"`) while the store answers; degraded

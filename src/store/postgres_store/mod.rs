@@ -150,12 +150,24 @@ impl r2d2_postgres::r2d2::HandleError<postgres::Error> for LastConnectError {
 }
 
 impl LastConnectError {
-    /// The reason recorded since the last call, if any.
-    fn take(&self) -> Option<String> {
+    /// The reason of the last failed attempt since the last connection
+    /// that was had, if any.
+    fn reason(&self) -> Option<String> {
         self.0
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner)
-            .take()
+            .clone()
+    }
+
+    /// A connection was had: what failed before is over.
+    fn clear(&self) {
+        let mut last = self
+            .0
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if last.is_some() {
+            *last = None;
+        }
     }
 }
 
@@ -243,7 +255,7 @@ impl PostgresStore {
             .error_handler(Box::new(last_error.clone()))
             .build(manager)
             .map_err(|e| {
-                let why = last_error.take().unwrap_or_else(|| e.to_string());
+                let why = last_error.reason().unwrap_or_else(|| e.to_string());
                 StoreError::Unavailable(format!("could not connect to {name}: {why}"))
             })?;
         let db = Arc::new(Database {
@@ -497,13 +509,15 @@ impl Database {
             .ok_or_else(|| StoreError::Backend(format!("the store on {} is closed", self.name)))?;
         // The pool's only error is its wait running out: the database did
         // not give a connection within the store timeout.
-        pool.get().map_err(|e| {
-            let why = self.last_error.take().unwrap_or_else(|| e.to_string());
+        let connection = pool.get().map_err(|e| {
+            let why = self.last_error.reason().unwrap_or_else(|| e.to_string());
             StoreError::Unavailable(format!(
                 "no connection to {} within the store timeout: {why}",
                 self.name
             ))
-        })
+        })?;
+        self.last_error.clear();
+        Ok(connection)
     }
 }
 

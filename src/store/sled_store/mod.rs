@@ -465,6 +465,7 @@ impl SledStore {
     }
 }
 
+mod backup;
 mod store_impl;
 #[cfg(test)]
 mod tests;

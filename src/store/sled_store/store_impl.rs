@@ -37,6 +37,8 @@ impl Store for SledStore {
     }
 
     fn delete_domain(&self, name: &str) -> StoreResult<bool> {
+        // Not one batch across its trees: a snapshot waits for all of it.
+        let _one_at_a_time = self.one_writer();
         let existed = self
             .tree("domains")?
             .remove(name.as_bytes())
@@ -250,6 +252,13 @@ impl Store for SledStore {
 
     fn size_on_disk(&self) -> StoreResult<u64> {
         self.db.size_on_disk().map_err(backend)
+    }
+
+    fn snapshot(
+        &self,
+        out: &mut dyn std::io::Write,
+    ) -> StoreResult<Vec<crate::store::backup::TreeCount>> {
+        SledStore::snapshot(self, out)
     }
 
     fn quarantined(&self) -> Vec<Quarantined> {

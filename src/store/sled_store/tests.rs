@@ -111,3 +111,63 @@ fn small_batches_fill_the_last_block_so_keys_grow_with_samples_not_batches() {
         (1496..1500).map(pitch).collect::<Vec<_>>()
     );
 }
+
+/// A backup restores into a store that reads as the original, is migrated
+/// from an older schema on the way, and is refused from a newer one or
+/// into a directory that holds something.
+#[test]
+fn a_snapshot_restores_as_the_store_it_was_and_a_newer_schema_is_refused() {
+    let original = temp_dir("snap-original");
+    let store = SledStore::open(original.path()).unwrap();
+    store
+        .put_mission(&crate::store::conformance::mission(1, "kept"))
+        .unwrap();
+    let batch: Vec<Sample> = (0..700).map(|i| sample("m1", i as f64 / 100.0)).collect();
+    store.append_mission_samples("m1", &batch, None).unwrap();
+    let backups = temp_dir("snap-backups");
+    let taken = |store: &SledStore, name: &str| {
+        let dir = backups.path().join(name);
+        let (reader, mut writer) = std::io::pipe().unwrap();
+        let manifest = std::thread::scope(|s| {
+            let taking = s.spawn(move || store.snapshot(&mut writer));
+            let manifest = crate::store::backup::write_backup_dir(&dir, reader).unwrap();
+            taking.join().unwrap().unwrap();
+            manifest
+        });
+        (dir, manifest)
+    };
+    let (dir, manifest) = taken(&store, "current");
+    assert_eq!(manifest.header.schema_version, current_version());
+    let restored_dir = backups.path().join("restored");
+    SledStore::restore(&dir, &restored_dir).unwrap();
+    let restored = SledStore::open(&restored_dir).unwrap();
+    assert_eq!(restored.mission_samples("m1").unwrap(), batch);
+    assert_eq!(restored.mission_sample_count("m1").unwrap(), 700);
+    assert_eq!(
+        restored.mission("m1").unwrap().map(|m| m.name),
+        store.mission("m1").unwrap().map(|m| m.name)
+    );
+    let again = SledStore::restore(&dir, &restored_dir).unwrap_err();
+    assert!(again.to_string().contains("not empty"), "{again}");
+
+    // An older schema is migrated by the restore's first open.
+    store.force_schema_version(2).unwrap();
+    let (older, manifest) = taken(&store, "older");
+    assert_eq!(manifest.header.schema_version, 2);
+    let migrated_dir = backups.path().join("migrated");
+    SledStore::restore(&older, &migrated_dir).unwrap();
+    assert_eq!(
+        SledStore::open(&migrated_dir)
+            .unwrap()
+            .schema_version()
+            .unwrap(),
+        current_version()
+    );
+    // A newer one is refused, and leaves nothing behind.
+    store.force_schema_version(current_version() + 1).unwrap();
+    let (newer, _) = taken(&store, "newer");
+    let refused_dir = backups.path().join("refused");
+    let e = SledStore::restore(&newer, &refused_dir).unwrap_err();
+    assert!(matches!(e, StoreError::TooNew { .. }), "{e:?}");
+    assert!(!refused_dir.exists());
+}
