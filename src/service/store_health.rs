@@ -1,8 +1,7 @@
 //! Whether the store answers, as the service last saw it. A background
-//! probe keeps it current (every [`PROBE_EVERY`]), so readiness and gRPC health
-//! answer at once from here instead of waiting on a database that is gone;
-//! a write that found the disk full marks it, and the next write that
-//! succeeds clears it.
+//! probe keeps it current (every [`PROBE_EVERY`]), so readiness and gRPC
+//! health answer at once from here instead of waiting on a database that
+//! is gone or a disk that is full.
 
 use std::time::Duration;
 
@@ -77,28 +76,13 @@ impl StoreHealth {
         self.condition.subscribe()
     }
 
-    /// Takes in a probe's answer: unreachable or not (a full disk stays
-    /// marked until a write succeeds).
+    /// Takes in a probe's answer: the store answers and takes writes, it
+    /// answers but its disk is full, or it cannot be reached.
     pub fn probed(&self, answer: &StoreResult<()>) {
-        self.set(|now| match answer {
-            Ok(()) => match now {
-                StoreCondition::Unreachable(_) => StoreCondition::Ready,
-                other => other.clone(),
-            },
-            Err(e) => StoreCondition::Unreachable(e.to_string()),
-        });
-    }
-
-    /// Takes in what a write met: a full disk marks it, a success clears
-    /// it; other failures are the probe's to judge.
-    pub fn wrote<T>(&self, result: &StoreResult<T>) {
-        self.set(|now| match result {
-            Ok(_) => match now {
-                StoreCondition::Full(_) => StoreCondition::Ready,
-                other => other.clone(),
-            },
+        self.set(|_| match answer {
+            Ok(()) => StoreCondition::Ready,
             Err(StoreError::Full(why)) => StoreCondition::Full(why.clone()),
-            Err(_) => now.clone(),
+            Err(e) => StoreCondition::Unreachable(e.to_string()),
         });
     }
 
@@ -132,7 +116,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_probe_judges_reachability_and_a_write_judges_a_full_disk() {
+    fn the_last_probe_says_whether_the_store_serves_and_takes_writes() {
         let health = StoreHealth::default();
         let seen = health.watch();
         assert_eq!(health.condition(), StoreCondition::Ready);
@@ -144,19 +128,13 @@ mod tests {
             down.reason(),
             Some("the store cannot be reached: connection refused")
         );
-        // A write's other failure leaves the probe's judgement alone.
-        health.wrote::<()>(&Err(StoreError::Backend("x".into())));
-        assert_eq!(health.condition(), down);
         health.probed(&Ok(()));
         assert_eq!(health.condition(), StoreCondition::Ready);
-
-        health.wrote::<()>(&Err(StoreError::Full("no space left on device".into())));
+        health.probed(&Err(StoreError::Full("no space left on device".into())));
         let full = health.condition();
         assert_eq!(full.name(), "full");
         assert!(full.serving(), "a full disk still serves reads");
         health.probed(&Ok(()));
-        assert_eq!(health.condition(), full, "only a write clears a full disk");
-        health.wrote(&Ok(3));
         assert_eq!(health.condition(), StoreCondition::Ready);
     }
 }

@@ -5,6 +5,9 @@
 //! is present exactly once, no batch is half stored, and the model comes
 //! back. With `TRAVD_CRASH_STORE` naming a PostgreSQL database (as
 //! tests/postgres/run.sh does) the same kill loop runs on that store.
+//! `full_disk`: the embedded store on a disk that fills.
+
+mod full_disk;
 
 use travd_test_support::server;
 

@@ -320,11 +320,12 @@ async fn a_watcher_on_b_sees_every_version_and_b_finishes_the_job_of_a_killed_a(
         tokio::time::sleep(Duration::from_millis(50)).await;
     };
     assert_eq!(body["status"], "unavailable", "{body}");
+    // The database's own words (the drop first ends the connections,
+    // then there is no such database), not the client's "db error".
+    let reason = body["reason"].as_str().unwrap_or_default();
     assert!(
-        body["reason"]
-            .as_str()
-            .is_some_and(|r| r.contains("does not exist")),
-        "the database's own words: {body}"
+        reason.contains("FATAL") || reason.contains("does not exist"),
+        "{body}"
     );
     // SIGTERM still stops it cleanly (its connections close off the
     // async runtime).

@@ -21,10 +21,10 @@ impl SledStore {
             taken_unix_s: crate::service::now_unix(),
         };
         let mut writer = SnapshotWriter::start(out, &header)?;
-        let mut names = self.db.tree_names();
+        let mut names = self.db()?.tree_names();
         names.sort();
         for name in names {
-            let tree = self.db.open_tree(&name).map_err(backend)?;
+            let tree = self.db()?.open_tree(&name).map_err(backend)?;
             writer.tree(&name)?;
             for entry in tree.iter() {
                 let (key, value) = entry.map_err(backend)?;

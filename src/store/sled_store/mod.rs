@@ -47,17 +47,57 @@ fn replayed(receipt: &Receipt, kept: &[u8]) -> StoreResult<Appended> {
 
 /// sled-backed store.
 pub struct SledStore {
-    db: sled::Db,
+    /// The open database: `None` only while it is opened again after its
+    /// disk filled (sled takes no write after one failed to reach the disk
+    /// until it is reopened; see `full_disk`).
+    db: std::sync::RwLock<Option<sled::Db>>,
+    /// Where it is, and its page cache, to reopen it.
+    dir: std::path::PathBuf,
+    cache_bytes: u64,
     append_lock: std::sync::Mutex<()>,
     /// Concurrent batches share one flush (each still durable before its
     /// acknowledgement).
     commit: crate::store::group_commit::GroupCommit,
     /// Records that did not decode.
     quarantine: Quarantine,
+    /// Why the last write failed for lack of space, until writes land
+    /// again.
+    full: std::sync::Mutex<Option<String>>,
 }
 
 fn backend(e: sled::Error) -> StoreError {
+    if let sled::Error::Io(io) = &e
+        && io.kind() == std::io::ErrorKind::StorageFull
+    {
+        return StoreError::Full(e.to_string());
+    }
     StoreError::Backend(e.to_string())
+}
+
+/// Opens sled in `dir`. sled releases its file lock only when its
+/// background flusher has exited, a moment after the last handle drops: a
+/// store closed and reopened in one process (a restart in place, the
+/// tests, a reopen after a full disk) needs a few tries. Another holder of
+/// the lock still fails within 2 s.
+fn open_db(dir: &Path, cache_bytes: u64) -> StoreResult<sled::Db> {
+    let mut attempt = 0;
+    loop {
+        match sled::Config::new()
+            .path(dir)
+            .cache_capacity(cache_bytes)
+            .open()
+        {
+            Ok(db) => return Ok(db),
+            Err(sled::Error::Io(io)) if io.to_string().contains("lock") => {
+                attempt += 1;
+                if attempt >= 40 {
+                    return Err(StoreError::Locked(dir.display().to_string()));
+                }
+                std::thread::sleep(std::time::Duration::from_millis(50));
+            }
+            Err(other) => return Err(backend(other)),
+        }
+    }
 }
 
 impl SledStore {
@@ -70,41 +110,35 @@ impl SledStore {
 
     /// [`SledStore::open`] with a page cache of at most `cache_bytes`.
     pub fn open_with_cache(dir: &Path, cache_bytes: u64) -> StoreResult<Self> {
-        // sled releases its file lock only when its background flusher has
-        // exited, a moment after the last handle drops: a store closed and
-        // reopened in one process (a restart in place, the tests) needs a few
-        // tries. Another holder of the lock still fails within 2 s.
-        let mut attempt = 0;
-        let db = loop {
-            match sled::Config::new()
-                .path(dir)
-                .cache_capacity(cache_bytes)
-                .open()
-            {
-                Ok(db) => break db,
-                Err(sled::Error::Io(io)) if io.to_string().contains("lock") => {
-                    attempt += 1;
-                    if attempt >= 40 {
-                        return Err(StoreError::Locked(dir.display().to_string()));
-                    }
-                    std::thread::sleep(std::time::Duration::from_millis(50));
-                }
-                Err(other) => return Err(backend(other)),
-            }
-        };
         let store = Self {
-            db,
+            db: std::sync::RwLock::new(Some(open_db(dir, cache_bytes)?)),
+            dir: dir.to_path_buf(),
+            cache_bytes,
             append_lock: std::sync::Mutex::new(()),
             commit: Default::default(),
             quarantine: Default::default(),
+            full: Default::default(),
         };
         store.migrate()?;
         Ok(store)
     }
 
+    /// The open database (a handle: sled's are shared).
+    fn db(&self) -> StoreResult<sled::Db> {
+        self.db
+            .read()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .clone()
+            .ok_or_else(|| {
+                StoreError::Unavailable(
+                    "the store is being opened again after its disk filled".into(),
+                )
+            })
+    }
+
     /// The schema version on disk (0 for a new store).
     pub fn schema_version(&self) -> StoreResult<u32> {
-        let meta = self.db.open_tree(META).map_err(backend)?;
+        let meta = self.db()?.open_tree(META).map_err(backend)?;
         Ok(match meta.get(SCHEMA_KEY).map_err(backend)? {
             Some(v) if v.len() == 4 => u32::from_be_bytes([v[0], v[1], v[2], v[3]]),
             Some(_) => {
@@ -123,10 +157,10 @@ impl SledStore {
         if found > supported {
             return Err(StoreError::TooNew { found, supported });
         }
-        let meta = self.db.open_tree(META).map_err(backend)?;
+        let meta = self.db()?.open_tree(META).map_err(backend)?;
         for step in steps()?.into_iter().filter(|s| s.version > found) {
             for tree in &step.create_trees {
-                self.db.open_tree(tree).map_err(backend)?;
+                self.db()?.open_tree(tree).map_err(backend)?;
             }
             if step.reblock_samples {
                 self.reblock_samples()?;
@@ -136,21 +170,21 @@ impl SledStore {
             meta.insert(SCHEMA_KEY, &step.version.to_be_bytes())
                 .map_err(backend)?;
         }
-        self.db.flush().map_err(backend)?;
+        self.db()?.flush().map_err(backend)?;
         Ok(())
     }
 
     /// Writes a raw schema version: for tests that make stores of other versions.
     pub fn force_schema_version(&self, version: u32) -> StoreResult<()> {
-        let meta = self.db.open_tree(META).map_err(backend)?;
+        let meta = self.db()?.open_tree(META).map_err(backend)?;
         meta.insert(SCHEMA_KEY, &version.to_be_bytes())
             .map_err(backend)?;
-        self.db.flush().map_err(backend)?;
+        self.db()?.flush().map_err(backend)?;
         Ok(())
     }
 
     fn tree(&self, name: &'static str) -> StoreResult<sled::Tree> {
-        self.db.open_tree(name).map_err(backend)
+        self.db()?.open_tree(name).map_err(backend)
     }
 
     /// Writes a domain value as its record (refused if it would not read
@@ -204,7 +238,7 @@ impl SledStore {
         self.tree(tree)?
             .insert(key.as_bytes(), bytes)
             .map_err(backend)?;
-        self.db.flush().map_err(backend)?;
+        self.db()?.flush().map_err(backend)?;
         Ok(())
     }
 
@@ -466,6 +500,7 @@ impl SledStore {
 }
 
 mod backup;
+mod full_disk;
 mod store_impl;
 #[cfg(test)]
 mod tests;

@@ -149,7 +149,7 @@ impl Store for SledStore {
         samples: &[Sample],
         receipt: Option<&Receipt>,
     ) -> StoreResult<Appended> {
-        self.append(MISSION_SAMPLES, id, samples, None, receipt)
+        self.noting(self.append(MISSION_SAMPLES, id, samples, None, receipt))
     }
 
     fn mission_samples(&self, id: &str) -> StoreResult<Vec<Sample>> {
@@ -222,7 +222,7 @@ impl Store for SledStore {
     }
 
     fn next_id(&self) -> StoreResult<u64> {
-        self.db.generate_id().map_err(backend)
+        self.db()?.generate_id().map_err(backend)
     }
 
     fn next_mission_number(&self) -> StoreResult<u64> {
@@ -251,7 +251,7 @@ impl Store for SledStore {
     }
 
     fn size_on_disk(&self) -> StoreResult<u64> {
-        self.db.size_on_disk().map_err(backend)
+        self.db()?.size_on_disk().map_err(backend)
     }
 
     fn snapshot(
@@ -266,7 +266,13 @@ impl Store for SledStore {
     }
 
     fn flush(&self) -> StoreResult<()> {
-        self.commit
-            .durable(|| self.db.flush().map(|_| ()).map_err(backend))
+        self.noting(
+            self.commit
+                .durable(|| self.db()?.flush().map(|_| ()).map_err(backend)),
+        )
+    }
+
+    fn reachable(&self) -> StoreResult<()> {
+        self.recover_space()
     }
 }
