@@ -56,7 +56,8 @@ pub struct ServeArgs {
     #[arg(long, env = "TRAVD_DATA_DIR", default_value = DEFAULT_DATA_DIR)]
     pub data_dir: PathBuf,
     /// A PostgreSQL database instead of the embedded store, shared by every
-    /// replica given the same URL: postgres://user:password@host:port/db
+    /// replica given the same URL: postgres://user@host:port/db, the password
+    /// from PGPASSWORD or the password file (PGPASSFILE, ~/.pgpass)
     /// [default: none, the embedded store in data_dir].
     #[arg(long, env = "TRAVD_STORE", hide_env_values = true)]
     pub store: Option<String>,

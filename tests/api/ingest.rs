@@ -4,6 +4,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde_json::json;
+use travd_test_support::pages::{assert_whole_page, last_page_query};
 
 use crate::helpers::{TestApp, fresh_dir, spawn_app};
 
@@ -184,10 +185,7 @@ async fn last_pages_read_during_appends_are_never_torn() {
     let mut last_total = 0u64;
     for _ in 0..1000 {
         // Just before the end as last seen: the page that appends extend.
-        let after = last_total.checked_sub(3);
-        let query = after.map_or(format!("?limit={limit}"), |a| {
-            format!("?after={a}&limit={limit}")
-        });
+        let (query, after) = last_page_query(last_total, limit);
         let page: serde_json::Value = app
             .client
             .get(format!("{samples_url}{query}"))
@@ -197,18 +195,7 @@ async fn last_pages_read_during_appends_are_never_torn() {
             .json()
             .await
             .expect("json");
-        let total = page["total"].as_u64().expect("a total");
-        let from = after.map_or(0, |a| a + 1);
-        let got = page["samples"].as_array().expect("samples").len() as u64;
-        assert!(total >= last_total, "{page}");
-        assert_eq!(got, (total - from).min(limit), "after {after:?}: {page}");
-        let beyond = from + got < total;
-        assert_eq!(
-            page["next"].as_u64(),
-            beyond.then(|| from + got - 1),
-            "{page}"
-        );
-        last_total = total;
+        last_total = assert_whole_page(&page, after, limit, last_total);
     }
     appending.store(false, Ordering::Relaxed);
     let batches = appender.await.expect("the appender");

@@ -8,6 +8,7 @@
 //! database stopped under two replicas, and a replica started before it.
 //! `partition`: a replica cut off from the database past its lease, fenced
 //! off when it heals. `dump`: pg_dump while a rover streams, restored.
+//! `pages`: last sample pages read on one replica while another appends.
 
 use travd_test_support::server;
 use travd_test_support::sse;
@@ -15,6 +16,7 @@ use travd_test_support::sse;
 mod deletion;
 mod dump;
 mod outage;
+mod pages;
 mod partition;
 
 use std::time::{Duration, Instant};

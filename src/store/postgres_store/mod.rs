@@ -11,6 +11,7 @@
 //! client needs no runtime handle and no `block_on` per call.
 
 mod off_runtime;
+mod password;
 mod replicas;
 mod schema;
 mod store_impl;
@@ -64,21 +65,7 @@ pub fn describe(config: &postgres::Config) -> String {
     )
 }
 
-/// The variable a store URL without a password takes its password from
-/// (PostgreSQL's own name for it), so the password need not be on a
-/// command line, where `ps` shows it.
-pub const PASSWORD_VARIABLE: &str = "PGPASSWORD";
-
-/// `config` with `password` when its URL gave none; a URL's own password
-/// wins.
-fn with_password_from(mut config: postgres::Config, password: Option<String>) -> postgres::Config {
-    if config.get_password().is_none()
-        && let Some(password) = password.filter(|p| !p.is_empty())
-    {
-        config.password(password);
-    }
-    config
-}
+pub use password::{PASSFILE_VARIABLE, PASSWORD_VARIABLE};
 
 pub(super) fn backend(e: postgres::Error) -> StoreError {
     let why = format!("PostgreSQL: {}", reason(&e));
@@ -233,7 +220,7 @@ impl PostgresStore {
         let config: postgres::Config = url
             .parse()
             .map_err(|e| StoreError::Backend(format!("the store URL does not parse: {e}")))?;
-        let mut config = with_password_from(config, std::env::var(PASSWORD_VARIABLE).ok());
+        let mut config = password::with_environment_password(config);
         config
             .connect_timeout(timeout)
             .tcp_user_timeout(timeout * NETWORK_TIMEOUT_FACTOR);

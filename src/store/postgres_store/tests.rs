@@ -81,25 +81,6 @@ impl Backend for PostgresPlace {
 
 conformance_tests!(PostgresPlace, #[ignore = "needs PostgreSQL: tests/postgres/run.sh"]);
 
-/// A URL without a password takes `PGPASSWORD`'s; a URL's own password
-/// wins, and an empty variable gives none.
-#[test]
-fn a_password_comes_from_the_url_or_else_from_the_variable() {
-    let parse = |url: &str| -> postgres::Config { url.parse().expect("parses") };
-    let given = |config: postgres::Config| config.get_password().map(<[u8]>::to_vec);
-    let bare = with_password_from(parse("postgres://travd@db/travd"), Some("s3cret".into()));
-    assert_eq!(given(bare), Some(b"s3cret".to_vec()));
-    let own = with_password_from(
-        parse("postgres://travd:mine@db/travd"),
-        Some("s3cret".into()),
-    );
-    assert_eq!(given(own), Some(b"mine".to_vec()));
-    let empty = with_password_from(parse("postgres://travd@db/travd"), Some(String::new()));
-    assert_eq!(given(empty), None);
-    let unset = with_password_from(parse("postgres://travd@db/travd"), None);
-    assert_eq!(given(unset), None);
-}
-
 /// A database that refuses the connection says why, in its own words, and
 /// the error names the database without its password.
 #[test]
