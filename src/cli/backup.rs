@@ -75,8 +75,12 @@ pub fn backup(args: &BackupArgs) -> Result<String, CliError> {
             let taken = taking
                 .join()
                 .map_err(|_| CliError::Usage("the snapshot thread panicked".into()))?;
+            // A backup directory refused (not empty, say) ends the reading,
+            // which the snapshot then meets as a broken pipe: the refusal is
+            // the reason to tell.
+            let manifest = written.map_err(store_error)?;
             taken.map_err(store_error)?;
-            written.map_err(store_error)?
+            manifest
         }
         None => {
             let url = format!("http://{}/backup", args.ops);

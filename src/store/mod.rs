@@ -289,7 +289,8 @@ pub trait Store: Send + Sync {
         Ok(())
     }
     /// Claims `job` for this process for a lease kept alive while the
-    /// process lives; `None` if a live process holds it.
+    /// process lives; `None` if a live process holds it or nothing was
+    /// asked of it since its last run.
     fn claim_job(&self, job: &str) -> StoreResult<Option<JobClaim>> {
         Ok(Some(JobClaim {
             job: job.to_string(),

@@ -3,11 +3,10 @@
 //! batch acknowledged before the backup began is there, no batch in part,
 //! and the models come back.
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
+use travd_test_support::rover::Rover;
 use travd_test_support::scratch::ScratchDir;
 use travd_test_support::server::{Server, json_of, travd_binary};
 
@@ -83,36 +82,9 @@ async fn a_backup_taken_while_a_rover_streams_restores_what_was_acknowledged_bef
         .unwrap();
     assert!(r.status().is_success());
     model_on(&client, &live.base, &mission, BATCH).await;
-    let acknowledged = Arc::new(AtomicUsize::new(0));
-    let stop = Arc::new(AtomicBool::new(false));
-    let rover = {
-        let (client, base, mission) = (client.clone(), live.base.clone(), mission.clone());
-        let (acknowledged, stop) = (acknowledged.clone(), stop.clone());
-        tokio::spawn(async move {
-            let mut b = 1;
-            while !stop.load(Ordering::Relaxed) {
-                let r: Value = client
-                    .post(format!("{base}/v1/missions/{mission}/samples"))
-                    .header("Idempotency-Key", format!("rover/{b}"))
-                    .json(&batch(b))
-                    .send()
-                    .await
-                    .unwrap()
-                    .error_for_status()
-                    .unwrap()
-                    .json()
-                    .await
-                    .unwrap();
-                acknowledged.fetch_max(r["total"].as_u64().unwrap() as usize, Ordering::SeqCst);
-                b += 1;
-            }
-            b
-        })
-    };
-    while acknowledged.load(Ordering::SeqCst) < 40 * BATCH {
-        tokio::time::sleep(Duration::from_millis(10)).await;
-    }
-    let before = acknowledged.load(Ordering::SeqCst);
+    let rover = Rover::start(client.clone(), live.base.clone(), mission.clone(), 1, batch);
+    rover.until_acknowledged(40 * BATCH).await;
+    let before = rover.acknowledged();
     let to = scratch.join("backup");
     let ops = live.ops.trim_start_matches("http://").to_string();
     let said = travd(vec![
@@ -123,11 +95,9 @@ async fn a_backup_taken_while_a_rover_streams_restores_what_was_acknowledged_bef
         ops,
     ])
     .await;
-    let after = acknowledged.load(Ordering::SeqCst);
-    stop.store(true, Ordering::Relaxed);
-    let batches = rover.await.unwrap();
+    let after = rover.acknowledged();
+    let (batches, live_total) = rover.stop().await;
     assert!(said.starts_with("backed up to"), "{said}");
-    let live_total = acknowledged.load(Ordering::SeqCst);
     let served = model_on(&client, &live.base, &mission, live_total).await;
 
     let restored_dir = scratch.join("restored");

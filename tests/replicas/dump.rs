@@ -4,11 +4,10 @@
 //! began is there and none in part, and the models come back. The
 //! cluster's programs come from `TRAVD_TEST_PG_BIN` (tests/postgres/run.sh).
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
+use travd_test_support::rover::Rover;
 use travd_test_support::scratch::ScratchDir;
 use travd_test_support::server::{Server, json_of};
 
@@ -68,35 +67,9 @@ async fn a_pg_dump_taken_while_a_rover_streams_restores_what_was_acknowledged_be
         assert!(Instant::now() < deadline, "no first model");
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
-    let acknowledged = Arc::new(AtomicUsize::new(0));
-    let stop = Arc::new(AtomicBool::new(false));
-    let rover = {
-        let (client, base, mission) = (client.clone(), live.base.clone(), mission.clone());
-        let (acknowledged, stop) = (acknowledged.clone(), stop.clone());
-        tokio::spawn(async move {
-            let mut b = 1;
-            while !stop.load(Ordering::Relaxed) {
-                let r: Value = client
-                    .post(format!("{base}/v1/missions/{mission}/samples"))
-                    .header("Idempotency-Key", format!("rover-1/{b}"))
-                    .json(&batch(b))
-                    .send()
-                    .await
-                    .unwrap()
-                    .error_for_status()
-                    .unwrap()
-                    .json()
-                    .await
-                    .unwrap();
-                acknowledged.fetch_max(r["total"].as_u64().unwrap() as usize, Ordering::SeqCst);
-                b += 1;
-            }
-        })
-    };
-    while acknowledged.load(Ordering::SeqCst) < 40 * BATCH {
-        tokio::time::sleep(Duration::from_millis(10)).await;
-    }
-    let before = acknowledged.load(Ordering::SeqCst);
+    let rover = Rover::start(client.clone(), live.base.clone(), mission.clone(), 1, batch);
+    rover.until_acknowledged(40 * BATCH).await;
+    let before = rover.acknowledged();
     let dump = scratch.join("travd.dump");
     pg_tool(
         "pg_dump",
@@ -107,9 +80,8 @@ async fn a_pg_dump_taken_while_a_rover_streams_restores_what_was_acknowledged_be
         ],
     )
     .await;
-    let after = acknowledged.load(Ordering::SeqCst);
-    stop.store(true, Ordering::Relaxed);
-    rover.await.unwrap();
+    let after = rover.acknowledged();
+    rover.stop().await;
     // travd's own backup is the embedded store's: it points here.
     let own = client
         .get(format!("{}/backup", live.ops))

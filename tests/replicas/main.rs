@@ -322,11 +322,14 @@ async fn a_watcher_on_b_sees_every_version_and_b_finishes_the_job_of_a_killed_a(
         tokio::time::sleep(Duration::from_millis(50)).await;
     };
     assert_eq!(body["status"], "unavailable", "{body}");
-    // The database's own words (the drop first ends the connections,
-    // then there is no such database), not the client's "db error".
+    // What happened, not the client's bare "db error": the drop first
+    // ends the connections (the probe may see one closed under it or the
+    // server's FATAL), then there is no such database.
     let reason = body["reason"].as_str().unwrap_or_default();
     assert!(
-        reason.contains("FATAL") || reason.contains("does not exist"),
+        reason.contains("FATAL")
+            || reason.contains("does not exist")
+            || reason.contains("connection closed"),
         "{body}"
     );
     // SIGTERM still stops it cleanly (its connections close off the

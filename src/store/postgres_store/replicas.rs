@@ -64,20 +64,24 @@ impl Database {
         client
             .execute(
                 &format!(
-                    "INSERT INTO training_jobs (job) SELECT $1::text WHERE {JOB_OWNER_EXISTS} \
-                     ON CONFLICT DO NOTHING"
+                    "INSERT INTO training_jobs (job, requested) SELECT $1::text, 1 \
+                     WHERE {JOB_OWNER_EXISTS} ON CONFLICT DO NOTHING"
                 ),
                 &[&job],
             )
             .map_err(backend)?;
         // SKIP LOCKED: of two replicas claiming at once, one gets the row
         // and the other an empty answer, never a wait. Every claim moves
-        // the epoch on, so a claim taken over is stale for good.
+        // the epoch on, so a claim taken over is stale for good. A job
+        // with nothing asked since its last run is not claimed: a second
+        // queueing of it (the orphan sweep's while it ran, say) would
+        // otherwise hold it and retrain on the same samples.
         let claimed = client
             .query_opt(
                 "UPDATE training_jobs SET holder = $2, claimed = requested, epoch = epoch + 1, \
                    lease_until = now() + $3 * interval '1 millisecond' \
                  WHERE job = (SELECT job FROM training_jobs WHERE job = $1 \
+                   AND requested > done \
                    AND (holder IS NULL OR holder = $2 OR lease_until < now()) \
                    FOR UPDATE SKIP LOCKED) \
                  RETURNING epoch",

@@ -222,6 +222,27 @@ fn a_write_under_a_claim_taken_over_is_fenced_off() {
         .expect("b still holds the job");
 }
 
+/// A job run to the end of what was asked of it is not claimed again (a
+/// second queueing of it would retrain on the same samples), until it is
+/// asked for once more.
+#[test]
+#[ignore = "needs PostgreSQL: tests/postgres/run.sh"]
+fn a_job_with_nothing_asked_since_its_run_is_not_claimed() {
+    let place = PostgresPlace::fresh("claims");
+    let store = place.open().unwrap();
+    let mission = crate::store::conformance::mission(1, "claimed");
+    store.put_mission(&mission).unwrap();
+    let job = "mission/m1/slip";
+    store.request_job(job).unwrap();
+    store.request_job(job).unwrap();
+    let first = store.claim_job(job).unwrap().expect("two asks pending");
+    store.release_job(job).unwrap();
+    assert_eq!(store.claim_job(job).unwrap(), None, "both asks were run");
+    store.request_job(job).unwrap();
+    let again = store.claim_job(job).unwrap().expect("asked once more");
+    assert_eq!(again.epoch, first.epoch + 1);
+}
+
 /// A database that cannot be reached is named in the error, without the
 /// password.
 #[test]
