@@ -23,3 +23,8 @@ pub fn domain_name(s: &str) -> Result<DomainName, ServiceError> {
 pub fn index(s: &str) -> Result<Index, ServiceError> {
     Ok(parse_index("index", s)?)
 }
+
+/// A map's name from a path segment or a `map` field.
+pub fn map_name(s: &str) -> Result<crate::domain::MapName, ServiceError> {
+    Ok(crate::domain::MapName::parse("name", s)?)
+}

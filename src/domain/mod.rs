@@ -11,8 +11,10 @@ pub mod library;
 pub mod mission;
 pub mod mission_patch;
 pub mod names;
+pub mod plan;
 pub mod query;
 pub mod route;
+pub mod terrain_map;
 pub mod time;
 
 pub use batch::{Batch, BatchError, MAX_BATCH, MAX_ROVER_LEN, Owner, parse_anchors};
@@ -24,6 +26,6 @@ pub use mission::{
     parse_learning,
 };
 pub use mission_patch::{MissionPatch, MissionPatchDraft, SourceChoice};
-pub use names::{DomainName, MissionId, MissionName};
+pub use names::{DomainName, MapName, MissionId, MissionName};
 pub use query::parse_index;
 pub use time::SampleTime;

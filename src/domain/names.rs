@@ -119,6 +119,12 @@ key_type!(
     "gravel"
 );
 key_type!(
+    /// The name of a map of the library.
+    MapName,
+    "map name",
+    "crater_rim"
+);
+key_type!(
     /// A mission's identifier (`m` and a store-wide sequence number).
     MissionId,
     "mission id",

@@ -154,6 +154,51 @@ impl RouteDraft {
             .enumerate()
             .map(|(i, s)| s.parse().map_err(|e| e.within(&format!("segments[{i}]"))))
             .collect::<Result<_, _>>()?;
+        let (settings, on_extrapolation) = SettingsDraft {
+            speed_m_s: self.speed_m_s,
+            y_threshold: self.y_threshold,
+            energy_budget_j: self.energy_budget_j,
+            cvar_alpha: self.cvar_alpha,
+            samples: self.samples,
+            seed: self.seed,
+            noise: self.noise,
+            on_extrapolation: self.on_extrapolation,
+        }
+        .parse(segments.len() as u64)?;
+        Ok(RouteQuery {
+            on_extrapolation,
+            segments,
+            settings,
+        })
+    }
+}
+
+/// What a route query asks besides its segments, as a transport received
+/// it: shared by route evaluation and planning.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SettingsDraft {
+    /// Commanded speed (m/s).
+    pub speed_m_s: f64,
+    /// Slip threshold (default 0.6).
+    pub y_threshold: Option<f64>,
+    /// Energy budget (J).
+    pub energy_budget_j: Option<f64>,
+    /// CVaR level (default 0.9).
+    pub cvar_alpha: Option<f64>,
+    /// Draws (default 20,000).
+    pub samples: Option<u64>,
+    /// Seed (default 0).
+    pub seed: Option<u64>,
+    /// `observed` (default) or `latent`.
+    pub noise: Option<String>,
+    /// `answer` (default) or `refuse`.
+    pub on_extrapolation: Option<String>,
+}
+
+impl SettingsDraft {
+    /// Parses the settings of a route of `segment_count` segments (0 when
+    /// not yet known: the work limit is then checked per route later).
+    pub fn parse(self, segment_count: u64) -> Result<(RouteSettings, OnExtrapolation), FieldError> {
         let speed_m_s = self.speed_m_s;
         if !(speed_m_s.is_finite() && speed_m_s > 0.0 && speed_m_s <= MAX_SPEED_M_S) {
             return Err(FieldError::new(
@@ -188,7 +233,6 @@ impl RouteDraft {
                 format!("must be 1 to {MAX_ROUTE_SAMPLES}, got {samples}"),
             ));
         }
-        let segment_count = segments.len() as u64;
         if samples.saturating_mul(segment_count) > MAX_ROUTE_WORK {
             return Err(FieldError::new(
                 "samples",
@@ -203,10 +247,8 @@ impl RouteDraft {
             "on_extrapolation",
             self.on_extrapolation.as_deref().unwrap_or(""),
         )?;
-        Ok(RouteQuery {
-            on_extrapolation,
-            segments,
-            settings: RouteSettings {
+        Ok((
+            RouteSettings {
                 speed_m_s,
                 y_threshold,
                 energy_budget_j: self.energy_budget_j,
@@ -215,7 +257,8 @@ impl RouteDraft {
                 seed,
                 noise,
             },
-        })
+            on_extrapolation,
+        ))
     }
 }
 

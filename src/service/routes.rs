@@ -1,6 +1,8 @@
 //! Routes: the risk, time and energy of a whole route from the current
 //! model versions (method.md §11), never waiting for training.
 
+use std::sync::Arc;
+
 use faer::Mat;
 
 use crate::domain::query::OnExtrapolation;
@@ -8,11 +10,14 @@ use crate::domain::route::{NamedRoute, RouteQuery, TerrainRef};
 use crate::domain::{FieldError, MissionId};
 use crate::samples::{Feature, Index};
 use travd_engine::base::support::{PointSupport, own_support};
+use travd_engine::mixture::gaussian_mixture::Mixture;
 use travd_engine::mixture::joint_mixture::JointMixture;
+use travd_engine::mixture::mstgpr::MsTgpr;
 use travd_engine::route::{Segment, Terrain, evaluate};
 
 use super::Service;
 use super::error::ServiceError;
+use super::references::Reference;
 use super::route_views::{RouteAnswer, RouteComparison, TerrainModels, TerrainShareView};
 
 /// One index of one terrain: its joint predictive and the version that
@@ -147,6 +152,30 @@ impl Service {
         index: Index,
         x: &Mat<f64>,
     ) -> Result<Option<Predictive>, ServiceError> {
+        Ok(match self.terrain_model(terrain, features, index)? {
+            None => None,
+            Some(TerrainModel::Mission { model, version }) => Some(Predictive {
+                joint: model.predict_joint(x.as_ref())?,
+                version,
+                support: model.support(x.as_ref()),
+            }),
+            Some(TerrainModel::Domain(reference)) => Some(Predictive {
+                joint: JointMixture::single(reference.model.predict_joint(x.as_ref())?),
+                version: reference.data_version,
+                support: own_support(x.as_ref(), reference.model.support()),
+            }),
+        })
+    }
+
+    /// The model a terrain answers `index` with: `None` when the terrain
+    /// does not model the index or (power only) has no fit yet; a slip
+    /// model not ready is [`ServiceError::NotReady`].
+    pub(super) fn terrain_model(
+        &self,
+        terrain: &TerrainRef,
+        features: &[crate::samples::Feature],
+        index: Index,
+    ) -> Result<Option<TerrainModel>, ServiceError> {
         let not_ready = |why: String| match index {
             Index::Slip => Err(ServiceError::NotReady(why)),
             Index::Power => Ok(None),
@@ -173,10 +202,9 @@ impl Service {
                             .unwrap_or("no model has been trained yet")
                     ));
                 };
-                Ok(Some(Predictive {
-                    joint: model.predict_joint(x.as_ref())?,
+                Ok(Some(TerrainModel::Mission {
+                    model: model.clone(),
                     version: state.version,
-                    support: model.support(x.as_ref()),
                 }))
             }
             TerrainRef::Domain(name) => {
@@ -198,13 +226,64 @@ impl Service {
                         index.name()
                     ));
                 };
-                Ok(Some(Predictive {
-                    joint: JointMixture::single(reference.model.predict_joint(x.as_ref())?),
-                    version: reference.data_version,
-                    support: own_support(x.as_ref(), reference.model.support()),
-                }))
+                Ok(Some(TerrainModel::Domain(reference)))
             }
         }
+    }
+}
+
+/// The model that answers for a terrain.
+pub(super) enum TerrainModel {
+    /// A mission's current MS-TGPR model.
+    Mission {
+        /// The model.
+        model: Arc<MsTgpr>,
+        /// Its version.
+        version: u64,
+    },
+    /// A library domain's reference GPR.
+    Domain(Reference),
+}
+
+impl TerrainModel {
+    /// The predictive mixture at each row of `x`, of an observation
+    /// (noise included) or of the latent function.
+    pub(super) fn marginals(
+        &self,
+        x: &Mat<f64>,
+        observed: bool,
+    ) -> Result<Vec<Mixture>, ServiceError> {
+        Ok(match self {
+            Self::Mission { model, .. } => {
+                let p = model.predict(x.as_ref())?;
+                (0..x.nrows())
+                    .map(|i| {
+                        if observed {
+                            p.observation(i)
+                        } else {
+                            p.latent(i)
+                        }
+                    })
+                    .collect()
+            }
+            Self::Domain(r) => {
+                let p = r.model.predict(x.as_ref())?;
+                let variances = if observed {
+                    &p.variance
+                } else {
+                    &p.latent_variance
+                };
+                p.mean
+                    .iter()
+                    .zip(variances)
+                    .map(|(m, v)| Mixture {
+                        weights: vec![1.0],
+                        means: vec![*m],
+                        variances: vec![*v],
+                    })
+                    .collect()
+            }
+        })
     }
 }
 

@@ -12,6 +12,7 @@ pub(crate) mod conformance;
 pub mod group_commit;
 mod keys;
 pub mod location;
+mod map_records;
 pub mod migrations;
 mod model_records;
 pub mod postgres_store;
@@ -21,6 +22,7 @@ pub mod sled_store;
 
 use thiserror::Error;
 
+use crate::domain::terrain_map::TerrainMap;
 use crate::domain::{Mission, MissionModel, Receipt, ReferenceFit, SourceDomain};
 use crate::samples::{Index, Sample};
 
@@ -206,6 +208,15 @@ pub trait Store: Send + Sync {
     fn domain_samples_from(&self, name: &str, start: usize) -> StoreResult<Vec<Sample>>;
     /// How many samples a domain has (a kept count: O(1)).
     fn domain_sample_count(&self, name: &str) -> StoreResult<usize>;
+    /// Creates or replaces a map.
+    fn put_map(&self, map: &TerrainMap) -> StoreResult<()>;
+    /// A map.
+    fn map(&self, name: &str) -> StoreResult<Option<TerrainMap>>;
+    /// The names of every map, in order (a map can be megabytes: read
+    /// one at a time).
+    fn map_names(&self) -> StoreResult<Vec<String>>;
+    /// Deletes a map; false if there was none.
+    fn delete_map(&self, name: &str) -> StoreResult<bool>;
     /// Creates or replaces a mission record.
     fn put_mission(&self, mission: &Mission) -> StoreResult<()>;
     /// A mission record.

@@ -19,6 +19,7 @@ mod library;
 mod migration;
 mod mirror;
 mod missions;
+mod planning;
 mod quarantine;
 mod routes;
 mod sparse_sources;

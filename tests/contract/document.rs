@@ -189,9 +189,9 @@ fn every_operation_names_its_scope_problems_and_request_id() {
             assert!(op["operationId"].is_string(), "{at}: no operationId");
         }
     }
-    // 17 paths, 23 operations: the REST API of docs/api.md.
-    assert_eq!(doc["paths"].as_object().unwrap().len(), 17);
-    assert_eq!(operations, 23);
+    // 20 paths, 28 operations: the REST API of docs/api.md.
+    assert_eq!(doc["paths"].as_object().unwrap().len(), 20);
+    assert_eq!(operations, 28);
 }
 
 #[test]

@@ -10,7 +10,7 @@
 //! [`transfer`] (the transfer prior, its lambda family and cross-validation),
 //! [`mixture`] (MS-TGPR, its queries, summaries and risk), [`learning`]
 //! (choosing lambda and sigma_T, references and baselines), then
-//! [`metrics`], [`export`] and [`route`].
+//! [`metrics`], [`export`], [`route`] and [`planning`].
 
 #![warn(clippy::too_many_lines)]
 
@@ -22,6 +22,7 @@ pub mod kernels;
 pub mod learning;
 pub mod metrics;
 pub mod mixture;
+pub mod planning;
 pub mod route;
 pub mod transfer;
 

@@ -14,8 +14,17 @@ use axum::response::{IntoResponse, Response};
 use super::error::problem;
 use crate::api::auth::Auth;
 
-/// The media types of request bodies.
-pub const BODY_TYPES: [&str; 3] = ["application/json", "text/csv", "application/x-ndjson"];
+/// The media types of request bodies: none a browser may send to another
+/// site without asking first (`text/plain` is one it may).
+pub const BODY_TYPES: [&str; 4] = [
+    "application/json",
+    "text/csv",
+    "application/x-ndjson",
+    ASCII_GRID,
+];
+
+/// An ESRI ASCII grid (a map's heights).
+pub const ASCII_GRID: &str = "text/x-ascii-grid";
 
 /// Host names that are this machine; the only ones served without tokens.
 const LOCAL_HOSTS: [&str; 3] = ["localhost", "127.0.0.1", "[::1]"];

@@ -9,6 +9,7 @@ mod domains;
 pub mod error;
 mod events;
 mod extract;
+mod maps;
 mod mission_records;
 mod missions;
 pub mod openapi;
@@ -160,6 +161,7 @@ fn documented_routes() -> OpenApiRouter<Arc<Service>> {
     OpenApiRouter::new()
         .merge(domains::routes())
         .merge(missions::routes())
+        .merge(maps::routes())
 }
 
 /// The OpenAPI document `/openapi.json` serves.

@@ -282,12 +282,13 @@ impl ToSchema for QueryPointsSchema {}
 #[openapi(
     info(
         title = "travd",
-        description = "Traversability prediction by multi-source transfer GPR. gRPC package travd.v1 mirrors these resources one to one. Liveness (/healthz), readiness (/readyz) and Prometheus metrics (/metrics) are served on the separate operations port, without tokens. When tokens are configured every path here needs `Authorization: Bearer <token>` with the scope its `security` names: `read` (every GET, predict, risk, route, routes:compare), `ingest:<mission>` (that mission's samples and telemetry; `admin` also may) or `admin` (everything). The dashboard (/ and /dashboard/*) and this page (/api) are open: they hold no data. Every answer carries `x-request-id` (the client's, 1-128 visible ASCII characters, or a generated one)."
+        description = "Traversability prediction by multi-source transfer GPR. gRPC package travd.v1 mirrors these resources one to one. Liveness (/healthz), readiness (/readyz) and Prometheus metrics (/metrics) are served on the separate operations port, without tokens. When tokens are configured every path here needs `Authorization: Bearer <token>` with the scope its `security` names: `read` (every GET, predict, risk, route, routes:compare, plan), `ingest:<mission>` (that mission's samples and telemetry; `admin` also may) or `admin` (everything). The dashboard (/ and /dashboard/*) and this page (/api) are open: they hold no data. Every answer carries `x-request-id` (the client's, 1-128 visible ASCII characters, or a generated one)."
     ),
     components(schemas(
         Problem,
         crate::domain::DomainName,
         crate::domain::MissionId,
+        crate::domain::MapName,
         crate::domain::BatchKey,
         crate::samples::Index
     )),

@@ -4,9 +4,11 @@
 //! which starts a throw-away cluster) by [`conformance_tests!`].
 
 mod cases;
+mod maps;
 mod receipts;
 
 pub(crate) use cases::*;
+pub(crate) use maps::*;
 pub(crate) use receipts::*;
 
 use crate::samples::Sample;
@@ -71,6 +73,7 @@ macro_rules! conformance_tests {
             mission_numbers_count_from_one_and_go_on_past_older_missions
             ids_are_unique_and_increasing
             a_deleted_mission_leaves_nothing_and_takes_no_more_writes
+            maps_read_back_exactly_are_replaced_listed_and_deleted
         );
     };
     (@each $backend:ty [$($attrs:tt)*] $case:ident $($rest:ident)*) => {

@@ -26,6 +26,7 @@ use r2d2_postgres::postgres::{self, NoTls};
 
 use super::quarantine::Quarantine;
 use super::{Appended, EventSink, JobClaim, Quarantined, Store, StoreError, StoreResult};
+use crate::domain::terrain_map::TerrainMap;
 use crate::domain::{Mission, MissionModel, Receipt, ReferenceFit, SourceDomain};
 use crate::samples::{Index, Sample};
 
@@ -351,6 +352,22 @@ impl Store for PostgresStore {
 
     fn domain_sample_count(&self, name: &str) -> StoreResult<usize> {
         off_runtime::run(|| self.db.domain_sample_count(name))
+    }
+
+    fn put_map(&self, map: &TerrainMap) -> StoreResult<()> {
+        off_runtime::run(|| self.db.put_map(map))
+    }
+
+    fn map(&self, name: &str) -> StoreResult<Option<TerrainMap>> {
+        off_runtime::run(|| self.db.map(name))
+    }
+
+    fn map_names(&self) -> StoreResult<Vec<String>> {
+        off_runtime::run(|| self.db.map_names())
+    }
+
+    fn delete_map(&self, name: &str) -> StoreResult<bool> {
+        off_runtime::run(|| self.db.delete_map(name))
     }
 
     fn put_mission(&self, mission: &Mission) -> StoreResult<()> {

@@ -9,10 +9,11 @@ use super::backend;
 use crate::store::{StoreError, StoreResult};
 
 /// The steps, in order: step `i` (0-based) takes the schema to `i + 1`.
-const STEPS: [&str; 3] = [
+const STEPS: [&str; 4] = [
     include_str!("../../../migrations/postgres/0001_create.sql"),
     include_str!("../../../migrations/postgres/0002_replicas.sql"),
     include_str!("../../../migrations/postgres/0003_fencing.sql"),
+    include_str!("../../../migrations/postgres/0004_maps.sql"),
 ];
 
 /// The advisory lock every replica's migration takes (any constant; this

@@ -7,11 +7,13 @@ use r2d2_postgres::postgres::types::ToSql;
 use r2d2_postgres::postgres::{Row, Transaction};
 
 use super::super::codec::{self, decode, encode, model_key};
+use super::super::map_records::{MAPS, MapRecord};
 use super::super::records::{
     DomainRecord, MissionModelRecord, MissionRecord, Record, ReferenceRecord,
 };
 use super::super::{Appended, JobClaim, Quarantined, Store, StoreError, StoreEvent, StoreResult};
 use super::{Database, backend};
+use crate::domain::terrain_map::TerrainMap;
 use crate::domain::{Mission, MissionModel, RECEIPTS_KEPT, Receipt, ReferenceFit, SourceDomain};
 use crate::samples::{Index, Sample};
 use crate::store::blocks::blocks_of;
@@ -326,6 +328,44 @@ impl Store for Database {
         }
         tx.commit().map_err(backend)?;
         Ok(existed)
+    }
+
+    fn put_map(&self, map: &TerrainMap) -> StoreResult<()> {
+        let key = map.name.as_str();
+        let bytes = codec::record_bytes::<MapRecord>(MAPS, key, map)?;
+        self.upsert(
+            "INSERT INTO maps (name, record) VALUES ($1, $2) \
+             ON CONFLICT (name) DO UPDATE SET record = EXCLUDED.record",
+            &[&key, &bytes],
+        )?;
+        self.quarantine.release(MAPS, key);
+        Ok(())
+    }
+
+    fn map(&self, name: &str) -> StoreResult<Option<TerrainMap>> {
+        let row = self
+            .connection()?
+            .query_opt("SELECT record FROM maps WHERE name = $1", &[&name])
+            .map_err(backend)?;
+        row.map(|r| codec::parse_record::<MapRecord>(&self.quarantine, MAPS, name, r.get(0)))
+            .transpose()
+    }
+
+    fn map_names(&self) -> StoreResult<Vec<String>> {
+        let rows = self
+            .connection()?
+            .query("SELECT name FROM maps ORDER BY name", &[])
+            .map_err(backend)?;
+        Ok(rows.iter().map(|r| r.get(0)).collect())
+    }
+
+    fn delete_map(&self, name: &str) -> StoreResult<bool> {
+        let deleted = self
+            .connection()?
+            .execute("DELETE FROM maps WHERE name = $1", &[&name])
+            .map_err(backend)?;
+        self.quarantine.release(MAPS, name);
+        Ok(deleted > 0)
     }
 
     fn append_domain_samples(

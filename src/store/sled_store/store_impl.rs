@@ -2,12 +2,14 @@
 //! its domain type (undecodable records quarantined), samples in blocks.
 
 use super::super::codec::model_key;
+use super::super::map_records::{MAPS, MapRecord};
 use super::super::records::{DomainRecord, MissionModelRecord, MissionRecord, ReferenceRecord};
 use sled::Transactional;
 use sled::transaction::{ConflictableTransactionError, TransactionError};
 
 use super::super::{Appended, JobClaim, Quarantined, Store, StoreError, StoreResult};
 use super::{DOMAIN_SAMPLES, META, MISSION_SAMPLES, SledStore, backend};
+use crate::domain::terrain_map::TerrainMap;
 use crate::domain::{Mission, MissionModel, Receipt, ReferenceFit, SourceDomain};
 use crate::samples::{Index, Sample};
 use crate::store::blocks::read_u64;
@@ -51,6 +53,36 @@ impl Store for SledStore {
             }
             self.tree(tree)?.apply_batch(batch).map_err(backend)?;
         }
+        Ok(existed)
+    }
+
+    fn put_map(&self, map: &TerrainMap) -> StoreResult<()> {
+        self.put::<MapRecord>(MAPS, map.name.as_str(), map)
+    }
+
+    fn map(&self, name: &str) -> StoreResult<Option<TerrainMap>> {
+        self.get::<MapRecord>(MAPS, name)
+    }
+
+    fn map_names(&self) -> StoreResult<Vec<String>> {
+        self.tree(MAPS)?
+            .iter()
+            .keys()
+            .map(|k| {
+                k.map(|k| String::from_utf8_lossy(&k).into_owned())
+                    .map_err(backend)
+            })
+            .collect()
+    }
+
+    fn delete_map(&self, name: &str) -> StoreResult<bool> {
+        let _one_at_a_time = self.one_writer();
+        let existed = self
+            .tree(MAPS)?
+            .remove(name.as_bytes())
+            .map_err(backend)?
+            .is_some();
+        self.quarantine.release(MAPS, name);
         Ok(existed)
     }
 

@@ -1,0 +1,343 @@
+//! Plans: the least-cost path on a map whose joint risk meets a budget
+//! (method.md §13), from the current model versions, never waiting for
+//! training.
+
+use faer::Mat;
+
+use crate::domain::plan::{Objective, PlanQuery};
+use crate::domain::route::{
+    MAX_ROUTE_SEGMENTS, MAX_ROUTE_WORK, RouteQuery, RouteSegment, TerrainRef, TerrainShare,
+};
+use crate::domain::terrain_map::{MapTerrain, TerrainMap};
+use crate::domain::{FieldError, MissionId};
+use crate::samples::{Feature, Index};
+use travd_engine::planning::budget::{Judged, plan_within_budget};
+use travd_engine::planning::grid::{Cell, Edge, ElevationGrid};
+use travd_engine::planning::search::{EdgePrice, GridPath, PriceTable, heading_between};
+use travd_engine::route::{Noise, STUCK_SLIP};
+
+use super::Service;
+use super::error::ServiceError;
+use super::plan_views::{FrontPoint, PlanAnswer};
+use super::route_views::RouteAnswer;
+
+/// Width of the pitch bins an edge's price is interpolated from
+/// (degrees): the models are queried once per bin and terrain, not once
+/// per edge.
+const PITCH_BIN_DEG: f64 = 0.05;
+
+/// The slip layers of one terrain: P(slip >= threshold) and the median
+/// slip at each pitch bin from 0 up.
+struct SlipLayer {
+    p_unsafe: Vec<f64>,
+    median: Vec<f64>,
+}
+
+impl SlipLayer {
+    /// Linear interpolation between the bins around `pitch`.
+    fn at(&self, pitch: f64) -> (f64, f64) {
+        let t = (pitch / PITCH_BIN_DEG).max(0.0);
+        let i = (t.floor() as usize).min(self.p_unsafe.len() - 1);
+        let j = (i + 1).min(self.p_unsafe.len() - 1);
+        let f = (t - i as f64).clamp(0.0, 1.0);
+        let mix = |v: &[f64]| v[i] + f * (v[j] - v[i]);
+        (mix(&self.p_unsafe), mix(&self.median))
+    }
+}
+
+impl Service {
+    /// Plans a route for mission `id` on a stored map (method.md §13).
+    #[tracing::instrument(skip_all, fields(mission = id.as_str(), map = q.map.as_str()))]
+    pub fn plan(&self, id: &MissionId, q: &PlanQuery) -> Result<PlanAnswer, ServiceError> {
+        let mission = self.mission(id)?;
+        if mission.features != [Feature::PitchDeg] {
+            return Err(ServiceError::Invalid(format!(
+                "a map gives each move its pitch alone; mission {id} models {}",
+                mission
+                    .features
+                    .iter()
+                    .map(|f| f.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        }
+        let map = self.map(&q.map)?;
+        let cell = |field: &str, p: crate::domain::plan::MapPoint| {
+            map.cell_at(p.x, p.y)
+                .map(|(row, col)| Cell { row, col })
+                .ok_or_else(|| {
+                    ServiceError::Field(FieldError::new(
+                        field,
+                        format!("({}, {}) is not on map {}", p.x, p.y, map.name),
+                    ))
+                })
+        };
+        let (start, goal) = (cell("start", q.start)?, cell("goal", q.goal)?);
+        let grid = ElevationGrid::new(map.rows, map.cols, map.cell_m, map.elevation_m.clone())?;
+        let terrains = map_terrains(&map, id);
+        let layers = self.slip_layers(&mission.features, &terrains, &grid, q)?;
+        let table = price_table(&grid, &map, &layers, q);
+        let mut answers: Vec<(Vec<Cell>, RouteAnswer)> = Vec::new();
+        let planned = plan_within_budget(&grid, &table, start, goal, q.max_p_unsafe, |path| {
+            let route = route_of(&grid, &map, &terrains, path, q)?;
+            let answer = self.evaluate_route(id, &route)?;
+            let judged = Judged {
+                p_unsafe: answer.p_risk,
+                cost: objective_cost(&answer, q.objective)?,
+            };
+            answers.push((path.cells.clone(), answer));
+            Ok::<_, ServiceError>(judged)
+        })?
+        .ok_or_else(|| {
+            ServiceError::Invalid(format!(
+                "no drivable path joins start and goal on map {}: every way is too steep or certain to get stuck",
+                map.name
+            ))
+        })?;
+        let front: Vec<FrontPoint> = planned
+            .candidates
+            .iter()
+            .map(|c| FrontPoint::of(c, q.max_p_unsafe))
+            .collect();
+        // Unmet, the safest path tried is answered, marked as such.
+        let shown = planned.chosen.unwrap_or_else(|| {
+            planned
+                .candidates
+                .iter()
+                .enumerate()
+                .min_by(|a, b| a.1.judged.p_unsafe.total_cmp(&b.1.judged.p_unsafe))
+                .map_or(0, |(i, _)| i)
+        });
+        let candidate = &planned.candidates[shown];
+        let route = answers
+            .into_iter()
+            .find(|(cells, _)| *cells == candidate.path.cells)
+            .map(|(_, a)| a)
+            .ok_or_else(|| ServiceError::Internal("a judged path lost its answer".into()))?;
+        let segments = route_of(&grid, &map, &terrains, &candidate.path, q)?.segments;
+        Ok(PlanAnswer::of(
+            &map,
+            q,
+            planned.chosen.is_some(),
+            candidate,
+            segments,
+            route,
+            front,
+        ))
+    }
+
+    /// Each terrain's slip layers over the pitch bins the map's climbs
+    /// need.
+    fn slip_layers(
+        &self,
+        features: &[Feature],
+        terrains: &[TerrainRef],
+        grid: &ElevationGrid,
+        q: &PlanQuery,
+    ) -> Result<Vec<SlipLayer>, ServiceError> {
+        let steepest = steepest_climb(grid);
+        let bins = (steepest / PITCH_BIN_DEG).ceil() as usize + 2;
+        let x = Mat::from_fn(bins, 1, |i, _| i as f64 * PITCH_BIN_DEG);
+        let observed = q.settings.noise == Noise::Observed;
+        terrains
+            .iter()
+            .map(|t| {
+                let model = self
+                    .terrain_model(t, features, Index::Slip)?
+                    .ok_or_else(|| ServiceError::NotReady(format!("{t:?} has no slip model")))?;
+                let mixtures = model.marginals(&x, observed)?;
+                Ok(SlipLayer {
+                    p_unsafe: mixtures
+                        .iter()
+                        .map(|m| m.sf(q.settings.y_threshold))
+                        .collect(),
+                    median: mixtures.iter().map(|m| m.quantile(0.5)).collect(),
+                })
+            })
+            .collect()
+    }
+}
+
+/// The map's terrains as route terrains: the mission's own surface for a
+/// map without layers.
+fn map_terrains(map: &TerrainMap, id: &MissionId) -> Vec<TerrainRef> {
+    if map.terrain.is_empty() {
+        return vec![TerrainRef::Mission(id.clone())];
+    }
+    map.terrain
+        .iter()
+        .map(|l| match &l.terrain {
+            MapTerrain::Mission => TerrainRef::Mission(id.clone()),
+            MapTerrain::Domain(d) => TerrainRef::Domain(d.clone()),
+        })
+        .collect()
+}
+
+/// The probability of terrain `k` in the cell at row-major `index`.
+fn share(map: &TerrainMap, k: usize, index: usize) -> f64 {
+    map.terrain.get(k).map_or(1.0, |l| l.probability[index])
+}
+
+fn steepest_climb(grid: &ElevationGrid) -> f64 {
+    let mut steepest: f64 = 0.0;
+    for row in 0..grid.rows() {
+        for col in 0..grid.cols() {
+            for h in 0..8 {
+                if let Some(e) = grid.edge(Cell { row, col }, h) {
+                    steepest = steepest.max(e.pitch_deg);
+                }
+            }
+        }
+    }
+    steepest
+}
+
+/// The surrogate's price of every edge (method.md §13.2): a descent (as
+/// a route's, a negative pitch) is braked at the commanded speed and safe; a climb's P(unsafe) and median
+/// slip are its destination cell's terrains' at its pitch, weighted by
+/// their probabilities. A climb any of whose terrains is stuck at the
+/// median cannot be driven.
+fn price_table(
+    grid: &ElevationGrid,
+    map: &TerrainMap,
+    layers: &[SlipLayer],
+    q: &PlanQuery,
+) -> PriceTable {
+    let speed = q.settings.speed_m_s;
+    PriceTable::build(grid, |e: &Edge| {
+        let length = e.ground_length_m();
+        if e.pitch_deg < 0.0 {
+            return Some(EdgePrice {
+                time_s: length / speed,
+                risk_nats: 0.0,
+            });
+        }
+        let at = grid.index(e.to);
+        let (mut p_unsafe, mut time_s) = (0.0, 0.0);
+        for (k, layer) in layers.iter().enumerate() {
+            let w = share(map, k, at);
+            if w <= 0.0 {
+                continue;
+            }
+            let (p, median) = layer.at(e.pitch_deg);
+            if median >= STUCK_SLIP {
+                return None;
+            }
+            p_unsafe += w * p;
+            time_s += w * length / (speed * (1.0 - median));
+        }
+        (p_unsafe < 1.0).then(|| EdgePrice {
+            time_s,
+            risk_nats: -(1.0 - p_unsafe).ln(),
+        })
+    })
+}
+
+/// A path as the route the evaluator takes: runs of moves along one
+/// heading at one pitch bin over cells of one terrain mix merged into a
+/// segment.
+fn route_of(
+    grid: &ElevationGrid,
+    map: &TerrainMap,
+    terrains: &[TerrainRef],
+    path: &GridPath,
+    q: &PlanQuery,
+) -> Result<RouteQuery, ServiceError> {
+    struct Run {
+        heading: usize,
+        bin: i64,
+        run_m: f64,
+        rise_m: f64,
+        cell: usize,
+    }
+    let same_terrain =
+        |a: usize, b: usize| (0..terrains.len()).all(|k| share(map, k, a) == share(map, k, b));
+    let mut runs: Vec<Run> = Vec::new();
+    for pair in path.cells.windows(2) {
+        let heading = heading_between(pair[0], pair[1]);
+        let Some(e) = grid.edge(pair[0], heading) else {
+            continue;
+        };
+        let bin = (e.pitch_deg / PITCH_BIN_DEG).round() as i64;
+        let cell = grid.index(e.to);
+        let rise = grid.elevation(e.to) - grid.elevation(e.from);
+        match runs.last_mut() {
+            Some(r) if r.heading == heading && r.bin == bin && same_terrain(r.cell, cell) => {
+                r.run_m += e.length_m;
+                r.rise_m += rise;
+            }
+            _ => runs.push(Run {
+                heading,
+                bin,
+                run_m: e.length_m,
+                rise_m: rise,
+                cell,
+            }),
+        }
+    }
+    if runs.len() > MAX_ROUTE_SEGMENTS {
+        return Err(ServiceError::Invalid(format!(
+            "the path has {} legs, more than a route evaluates ({MAX_ROUTE_SEGMENTS}): plan on a coarser map",
+            runs.len()
+        )));
+    }
+    if (q.settings.samples as u64).saturating_mul(runs.len() as u64) > MAX_ROUTE_WORK {
+        return Err(ServiceError::Field(FieldError::new(
+            "samples",
+            format!(
+                "{} draws of the path's {} legs is over {MAX_ROUTE_WORK} segment draws: ask for fewer",
+                q.settings.samples,
+                runs.len()
+            ),
+        )));
+    }
+    let segments = runs
+        .iter()
+        .map(|r| RouteSegment {
+            length_m: r.run_m.hypot(r.rise_m),
+            pitch_deg: r.rise_m.atan2(r.run_m).to_degrees(),
+            roll_deg: None,
+            roughness_m: None,
+            terrain: if map.terrain.is_empty() {
+                Vec::new()
+            } else {
+                // Renormalised: a map's cells sum to 1 within its
+                // tolerance, a route's more tightly.
+                let total: f64 = (0..terrains.len()).map(|k| share(map, k, r.cell)).sum();
+                terrains
+                    .iter()
+                    .enumerate()
+                    .map(|(k, t)| TerrainShare {
+                        terrain: t.clone(),
+                        probability: share(map, k, r.cell) / total,
+                    })
+                    .filter(|s| s.probability > 0.0)
+                    .collect()
+            },
+        })
+        .collect();
+    Ok(RouteQuery {
+        segments,
+        settings: q.settings,
+        on_extrapolation: q.on_extrapolation,
+    })
+}
+
+fn objective_cost(answer: &RouteAnswer, objective: Objective) -> Result<f64, ServiceError> {
+    let median = match objective {
+        Objective::Time => answer.time_s.median,
+        Objective::Energy => {
+            answer
+                .energy_j
+                .as_ref()
+                .ok_or_else(|| {
+                    ServiceError::Invalid(
+                        "an energy objective needs a power model on every terrain of the map"
+                            .into(),
+                    )
+                })?
+                .median
+        }
+    };
+    Ok(median.unwrap_or(f64::INFINITY))
+}
