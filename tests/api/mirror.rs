@@ -822,6 +822,157 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
     }
     done.insert(CHANGE);
 
+    const MAPS: &str =
+        "`GET /v1/maps`, `PUT /v1/maps/{name}`, `GET /v1/maps/{name}`, `DELETE /v1/maps/{name}`";
+    // A ridge 3 m high down the middle of 11 x 21 cells of 2 m, a pass in
+    // the top two rows, half of it gravel.
+    let (rows, cols) = (11usize, 21usize);
+    let height = |r: usize, c: usize| {
+        let across = (c as f64 - 10.0).abs() / 4.0;
+        if r < 2 {
+            0.0
+        } else {
+            (3.0 * (1.0 - across)).max(0.0)
+        }
+    };
+    let gravel = |_r: usize, c: usize| if c >= 10 { 0.5 } else { 0.0 };
+    let grid = |f: &dyn Fn(usize, usize) -> f64| -> Vec<Vec<f64>> {
+        (0..rows)
+            .map(|r| (0..cols).map(|c| f(r, c)).collect())
+            .collect()
+    };
+    let map_json = json!({"origin_x": 0.0, "origin_y": 22.0, "cell_size_m": 2.0,
+        "elevation_m": grid(&height),
+        "terrain": [{"domain": "gravel", "probability": grid(&gravel)},
+                    {"probability": grid(&|r, c| 1.0 - gravel(r, c))}]});
+    let flat = |f: &dyn Fn(usize, usize) -> f64| -> Vec<f64> { grid(f).concat() };
+    let r = app
+        .client
+        .put(format!("{}/v1/maps/ridge-rest", app.base))
+        .json(&map_json)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status().as_u16(), 201);
+    let rest: Value = r.json().await.unwrap();
+    let grpc = domains
+        .put_map(pb::PutMapRequest {
+            name: "ridge-grpc".into(),
+            origin_x: 0.0,
+            origin_y: 22.0,
+            cell_size_m: 2.0,
+            cols: cols as u32,
+            elevation_m: flat(&height),
+            terrain: vec![
+                pb::TerrainLayer {
+                    domain: "gravel".into(),
+                    probability: flat(&gravel),
+                },
+                pb::TerrainLayer {
+                    domain: String::new(),
+                    probability: flat(&|r, c| 1.0 - gravel(r, c)),
+                },
+            ],
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(grpc.created);
+    let same_map = |r: &Value, g: &pb::MapSummary| {
+        assert_eq!(r["rows"].as_u64(), Some(g.rows));
+        assert_eq!(r["cols"].as_u64(), Some(g.cols));
+        assert_eq!(r["max_elevation_m"].as_f64(), Some(g.max_elevation_m));
+        assert_eq!(r["terrains"], json!(["gravel", null]));
+        assert_eq!(g.terrains, ["gravel", ""]);
+    };
+    same_map(&rest, &grpc);
+    let (_, rest) = send(&app, Method::GET, "/v1/maps/ridge-grpc", None).await;
+    let grpc = domains
+        .get_map(pb::MapRef {
+            name: "ridge-rest".into(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    same_map(&rest, &grpc);
+    let (_, rest) = send(&app, Method::GET, "/v1/maps", None).await;
+    let grpc = domains
+        .list_maps(pb::ListMapsRequest {})
+        .await
+        .unwrap()
+        .into_inner();
+    let names: Vec<&str> = grpc.maps.iter().map(|m| m.name.as_str()).collect();
+    assert_eq!(names, ["ridge-grpc", "ridge-rest"]);
+    assert_eq!(rest.as_array().map(Vec::len), Some(2));
+    done.insert(MAPS);
+
+    const PLAN: &str = "`POST /v1/missions/{id}/plan`";
+    let (status, rest) = send(
+        &app,
+        Method::POST,
+        &format!("/v1/missions/{main}/plan"),
+        Some(
+            json!({"map": "ridge-grpc", "start": [1.0, 3.0], "goal": [41.0, 3.0],
+            "speed_m_s": 0.05, "y_threshold": 0.3, "max_p_unsafe": 0.2, "samples": 4000}),
+        ),
+    )
+    .await;
+    assert_eq!(status, 200, "{rest}");
+    let grpc = missions
+        .plan(pb::PlanRequest {
+            mission_id: main.clone(),
+            map: "ridge-rest".into(),
+            start_x: 1.0,
+            start_y: 3.0,
+            goal_x: 41.0,
+            goal_y: 3.0,
+            speed_m_s: 0.05,
+            y_threshold: Some(0.3),
+            max_p_unsafe: Some(0.2),
+            samples: Some(4000),
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(rest["within_budget"].as_bool(), Some(grpc.within_budget));
+    let path: Vec<f64> = rest["path"]["coordinates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|p| [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()])
+        .collect();
+    assert_eq!(path, grpc.path_xy);
+    assert_eq!(
+        rest["evaluation"]["p_risk"].as_f64(),
+        grpc.evaluation.as_ref().map(|e| e.p_risk)
+    );
+    assert_eq!(
+        rest["front"].as_array().map(Vec::len),
+        Some(grpc.front.len())
+    );
+    assert_eq!(
+        rest["segments"].as_array().map(Vec::len),
+        Some(grpc.segments.len())
+    );
+    done.insert(PLAN);
+    let (status, _) = send(&app, Method::DELETE, "/v1/maps/ridge-rest", None).await;
+    assert_eq!(status, 204);
+    domains
+        .delete_map(pb::MapRef {
+            name: "ridge-grpc".into(),
+        })
+        .await
+        .unwrap();
+    let gone = domains
+        .get_map(pb::MapRef {
+            name: "ridge-rest".into(),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(gone.code(), tonic::Code::NotFound);
+
     let table: BTreeSet<String> = readme_rows().into_iter().map(|(rest, _)| rest).collect();
     let walked: BTreeSet<String> = done.iter().map(|s| s.to_string()).collect();
     assert_eq!(

@@ -142,4 +142,29 @@ impl pb::domains_server::Domains for DomainsApi {
                 .collect(),
         }))
     }
+
+    async fn list_maps(
+        &self,
+        _: Request<pb::ListMapsRequest>,
+    ) -> Result<Response<pb::ListMapsReply>, Status> {
+        super::maps::list(&self.service).await
+    }
+
+    async fn put_map(
+        &self,
+        r: Request<pb::PutMapRequest>,
+    ) -> Result<Response<pb::MapSummary>, Status> {
+        super::maps::put(&self.service, r.into_inner()).await
+    }
+
+    async fn get_map(&self, r: Request<pb::MapRef>) -> Result<Response<pb::MapSummary>, Status> {
+        super::maps::get(&self.service, r.into_inner()).await
+    }
+
+    async fn delete_map(
+        &self,
+        r: Request<pb::MapRef>,
+    ) -> Result<Response<pb::DeleteMapReply>, Status> {
+        super::maps::delete(&self.service, r.into_inner()).await
+    }
 }

@@ -344,6 +344,10 @@ impl pb::missions_server::Missions for MissionsApi {
         super::routes::compare(&self.service, r.into_inner()).await
     }
 
+    async fn plan(&self, r: Request<pb::PlanRequest>) -> Result<Response<pb::PlanReply>, Status> {
+        super::maps::plan(&self.service, r.into_inner()).await
+    }
+
     async fn curve(
         &self,
         r: Request<pb::CurveRequest>,

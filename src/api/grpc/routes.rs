@@ -77,7 +77,7 @@ fn estimate(e: EstimateView) -> pb::Estimate {
     }
 }
 
-fn terrain(t: &TerrainShareView) -> pb::TerrainShare {
+pub(super) fn terrain(t: &TerrainShareView) -> pb::TerrainShare {
     pb::TerrainShare {
         domain: t.domain.as_ref().map(|d| d.to_string()).unwrap_or_default(),
         mission: t
@@ -117,7 +117,7 @@ fn segment(s: &SegmentAnswer) -> pb::SegmentAnswer {
 }
 
 /// A route answer as protobuf.
-fn reply(a: &RouteAnswer) -> pb::RouteReply {
+pub(super) fn reply(a: &RouteAnswer) -> pb::RouteReply {
     pb::RouteReply {
         mission: a.mission.to_string(),
         terrains: a.terrains.iter().map(models).collect(),
