@@ -25,6 +25,10 @@ use crate::store::{Store, StoreError};
 /// library is synthetic").
 pub const DEMO_LIBRARY: &str = include_str!("../data/demo/surfaces.csv");
 
+/// The bundled demo map (`travd demo-data --map`), loaded with the demo
+/// library as `crater_rim`.
+pub const DEMO_MAP: &str = include_str!("../data/demo/crater_rim.json");
+
 /// How to run the service.
 #[derive(Debug, Clone)]
 pub struct ServeConfig {
@@ -222,7 +226,14 @@ fn load_demo(service: &Service) -> Result<(), AppError> {
             .map_err(ServiceError::from)?;
         service.ingest_domain_samples(&name, batch)?;
     }
-    tracing::info!(domains = service.domains()?.len(), "demo library loaded");
+    let map: crate::demo::map::DemoMap = serde_json::from_str(DEMO_MAP)
+        .map_err(|e| ServiceError::Internal(format!("the bundled demo map: {e}")))?;
+    let name = crate::domain::MapName::parse("name", "crater_rim").map_err(ServiceError::from)?;
+    service.put_map(map.draft().parse(name).map_err(ServiceError::from)?)?;
+    tracing::info!(
+        domains = service.domains()?.len(),
+        "demo library and map loaded"
+    );
     Ok(())
 }
 

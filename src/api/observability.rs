@@ -20,7 +20,7 @@ pub const UNMATCHED: &str = "unmatched";
 
 /// Every gRPC method travd serves, by full path; a call to any other path
 /// is counted as [`UNMATCHED`]. A test checks the list against the protos.
-const GRPC_METHODS: [&str; 28] = [
+const GRPC_METHODS: [&str; 33] = [
     "/travd.v1.Domains/ListDomains",
     "/travd.v1.Domains/PutDomain",
     "/travd.v1.Domains/AppendDomainSamples",
@@ -28,6 +28,10 @@ const GRPC_METHODS: [&str; 28] = [
     "/travd.v1.Domains/GetReferenceModel",
     "/travd.v1.Domains/DeleteDomain",
     "/travd.v1.Domains/ReferenceCurve",
+    "/travd.v1.Domains/ListMaps",
+    "/travd.v1.Domains/PutMap",
+    "/travd.v1.Domains/GetMap",
+    "/travd.v1.Domains/DeleteMap",
     "/travd.v1.Missions/CreateMission",
     "/travd.v1.Missions/ListMissions",
     "/travd.v1.Missions/GetMission",
@@ -43,6 +47,7 @@ const GRPC_METHODS: [&str; 28] = [
     "/travd.v1.Missions/Curve",
     "/travd.v1.Missions/EvaluateRoute",
     "/travd.v1.Missions/CompareRoutes",
+    "/travd.v1.Missions/Plan",
     "/travd.v1.Missions/Promote",
     "/travd.v1.Missions/StreamTelemetry",
     "/grpc.health.v1.Health/Check",

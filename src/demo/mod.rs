@@ -4,6 +4,8 @@
 //! it lets the service and the evaluations run out of the box; it is not the
 //! paper's measurements.
 
+pub mod map;
+
 use serde::{Deserialize, Serialize};
 
 use crate::samples::Sample;

@@ -21,6 +21,12 @@ use super::error::ServiceError;
 use super::plan_views::{FrontPoint, PlanAnswer};
 use super::route_views::RouteAnswer;
 
+/// Monte Carlo draws of each path the search judges (at most; the query's
+/// own when fewer): the budget's comparison to within about 0.008 (two
+/// standard errors at p = 0.5) at a fifth of the default cost. The path
+/// answered is evaluated again at the query's draws.
+const SEARCH_SAMPLES: usize = 4_000;
+
 /// Width of the pitch bins an edge's price is interpolated from
 /// (degrees): the models are queried once per bin and terrain, not once
 /// per edge.
@@ -77,16 +83,16 @@ impl Service {
         let terrains = map_terrains(&map, id);
         let layers = self.slip_layers(&mission.features, &terrains, &grid, q)?;
         let table = price_table(&grid, &map, &layers, q);
-        let mut answers: Vec<(Vec<Cell>, RouteAnswer)> = Vec::new();
+        let mut search = q.clone();
+        search.settings.samples = q.settings.samples.min(SEARCH_SAMPLES);
+        let with_power = q.objective == Objective::Energy;
         let planned = plan_within_budget(&grid, &table, start, goal, q.max_p_unsafe, |path| {
-            let route = route_of(&grid, &map, &terrains, path, q)?;
-            let answer = self.evaluate_route(id, &route)?;
-            let judged = Judged {
+            let route = route_of(&grid, &map, &terrains, path, &search)?;
+            let answer = self.evaluate_route_of(id, &route, with_power)?;
+            Ok::<_, ServiceError>(Judged {
                 p_unsafe: answer.p_risk,
                 cost: objective_cost(&answer, q.objective)?,
-            };
-            answers.push((path.cells.clone(), answer));
-            Ok::<_, ServiceError>(judged)
+            })
         })?
         .ok_or_else(|| {
             ServiceError::Invalid(format!(
@@ -109,19 +115,17 @@ impl Service {
                 .map_or(0, |(i, _)| i)
         });
         let candidate = &planned.candidates[shown];
-        let route = answers
-            .into_iter()
-            .find(|(cells, _)| *cells == candidate.path.cells)
-            .map(|(_, a)| a)
-            .ok_or_else(|| ServiceError::Internal("a judged path lost its answer".into()))?;
-        let segments = route_of(&grid, &map, &terrains, &candidate.path, q)?.segments;
+        let route = route_of(&grid, &map, &terrains, &candidate.path, q)?;
+        let evaluation = self.evaluate_route(id, &route)?;
+        // Judged again at the query's draws, which decide.
+        let within_budget = planned.chosen.is_some() && evaluation.p_risk <= q.max_p_unsafe;
         Ok(PlanAnswer::of(
             &map,
             q,
-            planned.chosen.is_some(),
+            within_budget,
             candidate,
-            segments,
-            route,
+            route.segments,
+            evaluation,
             front,
         ))
     }

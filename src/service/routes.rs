@@ -38,32 +38,20 @@ impl Service {
         id: &MissionId,
         q: &RouteQuery,
     ) -> Result<RouteAnswer, ServiceError> {
+        self.evaluate_route_of(id, q, true)
+    }
+
+    /// [`Self::evaluate_route`], with the power models (and so energy)
+    /// left out unless `with_power`: what a search that judges risk and
+    /// time alone need not draw.
+    pub(super) fn evaluate_route_of(
+        &self,
+        id: &MissionId,
+        q: &RouteQuery,
+        with_power: bool,
+    ) -> Result<RouteAnswer, ServiceError> {
         let mission = self.mission(id)?;
-        let own = TerrainRef::Mission(id.clone());
-        let mut refs: Vec<TerrainRef> = Vec::new();
-        let mut index_of = |t: &TerrainRef| match refs.iter().position(|r| r == t) {
-            Some(at) => at,
-            None => {
-                refs.push(t.clone());
-                refs.len() - 1
-            }
-        };
-        let segments: Vec<Segment> = q
-            .segments
-            .iter()
-            .map(|s| Segment {
-                length_m: s.length_m,
-                descent: s.descent(),
-                terrain: if s.terrain.is_empty() {
-                    vec![(index_of(&own), 1.0)]
-                } else {
-                    s.terrain
-                        .iter()
-                        .map(|t| (index_of(&t.terrain), t.probability))
-                        .collect()
-                },
-            })
-            .collect();
+        let (segments, refs) = engine_segments(q, &TerrainRef::Mission(id.clone()));
         let points = segment_points(q, &mission.features)?;
         let d = mission.features.len();
         // Slip at the segment's inputs; a descent's power is taken at level
@@ -85,7 +73,10 @@ impl Service {
                 .ok_or_else(|| {
                     ServiceError::Invalid(format!("{} has no slip model", describe(r)))
                 })?;
-            let power = self.terrain_predictive(r, &mission.features, Index::Power, &power_x)?;
+            let power = with_power
+                .then(|| self.terrain_predictive(r, &mission.features, Index::Power, &power_x))
+                .transpose()?
+                .flatten();
             models.push(TerrainModels {
                 terrain: TerrainShareView::of(r, 1.0),
                 slip_version: slip.version,
@@ -285,6 +276,37 @@ impl TerrainModel {
             }
         })
     }
+}
+
+/// The route's segments as the engine takes them, each terrain an index
+/// into the returned list of the terrains the route touches, in order of
+/// first appearance (a segment naming none is on `own`).
+fn engine_segments(q: &RouteQuery, own: &TerrainRef) -> (Vec<Segment>, Vec<TerrainRef>) {
+    let mut refs: Vec<TerrainRef> = Vec::new();
+    let mut index_of = |t: &TerrainRef| match refs.iter().position(|r| r == t) {
+        Some(at) => at,
+        None => {
+            refs.push(t.clone());
+            refs.len() - 1
+        }
+    };
+    let segments = q
+        .segments
+        .iter()
+        .map(|s| Segment {
+            length_m: s.length_m,
+            descent: s.descent(),
+            terrain: if s.terrain.is_empty() {
+                vec![(index_of(own), 1.0)]
+            } else {
+                s.terrain
+                    .iter()
+                    .map(|t| (index_of(&t.terrain), t.probability))
+                    .collect()
+            },
+        })
+        .collect();
+    (segments, refs)
 }
 
 /// Segment `i`'s support over the terrains it may be on (method.md §12.2):

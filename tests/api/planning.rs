@@ -85,8 +85,15 @@ async fn a_tight_budget_takes_the_pass_a_loose_one_the_ridge_and_the_risk_is_joi
     assert!((f(&created["max_elevation_m"]) - 4.0).abs() < 1e-12);
     let (status, replaced) = put(&app, "/v1/maps/hill", &ridge_map()).await;
     assert_eq!(status, 200, "{replaced}");
+    // Beside the demo's crater rim.
     let (_, listed) = app.get("/v1/maps").await;
-    assert_eq!(listed.as_array().unwrap().len(), 1, "{listed}");
+    let names: Vec<&str> = listed
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|m| m["name"].as_str())
+        .collect();
+    assert_eq!(names, ["crater_rim", "hill"], "{listed}");
 
     let plan = |budget: f64| {
         json!({"map": "hill", "start": [1.0, 5.0], "goal": [81.0, 5.0],
@@ -177,7 +184,7 @@ async fn a_tight_budget_takes_the_pass_a_loose_one_the_ridge_and_the_risk_is_joi
     let (_, listed) = app.get("/v1/maps").await;
     assert_eq!(
         listed.as_array().unwrap().len(),
-        1,
+        2,
         "nothing stored from a refused map"
     );
 
