@@ -5,6 +5,7 @@
 
 pub mod batch;
 pub mod field;
+pub mod geotiff;
 pub mod idempotency;
 pub mod learning_method;
 pub mod library;

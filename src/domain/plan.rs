@@ -33,6 +33,24 @@ impl Objective {
     }
 }
 
+/// A planner to compare with, instead of travd's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Baseline {
+    /// Endo et al. (ICRA 2023): A* on each move's CVaR time, moves
+    /// independent, a move infeasible when its slip's CVaR reaches 1; no
+    /// risk budget in the search.
+    Endo2023,
+}
+
+impl Baseline {
+    /// The wire name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Endo2023 => "endo2023",
+        }
+    }
+}
+
 /// A point on a map (map units, m).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MapPoint {
@@ -59,6 +77,8 @@ pub struct PlanQuery {
     pub settings: RouteSettings,
     /// Whether a path through extrapolated terrain is answered or refused.
     pub on_extrapolation: OnExtrapolation,
+    /// Plan as this baseline does instead (the answer is judged alike).
+    pub baseline: Option<Baseline>,
 }
 
 /// A plan query as a transport received it.
@@ -74,6 +94,8 @@ pub struct PlanDraft {
     pub max_p_unsafe: Option<f64>,
     /// `time` (default) or `energy`.
     pub objective: Option<String>,
+    /// `endo2023` to plan as that baseline does.
+    pub baseline: Option<String>,
     /// Speed, threshold, draws, seed, noise, extrapolation.
     pub settings: SettingsDraft,
 }
@@ -107,6 +129,16 @@ impl PlanDraft {
                 ));
             }
         };
+        let baseline = match self.baseline.as_deref() {
+            None => None,
+            Some("endo2023") => Some(Baseline::Endo2023),
+            Some(other) => {
+                return Err(FieldError::new(
+                    "baseline",
+                    format!("{other:?} is not a known planner (endo2023)"),
+                ));
+            }
+        };
         let (settings, on_extrapolation) = self.settings.parse(0)?;
         Ok(PlanQuery {
             map,
@@ -116,6 +148,7 @@ impl PlanDraft {
             objective,
             settings,
             on_extrapolation,
+            baseline,
         })
     }
 }
@@ -175,6 +208,13 @@ mod tests {
                 ..draft()
             }),
             "objective"
+        );
+        assert_eq!(
+            field(PlanDraft {
+                baseline: Some("dijkstra".into()),
+                ..draft()
+            }),
+            "baseline"
         );
         let mut slow = draft();
         slow.settings.speed_m_s = 0.0;

@@ -91,6 +91,8 @@ pub struct PlanAnswer {
     pub max_p_unsafe: f64,
     /// `time` or `energy`.
     pub objective: &'static str,
+    /// The baseline that planned instead of travd (`endo2023`), if any.
+    pub baseline: Option<&'static str>,
     /// Whether the route meets the budget; if no path tried did, the
     /// route is the safest one tried.
     pub within_budget: bool,
@@ -121,6 +123,7 @@ impl PlanAnswer {
             map: map.name.clone(),
             max_p_unsafe: q.max_p_unsafe,
             objective: q.objective.name(),
+            baseline: q.baseline.map(|b| b.name()),
             within_budget,
             mu: chosen.mu,
             path: LineString {

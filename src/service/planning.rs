@@ -4,7 +4,7 @@
 
 use faer::Mat;
 
-use crate::domain::plan::{Objective, PlanQuery};
+use crate::domain::plan::{Baseline, Objective, PlanQuery};
 use crate::domain::route::{
     MAX_ROUTE_SEGMENTS, MAX_ROUTE_WORK, RouteQuery, RouteSegment, TerrainRef, TerrainShare,
 };
@@ -37,17 +37,26 @@ const PITCH_BIN_DEG: f64 = 0.05;
 struct SlipLayer {
     p_unsafe: Vec<f64>,
     median: Vec<f64>,
+    /// The slip's upper CVaR at the query's level (Endo et al.'s cost).
+    cvar: Vec<f64>,
 }
 
 impl SlipLayer {
-    /// Linear interpolation between the bins around `pitch`.
-    fn at(&self, pitch: f64) -> (f64, f64) {
+    /// Linear interpolation between the bins around `pitch`: P(unsafe),
+    /// the median slip and its CVaR.
+    fn at(&self, pitch: f64) -> (f64, f64, f64) {
         let t = (pitch / PITCH_BIN_DEG).max(0.0);
         let i = (t.floor() as usize).min(self.p_unsafe.len() - 1);
         let j = (i + 1).min(self.p_unsafe.len() - 1);
         let f = (t - i as f64).clamp(0.0, 1.0);
         let mix = |v: &[f64]| v[i] + f * (v[j] - v[i]);
-        (mix(&self.p_unsafe), mix(&self.median))
+        // Only a baseline that needs it has the CVaR.
+        let cvar = if self.cvar.is_empty() {
+            f64::NAN
+        } else {
+            mix(&self.cvar)
+        };
+        (mix(&self.p_unsafe), mix(&self.median), cvar)
     }
 }
 
@@ -86,7 +95,14 @@ impl Service {
         let mut search = q.clone();
         search.settings.samples = q.settings.samples.min(SEARCH_SAMPLES);
         let with_power = q.objective == Objective::Energy;
-        let planned = plan_within_budget(&grid, &table, start, goal, q.max_p_unsafe, |path| {
+        // A baseline's path is its own search's at mu = 0 (its prices hold
+        // no risk term): one candidate, judged as travd's are.
+        let budget = if q.baseline.is_some() {
+            1.0
+        } else {
+            q.max_p_unsafe
+        };
+        let planned = plan_within_budget(&grid, &table, start, goal, budget, |path| {
             let route = route_of(&grid, &map, &terrains, path, &search)?;
             let answer = self.evaluate_route_of(id, &route, with_power)?;
             Ok::<_, ServiceError>(Judged {
@@ -156,6 +172,14 @@ impl Service {
                         .map(|m| m.sf(q.settings.y_threshold))
                         .collect(),
                     median: mixtures.iter().map(|m| m.quantile(0.5)).collect(),
+                    cvar: if q.baseline == Some(Baseline::Endo2023) {
+                        mixtures
+                            .iter()
+                            .map(|m| m.cvar_upper(q.settings.cvar_alpha))
+                            .collect()
+                    } else {
+                        Vec::new()
+                    },
                 })
             })
             .collect()
@@ -208,6 +232,7 @@ fn price_table(
     q: &PlanQuery,
 ) -> PriceTable {
     let speed = q.settings.speed_m_s;
+    let endo = q.baseline == Some(Baseline::Endo2023);
     PriceTable::build(grid, |e: &Edge| {
         let length = e.ground_length_m();
         if e.pitch_deg < 0.0 {
@@ -223,12 +248,16 @@ fn price_table(
             if w <= 0.0 {
                 continue;
             }
-            let (p, median) = layer.at(e.pitch_deg);
-            if median >= STUCK_SLIP {
+            let (p, median, cvar) = layer.at(e.pitch_deg);
+            // Endo et al. price a move by its CVaR slip and no risk term.
+            let slip = if endo { cvar } else { median };
+            if slip >= STUCK_SLIP {
                 return None;
             }
-            p_unsafe += w * p;
-            time_s += w * length / (speed * (1.0 - median));
+            if !endo {
+                p_unsafe += w * p;
+            }
+            time_s += w * length / (speed * (1.0 - slip));
         }
         (p_unsafe < 1.0).then(|| EdgePrice {
             time_s,

@@ -138,6 +138,22 @@ async fn a_tight_budget_takes_the_pass_a_loose_one_the_ridge_and_the_risk_is_joi
     assert_eq!(coordinates[0], json!([1.0, 5.0]));
     assert_eq!(coordinates[coordinates.len() - 1], json!([81.0, 5.0]));
 
+    // Endo et al.'s planner for comparison: one path, by CVaR time with
+    // no risk term, judged by the same joint predictive.
+    let mut endo = plan(0.01);
+    endo["baseline"] = json!("endo2023");
+    let (status, endo) = app.post(&format!("/v1/missions/{id}/plan"), &endo).await;
+    assert_eq!(status, 200, "{endo}");
+    assert_eq!(endo["baseline"], "endo2023");
+    assert_eq!(endo["front"].as_array().map(Vec::len), Some(1));
+    let endo_p = f(&endo["evaluation"]["p_risk"]);
+    assert_eq!(endo["within_budget"], endo_p <= 0.01, "{endo_p}");
+    eprintln!(
+        "endo2023 at the tight budget: P(unsafe) {endo_p} in {} s, over the ridge: {}",
+        endo["evaluation"]["time_s"]["median"],
+        crest_crossing(&endo) < 34.0
+    );
+
     // `route` on the returned legs gives the plan's evaluation: the same
     // joint draws for the same seed.
     let (status, route) = app
@@ -200,7 +216,7 @@ async fn a_tight_budget_takes_the_pass_a_loose_one_the_ridge_and_the_risk_is_joi
 }
 
 #[tokio::test]
-async fn an_esri_ascii_grid_is_stored_as_its_json_twin() {
+async fn an_esri_ascii_grid_and_a_geotiff_are_stored_as_their_json_twin() {
     let dir = fresh_dir("esri-map");
     let app = spawn_app(dir.clone(), false).await;
     let grid = "ncols 3\nnrows 2\nxllcorner 10\nyllcorner 20\ncellsize 5\n1 2 3\n4 5 6\n";
@@ -221,6 +237,18 @@ async fn an_esri_ascii_grid_is_stored_as_its_json_twin() {
                 "elevation_m": [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]}),
     )
     .await;
+    // The same heights as a GeoTIFF (f32, exact for these values).
+    let tiff = geotiff_of_the_twin();
+    let r = app
+        .client
+        .put(format!("{}/v1/maps/tiff", app.base))
+        .header("content-type", "image/tiff")
+        .body(tiff)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status().as_u16(), 201);
+    let from_tiff: Value = r.json().await.unwrap();
     for key in [
         "rows",
         "cols",
@@ -231,5 +259,30 @@ async fn an_esri_ascii_grid_is_stored_as_its_json_twin() {
         "max_elevation_m",
     ] {
         assert_eq!(summary[key], twin[key], "{key}");
+        assert_eq!(from_tiff[key], twin[key], "{key}");
     }
+}
+
+/// The twin's heights as an f32 GeoTIFF: 2 x 3 cells of 5 m, the
+/// top-left corner at (10, 30), tied at its corner.
+fn geotiff_of_the_twin() -> Vec<u8> {
+    use tiff::encoder::{TiffEncoder, colortype};
+    use tiff::tags::Tag;
+    let mut out = std::io::Cursor::new(Vec::new());
+    {
+        let mut encoder = TiffEncoder::new(&mut out).unwrap();
+        let mut image = encoder.new_image::<colortype::Gray32Float>(3, 2).unwrap();
+        image
+            .encoder()
+            .write_tag(Tag::ModelPixelScaleTag, &[5.0, 5.0, 0.0][..])
+            .unwrap();
+        image
+            .encoder()
+            .write_tag(Tag::ModelTiepointTag, &[0.0, 0.0, 0.0, 10.0, 30.0, 0.0][..])
+            .unwrap();
+        image
+            .write_data(&[1.0f32, 2.0, 3.0, 4.0, 5.0, 6.0])
+            .unwrap();
+    }
+    out.into_inner()
 }

@@ -11,6 +11,7 @@ use crate::api::blocking;
 use crate::api::grpc_proto::v1 as pb;
 use crate::api::parse;
 use crate::domain::FieldError;
+use crate::domain::geotiff::parse_geotiff;
 use crate::domain::plan::PlanDraft;
 use crate::domain::route::SettingsDraft;
 use crate::domain::terrain_map::{MapDraft, TerrainLayerDraft, parse_esri_ascii};
@@ -52,6 +53,12 @@ fn rows(field: &str, flat: Vec<f64>, cols: u32) -> Result<Vec<Vec<f64>>, FieldEr
 
 fn map_draft(r: pb::PutMapRequest) -> Result<MapDraft, FieldError> {
     let description = (!r.description.is_empty()).then_some(r.description);
+    if !r.geotiff.is_empty() {
+        return Ok(MapDraft {
+            description,
+            ..parse_geotiff(&r.geotiff)?
+        });
+    }
     if !r.ascii_grid.is_empty() {
         return Ok(MapDraft {
             description,
@@ -125,6 +132,7 @@ fn plan_reply(a: &PlanAnswer) -> pb::PlanReply {
         map: a.map.to_string(),
         max_p_unsafe: a.max_p_unsafe,
         objective: a.objective.into(),
+        baseline: a.baseline.map(Into::into),
         within_budget: a.within_budget,
         mu: a.mu,
         path_xy: a.path.coordinates.iter().flatten().copied().collect(),
@@ -167,11 +175,12 @@ pub(super) async fn plan(
         goal: (r.goal_x, r.goal_y),
         max_p_unsafe: r.max_p_unsafe,
         objective: r.objective,
+        baseline: r.baseline,
         settings: SettingsDraft {
             speed_m_s: r.speed_m_s,
             y_threshold: r.y_threshold,
             energy_budget_j: None,
-            cvar_alpha: None,
+            cvar_alpha: r.cvar_alpha,
             samples: r.samples,
             seed: r.seed,
             noise: r.noise,

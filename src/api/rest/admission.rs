@@ -16,15 +16,18 @@ use crate::api::auth::Auth;
 
 /// The media types of request bodies: none a browser may send to another
 /// site without asking first (`text/plain` is one it may).
-pub const BODY_TYPES: [&str; 4] = [
+pub const BODY_TYPES: [&str; 5] = [
     "application/json",
     "text/csv",
     "application/x-ndjson",
     ASCII_GRID,
+    GEOTIFF,
 ];
 
 /// An ESRI ASCII grid (a map's heights).
 pub const ASCII_GRID: &str = "text/x-ascii-grid";
+/// A GeoTIFF (a map's heights).
+pub const GEOTIFF: &str = "image/tiff";
 
 /// Host names that are this machine; the only ones served without tokens.
 const LOCAL_HOSTS: [&str; 3] = ["localhost", "127.0.0.1", "[::1]"];

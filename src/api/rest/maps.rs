@@ -11,7 +11,7 @@ use serde::Deserialize;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use super::admission::ASCII_GRID;
+use super::admission::{ASCII_GRID, GEOTIFF};
 use super::blocking;
 use super::body::{RawBody, whole_number};
 use super::bounded::decode_json;
@@ -19,6 +19,7 @@ use super::error::ApiError;
 use super::extract::ApiPath;
 use super::openapi::{BodyRefusals, Conflicts, ExtrapolationRefusal, Refusals};
 use crate::api::parse;
+use crate::domain::geotiff::parse_geotiff;
 use crate::domain::plan::PlanDraft;
 use crate::domain::route::SettingsDraft;
 use crate::domain::terrain_map::{MapDraft, TerrainLayerDraft, parse_esri_ascii};
@@ -74,14 +75,17 @@ struct MapBody {
     terrain: Vec<TerrainLayerBody>,
 }
 
-/// The map's draft from a JSON body, or from an ESRI ASCII grid sent as
-/// [`ASCII_GRID`].
+/// The map's draft from a JSON body, an ESRI ASCII grid sent as
+/// [`ASCII_GRID`] or a GeoTIFF sent as [`GEOTIFF`].
 fn map_draft(headers: &HeaderMap, body: &[u8]) -> Result<MapDraft, ApiError> {
-    let is_text = headers
+    let media = headers
         .get(header::CONTENT_TYPE)
         .and_then(|v| v.to_str().ok())
-        .is_some_and(|v| v.starts_with(ASCII_GRID));
-    if is_text {
+        .unwrap_or_default();
+    if media.starts_with(GEOTIFF) {
+        return Ok(parse_geotiff(body).map_err(ServiceError::from)?);
+    }
+    if media.starts_with(ASCII_GRID) {
         let text = std::str::from_utf8(body)
             .map_err(|e| ApiError(ServiceError::Invalid(format!("the grid is not UTF-8: {e}"))))?;
         return Ok(parse_esri_ascii(text).map_err(ServiceError::from)?);
@@ -115,16 +119,19 @@ async fn list_maps(State(s): AppState) -> Result<Json<Vec<MapSummary>>, ApiError
     Ok(Json(blocking(&s, |s| s.map_summaries()).await?))
 }
 
-/// Create or replace a map: JSON, or an ESRI ASCII grid (`ncols`,
-/// `nrows`, `xllcorner`/`xllcenter`, `yllcorner`/`yllcenter`, `cellsize`,
-/// optional `NODATA_value`, then the heights row by row from the top) as
-/// `text/x-ascii-grid`. Every cell needs a height.
+/// Create or replace a map: JSON, an ESRI ASCII grid (`ncols`, `nrows`,
+/// `xllcorner`/`xllcenter`, `yllcorner`/`yllcenter`, `cellsize`, optional
+/// `NODATA_value`, then the heights row by row from the top) as
+/// `text/x-ascii-grid`, or a single-band GeoTIFF placed by its tie point
+/// and pixel scale (square cells, north up) as `image/tiff`. Every cell
+/// needs a height.
 #[utoipa::path(put, path = "/v1/maps/{name}", tag = "maps", operation_id = "putMap",
     security(("bearer" = ["admin"])),
     params(("name" = crate::domain::MapName, Path, description = "Map name")),
     request_body(content(
         (MapBody = "application/json"),
-        (String = "text/x-ascii-grid", example = "ncols 3\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n0 0.1 0.2\n0 0.1 0.2\n"))),
+        (String = "text/x-ascii-grid", example = "ncols 3\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n0 0.1 0.2\n0 0.1 0.2\n"),
+        (String = "image/tiff"))),
     responses((status = 200, description = "Replaced", body = MapSummary),
         (status = 201, description = "Created", body = MapSummary),
         Refusals, BodyRefusals, Conflicts))]
@@ -182,8 +189,10 @@ struct PlanRequest {
     #[schema(value_type = crate::domain::MapName)]
     map: String,
     /// Start (x, y) in map coordinates (m).
+    #[schema(value_type = Vec<f64>, min_items = 2, max_items = 2)]
     start: [f64; 2],
     /// Goal (x, y) in map coordinates (m).
+    #[schema(value_type = Vec<f64>, min_items = 2, max_items = 2)]
     goal: [f64; 2],
     /// The most the route's joint P(some climb's slip reaches
     /// y_threshold) may be (default 0.05).
@@ -195,6 +204,17 @@ struct PlanRequest {
     #[serde(default)]
     #[schema(pattern = "^(time|energy)$")]
     objective: Option<String>,
+    /// `endo2023`: plan as Endo et al. (ICRA 2023) do, by each move's
+    /// CVaR time with moves independent and no risk budget, for
+    /// comparison; the answer is judged as travd's are.
+    #[serde(default)]
+    #[schema(pattern = "^endo2023$")]
+    baseline: Option<String>,
+    /// The CVaR level of the route's time and of `endo2023`'s move cost
+    /// (default 0.9).
+    #[serde(default)]
+    #[schema(exclusive_minimum = 0.0, exclusive_maximum = 1.0)]
+    cvar_alpha: Option<f64>,
     /// Commanded speed (m/s).
     #[schema(exclusive_minimum = 0.0, maximum = 50.0)]
     speed_m_s: f64,
@@ -247,11 +267,12 @@ async fn plan(
         goal: (r.goal[0], r.goal[1]),
         max_p_unsafe: r.max_p_unsafe,
         objective: r.objective,
+        baseline: r.baseline,
         settings: SettingsDraft {
             speed_m_s: r.speed_m_s,
             y_threshold: r.y_threshold,
             energy_budget_j: None,
-            cvar_alpha: None,
+            cvar_alpha: r.cvar_alpha,
             samples,
             seed,
             noise: r.noise,

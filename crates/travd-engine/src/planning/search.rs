@@ -16,11 +16,13 @@ pub struct EdgePrice {
     pub risk_nats: f64,
 }
 
-/// Every edge's price, or `None` where the edge cannot be driven (too
-/// steep, certainly stuck, off the map): the layers a plan searches.
+/// Every edge's price, or none where the edge cannot be driven (too
+/// steep, certainly stuck, off the map): the layers a plan searches. Held
+/// as f32 pairs (an infinite time: no edge), 8 bytes an edge, so a map of
+/// 1024 x 1024 cells takes 64 MiB; the surrogate needs no more precision.
 #[derive(Debug, Clone)]
 pub struct PriceTable {
-    prices: Vec<Option<EdgePrice>>,
+    prices: Vec<[f32; 2]>,
     fastest_s_per_m: f64,
 }
 
@@ -37,9 +39,13 @@ impl PriceTable {
                         .and_then(|e| price(&e).map(|p| (e, p)))
                         .filter(|(_, p)| p.time_s.is_finite() && p.risk_nats.is_finite());
                     if let Some((e, p)) = priced {
-                        fastest_s_per_m = fastest_s_per_m.min(p.time_s / e.length_m);
+                        // Of the time as held, so the heuristic stays below it.
+                        let held = f64::from(p.time_s as f32);
+                        fastest_s_per_m = fastest_s_per_m.min(held / e.length_m);
                     }
-                    prices.push(priced.map(|(_, p)| p));
+                    prices.push(priced.map_or([f32::INFINITY, 0.0], |(_, p)| {
+                        [p.time_s as f32, p.risk_nats as f32]
+                    }));
                 }
             }
         }
@@ -51,12 +57,16 @@ impl PriceTable {
 
     /// The price of leaving `cell` (at row-major `index`) along `heading`.
     pub fn price(&self, index: usize, heading: usize) -> Option<EdgePrice> {
-        self.prices[index * HEADINGS.len() + heading]
+        let [time_s, risk_nats] = self.prices[index * HEADINGS.len() + heading];
+        time_s.is_finite().then_some(EdgePrice {
+            time_s: f64::from(time_s),
+            risk_nats: f64::from(risk_nats),
+        })
     }
 
     /// How many edges can be driven.
     pub fn passable(&self) -> usize {
-        self.prices.iter().filter(|p| p.is_some()).count()
+        self.prices.iter().filter(|p| p[0].is_finite()).count()
     }
 }
 
@@ -171,13 +181,15 @@ mod tests {
         let fast = cheapest_path(&grid, &table, start, goal, 0.0).unwrap();
         assert!((fast.time_s - 8.0).abs() < 1e-12);
         assert!((fast.risk_nats - 1.0).abs() < 1e-12);
+        assert_eq!(table.passable(), 7 * 9 * 8 - 2 * (7 + 9) * 3 + 4);
         let safe = cheapest_path(&grid, &table, start, goal, 100.0).unwrap();
         assert_eq!(safe.risk_nats, 0.0);
         assert!(safe.cells.contains(&Cell { row: 0, col: 4 }));
         // Up to row 0 at column 4 and back down: twice 4 diagonals and 2
         // straight steps.
         let detour = 2.0 * (4.0 * std::f64::consts::SQRT_2 + 2.0);
-        assert!((safe.time_s - detour).abs() < 1e-9, "{}", safe.time_s);
+        // Times are held as f32.
+        assert!((safe.time_s - detour).abs() < 1e-5, "{}", safe.time_s);
     }
 
     #[test]
