@@ -266,8 +266,8 @@ fn price_table(
     })
 }
 
-/// A path as the route the evaluator takes: runs of moves along one
-/// heading at one pitch bin over cells of one terrain mix merged into a
+/// A path as the route the evaluator takes: runs of moves at one pitch
+/// (within a tolerance) over cells of one terrain mix merged into a
 /// segment.
 fn route_of(
     grid: &ElevationGrid,
@@ -276,41 +276,32 @@ fn route_of(
     path: &GridPath,
     q: &PlanQuery,
 ) -> Result<RouteQuery, ServiceError> {
-    struct Run {
-        heading: usize,
-        bin: i64,
-        run_m: f64,
-        rise_m: f64,
-        cell: usize,
-    }
     let same_terrain =
         |a: usize, b: usize| (0..terrains.len()).all(|k| share(map, k, a) == share(map, k, b));
-    let mut runs: Vec<Run> = Vec::new();
-    for pair in path.cells.windows(2) {
-        let heading = heading_between(pair[0], pair[1]);
-        let Some(e) = grid.edge(pair[0], heading) else {
-            continue;
-        };
-        let bin = (e.pitch_deg / PITCH_BIN_DEG).round() as i64;
-        let cell = grid.index(e.to);
-        let rise = grid.elevation(e.to) - grid.elevation(e.from);
-        match runs.last_mut() {
-            Some(r) if r.heading == heading && r.bin == bin && same_terrain(r.cell, cell) => {
-                r.run_m += e.length_m;
-                r.rise_m += rise;
-            }
-            _ => runs.push(Run {
-                heading,
-                bin,
-                run_m: e.length_m,
-                rise_m: rise,
-                cell,
-            }),
+    let moves: Vec<Leg> = path
+        .cells
+        .windows(2)
+        .filter_map(|pair| grid.edge(pair[0], heading_between(pair[0], pair[1])))
+        .map(|e| Leg {
+            run_m: e.length_m,
+            rise_m: grid.elevation(e.to) - grid.elevation(e.from),
+            cell: grid.index(e.to),
+        })
+        .collect();
+    // Moves within half a pitch bin of their leg's pitch, on one terrain
+    // mix, make one leg; a path of more legs than a route takes is merged
+    // again at twice the tolerance until it fits (method.md §13.3).
+    let mut tolerance = 0.5 * PITCH_BIN_DEG;
+    let runs = loop {
+        let runs = merge_legs(&moves, tolerance, &same_terrain);
+        if runs.len() <= MAX_ROUTE_SEGMENTS || tolerance > 90.0 {
+            break runs;
         }
-    }
+        tolerance *= 2.0;
+    };
     if runs.len() > MAX_ROUTE_SEGMENTS {
         return Err(ServiceError::Invalid(format!(
-            "the path has {} legs, more than a route evaluates ({MAX_ROUTE_SEGMENTS}): plan on a coarser map",
+            "the path crosses {} terrain changes, more than a route evaluates ({MAX_ROUTE_SEGMENTS}): plan on a coarser map",
             runs.len()
         )));
     }
@@ -354,6 +345,45 @@ fn route_of(
         settings: q.settings,
         on_extrapolation: q.on_extrapolation,
     })
+}
+
+/// A stretch of a path: its horizontal run, its rise and the cell whose
+/// terrain it is on.
+#[derive(Debug, Clone, Copy)]
+struct Leg {
+    run_m: f64,
+    rise_m: f64,
+    cell: usize,
+}
+
+impl Leg {
+    fn pitch_deg(&self) -> f64 {
+        self.rise_m.atan2(self.run_m).to_degrees()
+    }
+}
+
+/// Consecutive moves merged into legs: a move joins the leg before it
+/// when their terrain mixes are the same and its pitch is within
+/// `tolerance` degrees of the leg's.
+fn merge_legs(
+    moves: &[Leg],
+    tolerance: f64,
+    same_terrain: &impl Fn(usize, usize) -> bool,
+) -> Vec<Leg> {
+    let mut legs: Vec<Leg> = Vec::new();
+    for m in moves {
+        match legs.last_mut() {
+            Some(leg)
+                if same_terrain(leg.cell, m.cell)
+                    && (leg.pitch_deg() - m.pitch_deg()).abs() <= tolerance =>
+            {
+                leg.run_m += m.run_m;
+                leg.rise_m += m.rise_m;
+            }
+            _ => legs.push(*m),
+        }
+    }
+    legs
 }
 
 fn objective_cost(answer: &RouteAnswer, objective: Objective) -> Result<f64, ServiceError> {
