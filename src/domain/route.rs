@@ -118,22 +118,9 @@ pub struct SegmentDraft {
 pub struct RouteDraft {
     /// Segments.
     pub segments: Vec<SegmentDraft>,
-    /// Commanded speed (m/s).
-    pub speed_m_s: f64,
-    /// Slip threshold (default 0.6).
-    pub y_threshold: Option<f64>,
-    /// Energy budget (J).
-    pub energy_budget_j: Option<f64>,
-    /// CVaR level (default 0.9).
-    pub cvar_alpha: Option<f64>,
-    /// Draws (default 20,000).
-    pub samples: Option<u64>,
-    /// Seed (default 0).
-    pub seed: Option<u64>,
-    /// `observed` (default) or `latent`.
-    pub noise: Option<String>,
-    /// `answer` (default) or `refuse`.
-    pub on_extrapolation: Option<String>,
+    /// Speed, threshold, budget, CVaR level, draws, seed, noise and
+    /// extrapolation.
+    pub settings: SettingsDraft,
 }
 
 impl RouteDraft {
@@ -154,17 +141,7 @@ impl RouteDraft {
             .enumerate()
             .map(|(i, s)| s.parse().map_err(|e| e.within(&format!("segments[{i}]"))))
             .collect::<Result<_, _>>()?;
-        let (settings, on_extrapolation) = SettingsDraft {
-            speed_m_s: self.speed_m_s,
-            y_threshold: self.y_threshold,
-            energy_budget_j: self.energy_budget_j,
-            cvar_alpha: self.cvar_alpha,
-            samples: self.samples,
-            seed: self.seed,
-            noise: self.noise,
-            on_extrapolation: self.on_extrapolation,
-        }
-        .parse(segments.len() as u64)?;
+        let (settings, on_extrapolation) = self.settings.parse(segments.len() as u64)?;
         Ok(RouteQuery {
             on_extrapolation,
             segments,
@@ -456,8 +433,10 @@ mod tests {
                 pitch_deg: 12.0,
                 ..Default::default()
             }],
-            speed_m_s: 0.05,
-            ..Default::default()
+            settings: SettingsDraft {
+                speed_m_s: 0.05,
+                ..Default::default()
+            },
         }
     }
 
@@ -481,7 +460,7 @@ mod tests {
             d.parse().expect_err("refused").field
         };
         assert_eq!(with(&|d| d.segments.clear()), "segments");
-        assert_eq!(with(&|d| d.speed_m_s = 0.0), "speed_m_s");
+        assert_eq!(with(&|d| d.settings.speed_m_s = 0.0), "speed_m_s");
         assert_eq!(
             with(&|d| d.segments[0].length_m = -1.0),
             "segments[0].length_m"
@@ -494,16 +473,16 @@ mod tests {
             with(&|d| d.segments[0].roll_deg = Some(f64::NAN)),
             "segments[0].roll_deg"
         );
-        assert_eq!(with(&|d| d.cvar_alpha = Some(1.0)), "cvar_alpha");
-        assert_eq!(with(&|d| d.samples = Some(0)), "samples");
-        assert_eq!(with(&|d| d.noise = Some("loud".into())), "noise");
+        assert_eq!(with(&|d| d.settings.cvar_alpha = Some(1.0)), "cvar_alpha");
+        assert_eq!(with(&|d| d.settings.samples = Some(0)), "samples");
+        assert_eq!(with(&|d| d.settings.noise = Some("loud".into())), "noise");
         assert_eq!(
-            with(&|d| d.on_extrapolation = Some("ignore".into())),
+            with(&|d| d.settings.on_extrapolation = Some("ignore".into())),
             "on_extrapolation"
         );
-        assert_eq!(with(&|d| d.seed = Some(1 << 53)), "seed");
+        assert_eq!(with(&|d| d.settings.seed = Some(1 << 53)), "seed");
         assert_eq!(
-            with(&|d| d.energy_budget_j = Some(f64::NAN)),
+            with(&|d| d.settings.energy_budget_j = Some(f64::NAN)),
             "energy_budget_j"
         );
     }
@@ -546,7 +525,7 @@ mod tests {
             "routes"
         );
         let mut heavy = draft();
-        heavy.samples = Some(MAX_ROUTE_SAMPLES as u64);
+        heavy.settings.samples = Some(MAX_ROUTE_SAMPLES as u64);
         heavy.segments = vec![heavy.segments[0].clone(); 40];
         let pair = vec![(None, heavy.clone()), (Some("b".into()), heavy)];
         assert_eq!(

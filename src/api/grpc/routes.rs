@@ -10,7 +10,9 @@ use super::convert::{positions_to, support_to};
 use crate::api::blocking;
 use crate::api::grpc_proto::v1 as pb;
 use crate::api::parse;
-use crate::domain::route::{RouteDraft, SegmentDraft, TerrainDraft, parse_comparison};
+use crate::domain::route::{
+    RouteDraft, SegmentDraft, SettingsDraft, TerrainDraft, parse_comparison,
+};
 use crate::service::route_views::{
     EstimateView, IndexSpreadView, RankedRoute, SegmentAnswer, SpreadView, TerrainModels,
     TerrainShareView,
@@ -43,14 +45,16 @@ fn draft(spec: pb::RouteSpec) -> RouteDraft {
                     .collect(),
             })
             .collect(),
-        speed_m_s: spec.speed_m_s,
-        y_threshold: spec.y_threshold,
-        energy_budget_j: spec.energy_budget_j,
-        cvar_alpha: spec.cvar_alpha,
-        samples: spec.samples,
-        seed: spec.seed,
-        noise: spec.noise,
-        on_extrapolation: spec.on_extrapolation,
+        settings: SettingsDraft {
+            speed_m_s: spec.speed_m_s,
+            y_threshold: spec.y_threshold,
+            energy_budget_j: spec.energy_budget_j,
+            cvar_alpha: spec.cvar_alpha,
+            samples: spec.samples,
+            seed: spec.seed,
+            noise: spec.noise,
+            on_extrapolation: spec.on_extrapolation,
+        },
     }
 }
 

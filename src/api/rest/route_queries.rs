@@ -22,7 +22,7 @@ use crate::domain::FieldError;
 use crate::domain::route::{
     MAX_COMPARED_ROUTES, MAX_ROUTE_NAME_CHARS, MAX_ROUTE_SAMPLES, MAX_ROUTE_SEGMENTS,
     MAX_ROUTE_WORK, MAX_SEGMENT_LENGTH_M, MAX_SPEED_M_S, MAX_TERRAIN_CHOICES, RouteDraft,
-    SegmentDraft, TerrainDraft, parse_comparison,
+    SegmentDraft, SettingsDraft, TerrainDraft, parse_comparison,
 };
 use crate::service::{RouteAnswer, RouteComparison, Service, ServiceError};
 
@@ -152,14 +152,16 @@ impl RouteRequest {
                             .collect(),
                     })
                     .collect(),
-                speed_m_s: self.speed_m_s,
-                y_threshold: self.y_threshold,
-                energy_budget_j: self.energy_budget_j,
-                cvar_alpha: self.cvar_alpha,
-                samples,
-                seed,
-                noise: self.noise,
-                on_extrapolation: self.on_extrapolation,
+                settings: SettingsDraft {
+                    speed_m_s: self.speed_m_s,
+                    y_threshold: self.y_threshold,
+                    energy_budget_j: self.energy_budget_j,
+                    cvar_alpha: self.cvar_alpha,
+                    samples,
+                    seed,
+                    noise: self.noise,
+                    on_extrapolation: self.on_extrapolation,
+                },
             },
         ))
     }

@@ -104,15 +104,14 @@ pub fn cheapest_path(
         };
         (grid.distance_m(*c, goal) * fastest * UNITS_PER_S).floor() as u64
     };
+    // An iterator, not a list: no allocation per cell expanded.
     let successors = |c: &Cell| {
-        let index = grid.index(*c);
-        (0..HEADINGS.len())
-            .filter_map(|h| {
-                let price = table.price(index, h)?;
-                let edge = grid.edge(*c, h)?;
-                Some((edge.to, cost(&price)))
-            })
-            .collect::<Vec<_>>()
+        let (c, index) = (*c, grid.index(*c));
+        (0..HEADINGS.len()).filter_map(move |h| {
+            let price = table.price(index, h)?;
+            let edge = grid.edge(c, h)?;
+            Some((edge.to, cost(&price)))
+        })
     };
     let (cells, _) = astar(&start, successors, heuristic, |c| *c == goal)?;
     let (mut time_s, mut risk_nats) = (0.0, 0.0);
