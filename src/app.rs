@@ -174,6 +174,11 @@ pub struct RunningApp {
 }
 
 impl RunningApp {
+    /// The service the listeners answer with, for work done in-process.
+    pub fn service(&self) -> &Arc<Service> {
+        &self.service
+    }
+
     /// Stops: in-flight requests finish, training stops between models, the
     /// store is flushed.
     pub async fn stop(self) -> Result<(), AppError> {
@@ -203,29 +208,38 @@ impl RunningApp {
 
 /// Loads the demo library if the store has no domain; never touches a
 /// store that has data.
+/// Puts every domain of `samples` into the library, its anchors and its
+/// measured samples, each described as `description`.
+pub fn load_library(
+    service: &Service,
+    samples: &[crate::samples::Sample],
+    description: &str,
+) -> Result<(), ServiceError> {
+    for domain in domains(samples) {
+        let (anchors, measured): (Vec<_>, Vec<_>) = samples
+            .iter()
+            .filter(|s| s.domain == domain)
+            .cloned()
+            .partition(|s| s.anchor);
+        let name = crate::domain::DomainName::parse("domain", &domain)?;
+        service.put_domain(&name, description.into(), anchors)?;
+        let batch = crate::domain::Batch::parse(crate::domain::Owner::Domain(&domain), measured)?;
+        service.ingest_domain_samples(&name, batch)?;
+    }
+    Ok(())
+}
+
 fn load_demo(service: &Service) -> Result<(), AppError> {
     if !service.domains()?.is_empty() {
         tracing::info!("store has data: the demo library is not loaded");
         return Ok(());
     }
     let samples = parse_samples(DEMO_LIBRARY).map_err(ServiceError::Samples)?;
-    for domain in domains(&samples) {
-        let (anchors, measured): (Vec<_>, Vec<_>) = samples
-            .iter()
-            .filter(|s| s.domain == domain)
-            .cloned()
-            .partition(|s| s.anchor);
-        let name =
-            crate::domain::DomainName::parse("domain", &domain).map_err(ServiceError::from)?;
-        service.put_domain(
-            &name,
-            "synthetic demo surface (travd demo-data)".into(),
-            anchors,
-        )?;
-        let batch = crate::domain::Batch::parse(crate::domain::Owner::Domain(&domain), measured)
-            .map_err(ServiceError::from)?;
-        service.ingest_domain_samples(&name, batch)?;
-    }
+    load_library(
+        service,
+        &samples,
+        "synthetic demo surface (travd demo-data)",
+    )?;
     let map: crate::demo::map::DemoMap = serde_json::from_str(DEMO_MAP)
         .map_err(|e| ServiceError::Internal(format!("the bundled demo map: {e}")))?;
     let name = crate::domain::MapName::parse("name", "crater_rim").map_err(ServiceError::from)?;

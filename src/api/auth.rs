@@ -251,6 +251,7 @@ pub const GRPC_ACCESS: &[(&str, GrpcAccess)] = &[
     ("EvaluateRoute", GrpcAccess::Read),
     ("CompareRoutes", GrpcAccess::Read),
     ("Plan", GrpcAccess::Read),
+    ("GetMapLayer", GrpcAccess::Read),
     ("ListMaps", GrpcAccess::Read),
     ("GetMap", GrpcAccess::Read),
     ("AppendSamples", GrpcAccess::IngestNamedInMessage),

@@ -13,8 +13,8 @@ use super::{CliError, read_samples, to_json};
 use crate::evaluation::context::EvaluationContext;
 use crate::evaluation::protocol::TargetComparisonDesign;
 use crate::evaluation::{
-    feature_comparison, leave_one_out, reference_models, risk_classification, source_count,
-    target_comparison, training_range,
+    feature_comparison, leave_one_out, planning, reference_models, risk_classification,
+    source_count, target_comparison, training_range,
 };
 use crate::report::figures;
 use crate::samples::Index;
@@ -35,8 +35,10 @@ pub struct EvalArgs {
     /// `loo` (not part of `all`) is leave one surface out with every
     /// learning method; `features` (not part of `all`) compares pitch alone
     /// with pitch + roll (+ roughness) by leave one surface out, on a library
-    /// whose samples carry them (`data/demo/terrain.csv`).
-    #[arg(long, value_parser = ["reference", "1", "2", "3", "4", "5", "all", "loo", "features"])]
+    /// whose samples carry them (`data/demo/terrain.csv`). `planning` (not
+    /// part of `all`) plans on 50 generated maps with travd and with Endo
+    /// et al.'s planner and judges every plan's risk again.
+    #[arg(long, value_parser = ["reference", "1", "2", "3", "4", "5", "all", "loo", "features", "planning"])]
     pub evaluation: String,
     /// Output directory.
     #[arg(long)]
@@ -133,6 +135,12 @@ fn run_one(ctx: &EvaluationContext<'_>, which: &str, out: &Path) -> Result<Strin
             md
         }
         "features" => features(ctx, out)?,
+        "planning" => {
+            let r = super::eval_planning::planning(ctx.samples(), &|step| ctx.progress(step))?;
+            let md = planning::markdown(&r);
+            save(out, "planning", &md, &r)?;
+            md
+        }
         "loo" => leave_one_out_all(ctx, out)?,
         "3" => {
             let r = training_range::run(ctx, &design)?;

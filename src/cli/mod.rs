@@ -4,6 +4,7 @@
 mod backup;
 mod demo;
 mod eval;
+mod eval_planning;
 mod fit;
 mod learn;
 mod process;

@@ -9,6 +9,7 @@ pub mod geotiff;
 pub mod idempotency;
 pub mod learning_method;
 pub mod library;
+pub mod map_layer;
 pub mod mission;
 pub mod mission_patch;
 pub mod names;

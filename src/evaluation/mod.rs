@@ -6,6 +6,7 @@ pub mod context;
 pub mod curves;
 pub mod feature_comparison;
 pub mod leave_one_out;
+pub mod planning;
 pub mod protocol;
 pub mod reference_models;
 pub mod risk_classification;

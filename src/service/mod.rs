@@ -4,12 +4,16 @@
 mod backup;
 pub mod error;
 pub mod events;
+pub mod layer_images;
+pub mod layer_views;
 mod library;
+pub mod map_layers;
 pub mod maps;
 mod mission_changes;
 mod missions;
 pub mod model_views;
 pub mod models;
+mod move_outlook;
 pub mod plan_views;
 mod planning;
 pub mod prediction_views;
@@ -98,6 +102,8 @@ pub struct Service {
     running: running::RunningTrainings,
     /// Whether the store answers, as last seen.
     store_health: store_health::StoreHealth,
+    /// Map layers computed lately, by map, model versions and settings.
+    layers: map_layers::LayerCache,
 }
 
 /// How large sources and missions are handled.
@@ -143,6 +149,7 @@ impl Service {
             missions: Default::default(),
             running: Default::default(),
             store_health: Default::default(),
+            layers: Default::default(),
         }
     }
 

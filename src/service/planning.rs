@@ -2,22 +2,22 @@
 //! (method.md §13), from the current model versions, never waiting for
 //! training.
 
-use faer::Mat;
-
 use crate::domain::plan::{Baseline, Objective, PlanQuery};
 use crate::domain::route::{
     MAX_ROUTE_SEGMENTS, MAX_ROUTE_WORK, RouteQuery, RouteSegment, TerrainRef, TerrainShare,
 };
-use crate::domain::terrain_map::{MapTerrain, TerrainMap};
+use crate::domain::terrain_map::TerrainMap;
 use crate::domain::{FieldError, MissionId};
-use crate::samples::{Feature, Index};
 use travd_engine::planning::budget::{Judged, plan_within_budget};
 use travd_engine::planning::grid::{Cell, Edge, ElevationGrid};
 use travd_engine::planning::search::{EdgePrice, GridPath, PriceTable, heading_between};
-use travd_engine::route::{Noise, STUCK_SLIP};
 
 use super::Service;
 use super::error::ServiceError;
+use super::move_outlook::{
+    CurveRequest, PITCH_BIN_DEG, TerrainCurves, map_terrains, move_outlook, require_pitch_only,
+    share,
+};
 use super::plan_views::{FrontPoint, PlanAnswer};
 use super::route_views::RouteAnswer;
 
@@ -27,55 +27,22 @@ use super::route_views::RouteAnswer;
 /// answered is evaluated again at the query's draws.
 const SEARCH_SAMPLES: usize = 4_000;
 
-/// Width of the pitch bins an edge's price is interpolated from
-/// (degrees): the models are queried once per bin and terrain, not once
-/// per edge.
-const PITCH_BIN_DEG: f64 = 0.05;
-
-/// The slip layers of one terrain: P(slip >= threshold) and the median
-/// slip at each pitch bin from 0 up.
-struct SlipLayer {
-    p_unsafe: Vec<f64>,
-    median: Vec<f64>,
-    /// The slip's upper CVaR at the query's level (Endo et al.'s cost).
-    cvar: Vec<f64>,
-}
-
-impl SlipLayer {
-    /// Linear interpolation between the bins around `pitch`: P(unsafe),
-    /// the median slip and its CVaR.
-    fn at(&self, pitch: f64) -> (f64, f64, f64) {
-        let t = (pitch / PITCH_BIN_DEG).max(0.0);
-        let i = (t.floor() as usize).min(self.p_unsafe.len() - 1);
-        let j = (i + 1).min(self.p_unsafe.len() - 1);
-        let f = (t - i as f64).clamp(0.0, 1.0);
-        let mix = |v: &[f64]| v[i] + f * (v[j] - v[i]);
-        // Only a baseline that needs it has the CVaR.
-        let cvar = if self.cvar.is_empty() {
-            f64::NAN
-        } else {
-            mix(&self.cvar)
-        };
-        (mix(&self.p_unsafe), mix(&self.median), cvar)
-    }
-}
-
 impl Service {
     /// Plans a route for mission `id` on a stored map (method.md §13).
     #[tracing::instrument(skip_all, fields(mission = id.as_str(), map = q.map.as_str()))]
     pub fn plan(&self, id: &MissionId, q: &PlanQuery) -> Result<PlanAnswer, ServiceError> {
+        self.plan_with_route(id, q).map(|(answer, _)| answer)
+    }
+
+    /// [`Self::plan`], with the route query of its legs: what an
+    /// evaluation judges again by `route` at more draws.
+    pub fn plan_with_route(
+        &self,
+        id: &MissionId,
+        q: &PlanQuery,
+    ) -> Result<(PlanAnswer, RouteQuery), ServiceError> {
         let mission = self.mission(id)?;
-        if mission.features != [Feature::PitchDeg] {
-            return Err(ServiceError::Invalid(format!(
-                "a map gives each move its pitch alone; mission {id} models {}",
-                mission
-                    .features
-                    .iter()
-                    .map(|f| f.name())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )));
-        }
+        require_pitch_only(id, &mission.features)?;
         let map = self.map(&q.map)?;
         let cell = |field: &str, p: crate::domain::plan::MapPoint| {
             map.cell_at(p.x, p.y)
@@ -90,8 +57,19 @@ impl Service {
         let (start, goal) = (cell("start", q.start)?, cell("goal", q.goal)?);
         let grid = ElevationGrid::new(map.rows, map.cols, map.cell_m, map.elevation_m.clone())?;
         let terrains = map_terrains(&map, id);
-        let layers = self.slip_layers(&mission.features, &terrains, &grid, q)?;
-        let table = price_table(&grid, &map, &layers, q);
+        let curves = self.terrain_curves(
+            &mission.features,
+            &terrains,
+            &grid,
+            CurveRequest {
+                y_threshold: q.settings.y_threshold,
+                noise: q.settings.noise,
+                cvar_alpha: (q.baseline == Some(Baseline::Endo2023))
+                    .then_some(q.settings.cvar_alpha),
+                power: false,
+            },
+        )?;
+        let table = price_table(&grid, &map, &curves, q);
         let mut search = q.clone();
         search.settings.samples = q.settings.samples.min(SEARCH_SAMPLES);
         let with_power = q.objective == Objective::Energy;
@@ -135,132 +113,36 @@ impl Service {
         let evaluation = self.evaluate_route(id, &route)?;
         // Judged again at the query's draws, which decide.
         let within_budget = planned.chosen.is_some() && evaluation.p_risk <= q.max_p_unsafe;
-        Ok(PlanAnswer::of(
+        let answer = PlanAnswer::of(
             &map,
             q,
             within_budget,
             candidate,
-            route.segments,
+            route.segments.clone(),
             evaluation,
             front,
-        ))
-    }
-
-    /// Each terrain's slip layers over the pitch bins the map's climbs
-    /// need.
-    fn slip_layers(
-        &self,
-        features: &[Feature],
-        terrains: &[TerrainRef],
-        grid: &ElevationGrid,
-        q: &PlanQuery,
-    ) -> Result<Vec<SlipLayer>, ServiceError> {
-        let steepest = steepest_climb(grid);
-        let bins = (steepest / PITCH_BIN_DEG).ceil() as usize + 2;
-        let x = Mat::from_fn(bins, 1, |i, _| i as f64 * PITCH_BIN_DEG);
-        let observed = q.settings.noise == Noise::Observed;
-        terrains
-            .iter()
-            .map(|t| {
-                let model = self
-                    .terrain_model(t, features, Index::Slip)?
-                    .ok_or_else(|| ServiceError::NotReady(format!("{t:?} has no slip model")))?;
-                let mixtures = model.marginals(&x, observed)?;
-                Ok(SlipLayer {
-                    p_unsafe: mixtures
-                        .iter()
-                        .map(|m| m.sf(q.settings.y_threshold))
-                        .collect(),
-                    median: mixtures.iter().map(|m| m.quantile(0.5)).collect(),
-                    cvar: if q.baseline == Some(Baseline::Endo2023) {
-                        mixtures
-                            .iter()
-                            .map(|m| m.cvar_upper(q.settings.cvar_alpha))
-                            .collect()
-                    } else {
-                        Vec::new()
-                    },
-                })
-            })
-            .collect()
+        );
+        Ok((answer, route))
     }
 }
 
-/// The map's terrains as route terrains: the mission's own surface for a
-/// map without layers.
-fn map_terrains(map: &TerrainMap, id: &MissionId) -> Vec<TerrainRef> {
-    if map.terrain.is_empty() {
-        return vec![TerrainRef::Mission(id.clone())];
-    }
-    map.terrain
-        .iter()
-        .map(|l| match &l.terrain {
-            MapTerrain::Mission => TerrainRef::Mission(id.clone()),
-            MapTerrain::Domain(d) => TerrainRef::Domain(d.clone()),
-        })
-        .collect()
-}
-
-/// The probability of terrain `k` in the cell at row-major `index`.
-fn share(map: &TerrainMap, k: usize, index: usize) -> f64 {
-    map.terrain.get(k).map_or(1.0, |l| l.probability[index])
-}
-
-fn steepest_climb(grid: &ElevationGrid) -> f64 {
-    let mut steepest: f64 = 0.0;
-    for row in 0..grid.rows() {
-        for col in 0..grid.cols() {
-            for h in 0..8 {
-                if let Some(e) = grid.edge(Cell { row, col }, h) {
-                    steepest = steepest.max(e.pitch_deg);
-                }
-            }
-        }
-    }
-    steepest
-}
-
-/// The surrogate's price of every edge (method.md §13.2): a descent (as
-/// a route's, a negative pitch) is braked at the commanded speed and safe; a climb's P(unsafe) and median
-/// slip are its destination cell's terrains' at its pitch, weighted by
-/// their probabilities. A climb any of whose terrains is stuck at the
-/// median cannot be driven.
+/// The surrogate's price of every edge (method.md §13.2): its time at
+/// the commanded speed and its risk in nats, -ln P(safe), from its
+/// outlook; a move that cannot be driven (stuck, or certain to slip past
+/// the threshold) has none.
 fn price_table(
     grid: &ElevationGrid,
     map: &TerrainMap,
-    layers: &[SlipLayer],
+    curves: &[TerrainCurves],
     q: &PlanQuery,
 ) -> PriceTable {
-    let speed = q.settings.speed_m_s;
+    // Endo et al. price a move by its CVaR slip and no risk term.
     let endo = q.baseline == Some(Baseline::Endo2023);
     PriceTable::build(grid, |e: &Edge| {
-        let length = e.ground_length_m();
-        if e.pitch_deg < 0.0 {
-            return Some(EdgePrice {
-                time_s: length / speed,
-                risk_nats: 0.0,
-            });
-        }
-        let at = grid.index(e.to);
-        let (mut p_unsafe, mut time_s) = (0.0, 0.0);
-        for (k, layer) in layers.iter().enumerate() {
-            let w = share(map, k, at);
-            if w <= 0.0 {
-                continue;
-            }
-            let (p, median, cvar) = layer.at(e.pitch_deg);
-            // Endo et al. price a move by its CVaR slip and no risk term.
-            let slip = if endo { cvar } else { median };
-            if slip >= STUCK_SLIP {
-                return None;
-            }
-            if !endo {
-                p_unsafe += w * p;
-            }
-            time_s += w * length / (speed * (1.0 - slip));
-        }
-        (p_unsafe < 1.0).then(|| EdgePrice {
-            time_s,
+        let m = move_outlook(map, curves, e, grid.index(e.to), q.settings.speed_m_s, endo);
+        let p_unsafe = if endo { 0.0 } else { m.p_unsafe };
+        (m.seconds_per_m.is_finite() && p_unsafe < 1.0).then(|| EdgePrice {
+            time_s: m.seconds_per_m * e.ground_length_m(),
             risk_nats: -(1.0 - p_unsafe).ln(),
         })
     })

@@ -339,7 +339,7 @@ fn segment_support(
     Some(out)
 }
 
-fn describe(t: &TerrainRef) -> String {
+pub(super) fn describe(t: &TerrainRef) -> String {
     match t {
         TerrainRef::Mission(m) => format!("mission {m}"),
         TerrainRef::Domain(d) => format!("domain {d}"),

@@ -86,7 +86,8 @@ async fn every_endpoint_checks_its_token_and_scope() {
         let concrete = path
             .replace("{name}", "gravel")
             .replace("{id}", &mine)
-            .replace("{index}", "slip");
+            .replace("{index}", "slip")
+            .replace("{layer}", "slip");
         for method in item.as_object().unwrap().keys() {
             // The admin's deletion deletes: it gets a mission of its own.
             let concrete = if method == "delete" {

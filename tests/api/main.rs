@@ -16,6 +16,7 @@ mod hardening;
 mod ingest;
 mod invalid_values;
 mod library;
+mod map_layers;
 mod migration;
 mod mirror;
 mod missions;

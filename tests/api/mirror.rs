@@ -957,6 +957,68 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
         Some(grpc.segments.len())
     );
     done.insert(PLAN);
+
+    const LAYER: &str = "`GET /v1/missions/{id}/maps/{name}/layers/{layer}`";
+    let (status, rest) = send(
+        &app,
+        Method::GET,
+        &format!(
+            "/v1/missions/{main}/maps/ridge-rest/layers/p_unsafe?heading=2&y_threshold=0.3&rows=3"
+        ),
+        None,
+    )
+    .await;
+    assert_eq!(status, 200, "{rest}");
+    let grpc = missions
+        .get_map_layer(pb::MapLayerRequest {
+            mission_id: main.clone(),
+            map: "ridge-grpc".into(),
+            layer: "p_unsafe".into(),
+            heading: Some(2),
+            y_threshold: Some(0.3),
+            rows: Some(3),
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(rest["rows"].as_u64(), Some(grpc.rows));
+    assert_eq!(rest["cols"].as_u64(), Some(grpc.cols));
+    assert_eq!(rest["unit"].as_str(), Some(grpc.unit.as_str()));
+    assert_eq!(rest["heading"].as_u64(), grpc.heading);
+    let values: Vec<f64> = rest["values"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|row| row.as_array().unwrap().iter())
+        .map(|v| v.as_f64().unwrap_or(f64::NAN))
+        .collect();
+    assert_eq!(values.len(), grpc.values.len());
+    for (r, g) in values.iter().zip(&grpc.values) {
+        // JSON carries each value at f32's shortest form.
+        assert!(
+            r.is_nan() && g.is_nan() || (r - g).abs() <= 1e-6 * g.abs().max(1e-3),
+            "{r} vs {g}"
+        );
+    }
+    assert_eq!(
+        rest["models"].as_array().map(Vec::len),
+        Some(grpc.models.len())
+    );
+    let png = missions
+        .get_map_layer(pb::MapLayerRequest {
+            mission_id: main.clone(),
+            map: "ridge-grpc".into(),
+            layer: "pitch".into(),
+            format: Some("png".into()),
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(png.media_type, "image/png");
+    assert_eq!(&png.image[1..4], b"PNG");
+    done.insert(LAYER);
     let (status, _) = send(&app, Method::DELETE, "/v1/maps/ridge-rest", None).await;
     assert_eq!(status, 204);
     domains

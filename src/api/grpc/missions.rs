@@ -348,6 +348,13 @@ impl pb::missions_server::Missions for MissionsApi {
         super::maps::plan(&self.service, r.into_inner()).await
     }
 
+    async fn get_map_layer(
+        &self,
+        r: Request<pb::MapLayerRequest>,
+    ) -> Result<Response<pb::MapLayerReply>, Status> {
+        super::map_layers::map_layer(&self.service, r.into_inner()).await
+    }
+
     async fn curve(
         &self,
         r: Request<pb::CurveRequest>,

@@ -5,6 +5,7 @@ mod convert;
 
 pub use convert::{record_from, record_to, sample_from, sample_to};
 mod domains;
+mod map_layers;
 mod maps;
 mod missions;
 mod routes;

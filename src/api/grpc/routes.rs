@@ -93,7 +93,7 @@ pub(super) fn terrain(t: &TerrainShareView) -> pb::TerrainShare {
     }
 }
 
-fn models(m: &TerrainModels) -> pb::TerrainModels {
+pub(super) fn models(m: &TerrainModels) -> pb::TerrainModels {
     let t = terrain(&m.terrain);
     pb::TerrainModels {
         mission: t.mission,

@@ -9,6 +9,7 @@ mod domains;
 pub mod error;
 mod events;
 mod extract;
+mod map_layers;
 mod maps;
 mod mission_records;
 mod missions;
@@ -162,6 +163,7 @@ fn documented_routes() -> OpenApiRouter<Arc<Service>> {
         .merge(domains::routes())
         .merge(missions::routes())
         .merge(maps::routes())
+        .merge(map_layers::routes())
 }
 
 /// The OpenAPI document `/openapi.json` serves.
