@@ -8,7 +8,9 @@
 //! largest on 0.5 m cells, the same crater) and times plans across each
 //! from outside the rim to its floor: the first (every layer computed),
 //! then `TRAVD_BENCH_PLANS` more (default 3), each with its budget and
-//! the paths judged. Prints a Markdown table.
+//! the paths judged; then, per map, the time of its P(unsafe) layer for
+//! all eight headings, first (computed) and again (from the layer cache),
+//! fetched as a GeoTIFF. Prints Markdown tables.
 //!
 //! `cargo bench --bench planning`.
 
@@ -96,6 +98,7 @@ async fn bench() {
     server.wait_up(&client).await;
     let id = trained_mission(&server, &client).await;
     let plans = env_count("TRAVD_BENCH_PLANS", 3);
+    let mut layer_rows = Vec::new();
     println!(
         "| map | cells | first plan | later plans (each) | paths judged | legs | P(unsafe) | within budget |"
     );
@@ -140,6 +143,42 @@ async fn bench() {
             last["evaluation"]["p_risk"].as_f64().unwrap_or(f64::NAN),
             last["within_budget"]
         );
+        layer_rows.push(layer_times(&server, &client, &id, &name, side).await);
+    }
+    println!();
+    println!("| map | layer (8 headings) computed | again, cached | GeoTIFF bytes |");
+    println!("|---|---|---|---|");
+    for row in layer_rows {
+        println!("{row}");
     }
     server.terminate(Duration::from_secs(30));
+}
+
+/// One row of the layer table: a map's P(unsafe) layer, computed and then
+/// from the cache (plans price their moves without the layer cache, so
+/// the first request computes it).
+async fn layer_times(
+    server: &Server,
+    client: &reqwest::Client,
+    id: &str,
+    name: &str,
+    side: usize,
+) -> String {
+    let url = format!(
+        "{}/v1/missions/{id}/maps/{name}/layers/p_unsafe?y_threshold=0.35&format=geotiff",
+        server.base
+    );
+    let mut times = Vec::new();
+    let mut bytes = 0;
+    for _ in 0..2 {
+        let started = Instant::now();
+        let answer = client.get(&url).send().await.expect("the layer answers");
+        assert!(answer.status().is_success(), "{}", answer.status());
+        bytes = answer.bytes().await.expect("the layer's bytes").len();
+        times.push(started.elapsed().as_secs_f64());
+    }
+    format!(
+        "| {name} | {:.2} s | {:.3} s | {bytes} ({side} x {side} f32) |",
+        times[0], times[1]
+    )
 }

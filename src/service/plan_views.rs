@@ -56,7 +56,8 @@ pub struct FrontPoint {
     pub p_unsafe: f64,
     /// The objective's median (s or J); `null`: infinite.
     pub cost: Option<f64>,
-    /// Whether it meets the budget.
+    /// Whether it meets the budget: its P(unsafe) two standard errors up
+    /// is at most the budget.
     pub within_budget: bool,
     /// Cells passed.
     pub cells: usize,
@@ -74,7 +75,7 @@ impl FrontPoint {
             mu: c.mu,
             p_unsafe: c.judged.p_unsafe,
             cost: c.judged.cost.is_finite().then_some(c.judged.cost),
-            within_budget: c.judged.p_unsafe <= budget,
+            within_budget: c.judged.meets(budget),
             cells: c.path.cells.len(),
             surrogate_time_s: c.path.time_s,
             independent_p_unsafe: -(-c.path.risk_nats).exp_m1(),

@@ -85,6 +85,7 @@ impl Service {
             let answer = self.evaluate_route_of(id, &route, with_power)?;
             Ok::<_, ServiceError>(Judged {
                 p_unsafe: answer.p_risk,
+                standard_error: answer.p_safe.standard_error,
                 cost: objective_cost(&answer, q.objective)?,
             })
         })?

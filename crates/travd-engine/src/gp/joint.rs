@@ -153,16 +153,16 @@ impl JointSampler {
     /// observation noise when `observed`.
     pub fn draw(&self, rng: &mut SeededRng, observed: bool, z: &mut Vec<f64>, out: &mut [f64]) {
         z.clear();
-        z.extend((0..self.rank).map(|_| rng.normal()));
+        z.extend((0..self.rank).map(|_| rng.ziggurat_normal()));
         for (i, o) in out.iter_mut().enumerate() {
             let row = &self.loadings[i * self.rank..(i + 1) * self.rank];
             let shared: f64 = row.iter().zip(z.iter()).map(|(a, b)| a * b).sum();
             let mut v = self.mean[i] + shared;
             if self.residual_sd[i] > 0.0 {
-                v += self.residual_sd[i] * rng.normal();
+                v += self.residual_sd[i] * rng.ziggurat_normal();
             }
             if observed && self.noise_sd[i] > 0.0 {
-                v += self.noise_sd[i] * rng.normal();
+                v += self.noise_sd[i] * rng.ziggurat_normal();
             }
             *o = v;
         }
@@ -230,8 +230,12 @@ mod tests {
         let mut z = Vec::new();
         let mut out = vec![0.0; 3];
         sampler.draw(&mut rng, false, &mut z, &mut out);
-        assert_eq!(out[0], out[1]);
-        assert_eq!(out[1], out[2]);
+        // One direction: the same draw to the rounding of its factor's
+        // entries.
+        assert!(
+            (out[0] - out[1]).abs() < 1e-12 && (out[1] - out[2]).abs() < 1e-12,
+            "{out:?}"
+        );
         sampler.draw(&mut rng, true, &mut z, &mut out);
         assert_ne!(out[0], out[1], "observation noise is independent per point");
         for i in 0..3 {

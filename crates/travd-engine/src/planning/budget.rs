@@ -11,8 +11,24 @@ use super::search::{GridPath, PriceTable, cheapest_path};
 pub struct Judged {
     /// The route's joint P(some climb's slip reaches the threshold).
     pub p_unsafe: f64,
+    /// Its Monte Carlo standard error (0 when computed exactly).
+    pub standard_error: f64,
     /// The objective (median time or energy of the whole route).
     pub cost: f64,
+}
+
+/// Standard errors a judged P(unsafe) is raised by before it is held to
+/// the budget: a path whose estimate is under the budget by less is not
+/// taken as meeting it, so the answer's own, finer evaluation (and the
+/// route's true risk) meets it too, one-sided at about 97.7%.
+pub const BUDGET_MARGIN_SE: f64 = 2.0;
+
+impl Judged {
+    /// Whether it meets `max_p_unsafe`, by [`BUDGET_MARGIN_SE`] standard
+    /// errors (method.md §13.3).
+    pub fn meets(&self, max_p_unsafe: f64) -> bool {
+        self.p_unsafe + BUDGET_MARGIN_SE * self.standard_error <= max_p_unsafe
+    }
 }
 
 /// One path the search tried.
@@ -68,7 +84,7 @@ pub fn plan_within_budget<E>(
         tried.push(Candidate { mu, path, judged });
         Ok(Some(tried.len() - 1))
     };
-    let meets = |c: &Candidate| c.judged.p_unsafe <= max_p_unsafe;
+    let meets = |c: &Candidate| c.judged.meets(max_p_unsafe);
     let Some(fastest) = attempt(0.0, &mut tried)? else {
         return Ok(None);
     };
@@ -168,6 +184,7 @@ mod tests {
             }
             Ok(Judged {
                 p_unsafe: 1.0 - safe,
+                standard_error: 0.0,
                 cost: path.time_s,
             })
         }

@@ -55,7 +55,7 @@ fn draw(m: &Mixture, rng: &mut SeededRng) -> f64 {
             u < 0.0
         })
         .unwrap_or(last);
-    m.means[c] + m.variances[c].max(0.0).sqrt() * rng.normal()
+    m.means[c] + m.variances[c].max(0.0).sqrt() * rng.ziggurat_normal()
 }
 
 /// What the route's draws give.
