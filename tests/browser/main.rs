@@ -1,8 +1,9 @@
 //! The dashboard in a real browser: headless Chromium (Debian's package,
 //! installed by `tests/browser/run.sh`) loads `/` for a mission this test
-//! made, the curves, risk, lam bars and route profile on the page carry
-//! exactly the values the REST API returns, and samples streamed over gRPC
-//! bring a new model version onto the page without a reload. The service runs with tokens, as
+//! made, the curves, risk, lam bars, route profile and a plan clicked on
+//! the demo map carry exactly the values the REST API returns, and samples
+//! streamed over gRPC bring a new model version onto the page (and plan
+//! again) without a reload. The service runs with tokens, as
 //! deployed: the page asks for one and the operator gives a read token. A
 //! screenshot is saved.
 //!
@@ -85,6 +86,20 @@ impl Api {
         r.json().await.unwrap()
     }
 
+    /// POSTs `body` with the dashboard's read token, as the page does.
+    async fn post_read(&self, path: &str, body: &Value) -> Value {
+        let r = self
+            .client
+            .post(format!("{}{path}", self.base))
+            .bearer_auth(READ)
+            .json(body)
+            .send()
+            .await
+            .unwrap();
+        assert!(r.status().is_success(), "POST {path}: {}", r.status());
+        r.json().await.unwrap()
+    }
+
     /// Polls until the model is ready, at `version` or later, trained on
     /// `samples` (any number when `None`).
     async fn ready_model(
@@ -156,6 +171,28 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
         .as_str()
         .unwrap()
         .to_string();
+    // A small map beside the demo's crater rim: a knoll 3 m high, 24 x 24
+    // cells of 2 m, all of the mission's surface (a plan on it is quick in
+    // the test build).
+    let knoll: Vec<Vec<f64>> = (0..24)
+        .map(|r| {
+            (0..24)
+                .map(|c| {
+                    let d = (r as f64 - 11.5).hypot(c as f64 - 11.5);
+                    (3.0 * (1.0 - d / 6.0)).max(0.0)
+                })
+                .collect()
+        })
+        .collect();
+    let stored = api
+        .client
+        .put(format!("{}/v1/maps/knoll", api.base))
+        .bearer_auth(ADMIN)
+        .json(&json!({"origin_x": 0.0, "origin_y": 48.0, "cell_size_m": 2.0, "elevation_m": knoll}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(stored.status(), 201);
     let mut browser = Browser::launch(&chromium(), out.join("profile")).await;
     browser
         .navigate(&format!("{}/?mission={mission}", api.base))
@@ -310,18 +347,13 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
         )
         .await;
     let route = api
-        .client
-        .post(format!("{}/v1/missions/{mission}/route", api.base))
-        .bearer_auth(READ)
-        .json(&json!({"speed_m_s": 0.05, "y_threshold": 0.6, "segments": [
+        .post_read(
+            &format!("/v1/missions/{mission}/route"),
+            &json!({"speed_m_s": 0.05, "y_threshold": 0.6, "segments": [
             {"length_m": 40, "pitch_deg": 6}, {"length_m": 30, "pitch_deg": 12},
-            {"length_m": 20, "pitch_deg": 15}, {"length_m": 25, "pitch_deg": -8}]}))
-        .send()
-        .await
-        .unwrap()
-        .json::<Value>()
-        .await
-        .unwrap();
+            {"length_m": 20, "pitch_deg": 15}, {"length_m": 25, "pitch_deg": -8}]}),
+        )
+        .await;
     let segments = route["segments"].as_array().unwrap();
     let drawn = browser
         .eval(
@@ -351,6 +383,93 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
         &[route["p_risk"].as_f64().unwrap()],
         "route risk",
     );
+
+    // The map: the demo's crater rim first, under the mission's P(unsafe)
+    // layer; then the knoll, chosen, with start and goal clicked on it and
+    // the plan drawn where the API puts it.
+    let layer_shown = |name: &str| {
+        format!(
+            "(() => {{ const i = document.querySelector('#map-view img.layer'); \
+             return i !== null && i.complete && i.naturalWidth > 0 \
+             && i.alt === 'p_unsafe of map {name}'; }})()"
+        )
+    };
+    browser
+        .wait_for(&layer_shown("crater_rim"), Duration::from_secs(60))
+        .await;
+    browser
+        .eval(
+            "(() => { const s = document.getElementById('map-select'); s.value = 'knoll'; \
+             s.dispatchEvent(new Event('change')); return true; })()",
+        )
+        .await;
+    browser
+        .wait_for(&layer_shown("knoll"), Duration::from_secs(60))
+        .await;
+    let crater = api.get("/v1/maps/knoll").await;
+    let (cols, rows) = (
+        crater["cols"].as_u64().unwrap(),
+        crater["rows"].as_u64().unwrap(),
+    );
+    // The overlay covers the map part of the PNG, cell for cell.
+    let overlay = browser
+        .eval("(() => { const o = document.getElementById('map-overlay'); return [o.width.baseVal.value, o.height.baseVal.value]; })()")
+        .await;
+    let px = (512 / cols.max(rows)).clamp(1, 16) as f64;
+    assert_eq!(
+        pairs(&json!([overlay])),
+        [[cols as f64 * px, rows as f64 * px]]
+    );
+    // West edge to east edge across the knoll (fractions of the map's width
+    // and height).
+    browser
+        .eval(
+            "(() => { const o = document.getElementById('map-overlay'); const b = o.getBoundingClientRect(); \
+             const click = (fx, fy) => o.dispatchEvent(new MouseEvent('click', \
+               { clientX: b.left + fx * b.width, clientY: b.top + fy * b.height, bubbles: true })); \
+             click(0.05, 0.45); click(0.95, 0.45); \
+             document.getElementById('plan-form').requestSubmit(); return true; })()",
+        )
+        .await;
+    browser
+        .wait_for(
+            "document.getElementById('plan-summary').dataset.pRisk !== undefined",
+            Duration::from_secs(60),
+        )
+        .await;
+    let drawn = browser
+        .eval(
+            "(() => ({ request: document.getElementById('plan-summary').dataset.request, \
+             risk: document.getElementById('plan-summary').dataset.pRisk, \
+             path: document.querySelector('#map-overlay polyline.plan').dataset.coordinates, \
+             front: Number(document.querySelector('#plan-front table.front').dataset.count) }))()",
+        )
+        .await;
+    let request: Value = serde_json::from_str(drawn["request"].as_str().unwrap()).unwrap();
+    assert_eq!(request["map"], "knoll");
+    let plan = api
+        .post_read(&format!("/v1/missions/{mission}/plan"), &request)
+        .await;
+    assert_same(
+        &numbers(&drawn["path"]),
+        &plan["path"]["coordinates"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|p| [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()])
+            .collect::<Vec<_>>(),
+        "planned path",
+    );
+    assert_same(
+        &numbers(&drawn["risk"]),
+        &[plan["evaluation"]["p_risk"].as_f64().unwrap()],
+        "plan risk",
+    );
+    assert_eq!(
+        drawn["front"].as_u64(),
+        plan["front"].as_array().map(|f| f.len() as u64)
+    );
+    assert!(plan["path"]["coordinates"].as_array().unwrap().len() > 10);
 
     // lam and weight bars: one per component, each the exported value.
     for index in ["slip", "power"] {
@@ -497,6 +616,16 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
         .eval("document.querySelector('#curve-slip g.samples').dataset.count")
         .await;
     assert_eq!(samples_drawn, total.to_string());
+    // The plan is made again under the new version.
+    browser
+        .wait_for(
+            &format!(
+                "document.getElementById('plan-summary').dataset.slipVersion === '{}'",
+                trained["version"]
+            ),
+            Duration::from_secs(60),
+        )
+        .await;
 
     let shot = out.join("dashboard.png");
     browser.screenshot(&shot).await;

@@ -10,12 +10,13 @@ use axum::routing::get;
 const INDEX_HTML: &str = include_str!("dashboard/index.html");
 const APP_JS: &str = include_str!("dashboard/app.js");
 const CHART_JS: &str = include_str!("dashboard/chart.js");
+const MAP_JS: &str = include_str!("dashboard/map.js");
 const STYLE_CSS: &str = include_str!("dashboard/style.css");
 
 /// Only this origin's scripts, styles and API: the page cannot be made to
 /// load or send anything elsewhere.
 const CSP: &str = "default-src 'none'; script-src 'self'; style-src 'self'; \
-                   connect-src 'self'; img-src 'self' data:; base-uri 'none'; \
+                   connect-src 'self'; img-src 'self' data: blob:; base-uri 'none'; \
                    form-action 'none'; frame-ancestors 'none'";
 
 fn asset(content_type: &'static str, body: &'static str) -> impl IntoResponse {
@@ -46,6 +47,10 @@ pub fn routes<S: Clone + Send + Sync + 'static>() -> Router<S> {
         .route(
             "/dashboard/chart.js",
             get(|| async { asset("text/javascript; charset=utf-8", CHART_JS) }),
+        )
+        .route(
+            "/dashboard/map.js",
+            get(|| async { asset("text/javascript; charset=utf-8", MAP_JS) }),
         )
         .route(
             "/dashboard/style.css",

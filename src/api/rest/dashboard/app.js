@@ -3,6 +3,7 @@
 // without a reload.
 
 import { lineChart, barChart } from "./chart.js";
+import { loadMaps, refreshMap } from "./map.js";
 
 // Past the library's steepest traverses (about 30 degrees), so that the
 // extrapolated run of each curve shows, shaded.
@@ -62,6 +63,20 @@ async function post(path, body) {
   }
   return r.json();
 }
+
+/** GET an image (with the token, which an <img> cannot send) as a Blob. */
+async function blob(path) {
+  const r = await fetch(path, { headers: headers() });
+  if (r.status === 409) throw new NotReady(path);
+  if (!r.ok) {
+    const problem = await r.json().catch(() => ({}));
+    throw new Error(problem.detail || `${path}: HTTP ${r.status}`);
+  }
+  return r.blob();
+}
+
+/** What the map section borrows from the page. */
+const io = { api, post, blob, h, say, thresholds: () => thresholds() };
 
 const curveQuery = (index, extra = "") =>
   `index=${index}&from=${PITCH.from}&to=${PITCH.to}&step=${PITCH.step}${extra}`;
@@ -338,6 +353,10 @@ async function loadMission(id) {
   }
   await Promise.all(Object.keys(state.record.indices).map((index) => loadIndex(id, index)));
   await loadRoute(id);
+  // A layer before the first slip model would be refused (409).
+  const slip = $("version-slip");
+  const ready = Boolean(slip && slip.dataset.version && slip.dataset.version !== "0");
+  await loadMaps(id, io, ready).catch((e) => say(`map: ${e.message}`));
 }
 
 /** Coalesces bursts of events into one refresh per kind. */
@@ -464,6 +483,7 @@ function onEvent(id, name, data) {
     soon(`model-${data.index}`, async () => {
       await loadIndex(id, data.index);
       await loadRoute(id);
+      await refreshMap();
     });
   } else if (name === "resync") {
     soon("all", () => loadMission(id));
