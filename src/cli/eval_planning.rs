@@ -20,10 +20,6 @@ const GENTLE_DEG: f64 = 5.0;
 /// How long the mission's first models may take.
 const TRAINING_WAIT: Duration = Duration::from_secs(600);
 
-fn service_error(e: ServiceError) -> CliError {
-    CliError::Serve(crate::app::AppError::Service(e))
-}
-
 /// Creates the mission, sends its gentle samples and waits for its slip
 /// and power models.
 fn trained_mission(service: &Service, samples: &[Sample]) -> Result<MissionId, CliError> {
@@ -39,8 +35,8 @@ fn trained_mission(service: &Service, samples: &[Sample]) -> Result<MissionId, C
         features: None,
         seed: Some(0),
     })
-    .map_err(|e| service_error(e.into()))?;
-    let mission = service.create_mission(spec).map_err(service_error)?;
+    .map_err(ServiceError::from)?;
+    let mission = service.create_mission(spec)?;
     let gentle: Vec<Sample> = samples
         .iter()
         .filter(|s| s.domain == TARGET && !s.anchor && s.pitch_deg < GENTLE_DEG)
@@ -51,17 +47,13 @@ fn trained_mission(service: &Service, samples: &[Sample]) -> Result<MissionId, C
             "the library has no {TARGET} samples under {GENTLE_DEG} degrees for the planning mission"
         )));
     }
-    let batch = Batch::parse(Owner::Mission(mission.id.as_str()), gentle)
-        .map_err(|e| service_error(e.into()))?;
-    service
-        .ingest_mission_samples(&mission.id, batch)
-        .map_err(service_error)?;
+    let batch =
+        Batch::parse(Owner::Mission(mission.id.as_str()), gentle).map_err(ServiceError::from)?;
+    service.ingest_mission_samples(&mission.id, batch)?;
     let began = Instant::now();
     for index in [Index::Slip, Index::Power] {
         loop {
-            let model = service
-                .mission_model(&mission.id, index, false)
-                .map_err(service_error)?;
+            let model = service.mission_model(&mission.id, index, false)?;
             if model.version >= 1 {
                 break;
             }
@@ -88,19 +80,20 @@ pub(super) fn planning(
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
-        .map_err(|source| CliError::Write {
-            path: dir.display().to_string(),
-            source,
-        })?;
+        .map_err(crate::app::AppError::from)?;
     let app = runtime.block_on(start(&ServeConfig::for_tests(dir.clone())))?;
     let service = app.service().clone();
     let result = (|| {
         progress("planning: loading the library");
-        load_library(&service, samples, "planning evaluation library").map_err(service_error)?;
+        load_library(&service, samples, "planning evaluation library")?;
         progress("planning: training the mission");
         let mission = trained_mission(&service, samples)?;
-        planning::run(&service, &mission, &PlanningDesign::standard(), progress)
-            .map_err(service_error)
+        Ok(planning::run(
+            &service,
+            &mission,
+            &PlanningDesign::standard(),
+            progress,
+        )?)
     })();
     drop(service);
     runtime.block_on(app.stop())?;

@@ -226,6 +226,9 @@ pub enum CliError {
     /// The service failed.
     #[error(transparent)]
     Serve(#[from] crate::app::AppError),
+    /// The in-process service refused a step of an evaluation.
+    #[error(transparent)]
+    Service(#[from] crate::service::ServiceError),
     /// A log or vehicle profile cannot be processed.
     #[error(transparent)]
     Processing(#[from] crate::processing::ProcessingError),

@@ -14,7 +14,7 @@ use crate::domain::MapName;
 use crate::domain::MissionId;
 use crate::domain::map_layer::LayerKind;
 use crate::domain::plan::{PlanDraft, PlanQuery};
-use crate::domain::route::{MAX_ROUTE_SAMPLES, MAX_ROUTE_WORK, RouteQuery, SettingsDraft};
+use crate::domain::route::{MAX_ROUTE_SAMPLES, MAX_ROUTE_WORK, SettingsDraft};
 use crate::domain::terrain_map::{MapDraft, TerrainLayerDraft};
 use crate::service::{Service, ServiceError};
 use travd_engine::base::rng::SeededRng;
@@ -244,7 +244,7 @@ fn judged(
     let samples = design
         .truth_samples
         .min((MAX_ROUTE_WORK / legs.max(1) as u64) as usize);
-    let mut again = RouteQuery { ..route };
+    let mut again = route;
     again.settings.samples = samples;
     again.settings.seed = seed;
     let truth = service.evaluate_route(mission, &again)?;

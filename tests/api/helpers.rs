@@ -71,6 +71,31 @@ pub async fn spawn_app_sized(
 }
 
 impl TestApp {
+    /// The README tour's mission, named `name`: the paper's four sources,
+    /// the demo's rough-sand samples under 5 degrees, its slip and power
+    /// models trained. Returns its id.
+    pub async fn tour_mission(&self, name: &str) -> String {
+        let (status, m) = self
+            .post(
+                "/v1/missions",
+                &serde_json::json!({"name": name,
+                    "sources": ["compacted_sand", "small_rocks", "gravel", "bedrock"]}),
+            )
+            .await;
+        assert_eq!(status, 201, "{m}");
+        let id = m["id"].as_str().unwrap().to_string();
+        let (status, v) = self
+            .post(
+                &format!("/v1/missions/{id}/samples"),
+                &serde_json::json!({"samples": demo_rows("rough_sand", 5.0)}),
+            )
+            .await;
+        assert_eq!(status, 200, "{v}");
+        self.wait_ready(&id, "slip", 1).await;
+        self.wait_ready(&id, "power", 1).await;
+        id
+    }
+
     pub async fn get(&self, path: &str) -> (u16, Value) {
         let r = self
             .client

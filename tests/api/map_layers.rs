@@ -51,23 +51,7 @@ async fn risk_at(app: &TestApp, id: &str, pitch: f64) -> f64 {
 async fn layers_are_the_planes_geometry_and_the_missions_current_predictive() {
     let dir = fresh_dir("map-layers");
     let app = spawn_app(dir.clone(), true).await;
-    let (status, m) = app
-        .post(
-            "/v1/missions",
-            &json!({"name": "layers", "sources": ["compacted_sand", "small_rocks", "gravel", "bedrock"]}),
-        )
-        .await;
-    assert_eq!(status, 201, "{m}");
-    let id = m["id"].as_str().unwrap().to_string();
-    let (status, v) = app
-        .post(
-            &format!("/v1/missions/{id}/samples"),
-            &json!({"samples": demo_rows("rough_sand", 5.0)}),
-        )
-        .await;
-    assert_eq!(status, 200, "{v}");
-    app.wait_ready(&id, "slip", 1).await;
-    app.wait_ready(&id, "power", 1).await;
+    let id = app.tour_mission("layers").await;
     let r = app
         .client
         .put(format!("{}/v1/maps/plane", app.base))

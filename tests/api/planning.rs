@@ -5,7 +5,7 @@
 
 use serde_json::{Value, json};
 
-use crate::helpers::{TestApp, demo_rows, fresh_dir, number as f, spawn_app};
+use crate::helpers::{TestApp, fresh_dir, number as f, spawn_app};
 
 /// 21 rows by 41 columns of 2 m cells, origin (0, 42): flat but for a
 /// ridge 4 m high down the middle column (flanks of 10 m at 22 degrees)
@@ -58,23 +58,7 @@ fn crest_crossing(plan: &Value) -> f64 {
 async fn a_tight_budget_takes_the_pass_a_loose_one_the_ridge_and_the_risk_is_joint() {
     let dir = fresh_dir("planning");
     let app = spawn_app(dir.clone(), true).await;
-    let (status, m) = app
-        .post(
-            "/v1/missions",
-            &json!({"name": "planner", "sources": ["compacted_sand", "small_rocks", "gravel", "bedrock"]}),
-        )
-        .await;
-    assert_eq!(status, 201, "{m}");
-    let id = m["id"].as_str().unwrap().to_string();
-    let (status, v) = app
-        .post(
-            &format!("/v1/missions/{id}/samples"),
-            &json!({"samples": demo_rows("rough_sand", 5.0)}),
-        )
-        .await;
-    assert_eq!(status, 200, "{v}");
-    app.wait_ready(&id, "slip", 1).await;
-    app.wait_ready(&id, "power", 1).await;
+    let id = app.tour_mission("planner").await;
 
     let (status, created) = put(&app, "/v1/maps/hill", &ridge_map()).await;
     assert_eq!(status, 201, "{created}");
