@@ -29,7 +29,10 @@ impl RunningTrainings {
     /// Adds a retrain of `mission` until the returned guard drops.
     pub(super) fn start(&self, mission: &str) -> Running<'_> {
         let cancel = Cancel::new();
-        self.entries().push((mission.to_string(), cancel.clone()));
+        let mut entries = self.entries();
+        entries.push((mission.to_string(), cancel.clone()));
+        metrics::gauge!("travd_mission_retrains_running").set(entries.len() as f64);
+        drop(entries);
         Running {
             set: self,
             mission: mission.to_string(),
@@ -52,7 +55,10 @@ impl RunningTrainings {
 
 impl Drop for Running<'_> {
     fn drop(&mut self) {
-        self.set.entries().retain(|(_, c)| !c.is(&self.cancel));
+        let mut entries = self.set.entries();
+        entries.retain(|(_, c)| !c.is(&self.cancel));
+        metrics::gauge!("travd_mission_retrains_running").set(entries.len() as f64);
+        drop(entries);
         if self.cancel.is_cancelled() {
             tracing::info!(
                 mission = self.mission,

@@ -92,7 +92,10 @@ async fn delete_during_retrain(
     until(
         Duration::from_secs(300),
         "the reference fits done",
-        || async { running(all, client).await == 0.0 },
+        || async {
+            running(all, client).await == 0.0
+                && summed(all, client, "travd_training_jobs{state=\"queued\"}").await == 0.0
+        },
     )
     .await;
     let more = json_of(client.post(&samples_url).json(&samples(370, 30))).await;
@@ -108,8 +111,10 @@ async fn delete_during_retrain(
         .unwrap();
     let mut buffer = String::new();
     sse::next_event(&mut events, &mut buffer, "ready").await;
+    // The mission's retrain itself under way (a job the trainer counts as
+    // running may still wait for a pool thread, or be another's).
     until(Duration::from_secs(60), "the retrain running", || async {
-        running(all, client).await >= 1.0
+        summed(all, client, "travd_mission_retrains_running").await >= 1.0
     })
     .await;
     let deleted = client
