@@ -252,6 +252,7 @@ pub const GRPC_ACCESS: &[(&str, GrpcAccess)] = &[
     ("CompareRoutes", GrpcAccess::Read),
     ("Plan", GrpcAccess::Read),
     ("GetMapLayer", GrpcAccess::Read),
+    ("SuggestSamples", GrpcAccess::Read),
     ("ListMaps", GrpcAccess::Read),
     ("GetMap", GrpcAccess::Read),
     ("AppendSamples", GrpcAccess::IngestNamedInMessage),

@@ -20,7 +20,7 @@ pub const UNMATCHED: &str = "unmatched";
 
 /// Every gRPC method travd serves, by full path; a call to any other path
 /// is counted as [`UNMATCHED`]. A test checks the list against the protos.
-const GRPC_METHODS: [&str; 34] = [
+const GRPC_METHODS: [&str; 35] = [
     "/travd.v1.Domains/ListDomains",
     "/travd.v1.Domains/PutDomain",
     "/travd.v1.Domains/AppendDomainSamples",
@@ -49,6 +49,7 @@ const GRPC_METHODS: [&str; 34] = [
     "/travd.v1.Missions/CompareRoutes",
     "/travd.v1.Missions/Plan",
     "/travd.v1.Missions/GetMapLayer",
+    "/travd.v1.Missions/SuggestSamples",
     "/travd.v1.Missions/Promote",
     "/travd.v1.Missions/StreamTelemetry",
     "/grpc.health.v1.Health/Check",

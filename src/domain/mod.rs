@@ -16,6 +16,7 @@ pub mod names;
 pub mod plan;
 pub mod query;
 pub mod route;
+pub mod sampling;
 pub mod terrain_map;
 pub mod time;
 

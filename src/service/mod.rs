@@ -25,6 +25,8 @@ pub mod route_views;
 mod routes;
 mod running;
 mod sample_export;
+mod sampling;
+pub mod sampling_views;
 pub mod store_health;
 pub mod telemetry;
 pub mod trainer;

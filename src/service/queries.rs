@@ -38,7 +38,7 @@ impl Service {
     /// The current model's predictive mixture at `x`, with the model that
     /// gave it. Checks in the order a client fixes its request: what it
     /// names, then what it asks, then readiness.
-    fn predict_mixture(
+    pub(super) fn predict_mixture(
         &self,
         mission: &Mission,
         index: Index,
@@ -293,7 +293,7 @@ pub struct CurveInputs {
 impl CurveInputs {
     /// `pitch` points extended by the mission's other features; one given
     /// that the mission does not model is refused.
-    fn points(
+    pub(super) fn points(
         &self,
         pitch: Vec<Vec<f64>>,
         features: &[Feature],

@@ -23,6 +23,7 @@ mod missions;
 mod planning;
 mod quarantine;
 mod routes;
+mod sampling;
 mod sparse_sources;
 mod telemetry;
 mod tls;

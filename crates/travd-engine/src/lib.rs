@@ -10,10 +10,11 @@
 //! [`transfer`] (the transfer prior, its lambda family and cross-validation),
 //! [`mixture`] (MS-TGPR, its queries, summaries and risk), [`learning`]
 //! (choosing lambda and sigma_T, references and baselines), then
-//! [`metrics`], [`export`], [`route`] and [`planning`].
+//! [`metrics`], [`export`], [`route`], [`planning`] and [`advice`].
 
 #![warn(clippy::too_many_lines)]
 
+pub mod advice;
 pub mod base;
 pub mod export;
 pub mod gp;

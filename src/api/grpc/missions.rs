@@ -355,6 +355,13 @@ impl pb::missions_server::Missions for MissionsApi {
         super::map_layers::map_layer(&self.service, r.into_inner()).await
     }
 
+    async fn suggest_samples(
+        &self,
+        r: Request<pb::SuggestSamplesRequest>,
+    ) -> Result<Response<pb::SuggestSamplesReply>, Status> {
+        super::sampling::suggest_samples(&self.service, r.into_inner()).await
+    }
+
     async fn curve(
         &self,
         r: Request<pb::CurveRequest>,

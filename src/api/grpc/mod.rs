@@ -9,6 +9,7 @@ mod map_layers;
 mod maps;
 mod missions;
 mod routes;
+mod sampling;
 mod status;
 mod telemetry;
 

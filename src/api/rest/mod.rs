@@ -15,6 +15,7 @@ mod mission_records;
 mod missions;
 pub mod openapi;
 mod route_queries;
+mod sampling;
 mod telemetry;
 mod warning;
 
@@ -164,6 +165,7 @@ fn documented_routes() -> OpenApiRouter<Arc<Service>> {
         .merge(missions::routes())
         .merge(maps::routes())
         .merge(map_layers::routes())
+        .merge(sampling::routes())
 }
 
 /// The OpenAPI document `/openapi.json` serves.
