@@ -4,7 +4,9 @@
 
 For each index, posts the same slopes to /v1/missions/{id}/predict and
 requires every number to agree within 1e-12 (relative above 1), the same
-model version and the same per-source summary. Exits 1 on any difference.
+model version and the same per-source summary; then asks REST for the
+next samples the client was advised and requires the same suggestions.
+Exits 1 on any difference.
 """
 
 import json
@@ -18,15 +20,20 @@ def close(a, b):
     return abs(a - b) <= TOLERANCE * max(1.0, abs(b))
 
 
-def rest_predict(base, mission, index, pitches):
-    body = json.dumps({"index": index, "x": [[p] for p in pitches]}).encode()
+def post(base, path, body):
     request = urllib.request.Request(
-        f"{base}/v1/missions/{mission}/predict",
-        data=body,
+        f"{base}{path}",
+        data=json.dumps(body).encode(),
         headers={"content-type": "application/json"},
     )
     with urllib.request.urlopen(request, timeout=60) as reply:
         return json.load(reply)
+
+
+def rest_predict(base, mission, index, pitches):
+    return post(
+        base, f"/v1/missions/{mission}/predict", {"index": index, "x": [[p] for p in pitches]}
+    )
 
 
 def main(path, base):
@@ -60,6 +67,21 @@ def main(path, base):
             ):
                 sys.exit(f"{index}: source summary {g} vs REST {r}")
             compared += 2
+    advice = printed["next_samples"]
+    rest = post(
+        base,
+        f"/v1/missions/{mission}/next-samples",
+        {"index": "slip", "candidate_slopes": {"from": 0.0, "to": 12.0, "step": 1.0}, "count": 3},
+    )
+    if rest["model_version"] != advice["model_version"] or not advice["suggestions"]:
+        sys.exit(f"next samples: {advice} vs REST {rest}")
+    for g, r in zip(advice["suggestions"], rest["suggestions"], strict=True):
+        if g["x"] != r["x"]:
+            sys.exit(f"next samples: {g['x']} vs REST {r['x']}")
+        for key in ("score", "information", "variance_reduction", "p_risk"):
+            if not close(g[key], r[key]):
+                sys.exit(f"next sample at {g['x']}: {key} {g[key]!r} vs REST {r[key]!r}")
+            compared += 1
     print(f"python client agrees with REST: {compared} numbers within {TOLERANCE}")
 
 

@@ -3,7 +3,8 @@
 Creates a mission, streams a CSV of in-situ samples with
 Missions.StreamSamples, waits (Missions.WatchModel) for the slip and power
 models trained on every sample, and prints their predictions at the given
-slopes as JSON, one object per index.
+slopes as JSON, one object per index, and where to sample next
+(Missions.SuggestSamples: three safe slopes up to 12 degrees).
 
 Stubs come from proto/ by grpcio-tools (examples/python/run.sh makes them):
 
@@ -141,6 +142,37 @@ def main(argv):
             print(
                 f"{index}: version {model.version} on {model.trained_on} samples, "
                 f"sigma_T {detail.sigma_t:.4g}",
+                file=sys.stderr,
+            )
+        # Where to sample next: the three safe slopes up to 12 degrees
+        # whose samples would teach the slip model the most.
+        advice = stub.SuggestSamples(
+            missions_pb2.SuggestSamplesRequest(
+                mission_id=mission.id,
+                index="slip",
+                candidate_slopes=missions_pb2.SlopeRange(**{"from": 0.0, "to": 12.0, "step": 1.0}),
+                count=3,
+            ),
+            metadata=metadata,
+        )
+        out["next_samples"] = {
+            "model_version": advice.model_version,
+            "suggestions": [
+                {
+                    "x": list(s.x),
+                    "score": s.score,
+                    "information": s.information,
+                    "variance_reduction": s.variance_reduction,
+                    "p_risk": s.p_risk,
+                }
+                for s in advice.suggestions
+            ],
+        }
+        for s in advice.suggestions:
+            print(
+                f"sample next at {s.x[0]:g} deg: score {s.score:.3f} "
+                f"(information {s.information:.3f} nats, variance {s.variance_reduction:.3f}), "
+                f"p_risk {s.p_risk:.2g}",
                 file=sys.stderr,
             )
         json.dump(out, sys.stdout, indent=1)

@@ -210,7 +210,7 @@ pub fn rest_need(method: &axum::http::Method, path: &str) -> Need {
                 "v1",
                 "missions",
                 _,
-                "predict" | "risk" | "route" | "routes:compare" | "plan",
+                "predict" | "risk" | "route" | "routes:compare" | "plan" | "next-samples",
             ],
         ) => Need::Read,
         ("POST", ["v1", "missions", id, "samples" | "telemetry"]) => {

@@ -107,9 +107,16 @@ async fn every_endpoint_checks_its_token_and_scope() {
                 && (path.ends_with("/samples") || path.ends_with("/telemetry"))
                 && path.contains("missions");
             let is_read = method == "get"
-                || ["/predict", "/risk", "/route", "/routes:compare", "/plan"]
-                    .iter()
-                    .any(|end| path.ends_with(end));
+                || [
+                    "/predict",
+                    "/risk",
+                    "/route",
+                    "/routes:compare",
+                    "/plan",
+                    "/next-samples",
+                ]
+                .iter()
+                .any(|end| path.ends_with(end));
             // The rover's token covers its mission's samples only; the read
             // token covers reading only.
             let (status, _, body) = send(method, &concrete, Some("rover-secret")).await;

@@ -1035,6 +1035,54 @@ async fn every_row_of_the_readme_table_answers_alike_over_rest_and_grpc() {
         .unwrap_err();
     assert_eq!(gone.code(), tonic::Code::NotFound);
 
+    const ADVICE: &str = "`POST /v1/missions/{id}/next-samples`";
+    let (status, rest) = send(
+        &app,
+        Method::POST,
+        &format!("/v1/missions/{main}/next-samples"),
+        Some(
+            json!({"index": "slip", "candidate_slopes": {"from": 0.0, "to": 12.0, "step": 1.0},
+            "interest_points": [[15.0], [20.0]], "max_p_unsafe": 0.2, "count": 3}),
+        ),
+    )
+    .await;
+    assert_eq!(status, 200, "{rest}");
+    let grpc = missions
+        .suggest_samples(pb::SuggestSamplesRequest {
+            mission_id: main.clone(),
+            index: "slip".into(),
+            candidate_slopes: Some(pb::SlopeRange {
+                from: 0.0,
+                to: 12.0,
+                step: 1.0,
+            }),
+            interest_points: vec![pb::Point { x: vec![15.0] }, pb::Point { x: vec![20.0] }],
+            max_p_unsafe: Some(0.2),
+            count: Some(3),
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(rest["model_version"].as_u64(), Some(grpc.model_version));
+    assert_eq!(rest["safe_candidates"].as_u64(), Some(grpc.safe_candidates));
+    assert_eq!(rest["interest_points"].as_u64(), Some(grpc.interest_points));
+    let picks = rest["suggestions"].as_array().unwrap();
+    assert_eq!(picks.len(), grpc.suggestions.len());
+    assert!(!picks.is_empty(), "{rest}");
+    for (r, g) in picks.iter().zip(&grpc.suggestions) {
+        assert_eq!(r["x"], json!(g.x));
+        for (field, value) in [
+            ("score", g.score),
+            ("information", g.information),
+            ("variance_reduction", g.variance_reduction),
+            ("p_risk", g.p_risk),
+        ] {
+            assert!(close(r[field].as_f64().unwrap(), value), "{field}: {r}");
+        }
+    }
+    done.insert(ADVICE);
+
     let table: BTreeSet<String> = readme_rows().into_iter().map(|(rest, _)| rest).collect();
     let walked: BTreeSet<String> = done.iter().map(|s| s.to_string()).collect();
     assert_eq!(

@@ -98,8 +98,18 @@ async fn the_advisor_samples_where_the_sources_part_and_never_past_the_bound() {
     // The information term alone: where the sources agree a sample tells
     // them apart far less than where they part.
     let term = |v: &Value| f(&v["suggestions"][0]["information"]);
-    let low = advise(&app, &id, json!({"index": "slip", "candidate_points": [[4.0]]})).await;
-    let high = advise(&app, &id, json!({"index": "slip", "candidate_points": [[11.0]]})).await;
+    let low = advise(
+        &app,
+        &id,
+        json!({"index": "slip", "candidate_points": [[4.0]]}),
+    )
+    .await;
+    let high = advise(
+        &app,
+        &id,
+        json!({"index": "slip", "candidate_points": [[11.0]]}),
+    )
+    .await;
     assert!(term(&high) > 5.0 * term(&low), "{low} vs {high}");
 
     // A tight bound: only the gentle candidates are offered, and each

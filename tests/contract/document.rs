@@ -189,9 +189,9 @@ fn every_operation_names_its_scope_problems_and_request_id() {
             assert!(op["operationId"].is_string(), "{at}: no operationId");
         }
     }
-    // 21 paths, 29 operations: the REST API of docs/api.md.
-    assert_eq!(doc["paths"].as_object().unwrap().len(), 21);
-    assert_eq!(operations, 29);
+    // 22 paths, 30 operations: the REST API of docs/api.md.
+    assert_eq!(doc["paths"].as_object().unwrap().len(), 22);
+    assert_eq!(operations, 30);
 }
 
 #[test]

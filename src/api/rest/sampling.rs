@@ -149,6 +149,5 @@ async fn next_samples(
 }
 
 // The schema attributes above take literals; this keeps them the domain's.
-const _: () = assert!(
-    MAX_SAMPLING_CANDIDATES == 200 && MAX_INTEREST_POINTS == 50 && MAX_SUGGESTIONS == 20
-);
+const _: () =
+    assert!(MAX_SAMPLING_CANDIDATES == 200 && MAX_INTEREST_POINTS == 50 && MAX_SUGGESTIONS == 20);
