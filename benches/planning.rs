@@ -1,5 +1,5 @@
-//! Planning benchmark (not a test): what a plan costs, measured from
-//! outside as a user would.
+//! Planning and advice benchmark (not a test): what a plan and a
+//! sampling suggestion cost, measured from outside as a user would.
 //!
 //! It starts the release `travd serve --demo` as its own process, trains
 //! a mission on the demo library (the README tour's: four sources, the
@@ -10,7 +10,10 @@
 //! then `TRAVD_BENCH_PLANS` more (default 3), each with its budget and
 //! the paths judged; then, per map, the time of its P(unsafe) layer for
 //! all eight headings, first (computed) and again (from the layer cache),
-//! fetched as a GeoTIFF. Prints Markdown tables.
+//! fetched as a GeoTIFF. First of all it times `TRAVD_BENCH_ADVICE`
+//! (default 20) suggestions on the trained mission, for 100 candidate
+//! slopes (0 to 9.9 degrees every 0.1) and the default inputs of interest,
+//! one suggestion and a batch of five. Prints Markdown tables.
 //!
 //! `cargo bench --bench planning`.
 
@@ -89,6 +92,37 @@ async fn trained_mission(server: &Server, client: &reqwest::Client) -> String {
     id
 }
 
+/// Times `runs` suggestions for 100 candidates, one and five at a time.
+async fn advice(server: &Server, client: &reqwest::Client, id: &str, runs: usize) {
+    let url = format!("{}/v1/missions/{id}/next-samples", server.base);
+    println!("| suggestions | candidates | median | p90 | max | first pick (deg) |");
+    println!("|---|---|---|---|---|---|");
+    for count in [1, 5] {
+        let body = json!({"index": "slip", "count": count,
+            "candidate_slopes": {"from": 0.0, "to": 9.9, "step": 0.1}});
+        let mut times = Vec::new();
+        let mut last = Value::Null;
+        for _ in 0..=runs {
+            let started = Instant::now();
+            last = json_of(client.post(&url).json(&body)).await;
+            times.push(started.elapsed().as_secs_f64() * 1e3);
+        }
+        assert_eq!(last["candidates"], 100, "{last}");
+        // The first request warms the connection and the model's caches.
+        let mut timed = times.split_off(1);
+        timed.sort_by(f64::total_cmp);
+        let at = |q: f64| timed[((timed.len() - 1) as f64 * q).round() as usize];
+        println!(
+            "| {count} | 100 | {:.1} ms | {:.1} ms | {:.1} ms | {} |",
+            at(0.5),
+            at(0.9),
+            at(1.0),
+            last["suggestions"][0]["x"][0]
+        );
+    }
+    println!();
+}
+
 async fn bench() {
     let client = reqwest::Client::builder()
         .timeout(Duration::from_secs(600))
@@ -97,6 +131,7 @@ async fn bench() {
     let mut server = Server::start_fresh("planning-bench", &["--demo"]);
     server.wait_up(&client).await;
     let id = trained_mission(&server, &client).await;
+    advice(&server, &client, &id, env_count("TRAVD_BENCH_ADVICE", 20)).await;
     let plans = env_count("TRAVD_BENCH_PLANS", 3);
     let mut layer_rows = Vec::new();
     println!(

@@ -6,9 +6,10 @@
 use std::sync::OnceLock;
 
 use crate::base::normal;
+use crate::base::simd::{MulAdd, Vectorizable, vectorized};
 
 /// Nodes of the Gauss-Hermite rule used for a mixture's entropy.
-const NODES: usize = 24;
+const NODES: usize = 16;
 
 /// Components lighter than this add nothing measurable to an expectation
 /// over the mixture (their share is below rounding of the others'), so
@@ -91,10 +92,33 @@ impl PointMixture<'_> {
     /// The result is clamped into its true bounds `[0, H(w)]`, which the
     /// quadrature's error could otherwise leave by a hair.
     pub fn component_information(&self, scratch: &mut Vec<f64>) -> f64 {
+        struct Body<'a, 'b> {
+            mixture: &'a PointMixture<'b>,
+            scratch: &'a mut Vec<f64>,
+        }
+        impl Vectorizable for Body<'_, '_> {
+            type Output = f64;
+            #[inline(always)]
+            fn run<M: MulAdd, S: pulp::Simd>(self, _simd: S) -> f64 {
+                self.mixture.information::<M>(self.scratch)
+            }
+        }
+        vectorized(Body {
+            mixture: self,
+            scratch,
+        })
+    }
+
+    /// [`Self::component_information`] with its multiply-adds done by `M`;
+    /// inlined into the instruction set's copy, so the loop over the
+    /// components at each node vectorises.
+    #[inline(always)]
+    fn information<M: MulAdd>(&self, scratch: &mut Vec<f64>) -> f64 {
         let (nodes, node_weights) = gauss_hermite();
         let live: Vec<usize> = (0..self.weights.len())
             .filter(|&k| self.weights[k] > 0.0)
             .collect();
+        let means: Vec<f64> = live.iter().map(|&k| self.means[k]).collect();
         // ln w_k - ln(2 pi v_k) / 2 and 1 / (2 v_k) of each live component.
         let offset: Vec<f64> = live
             .iter()
@@ -103,6 +127,8 @@ impl PointMixture<'_> {
             })
             .collect();
         let curvature: Vec<f64> = live.iter().map(|&k| 0.5 / self.variance(k)).collect();
+        scratch.clear();
+        scratch.resize(live.len(), 0.0);
         let mut cross_entropy = 0.0;
         let mut own_entropy = 0.0;
         let mut weight_entropy = 0.0;
@@ -117,15 +143,20 @@ impl PointMixture<'_> {
             let sd = v.sqrt();
             let mut expected_log_density = 0.0;
             for (t, omega) in nodes.iter().zip(node_weights) {
-                let y = self.means[k] + sd * t;
-                scratch.clear();
-                scratch.extend(live.iter().zip(offset.iter().zip(&curvature)).map(
-                    |(&j, (a, b))| {
-                        let r = y - self.means[j];
-                        a - b * r * r
-                    },
-                ));
-                expected_log_density += omega * log_sum_exp_in_place(scratch);
+                let y = M::mul_add(sd, *t, self.means[k]);
+                let mut max = f64::NEG_INFINITY;
+                for ((e, m), (a, b)) in scratch
+                    .iter_mut()
+                    .zip(&means)
+                    .zip(offset.iter().zip(&curvature))
+                {
+                    let r = y - m;
+                    *e = M::mul_add(-b * r, r, *a);
+                    max = max.max(*e);
+                }
+                scratch.iter_mut().for_each(|e| *e -= max);
+                normal::exp_nonpositive::<M>(scratch);
+                expected_log_density += omega * (max + normal::ln(scratch.iter().sum::<f64>()));
             }
             cross_entropy -= w * expected_log_density;
         }
@@ -135,17 +166,6 @@ impl PointMixture<'_> {
     fn variance(&self, k: usize) -> f64 {
         self.variances[k].max(f64::MIN_POSITIVE)
     }
-}
-
-/// `ln sum_i e^{v_i}`, overwriting `values` with the shifted exponentials.
-fn log_sum_exp_in_place(values: &mut [f64]) -> f64 {
-    let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    if !max.is_finite() {
-        return max;
-    }
-    values.iter_mut().for_each(|v| *v -= max);
-    normal::exp_nonpositive_in_place(values);
-    max + normal::ln(values.iter().sum::<f64>())
 }
 
 #[cfg(test)]
@@ -183,9 +203,9 @@ mod tests {
         for k in [1, 3, 5, 7] {
             assert!(moment(k).abs() < 1e-12, "E[Z^{k}] = {}", moment(k));
         }
-        // E[Z^46] = 45!! = 2.5e28: the degree the rule is exact to.
-        let double_factorial: f64 = (1..=45).step_by(2).map(f64::from).product();
-        assert!((moment(46) / double_factorial - 1.0).abs() < 1e-9);
+        // E[Z^30] = 29!! = 6.2e15: the degree the rule is exact to.
+        let double_factorial: f64 = (1..=29).step_by(2).map(f64::from).product();
+        assert!((moment(30) / double_factorial - 1.0).abs() < 1e-9);
     }
 
     #[test]
@@ -232,8 +252,10 @@ mod tests {
             .sum();
         let got = information(&w, &m, &v);
         assert!(got > 0.01, "{got}");
+        // 16 nodes: 7e-6 off (5e-5 of the value), far below what ranks
+        // one candidate above another.
         assert!(
-            (got - (entropy - own)).abs() < 1e-6,
+            (got - (entropy - own)).abs() < 1e-5,
             "{got} vs {}",
             entropy - own
         );

@@ -8,6 +8,7 @@ use crate::base::rng::SeededRng;
 use crate::gp::joint::{JointGaussian, JointSampler};
 use crate::mixture::gaussian_mixture::Mixture;
 use crate::mixture::mstgpr::MsTgpr;
+use crate::transfer::prior::SourceJoint;
 
 /// `sum_c w_c N(mean_c, Sigma_c)` over the same n points.
 #[derive(Debug, Clone, PartialEq)]
@@ -83,13 +84,22 @@ impl JointMixture {
 impl MsTgpr {
     /// The joint predictive at the rows of `x`: each active component's
     /// latent Gaussian over all of them (method.md §11.1), once per noise
-    /// hypothesis (§10.2).
+    /// hypothesis (§10.2). What a source's components share (its kernel
+    /// and reduction between the points) is made once per source.
     pub fn predict_joint(&self, x: MatRef<'_, f64>) -> Result<JointMixture> {
         let mut weights = Vec::new();
         let mut components = Vec::new();
         let grown_noise = self.grown_noise();
+        let mut shared: Vec<SourceJoint> = Vec::new();
         for (source, gpr) in self.active_components() {
-            let joint = gpr.predict_joint(x)?;
+            let at = match shared.iter().position(|s| gpr.shares_source(s)) {
+                Some(at) => at,
+                None => {
+                    shared.push(gpr.source_joint(x)?);
+                    shared.len() - 1
+                }
+            };
+            let joint = gpr.predict_joint_sharing(x, &shared[at])?;
             if grown_noise.is_none() {
                 weights.push(source.weight);
                 components.push(joint);

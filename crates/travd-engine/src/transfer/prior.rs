@@ -403,13 +403,30 @@ pub struct TransferGpr {
     solution: Solution,
 }
 
-/// [`TransferGpr::terms`]: the normalised mean, `V_*` (the source's share
-/// of the covariance) and `z = L_B^-1 c*` (the target's), one column per
-/// point.
+/// [`TransferGpr::terms`]: the normalised mean and `z = L_B^-1 c*` (the
+/// target's share of the covariance), one column per point.
 struct PointTerms {
     mean: Vec<f64>,
-    v_q: Mat<f64>,
     z: Mat<f64>,
+}
+
+/// What every component of one source shares at a batch of points: the
+/// source's features there and `V_*` (its share of the covariance), one
+/// column per point.
+struct SourceTerms {
+    k_sq: Mat<f64>,
+    v_q: Mat<f64>,
+}
+
+/// What the joint predictives (method.md §11.1) of every component of one
+/// source share at a batch of points: its terms, the kernel between the
+/// points and the source's reduction `V_a^T V_b`, so that components that
+/// differ only in lambda (and the target's solution) make them once.
+pub struct SourceJoint {
+    source: Arc<GpModel>,
+    terms: SourceTerms,
+    kernel: Mat<f64>,
+    reduction: Mat<f64>,
 }
 
 /// Predictions of one component at a batch of points, physical units.
@@ -462,8 +479,9 @@ impl TransferGpr {
     /// `m = lam K_*S alpha + c*^T B^-1 (y_T - lam mu0)`,
     /// `v = k** - lam^2 V_*^T V_* - c*^T B^-1 c*`, `c* = K_T* - lam^2 V_T^T V_*`.
     pub fn predict_normalised(&self, x: MatRef<'_, f64>) -> Result<(Vec<f64>, Vec<f64>)> {
-        let terms = self.terms(x)?;
-        let source_reduction = column_sq_norms(terms.v_q.as_ref());
+        let shared = self.source_terms(x)?;
+        let terms = self.terms(x, &shared)?;
+        let source_reduction = column_sq_norms(shared.v_q.as_ref());
         let target_reduction = column_sq_norms(terms.z.as_ref());
         let var = self
             .prior
@@ -483,16 +501,48 @@ impl TransferGpr {
     /// taken between points, `k(a, b) - lam^2 V_a^T V_b - z_a^T z_b`,
     /// `z = L_B^-1 c*`.
     pub fn predict_joint(&self, x: MatRef<'_, f64>) -> Result<JointGaussian> {
-        let terms = self.terms(x)?;
+        self.predict_joint_sharing(x, &self.source_joint(x)?)
+    }
+
+    /// What [`Self::predict_joint`] of every component of this one's
+    /// source shares at `x`.
+    pub fn source_joint(&self, x: MatRef<'_, f64>) -> Result<SourceJoint> {
+        let terms = self.source_terms(x)?;
+        Ok(SourceJoint {
+            source: self.prior.source.clone(),
+            reduction: at_b(terms.v_q.as_ref(), terms.v_q.as_ref()),
+            kernel: self.prior.source.kernel().cross(x, x),
+            terms,
+        })
+    }
+
+    /// Whether `shared` was made for this component's source.
+    pub fn shares_source(&self, shared: &SourceJoint) -> bool {
+        Arc::ptr_eq(&self.prior.source, &shared.source)
+    }
+
+    /// [`Self::predict_joint`] from what its source's components share
+    /// (made by [`Self::source_joint`] at the same `x`, for this source).
+    pub fn predict_joint_sharing(
+        &self,
+        x: MatRef<'_, f64>,
+        shared: &SourceJoint,
+    ) -> Result<JointGaussian> {
+        if !self.shares_source(shared) {
+            return Err(EngineError::InvalidParameter {
+                name: "source joint",
+                reason: "made for another source".into(),
+            });
+        }
+        let terms = self.terms(x, &shared.terms)?;
         let l2 = self.lambda * self.lambda;
-        let mut cov = self.prior.source.kernel().cross(x, x);
-        let source = at_b(terms.v_q.as_ref(), terms.v_q.as_ref());
         let target = at_b(terms.z.as_ref(), terms.z.as_ref());
         let norm = self.prior.source.normalization();
+        let mut cov = shared.kernel.clone();
         for j in 0..cov.ncols() {
             for i in 0..cov.nrows() {
-                cov[(i, j)] =
-                    norm.back_variance(cov[(i, j)] - l2 * source[(i, j)] - target[(i, j)]);
+                cov[(i, j)] = norm
+                    .back_variance(cov[(i, j)] - l2 * shared.reduction[(i, j)] - target[(i, j)]);
             }
         }
         Ok(JointGaussian::new(
@@ -514,16 +564,25 @@ impl TransferGpr {
             .collect()
     }
 
-    /// What the mean and the (co)variances at `x` are made of (§8).
-    fn terms(&self, x: MatRef<'_, f64>) -> Result<PointTerms> {
+    /// The source's part of the terms at `x`, the same for every
+    /// component of the source.
+    fn source_terms(&self, x: MatRef<'_, f64>) -> Result<SourceTerms> {
         let source = &self.prior.source;
         validate_queries(x, source.dim())?;
+        let k_sq = source.basis_features(x);
+        let v_q = source.project(k_sq.as_ref());
+        Ok(SourceTerms { k_sq, v_q })
+    }
+
+    /// What the mean and the (co)variances at `x` are made of (§8), from
+    /// the source's part.
+    fn terms(&self, x: MatRef<'_, f64>, shared: &SourceTerms) -> Result<PointTerms> {
+        let source = &self.prior.source;
         let kernel = source.kernel();
         let lam = self.lambda;
         let l2 = lam * lam;
-        let k_sq = source.basis_features(x);
+        let (k_sq, v_q) = (&shared.k_sq, &shared.v_q);
         let source_mean = mat_t_vec(k_sq.as_ref(), source.mean_weights());
-        let v_q = source.project(k_sq.as_ref());
         let (chol_b, beta, v_t) = match (&self.solution, &self.prior.form) {
             (Solution::Exact { chol_b, beta }, TargetForm::Exact { v_t, .. }) => {
                 (chol_b, beta, v_t)
@@ -563,7 +622,7 @@ impl TransferGpr {
                         scale[i - m].sqrt() * lower[(i - m, j)]
                     }
                 });
-                return Ok(PointTerms { mean, v_q, z });
+                return Ok(PointTerms { mean, z });
             }
             // `condition` solves in its prior's form.
             _ => {
@@ -587,7 +646,7 @@ impl TransferGpr {
             .map(|(s, t)| lam * s + t)
             .collect();
         let z = chol_b.lower_solve(c.as_ref());
-        Ok(PointTerms { mean, v_q, z })
+        Ok(PointTerms { mean, z })
     }
 
     /// Predictive distribution in physical units.
