@@ -13,7 +13,7 @@ use super::{CliError, read_samples, to_json};
 use crate::evaluation::context::EvaluationContext;
 use crate::evaluation::protocol::TargetComparisonDesign;
 use crate::evaluation::{
-    feature_comparison, leave_one_out, planning, reference_models, risk_classification,
+    feature_comparison, leave_one_out, planning, reference_models, risk_classification, sampling,
     source_count, target_comparison, training_range,
 };
 use crate::report::figures;
@@ -37,8 +37,11 @@ pub struct EvalArgs {
     /// with pitch + roll (+ roughness) by leave one surface out, on a library
     /// whose samples carry them (`data/demo/terrain.csv`). `planning` (not
     /// part of `all`) plans on 50 generated maps with travd and with Endo
-    /// et al.'s planner and judges every plan's risk again.
-    #[arg(long, value_parser = ["reference", "1", "2", "3", "4", "5", "all", "loo", "features", "planning"])]
+    /// et al.'s planner and judges every plan's risk again. `sampling` (not
+    /// part of `all`) grows each surface's samples from 5 to 40 by the
+    /// sampling advisor, a uniform sweep and at random, by leave one
+    /// surface out, scoring the steep slopes after each.
+    #[arg(long, value_parser = ["reference", "1", "2", "3", "4", "5", "all", "loo", "features", "planning", "sampling"])]
     pub evaluation: String,
     /// Output directory.
     #[arg(long)]
@@ -142,6 +145,7 @@ fn run_one(ctx: &EvaluationContext<'_>, which: &str, out: &Path) -> Result<Strin
             md
         }
         "loo" => leave_one_out_all(ctx, out)?,
+        "sampling" => sampling_advice(ctx, out)?,
         "3" => {
             let r = training_range::run(ctx, &design)?;
             let md = training_range::markdown(&r);
@@ -168,6 +172,15 @@ fn features(ctx: &EvaluationContext<'_>, out: &Path) -> Result<String, CliError>
     })?;
     let md = feature_comparison::markdown(&r);
     save(out, "features", &md, &r)?;
+    Ok(md)
+}
+
+/// `sampling`: the sampling advisor against a sweep and random orders.
+fn sampling_advice(ctx: &EvaluationContext<'_>, out: &Path) -> Result<String, CliError> {
+    let r = sampling::run(ctx)?;
+    let md = sampling::markdown(&r);
+    save(out, "sampling", &md, &r)?;
+    save_figure(out, "sampling.svg", figures::sampling(&r))?;
     Ok(md)
 }
 

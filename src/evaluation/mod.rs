@@ -10,6 +10,7 @@ pub mod planning;
 pub mod protocol;
 pub mod reference_models;
 pub mod risk_classification;
+pub mod sampling;
 pub mod scoring;
 pub mod source_count;
 pub mod target_comparison;
@@ -32,4 +33,7 @@ pub enum EvaluationError {
     /// A protocol names a surface the library does not have.
     #[error("the library has no domain {0:?}, which this evaluation needs")]
     MissingDomain(String),
+    /// A surface lacks the samples a protocol needs.
+    #[error("{0}")]
+    Invalid(String),
 }

@@ -7,6 +7,9 @@ use crate::evaluation::curves::Curve;
 use crate::evaluation::leave_one_out::LooReport;
 use crate::evaluation::reference_models::ReferenceReport;
 use crate::evaluation::risk_classification::RiskReport;
+use crate::evaluation::sampling::{
+    LAST_SAMPLES, START_SAMPLES, SamplingReport, Strategy, SurfaceRuns, totals,
+};
 use crate::evaluation::source_count::SourceCountReport;
 use crate::evaluation::target_comparison::TargetComparisonReport;
 use crate::evaluation::training_range::{THRESHOLDS, TrainingRangeReport};
@@ -402,6 +405,62 @@ pub fn pit_histograms(report: &LooReport) -> Drawn {
                 Some((0.0, y_max * 1.05)),
                 &series,
             )?;
+        }
+        Ok(())
+    })
+}
+
+/// Steep-slope LOGLIK against the samples a mission has, per strategy of
+/// choosing them: in total over the held-out surfaces, then per surface;
+/// the random strategy's mean with a band of +/- its spread.
+pub fn sampling(report: &SamplingReport) -> Drawn {
+    let n: Vec<f64> = (START_SAMPLES..=LAST_SAMPLES).map(|n| n as f64).collect();
+    let mut panels: Vec<(String, &[SurfaceRuns])> =
+        vec![("all surfaces".into(), &report.surfaces[..])];
+    panels.extend(
+        report
+            .surfaces
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.target.clone(), std::slice::from_ref(&report.surfaces[i]))),
+    );
+    let cols = 5;
+    let rows = panels.len().div_ceil(cols).max(1);
+    svg((260 * cols as u32, 240 * rows as u32), |root| {
+        let areas = root.split_evenly((rows, cols));
+        for ((title, surfaces), area) in panels.iter().zip(&areas) {
+            let (advisor, _) = totals(surfaces, Strategy::Advisor);
+            let (uniform, _) = totals(surfaces, Strategy::Uniform);
+            let (random, spread) = totals(surfaces, Strategy::Random);
+            let lower: Vec<f64> = random.iter().zip(&spread).map(|(m, s)| m - s).collect();
+            let upper: Vec<f64> = random.iter().zip(&spread).map(|(m, s)| m + s).collect();
+            let series = [
+                Series::Band {
+                    x: &n,
+                    lower: &lower,
+                    upper: &upper,
+                    color: RGBColor(220, 220, 220),
+                },
+                Series::Line {
+                    x: &n,
+                    y: &random,
+                    color: PALETTE[2],
+                    label: "random".into(),
+                },
+                Series::Line {
+                    x: &n,
+                    y: &uniform,
+                    color: PALETTE[1],
+                    label: "uniform".into(),
+                },
+                Series::Line {
+                    x: &n,
+                    y: &advisor,
+                    color: PALETTE[0],
+                    label: "advisor".into(),
+                },
+            ];
+            panel(area, title, "samples", "steep LOGLIK", None, &series)?;
         }
         Ok(())
     })

@@ -42,7 +42,8 @@ async fn travd(args: Vec<String>) -> String {
 
 /// The served model of `mission`'s slip once it is trained on `total`.
 async fn model_on(client: &reqwest::Client, base: &str, mission: &str, total: usize) -> Value {
-    let deadline = Instant::now() + Duration::from_secs(60);
+    // The demo's reference fits come first on a busy 2-core machine.
+    let deadline = Instant::now() + Duration::from_secs(180);
     loop {
         let model = json_of(client.get(format!("{base}/v1/missions/{mission}/models/slip"))).await;
         if model["status"] == "ready" && model["trained_on"].as_u64() == Some(total as u64) {
