@@ -335,6 +335,41 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
                 &column(&|p| p["p_risk"].as_f64().unwrap()),
                 "p_risk",
             );
+            // The suggested slopes are the advisor's for the page's request.
+            let advice = api
+                .post_read(
+                    &format!("/v1/missions/{mission}/next-samples"),
+                    &json!({"index": "slip", "candidate_slopes": {"from": 0, "to": 12, "step": 0.5},
+                        "count": 3}),
+                )
+                .await;
+            let drawn = browser
+                .eval(
+                    "(() => { const g = document.querySelector('#curve-slip g.suggested'); \
+                     return { x: g.dataset.x, score: g.dataset.score, version: g.dataset.modelVersion, \
+                     rings: g.querySelectorAll('circle').length }; })()",
+                )
+                .await;
+            let picks = advice["suggestions"].as_array().unwrap();
+            assert!(!picks.is_empty(), "{advice}");
+            assert_eq!(drawn["rings"], picks.len(), "{drawn}");
+            assert_eq!(drawn["version"], advice["model_version"].to_string());
+            assert_same(
+                &numbers(&drawn["x"]),
+                &picks
+                    .iter()
+                    .map(|p| p["x"][0].as_f64().unwrap())
+                    .collect::<Vec<_>>(),
+                "suggested slopes",
+            );
+            assert_same(
+                &numbers(&drawn["score"]),
+                &picks
+                    .iter()
+                    .map(|p| p["score"].as_f64().unwrap())
+                    .collect::<Vec<_>>(),
+                "suggestion scores",
+            );
         }
     }
 
@@ -616,6 +651,11 @@ async fn the_dashboard_shows_what_the_api_says_and_follows_new_versions() {
         .eval("document.querySelector('#curve-slip g.samples').dataset.count")
         .await;
     assert_eq!(samples_drawn, total.to_string());
+    // The suggestions are asked again of the new version.
+    let suggested = browser
+        .eval("document.querySelector('#curve-slip g.suggested').dataset.modelVersion")
+        .await;
+    assert_eq!(suggested, trained["version"].to_string());
     // The plan is made again under the new version.
     browser
         .wait_for(

@@ -7,9 +7,9 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// The layers, lowest first; a file at the crate root is its own layer.
-const LAYERS: [&str; 11] = [
+const LAYERS: [&str; 12] = [
     "base", "kernels", "gp", "hyper", "transfer", "mixture", "learning", "metrics", "export",
-    "route", "planning",
+    "route", "planning", "advice",
 ];
 
 fn src() -> PathBuf {

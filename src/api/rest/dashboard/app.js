@@ -202,11 +202,37 @@ async function loadIndex(id, index) {
   drawBars(barSlot, index, model.model);
   const t = thresholds();
   const curve = await api(`/v1/missions/${encodeURIComponent(id)}/curve?${curveQuery(index, index === "slip" ? `&y_threshold=${t.y}` : "")}`);
-  drawCurve(curveSlot, index, curve);
+  const advice = index === "slip"
+    ? await post(`/v1/missions/${encodeURIComponent(id)}/next-samples`, NEXT_SAMPLES).catch(() => null)
+    : null;
+  drawCurve(curveSlot, index, curve, advice);
   if (index === "slip") drawRisk(riskSlot, curve, t);
 }
 
-function drawCurve(holder, index, curve) {
+// What the slip chart asks the sampling advisor: the three most
+// informative safe slopes of 0-12 degrees, with the default bound and
+// inputs of interest.
+const NEXT_SAMPLES = { index: "slip", candidate_slopes: { from: 0, to: 12, step: 0.5 }, count: 3 };
+
+// The suggestions as a layer of the curve's chart: each drawn on the
+// curve's mean at its slope (the grid point nearest it).
+function suggestionLayer(curve, x, advice) {
+  const picks = advice.suggestions;
+  const nearest = (p) => x.reduce((best, v, i) => (Math.abs(v - p) < Math.abs(x[best] - p) ? i : best), 0);
+  return {
+    type: "points",
+    x: picks.map((s) => s.x[0]),
+    y: picks.map((s) => curve.points[nearest(s.x[0])].mean),
+    cls: "suggested",
+    data: {
+      "model-version": advice.model_version,
+      x: picks.map((s) => s.x[0]).join(","),
+      score: picks.map((s) => s.score).join(","),
+    },
+  };
+}
+
+function drawCurve(holder, index, curve, advice) {
   const x = curve.points.map((p) => p.x[0]);
   const mean = curve.points.map((p) => p.mean);
   const lo = curve.points.map((p) => p.interval95[0]);
@@ -221,12 +247,16 @@ function drawCurve(holder, index, curve) {
       { type: "band", x, lo, hi, cls: "band", data: { index, lower: lo.join(","), upper: hi.join(",") } },
       { type: "line", x, y: mean, cls: "mean", data: { index, "model-version": curve.model_version, x: x.join(","), mean: mean.join(",") } },
       { type: "points", x: measured.map((s) => s.pitch_deg), y: measured.map((s) => s[field]), cls: "samples", data: { index, count: measured.length } },
+      ...(advice ? [suggestionLayer(curve, x, advice)] : []),
     ],
   });
   const held = ((state.record && state.record.features) || []).filter((f) => f !== "pitch_deg");
   const at = held.length ? ` at ${held.map((f) => `${f} = 0`).join(", ")}` : "";
   const shaded = curve.extrapolated.length ? "; shaded: no data surrounds it (extrapolated)" : "";
-  holder.replaceChildren(figure(`${index}: mixture mean and 95% interval${at}, v${curve.model_version}; dots: in-situ samples${shaded}`, svg));
+  const next = advice && advice.suggestions.length
+    ? `; rings: where to sample next (${advice.suggestions.map((s) => `${s.x[0]} deg, score ${s.score.toFixed(2)}`).join("; ")})`
+    : "";
+  holder.replaceChildren(figure(`${index}: mixture mean and 95% interval${at}, v${curve.model_version}; dots: in-situ samples${shaded}${next}`, svg));
 }
 
 // One shaded zone per run of consecutive extrapolated grid points, from the
