@@ -195,6 +195,20 @@ impl SamplingDraft {
             MAX_INTEREST_POINTS,
             Some(DEFAULT_INTEREST),
         )?;
+        let ranges = [&candidates, &interest]
+            .iter()
+            .any(|set| matches!(set, Inputs::Slopes(_)));
+        for (field, given) in [
+            ("roll_deg", self.roll_deg),
+            ("roughness_m", self.roughness_m),
+        ] {
+            if given.is_some() && !ranges {
+                return Err(FieldError::new(
+                    field,
+                    "is held along a slope range, and both inputs here are points: give it in each point",
+                ));
+            }
+        }
         let finite = |field: &str, v: Option<f64>| match v {
             Some(x) if !x.is_finite() => Err(FieldError::new(field, "must be finite")),
             _ => Ok(v),
@@ -311,5 +325,19 @@ mod tests {
             }),
             "y_threshold"
         );
+        let points = SamplingDraft {
+            candidate_slopes: None,
+            candidate_points: Some(vec![vec![4.0, 0.0]]),
+            interest_points: Some(vec![vec![20.0, 0.0]]),
+            ..draft()
+        };
+        assert_eq!(
+            field(SamplingDraft {
+                roll_deg: Some(3.0),
+                ..points.clone()
+            }),
+            "roll_deg"
+        );
+        assert!(points.parse().is_ok());
     }
 }
