@@ -62,8 +62,7 @@ impl SlopeRange {
             to_deg: to,
             step_deg: step,
         };
-        // Counted in f64 first: a tiny step makes more points than usize holds.
-        let count = ((to - from) / step + 1e-9).floor() + 1.0;
+        let count = range.count();
         if count > most as f64 {
             return Err(FieldError::new(
                 format!("{field}.step"),
@@ -73,10 +72,15 @@ impl SlopeRange {
         Ok(range)
     }
 
+    /// How many pitches, counted in f64: a tiny step makes more than
+    /// usize holds.
+    fn count(&self) -> f64 {
+        ((self.to_deg - self.from_deg) / self.step_deg + 1e-9).floor() + 1.0
+    }
+
     /// The pitches, in order.
     pub fn pitches(&self) -> Vec<f64> {
-        let n = ((self.to_deg - self.from_deg) / self.step_deg + 1e-9).floor() as usize + 1;
-        (0..n)
+        (0..self.count() as usize)
             .map(|i| self.from_deg + self.step_deg * i as f64)
             .collect()
     }

@@ -10,11 +10,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::samples::Index;
 use crate::samples::selection::domains;
-use travd_engine::advice::suggest::suggest;
+use travd_engine::advice::suggest::advise;
 use travd_engine::base::data::Dataset;
 use travd_engine::base::rng::SeededRng;
 use travd_engine::learning::search::{LearningOptions, learn};
-use travd_engine::mixture::risk::p_risk;
 
 use super::EvaluationError;
 use super::context::EvaluationContext;
@@ -264,12 +263,7 @@ fn advised(
         row
     }));
     let x = travd_engine::base::data::points(&rows)?;
-    let point = model.predict(x.as_ref())?;
-    let safe: Vec<bool> = (0..open.len())
-        .map(|i| p_risk(&point.observation(i), 0.6) <= MAX_P_UNSAFE)
-        .collect();
-    let joint = model.predict_joint(x.as_ref())?;
-    let picks = suggest(&joint, open.len(), &safe, 1)?;
+    let picks = advise(model, x.as_ref(), open.len(), 0.6, MAX_P_UNSAFE, 1)?.picks;
     Ok(picks.first().map(|p| open[p.candidate]))
 }
 

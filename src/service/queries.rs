@@ -8,7 +8,7 @@ use crate::domain::{DomainName, FieldError, Mission, MissionId};
 use crate::samples::{Feature, Index, PITCH_RANGE};
 use travd_engine::base::data::points;
 use travd_engine::base::support::{PointSupport, extrapolated_positions};
-use travd_engine::mixture::mstgpr::MixturePrediction;
+use travd_engine::mixture::mstgpr::{MixturePrediction, MsTgpr};
 use travd_engine::mixture::risk::{check_probability, cvar, label, p_risk};
 use travd_engine::mixture::summary::{summarize_points, summarize_sources};
 
@@ -38,7 +38,7 @@ impl Service {
     /// The current model's predictive mixture at `x`, with the model that
     /// gave it. Checks in the order a client fixes its request: what it
     /// names, then what it asks, then readiness.
-    pub(super) fn predict_mixture(
+    fn predict_mixture(
         &self,
         mission: &Mission,
         index: Index,
@@ -49,24 +49,9 @@ impl Service {
         if y_threshold.is_some_and(|t| !t.is_finite()) {
             return Err(FieldError::new("y_threshold", "must be finite").into());
         }
-        let id = &mission.id;
         let index = self.model_index(mission, index)?;
         let q = query(x, &mission.features)?;
-        let state = self.models.get(id.as_str(), index);
-        if state.model.is_none() {
-            let why = state
-                .error
-                .clone()
-                .unwrap_or_else(|| "no model has been trained yet".into());
-            return Err(ServiceError::NotReady(format!(
-                "{} model of mission {id}: {why}",
-                index.name()
-            )));
-        }
-        let model = state
-            .model
-            .as_ref()
-            .ok_or_else(|| ServiceError::Internal("model vanished".into()))?;
+        let (state, model) = self.ready_model(mission, index)?;
         let prediction = model.predict(q.as_ref())?;
         if on_extrapolation == OnExtrapolation::Refuse
             && let Some(i) = extrapolated(&prediction.support).first()
@@ -80,6 +65,28 @@ impl Service {
             )));
         }
         Ok((state, q, prediction))
+    }
+
+    /// The current version of a mission's model of `index` (which it
+    /// models), and the model; [`ServiceError::NotReady`] before the first.
+    pub(super) fn ready_model(
+        &self,
+        mission: &Mission,
+        index: Index,
+    ) -> Result<(Arc<ModelState>, Arc<MsTgpr>), ServiceError> {
+        let id = &mission.id;
+        let state = self.models.get(id.as_str(), index);
+        let Some(model) = state.model.clone() else {
+            let why = state
+                .error
+                .clone()
+                .unwrap_or_else(|| "no model has been trained yet".into());
+            return Err(ServiceError::NotReady(format!(
+                "{} model of mission {id}: {why}",
+                index.name()
+            )));
+        };
+        Ok((state, model))
     }
 
     /// Predictive distributions at `x` (one row of the mission's features

@@ -1,10 +1,10 @@
 //! Where a mission should sample next (method.md §14): candidates scored
 //! from the current model's joint predictive, never waiting for training.
 
-use travd_engine::advice::suggest::suggest;
-use travd_engine::mixture::risk::p_risk;
+use travd_engine::advice::suggest::advise;
+use travd_engine::base::data::points;
 
-use crate::domain::query::{OnExtrapolation, PointDetail, default_y_threshold};
+use crate::domain::query::{PointDetail, default_y_threshold};
 use crate::domain::sampling::{Inputs, SamplingQuery};
 use crate::domain::{FieldError, Mission, MissionId};
 use crate::samples::Index;
@@ -38,38 +38,36 @@ impl Service {
             })?;
         let n = candidates.len();
         let rows = [candidates, interest].concat();
-        let (state, x, point) = self.predict_mixture(
-            &mission,
-            index,
-            &rows,
-            Some(y_threshold),
-            OnExtrapolation::Answer,
+        let index = self.model_index(&mission, index)?;
+        let (state, model) = self.ready_model(&mission, index)?;
+        let advice = advise(
+            &model,
+            points(&rows)?.as_ref(),
+            n,
+            y_threshold,
+            q.max_p_unsafe,
+            q.count,
         )?;
-        let model = state
-            .model
-            .as_ref()
-            .ok_or_else(|| ServiceError::Internal("model vanished".into()))?;
-        let joint = model.predict_joint(x.as_ref())?;
-        let risks: Vec<f64> = (0..n)
-            .map(|i| p_risk(&point.observation(i), y_threshold))
-            .collect();
-        let safe: Vec<bool> = risks.iter().map(|p| *p <= q.max_p_unsafe).collect();
-        let picks = suggest(&joint, n, &safe, q.count)?;
         Ok(SamplingAdvice {
             model_version: state.version,
             y_threshold,
             candidates: n,
-            safe_candidates: safe.iter().filter(|s| **s).count(),
+            safe_candidates: advice
+                .p_risk
+                .iter()
+                .filter(|p| **p <= q.max_p_unsafe)
+                .count(),
             interest_points: rows.len() - n,
-            suggestions: picks
+            suggestions: advice
+                .picks
                 .iter()
                 .map(|p| SampleSuggestion {
                     x: rows[p.candidate].clone(),
                     score: p.score,
                     information: p.information,
                     variance_reduction: p.variance_reduction,
-                    p_risk: risks[p.candidate],
-                    support: point.support[p.candidate].into(),
+                    p_risk: advice.p_risk[p.candidate],
+                    support: advice.support[p.candidate].into(),
                 })
                 .collect(),
         })

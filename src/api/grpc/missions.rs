@@ -47,7 +47,7 @@ impl MissionsApi {
     }
 }
 
-fn points(x: Vec<pb::Point>) -> Vec<Vec<f64>> {
+pub(super) fn points(x: Vec<pb::Point>) -> Vec<Vec<f64>> {
     x.into_iter().map(|p| p.x).collect()
 }
 

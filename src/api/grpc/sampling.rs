@@ -21,7 +21,7 @@ pub(super) async fn suggest_samples(
     let (id, index) = (parse::mission_id(&r.mission_id)?, parse::index(&r.index)?);
     let range = |s: Option<pb::SlopeRange>| s.map(|s| (s.from, s.to, s.step));
     // An empty repeated field is a field left out.
-    let points = |p: Vec<pb::Point>| (!p.is_empty()).then(|| p.into_iter().map(|p| p.x).collect());
+    let points = |p: Vec<pb::Point>| (!p.is_empty()).then(|| super::missions::points(p));
     let query = SamplingDraft {
         candidate_slopes: range(r.candidate_slopes),
         candidate_points: points(r.candidate_points),

@@ -9,12 +9,15 @@
 //! stratum's median from then on, and a later candidate's score is its
 //! mean over them.
 
-use faer::Mat;
+use faer::{Mat, MatRef};
 
 use crate::advice::information::PointMixture;
 use crate::base::error::{EngineError, Result};
+use crate::base::support::PointSupport;
 use crate::mixture::gaussian_mixture::Mixture;
 use crate::mixture::joint_mixture::JointMixture;
+use crate::mixture::mstgpr::MsTgpr;
+use crate::mixture::risk::p_risk;
 
 /// Fantasies a batch is scored over after its first pick.
 pub const WORLDS: usize = 8;
@@ -33,6 +36,43 @@ pub struct Suggestion {
     /// variance at the inputs of interest an observation there removes
     /// within the components (method.md §14.2).
     pub variance_reduction: f64,
+}
+
+/// What [`advise`] answers: the picks, and each candidate's own risk and
+/// support.
+#[derive(Debug, Clone)]
+pub struct SafeAdvice {
+    /// Best first.
+    pub picks: Vec<Suggestion>,
+    /// Each candidate's P(y >= y_threshold) for an observation (eq. 17).
+    pub p_risk: Vec<f64>,
+    /// Where each candidate stands on the model's data (method.md §12).
+    pub support: Vec<PointSupport>,
+}
+
+/// Up to `count` of the first `candidates` rows of `x` whose own P(y >=
+/// y_threshold) under `model` is at most `max_p_unsafe`, by [`suggest`] on
+/// the joint predictive over every row of `x` (the rows after the
+/// candidates are the inputs of interest).
+pub fn advise(
+    model: &MsTgpr,
+    x: MatRef<'_, f64>,
+    candidates: usize,
+    y_threshold: f64,
+    max_p_unsafe: f64,
+    count: usize,
+) -> Result<SafeAdvice> {
+    let point = model.predict(x.subrows(0, candidates.min(x.nrows())))?;
+    let p_risk: Vec<f64> = (0..point.len())
+        .map(|i| p_risk(&point.observation(i), y_threshold))
+        .collect();
+    let safe: Vec<bool> = p_risk.iter().map(|p| *p <= max_p_unsafe).collect();
+    let picks = suggest(&model.predict_joint(x)?, candidates, &safe, count)?;
+    Ok(SafeAdvice {
+        picks,
+        p_risk,
+        support: point.support,
+    })
 }
 
 /// The weights and means of one fantasy; the covariances, which do not
@@ -74,9 +114,10 @@ pub fn suggest(
     let mut picks = Vec::with_capacity(count);
     let mut scratch = Vec::new();
     while picks.len() < count {
+        let spread = fantasy.interest_variances();
         let best = (0..candidates)
             .filter(|&i| open[i])
-            .map(|i| fantasy.score(i, &mut scratch))
+            .map(|i| fantasy.score(i, &spread, &mut scratch))
             .max_by(|a, b| a.score.total_cmp(&b.score));
         let Some(best) = best else { break };
         open[best.candidate] = false;
@@ -114,13 +155,45 @@ impl Fantasy {
         (self.covariances[k][(i, i)].max(0.0) + self.noise[k][i]).max(f64::MIN_POSITIVE)
     }
 
-    /// The candidate's terms, averaged over the fantasies.
-    fn score(&self, i: usize, scratch: &mut Vec<f64>) -> Suggestion {
+    /// Each fantasy's latent predictive variance at each input of interest,
+    /// `Var(f(x*)) = sum_k w_k (C_k(x*, x*) + (m_k(x*) - mean(x*))^2)`: the
+    /// same for every candidate of a pick.
+    fn interest_variances(&self) -> Vec<Vec<f64>> {
+        self.worlds
+            .iter()
+            .map(|world| {
+                let n = world.means.first().map_or(0, Vec::len);
+                (self.candidates..n)
+                    .map(|j| {
+                        let mean: f64 = world
+                            .weights
+                            .iter()
+                            .zip(&world.means)
+                            .map(|(w, m)| w * m[j])
+                            .sum();
+                        world
+                            .weights
+                            .iter()
+                            .enumerate()
+                            .map(|(k, w)| {
+                                let c = self.covariances[k][(j, j)].max(0.0);
+                                w * (c + (world.means[k][j] - mean).powi(2))
+                            })
+                            .sum()
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// The candidate's terms, averaged over the fantasies; `spread` is
+    /// [`Self::interest_variances`].
+    fn score(&self, i: usize, spread: &[Vec<f64>], scratch: &mut Vec<f64>) -> Suggestion {
         let variances: Vec<f64> = (0..self.covariances.len())
             .map(|k| self.observed_variance(k, i))
             .collect();
         let (mut information, mut variance_reduction) = (0.0, 0.0);
-        for world in &self.worlds {
+        for (world, spread) in self.worlds.iter().zip(spread) {
             let means: Vec<f64> = world.means.iter().map(|m| m[i]).collect();
             information += PointMixture {
                 weights: &world.weights,
@@ -128,7 +201,7 @@ impl Fantasy {
                 variances: &variances,
             }
             .component_information(scratch);
-            variance_reduction += self.variance_reduction(world, i, &variances);
+            variance_reduction += self.variance_reduction(world, spread, i, &variances);
         }
         let n = self.worlds.len() as f64;
         let (information, variance_reduction) = (information / n, variance_reduction / n);
@@ -142,27 +215,19 @@ impl Fantasy {
 
     /// `V(x) = mean_j [sum_k w_k C_k(x*_j, x)^2 / v_k(x)] / Var(f(x*_j))`
     /// (method.md §14.2), `v_k(x)` the variance of an observation at the
-    /// candidate: each term at most the component's own latent variance at
-    /// `x*_j`, so `V` lies in [0, 1].
-    fn variance_reduction(&self, world: &World, i: usize, observed: &[f64]) -> f64 {
-        let n = world.means.first().map_or(0, Vec::len);
+    /// candidate, `spread` the fantasy's `Var(f(x*_j))`: each term at most
+    /// the component's own latent variance at `x*_j`, so `V` lies in [0, 1].
+    fn variance_reduction(&self, world: &World, spread: &[f64], i: usize, observed: &[f64]) -> f64 {
         let mut total = 0.0;
         let mut counted = 0usize;
-        for j in self.candidates..n {
-            let mean: f64 = world
-                .weights
-                .iter()
-                .zip(&world.means)
-                .map(|(w, m)| w * m[j])
-                .sum();
-            let mut variance = 0.0;
-            let mut removed = 0.0;
-            for (k, w) in world.weights.iter().enumerate() {
-                let c = &self.covariances[k];
-                variance += w * (c[(j, j)].max(0.0) + (world.means[k][j] - mean).powi(2));
-                removed += w * c[(j, i)].powi(2) / observed[k];
-            }
+        for (j, &variance) in (self.candidates..).zip(spread) {
             if variance > 0.0 {
+                let removed: f64 = world
+                    .weights
+                    .iter()
+                    .enumerate()
+                    .map(|(k, w)| w * self.covariances[k][(j, i)].powi(2) / observed[k])
+                    .sum();
                 total += (removed / variance).min(1.0);
                 counted += 1;
             }
